@@ -1,0 +1,1 @@
+"""aero of the ftv physics core."""

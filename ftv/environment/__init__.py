@@ -1,0 +1,1 @@
+"""environment of the ftv physics core."""

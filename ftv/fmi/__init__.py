@@ -1,0 +1,1 @@
+"""fmi of the ftv physics core."""

@@ -1,0 +1,1 @@
+"""propulsion of the ftv physics core."""
