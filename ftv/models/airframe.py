@@ -1,0 +1,171 @@
+"""The CTAT airframe: rigid body (seed eqs. 1, 4, 6, 7) + aerodynamics (seed eqs. 2-4)
++ ISA atmosphere, driven by the propulsive body force and moment.
+
+The alpha-dot and beta-dot terms of the aerodynamic model (CL_alphadot, Cm_alphadot, ...)
+make the forces depend on the state derivative. Because the aerodynamic coefficients are
+affine in (alpha_dot, beta_dot) and alpha_dot, beta_dot are linear in (u', v', w'), the
+dependence is solved exactly with a 2x2 linear system: no algebraic loop, no lag.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..environment.atmosphere import isa
+from .rigid_body import MassProperties, check_state, derivatives, wind_to_body
+
+
+@dataclass
+class AirframeOutputs:
+    """Everything the airframe computes at one instant (SI, angles in rad)."""
+
+    xdot: list[float]
+    alpha: float
+    beta: float
+    V: float
+    mach: float
+    qbar: float
+    gamma: float
+    alpha_dot: float
+    beta_dot: float
+    rho: float
+    n_x: float
+    n_y: float
+    n_z: float
+    force_aero_b: tuple[float, float, float]
+    moment_aero_b: tuple[float, float, float]
+
+
+class Airframe:
+    """Airframe of the vehicle: evaluate state derivatives and air data.
+
+    ``aero`` is an object with ``coefficients(alpha, beta, mach, V, p, q, r, alpha_dot,
+    beta_dot, delta) -> [CL, CD, CY, Cl, Cm, Cn]`` (wind axes), affine in the rates and
+    in alpha_dot/beta_dot, or None for an airframe without aerodynamics (vacuum tests).
+    """
+
+    #: below this airspeed (m/s) alpha, beta and their rates are set to 0
+    V_MIN = 1e-3
+
+    def __init__(self, mass: MassProperties, S: float, b: float, cbar: float, g: float, aero):
+        self.mass = mass
+        self.S, self.b, self.cbar, self.g = S, b, cbar, g
+        self.aero = aero
+
+    @classmethod
+    def from_vehicle(cls, vehicle, aero="default") -> Airframe:
+        """Build from vehicle data; ``aero="default"`` builds the DATCOM model of the data."""
+        mp = MassProperties(
+            vehicle.si("mass.m"),
+            vehicle.si("inertia.Ixx"),
+            vehicle.si("inertia.Iyy"),
+            vehicle.si("inertia.Izz"),
+            vehicle.si("inertia.Ixz"),
+        )
+        if aero == "default":
+            from ..aero.model import AeroModel
+
+            aero = AeroModel.from_vehicle(vehicle)
+        return cls(
+            mp,
+            vehicle.si("geometry.S"),
+            vehicle.si("geometry.b"),
+            vehicle.si("geometry.cbar"),
+            vehicle.si("mass.g0"),
+            aero,
+        )
+
+    def _aero_loads(self, alpha, beta, mach, V, qbar, p, q, r, ad, bd, delta):
+        c = self.aero.coefficients(alpha, beta, mach, V, p, q, r, ad, bd, delta)
+        CL, CD, CY, Cl, Cm, Cn = c[0], c[1], c[2], c[3], c[4], c[5]
+        C = wind_to_body(alpha, beta)  # seed eq. (3)
+        qS = qbar * self.S
+        # seed eq. (4): f_a = qbar S C_B^W [-CD, CY, -CL]
+        fw = (-CD, CY, -CL)
+        f = tuple(qS * (C[i, 0] * fw[0] + C[i, 1] * fw[1] + C[i, 2] * fw[2]) for i in range(3))
+        # seed eq. (2): m_a = qbar S [b Cl, c Cm, b Cn]_B, [Cl Cm Cn]_B = C_B^W [Cl Cm Cn]_W
+        mw = (Cl, Cm, Cn)
+        ref = (self.b, self.cbar, self.b)
+        m = tuple(
+            qS * ref[i] * (C[i, 0] * mw[0] + C[i, 1] * mw[1] + C[i, 2] * mw[2]) for i in range(3)
+        )
+        return f, m
+
+    def evaluate(self, x, force_prop_b, moment_prop_b, delta: float = 0.0) -> AirframeOutputs:
+        """State derivatives and air data for state ``x`` (see rigid_body.STATE_NAMES)
+        and the propulsive force/moment in body axes (N, N m)."""
+        check_state(x)
+        u, v, w, p, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
+        atm = isa(x[11])
+        Vsq = u * u + v * v + w * w
+        V = math.sqrt(Vsq)
+        mach = V / atm.a_m_s
+        qbar = 0.5 * atm.rho_kg_m3 * Vsq
+        m = self.mass.m
+        fp, mp_ = force_prop_b, moment_prop_b
+        uw2 = u * u + w * w
+        if self.aero is None or V < self.V_MIN or uw2 < 1e-18:
+            alpha = math.atan2(w, u) if V >= self.V_MIN else 0.0
+            beta = math.asin(max(-1.0, min(1.0, v / V))) if V >= self.V_MIN else 0.0
+            fa, ma = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+            xdot = derivatives(x, fp, mp_, self.mass, self.g)
+            ad = bd = 0.0
+            if V >= self.V_MIN and uw2 > 1e-18:
+                ad = (u * xdot[2] - w * xdot[0]) / uw2
+                bd = (xdot[1] * uw2 - v * (u * xdot[0] + w * xdot[2])) / (Vsq * math.sqrt(uw2))
+        else:
+            alpha = math.atan2(w, u)
+            beta = math.asin(max(-1.0, min(1.0, v / V)))
+            f0, m0 = self._aero_loads(alpha, beta, mach, V, qbar, p, q, r, 0.0, 0.0, delta)
+            fA, mA = self._aero_loads(alpha, beta, mach, V, qbar, p, q, r, 1.0, 0.0, delta)
+            fB, mB = self._aero_loads(alpha, beta, mach, V, qbar, p, q, r, 0.0, 1.0, delta)
+            dfA = [fA[i] - f0[i] for i in range(3)]
+            dfB = [fB[i] - f0[i] for i in range(3)]
+            # accelerations at alpha_dot = beta_dot = 0
+            x0 = derivatives(x, [f0[i] + fp[i] for i in range(3)], mp_, self.mass, self.g)
+            acc0 = (x0[0], x0[1], x0[2])
+            # alpha_dot = k_a . acc, beta_dot = k_b . acc (exact kinematics of alpha, beta)
+            ka = (-w / uw2, 0.0, u / uw2)
+            den = Vsq * math.sqrt(uw2)
+            kb = (-v * u / den, uw2 / den, -v * w / den)
+            A = [dfA[i] / m for i in range(3)]
+            B = [dfB[i] / m for i in range(3)]
+
+            def dot(k, a):
+                return k[0] * a[0] + k[1] * a[1] + k[2] * a[2]
+
+            a11, a12, b1 = 1.0 - dot(ka, A), -dot(ka, B), dot(ka, acc0)
+            a21, a22, b2 = -dot(kb, A), 1.0 - dot(kb, B), dot(kb, acc0)
+            det = a11 * a22 - a12 * a21
+            ad = (b1 * a22 - a12 * b2) / det
+            bd = (a11 * b2 - a21 * b1) / det
+            fa = tuple(f0[i] + dfA[i] * ad + dfB[i] * bd for i in range(3))
+            ma = tuple(m0[i] + (mA[i] - m0[i]) * ad + (mB[i] - m0[i]) * bd for i in range(3))
+            xdot = derivatives(
+                x,
+                [fa[i] + fp[i] for i in range(3)],
+                [ma[i] + mp_[i] for i in range(3)],
+                self.mass,
+                self.g,
+            )
+        gamma = math.asin(max(-1.0, min(1.0, xdot[11] / V))) if V >= self.V_MIN else 0.0
+        wg = m * self.g
+        ftot = [fa[i] + fp[i] for i in range(3)]
+        return AirframeOutputs(
+            xdot=xdot,
+            alpha=alpha,
+            beta=beta,
+            V=V,
+            mach=mach,
+            qbar=qbar,
+            gamma=gamma,
+            alpha_dot=ad,
+            beta_dot=bd,
+            rho=atm.rho_kg_m3,
+            n_x=ftot[0] / wg,
+            n_y=ftot[1] / wg,
+            n_z=-ftot[2] / wg,
+            force_aero_b=fa,
+            moment_aero_b=ma,
+        )
