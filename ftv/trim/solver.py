@@ -1,0 +1,291 @@
+"""Trim as a root-finding problem on a plant (the composed FMU system, or the monolithic
+physics used as a second method): free variables -> airframe state and control inputs,
+residuals = the airframe's state derivatives (and constraints such as coordination).
+
+The solver is a damped Gauss-Newton (least squares, so that a redundant or singular
+Jacobian does not blow up) with forward-difference Jacobians and a backtracking line
+search, projected onto the bounds that the components declare (throttle range, secondary
+flow range of the co-flow map, the aerodynamic data envelope in alpha). A point that
+cannot be trimmed inside those bounds is reported infeasible with the limiting variable
+and a linear estimate of how far past its limit the trim would need to go; a converged
+answer never violates a limit.
+
+Secondary-flow commands are solved in a dead-zone-free coordinate s:
+r = sign(s) (r_dead + |s|), so the co-flow map's dead zone (no deflection for
+|r| < r_dead, seed Fig. 11) does not leave the Newton iteration with a zero derivative.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, fields, replace
+from typing import Protocol
+
+import numpy as np
+
+from .kinematics import FlightCondition, state_from_condition, wind_specific_force
+
+CONTROL_NAMES = ("throttle_L", "throttle_R", "ms_pitch_L", "ms_pitch_R", "ms_yaw")
+#: combined free variables: one unknown drives several inputs (symmetric trim)
+COMBINED = {"throttle": ("throttle_L", "throttle_R"), "ms_pitch": ("ms_pitch_L", "ms_pitch_R")}
+CONDITION_NAMES = tuple(f.name for f in fields(FlightCondition))
+STATE_RESIDUALS = {"du": 0, "dv": 1, "dw": 2, "dp": 3, "dq": 4, "dr": 5}
+RESIDUAL_NAMES = (*STATE_RESIDUALS, "alpha_dot", "fy_wind", "dh")
+
+
+class TrimSpecError(ValueError):
+    """A trim posed wrongly: unknown variable or residual, or not square."""
+
+
+class PlantError(RuntimeError):
+    """A component failed while the plant was evaluated (message names it)."""
+
+
+@dataclass
+class PlantResult:
+    """What one plant evaluation returns."""
+
+    xdot: list[float]
+    n_body: tuple[float, float, float]
+    outputs: dict[str, float] = field(default_factory=dict)
+
+
+class Plant(Protocol):
+    """What the trim needs of a system: evaluate derivatives at a state and inputs."""
+
+    def evaluate(self, x: list[float], controls: dict[str, float]) -> PlantResult: ...
+
+    def limits(self) -> dict[str, tuple[float, float]]: ...
+
+    def dead_zone(self, control: str) -> float: ...
+
+
+@dataclass
+class TrimSpec:
+    """A trim problem: fixed condition and controls, free variables, residuals."""
+
+    phase: str
+    condition: FlightCondition
+    controls: dict[str, float]
+    free: list[str]
+    residuals: list[str]
+    guess: dict[str, float] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        known = set(CONDITION_NAMES) | set(CONTROL_NAMES) | set(COMBINED)
+        for name in self.free:
+            if name not in known:
+                raise TrimSpecError(
+                    f"free variable {name!r} is unknown; choose from {sorted(known)}"
+                )
+        for name in self.residuals:
+            if name not in RESIDUAL_NAMES:
+                raise TrimSpecError(
+                    f"residual {name!r} is unknown; choose from {list(RESIDUAL_NAMES)}"
+                )
+        if len(self.free) != len(self.residuals):
+            raise TrimSpecError(
+                f"trim {self.phase!r} has {len(self.free)} free variables {self.free} but "
+                f"{len(self.residuals)} residuals {self.residuals}: pose a square problem"
+            )
+        if len(set(self.free)) != len(self.free):
+            raise TrimSpecError(f"free variables repeat: {self.free}")
+        for name in self.controls:
+            if name not in CONTROL_NAMES:
+                raise TrimSpecError(f"control {name!r} unknown; choose from {CONTROL_NAMES}")
+
+
+@dataclass
+class TrimResult:
+    """The answer of one trim (SI units, angles in rad)."""
+
+    phase: str
+    feasible: bool
+    converged: bool
+    condition: FlightCondition
+    controls: dict[str, float]
+    state: list[float]
+    xdot: list[float]
+    outputs: dict[str, float]
+    max_residual: float
+    residuals: dict[str, float]
+    iterations: int
+    evaluations: int
+    wall_s: float
+    limiting: str | None = None
+    message: str = ""
+
+
+def _is_ms(name: str) -> bool:
+    return name.startswith("ms_")
+
+
+class TrimSolver:
+    """Solve a TrimSpec on a Plant."""
+
+    def __init__(self, plant: Plant, tol: float = 1e-10, max_iter: int = 40):
+        self.plant = plant
+        self.tol = tol
+        self.max_iter = max_iter
+
+    # -- mapping between unknown vector z and (condition, controls)
+    def _bounds(self, spec: TrimSpec) -> tuple[np.ndarray, np.ndarray]:
+        lim = self.plant.limits()
+        lo, hi = [], []
+        for name in spec.free:
+            key = COMBINED.get(name, (name,))[0]
+            a, b = lim.get(key, (-math.inf, math.inf))
+            if _is_ms(key):
+                r0 = self.plant.dead_zone(key)
+                a, b = (-(abs(a) - r0) if math.isfinite(a) else a), b - r0
+            lo.append(a)
+            hi.append(b)
+        return np.array(lo), np.array(hi)
+
+    def _apply(self, spec: TrimSpec, z) -> tuple[FlightCondition, dict[str, float]]:
+        fc = replace(spec.condition)
+        controls = {n: 0.0 for n in CONTROL_NAMES}
+        controls.update(spec.controls)
+        for name, val in zip(spec.free, z, strict=True):
+            val = float(val)
+            targets = COMBINED.get(name, (name,))
+            for t in targets:
+                if t in CONTROL_NAMES:
+                    if _is_ms(t):
+                        r0 = self.plant.dead_zone(t)
+                        val_r = 0.0 if val == 0.0 else math.copysign(r0 + abs(val), val)
+                        controls[t] = val_r
+                    else:
+                        controls[t] = val
+                else:
+                    setattr(fc, t, val)
+        return fc, controls
+
+    def _z_from_value(self, spec: TrimSpec, name: str, value: float) -> float:
+        key = COMBINED.get(name, (name,))[0]
+        if _is_ms(key):
+            r0 = self.plant.dead_zone(key)
+            return 0.0 if value == 0.0 else math.copysign(max(abs(value) - r0, 1e-6), value)
+        return value
+
+    def _residual(self, spec: TrimSpec, z):
+        fc, controls = self._apply(spec, z)
+        x = state_from_condition(fc)
+        res = self.plant.evaluate(x, controls)
+        out = []
+        for name in spec.residuals:
+            if name in STATE_RESIDUALS:
+                out.append(res.xdot[STATE_RESIDUALS[name]])
+            elif name == "alpha_dot":
+                u, w = x[0], x[2]
+                out.append((u * res.xdot[2] - w * res.xdot[0]) / (u * u + w * w))
+            elif name == "fy_wind":
+                out.append(float(wind_specific_force(fc, res.n_body)[1]))
+            elif name == "dh":
+                out.append(res.xdot[11])
+        return np.array(out), fc, controls, x, res
+
+    def solve(self, spec: TrimSpec) -> TrimResult:
+        spec.validate()
+        t0 = time.perf_counter()
+        lo, hi = self._bounds(spec)
+        z = np.array(
+            [self._z_from_value(spec, n, spec.guess.get(n, 0.0)) for n in spec.free], dtype=float
+        )
+        z = np.clip(z, lo, hi)
+        nev = 0
+        limiting = None
+        message = ""
+        try:
+            r, fc, controls, x, res = self._residual(spec, z)
+            nev += 1
+            it = 0
+            J = None
+            for _ in range(self.max_iter):
+                if np.max(np.abs(r)) <= self.tol:
+                    break
+                it += 1
+                J = np.empty((len(r), len(z)))
+                for j in range(len(z)):
+                    h = 1e-7 * max(1.0, abs(z[j]))
+                    zp = z.copy()
+                    zp[j] = z[j] + h if z[j] + h <= hi[j] else z[j] - h
+                    rp = self._residual(spec, zp)[0]
+                    nev += 1
+                    J[:, j] = (rp - r) / (zp[j] - z[j])
+                dz = -np.linalg.lstsq(J, r, rcond=1e-12)[0]
+                norm0 = np.linalg.norm(r)
+                t = 1.0
+                while True:
+                    zn = np.clip(z + t * dz, lo, hi)
+                    rn, fcn, cn, xn, resn = self._residual(spec, zn)
+                    nev += 1
+                    if np.linalg.norm(rn) < (1 - 1e-4 * t) * norm0 or t < 1e-3:
+                        break
+                    t *= 0.5
+                if np.allclose(zn, z, rtol=0, atol=1e-15):
+                    break  # stuck (at a bound)
+                z, r, fc, controls, x, res = zn, rn, fcn, cn, xn, resn
+            max_res = float(np.max(np.abs(r)))
+            converged = max_res <= self.tol
+            feasible = converged
+            if not converged:
+                at_bound = [
+                    i for i in range(len(z)) if z[i] <= lo[i] + 1e-12 or z[i] >= hi[i] - 1e-12
+                ]
+                if at_bound and J is not None:
+                    want = z - np.linalg.lstsq(J, r, rcond=1e-12)[0]
+                    i = max(at_bound, key=lambda k: abs(want[k] - z[k]))
+                    name = spec.free[i]
+                    lim_val = lo[i] if z[i] <= lo[i] + 1e-12 else hi[i]
+                    need = self._apply(spec, want)[1].get(COMBINED.get(name, (name,))[0], want[i])
+                    have = self._apply(spec, np.where(np.arange(len(z)) == i, lim_val, z))[1]
+                    have_v = have.get(COMBINED.get(name, (name,))[0], lim_val)
+                    limiting = name
+                    message = (
+                        f"{name} is at its limit {have_v:.6g}; trimming would need about "
+                        f"{need:.6g} (linear estimate); largest residual {max_res:.3g}"
+                    )
+                else:
+                    limiting = "convergence"
+                    message = (
+                        f"no convergence in {self.max_iter} iterations (residual {max_res:.3g})"
+                    )
+        except PlantError as exc:
+            fc, controls = self._apply(spec, z)
+            x = state_from_condition(fc)
+            return TrimResult(
+                spec.phase,
+                False,
+                False,
+                fc,
+                controls,
+                x,
+                [math.nan] * 12,
+                {},
+                math.inf,
+                {},
+                0,
+                nev,
+                time.perf_counter() - t0,
+                "component",
+                str(exc),
+            )
+        return TrimResult(
+            phase=spec.phase,
+            feasible=feasible,
+            converged=converged,
+            condition=fc,
+            controls=controls,
+            state=x,
+            xdot=list(res.xdot),
+            outputs=dict(res.outputs),
+            max_residual=max_res,
+            residuals=dict(zip(spec.residuals, map(float, r), strict=True)),
+            iterations=it,
+            evaluations=nev,
+            wall_s=time.perf_counter() - t0,
+            limiting=limiting,
+            message=message,
+        )
