@@ -1,0 +1,110 @@
+"""The composed FMU system as a trim plant (see ``ftv.trim.solver.Plant``).
+
+The system is held in FMI initialization mode: the trim writes the airframe's initial
+state parameters (``airframe.u_0`` ... ``airframe.h_0``) and the controls' commands,
+the master propagates the connections through every component, and the airframe's
+state-derivative outputs (``der_u`` ...) are the residuals. So the trim sees whatever
+components the system holds: a swapped co-flow map or bleed penalty changes the trim.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..models.rigid_body import STATE_NAMES
+from ..trim.solver import CONTROL_NAMES, PlantError, PlantResult
+from .system import CoSimSystem, MasterError
+
+STATE_PARAMS = [f"airframe.{n}_0" for n in STATE_NAMES]
+DERIVATIVES = [f"airframe.der_{n}" for n in STATE_NAMES]
+LOADS = ["airframe.n_x", "airframe.n_y", "airframe.n_z"]
+CONTROL_PARAMS = [f"controls.{n}_cmd" for n in CONTROL_NAMES]
+#: plant outputs reported with every trim (component.connector -> report name)
+REPORTED = {
+    "engine.thrust_L": "thrust_L_N",
+    "engine.thrust_R": "thrust_R_N",
+    "engine.mdot_p_L": "mdot_p_L_kg_s",
+    "engine.mdot_p_R": "mdot_p_R_kg_s",
+    "engine.fuel_flow": "fuel_flow_kg_s",
+    "engine.EGT_L": "EGT_L_K",
+    "engine.EGT_R": "EGT_R_K",
+    "coflow_map.alpha_T_L": "alpha_T_L_rad",
+    "coflow_map.alpha_T_R": "alpha_T_R_rad",
+    "coflow_map.beta_T": "beta_T_rad",
+    "coflow_map.ms_total_L": "ms_total_L",
+    "coflow_map.ms_total_R": "ms_total_R",
+    "nozzle.mdot_s_L": "mdot_s_L_kg_s",
+    "nozzle.mdot_s_R": "mdot_s_R_kg_s",
+    "bleed_penalty.thrust_factor_L": "thrust_factor_L",
+    "bleed_penalty.thrust_factor_R": "thrust_factor_R",
+    "bleed_penalty.fuel_factor_L": "fuel_factor_L",
+    "bleed_penalty.fuel_factor_R": "fuel_factor_R",
+    "bleed_penalty.supply_power": "supply_power_W",
+    "airframe.alpha": "alpha_rad",
+    "airframe.beta": "beta_rad",
+    "airframe.Mach": "Mach",
+    "airframe.qbar": "qbar_Pa",
+    "airframe.gamma": "gamma_rad",
+}
+
+
+class FMUPlant:
+    """Trim plant over a CoSimSystem in initialization mode."""
+
+    def __init__(self, system: CoSimSystem):
+        self.system = system
+        if system.mode == "instantiated":
+            system.initialize()
+        if system.mode != "initialization":
+            raise MasterError("the trim plant needs the system in initialization mode")
+        self._set_state = system.vr_setter(STATE_PARAMS)
+        self._set_controls = system.vr_setter(CONTROL_PARAMS)
+        keys = DERIVATIVES + LOADS + list(REPORTED)
+        self._get = system.vr_getter(keys)
+        self._limits = self._read_limits()
+        r_dead = system.get("coflow_map.r_dead")
+        self._dead = {"ms_pitch_L": r_dead, "ms_pitch_R": r_dead, "ms_yaw": r_dead}
+        self.evaluations = 0
+
+    def _read_limits(self) -> dict[str, tuple[float, float]]:
+        s = self.system
+        lim: dict[str, tuple[float, float]] = {}
+        t_lo, t_hi = self._var_range("engine.throttle_L", (0.0, 1.0))
+        for n in ("throttle_L", "throttle_R"):
+            lim[n] = (t_lo, t_hi)
+        r_max = s.get("coflow_map.r_max")
+        for n in ("ms_pitch_L", "ms_pitch_R", "ms_yaw"):
+            lim[n] = (-r_max, r_max)
+        a_lo, a_hi = self._var_range("airframe.alpha", (-math.pi / 2, math.pi / 2))
+        lim["alpha"] = (a_lo, a_hi)
+        b_lo, b_hi = self._var_range("airframe.beta", (-math.pi / 2, math.pi / 2))
+        lim["beta"] = (b_lo, b_hi)
+        return lim
+
+    def _var_range(self, key: str, default: tuple[float, float]) -> tuple[float, float]:
+        cname, vname = key.split(".", 1)
+        comp = self.system.components[self.system.index[cname]]
+        var = comp.vars[vname]
+        lo = float(var.min) if getattr(var, "min", None) is not None else default[0]
+        hi = float(var.max) if getattr(var, "max", None) is not None else default[1]
+        return lo, hi
+
+    def limits(self) -> dict[str, tuple[float, float]]:
+        return dict(self._limits)
+
+    def dead_zone(self, control: str) -> float:
+        return self._dead.get(control, 0.0)
+
+    def evaluate(self, x, controls) -> PlantResult:
+        self.evaluations += 1
+        try:
+            self._set_state(x)
+            self._set_controls([controls[n] for n in CONTROL_NAMES])
+            self.system.propagate()
+            vals = self._get()
+        except MasterError as exc:
+            raise PlantError(str(exc)) from None
+        xdot = vals[:12]
+        n_body = (vals[12], vals[13], vals[14])
+        outputs = dict(zip(REPORTED.values(), vals[15:], strict=True))
+        return PlantResult(xdot, n_body, outputs)
