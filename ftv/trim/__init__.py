@@ -1,0 +1,1 @@
+"""Trim of the composed system: kinematics, solver, the seed's phases."""
