@@ -1,0 +1,458 @@
+/*
+ * ftv FMI 2.0 shim: the FMU's binaries/linux64/<modelIdentifier>.so, in front of
+ * pythonfmu's binary (binaries/linux64/libpythonfmu-export.so of the same FMU).
+ *
+ * Why: pythonfmu 0.7.0 returns fmi2Discard when the Python do_step returns False and
+ * fmi2OK from every other call whatever the Python side reports; it forwards log messages
+ * only when debug logging is on. The ftv slave base class never lets an exception reach
+ * pythonfmu (that is fmi2Fatal and a dangling instance) but logs an error-status message
+ * instead. This shim
+ *   1. turns on pythonfmu's logging and returns, from every call, the worse of the status
+ *      pythonfmu returned and the worst status logged during the call, so an error that
+ *      the Python side logged comes back as fmi2Error;
+ *   2. forwards warnings and errors to the host's logger always, other messages when the
+ *      host enabled debug logging (and the category), with '%' escaped;
+ *   3. makes the Python runtime available when the host is not a Python process: if the
+ *      process has no Py_IsInitialized symbol, it dlopen()s libpython RTLD_GLOBAL from
+ *      $FTV_FMU_LIBPYTHON, else from the candidates in resources/ftv_libpython.txt
+ *      (written at build time), before loading pythonfmu's binary.
+ *
+ * Build (done by ftv.fmi.build): cc -shared -fPIC -O2 -fvisibility=hidden
+ *   -Wl,-Bsymbolic -I<fmpy/c-code> ftv_fmi2_shim.c -o <id>.so -ldl -lpthread
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+#if defined(__x86_64__) && defined(__GLIBC__)
+/* bind to the oldest glibc versions so the FMU loads on older distributions too */
+__asm__(".symver dlopen,dlopen@GLIBC_2.2.5");
+__asm__(".symver dlsym,dlsym@GLIBC_2.2.5");
+__asm__(".symver dladdr,dladdr@GLIBC_2.2.5");
+__asm__(".symver dlerror,dlerror@GLIBC_2.2.5");
+__asm__(".symver pthread_mutex_lock,pthread_mutex_lock@GLIBC_2.2.5");
+__asm__(".symver pthread_mutex_unlock,pthread_mutex_unlock@GLIBC_2.2.5");
+#endif
+
+#define REAL_LIB "libpythonfmu-export.so"
+
+/* ------------------------------------------------------------------ the real API */
+#define API(X)                          \
+    X(fmi2Instantiate)                  \
+    X(fmi2FreeInstance)                 \
+    X(fmi2SetDebugLogging)              \
+    X(fmi2SetupExperiment)              \
+    X(fmi2EnterInitializationMode)      \
+    X(fmi2ExitInitializationMode)       \
+    X(fmi2Terminate)                    \
+    X(fmi2Reset)                        \
+    X(fmi2GetReal)                      \
+    X(fmi2GetInteger)                   \
+    X(fmi2GetBoolean)                   \
+    X(fmi2GetString)                    \
+    X(fmi2SetReal)                      \
+    X(fmi2SetInteger)                   \
+    X(fmi2SetBoolean)                   \
+    X(fmi2SetString)                    \
+    X(fmi2GetFMUstate)                  \
+    X(fmi2SetFMUstate)                  \
+    X(fmi2FreeFMUstate)                 \
+    X(fmi2SerializedFMUstateSize)       \
+    X(fmi2SerializeFMUstate)            \
+    X(fmi2DeSerializeFMUstate)          \
+    X(fmi2GetDirectionalDerivative)     \
+    X(fmi2SetRealInputDerivatives)      \
+    X(fmi2GetRealOutputDerivatives)     \
+    X(fmi2DoStep)                       \
+    X(fmi2CancelStep)                   \
+    X(fmi2GetStatus)                    \
+    X(fmi2GetRealStatus)                \
+    X(fmi2GetIntegerStatus)             \
+    X(fmi2GetBooleanStatus)             \
+    X(fmi2GetStringStatus)
+
+#define DECLARE(name) name##TYPE *name;
+static struct { API(DECLARE) } R;
+static void *R_handle = NULL;
+static pthread_mutex_t R_lock = PTHREAD_MUTEX_INITIALIZER;
+
+typedef struct {
+    fmi2Component real;
+    fmi2CallbackFunctions host;  /* the host's callbacks (copied) */
+    fmi2CallbackFunctions inner; /* what pythonfmu gets: our logger, us as environment */
+    int host_logging;
+    size_t ncat;
+    char **cat;
+    fmi2Status worst; /* worst status logged during the current call */
+    char *name;
+} Shim;
+
+static void host_log(const fmi2CallbackFunctions *cb, const char *name, fmi2Status status,
+                     const char *category, const char *msg)
+{
+    if (cb == NULL || cb->logger == NULL) return;
+    /* the host's logger treats the message as a printf format: escape '%' */
+    size_t n = 0;
+    for (const char *p = msg; *p; p++) n += (*p == '%') ? 2 : 1;
+    char *esc = (char *)malloc(n + 1);
+    if (esc == NULL) return;
+    char *q = esc;
+    for (const char *p = msg; *p; p++) {
+        *q++ = *p;
+        if (*p == '%') *q++ = '%';
+    }
+    *q = '\0';
+    cb->logger(cb->componentEnvironment, name ? name : "", status, category, esc);
+    free(esc);
+}
+
+static const char *status_category(fmi2Status s)
+{
+    switch (s) {
+        case fmi2Warning: return "logStatusWarning";
+        case fmi2Discard: return "logStatusDiscard";
+        case fmi2Error: return "logStatusError";
+        case fmi2Fatal: return "logStatusFatal";
+        default: return "logAll";
+    }
+}
+
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String instanceName,
+                        fmi2Status status, fmi2String category, fmi2String message, ...)
+{
+    Shim *s = (Shim *)env;
+    if (s == NULL || message == NULL) return;
+    if (status > s->worst) s->worst = status;
+    const char *cat = (category && *category) ? category : status_category(status);
+    if (status < fmi2Warning) {
+        if (!s->host_logging) return;
+        if (s->ncat > 0) {
+            int found = 0;
+            for (size_t i = 0; i < s->ncat; i++)
+                if (strcmp(s->cat[i], cat) == 0 || strcmp(s->cat[i], "logAll") == 0) found = 1;
+            if (!found) return;
+        }
+    }
+    host_log(&s->host, instanceName ? instanceName : s->name, status, cat, message);
+}
+
+/* ------------------------------------------------------------------ loading */
+static void own_dir(char *buf, size_t size)
+{
+    Dl_info info;
+    buf[0] = '\0';
+    if (dladdr((void *)&own_dir, &info) && info.dli_fname) {
+        snprintf(buf, size, "%s", info.dli_fname);
+        char *slash = strrchr(buf, '/');
+        if (slash) *slash = '\0';
+        else snprintf(buf, size, ".");
+    }
+}
+
+static void resources_path(const char *uri, char *buf, size_t size)
+{
+    const char *p = uri ? uri : "";
+    if (strncmp(p, "file://", 7) == 0) {
+        p += 7;
+        if (strncmp(p, "localhost/", 10) == 0) p += 9;
+    } else if (strncmp(p, "file:", 5) == 0) {
+        p += 5;
+    }
+    size_t j = 0;
+    for (size_t i = 0; p[i] && j + 1 < size; i++) {
+        if (p[i] == '%' && p[i + 1] && p[i + 2]) {
+            char hex[3] = {p[i + 1], p[i + 2], 0};
+            buf[j++] = (char)strtol(hex, NULL, 16);
+            i += 2;
+        } else {
+            buf[j++] = p[i];
+        }
+    }
+    buf[j] = '\0';
+    while (j > 1 && buf[j - 1] == '/') buf[--j] = '\0';
+}
+
+static int python_present(void) { return dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL; }
+
+static int load_python(const char *resources, char *err, size_t errsize)
+{
+    if (python_present()) return 1;
+    const char *env = getenv("FTV_FMU_LIBPYTHON");
+    if (env && *env) {
+        if (dlopen(env, RTLD_NOW | RTLD_GLOBAL) && python_present()) return 1;
+        snprintf(err, errsize, "FTV_FMU_LIBPYTHON=%s cannot be loaded: %s", env, dlerror());
+        return 0;
+    }
+    char path[4096];
+    snprintf(path, sizeof path, "%s/ftv_libpython.txt", resources);
+    FILE *f = fopen(path, "r");
+    char tried[2048] = "";
+    if (f) {
+        char line[4096];
+        while (fgets(line, sizeof line, f)) {
+            line[strcspn(line, "\r\n")] = '\0';
+            if (!*line || line[0] == '#') continue;
+            if (dlopen(line, RTLD_NOW | RTLD_GLOBAL) && python_present()) {
+                fclose(f);
+                return 1;
+            }
+            size_t len = strlen(tried);
+            snprintf(tried + len, sizeof tried - len, "%s%s", len ? ", " : "", line);
+        }
+        fclose(f);
+    }
+    snprintf(err, errsize,
+             "no Python runtime in this process and none could be loaded (tried: %s). "
+             "Set FTV_FMU_LIBPYTHON=/path/to/libpython3.X.so (or LD_PRELOAD it), and "
+             "PYTHONPATH to a site-packages with numpy and scipy; see docs/FMU_HOSTS.md",
+             tried[0] ? tried : "nothing");
+    return 0;
+}
+
+static int load_real(const char *resources, char *err, size_t errsize)
+{
+    int ok = 1;
+    pthread_mutex_lock(&R_lock);
+    if (R_handle == NULL) {
+        if (!load_python(resources, err, errsize)) {
+            ok = 0;
+        } else {
+            char dir[4096], path[4200];
+            own_dir(dir, sizeof dir);
+            snprintf(path, sizeof path, "%s/%s", dir, REAL_LIB);
+            void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+            if (h == NULL) {
+                snprintf(err, errsize, "cannot load %s: %s", path, dlerror());
+                ok = 0;
+            } else {
+#define LOOKUP(name)                                                          \
+    if (ok && (R.name = (name##TYPE *)dlsym(h, #name)) == NULL) {            \
+        snprintf(err, errsize, "%s has no function %s", path, #name);         \
+        ok = 0;                                                              \
+    }
+                API(LOOKUP)
+                if (ok) R_handle = h; /* never unloaded: Python may hold its code */
+            }
+        }
+    }
+    pthread_mutex_unlock(&R_lock);
+    return ok;
+}
+
+/* ------------------------------------------------------------------ FMI functions */
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String guid,
+                              fmi2String resourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn)
+{
+    char resources[4096], err[4096];
+    resources_path(resourceLocation, resources, sizeof resources);
+    if (!load_real(resources, err, sizeof err)) {
+        host_log(functions, instanceName, fmi2Error, "logStatusError", err);
+        return NULL;
+    }
+    Shim *s = (Shim *)calloc(1, sizeof(Shim));
+    if (s == NULL) return NULL;
+    if (functions) s->host = *functions;
+    s->inner = s->host;
+    s->inner.logger = shim_logger;
+    s->inner.componentEnvironment = s;
+    s->host_logging = loggingOn ? 1 : 0;
+    s->name = strdup(instanceName ? instanceName : "");
+    s->worst = fmi2OK;
+    s->real = R.fmi2Instantiate(instanceName, fmuType, guid, resourceLocation, &s->inner,
+                                visible, fmi2True);
+    if (s->real == NULL) {
+        free(s->name);
+        free(s);
+        return NULL;
+    }
+    return (fmi2Component)s;
+}
+
+static void free_categories(Shim *s)
+{
+    for (size_t i = 0; i < s->ncat; i++) free(s->cat[i]);
+    free(s->cat);
+    s->cat = NULL;
+    s->ncat = 0;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    Shim *s = (Shim *)c;
+    if (s == NULL) return;
+    if (s->real) R.fmi2FreeInstance(s->real);
+    free_categories(s);
+    free(s->name);
+    free(s);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    Shim *s = (Shim *)c;
+    if (s == NULL) return fmi2Error;
+    s->host_logging = loggingOn ? 1 : 0;
+    free_categories(s);
+    if (nCategories > 0 && categories) {
+        s->cat = (char **)calloc(nCategories, sizeof(char *));
+        if (s->cat == NULL) return fmi2Error;
+        for (size_t i = 0; i < nCategories; i++)
+            s->cat[s->ncat++] = strdup(categories[i] ? categories[i] : "");
+    }
+    return fmi2OK;
+}
+
+#define FORWARD(fn, ...)                                              \
+    Shim *s = (Shim *)c;                                              \
+    if (s == NULL || s->real == NULL) return fmi2Error;               \
+    s->worst = fmi2OK;                                                \
+    fmi2Status st = R.fn(s->real, __VA_ARGS__);                       \
+    return st > s->worst ? st : s->worst;
+
+#define FORWARD0(fn)                                                  \
+    Shim *s = (Shim *)c;                                              \
+    if (s == NULL || s->real == NULL) return fmi2Error;               \
+    s->worst = fmi2OK;                                                \
+    fmi2Status st = R.fn(s->real);                                    \
+    return st > s->worst ? st : s->worst;
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
+                               fmi2Real tolerance, fmi2Real startTime,
+                               fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    FORWARD(fmi2SetupExperiment, toleranceDefined, tolerance, startTime, stopTimeDefined,
+            stopTime)
+}
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { FORWARD0(fmi2EnterInitializationMode) }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { FORWARD0(fmi2ExitInitializationMode) }
+fmi2Status fmi2Terminate(fmi2Component c) { FORWARD0(fmi2Terminate) }
+fmi2Status fmi2Reset(fmi2Component c) { FORWARD0(fmi2Reset) }
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[])
+{
+    FORWARD(fmi2GetReal, vr, nvr, value)
+}
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[])
+{
+    FORWARD(fmi2GetInteger, vr, nvr, value)
+}
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[])
+{
+    FORWARD(fmi2GetBoolean, vr, nvr, value)
+}
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[])
+{
+    FORWARD(fmi2GetString, vr, nvr, value)
+}
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[])
+{
+    FORWARD(fmi2SetReal, vr, nvr, value)
+}
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[])
+{
+    FORWARD(fmi2SetInteger, vr, nvr, value)
+}
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[])
+{
+    FORWARD(fmi2SetBoolean, vr, nvr, value)
+}
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[])
+{
+    FORWARD(fmi2SetString, vr, nvr, value)
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    FORWARD(fmi2GetFMUstate, state)
+}
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
+{
+    FORWARD(fmi2SetFMUstate, state)
+}
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    FORWARD(fmi2FreeFMUstate, state)
+}
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
+{
+    FORWARD(fmi2SerializedFMUstateSize, state, size)
+}
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
+                                 size_t size)
+{
+    FORWARD(fmi2SerializeFMUstate, state, bytes, size)
+}
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
+                                   fmi2FMUstate *state)
+{
+    FORWARD(fmi2DeSerializeFMUstate, bytes, size, state)
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown[],
+                                        size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[])
+{
+    FORWARD(fmi2GetDirectionalDerivative, vUnknown, nUnknown, vKnown, nKnown, dvKnown,
+            dvUnknown)
+}
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                       size_t nvr, const fmi2Integer order[],
+                                       const fmi2Real value[])
+{
+    FORWARD(fmi2SetRealInputDerivatives, vr, nvr, order, value)
+}
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[],
+                                        fmi2Real value[])
+{
+    FORWARD(fmi2GetRealOutputDerivatives, vr, nvr, order, value)
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    FORWARD(fmi2DoStep, currentCommunicationPoint, communicationStepSize,
+            noSetFMUStatePriorToCurrentPoint)
+}
+fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD0(fmi2CancelStep) }
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *value)
+{
+    FORWARD(fmi2GetStatus, k, value)
+}
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *value)
+{
+    FORWARD(fmi2GetRealStatus, k, value)
+}
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *value)
+{
+    FORWARD(fmi2GetIntegerStatus, k, value)
+}
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *value)
+{
+    FORWARD(fmi2GetBooleanStatus, k, value)
+}
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *value)
+{
+    FORWARD(fmi2GetStringStatus, k, value)
+}

@@ -1,0 +1,1038 @@
+"""Base class of the ftv FMUs: a component declares its connectors, the class does the FMI.
+
+A component FMU is a thin, declarative adapter over the physics core::
+
+    from ftv.fmi.slave import Experiment, FtvSlave, Var
+    from ftv.models.lag import LagCore            # the physics (plain Python)
+
+    class Lag(FtvSlave):
+        description = "First-order lag y' = (k u - y) / tau"
+        default_experiment = Experiment(start=0.0, stop=2.0, step=0.01)
+        variables = (
+            Var("u", "input", start=0.0, unit="m/s", description="input", range=(-100, 100)),
+            Var("k", "parameter", "tunable", start=1.0, unit="1", description="gain"),
+            Var("tau", "parameter", start=0.5, unit="s", description="time constant",
+                range=(1e-6, None)),
+            Var("y", "output", unit="m/s", description="lag state", depends_on=()),
+            Var("e", "output", unit="m/s", description="k u - y", depends_on=("u",)),
+        )
+
+        def initialize(self, t0):           # parameters are final: build the core/state
+            self.core = LagCore(self.tau, y0=0.0)
+
+        def outputs(self, t):               # outputs from state + inputs; no state change
+            self.y = self.core.y
+            self.e = self.k * self.u - self.core.y
+
+        def step(self, t, dt):              # advance the state over [t, t + dt]
+            self.core.advance(self.k * self.u, dt)
+
+Every variable is an attribute of the instance (``self.u``). Hooks, all optional:
+
+``setup()``
+    once per instance, at instantiation (start values are set): load data, build tables.
+``initialize(t0)``
+    when initialization ends (and, lazily, when an output is read during initialization
+    mode): set the internal state from the parameters (and inputs). Must be repeatable.
+``outputs(t)``
+    compute every output (and local) from state, inputs and parameters, without changing
+    the state. Called after each step, and again when an input that an output declares in
+    ``depends_on`` (direct feed-through) or a tunable parameter was set.
+``step(t, dt)``
+    advance the internal state from ``t`` to ``t + dt`` with the current inputs.
+``parameters_changed()``
+    a tunable parameter was set after initialization; called before the next step/outputs.
+
+What the class guarantees to the host (see docs/FMU_HOSTS.md):
+
+* No Python exception ever reaches pythonfmu's C wrapper (which would turn it into
+  fmi2Fatal and leave a dangling instance that crashes the host on the next call). Every
+  FMI entry point catches everything, logs a message naming the model, the instance, the
+  FMI function, the time and the exception, and reports failure. With the ftv C shim that
+  ``ftv.fmi.build`` puts in front of pythonfmu's binary, the call returns **fmi2Error**;
+  with pythonfmu's binary alone, a failed fmi2DoStep returns fmi2Discard (other calls
+  return fmi2OK) and the message is logged with status fmi2Error.
+* Before each step (and before outputs are recomputed) every Real input is checked for
+  NaN/inf and every input and tunable parameter with a declared ``range`` for its range:
+  a bad value fails the call (fmi2Error) with a message naming the input, its value and
+  the range; the state is left untouched, so the master may correct the input and retry.
+* An exception inside ``step``/``initialize``/``outputs`` leaves the instance failed:
+  fmi2DoStep keeps failing until the master restores a saved state (fmi2SetFMUstate) or
+  resets the instance, as FMI 2.0 prescribes after fmi2Error.
+* fmi2GetFMUstate/fmi2SetFMUstate save and restore ALL instance state: every attribute
+  that is not FMU infrastructure (variables, core objects, counters, the time, the
+  initialization phase), deep-copied, so a master can roll a step back any number of
+  times. List large constant attributes in ``state_exclude`` to keep them out of the copy.
+  States serialize with pickle (fmi2SerializeFMUstate).
+
+This module is vendored inside each FMU as ``<unique package>.fmi.slave``; it imports
+nothing from ftv except by relative import.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import pickle
+import sys
+import traceback
+from dataclasses import KW_ONLY, dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Slave
+from pythonfmu import __version__ as PYTHONFMU_VERSION
+from pythonfmu.enums import Fmi2Status
+
+from .units import BASE_UNITS, DEFAULT_DISPLAY_UNIT, DISPLAY_UNITS, UNITS, check_unit, fmt
+
+__all__ = [
+    "Experiment",
+    "FmuDeclarationError",
+    "FmuInputError",
+    "FmuState",
+    "FtvSlave",
+    "Var",
+    "probe_dependencies",
+]
+
+_CAUSALITIES = ("parameter", "calculatedParameter", "input", "output", "local")
+_TYPES = {
+    float: "Real",
+    int: "Integer",
+    bool: "Boolean",
+    str: "String",
+    "Real": "Real",
+    "Integer": "Integer",
+    "Boolean": "Boolean",
+    "String": "String",
+}
+_PY_TYPE = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+_DEFAULT_VALUE = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
+
+# how setting a variable affects the instance
+_SET_FIXED, _SET_TUNABLE, _SET_INPUT, _SET_INPUT_FT = 0, 1, 2, 3
+
+_PHASE_INSTANTIATED = "instantiated"
+_PHASE_INIT = "initialization mode"
+_PHASE_STEP = "step mode"
+_PHASE_TERMINATED = "terminated"
+
+_STATE_MAGIC = b"FTVSTATE1\n"
+_STATE_ERROR_MAGIC = b"FTVSTATE-ERROR\n"
+
+
+class FmuDeclarationError(ValueError):
+    """A component's variable table is malformed (raised when the class is defined)."""
+
+
+class FmuInputError(ValueError):
+    """An input or tunable parameter is NaN/inf or outside its declared range.
+
+    The call fails (fmi2Error) but the instance stays usable: nothing was changed.
+    """
+
+
+class FmuUsageError(RuntimeError):
+    """The host called a function the instance cannot honour now (the message says why)."""
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """The FMU's DefaultExperiment: start/stop time and communication step size, in s."""
+
+    start: float = 0.0
+    stop: float | None = None
+    step: float | None = None
+    tolerance: float | None = None
+
+
+@dataclass(frozen=True)
+class Var:
+    """One FMU variable (a connector or parameter), as the component's table lists it.
+
+    Args:
+        name: FMI variable name (also the instance attribute, unless ``attr`` is given).
+        causality: "input", "output", "parameter", "calculatedParameter" or "local".
+        variability: "fixed" (default for parameters) or "tunable" for a parameter a study
+            changes between runs/steps; "continuous" (Real) / "discrete" (others) otherwise.
+        start: start value; required for inputs and parameters.
+        unit: unit of a Real, from ``ftv.fmi.units.UNITS`` (SI, "1" if dimensionless);
+            required for every Real.
+        description: what the variable is; required.
+        type: float (Real, default), int (Integer), bool (Boolean) or str (String).
+        display_unit: unit a tool shows the value in (default: deg for rad, ...).
+        depends_on: outputs only, required: the inputs the output depends on directly
+            (direct feed-through, within the same communication point); () if it depends
+            on the state only.
+        initial_depends_on: outputs only: the inputs and parameters the output's value at
+            initialization depends on (ModelStructure/InitialUnknowns); None (default)
+            declares a dependency on all of them.
+        range: (min, max) of an input or parameter (None for an open side): a value
+            outside fails the step with a message naming value and range.
+        initial: FMI "initial" of an output/local ("calculated" by default).
+        attr: instance attribute holding the value (default: ``name``).
+    """
+
+    name: str
+    causality: str
+    variability: str | None = None
+    _: KW_ONLY
+    start: Any = None
+    unit: str | None = None
+    description: str = ""
+    type: Any = float
+    display_unit: str | None = None
+    depends_on: tuple[str, ...] | None = None
+    initial_depends_on: tuple[str, ...] | None = None
+    range: tuple[float | None, float | None] | None = None
+    initial: str | None = None
+    attr: str | None = None
+
+
+@dataclass(frozen=True)
+class _Spec:
+    """A declared variable, checked and completed (defaults applied)."""
+
+    vr: int
+    name: str
+    attr: str
+    causality: str
+    variability: str
+    type: str
+    start: Any
+    initial: str | None
+    unit: str | None
+    display_unit: str | None
+    description: str
+    depends_on: tuple[str, ...]
+    initial_depends_on: tuple[str, ...] | None
+    lo: float | None
+    hi: float | None
+
+    @property
+    def computed(self) -> bool:
+        return self.causality in ("output", "local", "calculatedParameter")
+
+    def range_text(self) -> str:
+        lo = "-inf" if self.lo is None else repr(self.lo)
+        hi = "+inf" if self.hi is None else repr(self.hi)
+        return f"[{lo}, {hi}]" + (f" {self.unit}" if self.unit else "")
+
+
+@dataclass
+class FmuState:
+    """An FMU state: a deep copy of every non-infrastructure attribute of an instance."""
+
+    model: str | None
+    snapshot: dict[str, Any] | None
+    error: str | None = None
+    blob: bytes | None = None  # serialized form, computed once (size and bytes must agree)
+
+
+# attributes that a variable may not use (they belong to the FMU machinery)
+_RESERVED_ATTRS = frozenset(
+    {
+        "vars",
+        "instance_name",
+        "resources",
+        "visible",
+        "log_queue",
+        "guid",
+        "author",
+        "license",
+        "version",
+        "copyright",
+        "modelName",
+        "description",
+        "default_experiment",
+        "time",
+        "core_dir",
+        "variables",
+        "model_name",
+        "state_exclude",
+        "log_categories",
+    }
+)
+
+
+def _compile_table(cls: type) -> tuple[_Spec, ...]:
+    """Check a component's ``variables`` and complete them; raise FmuDeclarationError."""
+    model = cls.__dict__.get("model_name") or cls.__name__
+    specs: list[_Spec] = []
+    names: set[str] = set()
+    attrs: set[str] = set()
+    reserved = set(_RESERVED_ATTRS) | {n for n in dir(FtvSlave) if not n.startswith("__")}
+
+    def fail(var: Var | None, msg: str) -> None:
+        where = f"variable {var.name!r} of " if var is not None else ""
+        raise FmuDeclarationError(f"{where}FMU class {cls.__qualname__} ({model}): {msg}")
+
+    for vr, v in enumerate(cls.variables):
+        if not isinstance(v, Var):
+            fail(None, f"variables[{vr}] is {v!r}, not a Var(...)")
+        if not isinstance(v.name, str) or not v.name.strip():
+            fail(v, "the name must be a non-empty string")
+        if v.name in names:
+            fail(v, "the name is declared twice")
+        names.add(v.name)
+        if v.causality not in _CAUSALITIES:
+            fail(v, f"causality {v.causality!r} is not one of {', '.join(_CAUSALITIES)}")
+        vtype = _TYPES.get(v.type)
+        if vtype is None:
+            fail(v, f"type {v.type!r} is not float, int, bool or str")
+        if not isinstance(v.description, str) or not v.description.strip():
+            fail(v, "it has no description; say what it is (with its meaning and frame)")
+
+        attr = v.attr or v.name
+        if not attr.isidentifier():
+            fail(v, f"{attr!r} is not a Python identifier; give attr='...'")
+        if attr in reserved or attr.startswith("_ftv") or hasattr(cls, attr):
+            fail(v, f"attribute {attr!r} is reserved by the FMU machinery; give attr='...'")
+        if attr in attrs:
+            fail(v, f"attribute {attr!r} is used by two variables")
+        attrs.add(attr)
+
+        # variability
+        variability = v.variability
+        if v.causality in ("parameter", "calculatedParameter"):
+            variability = variability or "fixed"
+            if variability not in ("fixed", "tunable"):
+                fail(v, f"a parameter is 'fixed' or 'tunable', not {variability!r}")
+        else:
+            variability = variability or ("continuous" if vtype == "Real" else "discrete")
+            if variability not in ("continuous", "discrete"):
+                fail(v, f"an {v.causality} is 'continuous' or 'discrete', not {variability!r}")
+            if variability == "continuous" and vtype != "Real":
+                fail(v, f"a {vtype} variable cannot be continuous; use 'discrete'")
+
+        # initial and start
+        start = v.start
+        initial = v.initial
+        if v.causality in ("input", "parameter"):
+            if initial not in (None, "exact"):
+                fail(v, f"an {v.causality} has initial 'exact', not {initial!r}")
+            initial = None if v.causality == "input" else "exact"
+            if start is None:
+                fail(v, f"an {v.causality} needs a start value")
+        else:
+            initial = initial or "calculated"
+            if initial not in ("calculated", "exact", "approx"):
+                fail(v, f"initial must be 'calculated', 'exact' or 'approx', not {initial!r}")
+            if v.causality == "calculatedParameter" and initial == "exact":
+                fail(v, "a calculatedParameter has initial 'calculated' or 'approx'")
+            if initial == "calculated" and start is not None:
+                fail(v, "initial='calculated' takes no start value (give initial='exact')")
+            if initial != "calculated" and start is None:
+                fail(v, f"initial={initial!r} needs a start value")
+        if start is not None:
+            try:
+                if vtype == "Boolean" and not isinstance(start, bool):
+                    raise TypeError("not a bool")
+                if vtype == "Integer" and (isinstance(start, bool) or int(start) != start):
+                    raise TypeError("not an integer")
+                start = _PY_TYPE[vtype](start)
+            except (TypeError, ValueError) as exc:
+                fail(v, f"start {v.start!r} is not a {vtype} ({exc})")
+            if vtype == "Real" and not math.isfinite(start):
+                fail(v, f"start {start!r} is not finite")
+
+        # unit
+        unit, display_unit = v.unit, v.display_unit
+        if vtype == "Real":
+            if unit is None:
+                fail(v, "a Real needs a unit (SI; '1' if dimensionless)")
+            display_unit = display_unit or DEFAULT_DISPLAY_UNIT.get(unit)
+            try:
+                check_unit(unit, display_unit, what=f"variable {v.name!r} of {model}")
+            except ValueError as exc:
+                raise FmuDeclarationError(str(exc)) from None
+        elif unit is not None or display_unit is not None:
+            fail(v, f"only a Real has a unit (this is a {vtype})")
+
+        # range
+        lo = hi = None
+        if v.range is not None:
+            if v.causality not in ("input", "parameter") or vtype not in ("Real", "Integer"):
+                fail(v, "a range is declared on a Real or Integer input or parameter")
+            try:
+                lo, hi = v.range
+                lo = None if lo is None else float(lo)
+                hi = None if hi is None else float(hi)
+            except (TypeError, ValueError):
+                fail(v, f"range {v.range!r} is not (min, max) with None for an open side")
+            if lo is not None and hi is not None and not lo <= hi:
+                fail(v, f"range {v.range!r} has min > max")
+            if (lo is not None and start < lo) or (hi is not None and start > hi):
+                fail(v, f"start {start!r} is outside the range {v.range!r}")
+
+        # dependencies (checked against the inputs below)
+        if v.causality == "output":
+            if v.depends_on is None:
+                fail(
+                    v,
+                    "an output declares depends_on=(...): the inputs it feeds through "
+                    "directly, or () if it depends on the state only",
+                )
+            depends_on = tuple(v.depends_on)
+            init_deps = None if v.initial_depends_on is None else tuple(v.initial_depends_on)
+        else:
+            if v.depends_on is not None or v.initial_depends_on is not None:
+                fail(v, "only an output declares depends_on / initial_depends_on")
+            depends_on, init_deps = (), None
+
+        specs.append(
+            _Spec(
+                vr=vr,
+                name=v.name,
+                attr=attr,
+                causality=v.causality,
+                variability=variability,
+                type=vtype,
+                start=start,
+                initial=initial,
+                unit=unit,
+                display_unit=display_unit,
+                description=v.description.strip(),
+                depends_on=depends_on,
+                initial_depends_on=init_deps,
+                lo=lo,
+                hi=hi,
+            )
+        )
+
+    by_name = {s.name: s for s in specs}
+    for s in specs:
+        for dep in s.depends_on:
+            if dep not in by_name or by_name[dep].causality != "input":
+                raise FmuDeclarationError(
+                    f"variable {s.name!r} of FMU class {cls.__qualname__} ({model}): "
+                    f"depends_on names {dep!r}, which is not an input of this FMU"
+                )
+        for dep in s.initial_depends_on or ():
+            if dep not in by_name or by_name[dep].causality not in ("input", "parameter"):
+                raise FmuDeclarationError(
+                    f"variable {s.name!r} of FMU class {cls.__qualname__} ({model}): "
+                    f"initial_depends_on names {dep!r}, which is not an input or parameter"
+                )
+    return tuple(specs)
+
+
+class FtvSlave(Fmi2Slave):
+    """Base of every ftv FMU class: declare ``variables`` and the hooks; see module doc."""
+
+    #: the FMU's variables (connectors and parameters), in value-reference order
+    variables: ClassVar[tuple[Var, ...]] = ()
+    #: FMU modelName and modelIdentifier (default: the class name); a C identifier
+    model_name: ClassVar[str | None] = None
+    #: FMU description (the modelDescription's description attribute)
+    description: ClassVar[str | None] = None
+    author: ClassVar[str | None] = None
+    version: ClassVar[str | None] = None
+    license: ClassVar[str | None] = None
+    copyright: ClassVar[str | None] = None
+    #: DefaultExperiment of the FMU
+    default_experiment: ClassVar[Experiment | None] = None
+    #: attributes kept out of the FMU state (large and constant after setup/initialize)
+    state_exclude: ClassVar[tuple[str, ...]] = ()
+
+    _ftv_table: ClassVar[tuple[_Spec, ...]] = ()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        name = cls.__dict__.get("model_name") or cls.__name__
+        if not name.isidentifier() or not name.isascii():
+            raise FmuDeclarationError(
+                f"FMU class {cls.__qualname__}: model name {name!r} must be a C identifier "
+                "(letters, digits, _), since it is the FMU's modelIdentifier"
+            )
+        cls._ftv_model_name = name
+        cls._ftv_table = _compile_table(cls) if cls.variables else ()
+        cls._ftv_index()
+
+    @classmethod
+    def _ftv_index(cls) -> None:
+        """Lookup tables of the variable table, per type, for the FMI get/set calls."""
+        table = cls._ftv_table
+        cls._ftv_by_vr = {s.vr: s for s in table}
+        cls._ftv_by_name = {s.name: s for s in table}
+        feedthrough = {d for s in table for d in s.depends_on}
+        get: dict[str, dict[int, str]] = {t: {} for t in _PY_TYPE}
+        put: dict[str, dict[int, tuple[str, int]]] = {t: {} for t in _PY_TYPE}
+        for s in table:
+            get[s.type][s.vr] = s.attr
+            if s.causality == "parameter":
+                kind = _SET_TUNABLE if s.variability == "tunable" else _SET_FIXED
+            elif s.causality == "input":
+                kind = _SET_INPUT_FT if s.name in feedthrough else _SET_INPUT
+            else:
+                continue
+            put[s.type][s.vr] = (s.attr, kind)
+        cls._ftv_get = get
+        cls._ftv_put = put
+        cls._ftv_computed = frozenset(s.vr for s in table if s.computed)
+        cls._ftv_real_inputs = tuple(
+            (s.attr, s.name, s.lo, s.hi, s)
+            for s in table
+            if s.causality == "input" and s.type == "Real"
+        )
+        cls._ftv_ranged_inputs = tuple(
+            (s.attr, s.lo, s.hi, s)
+            for s in table
+            if s.causality == "input" and s.type == "Integer" and (s.lo, s.hi) != (None, None)
+        )
+        cls._ftv_params = tuple(s for s in table if s.causality == "parameter")
+
+    # ------------------------------------------------------------------ life cycle
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        cls = type(self)
+        self.modelName = cls._ftv_model_name
+        self.description = cls.description
+        self.default_experiment = cls.default_experiment
+        for s in cls._ftv_table:
+            value = s.start if s.start is not None else _DEFAULT_VALUE[s.type]
+            setattr(self, s.attr, value)
+        self._ftv_infra = frozenset(self.__dict__) - {s.attr for s in cls._ftv_table}
+        self._ftv_infra |= {"_ftv_infra", *cls.state_exclude}
+        # state (saved by fmi2GetFMUstate, with every attribute the component adds)
+        self.time = 0.0
+        self._ftv_t0 = 0.0
+        self._ftv_stop: float | None = None
+        self._ftv_phase = _PHASE_INSTANTIATED
+        self._ftv_failed: str | None = None
+        self._ftv_stale = True
+        self._ftv_need_init = True
+        self._ftv_params_changed = False
+        try:
+            self.setup()
+        except BaseException as exc:
+            raise RuntimeError(
+                f"{self.modelName} instance {self.instance_name!r}: setup failed: {_describe(exc)}"
+            ) from exc
+
+    # hooks -------------------------------------------------------------------------
+    def setup(self) -> None:
+        """Once per instance at instantiation: load data, build constant objects."""
+
+    def initialize(self, t0: float) -> None:
+        """Set the internal state from the parameters (and inputs) at time ``t0``."""
+
+    def outputs(self, t: float) -> None:
+        """Compute the outputs (and locals) at ``t`` from state, inputs, parameters."""
+
+    def step(self, t: float, dt: float) -> None:
+        """Advance the internal state from ``t`` to ``t + dt``."""
+
+    def parameters_changed(self) -> None:
+        """A tunable parameter was set after initialization (called before next use)."""
+
+    # helpers for components ----------------------------------------------------------
+    @property
+    def core_dir(self) -> Path:
+        """Directory of the physics-core package this class runs from (data live there)."""
+        root = __package__.split(".")[0] if __package__ else __name__.split(".")[0]
+        return Path(sys.modules[root].__file__).resolve().parent
+
+    def log_info(self, msg: str) -> None:
+        """A debug-level log message (shown when the host enables debug logging)."""
+        self.log(self._ftv_prefix("") + msg, Fmi2Status.ok, "logAll")
+
+    def log_warning(self, msg: str) -> None:
+        """A warning (the call returns fmi2Warning through the ftv shim)."""
+        self.log(self._ftv_prefix("") + msg, Fmi2Status.warning, "logStatusWarning")
+
+    # ------------------------------------------------------------------ error reporting
+    def _ftv_prefix(self, where: str) -> str:
+        w = f", {where}" if where else ""
+        return f"{self.modelName} instance {self.instance_name!r}{w} at t={self.time!r} s: "
+
+    def _ftv_report(self, where: str, exc: BaseException | str) -> None:
+        """Log an error (never raises): model, instance, FMI function, time, exception."""
+        try:
+            detail = exc if isinstance(exc, str) else _describe(exc)
+            self.log(self._ftv_prefix(where) + detail, Fmi2Status.error, "logStatusError")
+            if isinstance(exc, BaseException) and not isinstance(
+                exc, FmuInputError | FmuUsageError
+            ):
+                tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+                self.log(self._ftv_prefix(where) + "traceback:\n" + tb, Fmi2Status.ok, "logAll")
+        except BaseException:  # pragma: no cover - logging must never raise
+            pass
+
+    # ------------------------------------------------------------------ FMI entry points
+    def setup_experiment(
+        self, start_time: float, stop_time: float | None = None, tolerance: float | None = None
+    ) -> None:
+        try:
+            self.time = float(start_time)
+            self._ftv_t0 = float(start_time)
+            self._ftv_stop = None if stop_time is None else float(stop_time)
+        except BaseException as exc:
+            self._ftv_report("fmi2SetupExperiment", exc)
+
+    def enter_initialization_mode(self) -> None:
+        try:
+            self._ftv_phase = _PHASE_INIT
+            self._ftv_need_init = True
+            self._ftv_stale = True
+        except BaseException as exc:
+            self._ftv_report("fmi2EnterInitializationMode", exc)
+
+    def exit_initialization_mode(self) -> None:
+        where = "fmi2ExitInitializationMode"
+        try:
+            if self._ftv_phase != _PHASE_INIT:
+                raise FmuUsageError(f"called in {self._ftv_phase}")
+            if self._ftv_need_init:
+                self._ftv_initialize()
+            self._ftv_check_inputs()
+            self.outputs(self.time)
+            self._ftv_stale = False
+            self._ftv_phase = _PHASE_STEP
+        except FmuUsageError as exc:
+            self._ftv_report(where, exc)
+        except BaseException as exc:
+            self._ftv_phase = _PHASE_STEP
+            self._ftv_failed = f"{where} failed: {_describe(exc)}"
+            self._ftv_report(where, exc)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        where = "fmi2DoStep"
+        try:
+            if self._ftv_failed:
+                raise FmuUsageError(
+                    f"the instance failed earlier ({self._ftv_failed}); restore a saved "
+                    "state (fmi2SetFMUstate) or reset the instance (fmi2Reset)"
+                )
+            if self._ftv_phase != _PHASE_STEP:
+                raise FmuUsageError(
+                    f"called in {self._ftv_phase}; call it after fmi2ExitInitializationMode"
+                )
+            if not step_size > 0.0 or not math.isfinite(step_size):
+                raise FmuUsageError(f"communication step size {step_size!r} s is not > 0")
+            if self._ftv_params_changed:
+                self._ftv_apply_parameters()
+            self._ftv_check_inputs()
+        except BaseException as exc:
+            if not isinstance(exc, FmuInputError | FmuUsageError):
+                self._ftv_failed = f"{where} at t={current_time!r} s failed: {_describe(exc)}"
+            self._ftv_report(where, exc)
+            return False
+        try:
+            self.time = float(current_time)
+            self.step(self.time, float(step_size))
+            self.time = float(current_time) + float(step_size)
+            self.outputs(self.time)
+            self._ftv_stale = False
+            return True
+        except BaseException as exc:
+            self._ftv_failed = f"{where} from t={current_time!r} s failed: {_describe(exc)}"
+            self._ftv_report(where, exc)
+            return False
+
+    def terminate(self) -> None:
+        self._ftv_phase = _PHASE_TERMINATED
+
+    # --------------------------------------------------------------- internal transitions
+    def _ftv_initialize(self) -> None:
+        """Check parameters and inputs, then run ``initialize`` (raises)."""
+        self._ftv_check_parameters(self._ftv_params)
+        self._ftv_check_inputs()
+        self.initialize(self.time)
+        self._ftv_need_init = False
+        self._ftv_params_changed = False
+        self._ftv_stale = True
+
+    def _ftv_apply_parameters(self) -> None:
+        self._ftv_check_parameters([s for s in self._ftv_params if s.variability == "tunable"])
+        self._ftv_params_changed = False
+        self.parameters_changed()
+
+    def _ftv_check_parameters(self, specs) -> None:
+        for s in specs:
+            v = getattr(self, s.attr)
+            if s.type == "Real" and not math.isfinite(v):
+                raise FmuInputError(
+                    f"parameter {s.name!r} is {v!r}; it must be a finite number in {s.unit}"
+                )
+            if (s.lo is not None and v < s.lo) or (s.hi is not None and v > s.hi):
+                raise FmuInputError(
+                    f"parameter {s.name!r} = {v!r}"
+                    + (f" {s.unit}" if s.unit else "")
+                    + f" is outside its range {s.range_text()}"
+                )
+
+    def _ftv_check_inputs(self) -> None:
+        isfinite = math.isfinite
+        for attr, name, lo, hi, s in self._ftv_real_inputs:
+            v = getattr(self, attr)
+            if not isfinite(v):
+                raise FmuInputError(
+                    f"input {name!r} is {v!r}; every input must be a finite number "
+                    f"(in {s.unit}); check the connection that feeds it"
+                )
+            if (lo is not None and v < lo) or (hi is not None and v > hi):
+                raise FmuInputError(
+                    f"input {name!r} = {v!r} {s.unit} is outside its range {s.range_text()}"
+                )
+        for attr, lo, hi, s in self._ftv_ranged_inputs:
+            v = getattr(self, attr)
+            if (lo is not None and v < lo) or (hi is not None and v > hi):
+                raise FmuInputError(
+                    f"input {s.name!r} = {v!r} is outside its range {s.range_text()}"
+                )
+
+    def _ftv_refresh(self) -> None:
+        """Bring the outputs up to date with the inputs/parameters set since (raises)."""
+        if self._ftv_phase == _PHASE_INIT:
+            if self._ftv_need_init:
+                self._ftv_initialize()
+        elif self._ftv_params_changed:
+            self._ftv_apply_parameters()
+        self._ftv_check_inputs()
+        self.outputs(self.time)
+        self._ftv_stale = False
+
+    # ------------------------------------------------------------------ get / set
+    def _ftv_bad_vr(self, vr: int, type_name: str, setting: bool) -> str:
+        s = self._ftv_by_vr.get(vr)
+        if s is None:
+            return f"there is no variable with valueReference {vr}"
+        if s.type != type_name:
+            return f"valueReference {vr} is {s.type} variable {s.name!r}, not a {type_name}"
+        if setting:
+            return f"variable {s.name!r} is an {s.causality}; it cannot be set"
+        return f"valueReference {vr} cannot be read"  # pragma: no cover
+
+    def _ftv_read(self, vrs, type_name: str, where: str, conv, bad):
+        getters = self._ftv_get[type_name]
+        fresh = True
+        if self._ftv_stale and self._ftv_phase in (_PHASE_INIT, _PHASE_STEP):
+            if not self._ftv_failed and not self._ftv_computed.isdisjoint(vrs):
+                try:
+                    self._ftv_refresh()
+                except BaseException as exc:
+                    fresh = False
+                    if not isinstance(exc, FmuInputError):
+                        self._ftv_failed = f"computing the outputs failed: {_describe(exc)}"
+                    self._ftv_report(where, exc)
+        out = []
+        for vr in vrs:
+            attr = getters.get(vr)
+            if attr is None:
+                self._ftv_report(where, self._ftv_bad_vr(vr, type_name, False))
+                out.append(bad)
+            elif not fresh and vr in self._ftv_computed:
+                out.append(bad)
+            else:
+                try:
+                    out.append(conv(getattr(self, attr)))
+                except BaseException as exc:
+                    s = self._ftv_by_vr[vr]
+                    self._ftv_report(
+                        where, f"{s.name!r} holds {getattr(self, attr)!r}: {_describe(exc)}"
+                    )
+                    out.append(bad)
+        return out
+
+    def _ftv_write(self, vrs, values, type_name: str, where: str, conv) -> None:
+        try:
+            setters = self._ftv_put[type_name]
+            phase = self._ftv_phase
+            for vr, value in zip(vrs, values, strict=True):
+                entry = setters.get(vr)
+                if entry is None:
+                    raise FmuUsageError(self._ftv_bad_vr(vr, type_name, True))
+                attr, kind = entry
+                if kind == _SET_FIXED and phase in (_PHASE_STEP, _PHASE_TERMINATED):
+                    name = self._ftv_by_vr[vr].name
+                    raise FmuUsageError(
+                        f"parameter {name!r} is fixed: set it before "
+                        f"fmi2ExitInitializationMode (the instance is in {phase})"
+                    )
+                setattr(self, attr, conv(value))
+                if phase != _PHASE_STEP:
+                    self._ftv_need_init = True
+                    self._ftv_stale = True
+                elif kind == _SET_INPUT_FT:
+                    self._ftv_stale = True
+                elif kind == _SET_TUNABLE:
+                    self._ftv_params_changed = True
+                    self._ftv_stale = True
+        except BaseException as exc:
+            self._ftv_report(where, exc)
+
+    def get_real(self, vrs):
+        return self._ftv_read(vrs, "Real", "fmi2GetReal", float, math.nan)
+
+    def get_integer(self, vrs):
+        return self._ftv_read(vrs, "Integer", "fmi2GetInteger", int, 0)
+
+    def get_boolean(self, vrs):
+        return self._ftv_read(vrs, "Boolean", "fmi2GetBoolean", bool, False)
+
+    def get_string(self, vrs):
+        return self._ftv_read(vrs, "String", "fmi2GetString", str, "")
+
+    def set_real(self, vrs, values):
+        self._ftv_write(vrs, values, "Real", "fmi2SetReal", float)
+
+    def set_integer(self, vrs, values):
+        self._ftv_write(vrs, values, "Integer", "fmi2SetInteger", int)
+
+    def set_boolean(self, vrs, values):
+        self._ftv_write(vrs, values, "Boolean", "fmi2SetBoolean", bool)
+
+    def set_string(self, vrs, values):
+        self._ftv_write(vrs, values, "String", "fmi2SetString", str)
+
+    # ------------------------------------------------------------------ FMU state
+    def _get_fmu_state(self) -> FmuState:
+        try:
+            infra = self._ftv_infra
+            snap = {k: v for k, v in self.__dict__.items() if k not in infra}
+            return FmuState(self.modelName, copy.deepcopy(snap, {id(self): self}))
+        except BaseException as exc:
+            self._ftv_report("fmi2GetFMUstate", exc)
+            return FmuState(self.modelName, None, f"saving the state failed: {_describe(exc)}")
+
+    def _set_fmu_state(self, state: FmuState) -> None:
+        try:
+            if not isinstance(state, FmuState):
+                raise FmuUsageError(f"{type(state).__name__} is not an FMU state of this FMU")
+            if state.error is not None or state.snapshot is None:
+                raise FmuUsageError(f"the FMU state is unusable: {state.error}")
+            if state.model != self.modelName:
+                raise FmuUsageError(f"the FMU state belongs to FMU {state.model!r}")
+            new = copy.deepcopy(state.snapshot, {id(self): self})
+            infra = self._ftv_infra
+            for k in [k for k in self.__dict__ if k not in infra and k not in new]:
+                del self.__dict__[k]
+            self.__dict__.update(new)
+        except BaseException as exc:
+            self._ftv_report("fmi2SetFMUstate", exc)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: FmuState) -> bytes:
+        try:
+            if state.blob is None:
+                if state.error is not None or state.snapshot is None:
+                    state.blob = _STATE_ERROR_MAGIC + str(state.error).encode()
+                else:
+                    payload = (state.model, state.snapshot)
+                    state.blob = _STATE_MAGIC + pickle.dumps(payload, pickle.HIGHEST_PROTOCOL)
+            return state.blob
+        except BaseException as exc:
+            return _STATE_ERROR_MAGIC + f"serializing failed: {_describe(exc)}".encode()
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> FmuState:
+        try:
+            data = bytes(data)
+            if data.startswith(_STATE_ERROR_MAGIC):
+                return FmuState(None, None, data[len(_STATE_ERROR_MAGIC) :].decode())
+            if not data.startswith(_STATE_MAGIC):
+                return FmuState(None, None, "the bytes are not a serialized ftv FMU state")
+            model, snapshot = pickle.loads(data[len(_STATE_MAGIC) :])
+            return FmuState(model, snapshot)
+        except BaseException as exc:
+            return FmuState(None, None, f"de-serializing failed: {_describe(exc)}")
+
+    # ------------------------------------------------------------------ model description
+    def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
+        """The modelDescription.xml tree (ftv.fmi.build post-processes it)."""
+        return model_description(type(self), model_options or {})
+
+
+def _describe(exc: BaseException) -> str:
+    """``Type: message (file:line in function)`` of an exception's innermost frame."""
+    text = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, FmuInputError | FmuUsageError):
+        return str(exc)
+    tb = traceback.extract_tb(exc.__traceback__) if exc.__traceback__ else None
+    if tb:
+        frame = tb[-1]
+        text += f" (at {Path(frame.filename).name}:{frame.lineno} in {frame.name})"
+    return text
+
+
+def model_description(cls: type[FtvSlave], model_options: dict[str, str]) -> Element:
+    """Build the FMI 2.0 modelDescription tree of an FtvSlave class."""
+    from pythonfmu.fmi2slave import FMI2_MODEL_OPTIONS
+
+    table = cls._ftv_table
+    name = cls._ftv_model_name
+    attrib = {
+        "fmiVersion": "2.0",
+        "modelName": name,
+        "guid": "{00000000-0000-0000-0000-000000000000}",
+        "generationTool": f"ftv.fmi (PythonFMU {PYTHONFMU_VERSION})",
+        "variableNamingConvention": "structured",
+    }
+    for key in ("description", "author", "version", "license", "copyright"):
+        value = getattr(cls, key, None)
+        if value:
+            attrib[key] = str(value)
+    root = Element("fmiModelDescription", attrib)
+
+    options = {o.name: str(model_options.get(o.name, o.value)).lower() for o in FMI2_MODEL_OPTIONS}
+    options.update(
+        needsExecutionTool="false",
+        canGetAndSetFMUstate="true",
+        canSerializeFMUstate="true",
+        modelIdentifier=name,
+        canNotUseMemoryManagementFunctions="true",
+    )
+    SubElement(root, "CoSimulation", options)
+
+    used = sorted({s.unit for s in table if s.unit is not None})
+    if used:
+        defs = SubElement(root, "UnitDefinitions")
+        for unit in used:
+            exps, factor, offset = UNITS[unit]
+            u = SubElement(defs, "Unit", {"name": unit})
+            base = {k: str(exps[k]) for k in BASE_UNITS if exps.get(k)}
+            if factor != 1.0:
+                base["factor"] = fmt(factor)
+            if offset != 0.0:
+                base["offset"] = fmt(offset)
+            SubElement(u, "BaseUnit", base)
+            for dname, (dfactor, doffset) in DISPLAY_UNITS.get(unit, {}).items():
+                d = {"name": dname, "factor": fmt(dfactor)}
+                if doffset != 0.0:
+                    d["offset"] = fmt(doffset)
+                SubElement(u, "DisplayUnit", d)
+
+    cats = SubElement(root, "LogCategories")
+    for cat, text in cls.log_categories.items():
+        SubElement(cats, "Category", {"name": cat, "description": text})
+
+    de = cls.default_experiment
+    if de is not None:
+        d = {"startTime": fmt(de.start)}
+        if de.stop is not None:
+            d["stopTime"] = fmt(de.stop)
+        if de.tolerance is not None:
+            d["tolerance"] = fmt(de.tolerance)
+        if de.step is not None:
+            d["stepSize"] = fmt(de.step)
+        SubElement(root, "DefaultExperiment", d)
+
+    mv = SubElement(root, "ModelVariables")
+    for s in table:
+        sv = {
+            "name": s.name,
+            "valueReference": str(s.vr),
+            "description": s.description,
+            "causality": s.causality,
+            "variability": s.variability,
+        }
+        if s.initial is not None:
+            sv["initial"] = s.initial
+        node = SubElement(mv, "ScalarVariable", sv)
+        t: dict[str, str] = {}
+        if s.type == "Real":
+            t["unit"] = s.unit
+            if s.display_unit:
+                t["displayUnit"] = s.display_unit
+        if s.lo is not None:
+            t["min"] = fmt(s.lo) if s.type == "Real" else str(int(s.lo))
+        if s.hi is not None:
+            t["max"] = fmt(s.hi) if s.type == "Real" else str(int(s.hi))
+        if s.start is not None:
+            if s.type == "Real":
+                t["start"] = fmt(s.start)
+            elif s.type == "Boolean":
+                t["start"] = "true" if s.start else "false"
+            else:
+                t["start"] = str(s.start)
+        SubElement(node, s.type, t)
+
+    structure = SubElement(root, "ModelStructure")
+    index = {s.name: s.vr + 1 for s in table}
+    outputs = [s for s in table if s.causality == "output"]
+    if outputs:
+        node = SubElement(structure, "Outputs")
+        for s in outputs:
+            deps = " ".join(str(i) for i in sorted(index[d] for d in s.depends_on))
+            SubElement(node, "Unknown", {"index": str(index[s.name]), "dependencies": deps})
+    initial = [
+        s
+        for s in table
+        if (s.causality == "output" and s.initial in ("calculated", "approx"))
+        or s.causality == "calculatedParameter"
+    ]
+    if initial:
+        node = SubElement(structure, "InitialUnknowns")
+        for s in initial:
+            u = {"index": str(index[s.name])}
+            if s.initial_depends_on is not None:
+                deps = set(s.initial_depends_on) | set(s.depends_on)
+                u["dependencies"] = " ".join(str(i) for i in sorted(index[d] for d in deps))
+            SubElement(node, "Unknown", u)
+    return root
+
+
+def probe_dependencies(cls: type[FtvSlave], resources: str | None = None) -> list[str]:
+    """Problems with ``cls``'s declared direct feed-through, found by perturbing inputs.
+
+    Instantiates the class outside any FMU, initializes it with the start values, then
+    perturbs each input in turn and recomputes the outputs without stepping: an output
+    that changes must list that input in ``depends_on``. Returns the problems (empty if
+    none); an input that does not move a declared output is not a problem (a dead zone
+    may hide it at the start values).
+    """
+    problems: list[str] = []
+    model = cls._ftv_model_name
+    inst = cls(instance_name="dependency-probe", resources=resources or ".")
+    inst.setup_experiment(0.0 if cls.default_experiment is None else cls.default_experiment.start)
+    inst.enter_initialization_mode()
+    inst.exit_initialization_mode()
+    errors = [m.msg for m in inst.log_queue if m.status >= Fmi2Status.error]
+    if errors or inst._ftv_failed:
+        return [f"{model}: initialization with the start values fails: {'; '.join(errors)}"]
+    outs = [s for s in cls._ftv_table if s.causality == "output"]
+
+    def values() -> list[Any]:
+        return [getattr(inst, s.attr) for s in outs]
+
+    try:
+        inst.outputs(inst.time)
+        base = values()
+    except BaseException as exc:
+        return [f"{model}: outputs() fails at the start values: {_describe(exc)}"]
+    saved = inst._get_fmu_state()
+    for s in cls._ftv_table:
+        if s.causality != "input" or s.type == "String":
+            continue
+        v = getattr(inst, s.attr)
+        if s.type == "Boolean":
+            new = not v
+        else:
+            delta = 1e-3 * max(1.0, abs(float(v))) if s.type == "Real" else 1
+            new = v + delta
+            if s.hi is not None and new > s.hi:
+                new = v - delta
+            if s.lo is not None and new < s.lo:
+                continue
+        setattr(inst, s.attr, new)
+        try:
+            inst.outputs(inst.time)
+            moved = values()
+        except BaseException as exc:
+            problems.append(
+                f"{model}: outputs() fails with input {s.name!r} = {new!r}: {_describe(exc)}"
+            )
+            inst._set_fmu_state(saved)
+            continue
+        for o, a, b in zip(outs, base, moved, strict=True):
+            same = a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b))
+            if not same and s.name not in o.depends_on:
+                problems.append(
+                    f"{model}: output {o.name!r} changes when input {s.name!r} changes "
+                    f"(without a step) but does not declare it in depends_on"
+                )
+        inst._set_fmu_state(saved)
+    return problems
