@@ -1,1 +1,21 @@
-"""aero of the ftv physics core."""
+"""Aerodynamics of the ftv physics core: DATCOM-style derivatives by speed regime.
+
+- :mod:`.datcom`: estimation from the geometry of ``aero.toml`` (:func:`derive` ->
+  :class:`AeroData`, seed Table 3 derivatives as alpha polynomials per regime);
+- :mod:`.model`: :class:`AeroModel`, the fast evaluator the airframe calls
+  (``coefficients(alpha, beta, mach, V, p, q, r, alpha_dot, beta_dot, delta)``).
+"""
+
+from .datcom import POLY_NAMES, REGIMES, TABLE3_NAMES, AeroData, derive, helmbold_cla
+from .model import AeroEnvelopeError, AeroModel
+
+__all__ = [
+    "POLY_NAMES",
+    "REGIMES",
+    "TABLE3_NAMES",
+    "AeroData",
+    "AeroEnvelopeError",
+    "AeroModel",
+    "derive",
+    "helmbold_cla",
+]

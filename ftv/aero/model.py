@@ -1,0 +1,214 @@
+"""The CTAT aerodynamic model: seed Table 3 derivatives by speed regime, evaluated fast.
+
+``AeroModel.coefficients(alpha, beta, mach, V, p, q, r, alpha_dot, beta_dot, delta)``
+returns ``[CL, CD, CY, Cl, Cm, Cn]``: wind-axis force coefficients (lift, drag, side
+force) and stability/wind-axis moment coefficients about the C.G., the coefficients of
+seed eqs. (2)-(4) which the airframe rotates to body axes with C_B^W (seed eq. 3).
+
+In each regime k (Ma < 0.185, 0.185 <= Ma <= 0.3, 0.3 < Ma <= 0.7, seed Sec. II), with
+every derivative a polynomial in alpha (:mod:`ftv.aero.datcom`)::
+
+    CL = CL(a) + CLu(a) mu + CLq(a) q^ + CLad(a) ad^ + CLd delta
+    CD = CD(a) + CDu(a) mu + CDq(a) q^ + CDad(a) ad^ + CDd delta
+    Cm = Cm(a) + Cmu(a) mu + Cmq(a) q^ + Cmad(a) ad^ + Cmd delta
+    CY = CY0 + CYb(a) beta + CYp(a) p^ + CYr(a) r^ + CYbd bd^ + CYd delta   (Cl, Cn alike)
+
+    p^ = p b/2V, q^ = q cbar/2V, r^ = r b/2V, ad^ = alpha_dot cbar/2V, bd^ = beta_dot b/2V
+    mu = (Ma^2 - Ma_k^2) / (2 Ma_k^2)   (speed term about the regime's Mach Ma_k)
+
+so the result is affine in (p, q, r, alpha_dot, beta_dot) at fixed (alpha, beta, mach, V);
+the airframe solves the alpha_dot, beta_dot dependence exactly on that property. Below
+V = 1e-3 m/s the rate terms are zero (no division by V).
+
+Regime continuity: within ``blend_half_width`` (aero.toml, default 0.02) of a regime
+boundary the two derivative sets are blended linearly in Mach, so every coefficient is a
+continuous function of Mach: there is no jump at Ma = 0.185 or 0.3. Stated tolerance:
+the coefficients on the two sides of a boundary, Ma_b -+ 1e-7, differ by less than 1e-6
+(tested); in general by at most max|C_k - C_k+1| dMa / (2 blend_half_width).
+
+Envelope: alpha outside [alpha_min, alpha_max], |beta| > beta_max, Ma > mach_max,
+negative Ma or V, or any non-finite input raises :class:`AeroEnvelopeError` naming the
+value, the limit and the fix; nothing is extrapolated or clamped.
+
+Cost: one call is about 5-10 us (a 54x7 matrix-vector product and a 6x9 one).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .datcom import POLY_DEGREE, AeroData, derive
+
+#: below this airspeed (m/s) the rate terms are set to zero
+V_RATE_MIN = 1e-3
+
+#: the rows of the output of AeroModel.coefficients
+OUTPUTS = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
+_NCOL = 9
+#: (row, column, polynomial name). Columns: 0 static, 1 speed (Ma^2 after folding, see
+#: AeroModel.__init__), 2 beta, 3 p^, 4 q^, 5 r^, 6 alpha_dot^, 7 beta_dot^, 8 delta
+_LAYOUT = (
+    (0, 0, "CL"), (0, 1, "CLu"), (0, 4, "CLq"), (0, 6, "CLad"), (0, 8, "CLd"),
+    (1, 0, "CD"), (1, 1, "CDu"), (1, 4, "CDq"), (1, 6, "CDad"), (1, 8, "CDd"),
+    (2, 0, "CY0"), (2, 2, "CYb"), (2, 3, "CYp"), (2, 5, "CYr"), (2, 7, "CYbd"), (2, 8, "CYd"),
+    (3, 0, "Cl0"), (3, 2, "Clb"), (3, 3, "Clp"), (3, 5, "Clr"), (3, 7, "Clbd"), (3, 8, "Cld"),
+    (4, 0, "Cm"), (4, 1, "Cmu"), (4, 4, "Cmq"), (4, 6, "Cmad"), (4, 8, "Cmd"),
+    (5, 0, "Cn0"), (5, 2, "Cnb"), (5, 3, "Cnp"), (5, 5, "Cnr"), (5, 7, "Cnbd"), (5, 8, "Cnd"),
+)  # fmt: skip
+
+
+class AeroEnvelopeError(ValueError):
+    """An input is outside the aerodynamic data envelope of aero.toml (or not finite)."""
+
+
+class AeroModel:
+    """Fast evaluator of an :class:`~ftv.aero.datcom.AeroData` set (see module doc)."""
+
+    def __init__(self, data: AeroData):
+        self.data = data
+        self.S, self.b, self.cbar = data.S, data.b, data.cbar
+        self.alpha_min, self.alpha_max = data.alpha_range
+        self.beta_max = data.beta_max
+        self.mach_max = data.mach_max
+        self.mach_1, self.mach_2 = data.mach_bounds
+        self.blend = data.blend_half_width
+        self.mach_rep = data.mach_rep
+        # Fold the speed term into the matrices, so that all regimes share one input
+        # vector x = (1, Ma^2, beta, p^, q^, r^, ad^, bd^, delta): with
+        # mu_k = Ma^2 / (2 Ma_k^2) - 1/2, U mu_k = U/(2 Ma_k^2) Ma^2 - U/2.
+        mats = np.zeros((3, 6, _NCOL, POLY_DEGREE + 1))
+        for row, col, name in _LAYOUT:
+            mats[:, row, col, :] = data.coeffs[name]
+        for k, m_k in enumerate(data.mach_rep):
+            U = mats[k, :, 1, :].copy()
+            mats[k, :, 0, :] -= 0.5 * U
+            mats[k, :, 1, :] = U * (0.5 / (m_k * m_k))
+        flat = mats.reshape(3, 6 * _NCOL, POLY_DEGREE + 1)
+        self._mats = tuple(np.ascontiguousarray(flat[k]) for k in range(3))
+        #: differences to the next regime, for the blend zones
+        self._diffs = tuple(np.ascontiguousarray(flat[k + 1] - flat[k]) for k in range(2))
+
+    @classmethod
+    def from_vehicle(cls, vehicle=None) -> AeroModel:
+        """DATCOM estimate of ``vehicle`` (default: the CTAT data in ftv/data/ctat)."""
+        if vehicle is None:
+            from ..vehicle import load_vehicle
+
+            vehicle = load_vehicle()
+        return cls(derive(vehicle))
+
+    # ------------------------------------------------------------------ checks
+    def _fail(self, alpha, beta, mach, V, p, q, r, alpha_dot, beta_dot, delta):
+        """Raise the AeroEnvelopeError for the first bad input (slow path only)."""
+        inputs = {
+            "alpha": alpha,
+            "beta": beta,
+            "mach": mach,
+            "V": V,
+            "p": p,
+            "q": q,
+            "r": r,
+            "alpha_dot": alpha_dot,
+            "beta_dot": beta_dot,
+            "delta": delta,
+        }
+        for name, val in inputs.items():
+            if not math.isfinite(val):
+                raise AeroEnvelopeError(
+                    f"{name} = {val!r} is not a finite number; the aerodynamic model needs "
+                    f"finite inputs (rad, rad/s, m/s): check the state or signal that produced it"
+                )
+        lo, hi = math.degrees(self.alpha_min), math.degrees(self.alpha_max)
+        if not (self.alpha_min <= alpha <= self.alpha_max):
+            raise AeroEnvelopeError(
+                f"alpha = {math.degrees(alpha):.4g} deg is outside the aerodynamic data "
+                f"envelope [{lo:g}, {hi:g}] deg of aero.toml (aero.envelope.alpha_min/"
+                f"alpha_max); the DATCOM polynomials are not extrapolated: keep the trim or "
+                f"flight inside the envelope, or widen it only with data valid there"
+            )
+        if not abs(beta) <= self.beta_max:
+            raise AeroEnvelopeError(
+                f"beta = {math.degrees(beta):.4g} deg is outside the aerodynamic data "
+                f"envelope |beta| <= {math.degrees(self.beta_max):g} deg of aero.toml "
+                f"(aero.envelope.beta_max; the derivatives are linear in beta): reduce the "
+                f"sideslip or widen the envelope only with data valid there"
+            )
+        if mach < 0.0:
+            raise AeroEnvelopeError(
+                f"mach = {mach:.4g} is negative; Mach is V/a >= 0: check the air-data input"
+            )
+        if mach > self.mach_max:
+            raise AeroEnvelopeError(
+                f"mach = {mach:.4g} exceeds the aerodynamic data envelope Ma <= "
+                f"{self.mach_max:g} of aero.toml (aero.envelope.mach_max; seed: no derivatives "
+                f"beyond Ma = 0.7): fly slower or supply data for higher Mach numbers"
+            )
+        if V < 0.0:
+            raise AeroEnvelopeError(
+                f"V = {V:.4g} m/s is negative; airspeed is a magnitude: check the input"
+            )
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    # ------------------------------------------------------------------ evaluation
+    def _regime(self, mach: float) -> tuple[int, float]:
+        """(k, t): regime k, and the weight t of regime k+1 (0 outside blend zones)."""
+        h = self.blend
+        if mach < self.mach_1 - h:
+            return 0, 0.0
+        if mach <= self.mach_1 + h:
+            return 0, (mach - self.mach_1 + h) / (2.0 * h)
+        if mach < self.mach_2 - h:
+            return 1, 0.0
+        if mach <= self.mach_2 + h:
+            return 1, (mach - self.mach_2 + h) / (2.0 * h)
+        return 2, 0.0
+
+    def coefficients(
+        self,
+        alpha: float,
+        beta: float,
+        mach: float,
+        V: float,
+        p: float,
+        q: float,
+        r: float,
+        alpha_dot: float,
+        beta_dot: float,
+        delta: float = 0.0,
+    ) -> np.ndarray:
+        """[CL, CD, CY, Cl, Cm, Cn] (see module doc). alpha, beta, delta in rad; p, q, r,
+        alpha_dot, beta_dot in rad/s; V in m/s; mach = V/a. Shape (6,), float64."""
+        if not (
+            self.alpha_min <= alpha <= self.alpha_max
+            and -self.beta_max <= beta <= self.beta_max
+            and 0.0 <= mach <= self.mach_max
+            and V >= 0.0
+            and math.isfinite(p + q + r + alpha_dot + beta_dot + delta + V)
+        ):
+            self._fail(alpha, beta, mach, V, p, q, r, alpha_dot, beta_dot, delta)
+        if V > V_RATE_MIN:
+            kb = 0.5 * self.b / V
+            kc = 0.5 * self.cbar / V
+            ph, qh, rh, adh, bdh = p * kb, q * kc, r * kb, alpha_dot * kc, beta_dot * kb
+        else:
+            ph = qh = rh = adh = bdh = 0.0
+        a2 = alpha * alpha
+        a3 = a2 * alpha
+        pw = np.array((1.0, alpha, a2, a3, a2 * a2, a2 * a3, a3 * a3))
+        k, t = self._regime(mach)
+        g = self._mats[k] @ pw
+        if t > 0.0:
+            g += t * (self._diffs[k] @ pw)
+        x = np.array((1.0, mach * mach, beta, ph, qh, rh, adh, bdh, delta))
+        return g.reshape(6, _NCOL) @ x
+
+    # ------------------------------------------------------------------ report
+    def table(self) -> dict:
+        """name -> regime -> alpha-polynomial coefficients (see AeroData.table)."""
+        return self.data.table()
+
+    def table3(self, alpha: float = 0.0) -> dict:
+        """Seed Table 3 derivatives at alpha (rad) per regime (see AeroData.table3)."""
+        return self.data.table3(alpha)
