@@ -1,0 +1,224 @@
+"""Pack and unpack SSP archives (.ssp, SSP 1.0 section 3: a ZIP file).
+
+:func:`pack_ssp` writes a reproducible archive: the root .ssd files (SystemStructure.ssd
+first, then the variants), then ``resources/`` (FMUs, .ssv) and, if present,
+``documentation/`` and ``extra/``; entries sorted, every timestamp 1980-01-01 00:00,
+mode 0644, deflate (stored for the already-compressed FMUs), no encryption, no ZIP64 --
+as SSP 1.0 requires (method 0 or 8, "version needed to extract" at most 2.0).
+
+:func:`extract_ssp` is safe on untrusted archives: it checks every entry before writing
+anything and refuses entries that would land outside ``dest`` (``..``, absolute or drive
+paths, backslashes), symbolic links, encrypted entries, duplicate names, more than
+:data:`MAX_FILES` entries or more than :data:`MAX_BYTES` unpacked (counted while
+writing too, not only from the headers, which can lie; what was written is then removed).
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import zipfile
+from pathlib import Path, PurePosixPath
+
+#: refuse archives with more entries than this
+MAX_FILES = 10_000
+#: refuse archives that unpack to more bytes than this (2 GiB)
+MAX_BYTES = 2 * 1024**3
+#: entry prefixes SSP 1.0 allows besides the root .ssd files
+PREFIXES = ("resources/", "documentation/", "extra/")
+_EPOCH = (1980, 1, 1, 0, 0, 0)
+_CHUNK = 1 << 20
+
+
+class SSPArchiveError(ValueError):
+    """An SSP archive cannot be packed or is unsafe or invalid to unpack."""
+
+
+def _members(ssp_dir: Path, fmu_dir: Path | None) -> list[tuple[str, Path]]:
+    ssds = sorted(p for p in ssp_dir.glob("*.ssd") if p.is_file())
+    if not any(p.name == "SystemStructure.ssd" for p in ssds):
+        raise SSPArchiveError(
+            f"{ssp_dir} has no SystemStructure.ssd; write it first "
+            f"(ftv.ssp.write_ssp_directory or `python build_fmus.py`)"
+        )
+    ssds.sort(key=lambda p: (p.name != "SystemStructure.ssd", p.name))
+    out = [(p.name, p) for p in ssds]
+    names = {n for n, _ in out}
+    for prefix in PREFIXES:
+        top = ssp_dir / prefix.rstrip("/")
+        if not top.is_dir():
+            continue
+        for p in sorted(top.rglob("*")):
+            if p.is_symlink():
+                raise SSPArchiveError(f"{p} is a symbolic link; an SSP holds regular files only")
+            if p.is_file() and "__pycache__" not in p.parts:
+                name = p.relative_to(ssp_dir).as_posix()
+                out.append((name, p))
+                names.add(name)
+    # FMUs that the .ssd files reference but the directory lacks come from fmu_dir
+    if fmu_dir is not None:
+        from .validate import NS, _parse
+
+        for _, ssd in out[: len(ssds)]:
+            for comp in _parse(ssd).getroot().iterfind(".//ssd:Component", NS):
+                src = comp.get("source", "")
+                if src.startswith("resources/") and src not in names:
+                    candidate = Path(fmu_dir) / PurePosixPath(src).name
+                    if not candidate.is_file():
+                        raise SSPArchiveError(
+                            f"{ssd.name} references {src}, which is neither in {ssp_dir} nor "
+                            f"in {fmu_dir}; run `python build_fmus.py`"
+                        )
+                    out.append((src, candidate))
+                    names.add(src)
+    head, rest = out[: len(ssds)], sorted(out[len(ssds) :])
+    return head + rest
+
+
+def pack_ssp(ssp_dir: str | Path, out_file: str | Path, fmu_dir: str | Path | None = None) -> Path:
+    """Zip the SSP directory ``ssp_dir`` into ``out_file`` (reproducibly); return its path.
+
+    Packs the root ``*.ssd`` files and everything under ``resources/`` (and
+    ``documentation/``, ``extra/``); other files in ``ssp_dir`` are not part of an SSP
+    and are left out. FMUs an .ssd references as ``resources/<X>.fmu`` that are not in
+    ``ssp_dir/resources`` are taken from ``fmu_dir``.
+    """
+    ssp_dir, out_file = Path(ssp_dir), Path(out_file)
+    members = _members(ssp_dir, Path(fmu_dir) if fmu_dir is not None else None)
+    out_file.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_file.with_name(out_file.name + ".part")
+    with zipfile.ZipFile(tmp, "w", allowZip64=False) as zf:
+        for name, path in members:
+            info = zipfile.ZipInfo(name, date_time=_EPOCH)
+            info.external_attr = (stat.S_IFREG | 0o644) << 16
+            info.create_system = 3  # unix, so that the mode above is read as such
+            if name.endswith((".fmu", ".ssp", ".zip")):
+                info.compress_type = zipfile.ZIP_STORED
+            else:
+                info.compress_type = zipfile.ZIP_DEFLATED
+            with path.open("rb") as src, zf.open(info, "w") as dst:
+                while chunk := src.read(_CHUNK):
+                    dst.write(chunk)
+    os.replace(tmp, out_file)
+    return out_file
+
+
+def _check_name(name: str) -> PurePosixPath:
+    if not name or "\x00" in name:
+        raise SSPArchiveError(f"entry {name!r}: empty name or NUL byte")
+    if "\\" in name:
+        raise SSPArchiveError(f"entry {name!r}: backslash in the name (a Windows path escape)")
+    p = PurePosixPath(name)
+    if p.is_absolute() or name.startswith("/") or (len(name) > 1 and name[1] == ":"):
+        raise SSPArchiveError(f"entry {name!r}: absolute path, would be written outside dest")
+    if any(part == ".." for part in p.parts):
+        raise SSPArchiveError(f"entry {name!r}: '..' in the path, would be written outside dest")
+    return p
+
+
+def extract_ssp(
+    path: str | Path,
+    dest: str | Path,
+    *,
+    max_files: int = MAX_FILES,
+    max_bytes: int = MAX_BYTES,
+    require_ssd: bool | None = None,
+) -> Path:
+    """Unpack the SSP archive ``path`` into ``dest`` safely (see the module docstring).
+
+    Any ZIP can be unpacked so (an FMU too); ``require_ssd`` (default: if ``path`` ends
+    in ``.ssp``) also refuses an archive without SystemStructure.ssd at its root. Every
+    entry is checked before anything is written; on a refused archive nothing is
+    written. Raises :class:`SSPArchiveError`. Returns ``dest``.
+    """
+    path, dest = Path(path), Path(dest)
+    try:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise SSPArchiveError(f"{path}: not a readable ZIP archive ({exc})") from None
+    with zf:
+        infos = zf.infolist()
+        if len(infos) > max_files:
+            raise SSPArchiveError(
+                f"{path}: {len(infos)} entries, more than the limit of {max_files}; "
+                f"refusing to unpack"
+            )
+        total = sum(i.file_size for i in infos)
+        if total > max_bytes:
+            raise SSPArchiveError(
+                f"{path}: unpacks to {total} bytes, more than the limit of {max_bytes}; "
+                f"refusing to unpack"
+            )
+        seen: set[str] = set()
+        plan = []
+        for info in infos:
+            rel = _check_name(info.filename)
+            mode = info.external_attr >> 16
+            if stat.S_ISLNK(mode):
+                raise SSPArchiveError(f"{path}: entry {info.filename!r} is a symbolic link")
+            if info.flag_bits & 0x1:
+                raise SSPArchiveError(f"{path}: entry {info.filename!r} is encrypted")
+            key = rel.as_posix().rstrip("/")
+            if key in seen:
+                raise SSPArchiveError(f"{path}: entry {info.filename!r} appears twice")
+            seen.add(key)
+            plan.append((info, rel))
+        if require_ssd is None:
+            require_ssd = path.suffix.lower() == ".ssp"
+        if require_ssd and "SystemStructure.ssd" not in seen:
+            raise SSPArchiveError(f"{path}: no SystemStructure.ssd at the root; not an SSP")
+
+        dest.mkdir(parents=True, exist_ok=True)
+        root = dest.resolve()
+        created: list[Path] = []
+        try:
+            written = 0
+            for info, rel in plan:
+                if info.is_dir():
+                    _safe_mkdir(root, rel.parts, created)
+                    continue
+                parent = _safe_mkdir(root, rel.parts[:-1], created)
+                target = parent / rel.parts[-1]
+                flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0)
+                try:
+                    fd = os.open(target, flags, 0o644)
+                except OSError as exc:
+                    raise SSPArchiveError(f"{path}: cannot write {target}: {exc}") from None
+                created.append(target)
+                with os.fdopen(fd, "wb") as out, zf.open(info) as src:
+                    while chunk := src.read(_CHUNK):
+                        written += len(chunk)
+                        if written > max_bytes:
+                            raise SSPArchiveError(
+                                f"{path}: unpacks to more than {max_bytes} bytes (the headers "
+                                f"said {total}); stopped"
+                            )
+                        out.write(chunk)
+        except BaseException:
+            for p in reversed(created):  # undo: leave dest as it was
+                if p.is_dir() and not p.is_symlink():
+                    try:
+                        p.rmdir()
+                    except OSError:
+                        pass
+                else:
+                    p.unlink(missing_ok=True)
+            raise
+    return dest
+
+
+def _safe_mkdir(root: Path, parts: tuple[str, ...], created: list[Path]) -> Path:
+    """``mkdir -p root/parts`` that refuses to pass through any symbolic link."""
+    cur = root
+    for part in parts:
+        if part in ("", "."):
+            continue
+        cur = cur / part
+        if cur.is_symlink():
+            raise SSPArchiveError(f"{cur} is a symbolic link; refusing to unpack through it")
+        if not cur.exists():
+            cur.mkdir()
+            created.append(cur)
+        elif not cur.is_dir():
+            raise SSPArchiveError(f"{cur} exists and is not a directory")
+    return cur

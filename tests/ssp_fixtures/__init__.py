@@ -1,0 +1,1 @@
+"""Stand-in FMUs for the SSP tests (see ``build.py``)."""
