@@ -1,0 +1,112 @@
+"""Airframe FMU: the CTAT rigid body (seed eqs. 1-7) with its aerodynamics and the ISA
+atmosphere, driven by the propulsive body force and moment (docs/CONNECTORS.md)."""
+
+import math
+
+from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.models.airframe import Airframe as AirframeCore
+from ftv.models.integrators import rk4_step
+from ftv.models.rigid_body import STATE_NAMES, STATE_UNITS, MassProperties
+from ftv.vehicle import load_vehicle
+
+_V = load_vehicle()
+_LOADS = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
+_STATE_DESC = {
+    "u": "body x velocity", "v": "body y velocity", "w": "body z velocity",
+    "p": "roll rate", "q": "pitch rate", "r": "yaw rate",
+    "phi": "roll Euler angle", "theta": "pitch Euler angle", "psi": "yaw Euler angle",
+    "p_N": "north position", "p_E": "east position", "h": "altitude",
+}  # fmt: skip
+_DER_UNIT = {"m/s": "m/s2", "rad/s": "rad/s2", "rad": "rad/s", "m": "m/s"}
+_START = {"u": 80.0, "h": 500.0}
+
+
+def _param(name, key, unit):
+    p = _V[key]
+    return Var(
+        name,
+        "parameter",
+        start=p.si()[0],
+        unit=unit,
+        range=(0.0, None),
+        description=f"{p.description} ({p.source})",
+    )
+
+
+class Airframe(FtvSlave):
+    model_name = "Airframe"
+    description = (
+        "CTAT airframe: 6-DOF rigid body (AIAA 2006-4980 eqs. 1-7), DATCOM-style aerodynamics "
+        "in three Mach regimes, ISA atmosphere; inputs are the propulsive force and moment"
+    )
+    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
+    state_exclude = ("core",)
+
+    variables = (
+        *(Var(n, "input", start=0.0, unit="N" if n[0] == "F" else "N.m",
+              description=f"propulsive {'force' if n[0] == 'F' else 'moment'} about the C.G., "
+                          f"body {n[-1]} axis") for n in _LOADS),
+        *(Var(f"{n}_0", "parameter", start=_START.get(n, 0.0), unit=u,
+              description=f"initial {_STATE_DESC[n]} (the trim sets it in initialization mode)")
+          for n, u in zip(STATE_NAMES, STATE_UNITS)),
+        _param("m", "mass.m", "kg"),
+        _param("Ixx", "inertia.Ixx", "kg.m2"),
+        _param("Iyy", "inertia.Iyy", "kg.m2"),
+        _param("Izz", "inertia.Izz", "kg.m2"),
+        Var("Ixz", "parameter", start=_V.si("inertia.Ixz"), unit="kg.m2",
+            description=f"product of inertia, seed eq. 1 convention ({_V['inertia.Ixz'].source})"),
+        Var("max_substep", "parameter", start=0.005, unit="s", range=(1e-6, None),
+            description="largest internal RK4 step; a communication step is split to it"),
+        *(Var(n, "output", unit=u, depends_on=(), description=f"{_STATE_DESC[n]} (state)")
+          for n, u in zip(STATE_NAMES, STATE_UNITS)),
+        Var("alpha", "output", unit="rad", depends_on=(), description="angle of attack"),
+        Var("beta", "output", unit="rad", depends_on=(), description="angle of sideslip"),
+        Var("V", "output", unit="m/s", depends_on=(), description="true airspeed"),
+        Var("Mach", "output", unit="1", depends_on=(), description="Mach number"),
+        Var("qbar", "output", unit="Pa", depends_on=(), description="dynamic pressure"),
+        Var("gamma", "output", unit="rad", depends_on=(), description="flight-path angle"),
+        *(Var(f"n_{a}", "output", unit="1", depends_on=_LOADS,
+              description=f"load factor (specific force / g), body {a} axis") for a in "xyz"),
+        *(Var(f"der_{n}", "output", unit=_DER_UNIT[u], depends_on=_LOADS,
+              description=f"time derivative of {_STATE_DESC[n]} (trim residual)")
+          for n, u in zip(STATE_NAMES, STATE_UNITS)),
+        Var("alpha_dot", "output", unit="rad/s", depends_on=_LOADS,
+            description="rate of change of angle of attack"),
+        Var("beta_dot", "output", unit="rad/s", depends_on=_LOADS,
+            description="rate of change of sideslip"),
+    )  # fmt: skip
+
+    def setup(self) -> None:
+        self.core = AirframeCore.from_vehicle(_V)
+
+    def initialize(self, t0: float) -> None:
+        self.core.mass = MassProperties(self.m, self.Ixx, self.Iyy, self.Izz, self.Ixz)
+        self.x = [getattr(self, f"{n}_0") for n in STATE_NAMES]
+
+    def _forces(self):
+        return (self.F_x, self.F_y, self.F_z), (self.M_x, self.M_y, self.M_z)
+
+    def outputs(self, t: float) -> None:
+        f, m = self._forces()
+        out = self.core.evaluate(self.x, f, m)
+        for n, val, d in zip(STATE_NAMES, self.x, out.xdot, strict=True):
+            setattr(self, n, val)
+            setattr(self, f"der_{n}", d)
+        self.alpha, self.beta, self.V, self.Mach = out.alpha, out.beta, out.V, out.mach
+        self.qbar, self.gamma = out.qbar, out.gamma
+        self.n_x, self.n_y, self.n_z = out.n_x, out.n_y, out.n_z
+        self.alpha_dot, self.beta_dot = out.alpha_dot, out.beta_dot
+
+    def step(self, t: float, dt: float) -> None:
+        forces, moments = self._forces()
+        n = max(1, math.ceil(dt / self.max_substep - 1e-9))
+        h = dt / n
+        ev = self.core.evaluate
+
+        def f(x):
+            return ev(x, forces, moments).xdot
+
+        x = self.x
+        for _ in range(n):  # inputs held over the communication step
+            x = rk4_step(f, x, h)
+        self.x = x

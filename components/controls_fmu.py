@@ -1,0 +1,75 @@
+"""Controls FMU: the system's control inputs (throttle and secondary-flow commands per
+engine, yaw command), constant or from a piecewise-constant time table."""
+
+from ftv.fmi.slave import Experiment, FtvSlave, Var
+
+_OUT = ("throttle_L", "throttle_R", "ms_pitch_L", "ms_pitch_R", "ms_yaw")
+_DESC = {
+    "throttle_L": "left engine throttle (0 idle .. 1 max RPM)",
+    "throttle_R": "right engine throttle (0 idle .. 1 max RPM)",
+    "ms_pitch_L": "left pitch-slot secondary/primary mass-flow ratio, signed",
+    "ms_pitch_R": "right pitch-slot secondary/primary mass-flow ratio, signed",
+    "ms_yaw": "yaw-slot secondary/primary mass-flow ratio (both engines), signed",
+}
+
+
+def parse_schedule(text: str) -> list[tuple[float, list[float]]]:
+    """'t thr_L thr_R ms_pL ms_pR ms_yaw; ...' -> sorted rows; empty text -> []."""
+    rows = []
+    for k, chunk in enumerate(c for c in text.split(";") if c.strip()):
+        vals = chunk.split()
+        if len(vals) != 6:
+            raise ValueError(
+                f"schedule row {k + 1} {chunk.strip()!r} needs 6 numbers: "
+                "time throttle_L throttle_R ms_pitch_L ms_pitch_R ms_yaw"
+            )
+        nums = [float(v) for v in vals]
+        rows.append((nums[0], nums[1:]))
+    times = [r[0] for r in rows]
+    if times != sorted(times):
+        raise ValueError(f"schedule times {times} are not increasing")
+    return rows
+
+
+class Controls(FtvSlave):
+    model_name = "Controls"
+    description = (
+        "CTAT control inputs: throttle and co-flow secondary-flow commands, constant "
+        "(the *_cmd parameters) or from a piecewise-constant time table (schedule)"
+    )
+    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
+
+    variables = (
+        Var("throttle_L_cmd", "parameter", "tunable", start=0.8, unit="1", range=(0.0, 1.0),
+            description="constant left throttle command"),
+        Var("throttle_R_cmd", "parameter", "tunable", start=0.8, unit="1", range=(0.0, 1.0),
+            description="constant right throttle command"),
+        Var("ms_pitch_L_cmd", "parameter", "tunable", start=0.0, unit="1", range=(-1.0, 1.0),
+            description="constant left pitch secondary-flow ratio command"),
+        Var("ms_pitch_R_cmd", "parameter", "tunable", start=0.0, unit="1", range=(-1.0, 1.0),
+            description="constant right pitch secondary-flow ratio command"),
+        Var("ms_yaw_cmd", "parameter", "tunable", start=0.0, unit="1", range=(-1.0, 1.0),
+            description="constant yaw secondary-flow ratio command"),
+        Var("schedule", "parameter", "tunable", type=str, start="",
+            description="optional time table 't thr_L thr_R ms_pL ms_pR ms_yaw; ...' "
+                        "(values hold from each time on; before the first, the *_cmd values)"),
+        *(Var(n, "output", unit="1", depends_on=(), description=_DESC[n]) for n in _OUT),
+    )  # fmt: skip
+
+    def initialize(self, t0: float) -> None:
+        self.rows = parse_schedule(self.schedule)
+        self.t = t0
+
+    def parameters_changed(self) -> None:
+        self.rows = parse_schedule(self.schedule)
+
+    def outputs(self, t: float) -> None:
+        vals = [getattr(self, f"{n}_cmd") for n in _OUT]
+        for t_row, row in self.rows:
+            if t >= t_row - 1e-12:
+                vals = row
+        for n, v in zip(_OUT, vals, strict=True):
+            setattr(self, n, v)
+
+    def step(self, t: float, dt: float) -> None:
+        self.t = t + dt

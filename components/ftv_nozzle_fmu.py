@@ -1,0 +1,77 @@
+"""FTVNozzle FMU: the twin co-flow Coanda nozzles turn each engine's thrust by the
+deflection the co-flow map gives, at the thrust-vector points (seed eqs. 2, 5)."""
+
+from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.propulsion.nozzle import ThrustVectorPoints, twin_nozzle_loads
+from ftv.vehicle import load_vehicle
+
+_V = load_vehicle()
+_IN = ("thrust_L", "thrust_R", "alpha_T_L", "alpha_T_R", "beta_T", "thrust_ratio_L",
+       "thrust_ratio_R")  # fmt: skip
+
+
+def _tp(name):
+    p = _V[f"thrust_point.{name}"]
+    return Var(
+        name, "parameter", start=p.si()[0], unit="m", description=f"{p.description} ({p.source})"
+    )
+
+
+class FTVNozzle(FtvSlave):
+    model_name = "FTVNozzle"
+    description = (
+        "Twin co-flow FTV nozzles: thrust of each engine turned by (alpha_T, beta_T) at "
+        "r = (-XT, -+YT, ZT); body force and moment about the C.G. (AIAA 2006-4980 eqs. 2, 5)"
+    )
+    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
+
+    variables = (
+        Var("thrust_L", "input", start=0.0, unit="N", range=(0.0, None),
+            description="left engine thrust before turning"),
+        Var("thrust_R", "input", start=0.0, unit="N", range=(0.0, None),
+            description="right engine thrust before turning"),
+        Var("alpha_T_L", "input", start=0.0, unit="rad", range=(-1.2, 1.2),
+            description="left jet pitch deflection (negative pitches the nose up)"),
+        Var("alpha_T_R", "input", start=0.0, unit="rad", range=(-1.2, 1.2),
+            description="right jet pitch deflection"),
+        Var("beta_T", "input", start=0.0, unit="rad", range=(-1.2, 1.2),
+            description="common jet yaw deflection"),
+        Var("thrust_ratio_L", "input", start=1.0, unit="1", range=(0.0, 1.0),
+            description="left turned-jet thrust / unturned thrust (co-flow map)"),
+        Var("thrust_ratio_R", "input", start=1.0, unit="1", range=(0.0, 1.0),
+            description="right turned-jet thrust / unturned thrust (co-flow map)"),
+        Var("mdot_p_L", "input", start=0.0, unit="kg/s", range=(0.0, None),
+            description="left engine primary (nozzle) mass flow"),
+        Var("mdot_p_R", "input", start=0.0, unit="kg/s", range=(0.0, None),
+            description="right engine primary (nozzle) mass flow"),
+        Var("ms_total_L", "input", start=0.0, unit="1", range=(0.0, None),
+            description="left secondary / primary mass-flow ratio, all slots"),
+        Var("ms_total_R", "input", start=0.0, unit="1", range=(0.0, None),
+            description="right secondary / primary mass-flow ratio, all slots"),
+        _tp("XT"), _tp("YT"), _tp("ZT"),
+        *(Var(f"F_{a}", "output", unit="N", depends_on=_IN,
+              description=f"propulsive force, body {a} axis") for a in "xyz"),
+        *(Var(f"M_{a}", "output", unit="N.m", depends_on=_IN,
+              description=f"propulsive moment about the C.G., body {a} axis") for a in "xyz"),
+        Var("mdot_s_L", "output", unit="kg/s", depends_on=("mdot_p_L", "ms_total_L"),
+            description="left secondary mass flow"),
+        Var("mdot_s_R", "output", unit="kg/s", depends_on=("mdot_p_R", "ms_total_R"),
+            description="right secondary mass flow"),
+    )  # fmt: skip
+
+    def initialize(self, t0: float) -> None:
+        self.points = ThrustVectorPoints(self.XT, self.YT, self.ZT)
+
+    def outputs(self, t: float) -> None:
+        f, m = twin_nozzle_loads(
+            self.points,
+            self.thrust_L * self.thrust_ratio_L,
+            self.thrust_R * self.thrust_ratio_R,
+            self.alpha_T_L,
+            self.alpha_T_R,
+            self.beta_T,
+        )
+        self.F_x, self.F_y, self.F_z = f
+        self.M_x, self.M_y, self.M_z = m
+        self.mdot_s_L = self.ms_total_L * self.mdot_p_L
+        self.mdot_s_R = self.ms_total_R * self.mdot_p_R
