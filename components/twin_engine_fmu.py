@@ -1,0 +1,93 @@
+"""TwinEngine FMU: two micro-jets (seed Table 1) over the calibrated turbojet cycle, with
+first-order spool dynamics; thrust and fuel flow scaled by the bleed penalty's factors."""
+
+import math
+
+from ftv.environment.atmosphere import isa
+from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.propulsion.engine import MicroJet
+from ftv.vehicle import load_vehicle
+
+_V = load_vehicle()
+_FLIGHT = ("h", "V")
+_SIDES = ("L", "R")
+
+
+class TwinEngine(FtvSlave):
+    model_name = "TwinEngine"
+    description = (
+        "Two CTAT micro-jets (108,000 rpm, PR 4, 190 N, 640 g/min at max RPM, AIAA 2006-4980 "
+        "Table 1): 0-D turbojet cycle, first-order spool dynamics, bleed-penalty factors"
+    )
+    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
+    state_exclude = ("jet",)
+
+    variables = (
+        *(Var(f"throttle_{s}", "input", start=0.8, unit="1", range=(0.0, 1.0),
+              description=f"{s} engine throttle (0 idle .. 1 max RPM)") for s in _SIDES),
+        *(Var(f"thrust_factor_{s}", "input", start=1.0, unit="1", range=(0.0, 1.5),
+              description=f"{s} thrust factor of the bleed penalty") for s in _SIDES),
+        *(Var(f"fuel_factor_{s}", "input", start=1.0, unit="1", range=(0.0, 3.0),
+              description=f"{s} fuel-flow factor of the bleed penalty") for s in _SIDES),
+        Var("h", "input", start=0.0, unit="m", range=(-500.0, 20000.0),
+            description="altitude (ISA ambient of the intake)"),
+        Var("V", "input", start=0.0, unit="m/s", range=(0.0, 250.0),
+            description="flight speed (ram)"),
+        Var("tau_spool", "parameter", start=_V.si("engine.tau_spool"), unit="s",
+            range=(1e-3, None), description=_V["engine.tau_spool"].description),
+        *(Var(f"spool_{s}_0", "parameter", start=0.8, unit="1", range=(0.0, 1.05),
+              description=f"{s} initial spool speed N/Nmax (unless start_steady)")
+          for s in _SIDES),
+        Var("start_steady", "parameter", type=bool, start=True,
+            description="initialise the spools at the steady speed of the throttle inputs"),
+        *(Var(f"thrust_{s}", "output", unit="N", depends_on=(f"thrust_factor_{s}", *_FLIGHT),
+              description=f"{s} engine net thrust") for s in _SIDES),
+        *(Var(f"mdot_p_{s}", "output", unit="kg/s", depends_on=_FLIGHT,
+              description=f"{s} engine primary (nozzle) mass flow, unbled") for s in _SIDES),
+        *(Var(f"fuel_flow_{s}", "output", unit="kg/s",
+              depends_on=(f"fuel_factor_{s}", *_FLIGHT),
+              description=f"{s} engine fuel flow") for s in _SIDES),
+        Var("fuel_flow", "output", unit="kg/s", depends_on=("fuel_factor_L", "fuel_factor_R",
+            *_FLIGHT), description="fuel flow of both engines"),
+        *(Var(f"EGT_{s}", "output", unit="K", depends_on=_FLIGHT,
+              description=f"{s} exhaust (turbine exit) temperature") for s in _SIDES),
+        *(Var(f"spool_{s}", "output", unit="1", depends_on=(),
+              description=f"{s} spool speed N/Nmax (state)") for s in _SIDES),
+    )  # fmt: skip
+
+    def setup(self) -> None:
+        self.jet = MicroJet.from_vehicle(_V)
+
+    def initialize(self, t0: float) -> None:
+        self.jet.tau_spool_s = self.tau_spool
+        if self.start_steady:
+            self.N = [self.jet.N_cmd(self.throttle_L), self.jet.N_cmd(self.throttle_R)]
+        else:
+            self.N = [self.spool_L_0, self.spool_R_0]
+
+    def outputs(self, t: float) -> None:
+        atm = isa(self.h)
+        total = 0.0
+        for i, s in enumerate(_SIDES):
+            out = self.jet.outputs(
+                self.N[i],
+                atm.T_K,
+                atm.p_Pa,
+                self.V,
+                getattr(self, f"thrust_factor_{s}"),
+                getattr(self, f"fuel_factor_{s}"),
+            )
+            setattr(self, f"thrust_{s}", out.thrust_N)
+            setattr(self, f"mdot_p_{s}", out.mdot_p_kg_s)
+            setattr(self, f"fuel_flow_{s}", out.mdot_fuel_kg_s)
+            setattr(self, f"EGT_{s}", out.EGT_K)
+            setattr(self, f"spool_{s}", self.N[i])
+            total += out.mdot_fuel_kg_s
+        self.fuel_flow = total
+
+    def step(self, t: float, dt: float) -> None:
+        # exact first-order response to the throttle held over the step
+        decay = math.exp(-dt / self.jet.tau_spool_s)
+        for i, thr in enumerate((self.throttle_L, self.throttle_R)):
+            Nc = self.jet.N_cmd(thr)
+            self.N[i] = Nc + (self.N[i] - Nc) * decay
