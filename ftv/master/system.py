@@ -126,9 +126,19 @@ class FMUComponent:
         n_in, n_out = len(self.in_names), len(self.out_names)
         self._in_vr = (ctypes.c_uint * n_in)(*[self.vr[n] for n in self.in_names])
         self._in_val = (ctypes.c_double * n_in)()
-        self._out_vr = (ctypes.c_uint * n_out)(*[self.vr[n] for n in self.out_names])
-        self.out_val = (ctypes.c_double * n_out)()
-        self.feedthrough = any(self.depends.get(n) for n in self.out_names)
+        self.out_val = [0.0] * n_out
+        # connected outputs split: state-only (no input dependency) and feed-through
+        self._st_idx = [i for i, n in enumerate(self.out_names) if not self.depends.get(n)]
+        self._ft_idx = [i for i, n in enumerate(self.out_names) if self.depends.get(n)]
+        self._st_vr = (ctypes.c_uint * len(self._st_idx))(
+            *[self.vr[self.out_names[i]] for i in self._st_idx]
+        )
+        self._st_val = (ctypes.c_double * len(self._st_idx))()
+        self._ft_vr = (ctypes.c_uint * len(self._ft_idx))(
+            *[self.vr[self.out_names[i]] for i in self._ft_idx]
+        )
+        self._ft_val = (ctypes.c_double * len(self._ft_idx))()
+        self.feedthrough = bool(self._ft_idx)
 
     def set_inputs(self, comps: list[FMUComponent]) -> None:
         if not self.in_names:
@@ -138,9 +148,21 @@ class FMUComponent:
             v[i] = comps[link.src].out_val[link.src_slot] * link.factor + link.offset
         self.fmu.fmi2SetReal(self.fmu.component, self._in_vr, len(v), v)
 
+    def get_state_outputs(self) -> None:
+        """Read the connected outputs that depend on no input (valid in any order)."""
+        if self._st_idx:
+            self.fmu.fmi2GetReal(self.fmu.component, self._st_vr, len(self._st_idx), self._st_val)
+            ov, sv = self.out_val, self._st_val
+            for k, i in enumerate(self._st_idx):
+                ov[i] = sv[k]
+
     def get_outputs(self) -> None:
-        if self.out_names:
-            self.fmu.fmi2GetReal(self.fmu.component, self._out_vr, len(self.out_val), self.out_val)
+        """Read the connected feed-through outputs (after the inputs were set)."""
+        if self._ft_idx:
+            self.fmu.fmi2GetReal(self.fmu.component, self._ft_vr, len(self._ft_idx), self._ft_val)
+            ov, fv = self.out_val, self._ft_val
+            for k, i in enumerate(self._ft_idx):
+                ov[i] = fv[k]
 
     def terminate(self) -> None:
         try:
@@ -528,16 +550,14 @@ class CoSimSystem:
         comps = self.components
         try:
             for comp in comps:
-                if not comp.feedthrough:
-                    comp.get_outputs()
+                comp.get_state_outputs()
             for grp in self.groups:
-                if len(grp) == 1 and grp[0] not in {g for lp in self.loops for g in lp}:
+                if grp in self.loops:
+                    self._solve_loop(grp)
+                else:
                     comp = comps[grp[0]]
                     comp.set_inputs(comps)
-                    if comp.feedthrough:
-                        comp.get_outputs()
-                else:
-                    self._solve_loop(grp)
+                    comp.get_outputs()
         except MasterError:
             raise
         except Exception as exc:
@@ -550,7 +570,7 @@ class CoSimSystem:
             for c in grp:
                 comps[c].set_inputs(comps)
                 comps[c].get_outputs()
-            cur = [v for c in grp for v in comps[c].out_val]
+            cur = [v for c in grp for v in comps[c].out_val]  # copies of the values
             if prev is not None:
                 err = max(
                     (abs(a - b) / max(1.0, abs(b)) for a, b in zip(cur, prev, strict=True)),

@@ -155,7 +155,7 @@ CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
         "fuel_factor_R",
     )
     + _fan("engine", "nozzle", "thrust_L", "thrust_R", "mdot_p_L", "mdot_p_R")
-    + _fan("engine", "bleed_penalty", "spool_L", "spool_R")
+    + _fan("engine", "bleed_penalty", "spool_L", "spool_R", "mdot_p_L", "mdot_p_R")
     + _fan("airframe", "engine", "h", "V")
     + _fan("airframe", "bleed_penalty", "h", "V")
     + _fan("nozzle", "airframe", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")

@@ -1,0 +1,109 @@
+"""Build every component FMU into fmus/ and pack the SSP system into ssp/CTAT.ssp.
+
+    python build_fmus.py [--fmus-only] [--no-trim]
+
+Each FMU is a pythonfmu FMI 2.0 co-simulation FMU that carries its own copy of the
+physics core (see ftv.fmi.build). The SSP's Controls and initial-state parameter sets are
+the trimmed 288 km/h cruise of the default system (trimmed on the FMUs just built);
+``--no-trim`` writes the untrimmed defaults. Fails loudly (exit 1) on a broken component.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+sys.path.insert(0, str(ROOT))
+
+from ftv.fmi.build import FmuBuildError, build_fmu  # noqa: E402
+
+COMPONENTS = ROOT / "components"
+FMU_DIR = ROOT / "fmus"
+SSP_DIR = ROOT / "ssp"
+SSP_FILE = SSP_DIR / "CTAT.ssp"
+
+#: (slave script, class name) -> FMU model name
+FMUS: list[tuple[str, str]] = [
+    ("controls_fmu.py", "Controls"),
+    ("coflow_map_fmu.py", "CoflowMapQuadratic"),
+    ("coflow_map_fmu.py", "CoflowMapTabulated"),
+    ("bleed_penalty_fmu.py", "BleedPenaltyEngine"),
+    ("bleed_penalty_fmu.py", "BleedPenaltyExternal"),
+    ("twin_engine_fmu.py", "TwinEngine"),
+    ("ftv_nozzle_fmu.py", "FTVNozzle"),
+    ("airframe_fmu.py", "Airframe"),
+]
+
+#: the CTAT 288 km/h cruise (seed case study) at which the packed SSP starts
+CRUISE_SPEED_M_S = 80.0
+CRUISE_ALTITUDE_M = 500.0
+
+
+def build_all(verbose: bool = True) -> list[Path]:
+    out = []
+    for script, cls in FMUS:
+        t0 = time.perf_counter()
+        path = build_fmu(COMPONENTS / script, FMU_DIR, model_name=cls, class_name=cls)
+        if verbose:
+            print(f"  built {path.relative_to(ROOT)} ({time.perf_counter() - t0:.2f} s)")
+        out.append(path)
+    return out
+
+
+def cruise_trim() -> tuple[dict, dict]:
+    """Trim the default system (as just written) at the case-study cruise."""
+    from ftv.master.system import CoSimSystem
+    from ftv.models.rigid_body import STATE_NAMES
+    from ftv.trim import api
+
+    with CoSimSystem(SSP_DIR) as system:
+        res = api.trim_phase(system, "cruise", V=CRUISE_SPEED_M_S, h=CRUISE_ALTITUDE_M)
+    if not res.feasible:
+        raise SystemExit(f"build_fmus: the 288 km/h cruise does not trim: {res.message}")
+    controls = {f"{k}_cmd": v for k, v in res.controls.items()}
+    state = {f"{n}_0": v for n, v in zip(STATE_NAMES, res.state, strict=True)}
+    return controls, state
+
+
+def write_ssp(controls=None, initial_state=None) -> Path:
+    from ftv.ssp.archive import pack_ssp
+    from ftv.ssp.write import write_ssp_directory
+
+    write_ssp_directory(
+        FMU_DIR, SSP_DIR, controls=controls, initial_state=initial_state, copy_fmus=True
+    )
+    pack_ssp(SSP_DIR, SSP_FILE)
+    return SSP_FILE
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fmus-only", action="store_true", help="build the FMUs, not the SSP")
+    ap.add_argument("--no-trim", action="store_true", help="SSP with untrimmed controls")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    try:
+        print(f"building {len(FMUS)} FMUs into {FMU_DIR.relative_to(ROOT)}/")
+        build_all()
+        if not args.fmus_only:
+            write_ssp(initial_state={"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S})
+            if not args.no_trim:
+                controls, state = cruise_trim()
+                write_ssp(controls, state)
+                print(
+                    f"  SSP controls: trimmed 288 km/h cruise, throttle "
+                    f"{controls['throttle_L_cmd']:.4f}, ms_pitch {controls['ms_pitch_L_cmd']:.4f}"
+                )
+            print(f"  packed {SSP_FILE.relative_to(ROOT)}")
+    except FmuBuildError as exc:
+        print(f"build_fmus: FAILED: {exc}", file=sys.stderr)
+        return 1
+    print(f"done in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,96 @@
+"""BleedPenalty FMUs (swappable): what supplying the co-flow secondary air costs.
+``BleedPenaltyEngine``: air bled at the compressor exit at constant turbine entry
+temperature (seed Fig. 12), same cycle code as the engine; ``BleedPenaltyExternal``: a
+tank or electric compressor, no engine penalty, reports the supply power."""
+
+from ftv.environment.atmosphere import isa
+from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.propulsion.bleed import EngineBleedPenalty, ExternalAirSupply
+from ftv.vehicle import load_vehicle
+
+_V = load_vehicle()
+_SIDES = ("L", "R")
+_ALL_IN = ("ms_total_L", "ms_total_R", "h", "V", "spool_L", "spool_R", "mdot_p_L", "mdot_p_R")
+
+
+def _side_in(s):
+    return (f"ms_total_{s}", "h", "V", f"spool_{s}", f"mdot_p_{s}")
+
+
+_CONNECTORS = (
+    *(Var(f"ms_total_{s}", "input", start=0.0, unit="1", range=(0.0, 1.0),
+          description=f"{s} secondary/primary mass-flow ratio of all slots") for s in _SIDES),
+    Var("h", "input", start=0.0, unit="m", range=(-500.0, 20000.0), description="altitude"),
+    Var("V", "input", start=0.0, unit="m/s", range=(0.0, 250.0), description="flight speed"),
+    *(Var(f"spool_{s}", "input", start=0.8, unit="1", range=(0.0, 1.05),
+          description=f"{s} engine spool speed N/Nmax") for s in _SIDES),
+    *(Var(f"mdot_p_{s}", "input", start=0.4, unit="kg/s", range=(0.0, None),
+          description=f"{s} engine primary (nozzle) mass flow, unbled") for s in _SIDES),
+    *(Var(f"thrust_factor_{s}", "output", unit="1", depends_on=_side_in(s),
+          description=f"{s} engine thrust / unbled thrust") for s in _SIDES),
+    *(Var(f"fuel_factor_{s}", "output", unit="1", depends_on=_side_in(s),
+          description=f"{s} engine fuel flow / unbled fuel flow") for s in _SIDES),
+    *(Var(f"bleed_fraction_{s}", "output", unit="1", depends_on=_side_in(s),
+          description=f"{s} fraction of the compressor air bled (0: external supply)")
+      for s in _SIDES),
+    Var("supply_power", "output", unit="W", depends_on=_ALL_IN,
+        description="external power the secondary-air supply needs (0 for engine bleed)"),
+)  # fmt: skip
+
+
+class _BleedSlave(FtvSlave):
+    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
+    state_exclude = ("penalty",)
+    bleeds_engine = True
+
+    def make(self):
+        raise NotImplementedError
+
+    def setup(self) -> None:
+        self.penalty = self.make()
+
+    def outputs(self, t: float) -> None:
+        atm = isa(self.h)
+        pen = self.penalty
+        power = 0.0
+        for s in _SIDES:
+            r = getattr(self, f"ms_total_{s}")
+            spool = getattr(self, f"spool_{s}")
+            ms = r * getattr(self, f"mdot_p_{s}")
+            if self.bleeds_engine and r > 0.0:
+                air = pen.cycle.point(spool, atm.T_K, atm.p_Pa, self.V).mdot_air_kg_s
+                b = ms / air  # bled air / compressor air, secondary flow ms = r * mdot_p
+            else:
+                b = 0.0
+            tf, ff = pen.factors(b, atm.T_K, atm.p_Pa, self.V, spool)
+            setattr(self, f"thrust_factor_{s}", tf)
+            setattr(self, f"fuel_factor_{s}", ff)
+            setattr(self, f"bleed_fraction_{s}", b)
+            power += pen.supply_power_W(ms, atm.T_K, atm.p_Pa, self.V, spool)
+        self.supply_power = power
+
+
+class BleedPenaltyEngine(_BleedSlave):
+    model_name = "BleedPenaltyEngine"
+    description = (
+        "Secondary air bled from each engine's compressor exit at constant turbine entry "
+        "temperature (AIAA 2006-4980 Fig. 12): thrust and fuel-flow factors from the cycle"
+    )
+    variables = _CONNECTORS
+    bleeds_engine = True
+
+    def make(self):
+        return EngineBleedPenalty.from_vehicle(_V)
+
+
+class BleedPenaltyExternal(_BleedSlave):
+    model_name = "BleedPenaltyExternal"
+    description = (
+        "Secondary air from a tank or an electric compressor: no engine penalty (factors 1); "
+        "reports the compressor power the supply needs"
+    )
+    variables = _CONNECTORS
+    bleeds_engine = False
+
+    def make(self):
+        return ExternalAirSupply.from_vehicle(_V)

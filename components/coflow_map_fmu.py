@@ -1,0 +1,123 @@
+"""CoflowMap FMUs (swappable): signed secondary/primary mass-flow ratio per slot ->
+thrust-vector angles (seed Fig. 11). Two variants with identical connectors:
+``CoflowMapQuadratic`` (the seed's second-order trend with dead zone) and
+``CoflowMapTabulated`` (a CSV table of r, deflection, thrust ratio)."""
+
+from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.propulsion.coflow import QuadraticCoflowMap, TabulatedCoflowMap
+from ftv.vehicle import load_vehicle
+
+_V = load_vehicle()
+_IN = ("ms_pitch_L", "ms_pitch_R", "ms_yaw")
+
+_CONNECTORS = (
+    Var("ms_pitch_L", "input", start=0.0, unit="1", range=(-1.0, 1.0),
+        description="left pitch-slot secondary/primary mass-flow ratio (signed: slot side)"),
+    Var("ms_pitch_R", "input", start=0.0, unit="1", range=(-1.0, 1.0),
+        description="right pitch-slot secondary/primary mass-flow ratio (signed)"),
+    Var("ms_yaw", "input", start=0.0, unit="1", range=(-1.0, 1.0),
+        description="yaw-slot secondary/primary mass-flow ratio of both engines (signed)"),
+    Var("alpha_T_L", "output", unit="rad", depends_on=("ms_pitch_L",),
+        description="left jet pitch deflection (negative pitches the nose up)"),
+    Var("alpha_T_R", "output", unit="rad", depends_on=("ms_pitch_R",),
+        description="right jet pitch deflection"),
+    Var("beta_T", "output", unit="rad", depends_on=("ms_yaw",),
+        description="common jet yaw deflection"),
+    Var("thrust_ratio_L", "output", unit="1", depends_on=("ms_pitch_L", "ms_yaw"),
+        description="left turned-jet thrust / unturned thrust"),
+    Var("thrust_ratio_R", "output", unit="1", depends_on=("ms_pitch_R", "ms_yaw"),
+        description="right turned-jet thrust / unturned thrust"),
+    Var("ms_total_L", "output", unit="1", depends_on=("ms_pitch_L", "ms_yaw"),
+        description="left secondary/primary ratio of all slots, |pitch| + |yaw|"),
+    Var("ms_total_R", "output", unit="1", depends_on=("ms_pitch_R", "ms_yaw"),
+        description="right secondary/primary ratio of all slots, |pitch| + |yaw|"),
+    Var("r_dead", "calculatedParameter", unit="1", description="dead zone: no deflection below"),
+    Var("r_max", "calculatedParameter", unit="1", description="ratio of the largest deflection"),
+    Var("delta_max", "calculatedParameter", unit="rad", description="largest deflection"),
+)  # fmt: skip
+
+
+class _CoflowMapSlave(FtvSlave):
+    """Common adapter: the map object comes from ``make_map``; pitch and yaw slots act
+    independently (small-angle superposition), thrust ratios multiply."""
+
+    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
+    state_exclude = ("map",)
+
+    def make_map(self):
+        raise NotImplementedError
+
+    def initialize(self, t0: float) -> None:
+        self.map = self.make_map()
+        self.r_dead, self.r_max, self.delta_max = (
+            self.map.r_dead,
+            self.map.r_max,
+            self.map.delta_max,
+        )
+
+    def outputs(self, t: float) -> None:
+        m = self.map
+        self.alpha_T_L = m.deflection(self.ms_pitch_L)
+        self.alpha_T_R = m.deflection(self.ms_pitch_R)
+        self.beta_T = m.deflection(self.ms_yaw)
+        ty = m.thrust_ratio(abs(self.ms_yaw))
+        self.thrust_ratio_L = m.thrust_ratio(abs(self.ms_pitch_L)) * ty
+        self.thrust_ratio_R = m.thrust_ratio(abs(self.ms_pitch_R)) * ty
+        self.ms_total_L = abs(self.ms_pitch_L) + abs(self.ms_yaw)
+        self.ms_total_R = abs(self.ms_pitch_R) + abs(self.ms_yaw)
+
+
+def _p(name, unit, key):
+    p = _V[key]
+    return Var(
+        name,
+        "parameter",
+        start=p.si()[0],
+        unit=unit,
+        description=f"{p.description} ({p.source.split(':')[0]})",
+    )
+
+
+class CoflowMapQuadratic(_CoflowMapSlave):
+    model_name = "CoflowMapQuadratic"
+    description = (
+        "Co-flow FTV map, quadratic with dead zone (AIAA 2006-4980 Fig. 11): delta = a0 + a1 r "
+        "+ a2 r^2 for r >= r_dead, through the case study (13.86 %, 13.81 deg)"
+    )
+    variables = (
+        *_CONNECTORS,
+        _p("r_dead_set", "1", "coflow.r_dead"),
+        _p("r_case", "1", "coflow.r_case"),
+        _p("delta_case", "rad", "coflow.delta_case"),
+        _p("a2", "rad", "coflow.a2"),
+        _p("delta_max_set", "rad", "coflow.delta_max"),
+    )
+
+    def make_map(self):
+        return QuadraticCoflowMap(
+            r_dead=self.r_dead_set, r_case=self.r_case, delta_case=self.delta_case,
+            a2=self.a2, delta_max=self.delta_max_set,
+        )  # fmt: skip
+
+
+class CoflowMapTabulated(_CoflowMapSlave):
+    model_name = "CoflowMapTabulated"
+    description = (
+        "Co-flow FTV map from a table (CSV: ms_ratio [%], deflection [deg], thrust_ratio [1]), "
+        "monotone PCHIP interpolation; the shipped table samples the quadratic map"
+    )
+    variables = (
+        *_CONNECTORS,
+        Var(
+            "table_file",
+            "parameter",
+            type=str,
+            start="",
+            description="CSV table of the map; empty: the CTAT table shipped in the FMU",
+        ),
+    )
+
+    def make_map(self):
+        if self.table_file:
+            return TabulatedCoflowMap.from_csv(self.table_file)
+        return TabulatedCoflowMap.from_vehicle(_V)
