@@ -1,0 +1,255 @@
+"""What supplying the co-flow secondary air costs: bleed penalties (swappable component).
+
+Contract (``BleedPenalty``):
+
+- ``factors(bleed_fraction, T0_K, p0_Pa, V_m_s, spool_frac) -> (thrust_factor, fuel_factor)``:
+  the engine's thrust and fuel flow are the unbled engine's times these (``MicroJet.outputs``).
+  ``bleed_fraction`` is the fraction of the compressor air taken for the secondary flow,
+  ``spool_frac`` the engine's spool state N/Nmax (it sets the unbled TIT), flight condition SI.
+- ``supply_power_W(ms_kg_s, T0_K, p0_Pa, V_m_s, spool_frac)``: external power needed to
+  deliver ``ms`` of secondary air (0 when the engine pays in thrust instead);
+- ``description``: what the supply costs, in words.
+
+Variants:
+
+- ``EngineBleedPenalty``: the air is bled at the compressor exit at constant turbine entry
+  temperature (seed Fig. 12), with the same cycle code as the engine, so at zero bleed the
+  factors are exactly 1 and ``thrust_factor * thrust(unbled) == thrust(bled cycle)``.
+  The CTAT micro-jet loses about 3 % of thrust per 1 % bled at SLS max RPM (a low-pressure-
+  ratio, low-efficiency engine has little turbine margin; the seed calls it "severe"),
+  against ~2 %/% often quoted for larger engines.
+- ``ExternalAirSupply``: a compressed-air tank or an electric compressor; no engine penalty
+  (factors 1). Reports the isentropic compressor power to raise ``ms`` from free-stream
+  total conditions to the co-flow slot pressure (the primary nozzle's total pressure times
+  ``secondary_supply.supply_pressure_factor``), and sizes a tank for an endurance.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import NamedTuple
+
+from scipy.optimize import brentq
+
+from .cycle import BLEED_MAX, CycleDesign, TurbojetCycle, cycle_for
+
+
+class BleedInputError(ValueError):
+    """A bleed fraction, secondary mass flow or endurance outside its range (or NaN)."""
+
+
+def _finite(x) -> bool:
+    try:
+        return math.isfinite(x)
+    except TypeError:
+        return False
+
+
+class BleedPenalty(ABC):
+    """What taking the co-flow secondary air costs (module docstring)."""
+
+    name: str = "bleed penalty"
+    description: str = ""
+
+    @abstractmethod
+    def factors(
+        self, bleed_fraction: float, T0_K: float, p0_Pa: float, V_m_s: float, spool_frac: float
+    ) -> tuple[float, float]:
+        """(thrust factor, fuel-flow factor) of the engine."""
+
+    @abstractmethod
+    def supply_power_W(
+        self, ms_kg_s: float, T0_K: float, p0_Pa: float, V_m_s: float, spool_frac: float
+    ) -> float:
+        """External power (W) needed to deliver ``ms_kg_s`` of secondary air."""
+
+    def _check_bleed(self, b) -> float:
+        if not _finite(b) or not 0.0 <= b <= BLEED_MAX:
+            raise BleedInputError(
+                f"{self.name}: bleed fraction {b!r} is outside [0, {BLEED_MAX:g}] (a fraction "
+                "of the compressor flow, not percent)"
+            )
+        return float(b)
+
+    def _check_ms(self, ms) -> float:
+        if not _finite(ms) or ms < 0.0:
+            raise BleedInputError(
+                f"{self.name}: secondary mass flow {ms!r} kg/s must be a finite number >= 0"
+            )
+        return float(ms)
+
+
+class EngineBleedPenalty(BleedPenalty):
+    """Secondary air bled from the engine compressor at constant TIT (cycle.py)."""
+
+    name = "engine compressor bleed"
+    description = (
+        "secondary air bled at the compressor exit at constant turbine entry temperature: "
+        "no external power, the engine pays in thrust (and fuel) - seed Fig. 12"
+    )
+
+    def __init__(self, cycle: TurbojetCycle):
+        self.cycle = cycle
+
+    @classmethod
+    def from_vehicle(cls, vehicle) -> EngineBleedPenalty:
+        return cls(cycle_for(CycleDesign.from_vehicle(vehicle)))
+
+    def factors(self, bleed_fraction, T0_K, p0_Pa, V_m_s, spool_frac):
+        b = self._check_bleed(bleed_fraction)
+        if b == 0.0:
+            self.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s)  # validates the condition
+            return 1.0, 1.0
+        r0 = self.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s)
+        rb = self.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s, b)
+        if r0.thrust_N == 0.0:
+            raise BleedInputError(
+                f"{self.name}: the unbled net thrust is zero at N/Nmax = {spool_frac:.4g} "
+                "(ram drag equals gross thrust), so a thrust factor is undefined"
+            )
+        return rb.thrust_N / r0.thrust_N, rb.mdot_fuel_kg_s / r0.mdot_fuel_kg_s
+
+    def supply_power_W(self, ms_kg_s, T0_K, p0_Pa, V_m_s, spool_frac):
+        self._check_ms(ms_kg_s)
+        return 0.0
+
+    def secondary_flow_kg_s(self, bleed_fraction, T0_K, p0_Pa, V_m_s, spool_frac) -> float:
+        """Bled air (kg/s) at this bleed fraction (the compressor flow drops with the spool)."""
+        b = self._check_bleed(bleed_fraction)
+        return self.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s, b).mdot_bleed_kg_s
+
+    def bleed_for_ratio(self, r, T0_K, p0_Pa, V_m_s, spool_frac) -> float:
+        """Bleed fraction whose bled air is ``r`` times the (bled engine's) primary flow."""
+        if not _finite(r) or r < 0.0:
+            raise BleedInputError(f"{self.name}: secondary-flow ratio {r!r} must be >= 0")
+        if r == 0.0:
+            return 0.0
+
+        def ratio(b):
+            p = self.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s, b)
+            return p.mdot_bleed_kg_s / p.mdot_primary_kg_s - r
+
+        hi = BLEED_MAX
+        try:
+            top = ratio(hi)
+        except ValueError:  # not sustainable at the table's top: find the largest that is
+            lo_ok, hi_bad = 0.0, hi
+            for _ in range(50):
+                m = 0.5 * (lo_ok + hi_bad)
+                try:
+                    ratio(m)
+                    lo_ok = m
+                except ValueError:
+                    hi_bad = m
+            hi, top = lo_ok, ratio(lo_ok) if lo_ok > 0.0 else -r
+        if top < 0.0:
+            raise BleedInputError(
+                f"{self.name}: a secondary flow of {100 * r:.4g} % of the primary flow cannot be "
+                f"bled at N/Nmax = {spool_frac:.4g} (the most is {100 * (top + r):.4g} % at bleed "
+                f"fraction {hi:.4g}); use an external air supply"
+            )
+        return brentq(ratio, 0.0, hi, xtol=1e-14, rtol=1e-14)
+
+
+class TankSizing(NamedTuple):
+    """Compressed-air tank for a secondary flow and an endurance (SI)."""
+
+    air_used_kg: float
+    volume_m3: float
+    shell_mass_kg: float
+    loaded_mass_kg: float  #: shell + full charge of air
+    p_tank_Pa: float
+    p_empty_Pa: float  #: tank pressure at which the regulator can no longer hold the supply
+
+
+class ExternalAirSupply(BleedPenalty):
+    """Secondary air from a tank or an electric compressor: no engine penalty."""
+
+    name = "external air supply"
+    description = (
+        "secondary air from a compressed-air tank or an electric compressor: no engine "
+        "penalty (factors 1); costs compressor power or tank mass"
+    )
+
+    def __init__(
+        self,
+        cycle: TurbojetCycle,
+        eta_compressor: float,
+        supply_pressure_factor: float,
+        tank_pressure_Pa: float,
+        tank_min_pressure_factor: float,
+        tank_temperature_K: float,
+        tank_pv_per_mass_J_kg: float,
+    ):
+        for k, v in (("eta_compressor", eta_compressor), ("tank_pressure", tank_pressure_Pa),
+                     ("tank_temperature", tank_temperature_K),
+                     ("tank_pv_per_mass", tank_pv_per_mass_J_kg),
+                     ("supply_pressure_factor", supply_pressure_factor),
+                     ("tank_min_pressure_factor", tank_min_pressure_factor)):  # fmt: skip
+            if not _finite(v) or v <= 0.0:
+                raise BleedInputError(f"{self.name}: parameter {k} = {v!r} must be > 0")
+        if eta_compressor > 1.0:
+            raise BleedInputError(f"{self.name}: eta_compressor {eta_compressor!r} exceeds 1")
+        self.cycle = cycle
+        self.eta_compressor = float(eta_compressor)
+        self.supply_pressure_factor = float(supply_pressure_factor)
+        self.tank_pressure_Pa = float(tank_pressure_Pa)
+        self.tank_min_pressure_factor = float(tank_min_pressure_factor)
+        self.tank_temperature_K = float(tank_temperature_K)
+        self.tank_pv_per_mass_J_kg = float(tank_pv_per_mass_J_kg)
+        d = cycle.design
+        self._cp = d.cp_air
+        self._k = (d.gamma_air - 1.0) / d.gamma_air
+        self._R = d.cp_air * self._k
+
+    @classmethod
+    def from_vehicle(cls, vehicle) -> ExternalAirSupply:
+        s = "secondary_supply."
+        return cls(
+            cycle_for(CycleDesign.from_vehicle(vehicle)),
+            vehicle.si(s + "eta_compressor"),
+            vehicle.si(s + "supply_pressure_factor"),
+            vehicle.si(s + "tank_pressure"),
+            vehicle.si(s + "tank_min_pressure_factor"),
+            vehicle.si(s + "tank_temperature"),
+            vehicle.si(s + "tank_pv_per_mass"),
+        )
+
+    def factors(self, bleed_fraction, T0_K, p0_Pa, V_m_s, spool_frac):
+        self._check_bleed(bleed_fraction)
+        return 1.0, 1.0
+
+    def supply_pressure_Pa(self, T0_K, p0_Pa, V_m_s, spool_frac) -> float:
+        """Total pressure the secondary air must be delivered at (the primary nozzle's pt5)."""
+        return self.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s).pt5_Pa * self.supply_pressure_factor
+
+    def supply_power_W(self, ms_kg_s, T0_K, p0_Pa, V_m_s, spool_frac):
+        """Shaft power (W): ms cp Tt0 ((p_supply/pt0)^((g-1)/g) - 1)/eta from free-stream
+        total conditions (a ram-fed compressor); 0 if ram pressure alone suffices."""
+        ms = self._check_ms(ms_kg_s)
+        r = self.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s)
+        ps = r.pt5_Pa * self.supply_pressure_factor
+        if ps <= r.pt0_Pa or ms == 0.0:
+            return 0.0
+        return ms * self._cp * r.Tt2_K * ((ps / r.pt0_Pa) ** self._k - 1.0) / self.eta_compressor
+
+    def tank(self, ms_kg_s, endurance_s, T0_K, p0_Pa, V_m_s, spool_frac) -> TankSizing:
+        """Tank holding ``ms_kg_s`` for ``endurance_s`` s above the regulator's minimum inlet
+        pressure (isothermal blow-down at ``tank_temperature``)."""
+        ms = self._check_ms(ms_kg_s)
+        if not _finite(endurance_s) or endurance_s < 0.0:
+            raise BleedInputError(f"{self.name}: endurance {endurance_s!r} s must be >= 0")
+        p_min = self.tank_min_pressure_factor * self.supply_pressure_Pa(T0_K, p0_Pa, V_m_s,
+                                                                        spool_frac)  # fmt: skip
+        if p_min >= self.tank_pressure_Pa:
+            raise BleedInputError(
+                f"{self.name}: tank pressure {self.tank_pressure_Pa:.4g} Pa is below the "
+                f"regulator's minimum inlet pressure {p_min:.4g} Pa"
+            )
+        RT = self._R * self.tank_temperature_K
+        m_used = ms * endurance_s
+        vol = m_used * RT / (self.tank_pressure_Pa - p_min)
+        shell = self.tank_pressure_Pa * vol / self.tank_pv_per_mass_J_kg
+        full = self.tank_pressure_Pa * vol / RT
+        return TankSizing(m_used, vol, shell, shell + full, self.tank_pressure_Pa, p_min)

@@ -1,0 +1,337 @@
+"""Co-flow maps (seed section VI, Fig. 11) and bleed penalties (Fig. 12): seed numbers,
+closed forms, interpolation error bounds, hand formulas, error messages."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ftv.propulsion.bleed import (
+    BleedInputError,
+    BleedPenalty,
+    EngineBleedPenalty,
+    ExternalAirSupply,
+)
+from ftv.propulsion.coflow import (
+    CoflowMap,
+    CoflowRangeError,
+    CoflowTableError,
+    QuadraticCoflowMap,
+    TabulatedCoflowMap,
+    write_quadratic_table,
+)
+from ftv.propulsion.cycle import TurbojetCycle
+from ftv.propulsion.engine import MicroJet
+from ftv.vehicle import load_vehicle
+
+DEG = math.pi / 180.0
+SLS = (288.15, 101325.0)
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return load_vehicle()
+
+
+@pytest.fixture(scope="module")
+def qmap(vehicle):
+    return QuadraticCoflowMap.from_vehicle(vehicle)
+
+
+@pytest.fixture(scope="module")
+def tmap(vehicle):
+    return TabulatedCoflowMap.from_vehicle(vehicle)
+
+
+# --- quadratic map: seed numbers ----------------------------------------------------------
+def test_quadratic_passes_through_case_study(qmap):
+    assert qmap.angle(0.1386) == pytest.approx(13.81 * DEG, rel=1e-13)
+    a0, a1, a2 = qmap.coefficients
+    r = 0.1386
+    assert a0 + a1 * r + a2 * r * r == pytest.approx(13.81 * DEG, rel=1e-12)
+    A0, A1, A2 = qmap.coefficients_deg_percent  # seed units: deg against percent
+    assert A0 + A1 * 13.86 + A2 * 13.86**2 == pytest.approx(13.81, rel=1e-12)
+
+
+def test_quadratic_dead_zone_and_continuity(qmap):
+    r0 = 0.0112
+    assert qmap.r_dead == pytest.approx(r0, rel=1e-15)
+    for r in (0.0, 1e-6, 0.005, 0.011, r0):
+        assert qmap.angle(r) == 0.0
+    a0, a1, a2 = qmap.coefficients
+    assert abs(a0 + a1 * r0 + a2 * r0 * r0) < 1e-15  # the polynomial is zero at r0
+    eps = 1e-9
+    assert 0.0 < qmap.angle(r0 + eps) <= qmap.slope(r0 + eps) * eps * 1.000001
+
+
+def test_quadratic_shape_convex_monotone_saturating(qmap, vehicle):
+    a0, a1, a2 = qmap.coefficients
+    assert a2 > 0.0  # convex: the co-flow gets more effective with blowing
+    assert qmap.slope(qmap.r_dead + 1e-12) >= 0.0
+    r = np.linspace(qmap.r_dead, qmap.r_max, 2001)
+    d = np.array([qmap.angle(x) for x in r])
+    assert np.all(np.diff(d) > 0.0)
+    assert np.all(np.diff(d, 2) > 0.0)
+    assert qmap.delta_max == pytest.approx(30.0 * DEG, rel=1e-15)
+    assert qmap.delta_max >= 30.0 * DEG - 1e-15  # the seed needs up to 30 deg
+    assert qmap.angle(qmap.r_max) == pytest.approx(qmap.delta_max, rel=1e-14)
+    assert qmap.angle(0.5) == qmap.delta_max  # saturation beyond r_max
+    # the slope of the polynomial, by hand
+    x = 0.1
+    assert qmap.slope(x) == pytest.approx(a1 + 2 * a2 * x, rel=1e-13)
+    assert qmap.thrust_ratio(0.1) == 1.0
+
+
+def test_quadratic_inverse_round_trips(qmap):
+    for d in np.linspace(0.0, qmap.delta_max, 301):
+        r = qmap.ratio_for_angle(float(d))
+        assert abs(qmap.angle(r) - d) <= 1e-10
+    for r in np.linspace(qmap.r_dead + 1e-6, qmap.r_max, 301):
+        assert abs(qmap.ratio_for_angle(qmap.angle(float(r))) - r) <= 1e-10
+    assert qmap.ratio_for_angle(13.81 * DEG) == pytest.approx(0.1386, abs=1e-12)
+    assert qmap.ratio_for_angle(0.0) == 0.0
+
+
+def test_signed_helpers(qmap):
+    assert qmap.deflection(-0.1386) == pytest.approx(-13.81 * DEG, rel=1e-13)
+    assert qmap.deflection(0.1386) == -qmap.deflection(-0.1386)
+    assert qmap.deflection(-0.005) == 0.0
+    assert qmap.ratio_for_deflection(-13.81 * DEG) == pytest.approx(-0.1386, abs=1e-12)
+    with pytest.raises(CoflowRangeError, match="finite"):
+        qmap.deflection(float("nan"))
+
+
+def test_angle_above_max_raises_naming_angle_and_max(qmap):
+    with pytest.raises(CoflowRangeError) as exc:
+        qmap.ratio_for_angle(31.0 * DEG)
+    msg = str(exc.value)
+    assert "31 deg" in msg and "30 deg" in msg
+    with pytest.raises(CoflowRangeError):
+        qmap.ratio_for_deflection(-35.0 * DEG)
+    with pytest.raises(CoflowRangeError, match=">= 0"):
+        qmap.angle(-0.1)
+    with pytest.raises(CoflowRangeError, match=">= 0"):
+        qmap.ratio_for_angle(-0.1)
+
+
+def test_quadratic_rejects_non_monotone_curvature():
+    with pytest.raises(CoflowRangeError, match="curvature"):
+        QuadraticCoflowMap(0.0112, 0.1386, 13.81 * DEG, 20.0, 30.0 * DEG)
+    with pytest.raises(CoflowRangeError, match="curvature"):
+        QuadraticCoflowMap(0.0112, 0.1386, 13.81 * DEG, -1.0, 30.0 * DEG)
+
+
+def test_maps_implement_the_contract(qmap, tmap):
+    for m in (qmap, tmap):
+        assert isinstance(m, CoflowMap)
+        assert 0.0 < m.r_dead < m.r_max
+        assert m.delta_max > 0.0
+
+
+# --- tabulated map ------------------------------------------------------------------------
+def _pchip_bound(t, q):
+    """Per-interval bound of |PCHIP - quadratic|: a cubic Hermite interpolant reproduces the
+    quadratic exactly given exact node slopes, so its error is h (e_i H10 + e_i+1 H11) with
+    |H10| + |H11| = t(1-t) <= 1/4, e = node-slope error: |err| <= h/4 max(|e_i|, |e_i+1|)."""
+    r = np.array(t._rlist)
+    s_tab = np.array([float(t._dpchip(x)) for x in r])
+    s_q = np.array([q.slope(x) if x > q.r_dead else 0.0 for x in r])
+    s_q[np.isclose(r, q.r_dead)] = np.nan  # kink node: take the larger one-sided slope error
+    e = np.abs(s_tab - s_q)
+    e_kink = np.abs(s_tab - q.slope(q.r_dead + 1e-15))
+    e = np.where(np.isnan(e), e_kink, e)
+    h = np.diff(r)
+    return r, h / 4.0 * np.maximum(e[:-1], e[1:])
+
+
+def test_tabulated_reproduces_quadratic_within_interpolation_bound(qmap, tmap):
+    r, bound = _pchip_bound(tmap, qmap)
+    for i in range(len(r) - 1):
+        xs = np.linspace(r[i], r[i + 1], 41)
+        err = max(abs(tmap.angle(float(x)) - qmap.angle(float(x))) for x in xs)
+        assert err <= bound[i] + 1e-14, (i, r[i], err, bound[i])
+    # nodes (incl. dead-zone edge, case study, r_max) are exact
+    assert tmap.angle(0.1386) == pytest.approx(13.81 * DEG, rel=1e-12)
+    assert tmap.r_dead == pytest.approx(qmap.r_dead, rel=1e-14)
+    assert tmap.r_max == pytest.approx(qmap.r_max, rel=1e-14)
+    assert tmap.delta_max == pytest.approx(qmap.delta_max, rel=1e-14)
+    # the worst error is small on the scale of the map (a few 0.01 deg, near the kink)
+    assert max(bound) < 0.05 * DEG
+
+
+def test_tabulated_table_is_the_shipped_quadratic_sampling(qmap, vehicle, tmp_path):
+    # regenerating the table from coflow.toml reproduces the shipped file
+    shipped = TabulatedCoflowMap.from_vehicle(vehicle)
+    p = tmp_path / "t.csv"
+    write_quadratic_table(p, qmap, [100 * x for x in shipped._rlist], 0.03)
+    again = TabulatedCoflowMap.from_csv(p)
+    assert again._rlist == pytest.approx(shipped._rlist, rel=1e-15)
+    assert again._dlist == pytest.approx(shipped._dlist, rel=1e-15, abs=1e-18)
+
+
+def test_tabulated_inverse_round_trips(tmap):
+    for d in np.linspace(0.0, tmap.delta_max, 401):
+        r = tmap.ratio_for_angle(float(d))
+        assert abs(tmap.angle(r) - d) <= 1e-10
+    for r in np.linspace(tmap.r_dead + 1e-6, tmap.r_max, 401):
+        assert abs(tmap.ratio_for_angle(tmap.angle(float(r))) - r) <= 1e-10
+    with pytest.raises(CoflowRangeError, match="above the map's maximum"):
+        tmap.ratio_for_angle(tmap.delta_max * 1.01)
+
+
+def test_tabulated_thrust_ratio(tmap):
+    assert tmap.thrust_ratio(0.0) == 1.0
+    assert tmap.thrust_ratio(tmap.r_max) == pytest.approx(0.97, rel=1e-12)
+    tr = [tmap.thrust_ratio(float(x)) for x in np.linspace(0, tmap.r_max, 50)]
+    assert np.all(np.diff(tr) <= 1e-15)
+
+
+def _write(tmp_path, text, name="map.csv"):
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def test_csv_units_fraction_and_rad_give_the_same_map(tmp_path, tmap):
+    rows = ["ms_ratio [1],deflection [rad],thrust_ratio [-]"]
+    for r, d in zip(tmap._rlist, tmap._dlist, strict=True):
+        rows.append(f"{r!r},{d!r},1")
+    m = TabulatedCoflowMap.from_csv(_write(tmp_path, "\n".join(rows)))
+    for x in (0.02, 0.1, 0.1386, 0.2):
+        assert m.angle(x) == pytest.approx(tmap.angle(x), rel=1e-13)
+
+
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        (
+            "ms_ratio [%],deflection [deg]\n0,0\n1.12,0\n5,3\n8,2.5\n10,6\n",
+            r"map\.csv, line 5, column 'deflection': not monotonic",
+        ),
+        (
+            "ms_ratio [%],deflection [grad]\n0,0\n1.12,0\n5,3\n",
+            r"map\.csv, line 1, column 'deflection': unit \[grad\] cannot be converted",
+        ),
+        (
+            "ms_ratio [kg/s],deflection [deg]\n0,0\n1.12,0\n5,3\n",
+            r"column 'ms_ratio': unit \[kg/s\] cannot be converted",
+        ),
+        (
+            "# c\nms_ratio [%],deflection [deg]\n0,0\n1.12,x\n5,3\n",
+            r"map\.csv, line 4, column 'deflection': 'x' is not a number",
+        ),
+        (
+            "ms_ratio [%],deflection [deg]\n0,0\n5,1\n3,2\n",
+            r"line 4, column 'ms_ratio': not strictly increasing",
+        ),
+        ("ms_ratio [%]\n0\n1\n2\n", r"missing column 'deflection'"),
+        ("ms_ratio,deflection [deg]\n0,0\n1,1\n2,2\n", r"is not 'name \[unit\]'"),
+        ("ms_ratio [%],deflection [deg]\n1,0\n2,1\n3,2\n", r"first row must be ms_ratio = 0"),
+        ("ms_ratio [%],deflexion [deg]\n0,0\n1,1\n2,2\n", r"unknown column 'deflexion'"),
+        (
+            "ms_ratio [%],deflection [deg],thrust_ratio [1]\n0,0,1\n1,1,1.2\n2,2,1\n",
+            r"line 3, column 'thrust_ratio': 1.2 is outside",
+        ),
+    ],
+)
+def test_bad_csv_gives_named_errors(tmp_path, text, pattern):
+    p = _write(tmp_path, text)
+    with pytest.raises(CoflowTableError, match=pattern):
+        TabulatedCoflowMap.from_csv(p)
+    assert issubclass(CoflowTableError, ValueError)
+
+
+def test_missing_csv_file_error(tmp_path):
+    with pytest.raises(CoflowTableError, match="cannot be read"):
+        TabulatedCoflowMap.from_csv(tmp_path / "nope.csv")
+
+
+# --- bleed penalties ----------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def engine_bleed(vehicle):
+    return EngineBleedPenalty.from_vehicle(vehicle)
+
+
+@pytest.fixture(scope="module")
+def external(vehicle):
+    return ExternalAirSupply.from_vehicle(vehicle)
+
+
+@pytest.mark.parametrize("V", [0.0, 80.0])
+@pytest.mark.parametrize("N", [0.8, 1.0])
+def test_engine_bleed_thrust_factor_falls_monotonically(engine_bleed, N, V):
+    assert engine_bleed.factors(0.0, *SLS, V, N) == (1.0, 1.0)
+    bs = np.linspace(0.0, 0.2, 41)
+    tf, ff = zip(*(engine_bleed.factors(float(b), *SLS, V, N) for b in bs), strict=True)
+    assert np.all(np.diff(tf) < 0.0)
+    assert np.all(np.diff(ff) < 0.0)
+    tiny = engine_bleed.factors(1e-9, *SLS, V, N)  # continuous at zero bleed
+    assert tiny[0] == pytest.approx(1.0, abs=1e-7) and tiny[1] == pytest.approx(1.0, abs=1e-7)
+    assert tf[-1] < 0.5  # "severely reduces the thrust" (seed section VI)
+
+
+def test_engine_bleed_is_the_cycle_at_constant_tit(engine_bleed, vehicle):
+    cyc = TurbojetCycle.from_vehicle(vehicle)
+    jet = MicroJet.from_vehicle(vehicle)
+    N, V, b = 0.9, 60.0, 0.12
+    tf, ff = engine_bleed.factors(b, *SLS, V, N)
+    bled = cyc.point(N, *SLS, V, b)
+    out = jet.outputs(N, *SLS, V, tf, ff, bleed_fraction=b)
+    assert out.thrust_N == pytest.approx(bled.thrust_N, rel=1e-13)
+    assert out.mdot_fuel_kg_s == pytest.approx(bled.mdot_fuel_kg_s, rel=1e-13)
+    assert out.mdot_p_kg_s == bled.mdot_primary_kg_s
+    assert out.mdot_bleed_kg_s == pytest.approx(b * bled.mdot_air_kg_s, rel=1e-13)
+    assert bled.TIT_K == pytest.approx(cyc.point(N, *SLS, V).TIT_K, rel=1e-13)
+    # at zero bleed the engine's thrust is the cycle's exactly
+    tf0, ff0 = engine_bleed.factors(0.0, *SLS, V, N)
+    assert jet.outputs(N, *SLS, V, tf0, ff0).thrust_N == cyc.point(N, *SLS, V).thrust_N
+    # and the exact solve agrees with the tables
+    ex = cyc.point(N, *SLS, V, b, exact=True)
+    assert bled.thrust_N == pytest.approx(ex.thrust_N, abs=2e-4 * 190.0)
+
+
+def test_engine_bleed_secondary_ratio_inverse(engine_bleed, vehicle):
+    cyc = TurbojetCycle.from_vehicle(vehicle)
+    b = engine_bleed.bleed_for_ratio(0.1386, *SLS, 80.0, 0.85)
+    p = cyc.point(0.85, *SLS, 80.0, b)
+    assert p.mdot_bleed_kg_s / p.mdot_primary_kg_s == pytest.approx(0.1386, rel=1e-10)
+    assert engine_bleed.secondary_flow_kg_s(b, *SLS, 80.0, 0.85) == p.mdot_bleed_kg_s
+    assert engine_bleed.supply_power_W(0.05, *SLS, 80.0, 0.85) == 0.0
+
+
+def test_bleed_input_errors(engine_bleed, external):
+    for pen in (engine_bleed, external):
+        assert isinstance(pen, BleedPenalty)
+        with pytest.raises(BleedInputError, match="not percent"):
+            pen.factors(13.86, *SLS, 0.0, 1.0)
+        with pytest.raises(BleedInputError):
+            pen.factors(float("nan"), *SLS, 0.0, 1.0)
+        with pytest.raises(BleedInputError, match=">= 0"):
+            pen.supply_power_W(-0.1, *SLS, 0.0, 1.0)
+
+
+def test_external_supply_no_penalty_and_power_by_hand(external, vehicle):
+    assert external.factors(0.15, *SLS, 80.0, 0.9) == (1.0, 1.0)
+    cyc = TurbojetCycle.from_vehicle(vehicle)
+    r = cyc.point(0.9, *SLS, 80.0)
+    ms = 0.1386 * r.mdot_primary_kg_s
+    T0, V = SLS[0], 80.0
+    Tt0 = T0 + V * V / (2 * 1004.5)
+    pt0 = SLS[1] * (Tt0 / T0) ** 3.5
+    P = ms * 1004.5 * Tt0 * ((r.pt5_Pa / pt0) ** (0.4 / 1.4) - 1.0) / 0.70
+    assert external.supply_power_W(ms, *SLS, V, 0.9) == pytest.approx(P, rel=1e-12)
+    assert external.supply_power_W(0.0, *SLS, V, 0.9) == 0.0
+
+
+def test_external_tank_sizing_by_hand(external):
+    ms, t = 0.05, 600.0
+    tank = external.tank(ms, t, *SLS, 80.0, 0.9)
+    p_min = 1.5 * external.supply_pressure_Pa(*SLS, 80.0, 0.9)
+    RT = 287.0 * 288.15  # R = cp (g-1)/g = 1004.5 * 0.4/1.4 = 287.0 J/(kg K)
+    vol = ms * t * RT / (3.0e7 - p_min)
+    assert tank.air_used_kg == pytest.approx(30.0, rel=1e-15)
+    assert tank.volume_m3 == pytest.approx(vol, rel=1e-12)
+    assert tank.shell_mass_kg == pytest.approx(3.0e7 * vol / 5.0e4, rel=1e-12)
+    assert tank.loaded_mass_kg == pytest.approx(tank.shell_mass_kg + 3.0e7 * vol / RT, rel=1e-12)
+    with pytest.raises(BleedInputError, match="endurance"):
+        external.tank(ms, -1.0, *SLS, 80.0, 0.9)
