@@ -39,7 +39,7 @@ FMUS: list[tuple[str, str]] = [
 
 #: the CTAT 288 km/h cruise (seed case study) at which the packed SSP starts
 CRUISE_SPEED_M_S = 80.0
-CRUISE_ALTITUDE_M = 500.0
+CRUISE_ALTITUDE_M = 0.0  # the seed gives no altitude (< 1500 m); ISA sea level
 
 
 def build_all(verbose: bool = True) -> list[Path]:

@@ -59,6 +59,10 @@ class Airframe(FtvSlave):
             description="largest internal RK4 step; a communication step is split to it"),
         *(Var(n, "output", unit=u, depends_on=(), description=f"{_STATE_DESC[n]} (state)")
           for n, u in zip(STATE_NAMES, STATE_UNITS)),
+        Var("alpha_min", "calculatedParameter", unit="rad",
+            description="lowest angle of attack of the aerodynamic data (aero.toml envelope)"),
+        Var("alpha_max", "calculatedParameter", unit="rad",
+            description="highest angle of attack of the aerodynamic data (aero.toml envelope)"),
         Var("alpha", "output", unit="rad", depends_on=(), description="angle of attack"),
         Var("beta", "output", unit="rad", depends_on=(), description="angle of sideslip"),
         Var("V", "output", unit="m/s", depends_on=(), description="true airspeed"),
@@ -78,6 +82,7 @@ class Airframe(FtvSlave):
 
     def setup(self) -> None:
         self.core = AirframeCore.from_vehicle(_V)
+        self.alpha_min, self.alpha_max = self.core.aero.alpha_min, self.core.aero.alpha_max
 
     def initialize(self, t0: float) -> None:
         self.core.mass = MassProperties(self.m, self.Ixx, self.Iyy, self.Izz, self.Ixz)

@@ -5,6 +5,7 @@ tank or electric compressor, no engine penalty, reports the supply power."""
 
 from ftv.environment.atmosphere import isa
 from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.models.ctat import bleed_outputs
 from ftv.propulsion.bleed import EngineBleedPenalty, ExternalAirSupply
 from ftv.vehicle import load_vehicle
 
@@ -41,7 +42,6 @@ _CONNECTORS = (
 class _BleedSlave(FtvSlave):
     default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
     state_exclude = ("penalty",)
-    bleeds_engine = True
 
     def make(self):
         raise NotImplementedError
@@ -51,22 +51,21 @@ class _BleedSlave(FtvSlave):
 
     def outputs(self, t: float) -> None:
         atm = isa(self.h)
-        pen = self.penalty
         power = 0.0
         for s in _SIDES:
-            r = getattr(self, f"ms_total_{s}")
-            spool = getattr(self, f"spool_{s}")
-            ms = r * getattr(self, f"mdot_p_{s}")
-            if self.bleeds_engine and r > 0.0:
-                air = pen.cycle.point(spool, atm.T_K, atm.p_Pa, self.V).mdot_air_kg_s
-                b = ms / air  # bled air / compressor air, secondary flow ms = r * mdot_p
-            else:
-                b = 0.0
-            tf, ff = pen.factors(b, atm.T_K, atm.p_Pa, self.V, spool)
+            tf, ff, b, pw = bleed_outputs(
+                self.penalty,
+                getattr(self, f"ms_total_{s}"),
+                getattr(self, f"mdot_p_{s}"),
+                atm.T_K,
+                atm.p_Pa,
+                self.V,
+                getattr(self, f"spool_{s}"),
+            )
             setattr(self, f"thrust_factor_{s}", tf)
             setattr(self, f"fuel_factor_{s}", ff)
             setattr(self, f"bleed_fraction_{s}", b)
-            power += pen.supply_power_W(ms, atm.T_K, atm.p_Pa, self.V, spool)
+            power += pw
         self.supply_power = power
 
 
@@ -77,7 +76,6 @@ class BleedPenaltyEngine(_BleedSlave):
         "temperature (AIAA 2006-4980 Fig. 12): thrust and fuel-flow factors from the cycle"
     )
     variables = _CONNECTORS
-    bleeds_engine = True
 
     def make(self):
         return EngineBleedPenalty.from_vehicle(_V)
@@ -90,7 +88,6 @@ class BleedPenaltyExternal(_BleedSlave):
         "reports the compressor power the supply needs"
     )
     variables = _CONNECTORS
-    bleeds_engine = False
 
     def make(self):
         return ExternalAirSupply.from_vehicle(_V)

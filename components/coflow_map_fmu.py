@@ -4,6 +4,7 @@ thrust-vector angles (seed Fig. 11). Two variants with identical connectors:
 ``CoflowMapTabulated`` (a CSV table of r, deflection, thrust ratio)."""
 
 from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.models.ctat import coflow_outputs
 from ftv.propulsion.coflow import QuadraticCoflowMap, TabulatedCoflowMap
 from ftv.vehicle import load_vehicle
 
@@ -56,15 +57,9 @@ class _CoflowMapSlave(FtvSlave):
         )
 
     def outputs(self, t: float) -> None:
-        m = self.map
-        self.alpha_T_L = m.deflection(self.ms_pitch_L)
-        self.alpha_T_R = m.deflection(self.ms_pitch_R)
-        self.beta_T = m.deflection(self.ms_yaw)
-        ty = m.thrust_ratio(abs(self.ms_yaw))
-        self.thrust_ratio_L = m.thrust_ratio(abs(self.ms_pitch_L)) * ty
-        self.thrust_ratio_R = m.thrust_ratio(abs(self.ms_pitch_R)) * ty
-        self.ms_total_L = abs(self.ms_pitch_L) + abs(self.ms_yaw)
-        self.ms_total_R = abs(self.ms_pitch_R) + abs(self.ms_yaw)
+        (self.alpha_T_L, self.alpha_T_R, self.beta_T, self.thrust_ratio_L, self.thrust_ratio_R,
+         self.ms_total_L, self.ms_total_R) = coflow_outputs(
+            self.map, self.ms_pitch_L, self.ms_pitch_R, self.ms_yaw)  # fmt: skip
 
 
 def _p(name, unit, key):

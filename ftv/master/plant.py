@@ -9,8 +9,6 @@ components the system holds: a swapped co-flow map or bleed penalty changes the 
 
 from __future__ import annotations
 
-import math
-
 from ..models.rigid_body import STATE_NAMES
 from ..trim.solver import CONTROL_NAMES, PlantError, PlantResult
 from .system import CoSimSystem, MasterError
@@ -75,10 +73,7 @@ class FMUPlant:
         r_max = s.get("coflow_map.r_max")
         for n in ("ms_pitch_L", "ms_pitch_R", "ms_yaw"):
             lim[n] = (-r_max, r_max)
-        a_lo, a_hi = self._var_range("airframe.alpha", (-math.pi / 2, math.pi / 2))
-        lim["alpha"] = (a_lo, a_hi)
-        b_lo, b_hi = self._var_range("airframe.beta", (-math.pi / 2, math.pi / 2))
-        lim["beta"] = (b_lo, b_hi)
+        lim["alpha"] = (s.get("airframe.alpha_min"), s.get("airframe.alpha_max"))
         return lim
 
     def _var_range(self, key: str, default: tuple[float, float]) -> tuple[float, float]:

@@ -18,7 +18,9 @@ from .solver import TrimSpec
 
 PHASES = ("transition", "cruise", "pullup", "turn")
 
-_GUESS = {"alpha": math.radians(3.0), "throttle": 0.8, "ms_pitch": 0.08}
+#: first guesses: a statically stable airframe with Cm0 < 0 needs a nose-up moment, i.e. a
+#: negative alpha_T (seed), so the pitch secondary flow starts on the negative slot
+_GUESS = {"alpha": math.radians(3.0), "throttle": 0.8, "ms_pitch": -0.06}
 
 
 def transition(V: float, gamma: float, h: float = 0.0) -> TrimSpec:
@@ -61,7 +63,13 @@ def turn(V: float, mu: float, h: float = 0.0) -> TrimSpec:
         {},
         ["alpha", "beta", "throttle", "ms_pitch_L", "ms_pitch_R", "ms_yaw", "chi_dot"],
         ["du", "dv", "dw", "dp", "dq", "dr", "fy_wind"],
-        {**_GUESS, "ms_pitch_L": 0.08, "ms_pitch_R": 0.08, "chi_dot": g * math.tan(mu) / V},
+        {
+            **_GUESS,
+            "ms_pitch_L": -0.06,
+            "ms_pitch_R": -0.06,
+            "ms_yaw": 0.0,
+            "chi_dot": g * math.tan(mu) / V,
+        },
     )
 
 

@@ -209,23 +209,41 @@ class TrimSolver:
                 J = np.empty((len(r), len(z)))
                 for j in range(len(z)):
                     h = 1e-7 * max(1.0, abs(z[j]))
-                    zp = z.copy()
-                    zp[j] = z[j] + h if z[j] + h <= hi[j] else z[j] - h
-                    rp = self._residual(spec, zp)[0]
-                    nev += 1
+                    for sgn in (1.0, -1.0):  # forward difference, backward at a bound/failure
+                        zp = z.copy()
+                        zp[j] = z[j] + sgn * h
+                        if not lo[j] <= zp[j] <= hi[j]:
+                            continue
+                        try:
+                            rp = self._residual(spec, zp)[0]
+                            nev += 1
+                            break
+                        except PlantError:
+                            nev += 1
+                    else:
+                        raise PlantError(
+                            f"the plant fails on both sides of {spec.free[j]} = {z[j]:.6g}"
+                        )
                     J[:, j] = (rp - r) / (zp[j] - z[j])
                 dz = -np.linalg.lstsq(J, r, rcond=1e-12)[0]
                 norm0 = np.linalg.norm(r)
                 t = 1.0
                 while True:
                     zn = np.clip(z + t * dz, lo, hi)
-                    rn, fcn, cn, xn, resn = self._residual(spec, zn)
+                    try:
+                        rn, fcn, cn, xn, resn = self._residual(spec, zn)
+                        ok = np.linalg.norm(rn) < (1 - 1e-4 * t) * norm0
+                    except PlantError:  # a trial outside what a component accepts: shorten
+                        ok = False
                     nev += 1
-                    if np.linalg.norm(rn) < (1 - 1e-4 * t) * norm0 or t < 1e-3:
+                    if ok:
+                        break
+                    if t < 1e-3:
+                        zn = z  # no acceptable step along the Newton direction
                         break
                     t *= 0.5
-                if np.allclose(zn, z, rtol=0, atol=1e-15):
-                    break  # stuck (at a bound)
+                if zn is z or np.allclose(zn, z, rtol=0, atol=1e-15):
+                    break  # stuck (at a bound, or no descent)
                 z, r, fc, controls, x, res = zn, rn, fcn, cn, xn, resn
             max_res = float(np.max(np.abs(r)))
             converged = max_res <= self.tol

@@ -1,0 +1,74 @@
+"""The one calibrated aerodynamic term: Cm0 offset for the seed's case study.
+
+The seed gives no aerodynamic data; the DATCOM-style estimate (ftv.aero.datcom) leaves the
+zero-lift pitching moment Cm0 the least certain term (it hangs on section camber and
+reflex). It is calibrated - and only it - so that the level cruise trim at 288 km/h
+(seed section VI case study) needs 13.81 deg of thrust vectoring, with the seed's own
+assumption for the trim study: the secondary air does not change the engine (external
+supply). The trim is the monolithic model's (ftv.models.ctat), which the FMU system
+reproduces (tests/test_trim.py).
+
+    python -m ftv.calibration          # print the offset
+    python -m ftv.calibration --write  # and store it in ftv/data/ctat/aero.toml
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+
+from scipy.optimize import brentq
+
+from .models.ctat import CTATModel, CTATPlant
+from .trim import phases
+from .trim.solver import TrimSolver
+from .vehicle import CTAT_DIR, load_vehicle
+
+KEY = "aero.calibration.Cm0_offset"
+CASE_SPEED_M_S = 288.0 / 3.6  #: seed section VI
+CASE_ANGLE_DEG = 13.81  #: seed section VI
+CASE_ALTITUDE_M = 0.0  #: the seed gives none (< 1500 m): ISA sea level
+
+
+def case_angle_deg(vehicle, offset: float) -> float:
+    """|alpha_T| (deg) of the 288 km/h cruise trim with Cm0 offset ``offset``."""
+    model = CTATModel(vehicle.set(KEY, offset), bleed="external")
+    res = TrimSolver(CTATPlant(model)).solve(phases.cruise(CASE_SPEED_M_S, CASE_ALTITUDE_M))
+    if not res.feasible:
+        return 30.0 if res.limiting and res.limiting.startswith("ms") else math.nan
+    return abs(math.degrees(res.outputs["alpha_T_L_rad"]))
+
+
+def calibrate_cm0(vehicle=None) -> float:
+    """The Cm0 offset that makes the case-study cruise need CASE_ANGLE_DEG."""
+    v = vehicle if vehicle is not None else load_vehicle()
+    return brentq(lambda o: case_angle_deg(v, o) - CASE_ANGLE_DEG, -0.002, 0.008, xtol=1e-9)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--write", action="store_true", help="store the offset in aero.toml")
+    args = ap.parse_args(argv)
+    off = calibrate_cm0()
+    print(
+        f"Cm0_offset = {off:.6g} (case-study angle {case_angle_deg(load_vehicle(), off):.4f} deg)"
+    )
+    if args.write:
+        path = CTAT_DIR / "aero.toml"
+        text = path.read_text(encoding="utf-8")
+        new, n = re.subn(
+            r"^Cm0_offset = \{ value = [^,]+,",
+            f"Cm0_offset = {{ value = {off:.6g},",
+            text,
+            flags=re.M,
+        )
+        if n != 1:
+            raise SystemExit(f"{path}: no single 'Cm0_offset = {{ value = ...' line to update")
+        path.write_text(new, encoding="utf-8")
+        print(f"written to {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

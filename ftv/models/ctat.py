@@ -1,0 +1,176 @@
+"""The CTAT system without FMI: the same components and signal flow as the SSP system
+(docs/CONNECTORS.md), composed in one Python object.
+
+It serves three purposes:
+
+* the component FMUs call the per-component functions here (``coflow_outputs``,
+  ``bleed_outputs``), so FMU and monolithic model share one implementation of each;
+* it is the *second method* of the tests: a monolithic ``solve_ivp`` integration of the
+  same equations against which the co-simulation is checked, and a fast trim plant
+  against which the FMU-system trim is checked;
+* the aerodynamic calibration (Cm0 offset for the seed's case study) runs on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..environment.atmosphere import isa
+from ..propulsion.bleed import BleedPenalty, EngineBleedPenalty, ExternalAirSupply
+from ..propulsion.coflow import CoflowMap, QuadraticCoflowMap, TabulatedCoflowMap
+from ..propulsion.engine import MicroJet
+from ..propulsion.nozzle import ThrustVectorPoints, twin_nozzle_loads
+from ..trim.solver import PlantResult
+from ..vehicle import load_vehicle
+from .airframe import Airframe
+
+
+def coflow_outputs(cmap: CoflowMap, ms_pitch_L: float, ms_pitch_R: float, ms_yaw: float):
+    """The CoflowMap component: signed slot ratios -> (alpha_T_L, alpha_T_R, beta_T,
+    thrust_ratio_L, thrust_ratio_R, ms_total_L, ms_total_R). Pitch and yaw slots act
+    independently (small-angle superposition); the turned-jet thrust ratios multiply."""
+    ty = cmap.thrust_ratio(abs(ms_yaw))
+    return (
+        cmap.deflection(ms_pitch_L),
+        cmap.deflection(ms_pitch_R),
+        cmap.deflection(ms_yaw),
+        cmap.thrust_ratio(abs(ms_pitch_L)) * ty,
+        cmap.thrust_ratio(abs(ms_pitch_R)) * ty,
+        abs(ms_pitch_L) + abs(ms_yaw),
+        abs(ms_pitch_R) + abs(ms_yaw),
+    )
+
+
+def bleed_outputs(
+    penalty: BleedPenalty,
+    ms_total: float,
+    mdot_p: float,
+    T0_K: float,
+    p0_Pa: float,
+    V: float,
+    spool: float,
+) -> tuple[float, float, float, float]:
+    """The BleedPenalty component for one engine: (thrust_factor, fuel_factor,
+    bleed_fraction, supply_power_W). The secondary flow is ms = ms_total * mdot_p
+    (unbled primary flow); bled from the engine it is the fraction ms / mdot_air of the
+    compressor air (``EngineBleedPenalty``), else it costs the engine nothing."""
+    ms = ms_total * mdot_p
+    if isinstance(penalty, EngineBleedPenalty) and ms > 0.0:
+        b = ms / penalty.cycle.point(spool, T0_K, p0_Pa, V).mdot_air_kg_s
+    else:
+        b = 0.0
+    tf, ff = penalty.factors(b, T0_K, p0_Pa, V, spool)
+    return tf, ff, b, penalty.supply_power_W(ms, T0_K, p0_Pa, V, spool)
+
+
+@dataclass
+class CTATOutputs:
+    xdot: list[float]
+    Ndot: tuple[float, float]
+    n_body: tuple[float, float, float]
+    outputs: dict[str, float]
+
+
+class CTATModel:
+    """Monolithic CTAT: airframe + twin engine + co-flow map + bleed penalty + nozzles.
+
+    ``coflow``: "quadratic", "tabulated" or a CoflowMap; ``bleed``: "engine",
+    "external" or a BleedPenalty.
+    """
+
+    def __init__(self, vehicle=None, coflow="quadratic", bleed="engine"):
+        v = vehicle if vehicle is not None else load_vehicle()
+        self.vehicle = v
+        self.airframe = Airframe.from_vehicle(v)
+        self.jet = MicroJet.from_vehicle(v)
+        self.points = ThrustVectorPoints.from_vehicle(v)
+        if coflow == "quadratic":
+            coflow = QuadraticCoflowMap.from_vehicle(v)
+        elif coflow == "tabulated":
+            coflow = TabulatedCoflowMap.from_vehicle(v)
+        self.coflow: CoflowMap = coflow
+        if bleed == "engine":
+            bleed = EngineBleedPenalty.from_vehicle(v)
+        elif bleed == "external":
+            bleed = ExternalAirSupply.from_vehicle(v)
+        self.bleed: BleedPenalty = bleed
+
+    def evaluate_full(self, x, N, controls) -> CTATOutputs:
+        """Everything at state x (airframe, 12) and spool speeds N = (N_L, N_R)."""
+        h, V = x[11], (x[0] ** 2 + x[1] ** 2 + x[2] ** 2) ** 0.5
+        atm = isa(h)
+        aL, aR, bT, trL, trR, msL, msR = coflow_outputs(
+            self.coflow, controls["ms_pitch_L"], controls["ms_pitch_R"], controls["ms_yaw"]
+        )
+        out: dict[str, float] = {}
+        thrust, mdot_p, fuel = [], [], 0.0
+        for i, (s, ms) in enumerate((("L", msL), ("R", msR))):
+            mp = self.jet.outputs(N[i], atm.T_K, atm.p_Pa, V).mdot_p_kg_s
+            tf, ff, b, pw = bleed_outputs(self.bleed, ms, mp, atm.T_K, atm.p_Pa, V, N[i])
+            eo = self.jet.outputs(N[i], atm.T_K, atm.p_Pa, V, tf, ff)
+            thrust.append(eo.thrust_N)
+            mdot_p.append(eo.mdot_p_kg_s)
+            fuel += eo.mdot_fuel_kg_s
+            out[f"thrust_{s}_N"] = eo.thrust_N
+            out[f"mdot_p_{s}_kg_s"] = eo.mdot_p_kg_s
+            out[f"mdot_s_{s}_kg_s"] = ms * eo.mdot_p_kg_s
+            out[f"thrust_factor_{s}"] = tf
+            out[f"fuel_factor_{s}"] = ff
+            out[f"ms_total_{s}"] = ms
+            out[f"EGT_{s}_K"] = eo.EGT_K
+            out["supply_power_W"] = out.get("supply_power_W", 0.0) + pw
+        out["fuel_flow_kg_s"] = fuel
+        out["alpha_T_L_rad"], out["alpha_T_R_rad"], out["beta_T_rad"] = aL, aR, bT
+        force, moment = twin_nozzle_loads(self.points, thrust[0] * trL, thrust[1] * trR, aL, aR, bT)
+        af = self.airframe.evaluate(x, force, moment)
+        out.update(
+            alpha_rad=af.alpha, beta_rad=af.beta, Mach=af.mach, qbar_Pa=af.qbar, gamma_rad=af.gamma
+        )
+        Ndot = (
+            self.jet.spool_derivative(N[0], controls["throttle_L"]),
+            self.jet.spool_derivative(N[1], controls["throttle_R"]),
+        )
+        return CTATOutputs(af.xdot, Ndot, (af.n_x, af.n_y, af.n_z), out)
+
+    def rhs(self, controls):
+        """f(t, y) for solve_ivp with y = [x (12), N_L, N_R] and constant controls."""
+
+        def f(t, y):
+            o = self.evaluate_full(y[:12], (y[12], y[13]), controls)
+            return [*o.xdot, *o.Ndot]
+
+        return f
+
+
+class CTATPlant:
+    """The monolithic model as a trim plant (spools at the throttle's steady speed)."""
+
+    def __init__(self, model: CTATModel):
+        self.model = model
+
+    def evaluate(self, x, controls) -> PlantResult:
+        from ..trim.solver import PlantError
+
+        jet = self.model.jet
+        try:
+            N = (jet.N_cmd(controls["throttle_L"]), jet.N_cmd(controls["throttle_R"]))
+            o = self.model.evaluate_full(x, N, controls)
+        except ValueError as exc:
+            raise PlantError(str(exc)) from None
+        return PlantResult(o.xdot, o.n_body, o.outputs)
+
+    def limits(self):
+        m = self.model.coflow
+        aero = self.model.airframe.aero
+        lo, hi = aero.alpha_min, aero.alpha_max
+        return {
+            "throttle_L": (0.0, 1.0),
+            "throttle_R": (0.0, 1.0),
+            "ms_pitch_L": (-m.r_max, m.r_max),
+            "ms_pitch_R": (-m.r_max, m.r_max),
+            "ms_yaw": (-m.r_max, m.r_max),
+            "alpha": (lo, hi),
+        }
+
+    def dead_zone(self, control: str) -> float:
+        return self.model.coflow.r_dead
