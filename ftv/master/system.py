@@ -108,16 +108,22 @@ class FMUComponent:
             instanceName=name,
         )
         self.fmu.instantiate(loggingOn=False)
-        # direct feed-through: output name -> names of inputs it depends on
-        self.depends: dict[str, set[str]] = {}
-        for unk in self.md.outputs:
-            deps = unk.dependencies
-            if deps is None:  # not declared: assume it depends on every input (FMI default)
-                self.depends[unk.variable.name] = {
-                    v.name for v in self.md.modelVariables if v.causality == "input"
-                }
-            else:
-                self.depends[unk.variable.name] = {d.name for d in deps if d.causality == "input"}
+        # direct feed-through: output name -> names of inputs it depends on, in step mode
+        # (ModelStructure/Outputs) and in initialization mode (InitialUnknowns)
+        inputs = {v.name for v in self.md.modelVariables if v.causality == "input"}
+        self.depends_by_mode: dict[str, dict[str, set[str]]] = {}
+        for mode, unknowns in (("step", self.md.outputs), ("init", self.md.initialUnknowns)):
+            deps_map: dict[str, set[str]] = {}
+            for unk in unknowns:
+                deps = unk.dependencies
+                if deps is None:  # not declared: depends on every input (FMI default)
+                    deps_map[unk.variable.name] = set(inputs)
+                else:
+                    deps_map[unk.variable.name] = {d.name for d in deps if d.name in inputs}
+            self.depends_by_mode[mode] = deps_map
+        for name, deps in self.depends_by_mode["step"].items():  # outputs not listed initially
+            self.depends_by_mode["init"].setdefault(name, deps)
+        self.depends = self.depends_by_mode["step"]
         self.in_names: list[str] = []
         self.in_links: list[_Link] = []
         self.out_names: list[str] = []
@@ -127,17 +133,26 @@ class FMUComponent:
         self._in_vr = (ctypes.c_uint * n_in)(*[self.vr[n] for n in self.in_names])
         self._in_val = (ctypes.c_double * n_in)()
         self.out_val = [0.0] * n_out
-        # connected outputs split: state-only (no input dependency) and feed-through
-        self._st_idx = [i for i, n in enumerate(self.out_names) if not self.depends.get(n)]
-        self._ft_idx = [i for i, n in enumerate(self.out_names) if self.depends.get(n)]
-        self._st_vr = (ctypes.c_uint * len(self._st_idx))(
-            *[self.vr[self.out_names[i]] for i in self._st_idx]
+        self._plans = {mode: self._split(deps) for mode, deps in self.depends_by_mode.items()}
+        self.use("step")
+
+    def _split(self, deps: dict[str, set[str]]):
+        """Connected outputs split into state-only (no input dependency) and feed-through."""
+        st = [i for i, n in enumerate(self.out_names) if not deps.get(n)]
+        ft = [i for i, n in enumerate(self.out_names) if deps.get(n)]
+
+        def arrays(idx):
+            vr = (ctypes.c_uint * len(idx))(*[self.vr[self.out_names[i]] for i in idx])
+            return idx, vr, (ctypes.c_double * len(idx))()
+
+        return arrays(st), arrays(ft)
+
+    def use(self, mode: str) -> None:
+        """Select the dependencies of 'init' (initialization mode) or 'step' mode."""
+        (self._st_idx, self._st_vr, self._st_val), (self._ft_idx, self._ft_vr, self._ft_val) = (
+            self._plans[mode]
         )
-        self._st_val = (ctypes.c_double * len(self._st_idx))()
-        self._ft_vr = (ctypes.c_uint * len(self._ft_idx))(
-            *[self.vr[self.out_names[i]] for i in self._ft_idx]
-        )
-        self._ft_val = (ctypes.c_double * len(self._ft_idx))()
+        self.depends = self.depends_by_mode[mode]
         self.feedthrough = bool(self._ft_idx)
 
     def set_inputs(self, comps: list[FMUComponent]) -> None:
@@ -282,7 +297,13 @@ class CoSimSystem:
             self.index[name] = len(self.components)
             self.components.append(comp)
         self._connect()
-        self._order()
+        self._orders = {}
+        for mode in ("init", "step"):
+            for comp in self.components:
+                comp.use(mode)
+            self._order()
+            self._orders[mode] = (self.groups, self.loops)
+        self._use("step")
         self._parameter_sets = {
             name: [p for ssv in decl.parameter_sets for p in self._read_ssv(ssv)]
             for name, decl in self.structure.components.items()
@@ -400,6 +421,11 @@ class CoSimSystem:
         sccs.reverse()  # Tarjan yields reverse topological order
         self.groups = sccs
         self.loops = [g for g in sccs if len(g) > 1 or g[0] in succ[g[0]]]
+
+    def _use(self, mode: str) -> None:
+        for comp in self.components:
+            comp.use(mode)
+        self.groups, self.loops = self._orders[mode]
 
     @staticmethod
     def _split(key: str) -> tuple[str, str]:
@@ -528,12 +554,14 @@ class CoSimSystem:
             self._call(comp, "enterInitializationMode")
         self.time = t0
         self.mode = "initialization"
+        self._use("init")
         self.propagate()
 
     def exit_initialization(self) -> None:
         for comp in self.components:
             self._call(comp, "exitInitializationMode")
         self.mode = "stepping"
+        self._use("step")
         self.propagate()
 
     def _call(self, comp: FMUComponent, method: str, *args):
@@ -566,6 +594,8 @@ class CoSimSystem:
     def _solve_loop(self, grp: list[int]) -> None:
         comps = self.components
         prev = None
+        for c in grp:  # start the iteration from the values the FMUs hold now
+            comps[c].get_outputs()
         for _ in range(self.loop_max_iter):
             for c in grp:
                 comps[c].set_inputs(comps)
