@@ -44,6 +44,7 @@ CSV format of a tabulated map::
 
 from __future__ import annotations
 
+import bisect
 import math
 import re
 from abc import ABC, abstractmethod
@@ -281,6 +282,18 @@ class TabulatedCoflowMap(CoflowMap):
         self._i0 = int(zero[-1])  # last node of the dead zone
         self._rlist = r.tolist()
         self._dlist = d.tolist()
+        # per-interval cubic coefficients (highest power first) for fast scalar evaluation
+        self._cd = self._pchip.c.T.tolist()
+        self._ctr = self._tr.c.T.tolist()
+
+    def _eval(self, coefs, r: float, nu: int = 0) -> float:
+        rs = self._rlist
+        i = min(max(bisect.bisect_right(rs, r) - 1, 0), len(rs) - 2)
+        c0, c1, c2, c3 = coefs[i]
+        t = r - rs[i]
+        if nu:
+            return (3.0 * c0 * t + 2.0 * c1) * t + c2
+        return ((c0 * t + c1) * t + c2) * t + c3
 
     @classmethod
     def from_csv(cls, path: str | Path) -> TabulatedCoflowMap:
@@ -311,17 +324,17 @@ class TabulatedCoflowMap(CoflowMap):
             return 0.0
         if r >= self._rlist[-1]:
             return self._dlist[-1]
-        return float(self._pchip(r))
+        return self._eval(self._cd, r)
 
     def slope(self, r: float) -> float:
         r = self._check_r(r)
         if r < self._rlist[self._i0] or r > self._rlist[-1]:
             return 0.0
-        return float(self._dpchip(r))
+        return self._eval(self._cd, r, 1)
 
     def thrust_ratio(self, r: float) -> float:
         r = self._check_r(r)
-        return float(self._tr(min(r, self._rlist[-1])))
+        return self._eval(self._ctr, min(r, self._rlist[-1]))
 
     def ratio_for_angle(self, delta_rad: float) -> float:
         d = self._check_delta(delta_rad)
@@ -330,12 +343,10 @@ class TabulatedCoflowMap(CoflowMap):
         ds = self._dlist
         if d == ds[-1]:
             return self._rlist[-1]
-        # cell [r_i, r_i+1] of the strictly increasing part with d_i < d <= d_i+1
-        i = int(np.searchsorted(self._d, d, side="left")) - 1
-        i = max(i, self._i0)
-        c = self._pchip.c[:, i].tolist()  # cubic in (r - r_i), highest power first
+        i = bisect.bisect_left(ds, d) - 1  # cell of the strictly increasing part with
+        i = max(i, self._i0)  # d_i < d <= d_i+1
         h = self._rlist[i + 1] - self._rlist[i]
-        return self._rlist[i] + _cubic_root(c, h, d)
+        return self._rlist[i] + _cubic_root(self._cd[i], h, d)
 
 
 def _cubic_root(c, h, target) -> float:

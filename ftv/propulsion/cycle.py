@@ -55,13 +55,18 @@ evaluated in closed form, so mass and energy balances stay exact and the only ap
 is the matching residual ``R`` (reported as ``match_residual``: < 3e-4 over 263-313 K,
 0-0.55 Mach, idle-max, bleed 0-0.2; thrust within 2e-5 of the exact solve's, relative to
 190 N; tested). The constant-TIT bleed solve inverts the spline along ``n`` exactly (the root
-of one cell's cubic). One steady evaluation costs ~11 us without bleed and ~28 us with bleed
-(CPython 3.11, timeit). ``exact=True`` solves the matching with a root finder instead.
+of one cell's cubic). One steady evaluation costs ~12 us without bleed (~15 us away from
+T_ref, with the correction) and ~27 us with bleed (~43 us away from T_ref) (CPython 3.11,
+timeit, best of 7). ``exact=True`` solves the matching with a root finder instead
+(~10 ms; ~0.1 s with bleed).
 
-Running line: with ``w ~ n`` (``a = 1``) the matched idle is hotter than max RPM (at a third
-of the speed the compressor pressure ratio leaves the turbine too little expansion), so the
-exponent is taken from the idle data point instead: ``a ~ 1.36`` gives 8 N at 36,000 rpm,
-EGT 723 K, 92 g/min (plausible micro-jet idle), and a TIT that rises monotonically with speed.
+Running line: with ``w ~ n`` (``a = 1``) the engine cannot be matched at idle, or idles
+hotter than at max RPM (at a third of the speed the compressor pressure ratio leaves the
+turbine too little expansion for that much flow), so the exponent is taken from the idle
+data point instead: ``a ~ 1.36`` gives 8 N at 36,000 rpm, EGT 723 K, 92 g/min (a plausible
+micro-jet idle) and a TIT that rises monotonically with speed. With bleed at constant TIT the
+EGT rises a little (975.6 K at 5 % bleed, SLS max RPM): the seed's assumption slightly
+exceeds the 973 K limit; nothing here limits it (reported in ``EGT_K``).
 
 Errors: ``CycleRangeError`` outside the tabulated range (names the variable, its value and
 the range); ``CycleOperatingError`` when there is no operating point (windmilling: the
@@ -742,7 +747,8 @@ class TurbojetCycle:
                 lo = mid
             else:
                 hi = mid - 1
-        i, x = self._line_root(t3, lo, j, dy, k, dz, tau, N_ref, mach, b, Tt2)
+        cache: dict = {}
+        i, x = self._line_root(t3, lo, j, dy, k, dz, tau, N_ref, mach, b, Tt2, cache)
         if T0 != self._Tref:
             Tt2r = Tt2 * self._Tref / T0
             dT3 = x * x * self._dT3c
@@ -751,14 +757,18 @@ class TurbojetCycle:
             s0, s1, s2, s3 = self._S3.cubic0(i, j, dy, k, dz)
             h = x - xs[i]
             S = ((s0 * h + s1) * h + s2) * h + s3
-            i, x = self._line_root(t3, i, j, dy, k, dz, tau + S * df, N_ref, mach, b, Tt2)
+            target = tau + S * df
+            i, x = self._line_root(t3, i, j, dy, k, dz, target, N_ref, mach, b, Tt2, cache)
         return x
 
-    def _line_root(self, t3, i, j, dy, k, dz, target, N_ref, mach, b, Tt2):
+    def _line_root(self, t3, i, j, dy, k, dz, target, N_ref, mach, b, Tt2, cache):
         xs = t3.axes[0]
         last = len(xs) - 2
         for _ in range(len(xs)):
-            c0, c1, c2, c3 = t3.cubic0(i, j, dy, k, dz)
+            cub = cache.get(i)
+            if cub is None:
+                cub = cache[i] = t3.cubic0(i, j, dy, k, dz)
+            c0, c1, c2, c3 = cub
             h = xs[i + 1] - xs[i]
             g0 = c3 - target
             gh = ((c0 * h + c1) * h + c2) * h + c3 - target
