@@ -42,13 +42,14 @@ CRUISE_SPEED_M_S = 80.0
 CRUISE_ALTITUDE_M = 0.0  # the seed gives no altitude (< 1500 m); ISA sea level
 
 
-def build_all(verbose: bool = True) -> list[Path]:
+def build_all(verbose: bool = True, dest: Path = FMU_DIR) -> list[Path]:
+    """Build every component FMU into ``dest``; return their paths."""
     out = []
     for script, cls in FMUS:
         t0 = time.perf_counter()
-        path = build_fmu(COMPONENTS / script, FMU_DIR, model_name=cls, class_name=cls)
+        path = build_fmu(COMPONENTS / script, dest, model_name=cls, class_name=cls)
         if verbose:
-            print(f"  built {path.relative_to(ROOT)} ({time.perf_counter() - t0:.2f} s)")
+            print(f"  built {path.name} ({time.perf_counter() - t0:.2f} s)")
         out.append(path)
     return out
 

@@ -18,7 +18,8 @@ _STATE_DESC = {
     "p_N": "north position", "p_E": "east position", "h": "altitude",
 }  # fmt: skip
 _DER_UNIT = {"m/s": "m/s2", "rad/s": "rad/s2", "rad": "rad/s", "m": "m/s"}
-_START = {"u": 80.0, "h": 500.0}
+_START = {"u": 80.0, "h": 0.0}
+_X0 = tuple(f"{n}_0" for n in STATE_NAMES)
 
 
 def _param(name, key, unit):
@@ -55,20 +56,27 @@ class Airframe(FtvSlave):
         _param("Izz", "inertia.Izz", "kg.m2"),
         Var("Ixz", "parameter", start=_V.si("inertia.Ixz"), unit="kg.m2",
             description=f"product of inertia, seed eq. 1 convention ({_V['inertia.Ixz'].source})"),
-        Var("max_substep", "parameter", start=0.005, unit="s", range=(1e-6, None),
+        Var("max_substep", "parameter", start=0.01, unit="s", range=(1e-6, None),
             description="largest internal RK4 step; a communication step is split to it"),
-        *(Var(n, "output", unit=u, depends_on=(), description=f"{_STATE_DESC[n]} (state)")
+        *(Var(n, "output", unit=u, depends_on=(), initial_depends_on=(f"{n}_0",),
+              description=f"{_STATE_DESC[n]} (state)")
           for n, u in zip(STATE_NAMES, STATE_UNITS)),
         Var("alpha_min", "calculatedParameter", unit="rad",
             description="lowest angle of attack of the aerodynamic data (aero.toml envelope)"),
         Var("alpha_max", "calculatedParameter", unit="rad",
             description="highest angle of attack of the aerodynamic data (aero.toml envelope)"),
-        Var("alpha", "output", unit="rad", depends_on=(), description="angle of attack"),
-        Var("beta", "output", unit="rad", depends_on=(), description="angle of sideslip"),
-        Var("V", "output", unit="m/s", depends_on=(), description="true airspeed"),
-        Var("Mach", "output", unit="1", depends_on=(), description="Mach number"),
-        Var("qbar", "output", unit="Pa", depends_on=(), description="dynamic pressure"),
-        Var("gamma", "output", unit="rad", depends_on=(), description="flight-path angle"),
+        Var("alpha", "output", unit="rad", depends_on=(), initial_depends_on=_X0,
+            description="angle of attack"),
+        Var("beta", "output", unit="rad", depends_on=(), initial_depends_on=_X0,
+            description="angle of sideslip"),
+        Var("V", "output", unit="m/s", depends_on=(), initial_depends_on=_X0,
+            description="true airspeed"),
+        Var("Mach", "output", unit="1", depends_on=(), initial_depends_on=_X0,
+            description="Mach number"),
+        Var("qbar", "output", unit="Pa", depends_on=(), initial_depends_on=_X0,
+            description="dynamic pressure"),
+        Var("gamma", "output", unit="rad", depends_on=(), initial_depends_on=_X0,
+            description="flight-path angle"),
         *(Var(f"n_{a}", "output", unit="1", depends_on=_LOADS,
               description=f"load factor (specific force / g), body {a} axis") for a in "xyz"),
         *(Var(f"der_{n}", "output", unit=_DER_UNIT[u], depends_on=_LOADS,

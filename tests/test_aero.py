@@ -140,7 +140,8 @@ def test_speed_derivative_bounded_by_2d_prandtl_glauert(model):
 
 
 def test_cm0_offset_is_additive(vehicle, model):
-    shifted = AeroModel.from_vehicle(vehicle.set("aero.calibration.Cm0_offset", 0.004))
+    base = vehicle.si("aero.calibration.Cm0_offset")
+    shifted = AeroModel.from_vehicle(vehicle.set("aero.calibration.Cm0_offset", base + 0.004))
     for a in (-5 * DEG, 0.0, 12 * DEG):
         c1 = model.coefficients(a, 0, 0.235, 80, 0, 0.1, 0, 0, 0)
         c2 = shifted.coefficients(a, 0, 0.235, 80, 0, 0.1, 0, 0, 0)

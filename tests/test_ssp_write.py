@@ -1,8 +1,7 @@
 """The SSP of the CTAT: written from FMUs, valid SSP 1.0, consistent, packed safely, and
 loadable by another engine (libcosim).
 
-The FMUs here are stand-ins (tests/ssp_fixtures) whose connectors follow
-docs/CONNECTORS.md; the checks compare the written files with things that do not come
+The FMUs are the real components (built once per session, tests/conftest.py); the checks compare the written files with things that do not come
 from the writer: the SSP 1.0 XSDs, the connection list in docs/CONNECTORS.md, the FMUs'
 modelDescription.xml (read with fmpy), the vehicle data with hand-converted units, and
 what libcosim computes when it runs the archive.
@@ -41,7 +40,7 @@ from ftv.ssp import (
 )
 from ftv.units import BASE_UNITS, UNITS
 from ftv.vehicle import load_vehicle
-from tests.ssp_fixtures.build import AIRFRAME, build_fixture_fmus, build_fmu
+from tests.ssp_fixtures.build import AIRFRAME, build_fmu
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURES = Path(__file__).resolve().parent / "ssp_fixtures"
@@ -62,10 +61,8 @@ INITIAL_STATE = {"u": "288 km/h", "theta_0": "2 deg", "h_0": 500.0}
 
 
 @pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("fmus")
-    build_fixture_fmus(d)
-    return d
+def fmu_dir(built_fmus) -> Path:
+    return built_fmus
 
 
 @pytest.fixture(scope="module")
@@ -186,7 +183,7 @@ def _doc_connections() -> set[tuple[str, str, str, str]]:
 
 def test_connections_are_those_of_docs_connectors_md(ssp_dir):
     doc = _doc_connections()
-    assert len(doc) == 34
+    assert len(doc) == 36
     assert set(CONNECTIONS) == doc
     for variant in VARIANTS.values():
         root = etree.parse(str(ssp_dir / variant.file)).getroot()
@@ -278,7 +275,7 @@ def test_vehicle_values_in_other_units_are_converted(fmu_dir, tmp_path):
 
 def test_controls_and_initial_state_from_the_caller(ssp_dir):
     ctl = _ssv_values(ssp_dir / "resources" / "CTAT_controls.ssv")
-    assert {k: float(v[0]) for k, v in ctl.items()} == {
+    assert {k: float(v[0]) for k, v in ctl.items() if k != "schedule"} == {
         "throttle_L_cmd": 0.61,
         "throttle_R_cmd": 0.62,
         "ms_pitch_L_cmd": 0.11,
@@ -292,7 +289,7 @@ def test_controls_and_initial_state_from_the_caller(ssp_dir):
     assert ini["theta_0"][1] == "rad"
     assert float(ini["h_0"][0]) == 500.0
     # not given: the FMU's start value, and the file says so
-    assert float(ini["v_0"][0]) == 1.0 and "start value in Airframe.fmu" in ini["v_0"][2]
+    assert float(ini["v_0"][0]) == 0.0 and "start value in Airframe.fmu" in ini["v_0"][2]
     assert len(ini) == 12
 
 
@@ -390,7 +387,7 @@ def test_connection_with_units_that_do_not_convert(ssp_dir, tmp_path):
 
     def edit(s: str) -> str:
         i = s.index('<ssd:Component name="nozzle"')
-        j = s.index('<ssd:Connector name="F_x" kind="output">', i)
+        j = s.index('<ssd:Connector name="F_x" kind="output"', i)
         k = s.index('unit="N"', j)
         return s[:k] + 'unit="m"' + s[k + len('unit="N"') :]
 
@@ -591,9 +588,10 @@ def test_archive_runs_in_libcosim(archive):
     assert s["controls"]["throttle_L"] == 0.61  # the stand-in copies the command
     assert s["engine"]["throttle_L"] == 0.61  # ... and the connection carries it
     assert s["coflow_map"]["ms_yaw"] == -0.05
-    assert s["nozzle"]["XT"] == 0.91 and s["engine"]["h"] == 500.0  # airframe.h -> engine
+    assert s["nozzle"]["XT"] == 0.91  # CTAT_nozzle.ssv
+    assert s["engine"]["h"] == pytest.approx(500.0, abs=1.0)  # airframe.h -> engine (flying)
     assert s["airframe"]["u_0"] == pytest.approx(80.0)  # the first binding: initial state
-    assert s["bleed_penalty"]["V"] == pytest.approx(80.0)
+    assert s["bleed_penalty"]["V"] == pytest.approx(80.0, abs=1.0)  # airframe.V (flying)
 
 
 def test_variant_runs_in_libcosim(archive, tmp_path):

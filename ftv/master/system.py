@@ -43,6 +43,20 @@ class AlgebraicLoopError(MasterError):
     pass
 
 
+_STATUS = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal"}
+
+
+class FMUStatusError(MasterError):
+    """An FMU returned fmi2Discard, fmi2Error or fmi2Fatal."""
+
+    def __init__(self, comp, function: str, status: int):
+        self.component, self.function, self.status = comp.name, function, status
+        super().__init__(
+            f"component {comp.name!r} ({comp.path.name}) returned "
+            f"{_STATUS.get(status, status)} from {function}"
+        )
+
+
 _CAUSALITY_KIND = {
     "input": "input",
     "output": "output",
@@ -108,6 +122,12 @@ class FMUComponent:
             instanceName=name,
         )
         self.fmu.instantiate(loggingOn=False)
+        # the raw ctypes entry points for the hot path (fmpy's wrappers add ~10 us a call)
+        fn = self.fmu._functions
+        self._c = self.fmu.component
+        self._raw_get = fn["fmi2GetReal"]
+        self._raw_set = fn["fmi2SetReal"]
+        self._raw_step = fn["fmi2DoStep"]
         # direct feed-through: output name -> names of inputs it depends on, in step mode
         # (ModelStructure/Outputs) and in initialization mode (InitialUnknowns)
         inputs = {v.name for v in self.md.modelVariables if v.causality == "input"}
@@ -161,12 +181,16 @@ class FMUComponent:
         v = self._in_val
         for i, link in enumerate(self.in_links):
             v[i] = comps[link.src].out_val[link.src_slot] * link.factor + link.offset
-        self.fmu.fmi2SetReal(self.fmu.component, self._in_vr, len(v), v)
+        status = self._raw_set(self._c, self._in_vr, len(v), v)
+        if status > 1:
+            raise FMUStatusError(self, "fmi2SetReal", status)
 
     def get_state_outputs(self) -> None:
         """Read the connected outputs that depend on no input (valid in any order)."""
         if self._st_idx:
-            self.fmu.fmi2GetReal(self.fmu.component, self._st_vr, len(self._st_idx), self._st_val)
+            status = self._raw_get(self._c, self._st_vr, len(self._st_idx), self._st_val)
+            if status > 1:
+                raise FMUStatusError(self, "fmi2GetReal", status)
             ov, sv = self.out_val, self._st_val
             for k, i in enumerate(self._st_idx):
                 ov[i] = sv[k]
@@ -174,10 +198,17 @@ class FMUComponent:
     def get_outputs(self) -> None:
         """Read the connected feed-through outputs (after the inputs were set)."""
         if self._ft_idx:
-            self.fmu.fmi2GetReal(self.fmu.component, self._ft_vr, len(self._ft_idx), self._ft_val)
+            status = self._raw_get(self._c, self._ft_vr, len(self._ft_idx), self._ft_val)
+            if status > 1:
+                raise FMUStatusError(self, "fmi2GetReal", status)
             ov, fv = self.out_val, self._ft_val
             for k, i in enumerate(self._ft_idx):
                 ov[i] = fv[k]
+
+    def do_step(self, t: float, h: float) -> None:
+        status = self._raw_step(self._c, t, h, 1)
+        if status > 1:
+            raise FMUStatusError(self, "fmi2DoStep", status)
 
     def terminate(self) -> None:
         try:
@@ -482,49 +513,47 @@ class CoSimSystem:
             return float(comp.fmu.getBoolean([var.valueReference])[0])
         return float(comp.fmu.getInteger([var.valueReference])[0])
 
-    def vr_setter(self, keys: list[str]):
-        """A fast setter for many Real variables: returns f(values)."""
+    def _plan(self, keys: list[str]):
+        """Group keys by component: [(component, vr array, value array, key indices)]."""
         by_comp: dict[int, list[tuple[int, int]]] = {}
         for i, key in enumerate(keys):
             cname, vname = self._split(key)
+            if cname not in self.index or vname not in self.components[self.index[cname]].vr:
+                raise MasterError(f"the system has no variable {key!r}")
             c = self.index[cname]
             by_comp.setdefault(c, []).append((i, self.components[c].vr[vname]))
         plan = []
         for c, items in by_comp.items():
-            comp = self.components[c]
             vrs = (ctypes.c_uint * len(items))(*[vr for _, vr in items])
             vals = (ctypes.c_double * len(items))()
-            plan.append((comp.fmu, vrs, vals, [i for i, _ in items]))
+            plan.append((self.components[c], vrs, vals, [i for i, _ in items]))
+        return plan
+
+    def vr_setter(self, keys: list[str]):
+        """A fast setter for many Real variables: returns f(values)."""
+        plan = self._plan(keys)
 
         def setter(values):
-            for fmu, vrs, vals, idx in plan:
+            for comp, vrs, vals, idx in plan:
                 for k, i in enumerate(idx):
                     vals[k] = values[i]
-                fmu.fmi2SetReal(fmu.component, vrs, len(idx), vals)
+                status = comp._raw_set(comp._c, vrs, len(idx), vals)
+                if status > 1:
+                    raise FMUStatusError(comp, "fmi2SetReal", status)
 
         return setter
 
     def vr_getter(self, keys: list[str]):
         """A fast getter for many Real variables: returns f() -> list of values."""
-        plan = []
-        for i, key in enumerate(keys):
-            cname, vname = self._split(key)
-            c = self.index[cname]
-            if plan and plan[-1][0] is self.components[c].fmu:
-                plan[-1][1].append(self.components[c].vr[vname])
-                plan[-1][2].append(i)
-            else:
-                plan.append((self.components[c].fmu, [self.components[c].vr[vname]], [i]))
-        plan = [
-            (fmu, (ctypes.c_uint * len(vrs))(*vrs), (ctypes.c_double * len(vrs))(), idx)
-            for fmu, vrs, idx in plan
-        ]
+        plan = self._plan(keys)
         n = len(keys)
 
         def getter():
             out = [0.0] * n
-            for fmu, vrs, vals, idx in plan:
-                fmu.fmi2GetReal(fmu.component, vrs, len(idx), vals)
+            for comp, vrs, vals, idx in plan:
+                status = comp._raw_get(comp._c, vrs, len(idx), vals)
+                if status > 1:
+                    raise FMUStatusError(comp, "fmi2GetReal", status)
                 for k, i in enumerate(idx):
                     out[i] = vals[k]
             return out
@@ -620,12 +649,9 @@ class CoSimSystem:
         t = self.time
         for comp in self.components:
             try:
-                comp.fmu.doStep(t, h)
-            except Exception as exc:
-                raise MasterError(
-                    f"component {comp.name!r} ({comp.path.name}) failed in doStep at "
-                    f"t = {t:g} s (h = {h:g} s): {exc}"
-                ) from None
+                comp.do_step(t, h)
+            except FMUStatusError as exc:
+                raise MasterError(f"{exc} at t = {t:g} s (h = {h:g} s)") from None
         self.time = t + h
         self.propagate()
 
