@@ -1,7 +1,8 @@
 """The SSP of the CTAT: written from FMUs, valid SSP 1.0, consistent, packed safely, and
 loadable by another engine (libcosim).
 
-The FMUs are the real components (built once per session, tests/conftest.py); the checks compare the written files with things that do not come
+The FMUs are the real components (built once per session, tests/conftest.py); the
+checks compare the written files with things that do not come
 from the writer: the SSP 1.0 XSDs, the connection list in docs/CONNECTORS.md, the FMUs'
 modelDescription.xml (read with fmpy), the vehicle data with hand-converted units, and
 what libcosim computes when it runs the archive.
