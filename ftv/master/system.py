@@ -586,6 +586,14 @@ class CoSimSystem:
         self._use("init")
         self.propagate()
 
+    def reset(self) -> None:
+        """fmi2Reset every FMU and initialize again (parameter sets and overrides applied):
+        the system is back in initialization mode at the start time."""
+        for comp in self.components:
+            self._call(comp, "reset")
+        self._trim_plant = None
+        self.initialize()
+
     def exit_initialization(self) -> None:
         for comp in self.components:
             self._call(comp, "exitInitializationMode")

@@ -12,8 +12,12 @@ G0 = 9.80665
 
 
 def plant_for(system):
-    """The FMUPlant of a CoSimSystem (created once, kept on the system)."""
+    """The FMUPlant of a CoSimSystem (created once, kept on the system); a system that
+    has stepped is reset to initialization mode first."""
     plant = getattr(system, "_trim_plant", None)
+    if system.mode == "stepping":
+        system.reset()
+        plant = None
     if plant is None:
         from ..master.plant import FMUPlant
 
@@ -55,6 +59,25 @@ def trim_phase(
     else:
         raise ValueError(f"phase {phase!r} unknown; choose from {phases.PHASES}")
     return solve(system, spec)
+
+
+def check_flight(
+    system,
+    res: TrimResult,
+    duration: float,
+    step: float = 0.01,
+    out=None,
+    record: list[str] | None = None,
+    progress: bool = False,
+) -> dict:
+    """Fly the composed system open-loop from a trim point (the seed's check runs):
+    the trim's state and controls are applied in initialization mode, then the system
+    steps for ``duration`` s. Returns the master's result dict (rows, names, ...)."""
+    plant = plant_for(system)
+    plant.evaluate(res.state, res.controls)
+    return system.simulate(
+        system.time + duration, step, out=out, record=record, progress=progress, initialized=True
+    )
 
 
 def trim_custom(system, V, h, free, residuals, fixed) -> TrimResult:
