@@ -304,6 +304,23 @@ FTV_FMU_NO_STAGING=1 to import straight from the resources folder.
 """
 
 
+def _ftv_keep_module_dict():
+    # pythonfmu 0.7.0's binary (findClass) executes this file again in this module's
+    # globals on every instantiation, then Py_DECREFs the module's __dict__, which it
+    # had only borrowed (PyModule_GetDict). Executing this line takes the reference it
+    # will drop, so the dict lives on; without it the dict is freed after a couple of
+    # instances and the host crashes.
+    try:
+        import ctypes
+
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
+    except Exception:
+        globals().setdefault("_ftv_refs", []).append(globals())
+
+
+_ftv_keep_module_dict()
+
+
 def _ftv_stage():
     import os
     import shutil
