@@ -174,3 +174,21 @@ def test_airframe_without_aero_is_the_rigid_body():
     assert out.xdot == pytest.approx(ref, rel=1e-15)
     # alpha_dot from the exact kinematics
     assert out.alpha_dot == pytest.approx((x[0] * ref[2] - x[2] * ref[0]) / (x[0] ** 2 + x[2] ** 2))
+
+
+def test_alpha_dot_terms_solved_exactly_without_a_loop():
+    """With CL_alphadot, Cm_alphadot in the model the returned derivatives satisfy the
+    kinematic definitions alpha_dot = (u w' - w u')/(u^2+w^2) and beta_dot =
+    d/dt asin(v/V) exactly: the implicit dependence is solved, not lagged."""
+    af = Airframe.from_vehicle(load_vehicle())
+    x = [70.0, 2.0, 6.0, 0.05, 0.1, -0.03, 0.1, 0.2, 0.3, 0, 0, 300.0]
+    out = af.evaluate(x, (120.0, 5.0, -30.0), (1.0, 15.0, -2.0))
+    u, v, w = x[0], x[1], x[2]
+    ud, vd, wd = out.xdot[:3]
+    assert out.alpha_dot == pytest.approx((u * wd - w * ud) / (u * u + w * w), rel=1e-12)
+    V2 = u * u + v * v + w * w
+    Vd = (u * ud + v * vd + w * wd) / math.sqrt(V2)
+    bd = (vd * math.sqrt(V2) - v * Vd) / (V2 * math.sqrt(1 - v * v / V2))
+    assert out.beta_dot == pytest.approx(bd, rel=1e-12)
+    # and the alpha_dot terms matter: the model without them gives other accelerations
+    assert abs(out.alpha_dot) > 1e-3

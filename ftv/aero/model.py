@@ -204,6 +204,44 @@ class AeroModel:
         x = np.array((1.0, mach * mach, beta, ph, qh, rh, adh, bdh, delta))
         return g.reshape(6, _NCOL) @ x
 
+    def coefficient_terms(
+        self,
+        alpha: float,
+        beta: float,
+        mach: float,
+        V: float,
+        p: float,
+        q: float,
+        r: float,
+        delta: float = 0.0,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(c0, dc/d alpha_dot, dc/d beta_dot): the coefficients at alpha_dot = beta_dot = 0
+        and their (exact, the model being affine) derivatives in alpha_dot and beta_dot
+        (per rad/s), from one polynomial evaluation. Same checks as ``coefficients``."""
+        if not (
+            self.alpha_min <= alpha <= self.alpha_max
+            and -self.beta_max <= beta <= self.beta_max
+            and 0.0 <= mach <= self.mach_max
+            and V >= 0.0
+            and math.isfinite(p + q + r + delta + V)
+        ):
+            self._fail(alpha, beta, mach, V, p, q, r, 0.0, 0.0, delta)
+        if V > V_RATE_MIN:
+            kb = 0.5 * self.b / V
+            kc = 0.5 * self.cbar / V
+        else:
+            kb = kc = 0.0
+        a2 = alpha * alpha
+        a3 = a2 * alpha
+        pw = np.array((1.0, alpha, a2, a3, a2 * a2, a2 * a3, a3 * a3))
+        k, t = self._regime(mach)
+        g = self._mats[k] @ pw
+        if t > 0.0:
+            g += t * (self._diffs[k] @ pw)
+        G = g.reshape(6, _NCOL)
+        x = np.array((1.0, mach * mach, beta, p * kb, q * kc, r * kb, 0.0, 0.0, delta))
+        return G @ x, G[:, 6] * kc, G[:, 7] * kb
+
     # ------------------------------------------------------------------ report
     def table(self) -> dict:
         """name -> regime -> alpha-polynomial coefficients (see AeroData.table)."""

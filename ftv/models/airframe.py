@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..environment.atmosphere import isa
 from .rigid_body import MassProperties, check_state, derivatives, wind_to_body
 
@@ -40,9 +42,10 @@ class AirframeOutputs:
 class Airframe:
     """Airframe of the vehicle: evaluate state derivatives and air data.
 
-    ``aero`` is an object with ``coefficients(alpha, beta, mach, V, p, q, r, alpha_dot,
-    beta_dot, delta) -> [CL, CD, CY, Cl, Cm, Cn]`` (wind axes), affine in the rates and
-    in alpha_dot/beta_dot, or None for an airframe without aerodynamics (vacuum tests).
+    ``aero`` is an object with ``coefficient_terms(alpha, beta, mach, V, p, q, r, delta)
+    -> (c0, dc/d alpha_dot, dc/d beta_dot)`` of [CL, CD, CY, Cl, Cm, Cn] (wind axes), the
+    model being affine in alpha_dot/beta_dot (``ftv.aero.model.AeroModel``), or None for
+    an airframe without aerodynamics (vacuum tests).
     """
 
     #: below this airspeed (m/s) alpha, beta and their rates are set to 0
@@ -52,6 +55,7 @@ class Airframe:
         self.mass = mass
         self.S, self.b, self.cbar, self.g = S, b, cbar, g
         self.aero = aero
+        self._ref = np.array([[b], [cbar], [b]])  # moment reference lengths (b, c, b)
 
     @classmethod
     def from_vehicle(cls, vehicle, aero="default") -> Airframe:
@@ -75,22 +79,6 @@ class Airframe:
             vehicle.si("mass.g0"),
             aero,
         )
-
-    def _aero_loads(self, alpha, beta, mach, V, qbar, p, q, r, ad, bd, delta):
-        c = self.aero.coefficients(alpha, beta, mach, V, p, q, r, ad, bd, delta)
-        CL, CD, CY, Cl, Cm, Cn = c[0], c[1], c[2], c[3], c[4], c[5]
-        C = wind_to_body(alpha, beta)  # seed eq. (3)
-        qS = qbar * self.S
-        # seed eq. (4): f_a = qbar S C_B^W [-CD, CY, -CL]
-        fw = (-CD, CY, -CL)
-        f = tuple(qS * (C[i, 0] * fw[0] + C[i, 1] * fw[1] + C[i, 2] * fw[2]) for i in range(3))
-        # seed eq. (2): m_a = qbar S [b Cl, c Cm, b Cn]_B, [Cl Cm Cn]_B = C_B^W [Cl Cm Cn]_W
-        mw = (Cl, Cm, Cn)
-        ref = (self.b, self.cbar, self.b)
-        m = tuple(
-            qS * ref[i] * (C[i, 0] * mw[0] + C[i, 1] * mw[1] + C[i, 2] * mw[2]) for i in range(3)
-        )
-        return f, m
 
     def evaluate(self, x, force_prop_b, moment_prop_b, delta: float = 0.0) -> AirframeOutputs:
         """State derivatives and air data for state ``x`` (see rigid_body.STATE_NAMES)
@@ -117,38 +105,52 @@ class Airframe:
         else:
             alpha = math.atan2(w, u)
             beta = math.asin(max(-1.0, min(1.0, v / V)))
-            f0, m0 = self._aero_loads(alpha, beta, mach, V, qbar, p, q, r, 0.0, 0.0, delta)
-            fA, mA = self._aero_loads(alpha, beta, mach, V, qbar, p, q, r, 1.0, 0.0, delta)
-            fB, mB = self._aero_loads(alpha, beta, mach, V, qbar, p, q, r, 0.0, 1.0, delta)
-            dfA = [fA[i] - f0[i] for i in range(3)]
-            dfB = [fB[i] - f0[i] for i in range(3)]
-            # accelerations at alpha_dot = beta_dot = 0
-            x0 = derivatives(x, [f0[i] + fp[i] for i in range(3)], mp_, self.mass, self.g)
-            acc0 = (x0[0], x0[1], x0[2])
-            # alpha_dot = k_a . acc, beta_dot = k_b . acc (exact kinematics of alpha, beta)
-            ka = (-w / uw2, 0.0, u / uw2)
-            den = Vsq * math.sqrt(uw2)
-            kb = (-v * u / den, uw2 / den, -v * w / den)
-            A = [dfA[i] / m for i in range(3)]
-            B = [dfB[i] / m for i in range(3)]
-
-            def dot(k, a):
-                return k[0] * a[0] + k[1] * a[1] + k[2] * a[2]
-
-            a11, a12, b1 = 1.0 - dot(ka, A), -dot(ka, B), dot(ka, acc0)
-            a21, a22, b2 = -dot(kb, A), 1.0 - dot(kb, B), dot(kb, acc0)
-            det = a11 * a22 - a12 * a21
-            ad = (b1 * a22 - a12 * b2) / det
-            bd = (a11 * b2 - a21 * b1) / det
-            fa = tuple(f0[i] + dfA[i] * ad + dfB[i] * bd for i in range(3))
-            ma = tuple(m0[i] + (mA[i] - m0[i]) * ad + (mB[i] - m0[i]) * bd for i in range(3))
-            xdot = derivatives(
+            c0, cA, cB = self.aero.coefficient_terms(alpha, beta, mach, V, p, q, r, delta)
+            # the three coefficient vectors at once: columns c0, dc/d alpha_dot, dc/d beta_dot
+            cm = np.stack((c0, cA, cB), axis=1)
+            C = wind_to_body(alpha, beta)  # seed eq. (3)
+            qS = qbar * self.S
+            # seed eq. (4): f_a = qbar S C_B^W [-CD, CY, -CL]
+            F = qS * (C @ np.stack((-cm[1], cm[2], -cm[0])))
+            # seed eq. (2): m_a = qbar S [b Cl, c Cm, b Cn]_B, [Cl Cm Cn]_B = C_B^W [Cl Cm Cn]_W
+            M = (qS * self._ref) * (C @ cm[3:6])
+            f0, dfA, dfB = F[:, 0].tolist(), F[:, 1].tolist(), F[:, 2].tolist()
+            m0, dmA, dmB = M[:, 0].tolist(), M[:, 1].tolist(), M[:, 2].tolist()
+            # accelerations at alpha_dot = beta_dot = 0 (the derivatives are affine in the loads)
+            x0 = derivatives(
                 x,
-                [fa[i] + fp[i] for i in range(3)],
-                [ma[i] + mp_[i] for i in range(3)],
+                [f0[i] + fp[i] for i in range(3)],
+                [m0[i] + mp_[i] for i in range(3)],
                 self.mass,
                 self.g,
             )
+            # alpha_dot = k_a . acc, beta_dot = k_b . acc (exact kinematics of alpha, beta)
+            ka0, ka2 = -w / uw2, u / uw2
+            den = Vsq * math.sqrt(uw2)
+            kb0, kb1, kb2 = -v * u / den, uw2 / den, -v * w / den
+            kaA = (ka0 * dfA[0] + ka2 * dfA[2]) / m
+            kaB = (ka0 * dfB[0] + ka2 * dfB[2]) / m
+            kbA = (kb0 * dfA[0] + kb1 * dfA[1] + kb2 * dfA[2]) / m
+            kbB = (kb0 * dfB[0] + kb1 * dfB[1] + kb2 * dfB[2]) / m
+            a11, a12, b1 = 1.0 - kaA, -kaB, ka0 * x0[0] + ka2 * x0[2]
+            a21, a22, b2 = -kbA, 1.0 - kbB, kb0 * x0[0] + kb1 * x0[1] + kb2 * x0[2]
+            det = a11 * a22 - a12 * a21
+            ad = (b1 * a22 - a12 * b2) / det
+            bd = (a11 * b2 - a21 * b1) / det
+            dF = [dfA[i] * ad + dfB[i] * bd for i in range(3)]
+            dM = [dmA[i] * ad + dmB[i] * bd for i in range(3)]
+            fa = tuple(f0[i] + dF[i] for i in range(3))
+            ma = tuple(m0[i] + dM[i] for i in range(3))
+            # patch the six dynamic derivatives (seed eqs. 1, 4 are linear in the loads)
+            mass = self.mass
+            dL, dMy, dN = dM
+            xdot = x0
+            xdot[0] += dF[0] / m
+            xdot[1] += dF[1] / m
+            xdot[2] += dF[2] / m
+            xdot[3] += (mass.Izz * dL + mass.Ixz * dN) / mass.det_xz
+            xdot[4] += dMy / mass.Iyy
+            xdot[5] += (mass.Ixz * dL + mass.Ixx * dN) / mass.det_xz
         gamma = math.asin(max(-1.0, min(1.0, xdot[11] / V))) if V >= self.V_MIN else 0.0
         wg = m * self.g
         ftot = [fa[i] + fp[i] for i in range(3)]
