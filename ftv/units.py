@@ -28,6 +28,7 @@ UNITS: dict[str, tuple[str, float, float]] = {
     "rad/s2": ("rad/s2", 1.0, 0.0),
     "rpm": ("rad/s", 2 * math.pi / 60, 0.0),
     "kg": ("kg", 1.0, 0.0),
+    "g": ("kg", 1e-3, 0.0),
     "kg/s": ("kg/s", 1.0, 0.0),
     "g/min": ("kg/s", 1e-3 / 60, 0.0),
     "N": ("N", 1.0, 0.0),
