@@ -71,7 +71,9 @@ def lag_module():
 class Host:
     """An fmpy FMU2Slave with a logger that records (status, category, message)."""
 
-    def __init__(self, fmu: Path, unzipdir: Path, instance="inst", logging_on=False):
+    def __init__(
+        self, fmu: Path, unzipdir: Path, instance="inst", logging_on=False, instantiate=True
+    ):
         self.md = read_model_description(fmu)
         self.dir = unzipdir if unzipdir.exists() else Path(extract(fmu, unzipdir=unzipdir))
         self.var = {v.name: v for v in self.md.modelVariables}
@@ -89,7 +91,8 @@ class Host:
             modelIdentifier=self.md.coSimulation.modelIdentifier,
             instanceName=instance,
         )
-        self.fmu.instantiate(callbacks=self.cb, loggingOn=logging_on)
+        if instantiate:
+            self.fmu.instantiate(callbacks=self.cb, loggingOn=logging_on)
 
     def _log(self, env, inst, status, category, message):
         text = message.decode().replace("%%", "%")
@@ -352,6 +355,24 @@ def test_nan_and_out_of_range_inputs_fail_the_step_naming_them(fmus, host):
     assert "is Integer variable 'n_steps', not a Real" in h.errors()[-1]
 
 
+def test_a_logged_warning_is_returned_as_fmi2warning(fmus, host):
+    h = host(fmus["A"])
+    h.init(u=60.0)
+    assert h.fmu.fmi2DoStep(h.fmu.component, 0.0, 0.1, 1) == 1  # fmi2Warning
+    assert [m for s, _, m in h.msgs if s == 1][-1].endswith("input u = 60.0 m/s is above 50 m/s")
+
+
+def test_failing_setup_fails_instantiation_with_the_reason(fmus, tmp_path, monkeypatch):
+    monkeypatch.setenv("FTV_TEST_LAG_SETUP_FAILS", "1")
+    h = Host(fmus["A"], tmp_path / "x", instance="nosetup", instantiate=False)
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        h.fmu.instantiate(callbacks=h.cb)
+    h.fmu.freeLibrary()
+    msg = h.errors()[-1]
+    assert "FtvTestLag instance 'nosetup': setup failed" in msg
+    assert "RuntimeError: setup fails on purpose" in msg
+
+
 def test_without_the_shim_errors_are_discard_and_logged(fmus, host):
     h = host(fmus["noshim"], "x", logging_on=True)
     h.init(fail_mode=1)
@@ -559,6 +580,14 @@ def test_fmu_runs_in_a_c_host(fmus, tmp_path, c_host, host_loads_libpython):
     assert bad.returncode == 2
     assert "FAILED fmi2ExitInitializationMode(c) status=3" in bad.stdout
     assert "input 'u' is nan" in bad.stderr
+
+    if not host_loads_libpython:  # no Python to be found: a clear message, no crash
+        env["FTV_FMU_LIBPYTHON"] = str(tmp_path / "no" / "libpython3.11.so")
+        none = subprocess.run(
+            [c_host, *args, "1.0", str(vr["y"])], capture_output=True, text=True, env=env
+        )
+        assert none.returncode == 2 and "FAILED fmi2Instantiate" in none.stdout
+        assert "FTV_FMU_LIBPYTHON=" in none.stderr and "cannot be loaded" in none.stderr
 
 
 # ------------------------------------------------------------------ build errors

@@ -10,10 +10,13 @@ which ``LagCore.advance`` applies, so for a constant input the FMU's output equa
 closed form ``k u + (y0 - k u) exp(-t / tau)`` to rounding.
 
 ``fail_mode`` makes the component raise on purpose (1: in step, 2: in outputs, 3: in
-initialize), to test that the FMU turns a Python exception into fmi2Error.
+initialize), to test that the FMU turns a Python exception into fmi2Error; with the
+environment variable FTV_TEST_LAG_SETUP_FAILS set, ``setup`` (instantiation) raises. An
+input above 50 m/s logs a warning.
 """
 
 import math
+import os
 
 from ftv.fmi.slave import Experiment, FtvSlave, Var
 
@@ -67,6 +70,8 @@ class Lag(FtvSlave):
     )  # fmt: skip
 
     def setup(self) -> None:
+        if os.environ.get("FTV_TEST_LAG_SETUP_FAILS"):
+            raise RuntimeError("setup fails on purpose")
         self.table = tuple(range(1000))  # a constant object, kept out of the FMU state
 
     def initialize(self, t0: float) -> None:
@@ -86,5 +91,7 @@ class Lag(FtvSlave):
     def step(self, t: float, dt: float) -> None:
         if self.fail_mode == 1:
             1.0 / 0.0  # noqa: B018 - a genuine Python exception, on purpose
+        if abs(self.u) > 50.0:
+            self.log_warning(f"input u = {self.u!r} m/s is above 50 m/s")
         if not self.hold:
             self.core.advance(self.k * self.u, dt)
