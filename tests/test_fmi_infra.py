@@ -54,7 +54,9 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("fmus")
     return {
         "A": build_fmu(LAG_SCRIPT, out),
-        "B": build_fmu(LAG_SCRIPT, out, model_name="FtvTestLagB"),
+        "B": build_fmu(
+            LAG_SCRIPT, out, [FIXTURES / "extra_resource.txt"], model_name="FtvTestLagB"
+        ),
         "noshim": build_fmu(LAG_SCRIPT, out, model_name="FtvTestLagNoShim", c_shim=False),
     }
 
@@ -184,11 +186,12 @@ def test_built_fmus_validate_and_carry_what_they_need(fmus):
     assert slave.startswith("_ftvslave_FtvTestLag_") and f"resources/{slave}.py" in names
     vendored = [n for n in names if n.startswith(f"resources/{core[0]}/")]
     assert f"resources/{core[0]}/fmi/slave.py" in vendored
-    assert f"resources/{core[0]}/_component.py" in vendored
+    assert f"resources/{core[0]}/lag_slave.py" in vendored  # the component script
     assert not [n for n in vendored if "__pycache__" in n or "/tests/" in n]
     assert f"resources/{core[0]}/fmi/build.py" not in vendored
-    component = zipfile.ZipFile(fmus["A"]).read(f"resources/{core[0]}/_component.py").decode()
+    component = zipfile.ZipFile(fmus["A"]).read(f"resources/{core[0]}/lag_slave.py").decode()
     assert f"from {core[0]}.fmi.slave import" in component and "from ftv" not in component
+    assert "resources/extra_resource.txt" in zipfile.ZipFile(fmus["B"]).namelist()
     # the no-shim FMU runs pythonfmu's binary directly
     names = zipfile.ZipFile(fmus["noshim"]).namelist()
     assert "binaries/linux64/libpythonfmu-export.so" not in names
@@ -295,7 +298,14 @@ def test_python_exception_gives_fmi2error_and_a_log_message(fmus, host):
     h.set(fail_mode=1)
     assert status_of(lambda: h.fmu.doStep(0.1, 0.1)) == FMI2_ERROR
     msg = h.errors()[-1]
-    for part in ("FtvTestLag", "'boom'", "fmi2DoStep", "t=0.1 s", "ZeroDivisionError"):
+    for part in (
+        "FtvTestLag",
+        "'boom'",
+        "fmi2DoStep",
+        "t=0.1 s",
+        "ZeroDivisionError",
+        "lag_slave.py:",
+    ):
         assert part in msg, msg
     # the instance stays failed until a state is restored
     h.set(fail_mode=0)

@@ -8,11 +8,12 @@
    checked by perturbing each input (``ftv.fmi.slave.probe_dependencies``);
 2. vendors the ``ftv`` package (without __pycache__, tests and the build-only files) into
    the FMU's resources under a unique name, ``_ftvcore_<Model>_<digest>``, copies the
-   slave script into it as ``_component.py`` with its ``ftv`` imports rewritten to that
-   name, and writes the entry module pythonfmu loads, ``_ftvslave_<Model>_<digest>.py``
-   (unique too: pythonfmu issue #228, two FMUs whose slave modules share a name cannot
-   load in one process). ``<digest>`` is a hash of everything vendored, so two versions
-   of one FMU can also live in one process;
+   slave script into it (under its own file name, so tracebacks name it; else as
+   ``_component.py``) with its ``ftv`` imports rewritten to that name, and writes the
+   entry module pythonfmu loads, ``_ftvslave_<Model>_<digest>.py`` (unique too:
+   pythonfmu issue #228, two FMUs whose slave modules share a name cannot load in one
+   process). ``<digest>`` is a hash of everything vendored, so two versions of one FMU
+   can also live in one process;
 3. runs pythonfmu's builder (``FmuBuilder.build_FMU``, state get/set and serialization
    on, no external tool), which also copies pythonfmu's own Python files into the
    resources (pythonfmu's binary imports them);
@@ -376,7 +377,7 @@ def _ftv_stage():
 
 _ftv_stage()
 
-from {pkg}._component import {cls} as _FtvComponent  # noqa: E402
+from {pkg}.{component} import {cls} as _FtvComponent  # noqa: E402
 
 
 class {model}(_FtvComponent):
@@ -415,11 +416,15 @@ def _pythonfmu_build(
     core_tmp.rename(core)
 
     component = rewrite_ftv_imports(script.read_text(encoding="utf-8"), pkg, label=label)
-    (core / "_component.py").write_text(component, encoding="utf-8")
+    stem = script.stem
+    if not stem.isidentifier() or (core / stem).exists() or (core / f"{stem}.py").exists():
+        stem = "_component"
+    (core / f"{stem}.py").write_text(component, encoding="utf-8")
     files = [p for p in core.rglob("*") if p.is_file()]
     bootstrap = _BOOTSTRAP.format(
         model=model,
         pkg=pkg,
+        component=stem,
         cls=cls_name,
         count=len(files),
         size=sum(p.stat().st_size for p in files),
@@ -483,6 +488,11 @@ def _compiled_shim() -> bytes:
         raise FmuBuildError(
             f"FMU build: the ftv C shim is built for Linux only (this is {sys.platform}); "
             "pass c_shim=False"
+        )
+    if not SHIM_SOURCE.is_file():
+        raise FmuBuildError(
+            f"FMU build: the ftv FMI shim source {SHIM_SOURCE} is missing (an install "
+            "without ftv/fmi/shim/*.c?); build from a source checkout, or pass c_shim=False"
         )
     cc = _find_cc()
     if cc is None:
