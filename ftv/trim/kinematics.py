@@ -79,5 +79,8 @@ def state_from_condition(fc: FlightCondition) -> list[float]:
 
 
 def wind_specific_force(fc: FlightCondition, n_body) -> np.ndarray:
-    """Specific force (load factor, body axes, in g) resolved in wind axes."""
-    return wind_to_body(fc.alpha, fc.beta).T @ np.asarray(n_body, dtype=float)
+    """Specific force (in g) resolved in wind axes (x along the velocity, z down), from the
+    airframe's load factors ``(n_x, n_y, n_z)`` (body axes, n_z positive *up*: 1 in level
+    flight, the airframe's output convention)."""
+    f = np.array([n_body[0], n_body[1], -n_body[2]], dtype=float)
+    return wind_to_body(fc.alpha, fc.beta).T @ f

@@ -1,0 +1,156 @@
+"""Trim of the composed FMU system in the seed's phases, against closed forms, the
+monolithic model (a second method) and the limits the components declare."""
+
+from __future__ import annotations
+
+import math
+import shutil
+
+import pytest
+
+from ftv.master.system import CoSimSystem
+from ftv.models.ctat import CTATModel, CTATPlant
+from ftv.trim import api, phases
+from ftv.trim.kinematics import FlightCondition
+from ftv.trim.solver import TrimSolver, TrimSpecError
+
+G = 9.80665
+DEG = math.pi / 180
+
+
+@pytest.fixture(scope="module")
+def system(ssp_default):
+    with CoSimSystem(ssp_default, "external-air") as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def mono():
+    return CTATPlant(CTATModel(bleed="external"))
+
+
+def _ok(res, steady=True):
+    assert res.feasible, res.message
+    assert res.max_residual <= 1e-8
+    if steady:
+        assert max(abs(v) for v in res.xdot[:6]) <= 1e-8  # all six accelerations
+
+
+@pytest.mark.parametrize("V", [40.0, 60.0, 80.0, 120.0])
+def test_cruise_trims_and_equals_the_monolithic_model(system, mono, V):
+    res = api.trim_phase(system, "cruise", V=V)
+    _ok(res)
+    ref = TrimSolver(mono).solve(phases.cruise(V))
+    assert ref.feasible
+    assert res.condition.alpha == pytest.approx(ref.condition.alpha, abs=1e-9)
+    for k in ("throttle_L", "ms_pitch_L"):
+        assert res.controls[k] == pytest.approx(ref.controls[k], abs=1e-9)
+    assert res.state[7] == pytest.approx(res.condition.alpha, abs=1e-12)  # level: theta = alpha
+
+
+def test_case_study_288_kmh(system):
+    rep = api.report(api.trim_phase(system, "cruise", V=288 / 3.6))
+    assert rep["tv_pitch_left_deg"] == pytest.approx(-13.81, abs=1e-3)  # seed section VI
+    assert rep["secondary_flow_pct"][0] == pytest.approx(13.86, abs=1e-3)
+
+
+@pytest.mark.parametrize("bank_deg", [10.0, 30.0, 40.0])
+def test_turn_radius_and_rate_are_the_closed_forms(system, bank_deg):
+    V = 216 / 3.6
+    res = api.trim_phase(system, "turn", V=V, bank=bank_deg * DEG)
+    _ok(res)
+    assert res.residuals["fy_wind"] == pytest.approx(0.0, abs=1e-8)
+    d = phases.derived(res)
+    mu = bank_deg * DEG
+    assert d["radius_m"] == pytest.approx(V**2 / (G * math.tan(mu)), rel=1e-6)
+    assert d["turn_rate_rad_s"] == pytest.approx(G * math.tan(mu) / V, rel=1e-6)
+    # the roll moment of the turn comes from a left/right difference of alpha_T
+    assert res.outputs["alpha_T_L_rad"] != pytest.approx(res.outputs["alpha_T_R_rad"])
+
+
+def test_pullup_radius_is_v_over_q(system):
+    V, q = 120.0, 2 * DEG
+    res = api.trim_phase(system, "pullup", V=V, pitch_rate=q)
+    _ok(res, steady=False)  # the fixed thrust leaves an along-path acceleration
+    assert res.xdot[4] == pytest.approx(0.0, abs=1e-8)  # q' = 0
+    assert phases.derived(res)["radius_m"] == pytest.approx(V / q, rel=1e-9)
+    assert res.state[4] == pytest.approx(q, abs=1e-12)
+
+
+def test_transition_climb(system):
+    res = api.trim_phase(system, "transition", V=30.0, gamma=20 * DEG)
+    _ok(res)
+    assert res.state[7] == pytest.approx(res.condition.alpha + 20 * DEG, abs=1e-12)
+    assert math.degrees(res.condition.alpha) < 16.0  # seed: AOA below 16 deg in transition
+
+
+def test_vertical_climb_is_infeasible_by_thrust(system):
+    # T/W = 2 x 190 N / (46 kg g) = 0.84 < 1: vertical flight cannot be trimmed (seed data)
+    res = api.trim_phase(system, "transition", V=10.0, gamma=80 * DEG)
+    assert not res.feasible and res.limiting == "throttle"
+    assert "limit 1" in res.message
+
+
+def test_slow_level_flight_is_infeasible_by_the_aero_envelope(system):
+    res = api.trim_phase(system, "cruise", V=18.0)
+    assert not res.feasible and res.limiting == "alpha"
+
+
+def test_too_much_vectoring_is_infeasible_by_the_map(system):
+    # a 60 deg bank at 216 km/h needs more than the map's 30 deg on the inner (left) jet
+    res = api.trim_phase(system, "turn", V=60.0, bank=60 * DEG)
+    assert not res.feasible and res.limiting == "ms_pitch_L"
+    r_max = system.get("coflow_map.r_max")
+    assert f"{-r_max:.6g}" in res.message
+
+
+def test_equivalent_component_order_gives_the_same_trim(ssp_default, tmp_path, system):
+    """Components listed in reverse order in the .ssd: the master orders them by
+    feed-through itself, so the trim is unchanged."""
+    from lxml import etree
+
+    d = tmp_path / "ssp"
+    shutil.copytree(ssp_default, d)
+    ssd = d / "external-air.ssd"
+    doc = etree.parse(str(ssd))
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    elements = doc.find(".//ssd:Elements", ns)
+    comps = list(elements)
+    for c in comps:
+        elements.remove(c)
+    for c in reversed(comps):
+        elements.append(c)
+    doc.write(str(ssd))
+    with CoSimSystem(d, "external-air") as s2:
+        a = api.trim_phase(s2, "turn", V=60.0, bank=30 * DEG)
+    b = api.trim_phase(system, "turn", V=60.0, bank=30 * DEG)
+    assert a.controls == pytest.approx(b.controls, abs=1e-10)
+    # an identical copy of an FMU swapped in gives the same trim
+    copy = tmp_path / "copy.fmu"
+    shutil.copy(d / "resources" / "FTVNozzle.fmu", copy)
+    with CoSimSystem(d, "external-air", swaps={"nozzle": copy}) as s3:
+        c = api.trim_phase(s3, "turn", V=60.0, bank=30 * DEG)
+    assert c.controls == pytest.approx(b.controls, abs=1e-10)
+
+
+def test_general_form_and_bad_specs(system):
+    # pose cruise as a custom trim: fixed alpha, free theta?  Here: the same square problem
+    res = api.trim_custom(system, 80.0, 0.0, ["alpha", "throttle", "ms_pitch"],
+                          ["du", "dw", "dq"], {})  # fmt: skip
+    _ok(res)
+    with pytest.raises(TrimSpecError, match="free variable 'flaps' is unknown"):
+        api.solve(system, phases.custom(FlightCondition(V=80), ["flaps"], ["du"]))
+    with pytest.raises(TrimSpecError, match="pose a square problem"):
+        api.solve(system, phases.custom(FlightCondition(V=80), ["alpha"], ["du", "dw"]))
+
+
+def test_check_flight_starts_at_trim_tolerance(system):
+    res = api.trim_phase(system, "cruise", V=80.0)
+    out = api.check_flight(
+        system,
+        res,
+        0.05,
+        0.01,
+        record=[f"airframe.der_{n}" for n in ("u", "v", "w", "p", "q", "r")],
+    )
+    assert max(abs(v) for v in out["rows"][0][1:]) <= 1e-8
