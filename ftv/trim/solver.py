@@ -186,6 +186,28 @@ class TrimSolver:
                 out.append(res.xdot[11])
         return np.array(out), fc, controls, x, res
 
+    def _jacobian(self, spec, z, r, lo, hi):
+        """Forward-difference Jacobian at z (backward at a bound or where the plant fails)."""
+        nev = 0
+        J = np.empty((len(r), len(z)))
+        for j in range(len(z)):
+            h = 1e-7 * max(1.0, abs(z[j]))
+            for sgn in (1.0, -1.0):  # forward difference, backward at a bound/failure
+                zp = z.copy()
+                zp[j] = z[j] + sgn * h
+                if not lo[j] <= zp[j] <= hi[j]:
+                    continue
+                try:
+                    rp = self._residual(spec, zp)[0]
+                    nev += 1
+                    break
+                except PlantError:
+                    nev += 1
+            else:
+                raise PlantError(f"the plant fails on both sides of {spec.free[j]} = {z[j]:.6g}")
+            J[:, j] = (rp - r) / (zp[j] - z[j])
+        return J, nev
+
     def solve(self, spec: TrimSpec) -> TrimResult:
         spec.validate()
         t0 = time.perf_counter()
@@ -197,34 +219,21 @@ class TrimSolver:
         nev = 0
         limiting = None
         message = ""
+        self._stalled = False
         try:
             r, fc, controls, x, res = self._residual(spec, z)
             nev += 1
             it = 0
             J = None
+            fresh = False  # is J a finite-difference Jacobian at the current z?
             for _ in range(self.max_iter):
                 if np.max(np.abs(r)) <= self.tol:
                     break
                 it += 1
-                J = np.empty((len(r), len(z)))
-                for j in range(len(z)):
-                    h = 1e-7 * max(1.0, abs(z[j]))
-                    for sgn in (1.0, -1.0):  # forward difference, backward at a bound/failure
-                        zp = z.copy()
-                        zp[j] = z[j] + sgn * h
-                        if not lo[j] <= zp[j] <= hi[j]:
-                            continue
-                        try:
-                            rp = self._residual(spec, zp)[0]
-                            nev += 1
-                            break
-                        except PlantError:
-                            nev += 1
-                    else:
-                        raise PlantError(
-                            f"the plant fails on both sides of {spec.free[j]} = {z[j]:.6g}"
-                        )
-                    J[:, j] = (rp - r) / (zp[j] - z[j])
+                if J is None or not fresh and self._stalled:
+                    J, n = self._jacobian(spec, z, r, lo, hi)
+                    nev += n
+                    fresh = True
                 dz = -np.linalg.lstsq(J, r, rcond=1e-12)[0]
                 norm0 = np.linalg.norm(r)
                 t = 1.0
@@ -243,7 +252,16 @@ class TrimSolver:
                         break
                     t *= 0.5
                 if zn is z or np.allclose(zn, z, rtol=0, atol=1e-15):
+                    if not fresh:  # a stale (Broyden) Jacobian: recompute before giving up
+                        self._stalled = True
+                        continue
                     break  # stuck (at a bound, or no descent)
+                # Broyden's update: J carries on without new finite differences as long as
+                # the residual keeps falling fast; a slow step brings a fresh Jacobian
+                dzs, drs = zn - z, rn - r
+                J = J + np.outer(drs - J @ dzs, dzs) / float(dzs @ dzs)
+                self._stalled = np.linalg.norm(rn) > 0.5 * norm0
+                fresh = False
                 z, r, fc, controls, x, res = zn, rn, fcn, cn, xn, resn
             max_res = float(np.max(np.abs(r)))
             converged = max_res <= self.tol
