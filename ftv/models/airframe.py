@@ -12,10 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..environment.atmosphere import isa
-from .rigid_body import MassProperties, check_state, derivatives, wind_to_body
+from .rigid_body import MassProperties, check_state, derivatives
 
 
 @dataclass
@@ -55,7 +53,6 @@ class Airframe:
         self.mass = mass
         self.S, self.b, self.cbar, self.g = S, b, cbar, g
         self.aero = aero
-        self._ref = np.array([[b], [cbar], [b]])  # moment reference lengths (b, c, b)
 
     @classmethod
     def from_vehicle(cls, vehicle, aero="default") -> Airframe:
@@ -106,16 +103,20 @@ class Airframe:
             alpha = math.atan2(w, u)
             beta = math.asin(max(-1.0, min(1.0, v / V)))
             c0, cA, cB = self.aero.coefficient_terms(alpha, beta, mach, V, p, q, r, delta)
-            # the three coefficient vectors at once: columns c0, dc/d alpha_dot, dc/d beta_dot
-            cm = np.stack((c0, cA, cB), axis=1)
-            C = wind_to_body(alpha, beta)  # seed eq. (3)
+            ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+            # C_B^W of seed eq. (3), row by row (plain floats: faster than numpy at 3x3)
+            C = ((ca * cb, -ca * sb, -sa), (sb, cb, 0.0), (sa * cb, -sa * sb, ca))
             qS = qbar * self.S
-            # seed eq. (4): f_a = qbar S C_B^W [-CD, CY, -CL]
-            F = qS * (C @ np.stack((-cm[1], cm[2], -cm[0])))
-            # seed eq. (2): m_a = qbar S [b Cl, c Cm, b Cn]_B, [Cl Cm Cn]_B = C_B^W [Cl Cm Cn]_W
-            M = (qS * self._ref) * (C @ cm[3:6])
-            f0, dfA, dfB = F[:, 0].tolist(), F[:, 1].tolist(), F[:, 2].tolist()
-            m0, dmA, dmB = M[:, 0].tolist(), M[:, 1].tolist(), M[:, 2].tolist()
+            ref = (qS * self.b, qS * self.cbar, qS * self.b)
+            loads = []
+            for c in (c0.tolist(), cA.tolist(), cB.tolist()):
+                fw0, fw1, fw2 = -c[1], c[2], -c[0]  # seed eq. (4): C_B^W [-CD, CY, -CL]
+                f = [qS * (Ci[0] * fw0 + Ci[1] * fw1 + Ci[2] * fw2) for Ci in C]
+                # seed eq. (2): m_a = qbar S [b Cl, c Cm, b Cn]_B, [Cl Cm Cn]_B = C_B^W [..]_W
+                m_ = [ref[i] * (C[i][0] * c[3] + C[i][1] * c[4] + C[i][2] * c[5])
+                      for i in range(3)]  # fmt: skip
+                loads.append((f, m_))
+            (f0, m0), (dfA, dmA), (dfB, dmB) = loads
             # accelerations at alpha_dot = beta_dot = 0 (the derivatives are affine in the loads)
             x0 = derivatives(
                 x,
