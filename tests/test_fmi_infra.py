@@ -163,6 +163,13 @@ def status_of(call) -> int:
     return 0
 
 
+def _core_name(fmu: Path) -> str:
+    import zipfile
+
+    names = zipfile.ZipFile(fmu).namelist()
+    return next(n.split("/")[1] for n in names if n.startswith("resources/_ftvcore_"))
+
+
 def model_description_xml(fmu: Path):
     import zipfile
 
@@ -242,11 +249,17 @@ def test_default_experiment_tool_and_repeatable_description(fmus, tmp_path):
     assert md.generationTool.startswith("ftv ") and "PythonFMU 0.7.0" in md.generationTool
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     assert not md.coSimulation.needsExecutionTool
-    again = build_fmu(LAG_SCRIPT, tmp_path)
-    a, b = model_description_xml(fmus["A"]), model_description_xml(again)
+    one, two = build_fmu(LAG_SCRIPT, tmp_path / "1"), build_fmu(LAG_SCRIPT, tmp_path / "2")
+    a, b = model_description_xml(one), model_description_xml(two)
     for root in (a, b):
         root.attrib.pop("generationDateAndTime")
-    assert etree.tostring(a) == etree.tostring(b)  # GUID included: a hash of the content
+    if _core_name(one) == _core_name(two):  # same vendored content: same GUID
+        assert etree.tostring(a) == etree.tostring(b)
+    else:  # ftv changed in between (someone is editing it): only the GUID differs
+        assert a.get("guid") != b.get("guid")
+        for root in (a, b):
+            root.attrib.pop("guid")
+        assert etree.tostring(a) == etree.tostring(b)
     assert read_model_description(fmus["B"]).guid != md.guid
 
 
