@@ -277,7 +277,9 @@ class CoSimSystem:
     """A loaded SSP system: FMUs instantiated, parameters applied, connections resolved.
 
     ``parameters``: overrides ``{"component.variable": value}`` (value in the variable's
-    unit, or a string with a unit such as ``"50 kg"``); ``swaps``: ``{"component": fmu}``.
+    unit, or a string with a unit such as ``"50 kg"``); ``swaps``: ``{"component": fmu}``;
+    ``algorithm``: "gauss-seidel" (default: chains resolved at each communication point
+    in feed-through order) or "jacobi" (outputs of the previous point only, as libcosim).
     """
 
     def __init__(
@@ -288,7 +290,11 @@ class CoSimSystem:
         swaps: dict[str, str | Path] | None = None,
         loop_tol: float = 1e-12,
         loop_max_iter: int = 100,
+        algorithm: str = "gauss-seidel",
     ):
+        if algorithm not in ("gauss-seidel", "jacobi"):
+            raise MasterError(f"algorithm {algorithm!r}: choose 'gauss-seidel' or 'jacobi'")
+        self.algorithm = algorithm
         self._tmp = Path(tempfile.mkdtemp(prefix="ftv_master_"))
         self.components: list[FMUComponent] = []
         try:
@@ -652,6 +658,21 @@ class CoSimSystem:
             f"{self.loop_max_iter} iterations at t = {self.time:g} s"
         )
 
+    def propagate_jacobi(self) -> None:
+        """Jacobi coupling (as libcosim's fixed-step algorithm): every connected output as
+        the FMUs hold it now, then every input; no chain is resolved at the instant."""
+        comps = self.components
+        try:
+            for comp in comps:
+                comp.get_state_outputs()
+                comp.get_outputs()
+            for comp in comps:
+                comp.set_inputs(comps)
+        except MasterError:
+            raise
+        except Exception as exc:
+            raise MasterError(f"propagation at t = {self.time:g} s failed: {exc}") from None
+
     def step(self, h: float) -> None:
         """Advance every FMU by h (inputs held), then propagate at the new instant."""
         t = self.time
@@ -661,7 +682,10 @@ class CoSimSystem:
             except FMUStatusError as exc:
                 raise MasterError(f"{exc} at t = {t:g} s (h = {h:g} s)") from None
         self.time = t + h
-        self.propagate()
+        if self.algorithm == "jacobi":
+            self.propagate_jacobi()
+        else:
+            self.propagate()
 
     def output_names(self) -> list[tuple[str, str]]:
         """Every output connector of every component: (component.name, unit)."""
