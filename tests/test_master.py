@@ -166,7 +166,7 @@ def test_cli_simulate_writes_csv_with_units_and_json(ssp_default, tmp_path):
     assert header[0] == "time [s]" and "airframe.u [m/s]" in header
     assert "engine.thrust_L [N]" in header
     assert not out.with_name("r.csv.partial").exists()
-    bad = subprocess.run(cmd[:4] + ["--step", "-1"], capture_output=True, text=True,
+    bad = subprocess.run(cmd[:5] + ["--step", "-1"], capture_output=True, text=True,
                          timeout=120)  # fmt: skip
     assert bad.returncode == 2 and "communication step must be positive" in bad.stderr
     assert "Traceback" not in bad.stderr
