@@ -44,6 +44,10 @@ CRUISE_ALTITUDE_M = 0.0  # the seed gives no altitude (< 1500 m); ISA sea level
 
 def build_all(verbose: bool = True, dest: Path = FMU_DIR) -> list[Path]:
     """Build every component FMU into ``dest``; return their paths."""
+    from ftv.aero.cache import warm
+    from ftv.vehicle import load_vehicle
+
+    warm(load_vehicle())  # the derived aerodynamic data travels inside the FMUs
     out = []
     for script, cls in FMUS:
         t0 = time.perf_counter()

@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from .datcom import POLY_DEGREE, AeroData, derive
+from .datcom import POLY_DEGREE, AeroData
 
 #: below this airspeed (m/s) the rate terms are set to zero
 V_RATE_MIN = 1e-3
@@ -97,7 +97,9 @@ class AeroModel:
             from ..vehicle import load_vehicle
 
             vehicle = load_vehicle()
-        return cls(derive(vehicle))
+        from .cache import derive_cached
+
+        return cls(derive_cached(vehicle))
 
     # ------------------------------------------------------------------ checks
     def _fail(self, alpha, beta, mach, V, p, q, r, alpha_dot, beta_dot, delta):
