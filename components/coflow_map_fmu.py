@@ -9,6 +9,8 @@ from ftv.propulsion.coflow import QuadraticCoflowMap, TabulatedCoflowMap
 from ftv.vehicle import load_vehicle
 
 _V = load_vehicle()
+#: the shipped table, read when the module loads (a host may delete the unpacked FMU later)
+_SHIPPED_TABLE = TabulatedCoflowMap.from_vehicle(_V)
 _IN = ("ms_pitch_L", "ms_pitch_R", "ms_yaw")
 
 _CONNECTORS = (
@@ -115,4 +117,4 @@ class CoflowMapTabulated(_CoflowMapSlave):
     def make_map(self):
         if self.table_file:
             return TabulatedCoflowMap.from_csv(self.table_file)
-        return TabulatedCoflowMap.from_vehicle(_V)
+        return _SHIPPED_TABLE

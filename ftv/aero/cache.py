@@ -19,6 +19,8 @@ import numpy as np
 from . import datcom
 
 CACHE_DIR = Path(__file__).resolve().parent.parent / "data" / "_derived"
+#: hash of the estimating code, taken at import (an FMU's files may be gone later)
+_CODE_HASH = hashlib.sha256(Path(datcom.__file__).read_bytes()).hexdigest()
 
 
 def key(vehicle) -> str:
@@ -26,7 +28,7 @@ def key(vehicle) -> str:
     for name in sorted(vehicle.params):
         p = vehicle.params[name]
         h.update(f"{name}={p.value!r} [{p.unit}]\n".encode())
-    h.update(Path(datcom.__file__).read_bytes())
+    h.update(_CODE_HASH.encode())
     return h.hexdigest()[:20]
 
 
