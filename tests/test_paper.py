@@ -1,0 +1,179 @@
+"""The paper study (ftv.paper.run_paper, quick mode) on the real FMUs: the report links
+only files that exist, every CSV carries units, the turn table agrees with the closed form
+R = V^2/(g tan mu), the case study reproduces the seed's numbers (by calibration), and a
+failed run leaves no report.md."""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from ftv import paper
+
+G0 = 9.80665  # m/s2, the closed form's g (standard gravity, as the vehicle's mass.g0)
+_HEADER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]* \[[^\[\]]+\]$")
+_LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+
+@pytest.fixture(scope="module")
+def quick_report(ssp_default, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("paper_quick")
+    report = paper.run_paper(out, ssp_default, quick=True)
+    assert report == out / "report.md"
+    return report
+
+
+def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]]]:
+    with open(path, encoding="utf-8", newline="") as fh:
+        rows = list(csv.reader(fh))
+    header = rows[0]
+    return header, [dict(zip(header, r, strict=True)) for r in rows[1:]]
+
+
+def test_report_links_only_existing_files(quick_report):
+    text = quick_report.read_text(encoding="utf-8")
+    links = _LINK.findall(text)
+    assert links, "the report links no files"
+    root = quick_report.parent
+    for link in links:
+        assert not link.startswith(("/", "http")), f"link {link!r} is not relative"
+        assert (root / link).is_file(), f"report.md links {link}, which does not exist"
+    # every figure and CSV produced is linked (nothing written silently beside the report)
+    produced = {
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*")
+        if p.is_file() and not p.name.startswith(".")
+    }
+    produced.discard("report.md")
+    assert produced <= set(links), f"not linked: {sorted(produced - set(links))}"
+    assert not list(root.glob(".paper-tmp-*")), "the work directory was left behind"
+
+
+def test_every_csv_has_units_in_its_header(quick_report):
+    csvs = sorted((quick_report.parent / "data").glob("*.csv"))
+    assert len(csvs) >= 8
+    for path in csvs:
+        header, rows = _read_csv(path)
+        for name in header:
+            assert _HEADER.match(name), f"{path.name}: column {name!r} is not 'name [unit]'"
+        assert rows, f"{path.name} has no rows"
+
+
+def test_turn_radius_is_the_closed_form(quick_report):
+    """Table 4: a level coordinated turn has R = V^2/(g tan mu) (mu: the lift vector's bank)."""
+    _, rows = _read_csv(quick_report.parent / "data" / "turn_table4.csv")
+    feasible = [r for r in rows if r["feasible [-]"] == "yes"]
+    assert len(feasible) >= 2
+    for r in feasible:
+        V, mu = float(r["V [m/s]"]), math.radians(float(r["bank [deg]"]))
+        closed = V * V / (G0 * math.tan(mu))
+        assert float(r["radius [m]"]) == pytest.approx(closed, rel=1e-6)
+        # and the turn rate is g tan mu / V
+        assert math.radians(float(r["turn_rate [deg/s]"])) == pytest.approx(
+            G0 * math.tan(mu) / V, rel=1e-6
+        )
+    # a bank the co-flow nozzles cannot hold is reported, with what limits it
+    steep = [r for r in rows if r["feasible [-]"] == "no"]
+    assert all(r["limiting [-]"] and r["radius [m]"] == "" for r in steep)
+
+
+def test_case_study_matches_the_seed(quick_report):
+    """288 km/h cruise: 13.81 deg with 13.86 % of the primary flow (seed section VI; matched
+    by calibration of Cm0 and by the quadratic map's construction, as the report says)."""
+    _, rows = _read_csv(quick_report.parent / "data" / "case_study.csv")
+    by_variant = {r["variant [-]"]: r for r in rows}
+    ext = by_variant["external-air"]
+    assert ext["feasible [-]"] == "yes"
+    assert float(ext["alpha_T_abs [deg]"]) == pytest.approx(13.81, abs=0.01)
+    assert float(ext["ms_ratio [%]"]) == pytest.approx(13.86, abs=0.01)
+    # the secondary flow in kg/s is the ratio times the primary flow
+    ms, mp = float(ext["ms_per_engine [kg/s]"]), float(ext["mp_per_engine [kg/s]"])
+    assert ms == pytest.approx(0.01 * float(ext["ms_ratio [%]"]) * mp, rel=1e-9)
+    # bleeding the same air from the engine costs thrust: more throttle, more fuel
+    bl = by_variant["default"]
+    assert bl["feasible [-]"] == "yes"
+    assert float(bl["thrust_factor [1]"]) < 1.0
+    assert float(bl["throttle [1]"]) > float(ext["throttle [1]"])
+    assert float(bl["fuel_flow [g/min]"]) > float(ext["fuel_flow [g/min]"])
+    text = quick_report.read_text(encoding="utf-8")
+    assert "by calibration" in text
+
+
+def test_vertical_climb_is_reported_untrimmable(quick_report):
+    """T/W = 2 x 190 N / (46 kg g) < 1: the vertical climb cannot trim; throttle limits."""
+    assert 2 * 190.0 / (46.0 * G0) < 1.0
+    _, rows = _read_csv(quick_report.parent / "data" / "climb_limits.csv")
+    for r in rows:
+        assert r["vertical_feasible [-]"] == "no"
+        assert r["vertical_limiting [-]"].startswith("throttle")
+        assert 0.0 < float(r["gamma_max [deg]"]) < 90.0
+
+
+def test_failed_run_leaves_no_report(ssp_default, tmp_path, monkeypatch):
+    """A step failing late (after trims and flights were written to the work directory)
+    leaves no report.md and no work directory."""
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("injected failure in the figures step")
+
+    monkeypatch.setattr(paper, "_trim_panels", boom)
+    out = tmp_path / "report"
+    with pytest.raises(RuntimeError, match="injected failure"):
+        paper.run_paper(out, ssp_default, quick=True)
+    assert not (out / "report.md").exists()
+    assert not list(out.glob(".paper-tmp-*"))
+    assert not (out / "data").exists() and not (out / "figures").exists()
+
+
+def test_failed_run_keeps_the_previous_report(quick_report, ssp_default, monkeypatch):
+    """Re-running into a directory with a finished report: a failure leaves that report
+    (and the files it links) exactly as they were."""
+    root = quick_report.parent
+    before = {p: p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("injected failure at the start")
+
+    monkeypatch.setattr(paper, "_facts", boom)
+    with pytest.raises(RuntimeError, match="injected failure"):
+        paper.run_paper(root, ssp_default, quick=True)
+    after = {p: p.read_bytes() for p in root.rglob("*") if p.is_file()}
+    assert after == before
+
+
+def test_foreign_output_folders_are_not_replaced(ssp_default, tmp_path):
+    """--out pointing at a folder with someone else's data/ is refused before any work."""
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "mine.txt").write_text("keep me")
+    with pytest.raises(paper.PaperError, match="not written by 'ftv paper'"):
+        paper.run_paper(tmp_path, ssp_default, quick=True)
+    assert (tmp_path / "data" / "mine.txt").read_text() == "keep me"
+    assert not (tmp_path / "report.md").exists()
+
+
+def test_missing_ssp_is_built_or_named(tmp_path, monkeypatch):
+    """The default SSP is built with build_fmus.py when missing (if the build does not
+    produce it, the error says so); any other missing SSP is an error naming it."""
+    calls = []
+
+    class FakeBuild:
+        SSP_FILE = tmp_path / "repo" / "ssp" / "CTAT.ssp"
+
+        @staticmethod
+        def main(argv):
+            calls.append(argv)
+            return 0
+
+    monkeypatch.setattr(paper, "_load_build_module", lambda: FakeBuild)
+    monkeypatch.setattr(paper, "BUILT_SSP", FakeBuild.SSP_FILE)
+    with pytest.raises(paper.PaperError, match="typo.ssp not found"):
+        paper.run_paper(tmp_path / "out", tmp_path / "typo.ssp", quick=True)
+    assert calls == []
+    with pytest.raises(paper.PaperError, match="build_fmus.py ran but SSP .* is still not found"):
+        paper.run_paper(tmp_path / "out", FakeBuild.SSP_FILE, quick=True)
+    assert calls == [[]]
+    assert not (tmp_path / "out").exists()
