@@ -896,7 +896,8 @@ def _flight_table(flights: list[Flight]) -> Table:
     t.notes.append(
         "The seed's Figs. 5-8 survive in the dump only as axis tick labels; their ranges bound "
         "the seed's flown paths (same durations) and are shown for the order of magnitude "
-        "only. The seed's trim conditions of these figures are not known."
+        "only. The seed's trim conditions of these figures are not known (except Fig. 7: "
+        "432 km/h)."
     )
     return t
 
@@ -1690,7 +1691,9 @@ def _markdown(**k) -> str:
         f"{FULL.transition_flight_s:g} s transition, {FULL.flight_s:g} s cruise, pull-up and "
         "turn; this run: "
         f"{g.transition_flight_s:g} s / {g.flight_s:g} s), communication step "
-        f"{FLIGHT_STEP_S:g} s. The controls stay at their trim values."
+        f"{FLIGHT_STEP_S:g} s. The controls stay at their trim values. The transition run "
+        "starts from the first climbing point of the transition table (its first row is "
+        "level flight, the same as the first cruise point)."
     )  # fmt: skip
     L.append("")
     table(tables["flights"])
