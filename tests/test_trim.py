@@ -154,3 +154,13 @@ def test_check_flight_starts_at_trim_tolerance(system):
         record=[f"airframe.der_{n}" for n in ("u", "v", "w", "p", "q", "r")],
     )
     assert max(abs(v) for v in out["rows"][0][1:]) <= 1e-8
+
+
+def test_not_enough_pitch_authority_with_engine_bleed(ssp_default):
+    """With the secondary air bled from the engines, more blowing costs thrust, so the
+    nozzles' nose-up moment peaks: the 2 deg/s pull-up at 288 km/h has no trim, and the
+    answer names the pitch-moment residual, not a solver failure."""
+    with CoSimSystem(ssp_default) as s:
+        res = api.trim_phase(s, "pullup", V=80.0, pitch_rate=2 * DEG)
+    assert not res.feasible and res.limiting == "dq"
+    assert "cannot be brought below" in res.message

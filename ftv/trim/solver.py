@@ -226,6 +226,7 @@ class TrimSolver:
             it = 0
             J = None
             fresh = False  # is J a finite-difference Jacobian at the current z?
+            stuck = False  # no descent along Gauss-Newton with a fresh Jacobian
             for _ in range(self.max_iter):
                 if np.max(np.abs(r)) <= self.tol:
                     break
@@ -255,6 +256,7 @@ class TrimSolver:
                     if not fresh:  # a stale (Broyden) Jacobian: recompute before giving up
                         self._stalled = True
                         continue
+                    stuck = True
                     break  # stuck (at a bound, or no descent)
                 # Broyden's update: J carries on without new finite differences as long as
                 # the residual keeps falling fast; a slow step brings a fresh Jacobian
@@ -284,10 +286,31 @@ class TrimSolver:
                         f"{need:.6g} (linear estimate); largest residual {max_res:.3g}"
                     )
                 else:
-                    limiting = "convergence"
-                    message = (
-                        f"no convergence in {self.max_iter} iterations (residual {max_res:.3g})"
-                    )
+                    worst = spec.residuals[int(np.argmax(np.abs(r)))]
+                    Jd, n = self._jacobian(spec, z, r, lo, hi)  # a fresh one to judge by
+                    nev += n
+                    grad = Jd.T @ r
+                    ratio = np.linalg.norm(grad) / max(np.linalg.norm(Jd) * np.linalg.norm(r),
+                                                       1e-300)  # fmt: skip
+                    # a Gauss-Newton step with a fresh Jacobian is a descent direction: if none
+                    # of its fractions lowers the residual, z is a (local) minimum
+                    stationary = stuck or ratio <= 1e-3
+                    if stationary:
+                        # the residual has a non-zero minimum inside the limits: what the
+                        # components can give (e.g. the pitch moment of the nozzles when
+                        # bleeding costs thrust) falls short of what the trim needs
+                        limiting = worst
+                        message = (
+                            f"no trim within the limits: residual {worst} cannot be brought "
+                            f"below {abs(r[spec.residuals.index(worst)]):.4g} (a minimum of "
+                            "what the components can give; e.g. not enough control authority)"
+                        )
+                    else:
+                        limiting = "convergence"
+                        message = (
+                            f"no convergence in {self.max_iter} iterations "
+                            f"(largest residual {worst} = {max_res:.3g})"
+                        )
         except PlantError as exc:
             fc, controls = self._apply(spec, z)
             x = state_from_condition(fc)
