@@ -1323,28 +1323,61 @@ def _study(work: Path, ssp: Path, g: Grids, quick: bool, t_start: float) -> str:
             )
     mark("tables and figures", t0)
 
-    return _markdown(
-        ssp=ssp,
-        g=g,
-        quick=quick,
-        facts=facts,
-        tables=tables,
-        ext=ext,
-        bleed=bleed,
-        climb=climb,
-        bank_lim=bank_lim,
-        case_rows=case_rows,
-        coefs=coefs,
-        q_map=q_map,
-        bleed_curves=bleed_curves,
-        auth=auth,
-        pull_need=pull_need,
-        flights=flights,
-        modes_status=modes_status,
-        modes_tables=modes_tables,
-        timings=timings,
-        total_s=time.perf_counter() - t_start,
-        work=work,
+    # the swap study (co-flow map x air supply), its table and figure join the report
+    t0 = time.perf_counter()
+    swap_md = _swap_section(ssp, work, quick)
+    mark("swap study", t0)
+
+    return (
+        _markdown(
+            ssp=ssp,
+            g=g,
+            quick=quick,
+            facts=facts,
+            tables=tables,
+            ext=ext,
+            bleed=bleed,
+            climb=climb,
+            bank_lim=bank_lim,
+            case_rows=case_rows,
+            coefs=coefs,
+            q_map=q_map,
+            bleed_curves=bleed_curves,
+            auth=auth,
+            pull_need=pull_need,
+            flights=flights,
+            modes_status=modes_status,
+            modes_tables=modes_tables,
+            timings=timings,
+            total_s=time.perf_counter() - t_start,
+            work=work,
+        )
+        + swap_md
+    )
+
+
+def _swap_section(ssp: Path, work: Path, quick: bool) -> str:
+    """Run ftv.swap_study on the report's SSP; its CSV and figure go with the others."""
+    from . import swap_study
+
+    points = swap_study.POINTS[::3] if quick else swap_study.POINTS
+    rows = swap_study.run(ssp, points=points)
+    tmp = work / "swap_tmp"
+    paths = swap_study.write(rows, tmp)
+    shutil.move(str(paths["csv"]), str(work / "data" / "swap_study.csv"))
+    shutil.move(str(paths["png"]), str(work / "figures" / "swap_study.png"))
+    table = paths["md"].read_text(encoding="utf-8")
+    shutil.rmtree(tmp)
+    _log(f"swap study: {len(rows)} trims over {len(swap_study.VARIANTS)} variants")
+    return (
+        "\n## Swap study: co-flow map x secondary-air supply\n\n"
+        "The same trims on each SSP variant (`ftv study swap`): only the swapped component "
+        "changes between rows of one point. With engine bleed the same thrust and angle "
+        "need more throttle and fuel; the tabulated map (a denser sampling of the quadratic "
+        "one, with a turned-jet thrust loss) needs slightly other secondary flows for the "
+        "same angle. Data: [swap_study.csv](data/swap_study.csv).\n\n"
+        + table
+        + "\n![swap study](figures/swap_study.png)\n"
     )
 
 

@@ -29,8 +29,8 @@ POINTS = [("cruise", v / 3.6, 0.0) for v in (144.0, 216.0, 288.0, 360.0, 432.0)]
     ("turn", 216 / 3.6, math.radians(b)) for b in (15.0, 30.0, 40.0)
 ]
 COLUMNS = [
-    ("variant", ""), ("coflow_map", ""), ("air_supply", ""), ("phase", ""), ("V", "km/h"),
-    ("bank", "deg"), ("feasible", ""), ("limiting", ""), ("alpha_T_L", "deg"),
+    ("variant", "-"), ("coflow_map", "-"), ("air_supply", "-"), ("phase", "-"), ("V", "km/h"),
+    ("bank", "deg"), ("feasible", "-"), ("limiting", "-"), ("alpha_T_L", "deg"),
     ("alpha_T_R", "deg"), ("secondary_flow_L", "%"), ("secondary_flow_L_kg_s", "kg/s"),
     ("thrust_L", "N"), ("thrust_factor_L", "1"), ("throttle_L", "1"), ("fuel_flow", "g/min"),
     ("supply_power", "W"),
@@ -67,7 +67,7 @@ def write(rows: list[dict], out_dir: Path) -> dict[str, Path]:
     tmp = paths["csv"].with_suffix(".csv.partial")
     with open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow([f"{n} [{u}]" if u else n for n, u in COLUMNS])
+        w.writerow([f"{n} [{u}]" for n, u in COLUMNS])
         for r in rows:
             w.writerow([r[n] for n, _ in COLUMNS])
     tmp.replace(paths["csv"])
@@ -79,7 +79,7 @@ def write(rows: list[dict], out_dir: Path) -> dict[str, Path]:
 
     shown = [c for c in COLUMNS if c[0] not in ("coflow_map", "air_supply")]
     lines = [
-        "| " + " | ".join(f"{n} [{u}]" if u else n for n, u in shown) + " |",
+        "| " + " | ".join(n if u == "-" else f"{n} [{u}]" for n, u in shown) + " |",
         "|" + "---|" * len(shown),
     ]
     for r in rows:
