@@ -50,7 +50,8 @@ def _monolithic(res, x0, T=15.0):
 def test_cosimulation_converges_to_the_monolithic_integration(ssp_default, trimmed):
     """A disturbed cruise (u + 3 m/s, theta + 1 deg, q + 2 deg/s): the co-simulation with
     a zero-order hold of the propulsive loads differs from the monolithic integration by
-    O(h) (first order, the master's promise), and by < 0.05 m/s, 0.05 deg at h = 10 ms."""
+    O(h) (first order, the master's promise), and by < 1e-3 m/s, 1e-3 deg at h = 10 ms
+    over 15 s (measured: 4.5e-4 m/s, 5.0e-4 deg, 6 mm of altitude)."""
     x0 = list(trimmed.state)
     x0[0] += 3.0
     x0[7] += math.radians(1.0)
@@ -69,7 +70,7 @@ def test_cosimulation_converges_to_the_monolithic_integration(ssp_default, trimm
         assert 1.6 < errs[a][0] / errs[b][0] < 2.6, errs
         assert 1.6 < errs[a][1] / errs[b][1] < 2.6, errs
     du, dth = errs[0.01]
-    assert du < 0.05 and math.degrees(dth) < 0.05, errs
+    assert du < 1e-3 and math.degrees(dth) < 1e-3, errs
 
 
 def test_trimmed_cruise_stays_put(ssp_default, trimmed):
