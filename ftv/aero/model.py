@@ -182,29 +182,10 @@ class AeroModel:
     ) -> np.ndarray:
         """[CL, CD, CY, Cl, Cm, Cn] (see module doc). alpha, beta, delta in rad; p, q, r,
         alpha_dot, beta_dot in rad/s; V in m/s; mach = V/a. Shape (6,), float64."""
-        if not (
-            self.alpha_min <= alpha <= self.alpha_max
-            and -self.beta_max <= beta <= self.beta_max
-            and 0.0 <= mach <= self.mach_max
-            and V >= 0.0
-            and math.isfinite(p + q + r + alpha_dot + beta_dot + delta + V)
-        ):
+        if not math.isfinite(alpha_dot + beta_dot):
             self._fail(alpha, beta, mach, V, p, q, r, alpha_dot, beta_dot, delta)
-        if V > V_RATE_MIN:
-            kb = 0.5 * self.b / V
-            kc = 0.5 * self.cbar / V
-            ph, qh, rh, adh, bdh = p * kb, q * kc, r * kb, alpha_dot * kc, beta_dot * kb
-        else:
-            ph = qh = rh = adh = bdh = 0.0
-        a2 = alpha * alpha
-        a3 = a2 * alpha
-        pw = np.array((1.0, alpha, a2, a3, a2 * a2, a2 * a3, a3 * a3))
-        k, t = self._regime(mach)
-        g = self._mats[k] @ pw
-        if t > 0.0:
-            g += t * (self._diffs[k] @ pw)
-        x = np.array((1.0, mach * mach, beta, ph, qh, rh, adh, bdh, delta))
-        return g.reshape(6, _NCOL) @ x
+        c0, ca, cb = self.coefficient_terms(alpha, beta, mach, V, p, q, r, delta)
+        return c0 + ca * alpha_dot + cb * beta_dot
 
     def coefficient_terms(
         self,
