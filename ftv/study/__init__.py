@@ -1,0 +1,30 @@
+"""System studies at scale: a TOML spec of flight conditions and system variants, the trim
+(and optionally a check flight and a linearisation) at every point, run in-process or on a
+Dask cluster (an embedded ``LocalCluster`` or an existing scheduler), results appended
+point by point to a CSV journal with units, resumable, and plotted as envelope maps.
+
+- :mod:`.spec`: the spec file, its validation (before any work) and its points
+- :mod:`.worker`: what runs on a worker (one loaded system per group, reused)
+- :mod:`.store`: the journal, the final table and its JSON sidecar (units, status)
+- :mod:`.runner`: the in-process and Dask backends, progress bar, summary, resume
+- :mod:`.plot`: feasibility envelope maps (PNG)
+- :mod:`.cli`: ``ftv study run`` and ``ftv study plot``
+"""
+
+from .spec import StudySpec, StudySpecError, load_spec
+
+__all__ = ["StudySpec", "StudySpecError", "load_spec", "run_study", "plot_study"]
+
+
+def run_study(*args, **kwargs):
+    """See :func:`ftv.study.runner.run_study`."""
+    from .runner import run_study as _run
+
+    return _run(*args, **kwargs)
+
+
+def plot_study(*args, **kwargs):
+    """See :func:`ftv.study.plot.plot_study`."""
+    from .plot import plot_study as _plot
+
+    return _plot(*args, **kwargs)

@@ -1,0 +1,140 @@
+"""``ftv study run`` and ``ftv study plot``.
+
+Wire into ``ftv/cli.py``::
+
+    from .study import cli as study_cli
+    study_cli.add_parser(sub)              # sub = parser.add_subparsers(dest="command")
+    handlers["study"] = study_cli.main
+
+Also runnable alone: ``python -m ftv.study.cli run SPEC --out DIR``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add ``study`` (with ``run`` and ``plot``) to an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "study", help="system studies: sweeps over flight conditions and variants (Dask)"
+    )
+    sub = p.add_subparsers(dest="study_command", metavar="{run,plot}")
+    r = sub.add_parser("run", help="run (or resume) a study spec (TOML)")
+    r.add_argument("spec", help="the study spec, e.g. studies/example.toml")
+    r.add_argument("--out", required=True, help="output directory (journal, results, sidecar)")
+    r.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on an existing Dask scheduler (tcp://HOST:PORT) instead of a LocalCluster",
+    )
+    r.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="LocalCluster workers (default: one per core); 0: in-process, no Dask",
+    )
+    r.add_argument("--in-process", action="store_true", help="run in this process (no Dask)")
+    r.add_argument("--resume", action="store_true", help="compute only the missing points")
+    r.add_argument("--force", action="store_true", help="discard earlier results in --out")
+    r.add_argument(
+        "--retry-errors", action="store_true", help="with --resume: recompute error rows too"
+    )
+    r.add_argument("--chunk-size", type=int, default=None, help="points per task (default: auto)")
+    r.add_argument(
+        "--worker-timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="stop (resumable) when no worker is left for S seconds",
+    )
+    r.add_argument("--dry-run", action="store_true", help="validate the spec, count, stop")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--json", action="store_true", help="print the summary as JSON")
+    q = sub.add_parser("plot", help="feasibility envelope maps (PNG) of a study")
+    q.add_argument("dir", help="the study's output directory")
+    q.add_argument("--out", default=None, help="where the PNGs go (default: DIR/plots)")
+    q.add_argument("--x", default="speed", help="input on the horizontal axis (default speed)")
+    q.add_argument("--y", default=None, help="input on the vertical axis (default: per phase)")
+    p.set_defaults(_study_parser=p)
+    return p
+
+
+def cmd_run(args) -> int:
+    from .runner import format_summary, run_study
+    from .spec import load_spec
+
+    spec = load_spec(args.spec)
+    if args.dry_run:
+        print(spec.summary())
+        print(f"  {len(spec.columns)} columns: " + ", ".join(spec.headers))
+        return 0
+    if not args.quiet:
+        print(spec.summary(), file=sys.stderr)
+    summary = run_study(
+        spec,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        in_process=args.in_process,
+        resume=args.resume,
+        force=args.force,
+        retry_errors=args.retry_errors,
+        chunk_size=args.chunk_size,
+        progress=not args.quiet,
+        worker_timeout=args.worker_timeout,
+    )
+    print(json.dumps(summary, indent=1) if args.json else format_summary(summary))
+    if summary["interrupted"]:
+        return 130
+    return 0 if summary["results"] else 3
+
+
+def cmd_plot(args) -> int:
+    from .plot import plot_study
+
+    files = plot_study(args.dir, args.out, x=args.x, y=args.y)
+    for f in files:
+        print(f)
+    return 0
+
+
+def main(args) -> int:
+    """Run a parsed ``ftv study ...`` command; returns the exit code."""
+    from .runner import StudyRunError
+    from .spec import StudySpecError
+    from .store import StudyStoreError
+
+    cmd = getattr(args, "study_command", None)
+    if cmd is None:
+        args._study_parser.print_help()
+        return 2
+    try:
+        return {"run": cmd_run, "plot": cmd_plot}[cmd](args)
+    except KeyboardInterrupt:
+        print("ftv study: interrupted", file=sys.stderr)
+        return 130
+    except (StudySpecError, StudyStoreError, StudyRunError, OSError) as exc:
+        if getattr(args, "debug", False):
+            raise
+        print(f"ftv study: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _standalone(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="ftv")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command")
+    add_parser(sub)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] != "study":
+        argv = ["study", *argv]
+    return main(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(_standalone())

@@ -1,0 +1,191 @@
+"""The columns of a study table: what each row records, with units.
+
+A header cell is ``name [unit]`` (``name`` alone for text and flags). The trim outputs are
+those of :func:`ftv.trim.api.report`, flattened (left/right pairs become two columns) and
+named without the unit suffix that the report keys carry; angles in degrees as there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Column:
+    name: str
+    unit: str | None = None  # None: text or flag
+    description: str = ""
+
+    @property
+    def header(self) -> str:
+        return self.name if self.unit is None else f"{self.name} [{self.unit}]"
+
+
+def split_header(cell: str) -> tuple[str, str | None]:
+    """``"alpha [deg]"`` -> ``("alpha", "deg")``; ``"status"`` -> ``("status", None)``."""
+    cell = cell.strip()
+    if cell.endswith("]") and " [" in cell:
+        name, unit = cell[:-1].rsplit(" [", 1)
+        return name, unit
+    return cell, None
+
+
+#: report key (or (key, index) for a list) -> column; in table order
+REPORT_COLUMNS: list[tuple[str | tuple[str, int], Column]] = [
+    ("feasible", Column("feasible", None, "the trim converged inside every limit")),
+    (
+        "limiting",
+        Column("limiting", None, "infeasible: the variable at its limit, or component/convergence"),
+    ),
+    ("message", Column("message", None, "why the trim is infeasible (solver message)")),
+    ("alpha_deg", Column("alpha", "deg", "angle of attack")),
+    ("beta_deg", Column("beta", "deg", "sideslip angle")),
+    ("theta_deg", Column("theta", "deg", "pitch attitude")),
+    ("phi_deg", Column("phi", "deg", "bank attitude (Euler)")),
+    (("thrust_N", 0), Column("thrust_L", "N", "thrust, left engine")),
+    (("thrust_N", 1), Column("thrust_R", "N", "thrust, right engine")),
+    (("throttle", 0), Column("throttle_L", "1", "throttle, left engine")),
+    (("throttle", 1), Column("throttle_R", "1", "throttle, right engine")),
+    ("tv_pitch_left_deg", Column("tv_pitch_L", "deg", "thrust-vector pitch deflection, left")),
+    ("tv_pitch_right_deg", Column("tv_pitch_R", "deg", "thrust-vector pitch deflection, right")),
+    ("tv_yaw_deg", Column("tv_yaw", "deg", "thrust-vector yaw deflection")),
+    (
+        ("secondary_flow_pct", 0),
+        Column("secondary_flow_L", "%", "secondary mass flow, % of the primary, left"),
+    ),
+    (
+        ("secondary_flow_pct", 1),
+        Column("secondary_flow_R", "%", "secondary mass flow, % of the primary, right"),
+    ),
+    (("secondary_flow_kg_s", 0), Column("mdot_s_L", "kg/s", "secondary mass flow, left")),
+    (("secondary_flow_kg_s", 1), Column("mdot_s_R", "kg/s", "secondary mass flow, right")),
+    (("primary_flow_kg_s", 0), Column("mdot_p_L", "kg/s", "primary mass flow, left")),
+    (("primary_flow_kg_s", 1), Column("mdot_p_R", "kg/s", "primary mass flow, right")),
+    (("ms_command", 0), Column("ms_pitch_L_cmd", "1", "pitch secondary-flow command, left")),
+    (("ms_command", 1), Column("ms_pitch_R_cmd", "1", "pitch secondary-flow command, right")),
+    (("ms_command", 2), Column("ms_yaw_cmd", "1", "yaw secondary-flow command")),
+    ("fuel_flow_kg_s", Column("fuel_flow", "kg/s", "fuel flow of both engines")),
+    (("thrust_factor", 0), Column("thrust_factor_L", "1", "bleed thrust factor, left")),
+    (("thrust_factor", 1), Column("thrust_factor_R", "1", "bleed thrust factor, right")),
+    ("supply_power_W", Column("supply_power", "W", "power of the secondary-air supply")),
+    ("radius_m", Column("radius", "m", "turn or pull-up radius")),
+    ("turn_rate_deg_s", Column("turn_rate", "deg/s", "turn rate")),
+    ("V_dot_m_s2", Column("V_dot", "m/s2", "along-path acceleration (pull-up)")),
+    ("V_m_s", Column("V_trim", "m/s", "airspeed of the trim")),
+    ("altitude_m", Column("altitude_trim", "m", "altitude of the trim")),
+    ("gamma_deg", Column("gamma_trim", "deg", "flight-path angle of the trim")),
+    ("bank_deg", Column("bank_trim", "deg", "wind-axis bank of the trim")),
+    ("pitch_rate_deg_s", Column("pitch_rate_trim", "deg/s", "pitch rate of the trim")),
+    ("max_residual", Column("max_residual", "SI", "largest trim residual (SI units)")),
+    ("iterations", Column("iterations", "1", "Gauss-Newton iterations")),
+    ("evaluations", Column("evaluations", "1", "plant evaluations")),
+]
+
+DERIVED_COLUMNS = [
+    Column("secondary_flow_max", "%", "larger of the left/right secondary flows"),
+    Column(
+        "thrust_available",
+        "N",
+        "thrust at full throttle with the trim's secondary-flow commands (smaller engine)",
+    ),
+    Column("thrust_margin", "N", "thrust at full throttle minus trim thrust (smaller engine)"),
+    Column("thrust_margin_pct", "%", "thrust margin in % of the available thrust"),
+    Column("plant_errors", "1", "plant evaluations a component refused during the trim"),
+]
+
+#: the airframe states the linearisation keeps (navigation states do not feed back)
+LIN_STATES = ("u", "v", "w", "p", "q", "r", "phi", "theta")
+LIN_CONTROLS = ("throttle_L", "throttle_R", "ms_pitch_L", "ms_pitch_R", "ms_yaw")
+
+
+def linear_columns(matrices: bool) -> list[Column]:
+    cols = []
+    for k in range(1, len(LIN_STATES) + 1):
+        cols.append(Column(f"eig{k}_re", "1/s", f"eigenvalue {k} (sorted), real part"))
+        cols.append(Column(f"eig{k}_im", "rad/s", f"eigenvalue {k} (sorted), imaginary part"))
+    cols.append(Column("max_eig_re", "1/s", "largest real part of the eigenvalues"))
+    cols.append(Column("stable", None, "every eigenvalue has a negative real part"))
+    if matrices:
+        for i in LIN_STATES:
+            for j in LIN_STATES:
+                cols.append(Column(f"A.d{i}.{j}", "SI", f"d(d{i}/dt)/d{j}"))
+        for i in LIN_STATES:
+            for j in LIN_CONTROLS:
+                cols.append(Column(f"B.d{i}.{j}", "SI", f"d(d{i}/dt)/d{j}"))
+    return cols
+
+
+#: units shown for check-flight variables (angles in degrees)
+DISPLAY_UNIT = {"rad": ("deg", 180 / math.pi), "rad/s": ("deg/s", 180 / math.pi)}
+
+
+def check_columns(variables: list[tuple[str, str]]) -> list[Column]:
+    """Columns of the check flight for (component.variable, FMU unit) pairs."""
+    cols = []
+    for name, unit in variables:
+        shown = DISPLAY_UNIT.get(unit, (unit, 1.0))[0]
+        cols.append(Column(f"check.{name}.final", shown, f"{name} at the end of the check flight"))
+        cols.append(
+            Column(f"check.{name}.maxdev", shown, f"largest |{name} - trim value| in the flight")
+        )
+    return cols
+
+
+META_COLUMNS = [
+    Column("point", None, "point id (order of the spec)"),
+    Column("key", None, "hash of the point's definition (resume matches on it)"),
+    Column("case", None, "case of the spec"),
+    Column("phase", None, "flight phase trimmed"),
+    Column("variant", None, "SSP variant of the system"),
+]
+STATUS_COLUMNS = [
+    Column("status", None, "ok, infeasible, error (a component or the master failed) or lost"),
+    Column("error", None, "the error of a point that failed"),
+    Column("fmu_log", None, "what the FMUs logged during the point (distinct lines)"),
+]
+TAIL_COLUMNS = [
+    Column("wall", "s", "wall time of the point on its worker"),
+    Column("worker", None, "host:pid of the worker process"),
+]
+#: columns that differ between two runs of the same spec (timing, placement)
+NONDETERMINISTIC = ("wall [s]", "worker")
+
+
+def report_outputs(rep: dict) -> dict[str, object]:
+    """The report's values keyed by column header."""
+    out: dict[str, object] = {}
+    for key, col in REPORT_COLUMNS:
+        if isinstance(key, tuple):
+            seq = rep.get(key[0])
+            val = seq[key[1]] if seq is not None and len(seq) > key[1] else None
+        else:
+            val = rep.get(key)
+        out[col.header] = val
+    flows = [v for v in rep.get("secondary_flow_pct") or [] if v is not None]
+    out["secondary_flow_max [%]"] = max(flows) if flows else None
+    return out
+
+
+def fmt(value) -> str:
+    """A value as CSV text: floats round-trip exactly (repr), None is empty."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, int):
+        return str(value)
+    try:  # numpy scalars
+        import numpy as np
+
+        if isinstance(value, np.bool_):
+            return "true" if value else "false"
+        if isinstance(value, np.floating):
+            return repr(float(value))
+        if isinstance(value, np.integer):
+            return str(int(value))
+    except ImportError:  # pragma: no cover
+        pass
+    return str(value)

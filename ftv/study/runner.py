@@ -1,0 +1,545 @@
+"""Run a study: in-process, on an embedded Dask ``LocalCluster`` (default; one worker per
+core) or on an existing Dask scheduler (``tcp://host:port``, workers started with
+``dask worker``).
+
+Points are grouped by system (see :class:`~ftv.study.spec.Group`) and cut into chunks of
+neighbouring points of one group; each chunk is one Dask task. A worker keeps the system
+of a group loaded (``ftv.study.worker``), so it instantiates the FMUs once per group.
+The chunks are submitted group after group (earlier chunks first), and their rows are
+written to the journal as each chunk completes.
+
+Faults: a worker that dies takes its chunk with it; Dask gives the chunk to another worker
+(up to ``distributed.scheduler.allowed-failures`` times). A chunk that keeps killing
+workers is split into single points, and a point that still kills its worker (an FMU that
+crashes the process) becomes a row with status ``error`` and that reason. Ctrl-C stops
+the study cleanly: every finished point is in the journal, ``--resume`` does the rest. If
+no worker is left for ``worker_timeout`` seconds the study stops the same way.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+from .spec import Point, StudySpec, StudySpecError, load_spec
+from .store import Store
+
+
+class StudyRunError(RuntimeError):
+    """The study could not run (cluster unreachable, workers unfit); message says why."""
+
+
+def default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+# --------------------------------------------------------------------------- progress
+class Progress:
+    """A one-line progress bar on stderr: points done, failures, rate, ETA."""
+
+    def __init__(self, total: int, done_before: int, enabled: bool = True, stream=None):
+        self.total = total
+        self.before = done_before
+        self.done = 0
+        self.failed = 0
+        self.enabled = enabled and total > 0
+        self.stream = stream or sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.t0 = time.perf_counter()
+        self._last = 0.0
+        self._last_line = 0.0
+        self.note = ""
+
+    def update(self, done: int = 0, failed: int = 0, force: bool = False) -> None:
+        self.done += done
+        self.failed += failed
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if self.tty:
+            if force or now - self._last > 0.2:
+                self._last = now
+                print("\r" + self.line(now), end="", file=self.stream, flush=True)
+        elif force or now - self._last_line > 10.0:
+            self._last_line = now
+            print(self.line(now), file=self.stream, flush=True)
+
+    def line(self, now: float | None = None) -> str:
+        now = time.perf_counter() if now is None else now
+        el = max(now - self.t0, 1e-9)
+        n = self.before + self.done
+        frac = n / self.total if self.total else 1.0
+        bar = "#" * int(24 * frac)
+        rate = self.done / el
+        left = self.total - n
+        eta = f"{left / rate:.0f} s" if rate > 0 else "-"
+        note = f"  {self.note}" if self.note else ""
+        return (
+            f"[{bar:<24}] {n}/{self.total} points  {100 * frac:5.1f}%  "
+            f"{self.failed} failed  {rate:.1f} pt/s  ETA {eta}{note}  "
+        )
+
+    def close(self) -> None:
+        if self.enabled:
+            if self.tty:
+                print("\r" + self.line(), file=self.stream, flush=True)
+            else:
+                print(self.line(), file=self.stream, flush=True)
+
+
+# --------------------------------------------------------------------------- interrupt
+class _Interrupt:
+    """First Ctrl-C: stop after the current result (nothing half-written); second: now."""
+
+    def __init__(self):
+        self.flag = False
+        self._old = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.getsignal(signal.SIGINT)
+
+            def handler(signum, frame):
+                if self.flag:
+                    raise KeyboardInterrupt
+                self.flag = True
+                print(
+                    "\nftv study: interrupted; stopping (Ctrl-C again to stop at once)",
+                    file=sys.stderr,
+                )
+
+            signal.signal(signal.SIGINT, handler)
+        return self
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+
+
+# --------------------------------------------------------------------------- chunks
+def make_chunks(
+    points: list[Point], n_workers: int, chunk_size: int | None = None
+) -> list[tuple[int, list[Point]]]:
+    """(group, points) chunks: group after group, each cut into runs of neighbouring
+    points; about four chunks per worker and group, at most 25 points each."""
+    by_group: dict[int, list[Point]] = {}
+    for p in points:
+        by_group.setdefault(p.group, []).append(p)
+    chunks = []
+    for g, pts in by_group.items():
+        size = chunk_size or max(1, min(25, math.ceil(len(pts) / (4 * max(1, n_workers)))))
+        for i in range(0, len(pts), size):
+            chunks.append((g, pts[i : i + size]))
+    return chunks
+
+
+def plan_affinity(chunks: list[tuple[int, list]], workers: list[str]) -> list[str | None]:
+    """A preferred worker for each chunk, so that a group's chunks go to few workers and
+    each worker loads few systems: with at least as many groups as workers, each group
+    has one home worker (largest groups first, to the least loaded worker); with fewer,
+    the workers are shared out in proportion to the groups' sizes. The preference is
+    loose: Dask's work stealing still balances the tail, and a dead worker's chunks go
+    elsewhere."""
+    if len(workers) <= 1:
+        return [None] * len(chunks)
+    size: dict[int, int] = {}
+    for g, pts in chunks:
+        size[g] = size.get(g, 0) + len(pts)
+    homes: dict[int, list[str]] = {}
+    if len(size) >= len(workers):
+        load = {w: 0 for w in workers}
+        for g in sorted(size, key=lambda k: (-size[k], k)):
+            w = min(workers, key=lambda k: (load[k], workers.index(k)))
+            homes[g] = [w]
+            load[w] += size[g]
+    else:
+        n = {g: 1 for g in size}
+        for _ in range(len(workers) - len(size)):
+            g = max(size, key=lambda k: (size[k] / n[k], -k))
+            n[g] += 1
+        it = iter(workers)
+        for g in sorted(size):
+            homes[g] = [next(it) for _ in range(n[g])]
+    turn = {g: 0 for g in size}
+    out = []
+    for g, _ in chunks:
+        h = homes[g]
+        out.append(h[turn[g] % len(h)])
+        turn[g] += 1
+    return out
+
+
+class _Recorder:
+    """Writes results to the store and keeps the counts of this run."""
+
+    def __init__(self, store: Store, progress: Progress):
+        self.store = store
+        self.progress = progress
+        self.computed = 0
+        self.by_worker: dict[str, int] = {}
+        self.status: dict[str, int] = {}
+        self.loads: list[float] = []
+        self.busy_s = 0.0
+
+    def chunk(self, points: list[Point], result: dict) -> None:
+        rows = result["rows"]
+        failed = 0
+        for p in points:
+            out = rows.get(p.id)
+            if out is None:
+                out = {"status": "lost", "error": "no result came back for this point"}
+            self.store.append(p, out)
+            st = out.get("status", "error")
+            self.status[st] = self.status.get(st, 0) + 1
+            failed += st != "ok"
+            w = out.get("worker") or result.get("worker") or "?"
+            self.by_worker[w] = self.by_worker.get(w, 0) + 1
+            self.busy_s += float(out.get("wall [s]") or 0.0)
+        if result.get("load_s"):
+            self.loads.append(result["load_s"])
+        self.computed += len(points)
+        self.progress.update(len(points), failed)
+
+    def failed(self, points: list[Point], status: str, error: str) -> None:
+        self.chunk(points, {"rows": {p.id: {"status": status, "error": error} for p in points}})
+
+
+# --------------------------------------------------------------------------- backends
+def _run_in_process(
+    spec: StudySpec, todo: list[Point], rec: _Recorder, intr: _Interrupt, keep: bool
+) -> str:
+    from . import worker
+
+    worker.preload()
+    try:
+        for p in sorted(todo, key=lambda p: (p.group, p.id)):  # one system at a time
+            if intr.flag:
+                return "interrupted"
+            res = worker.run_chunk(spec.groups[p.group].as_dict(), [p.task()], spec.analyses)
+            rec.chunk([p], res)
+    except KeyboardInterrupt:
+        return "interrupted"
+    finally:
+        if not keep:
+            worker.close_all()
+    return "done"
+
+
+def _connect(scheduler: str | None, n_workers: int | None, quiet: bool):
+    """(client, cluster or None)."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise StudyRunError(
+            "Dask is not installed: pip install 'dask[distributed]', or run with --workers 0 "
+            "(in-process)"
+        ) from None
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="15s")
+        except OSError as exc:
+            raise StudyRunError(
+                f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc}); start it "
+                "with 'dask scheduler' and workers with 'dask worker ADDRESS --nthreads 1'"
+            ) from None
+        return client, None
+    n = n_workers or default_workers()
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    return Client(cluster), cluster
+
+
+def _preflight(client, spec: StudySpec, timeout: float) -> int:
+    from . import worker
+
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except TimeoutError:
+        raise StudyRunError(
+            f"no Dask worker joined the scheduler in {timeout:g} s; start workers with "
+            f"'dask worker {client.scheduler.address} --nthreads 1'"
+        ) from None
+    paths = sorted({g.ssp for g in spec.groups} | {p for g in spec.groups for _, p in g.swaps})
+    try:
+        reports = client.run(worker.probe, paths)
+    except Exception as exc:  # noqa: BLE001 - e.g. ftv not importable on a worker
+        raise StudyRunError(
+            f"a Dask worker cannot run the study ({type(exc).__name__}: {exc}); install "
+            "ftv-cosim (and its FMU dependencies) in every worker's environment"
+        ) from None
+    for addr, rep in reports.items():
+        if rep["missing"]:
+            raise StudyRunError(
+                f"worker {addr} cannot read {', '.join(rep['missing'])}; the SSP and FMU "
+                "paths of the spec must be readable on every worker (shared file system)"
+            )
+    if not all(rep.get("plugin") for rep in reports.values()):
+        try:  # (registering it again would tear down the systems the workers keep)
+            client.register_plugin(worker.StudyWorkerPlugin())
+        except Exception:  # noqa: BLE001 - the plugin only tidies up at shutdown
+            pass
+    return len(reports)
+
+
+def _run_dask(
+    spec: StudySpec,
+    todo: list[Point],
+    rec: _Recorder,
+    intr: _Interrupt,
+    client,
+    n_workers: int,
+    chunk_size: int | None,
+    worker_timeout: float,
+) -> str:
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    from . import worker
+
+    chunks = make_chunks(todo, n_workers, chunk_size or spec.chunk_size)
+    pending: dict = {}
+
+    def submit(g, pts, prio, where=None):
+        fut = client.submit(
+            worker.run_chunk,
+            spec.groups[g].as_dict(),
+            [p.task() for p in pts],
+            spec.analyses,
+            pure=False,
+            priority=prio,
+            workers=None if where is None else [where],
+            allow_other_workers=where is not None,
+        )
+        pending[fut] = (g, pts)
+        return fut
+
+    try:
+        addrs = sorted(client.nthreads())
+    except Exception:  # noqa: BLE001
+        addrs = []
+    homes = plan_affinity(chunks, addrs)
+    futs = [submit(g, pts, -i, homes[i]) for i, (g, pts) in enumerate(chunks)]
+    ac = as_completed(futs, with_results=True, raise_errors=False)
+    no_workers_since = None
+    last_check = time.monotonic()
+    state = "done"
+    try:
+        while pending:
+            if intr.flag:
+                state = "interrupted"
+                break
+            batch = ac.next_batch(block=False) if ac.has_ready() else []
+            if not batch:
+                time.sleep(0.02)
+                now = time.monotonic()
+                if now - last_check > 2.0:
+                    last_check = now
+                    try:
+                        alive = len(client.nthreads())
+                    except Exception:  # noqa: BLE001 - scheduler gone
+                        alive = 0
+                    if alive:
+                        no_workers_since = None
+                        rec.progress.note = ""
+                    else:
+                        no_workers_since = no_workers_since or now
+                        rec.progress.note = "waiting for a worker"
+                        if now - no_workers_since > worker_timeout:
+                            state = "no-workers"
+                            break
+                    rec.progress.update()
+                continue
+            for fut, res in batch:
+                g, pts = pending.pop(fut)
+                if isinstance(res, BaseException):
+                    if isinstance(res, KilledWorker) and len(pts) > 1:
+                        for p in pts:  # isolate the point that kills its worker
+                            ac.add(submit(g, [p], 1))
+                    elif isinstance(res, KilledWorker):
+                        rec.failed(
+                            pts,
+                            "error",
+                            "the worker process died while computing this point, every time "
+                            "it was tried (an FMU may crash the process): "
+                            f"{type(res).__name__}: {res}",
+                        )
+                    else:
+                        rec.failed(pts, "lost", f"{type(res).__name__}: {res}")
+                else:
+                    rec.chunk(pts, res)
+                fut.release()
+    except KeyboardInterrupt:
+        state = "interrupted"
+    finally:
+        if pending:
+            try:
+                client.cancel(list(pending))
+            except Exception:  # noqa: BLE001
+                pass
+    return state
+
+
+# --------------------------------------------------------------------------- the study
+def run_study(
+    spec: StudySpec | str | Path,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    in_process: bool = False,
+    resume: bool = False,
+    force: bool = False,
+    retry_errors: bool = False,
+    chunk_size: int | None = None,
+    client=None,
+    progress: bool = True,
+    worker_timeout: float = 120.0,
+    stream=None,
+    keep_systems: bool = False,
+) -> dict:
+    """Run (or resume) a study; returns its summary (also in ``OUT/study.json``).
+
+    ``workers=0`` or ``in_process``: no Dask, points run in this process. ``client``: an
+    existing ``distributed.Client`` to run on (the caller owns it). ``keep_systems``:
+    in-process, keep the loaded systems for the next study in this process."""
+    if not isinstance(spec, StudySpec):
+        spec = load_spec(spec)
+    if workers is not None and workers < 0:
+        raise StudySpecError(f"--workers {workers}: give a count >= 0 (0: in-process)")
+    in_process = in_process or (workers == 0 and client is None and scheduler is None)
+    stream = stream or sys.stderr
+    store = Store(out, spec)
+    store.open(resume=resume, force=force)
+    todo = store.todo(retry_errors=retry_errors)
+    done_before = len(spec.points) - len(todo)
+    prog = Progress(len(spec.points), done_before, enabled=progress, stream=stream)
+    rec = _Recorder(store, prog)
+    t0 = time.perf_counter()
+    started = time.strftime("%Y-%m-%dT%H:%M:%S")
+    backend, n_workers, state = "in-process", 1, "done"
+    cluster = None
+    own_client = False
+    try:
+        with _Interrupt() as intr:
+            if not todo:
+                state = "done"
+            elif in_process:
+                state = _run_in_process(spec, todo, rec, intr, keep_systems)
+            else:
+                if client is None:
+                    client, cluster = _connect(scheduler, workers, not progress)
+                    own_client = True
+                backend = (
+                    f"dask scheduler {scheduler}"
+                    if scheduler
+                    else ("dask LocalCluster" if cluster is not None else "dask client")
+                )
+                n_workers = _preflight(client, spec, worker_timeout)
+                state = _run_dask(
+                    spec, todo, rec, intr, client, n_workers, chunk_size, worker_timeout
+                )
+    except BaseException:
+        store.finish("interrupted", _run_record(started, t0, backend, n_workers, rec, "failed"))
+        raise
+    finally:
+        if todo:
+            prog.close()
+        if own_client:
+            _close(client, cluster)
+    wall = time.perf_counter() - t0
+    run = _run_record(started, t0, backend, n_workers, rec, state)
+    final = store.finish(
+        {"done": "incomplete", "interrupted": "interrupted"}.get(state, state), run
+    )
+    summary = {
+        "study": spec.name,
+        "out": str(Path(out)),
+        "state": "complete" if final else state,
+        "points": len(spec.points),
+        "computed": rec.computed,
+        "reused": done_before,
+        "counts": store.counts(),
+        "limiting": store.limiting_counts(),
+        "wall_s": wall,
+        "rate_pt_s": rec.computed / wall if wall > 0 else 0.0,
+        "backend": backend,
+        "workers": n_workers,
+        "by_worker": rec.by_worker,
+        "system_loads": len(rec.loads),
+        "load_s": sum(rec.loads),
+        "busy_s": rec.busy_s,
+        "results": str(final) if final else None,
+        "journal": str(store.dir / "points.csv"),
+        "interrupted": state == "interrupted",
+    }
+    return summary
+
+
+def _run_record(started, t0, backend, n_workers, rec: _Recorder, state) -> dict:
+    return {
+        "started": started,
+        "wall_s": time.perf_counter() - t0,
+        "backend": backend,
+        "workers": n_workers,
+        "computed": rec.computed,
+        "status": rec.status,
+        "by_worker": rec.by_worker,
+        "system_loads": len(rec.loads),
+        "end": state,
+    }
+
+
+def _close(client, cluster) -> None:
+    try:
+        client.close(timeout=10)
+    except Exception:  # noqa: BLE001
+        pass
+    if cluster is not None:
+        try:
+            cluster.close(timeout=20)
+        except Exception:  # noqa: BLE001
+            pass
+
+
+def format_summary(s: dict) -> str:
+    c = s["counts"]
+    lim = ", ".join(f"{k} {v}" for k, v in sorted(s["limiting"].items(), key=lambda kv: -kv[1]))
+    lines = [
+        f"study {s['study']!r}: {s['points']} points, {s['computed']} computed now"
+        + (f", {s['reused']} from earlier runs" if s["reused"] else "")
+        + f", in {s['wall_s']:.1f} s ({s['backend']}, {s['workers']} worker"
+        + ("s" if s["workers"] != 1 else "")
+        + ")",
+        f"  ok {c['ok']}, infeasible {c['infeasible']}"
+        + (f" (limiting: {lim})" if lim else "")
+        + f", error {c['error']}, lost {c['lost']}, missing {c['missing']}",
+        f"  rate {s['rate_pt_s']:.1f} points/s over the run; "
+        f"{s['system_loads']} system load(s), {s['load_s']:.1f} s; "
+        f"{s['busy_s']:.1f} s in points",
+    ]
+    if s["by_worker"] and len(s["by_worker"]) > 1:
+        lines.append(
+            "  per worker: " + ", ".join(f"{w} {n}" for w, n in sorted(s["by_worker"].items()))
+        )
+    if s["results"]:
+        lines.append(f"  results: {s['results']} (units and columns: study.json)")
+    else:
+        lines.append(
+            f"  INCOMPLETE ({s['state']}): finished points are in {s['journal']}; "
+            "compute the rest with 'ftv study run SPEC --out DIR --resume'"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,933 @@
+"""The study spec (TOML): the system, the inputs (grids or random samples, with units),
+what to run and what to record; validated whole before any work starts, then expanded
+into points.
+
+A spec (paths relative to the spec file)::
+
+    [study]
+    name = "example"
+    seed = 1                          # for random samples (optional)
+
+    [system]
+    ssp = "../ssp/CTAT.ssp"           # archive or unpacked directory
+    variant = "default"               # or vary it: an input 'variant' or 'map'/'penalty'
+    parameters = { "airframe.m" = "46 kg" }         # fixed overrides (optional)
+    swaps = { bleed_penalty = "../fmus/BleedPenaltyExternal.fmu" }   # (optional)
+
+    [run]                             # trim always; the rest optional
+    thrust_margin = true
+    check_flight = { duration = "8 s", step = "0.01 s", record = ["airframe.V"] }
+    linearise = true                  # or { matrices = true }
+
+    [record]
+    outputs = "all"                   # or a list of output names ("alpha", "thrust_L", ...)
+
+    [inputs]                          # common to every case
+    altitude = "0 m"
+
+    [[case]]
+    name = "turn"
+    phase = "turn"                    # cruise | transition | turn | pullup
+    [case.inputs]
+    speed = { from = "150 km/h", to = "450 km/h", num = 7 }
+    bank = { values = ["0 deg", "15 deg", "30 deg"] }
+
+Without ``[[case]]``, ``[run] phase`` and ``[inputs]`` make a single case.
+
+An input is a fixed value (``"500 m"``, ``{ value = "500 m" }``), a list
+(``["0 deg", "30 deg"]``, ``{ values = [...] }``), a grid (``{ from, to, num }`` or
+``{ from, to, step }``, evenly spaced in the unit of ``from``, ends included) or random
+(``{ from, to, distribution = "uniform" }``, ``{ values = [...], distribution = "choice" }``,
+with ``samples = N`` in the case and ``sampling = "uniform"`` or ``"lhs"``). ``unit = "km/h"``
+gives the unit of bare numbers and of the table column; without it the unit is that of
+the first value, and a bare number is SI. Points are the product of the grid inputs, times
+the random samples (the same samples for every grid combination).
+
+Inputs: flight ``speed``, ``altitude``, ``gamma`` (transition), ``bank`` (turn),
+``pitch_rate`` and ``throttle`` (pull-up); system ``variant``, ``map`` (quadratic,
+tabulated) and ``penalty`` (engine-bleed, external-air), which select the SSP variant,
+``mass`` (``airframe.m``) and any Real parameter as ``"component.variable"``. Every
+distinct system (variant, parameters, swaps) is a group; a worker loads one system per
+group and reuses it for every point of the group.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import itertools
+import json
+import math
+import re
+import shutil
+import tempfile
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..units import UNITS, UnitError, canonical, from_si, to_si
+from .columns import (
+    DERIVED_COLUMNS,
+    META_COLUMNS,
+    REPORT_COLUMNS,
+    STATUS_COLUMNS,
+    TAIL_COLUMNS,
+    Column,
+    check_columns,
+    linear_columns,
+)
+
+REPO_ROOT = Path(__file__).resolve().parent.parent.parent
+DEFAULT_SSP = REPO_ROOT / "ssp" / "CTAT.ssp"
+
+
+class StudySpecError(ValueError):
+    """A study spec that cannot run: the message names the file, the entry and the fix."""
+
+
+#: flight inputs: name -> (SI unit, description)
+FLIGHT_INPUTS = {
+    "speed": ("m/s", "airspeed"),
+    "altitude": ("m", "altitude"),
+    "gamma": ("rad", "flight-path angle"),
+    "bank": ("rad", "wind-axis bank angle"),
+    "pitch_rate": ("rad/s", "pull-up pitch rate"),
+    "throttle": ("1", "pull-up throttle (default: the cruise trim's)"),
+}
+PHASE_INPUTS = {
+    "cruise": ("speed", "altitude"),
+    "transition": ("speed", "gamma", "altitude"),
+    "turn": ("speed", "bank", "altitude"),
+    "pullup": ("speed", "pitch_rate", "throttle", "altitude"),
+}
+PHASE_REQUIRED = {"cruise": ("speed",), "transition": ("speed",), "turn": ("speed", "bank")}
+#: SI defaults of flight inputs a phase takes but the spec does not give
+FLIGHT_DEFAULTS = {"altitude": 0.0, "gamma": 0.0, "bank": 0.0, "pitch_rate": math.radians(2.0)}
+#: (map, penalty) -> SSP variant (the variants build_fmus.py writes)
+VARIANT_OF = {
+    ("quadratic", "engine-bleed"): "default",
+    ("quadratic", "external-air"): "external-air",
+    ("tabulated", "engine-bleed"): "tabulated-map",
+    ("tabulated", "external-air"): "tabulated-map-external-air",
+}
+CATEGORY_INPUTS = {
+    "variant": "SSP variant",
+    "map": "co-flow map (quadratic, tabulated)",
+    "penalty": "bleed penalty (engine-bleed, external-air)",
+}
+MASS_PARAMETER = "airframe.m"
+DEFAULT_CHECK_RECORD = [
+    "airframe.V",
+    "airframe.alpha",
+    "airframe.theta",
+    "airframe.q",
+    "airframe.h",
+]
+
+_TOP_KEYS = ("study", "system", "run", "record", "inputs", "case")
+_STUDY_KEYS = ("name", "description", "seed")
+_SYSTEM_KEYS = ("ssp", "variant", "parameters", "swaps")
+_RUN_KEYS = ("phase", "trim", "thrust_margin", "check_flight", "linearise", "chunk_size")
+_CASE_KEYS = ("name", "phase", "inputs", "samples", "sampling", "seed", "description")
+_INPUT_KEYS = ("value", "values", "from", "to", "num", "step", "unit", "distribution")
+_QTY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def _suggest(name: str, known) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f"did you mean {close[0]!r}? " if close else ""
+
+
+@dataclass(frozen=True)
+class Group:
+    """One system: every point of a group runs on the same loaded CoSimSystem."""
+
+    ssp: str  # absolute path
+    variant: str
+    parameters: tuple[tuple[str, object], ...] = ()
+    swaps: tuple[tuple[str, str], ...] = ()
+
+    def as_dict(self) -> dict:
+        return {
+            "ssp": self.ssp,
+            "variant": self.variant,
+            "parameters": dict(self.parameters),
+            "swaps": dict(self.swaps),
+        }
+
+    @property
+    def key(self) -> str:
+        return json.dumps(self.as_dict(), sort_keys=True)
+
+
+@dataclass
+class Point:
+    id: int
+    key: str
+    case: str
+    phase: str
+    group: int
+    values: dict[str, object]  # column header -> value (inputs, display and SI)
+    flight: dict[str, float | None]  # what the worker trims (SI)
+
+    def task(self) -> dict:
+        return {"id": self.id, "phase": self.phase, **self.flight}
+
+
+@dataclass
+class StudySpec:
+    path: Path
+    name: str
+    description: str
+    text: str
+    groups: list[Group]
+    points: list[Point]
+    columns: list[Column]
+    analyses: dict
+    chunk_size: int | None = None
+    cases: list[dict] = field(default_factory=list)
+
+    @property
+    def headers(self) -> list[str]:
+        return [c.header for c in self.columns]
+
+    def summary(self) -> str:
+        by_case: dict[str, int] = {}
+        for p in self.points:
+            by_case[p.case] = by_case.get(p.case, 0) + 1
+        cases = ", ".join(f"{k} {v}" for k, v in by_case.items())
+        return (
+            f"study {self.name!r}: {len(self.points)} points ({cases}) on "
+            f"{len(self.groups)} system(s)"
+        )
+
+
+# --------------------------------------------------------------------------- quantities
+def _number_and_unit(text, where: str) -> tuple[float, str | None]:
+    if isinstance(text, bool):
+        raise StudySpecError(f"{where}: {text!r} is not a quantity")
+    if isinstance(text, int | float):
+        return float(text), None
+    if not isinstance(text, str):
+        raise StudySpecError(f"{where}: {text!r} is not a quantity (write e.g. '288 km/h')")
+    m = _QTY.match(text)
+    if not m:
+        raise StudySpecError(
+            f"{where}: cannot read {text!r} as a quantity (a number and a unit, e.g. '288 km/h')"
+        )
+    return float(m.group(1)), (m.group(2) or None)
+
+
+def _unit_for(unit: str, si: str, where: str) -> str:
+    try:
+        u = canonical(unit)
+    except UnitError as exc:
+        raise StudySpecError(f"{where}: {exc}") from None
+    if UNITS[u][0] != si:
+        raise StudySpecError(
+            f"{where}: unit {unit!r} ({UNITS[u][0]}) does not convert to {si}; give it in a "
+            f"unit of {si}, e.g. {', '.join(k for k, v in UNITS.items() if v[0] == si)}"
+        )
+    return u
+
+
+def _in_unit(text, unit: str, si: str, where: str) -> float:
+    """A quantity in ``unit`` (bare numbers are in ``unit``)."""
+    num, u = _number_and_unit(text, where)
+    if not math.isfinite(num):
+        raise StudySpecError(f"{where}: {text!r} is not finite")
+    if u is None:
+        return num
+    u = _unit_for(u, si, where)
+    return from_si(to_si(num, u), unit)
+
+
+def _nice(x: float) -> float:
+    return float(f"{x:.12g}")
+
+
+# --------------------------------------------------------------------------- one input
+@dataclass
+class _Input:
+    name: str
+    numeric: bool
+    si: str | None
+    unit: str | None  # display unit (numeric)
+    mode: str  # fixed | grid | random
+    values: list = field(default_factory=list)  # grid/fixed/choice values (display)
+    low: float = 0.0
+    high: float = 0.0
+    distribution: str = ""
+
+
+def _parse_input(name: str, raw, si: str | None, where: str) -> _Input:
+    """Parse one input entry; ``si`` None for a category (text values)."""
+    if not isinstance(raw, dict):
+        raw = {"values": raw} if isinstance(raw, list) else {"value": raw}
+    for k in raw:
+        if k not in _INPUT_KEYS:
+            raise StudySpecError(
+                f"{where}: unknown key {k!r}; {_suggest(k, _INPUT_KEYS)}an input takes "
+                f"{', '.join(_INPUT_KEYS)}"
+            )
+    dist = raw.get("distribution")
+    has = {k for k in ("value", "values", "from", "to", "num", "step") if k in raw}
+    if not has:
+        raise StudySpecError(
+            f"{where}: give value, values, or from/to with num, step or a distribution"
+        )
+    if si is None:  # category
+        if has - {"value", "values"} or "unit" in raw:
+            raise StudySpecError(
+                f"{where}: {name} takes text values (value or values), not a range"
+            )
+        vals = [raw["value"]] if "value" in raw else raw["values"]
+        if not isinstance(vals, list) or not vals:
+            raise StudySpecError(f"{where}: values is empty; list at least one")
+        mode = "fixed"
+        if dist is not None:
+            if dist != "choice":
+                raise StudySpecError(f"{where}: a list takes distribution = 'choice', not {dist!r}")
+            mode = "random"
+        return _Input(name, False, None, None, mode, list(vals), distribution=dist or "")
+
+    unit = raw.get("unit")
+    if unit is not None:
+        unit = _unit_for(str(unit), si, f"{where}.unit")
+    if "value" in has or "values" in has:
+        if has - {"value", "values"} or has == {"value", "values"}:
+            raise StudySpecError(f"{where}: give either value, values, or a from/to range")
+        vals = [raw["value"]] if "value" in has else raw["values"]
+        if not isinstance(vals, list):
+            raise StudySpecError(f"{where}: values must be a list")
+        if not vals:
+            raise StudySpecError(f"{where}: values is empty (an empty range); list at least one")
+        if unit is None:
+            first_unit = next(
+                (u for u in (_number_and_unit(v, where)[1] for v in vals) if u is not None), None
+            )
+            unit = _unit_for(first_unit, si, where) if first_unit else canonical(si)
+        disp = [_in_unit(v, unit, si, f"{where} ({v!r})") for v in vals]
+        mode = "fixed"
+        if dist is not None:
+            if dist != "choice":
+                raise StudySpecError(f"{where}: a list takes distribution = 'choice', not {dist!r}")
+            mode = "random"
+        return _Input(name, True, si, unit, mode, disp, distribution=dist or "")
+
+    if "from" not in raw or "to" not in raw:
+        raise StudySpecError(f"{where}: a range needs both 'from' and 'to'")
+    if unit is None:
+        u0 = _number_and_unit(raw["from"], f"{where}.from")[1]
+        unit = _unit_for(u0, si, f"{where}.from") if u0 else canonical(si)
+    a = _in_unit(raw["from"], unit, si, f"{where}.from")
+    b = _in_unit(raw["to"], unit, si, f"{where}.to")
+    if dist is not None:
+        if has & {"num", "step"}:
+            raise StudySpecError(f"{where}: a random input takes no num or step (use samples)")
+        if dist != "uniform":
+            raise StudySpecError(f"{where}: distribution {dist!r} unknown; use 'uniform'")
+        if not b > a:
+            raise StudySpecError(f"{where}: empty range: 'to' must be above 'from'")
+        return _Input(name, True, si, unit, "random", low=a, high=b, distribution=dist)
+    if ("num" in raw) == ("step" in raw):
+        raise StudySpecError(f"{where}: a grid takes either num or step (or a distribution)")
+    if "num" in raw:
+        n = raw["num"]
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise StudySpecError(f"{where}.num = {n!r}: empty range; num must be an integer >= 1")
+        if n == 1 and a != b:
+            raise StudySpecError(f"{where}: num = 1 but from != to; use value = ... for one value")
+        if n > 1 and a == b:
+            raise StudySpecError(f"{where}: from = to gives no range; use value = ...")
+        vals = [_nice(a + (b - a) * k / (n - 1)) for k in range(n)] if n > 1 else [a]
+    else:
+        h = _in_unit(raw["step"], unit, si, f"{where}.step")
+        if not h > 0:
+            raise StudySpecError(f"{where}.step must be positive (got {raw['step']!r})")
+        if b < a:
+            raise StudySpecError(f"{where}: empty range: 'to' is below 'from' with a positive step")
+        n = int(math.floor((b - a) / h + 1e-9)) + 1
+        if n > 1_000_000:
+            raise StudySpecError(f"{where}: {n} values; a grid axis is limited to 1e6")
+        vals = [_nice(a + k * h) for k in range(n)]
+    return _Input(name, True, si, unit, "grid", vals)
+
+
+# --------------------------------------------------------------------------- the system
+class _SystemInfo:
+    """What validation needs of the SSP without instantiating any FMU: the variants, each
+    variant's components and their variables (from the modelDescription)."""
+
+    def __init__(self, ssp: Path, where: str):
+        from ..master.system import MasterError, resolve_ssd
+
+        self.ssp = ssp
+        self._tmp = Path(tempfile.mkdtemp(prefix="ftv_study_spec_"))
+        self._resolve = resolve_ssd
+        self._error = MasterError
+        try:
+            _, self.root = resolve_ssd(ssp, None, self._tmp)
+        except (MasterError, ValueError, OSError) as exc:
+            self.close()
+            raise StudySpecError(f"{where}: {exc}") from None
+        self._structures: dict[str, object] = {}
+        self._md: dict[Path, dict] = {}
+
+    def close(self) -> None:
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def variants(self) -> list[str]:
+        names = ["default"] + sorted(
+            p.stem for p in self.root.glob("*.ssd") if p.name != "SystemStructure.ssd"
+        )
+        return names
+
+    def structure(self, variant: str, where: str):
+        from ..master.ssd import read_ssd
+
+        if variant not in self._structures:
+            try:
+                path, root = self._resolve(self.root, variant, self._tmp)
+                self._structures[variant] = (read_ssd(path, root), path, root)
+            except (self._error, ValueError, OSError) as exc:
+                raise StudySpecError(f"{where}: {exc}") from None
+        return self._structures[variant]
+
+    def variables(self, variant: str, component: str, swaps: dict, where: str) -> dict:
+        from fmpy import read_model_description
+
+        st, path, root = self.structure(variant, where)
+        if component not in st.components:
+            raise StudySpecError(
+                f"{where}: the system has no component {component!r}; "
+                f"{_suggest(component, st.components)}components: {sorted(st.components)}"
+            )
+        if component in swaps:
+            fmu = Path(swaps[component])
+        else:
+            fmu = (path.parent / st.components[component].source).resolve()
+            if not fmu.is_file():
+                fmu = (root / st.components[component].source).resolve()
+        if fmu not in self._md:
+            try:
+                md = read_model_description(str(fmu), validate=False)
+            except Exception as exc:  # noqa: BLE001 - fmpy raises several kinds
+                raise StudySpecError(f"{where}: cannot read the FMU {fmu}: {exc}") from None
+            self._md[fmu] = {v.name: v for v in md.modelVariables}
+        return self._md[fmu]
+
+    def variable(self, variant, key: str, swaps: dict, causality: tuple[str, ...], where: str):
+        if "." not in key:
+            raise StudySpecError(f"{where}: {key!r} must be written component.variable")
+        comp, name = key.split(".", 1)
+        vars_ = self.variables(variant, comp, swaps, where)
+        var = vars_.get(name)
+        if var is None:
+            raise StudySpecError(
+                f"{where}: component {comp!r} (variant {variant!r}) has no variable {name!r}; "
+                f"{_suggest(name, vars_)}see its modelDescription"
+            )
+        if var.causality not in causality:
+            raise StudySpecError(f"{where}: {key} is {var.causality}, not {' or '.join(causality)}")
+        unit = var.unit or getattr(var.declaredType, "unit", None) or "1"
+        return var, unit
+
+
+# --------------------------------------------------------------------------- the spec
+def _check_keys(table, allowed, where: str) -> None:
+    if not isinstance(table, dict):
+        raise StudySpecError(f"{where} must be a table")
+    for k in table:
+        if k not in allowed:
+            raise StudySpecError(
+                f"{where}: unknown entry {k!r}; {_suggest(k, allowed)}allowed: {', '.join(allowed)}"
+            )
+
+
+def _input_kind(name: str) -> str:
+    if name in FLIGHT_INPUTS:
+        return "flight"
+    if name in CATEGORY_INPUTS:
+        return "category"
+    if name == "mass":
+        return "parameter"
+    if "." in name:
+        return "parameter"
+    known = [*FLIGHT_INPUTS, *CATEGORY_INPUTS, "mass"]
+    raise StudySpecError(
+        f"unknown input {name!r}; {_suggest(name, known)}inputs are {', '.join(known)} "
+        "or a system parameter written component.variable"
+    )
+
+
+def load_spec(path: str | Path) -> StudySpec:
+    """Read and validate a spec file; expand its points. Raises StudySpecError."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise StudySpecError(f"study spec {path}: cannot read it: {exc}") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise StudySpecError(f"study spec {path}: not valid TOML: {exc}") from None
+    try:
+        return _build(path, text, doc)
+    except StudySpecError as exc:
+        raise StudySpecError(f"study spec {path}: {exc}") from None
+
+
+def _build(path: Path, text: str, doc: dict) -> StudySpec:
+    base = path.resolve().parent
+    _check_keys(doc, _TOP_KEYS, "the spec")
+    study = doc.get("study", {})
+    _check_keys(study, _STUDY_KEYS, "[study]")
+    system = doc.get("system", {})
+    _check_keys(system, _SYSTEM_KEYS, "[system]")
+    run = doc.get("run", {})
+    _check_keys(run, _RUN_KEYS, "[run]")
+    record = doc.get("record", {})
+    _check_keys(record, ("outputs",), "[record]")
+    name = str(study.get("name", path.stem))
+    seed = study.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise StudySpecError(f"[study] seed = {seed!r} must be an integer")
+
+    ssp_text = str(system.get("ssp", DEFAULT_SSP))
+    ssp = (base / ssp_text).resolve()
+    if not ssp.exists():
+        raise StudySpecError(
+            f"[system] ssp = {ssp_text!r}: {ssp} not found (run 'python build_fmus.py', or "
+            "give the .ssp archive or SSP directory relative to the spec file)"
+        )
+    swaps = system.get("swaps", {})
+    _check_keys(swaps, list(swaps), "[system] swaps")
+    swaps_abs = {}
+    for comp, fmu in swaps.items():
+        p = (base / str(fmu)).resolve()
+        if not p.is_file():
+            raise StudySpecError(f"[system] swaps.{comp} = {fmu!r}: FMU {p} not found")
+        swaps_abs[comp] = str(p)
+    fixed_params = system.get("parameters", {})
+    _check_keys(fixed_params, list(fixed_params), "[system] parameters")
+    base_variant = str(system.get("variant", "default"))
+
+    # analyses
+    if run.get("trim", True) is not True:
+        raise StudySpecError(
+            "[run] trim = false: every study point is a trim (the rest start from it)"
+        )
+    analyses: dict = {"thrust_margin": bool(run.get("thrust_margin", True))}
+    cf = run.get("check_flight")
+    if cf is not None and cf is not False:
+        if cf is True:
+            raise StudySpecError('[run] check_flight needs a duration: { duration = "8 s" }')
+        _check_keys(cf, ("duration", "step", "record"), "[run] check_flight")
+        if "duration" not in cf:
+            raise StudySpecError('[run] check_flight needs a duration, e.g. duration = "8 s"')
+        dur = _in_unit(cf["duration"], "s", "s", "[run] check_flight.duration")
+        step = _in_unit(cf.get("step", "0.01 s"), "s", "s", "[run] check_flight.step")
+        if not (dur > 0 and step > 0 and step <= dur):
+            raise StudySpecError(
+                "[run] check_flight: duration and step must be positive, step <= duration"
+            )
+        rec = cf.get("record", DEFAULT_CHECK_RECORD)
+        if not isinstance(rec, list) or not rec or not all(isinstance(r, str) for r in rec):
+            raise StudySpecError("[run] check_flight.record must be a list of component.output")
+        analyses["check_flight"] = {"duration": dur, "step": step, "record": list(rec)}
+    lin = run.get("linearise")
+    if lin is not None and lin is not False:
+        if lin is True:
+            lin = {}
+        _check_keys(lin, ("matrices",), "[run] linearise")
+        analyses["linearise"] = {"matrices": bool(lin.get("matrices", False))}
+    chunk = run.get("chunk_size")
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
+        raise StudySpecError(f"[run] chunk_size = {chunk!r} must be a positive integer")
+
+    # cases
+    common = doc.get("inputs", {})
+    _check_keys(common, list(common), "[inputs]")
+    raw_cases = doc.get("case")
+    if raw_cases is None:
+        if "phase" not in run:
+            raise StudySpecError(
+                "no [[case]] and no [run] phase: say what to trim "
+                "(cruise, transition, turn, pullup)"
+            )
+        raw_cases = [{"name": run["phase"], "phase": run["phase"], "inputs": {}}]
+    elif "phase" in run:
+        raise StudySpecError("[run] phase and [[case]] both given: put the phase in each case")
+    if not isinstance(raw_cases, list) or not raw_cases:
+        raise StudySpecError("[[case]]: give at least one case")
+
+    info = _SystemInfo(ssp, "[system] ssp")
+    try:
+        return _expand(
+            path,
+            text,
+            name,
+            str(study.get("description", "")),
+            seed,
+            ssp,
+            ssp_text,
+            base_variant,
+            fixed_params,
+            swaps_abs,
+            swaps,
+            analyses,
+            chunk,
+            common,
+            raw_cases,
+            record.get("outputs", "all"),
+            info,
+        )
+    finally:
+        info.close()
+
+
+def _expand(
+    path,
+    text,
+    name,
+    description,
+    seed,
+    ssp,
+    ssp_text,
+    base_variant,
+    fixed_params,
+    swaps_abs,
+    swaps_text,
+    analyses,
+    chunk,
+    common,
+    raw_cases,
+    outputs,
+    info,
+) -> StudySpec:
+    variants = info.variants()
+    if base_variant not in variants:
+        raise StudySpecError(
+            f"[system] variant = {base_variant!r} unknown; {_suggest(base_variant, variants)}"
+            f"variants in {ssp.name}: {', '.join(variants)}"
+        )
+    # fixed parameters: check each against the base variant
+    fixed: dict[str, object] = {}
+    for key, val in fixed_params.items():
+        where = f"[system] parameters.{key}"
+        var, unit = info.variable(base_variant, key, swaps_abs, ("parameter",), where)
+        fixed[key] = _param_value(val, var, unit, where)
+
+    cases: list[dict] = []
+    names_seen: set[str] = set()
+    for ci, rc in enumerate(raw_cases):
+        where = f"[[case]] {ci + 1}"
+        _check_keys(rc, _CASE_KEYS, where)
+        phase = rc.get("phase")
+        if phase not in PHASE_INPUTS:
+            raise StudySpecError(
+                f"{where}: phase {phase!r} unknown; choose from {', '.join(PHASE_INPUTS)}"
+            )
+        cname = str(rc.get("name", phase))
+        if cname in names_seen:
+            raise StudySpecError(f"{where}: case name {cname!r} repeats; name each case")
+        names_seen.add(cname)
+        where = f"case {cname!r}"
+        raw_inputs = rc.get("inputs", {})
+        _check_keys(raw_inputs, list(raw_inputs), f"{where} inputs")
+        merged = dict(common)
+        for k, v in raw_inputs.items():
+            merged[k] = v  # the case's own value wins over [inputs]
+        inputs: list[_Input] = []
+        for iname, raw in merged.items():
+            src = f"{where} inputs.{iname}" if iname in raw_inputs else f"[inputs] {iname}"
+            try:
+                kind = _input_kind(iname)
+            except StudySpecError as exc:
+                raise StudySpecError(f"{src}: {exc}") from None
+            if kind == "flight":
+                if iname not in PHASE_INPUTS[phase]:
+                    raise StudySpecError(
+                        f"{src}: {iname} is not an input of the {phase} trim (its flight "
+                        f"inputs: {', '.join(PHASE_INPUTS[phase])}); move it to the case "
+                        "that uses it"
+                    )
+                inputs.append(_parse_input(iname, raw, FLIGHT_INPUTS[iname][0], src))
+            elif kind == "category":
+                inp = _parse_input(iname, raw, None, src)
+                allowed = (
+                    variants
+                    if iname == "variant"
+                    else sorted({k[0 if iname == "map" else 1] for k in VARIANT_OF})
+                )
+                for v in inp.values:
+                    if v not in allowed:
+                        raise StudySpecError(
+                            f"{src}: {iname} {v!r} unknown; {_suggest(str(v), allowed)}"
+                            f"choose from {', '.join(allowed)}"
+                        )
+                inputs.append(inp)
+            else:
+                key = MASS_PARAMETER if iname == "mass" else iname
+                var, unit = info.variable(base_variant, key, swaps_abs, ("parameter",), src)
+                if var.type == "Real":
+                    inp = _parse_input(iname, raw, UNITS[canonical(unit)][0], src)
+                else:
+                    inp = _parse_input(iname, raw, None, src)
+                inputs.append(inp)
+        given = {i.name for i in inputs}
+        for req in PHASE_REQUIRED.get(phase, ()):
+            if req not in given:
+                raise StudySpecError(f"{where}: the {phase} trim needs the input {req!r}")
+        if "variant" in given and given & {"map", "penalty"}:
+            raise StudySpecError(f"{where}: give either variant or map/penalty, not both")
+        samples = rc.get("samples")
+        randoms = [i for i in inputs if i.mode == "random"]
+        if randoms and samples is None:
+            raise StudySpecError(
+                f"{where}: random inputs ({', '.join(i.name for i in randoms)}) need "
+                "samples = N in the case"
+            )
+        if samples is not None:
+            if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+                raise StudySpecError(f"{where}: samples = {samples!r} must be an integer >= 1")
+            if not randoms:
+                raise StudySpecError(f"{where}: samples given but no input is random")
+        sampling = rc.get("sampling", "uniform")
+        if sampling not in ("uniform", "lhs"):
+            raise StudySpecError(f"{where}: sampling {sampling!r} unknown; use uniform or lhs")
+        cseed = rc.get("seed", seed)
+        if isinstance(cseed, bool) or not isinstance(cseed, int):
+            raise StudySpecError(f"{where}: seed = {cseed!r} must be an integer")
+        cases.append(
+            {
+                "name": cname,
+                "phase": phase,
+                "inputs": inputs,
+                "samples": samples or 0,
+                "sampling": sampling,
+                "seed": cseed,
+            }
+        )
+
+    # input columns: first-seen display unit of each input
+    input_cols: dict[str, tuple[Column, Column | None]] = {}
+    for case in cases:
+        for inp in case["inputs"]:
+            if inp.name == "variant" or inp.name in input_cols:
+                continue
+            desc = FLIGHT_INPUTS.get(inp.name, (None, CATEGORY_INPUTS.get(inp.name, inp.name)))[1]
+            if inp.name == "mass":
+                desc = f"vehicle mass ({MASS_PARAMETER})"
+            if inp.numeric:
+                input_cols[inp.name] = (
+                    Column(inp.name, inp.unit, desc),
+                    Column(f"{inp.name}_SI", inp.si, f"{desc}, SI"),
+                )
+            else:
+                input_cols[inp.name] = (Column(inp.name, None, desc), None)
+    col_unit = {n: c[0].unit for n, c in input_cols.items()}
+
+    groups: list[Group] = []
+    group_index: dict[Group, int] = {}
+    points: list[Point] = []
+    check_vars_by_variant: dict[str, list[tuple[str, str]]] = {}
+    an_key = json.dumps(analyses, sort_keys=True)
+    for ci, case in enumerate(cases):
+        combos = _case_values(case, ci)
+        for combo in combos:
+            values: dict[str, object] = {}
+            flight: dict[str, float | None] = {
+                k: FLIGHT_DEFAULTS.get(k) for k in PHASE_INPUTS[case["phase"]]
+            }
+            variant = base_variant
+            mp: dict[str, str] = {}
+            params = dict(fixed)
+            for inp, disp in zip(case["inputs"], combo, strict=True):
+                if inp.name == "variant":
+                    variant = disp
+                    continue
+                if not inp.numeric:
+                    values[inp.name] = disp
+                    if inp.name in ("map", "penalty"):
+                        mp[inp.name] = disp
+                    else:
+                        key = MASS_PARAMETER if inp.name == "mass" else inp.name
+                        params[key] = disp
+                    continue
+                si = to_si(disp, inp.unit)
+                shown = from_si(si, col_unit[inp.name]) if col_unit[inp.name] != inp.unit else disp
+                values[input_cols[inp.name][0].header] = shown
+                values[input_cols[inp.name][1].header] = si
+                if inp.name in FLIGHT_INPUTS:
+                    flight[inp.name] = si
+                else:
+                    key = MASS_PARAMETER if inp.name == "mass" else inp.name
+                    var, unit = info.variable(base_variant, key, swaps_abs, ("parameter",), key)
+                    params[key] = from_si(si, canonical(unit))
+                    _check_range(var, params[key], unit, f"case {case['name']!r} input {key}")
+            if mp:
+                variant = _variant_from(base_variant, mp, variants, f"case {case['name']!r}")
+            if variant != base_variant:  # parameters must exist in this variant too
+                for key in params:
+                    info.variable(variant, key, swaps_abs, ("parameter",), f"variant {variant!r}")
+            if "check_flight" in analyses and variant not in check_vars_by_variant:
+                check_vars_by_variant[variant] = [
+                    (r, info.variable(variant, r, swaps_abs, ("output",), "[run] check_flight")[1])
+                    for r in analyses["check_flight"]["record"]
+                ]
+            g = Group(
+                str(ssp),
+                variant,
+                tuple(sorted(params.items())),
+                tuple(sorted(swaps_abs.items())),
+            )
+            if g not in group_index:
+                group_index[g] = len(groups)
+                groups.append(g)
+            definition = {
+                "case": case["name"],
+                "phase": case["phase"],
+                "values": values,
+                "system": [ssp_text, variant, sorted(params.items()), sorted(swaps_text.items())],
+                "analyses": an_key,
+            }
+            key = hashlib.sha1(
+                json.dumps(definition, sort_keys=True, default=str).encode()
+            ).hexdigest()[:16]
+            values = {"variant": variant, **values}
+            points.append(
+                Point(len(points), key, case["name"], case["phase"], group_index[g], values, flight)
+            )
+    if not points:
+        raise StudySpecError("the spec gives no point")
+    if len({p.key for p in points}) != len(points):
+        dup = len(points) - len({p.key for p in points})
+        raise StudySpecError(
+            f"{dup} points repeat another point exactly (same case and inputs): remove the "
+            "duplicate values"
+        )
+
+    if "check_flight" in analyses:
+        units = {}
+        for lst in check_vars_by_variant.values():
+            for n, u in lst:
+                if units.setdefault(n, u) != u:
+                    raise StudySpecError(f"[run] check_flight: {n} has different units by variant")
+        analyses["check_flight"]["units"] = units
+
+    columns = _columns(input_cols, analyses, outputs)
+    return StudySpec(
+        path=path,
+        name=name,
+        description=description,
+        text=text,
+        groups=groups,
+        points=points,
+        columns=columns,
+        analyses=analyses,
+        chunk_size=chunk,
+        cases=[{k: v for k, v in c.items() if k != "inputs"} for c in cases],
+    )
+
+
+def _param_value(val, var, unit: str, where: str):
+    if var.type != "Real":
+        return val
+    si = UNITS[canonical(unit)][0]
+    num, u = _number_and_unit(val, where)
+    if u is not None:
+        num = from_si(to_si(num, _unit_for(u, si, where)), canonical(unit))
+    _check_range(var, num, unit, where)
+    return num  # in the variable's unit (as CoSimSystem takes it)
+
+
+def _check_range(var, value: float, unit: str, where: str) -> None:
+    """A parameter value inside the min/max its FMU declares (if it declares them)."""
+    dt = getattr(var, "declaredType", None)
+    lo = var.min if var.min is not None else getattr(dt, "min", None)
+    hi = var.max if var.max is not None else getattr(dt, "max", None)
+    if lo is not None and value < float(lo) or hi is not None and value > float(hi):
+        raise StudySpecError(
+            f"{where}: {var.name} = {value:g} {unit} is outside the range the FMU declares "
+            f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}] {unit}"
+        )
+
+
+def _variant_from(base: str, mp: dict, variants: list[str], where: str) -> str:
+    inverse = {v: k for k, v in VARIANT_OF.items()}
+    if base not in inverse:
+        raise StudySpecError(
+            f"{where}: map/penalty need a base variant among {', '.join(inverse)} "
+            f"([system] variant = {base!r})"
+        )
+    m, p = inverse[base]
+    v = VARIANT_OF[(mp.get("map", m), mp.get("penalty", p))]
+    if v not in variants:
+        raise StudySpecError(f"{where}: variant {v!r} (map/penalty) is not in the SSP")
+    return v
+
+
+def _case_values(case: dict, ci: int) -> list[tuple]:
+    """Every combination of the case's inputs (display values), in spec order."""
+    import numpy as np
+
+    inputs = case["inputs"]
+    grid_axes = [inp.values if inp.mode != "random" else [None] for inp in inputs]
+    rnd = [k for k, inp in enumerate(inputs) if inp.mode == "random"]
+    samples: list[dict[int, object]] = [{}]
+    if rnd:
+        n = case["samples"]
+        rng = np.random.default_rng([case["seed"], ci])
+        if case["sampling"] == "lhs":
+            u = np.empty((n, len(rnd)))
+            for d in range(len(rnd)):
+                u[:, d] = (rng.permutation(n) + rng.random(n)) / n
+        else:
+            u = rng.random((n, len(rnd)))
+        samples = []
+        for s in range(n):
+            row = {}
+            for d, k in enumerate(rnd):
+                inp = inputs[k]
+                if inp.distribution == "choice":
+                    row[k] = inp.values[min(int(u[s, d] * len(inp.values)), len(inp.values) - 1)]
+                else:
+                    row[k] = float(inp.low + (inp.high - inp.low) * u[s, d])
+            samples.append(row)
+    out = []
+    for combo in itertools.product(*grid_axes):
+        for row in samples:
+            out.append(tuple(row.get(k, v) for k, v in enumerate(combo)))
+    return out
+
+
+def _columns(input_cols, analyses, outputs) -> list[Column]:
+    report_cols = [c for _, c in REPORT_COLUMNS] + list(DERIVED_COLUMNS)
+    if outputs == "all":
+        chosen = report_cols
+    else:
+        if not isinstance(outputs, list) or not all(isinstance(o, str) for o in outputs):
+            raise StudySpecError('[record] outputs must be "all" or a list of output names')
+        names = {c.name: c for c in report_cols}
+        for o in outputs:
+            if o not in names:
+                raise StudySpecError(
+                    f"[record] outputs: {o!r} is not a trim output; {_suggest(o, names)}"
+                    f"outputs: {', '.join(names)}"
+                )
+        chosen = [c for c in report_cols if c.name in set(outputs)]
+    cols = list(META_COLUMNS)
+    for a, b in input_cols.values():
+        cols.append(a)
+        if b is not None:
+            cols.append(b)
+    cols += STATUS_COLUMNS + chosen
+    if "check_flight" in analyses:
+        cf = analyses["check_flight"]
+        cols += check_columns([(n, cf["units"][n]) for n in cf["record"]])
+    if "linearise" in analyses:
+        cols += linear_columns(analyses["linearise"]["matrices"])
+    cols += TAIL_COLUMNS
+    return cols

@@ -1,0 +1,424 @@
+"""What runs on a worker: points of one group on one loaded system, reused.
+
+A worker process keeps the systems it loaded (one per group: SSP, variant, parameter
+overrides, swaps) in a small LRU cache, so the FMUs are instantiated once per worker and
+group, not per point. A system is checked out by one thread at a time (Dask workers may
+run several threads). After a point where a component refused an evaluation (an FMU in
+its error state) the system is reset, so every point starts from the same state and
+identical inputs give identical rows wherever and in whatever order they run.
+
+Testing aid: ``FTV_STUDY_POINT_DELAY_S`` (seconds) slows every point down, so that a
+test can interrupt a study or kill a worker in the middle of it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import socket
+import threading
+import time
+import traceback
+from collections import OrderedDict
+
+from .columns import LIN_CONTROLS, LIN_STATES, report_outputs
+
+_LOCK = threading.Lock()
+_IDLE: OrderedDict[str, list] = OrderedDict()  # group key -> idle systems (LRU order)
+_LOADED: list = []  # every open system (closed at teardown)
+_PLUGIN = [False]  # the worker plugin is set up in this process
+MAX_IDLE = int(os.environ.get("FTV_STUDY_MAX_SYSTEMS", "4"))
+
+
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _open(group: dict):
+    from ..master.system import CoSimSystem
+
+    system = CoSimSystem(
+        group["ssp"], group["variant"], parameters=group["parameters"], swaps=group["swaps"]
+    )
+    with _LOCK:
+        _LOADED.append(system)
+    return system
+
+
+def _checkout(key: str, group: dict):
+    with _LOCK:
+        idle = _IDLE.get(key)
+        if idle:
+            _IDLE.move_to_end(key)
+            return idle.pop(), 0.0
+    t0 = time.perf_counter()
+    system = _open(group)
+    return system, time.perf_counter() - t0
+
+
+def _checkin(key: str, system) -> None:
+    evict = []
+    with _LOCK:
+        _IDLE.setdefault(key, []).append(system)
+        _IDLE.move_to_end(key)
+        while sum(len(v) for v in _IDLE.values()) > MAX_IDLE:
+            old_key, lst = next(iter(_IDLE.items()))
+            evict.append(lst.pop(0))
+            if not lst:
+                del _IDLE[old_key]
+    for s in evict:
+        _discard(s)
+
+
+def _discard(system) -> None:
+    with _LOCK:
+        if system in _LOADED:
+            _LOADED.remove(system)
+    try:
+        system.close()
+    except Exception:  # noqa: BLE001 - best effort
+        pass
+
+
+def close_all() -> None:
+    """Close every cached system (worker teardown, end of an in-process run)."""
+    with _LOCK:
+        systems = list(_LOADED)
+        _LOADED.clear()
+        _IDLE.clear()
+    for s in systems:
+        try:
+            s.close()
+        except Exception:  # noqa: BLE001
+            pass
+
+
+def cached_groups() -> list[str]:
+    with _LOCK:
+        return list(_IDLE)
+
+
+class _Watch:
+    """Counts the plant evaluations that a component refused (PlantError)."""
+
+    def __init__(self):
+        self.errors = 0
+
+
+def _watched_plant(system):
+    from ..trim import api
+    from ..trim.solver import PlantError
+
+    plant = api.plant_for(system)
+    watch = getattr(plant, "_study_watch", None)
+    if watch is None:
+        watch = _Watch()
+        inner = plant.evaluate
+
+        def evaluate(x, controls):
+            try:
+                return inner(x, controls)
+            except PlantError:
+                watch.errors += 1
+                raise
+
+        plant.evaluate = evaluate
+        plant._study_watch = watch
+    return plant, watch
+
+
+def _error_text(exc: BaseException) -> str:
+    text = f"{type(exc).__name__}: {exc}"
+    if not isinstance(exc, ValueError | RuntimeError):
+        tb = traceback.extract_tb(exc.__traceback__)
+        if tb:
+            text += f" (at {os.path.basename(tb[-1].filename)}:{tb[-1].lineno})"
+    return text
+
+
+def _log_text(text: str, limit: int = 600) -> str:
+    """The distinct FMU log lines of a point (first ones first), shortened."""
+    seen: list[str] = []
+    for line in text.splitlines():
+        line = line.strip()
+        if line and line not in seen:
+            seen.append(line)
+    out = " | ".join(seen)
+    return out if len(out) <= limit else out[: limit - 3] + "..."
+
+
+def _thrust_margin(plant, res, rep) -> dict:
+    lim = plant.limits()
+    hi = lim.get("throttle_L", (0.0, 1.0))[1]
+    c = dict(res.controls)
+    c["throttle_L"] = c["throttle_R"] = hi
+    out = plant.evaluate(res.state, c).outputs
+    avail = [out.get("thrust_L_N", math.nan), out.get("thrust_R_N", math.nan)]
+    need = rep["thrust_N"]
+    margins = [a - n for a, n in zip(avail, need, strict=True)]
+    i = min(range(2), key=lambda k: margins[k])
+    return {
+        "thrust_available [N]": avail[i],
+        "thrust_margin [N]": margins[i],
+        "thrust_margin_pct [%]": 100.0 * margins[i] / avail[i] if avail[i] else math.nan,
+    }
+
+
+def _linearise(plant, res, matrices: bool) -> dict:
+    """A, B of the rigid-body states (u v w p q r phi theta) and the five controls at the
+    trim, by central differences on the plant (engines at their steady state)."""
+    import numpy as np
+
+    from ..trim.solver import CONTROL_NAMES
+
+    n = len(LIN_STATES)
+    x0 = list(res.state)
+    u0 = {k: res.controls[k] for k in CONTROL_NAMES}
+    lim = plant.limits()
+
+    def f(x, u):
+        return np.array(plant.evaluate(x, u).xdot[:n])
+
+    A = np.empty((n, n))
+    for j in range(n):
+        h = 1e-6 * max(1.0, abs(x0[j]))
+        xp, xm = list(x0), list(x0)
+        xp[j] += h
+        xm[j] -= h
+        A[:, j] = (f(xp, u0) - f(xm, u0)) / (2 * h)
+    B = np.empty((n, len(LIN_CONTROLS)))
+    for j, name in enumerate(LIN_CONTROLS):
+        lo, hi = lim.get(name, (-math.inf, math.inf))
+        h = 1e-6
+        up, um = dict(u0), dict(u0)
+        up[name] = min(u0[name] + h, hi)
+        um[name] = max(u0[name] - h, lo)
+        B[:, j] = (f(x0, up) - f(x0, um)) / (up[name] - um[name])
+    eig = np.linalg.eigvals(A)
+    eig = sorted((complex(e) for e in eig), key=lambda e: (e.real, e.imag))
+    out: dict[str, object] = {}
+    for k, e in enumerate(eig, start=1):
+        out[f"eig{k}_re [1/s]"] = e.real
+        out[f"eig{k}_im [rad/s]"] = e.imag
+    mx = max(e.real for e in eig)
+    out["max_eig_re [1/s]"] = mx
+    out["stable"] = bool(mx < 0.0)
+    if matrices:
+        for i, si in enumerate(LIN_STATES):
+            for j, sj in enumerate(LIN_STATES):
+                out[f"A.d{si}.{sj} [SI]"] = float(A[i, j])
+            for j, cj in enumerate(LIN_CONTROLS):
+                out[f"B.d{si}.{cj} [SI]"] = float(B[i, j])
+    return out
+
+
+def _check_flight(system, res, cfg: dict) -> dict:
+    from ..trim import api
+    from .columns import DISPLAY_UNIT
+
+    sim = api.check_flight(
+        system, res, cfg["duration"], cfg["step"], record=cfg["record"], progress=False
+    )
+    rows, names = sim["rows"], sim["names"]
+    out = {}
+    for k, name in enumerate(names):
+        unit = cfg["units"][name]
+        shown, factor = DISPLAY_UNIT.get(unit, (unit, 1.0))
+        series = [r[k + 1] for r in rows]
+        out[f"check.{name}.final [{shown}]"] = series[-1] * factor
+        out[f"check.{name}.maxdev [{shown}]"] = max(abs(v - series[0]) for v in series) * factor
+    return out
+
+
+def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
+    """Trim one point (and what else the study asks) on ``system``.
+
+    Returns (outputs keyed by column header, whether the system must be reset)."""
+    from ..trim import api
+
+    t0 = time.perf_counter()
+    out: dict[str, object] = {"status": "error", "error": ""}
+    dirty = False
+    watch = None
+    log = io.StringIO()  # fmpy prints the FMUs' log messages: keep them with the row
+    try:
+        plant, watch = _watched_plant(system)
+        watch.errors = 0
+        kw = {"V": point["speed"], "h": point.get("altitude", 0.0)}
+        for name, arg in (("gamma", "gamma"), ("bank", "bank"), ("pitch_rate", "pitch_rate")):
+            if point.get(name) is not None:
+                kw[arg] = point[name]
+        if point.get("throttle") is not None:
+            kw["throttle"] = point["throttle"]
+        with contextlib.redirect_stdout(log):
+            res = api.trim_phase(system, point["phase"], **kw)
+        rep = api.report(res)
+        out.update(report_outputs(rep))
+        out["status"] = "ok" if rep["feasible"] else "infeasible"
+        if rep["feasible"]:
+            with contextlib.redirect_stdout(log):
+                if analyses.get("thrust_margin", True):
+                    out.update(_thrust_margin(plant, res, rep))
+                if analyses.get("linearise") is not None:
+                    out.update(_linearise(plant, res, analyses["linearise"]["matrices"]))
+                if analyses.get("check_flight") is not None:
+                    dirty = True  # the system stepped; the next trim resets it anyway
+                    out.update(_check_flight(system, res, analyses["check_flight"]))
+    except Exception as exc:  # noqa: BLE001 - a failed point is a row with its reason
+        out["status"] = "error"
+        out["error"] = _error_text(exc)
+        dirty = True
+    out["fmu_log"] = _log_text(log.getvalue())
+    if watch is not None:
+        out["plant_errors [1]"] = watch.errors
+        dirty = dirty or watch.errors > 0
+    delay = float(os.environ.get("FTV_STUDY_POINT_DELAY_S", "0") or 0)
+    if delay > 0:
+        time.sleep(delay)
+    out["wall [s]"] = time.perf_counter() - t0
+    return out, dirty
+
+
+def run_chunk(group: dict, points: list[dict], analyses: dict) -> dict:
+    """Run points of one group on this worker's system of that group (loaded if needed).
+
+    Returns {"rows": {point id: outputs}, "worker", "load_s", "t0", "t1"}."""
+    import json
+
+    key = json.dumps(group, sort_keys=True)
+    name = worker_name()
+    t0 = time.time()
+    rows: dict[int, dict] = {}
+    load_s = 0.0
+    system = None
+    load_error = None
+    try:
+        for p in points:
+            if system is None and load_error is None:
+                try:
+                    system, dt = _checkout(key, group)
+                    load_s += dt
+                except Exception as exc:  # noqa: BLE001 - every point of the group says so
+                    load_error = (
+                        f"loading the system (variant {group['variant']!r}) failed: "
+                        f"{_error_text(exc)}"
+                    )
+            if load_error is not None:
+                rows[p["id"]] = {"status": "error", "error": load_error, "wall [s]": 0.0}
+                rows[p["id"]]["worker"] = name
+                continue
+            out, dirty = run_point(system, p, analyses)
+            out["worker"] = name
+            rows[p["id"]] = out
+            if dirty and system.mode != "stepping":
+                try:
+                    system.reset()
+                except Exception:  # noqa: BLE001 - cannot reset: load it afresh
+                    _discard(system)
+                    system = None
+    except BaseException:
+        if system is not None:
+            _discard(system)  # interrupted mid-point: its state is unknown
+        raise
+    if system is not None:
+        _checkin(key, system)
+    return {"rows": rows, "worker": name, "load_s": load_s, "t0": t0, "t1": time.time()}
+
+
+def preload() -> None:
+    """Import the compiled scipy modules the FMUs use, in the calling (main) thread.
+
+    Workaround: when scipy's bundled libgfortran is first loaded in a worker thread (a
+    Dask executor thread) and an FMU system is created there, the process aborts at exit
+    (glibc: "free(): corrupted unsorted chunks" in libgfortran's close_units). Loading it
+    from the main thread first avoids that."""
+    import importlib
+
+    for mod in (
+        "numpy",
+        "scipy.linalg",
+        "scipy.interpolate",
+        "scipy.optimize",
+        "scipy.special",
+        "scipy.sparse",
+        "scipy.spatial",
+    ):
+        try:
+            importlib.import_module(mod)
+        except ImportError:  # pragma: no cover
+            pass
+    pin_blas_threads()
+
+
+def pin_blas_threads(n: int = 2) -> list[tuple[str, int]]:
+    """Give every loaded OpenBLAS at least ``n`` threads (its pool, not more work: the
+    trim's matrices are far below OpenBLAS's threading sizes).
+
+    Why: with one OpenBLAS thread (what Dask's nanny sets, OPENBLAS_NUM_THREADS=1) the
+    same plant evaluation gives a different last bit of the airframe's pitch acceleration
+    depending on where the FMU instance sits in memory, so a system loaded second in a
+    process can trim 1e-14 away from the first; with the threaded path the results are
+    the same in every process. Returns [(library, threads before)]."""
+    import ctypes
+
+    done = []
+    try:
+        with open("/proc/self/maps") as f:
+            paths = sorted({ln.split()[-1] for ln in f if "openblas" in ln and ".so" in ln})
+    except OSError:  # not Linux: leave BLAS alone
+        return done
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for base in ("scipy_openblas", "openblas"):
+            for suffix in ("64_", ""):
+                get = getattr(lib, f"{base}_get_num_threads{suffix}", None)
+                put = getattr(lib, f"{base}_set_num_threads{suffix}", None)
+                if get is None or put is None:
+                    continue
+                before = int(get())
+                if before < n:
+                    put(n)
+                done.append((os.path.basename(path), before))
+                break
+            else:
+                continue
+            break
+    return done
+
+
+def probe(paths: list[str]) -> dict:
+    """What a Dask worker reports before the study starts (ftv importable, files there);
+    runs on the worker's event loop (main) thread, so it preloads scipy there."""
+    from .. import __version__
+
+    preload()
+
+    return {
+        "ftv": __version__,
+        "worker": worker_name(),
+        "missing": [p for p in paths if not os.path.exists(p)],
+        "plugin": _PLUGIN[0],
+    }
+
+
+try:  # the Dask worker plugin that closes the cached systems when a worker shuts down
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class StudyWorkerPlugin(WorkerPlugin):
+        name = "ftv-study"
+
+        def setup(self, worker):
+            preload()
+            _PLUGIN[0] = True
+
+        def teardown(self, worker):
+            _PLUGIN[0] = False
+            close_all()
+
+except ImportError:  # pragma: no cover - dask not installed: in-process only
+    StudyWorkerPlugin = None  # type: ignore[assignment,misc]

@@ -1,0 +1,501 @@
+"""System studies (ftv.study): spec validation before any work, points and units, the same
+table in-process, on a LocalCluster and on a separately started scheduler with two worker
+processes; no finished point lost when a worker is killed or the study is interrupted, and
+``--resume`` completing it to the table of an uninterrupted run; envelope plots.
+
+The independent checks: unit conversions by hand (km/h / 3.6, deg * pi / 180), the level
+coordinated turn radius R = V^2 / (g tan phi) (DESIGN section 3), thrust at full throttle
+not below the trim thrust, Latin-hypercube strata, and the in-process run as the
+reference for the distributed ones.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ftv.study import StudySpecError, load_spec, run_study
+from ftv.study.columns import NONDETERMINISTIC
+from ftv.study.runner import make_chunks, plan_affinity
+
+ROOT = Path(__file__).resolve().parent.parent
+G0 = 9.80665
+N_POINTS = 12
+
+SPEC = """
+[study]
+name = "small"
+
+[system]
+ssp = "{ssp}"
+
+[run]
+thrust_margin = true
+
+[inputs]
+altitude = "0 m"
+
+[[case]]
+name = "cruise"
+phase = "cruise"
+[case.inputs]
+speed = {{ from = "150 km/h", to = "480 km/h", num = 4 }}
+
+[[case]]
+name = "turn"
+phase = "turn"
+[case.inputs]
+speed = ["216 km/h", "288 km/h"]
+bank = ["20 deg", "40 deg"]
+variant = ["default", "external-air"]
+"""
+
+
+def _env(**extra) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if "PYTHONPATH" in env else "")
+    env.update(extra)
+    return env
+
+
+def _table(out: Path) -> list[list[str]]:
+    """The final table without the columns that differ run to run (timing, placement)."""
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    drop = {i for i, h in enumerate(rows[0]) if h in NONDETERMINISTIC}
+    return [[c for i, c in enumerate(r) if i not in drop] for r in rows]
+
+
+def _same(table: list[list[str]], ref: list[list[str]]) -> None:
+    """Assert two tables are identical; on failure, say which cells differ."""
+    if table == ref:
+        return
+    header = ref[0]
+    diffs = []
+    for a, b in zip(table[1:], ref[1:], strict=False):
+        for h, x, y in zip(header, a, b, strict=False):
+            if x != y:
+                diffs.append(f"point {b[0]} {h}: {x!r} != {y!r}")
+    raise AssertionError(
+        f"{len(table)} vs {len(ref)} rows; {len(diffs)} cells differ: " + "; ".join(diffs[:8])
+    )
+
+
+def _journal_rows(out: Path) -> list[list[str]]:
+    path = out / "points.csv"
+    if not path.is_file():
+        return []
+    text = path.read_text()
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]
+    return list(csv.reader(lines))[1:]
+
+
+def _wait(cond, timeout: float, what: str, proc=None) -> None:
+    t0 = time.monotonic()
+    while not cond():
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"{what}: the process ended early (rc {proc.returncode})")
+        if time.monotonic() - t0 > timeout:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.05)
+
+
+def _cli(*args, env=None, **kw) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "ftv.study.cli", *map(str, args)],
+        cwd=ROOT,
+        env=env or _env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
+    )
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.kill()
+    try:
+        proc.communicate(timeout=10)
+    except (subprocess.TimeoutExpired, ValueError):
+        pass
+
+
+# --------------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="session")
+def spec_file(ssp_default, tmp_path_factory) -> Path:
+    p = tmp_path_factory.mktemp("study_spec") / "small.toml"
+    p.write_text(SPEC.format(ssp=ssp_default.as_posix()))
+    return p
+
+
+@pytest.fixture(scope="session")
+def reference(spec_file, tmp_path_factory) -> dict:
+    """The in-process run: the table every other backend must reproduce."""
+    from ftv.study import worker
+
+    out = tmp_path_factory.mktemp("study_ref") / "out"
+    summary = run_study(spec_file, out, in_process=True, progress=False, keep_systems=True)
+    yield {"out": out, "summary": summary, "table": _table(out)}
+    worker.close_all()
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A Dask scheduler and two worker processes on 127.0.0.1, started here."""
+    pytest.importorskip("distributed")
+    from distributed import Client
+
+    d = tmp_path_factory.mktemp("dask")
+    env = _env()
+    sched_file = d / "scheduler.json"
+    procs: list[subprocess.Popen] = []
+    log = open(d / "dask.log", "w")
+
+    def start(*cmd):
+        p = subprocess.Popen([sys.executable, "-m", *cmd], env=env, stdout=log, stderr=log)
+        procs.append(p)
+        return p
+
+    try:
+        start(
+            "distributed.cli.dask_scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(sched_file),
+        )
+        _wait(lambda: sched_file.is_file() and sched_file.stat().st_size > 0, 60, "the scheduler")
+        time.sleep(0.2)
+        addr = json.loads(sched_file.read_text())["address"]
+        workers = [
+            start(
+                "distributed.cli.dask_worker",
+                addr,
+                "--nthreads",
+                "1",
+                "--no-nanny",
+                "--no-dashboard",
+                "--host",
+                "127.0.0.1",
+                "--name",
+                f"w{i}",
+            )
+            for i in range(2)
+        ]
+        client = Client(addr, timeout="30s")
+        client.wait_for_workers(2, timeout=60)
+        yield {"address": addr, "workers": workers, "client": client}
+        client.close()
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        log.close()
+
+
+# --------------------------------------------------------------------------- the spec
+def test_points_units_and_groups(spec_file):
+    spec = load_spec(spec_file)
+    assert len(spec.points) == N_POINTS
+    assert len(spec.groups) == 2  # default and external-air: one system each
+    cruise = [p for p in spec.points if p.case == "cruise"]
+    kmh = [p.values["speed [km/h]"] for p in cruise]
+    assert kmh == [150.0, 260.0, 370.0, 480.0]
+    for p in cruise:
+        assert p.values["speed_SI [m/s]"] == pytest.approx(p.values["speed [km/h]"] / 3.6)
+        assert p.flight["speed"] == p.values["speed_SI [m/s]"]
+    turn = [p for p in spec.points if p.case == "turn"]
+    assert {p.values["bank [deg]"] for p in turn} == {20.0, 40.0}
+    for p in turn:
+        assert p.flight["bank"] == pytest.approx(math.radians(p.values["bank [deg]"]), rel=1e-15)
+    assert {p.values["variant"] for p in turn} == {"default", "external-air"}
+    assert len({p.key for p in spec.points}) == N_POINTS
+    assert load_spec(spec_file).headers == spec.headers  # deterministic
+    assert [p.key for p in load_spec(spec_file).points] == [p.key for p in spec.points]
+    assert "speed [km/h]" in spec.headers and "secondary_flow_L [%]" in spec.headers
+
+
+def test_random_samples_lhs(ssp_default, tmp_path):
+    n = 40
+    p = tmp_path / "rnd.toml"
+    p.write_text(
+        f'[system]\nssp = "{ssp_default.as_posix()}"\n'
+        '[[case]]\nname = "turn"\nphase = "turn"\nsamples = 40\nsampling = "lhs"\nseed = 7\n'
+        '[case.inputs]\nspeed = { from = "150 km/h", to = "350 km/h", distribution = "uniform" }\n'
+        'bank = { from = "0 deg", to = "60 deg", distribution = "uniform" }\n'
+        'variant = ["default", "external-air"]\n'
+    )
+    a, b = load_spec(p), load_spec(p)
+    assert len(a.points) == 2 * n
+    assert [q.flight for q in a.points] == [q.flight for q in b.points]
+    first = [q for q in a.points if q.values["variant"] == "default"]
+    other = [q for q in a.points if q.values["variant"] == "external-air"]
+    assert [q.flight for q in first] == [q.flight for q in other]  # same samples per variant
+    for name, lo, hi in (("speed [km/h]", 150, 350), ("bank [deg]", 0, 60)):
+        v = [q.values[name] for q in first]
+        assert all(lo <= x <= hi for x in v)
+        strata = sorted(int((x - lo) / (hi - lo) * n) for x in v)
+        assert strata == list(range(n))  # Latin hypercube: one sample per stratum
+
+
+CRUISE = '[run]\nphase = "cruise"\n'
+BAD = [
+    ('[inputs]\nspeedd = "80 m/s"\n' + CRUISE, "unknown input 'speedd'"),
+    ('[inputs]\nspeed = "20 deg"\n' + CRUISE, "does not convert to m/s"),
+    ('[inputs]\nspeed = "80 furlongs"\n' + CRUISE, "unknown unit"),
+    (
+        '[inputs]\nspeed = { from = "200 km/h", to = "100 km/h", step = "10 km/h" }\n' + CRUISE,
+        "empty range",
+    ),
+    ("[inputs]\nspeed = { values = [] }\n" + CRUISE, "empty"),
+    ('[inputs]\nspeed = { from = "100 km/h", to = "200 km/h", num = 0 }\n' + CRUISE, "empty range"),
+    (
+        '[inputs]\nspeed = "80 m/s"\nvariant = ["default", "no-such-map"]\n' + CRUISE,
+        "variant 'no-such-map' unknown",
+    ),
+    ('[system]\nvariant = "tabulated"\n', "variant = 'tabulated' unknown"),
+    ('[inputs]\nspeed = "80 m/s"\nbank = "30 deg"\n' + CRUISE, "not an input"),
+    ('[inputs]\nspeed = "80 m/s"\n"airframe.mass" = "40 kg"\n' + CRUISE, "no variable 'mass'"),
+    ('[inputs]\nspeed = "80 m/s"\n[run]\nphase = "hover"\n', "phase 'hover' unknown"),
+    (
+        '[inputs]\nspeed = "80 m/s"\n' + CRUISE + '[record]\noutputs = ["alfa"]\n',
+        "'alfa' is not a trim output",
+    ),
+]
+
+
+@pytest.mark.parametrize("body,message", BAD, ids=[m for _, m in BAD])
+def test_bad_spec_is_refused_before_any_work(ssp_default, tmp_path, body, message):
+    text = body
+    if "[system]" in text:
+        text = text.replace("[system]\n", f'[system]\nssp = "{ssp_default.as_posix()}"\n')
+        text += '[inputs]\nspeed = "80 m/s"\n[run]\nphase = "cruise"\n'
+    else:
+        text = f'[system]\nssp = "{ssp_default.as_posix()}"\n' + text
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    out = tmp_path / "out"
+    with pytest.raises(StudySpecError) as exc:
+        run_study(p, out, in_process=True, progress=False)
+    assert message in str(exc.value)
+    assert str(p) in str(exc.value)  # names the file
+    assert not out.exists()  # nothing was started
+
+
+def test_bad_spec_cli_message(ssp_default, tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text(
+        f'[system]\nssp = "{ssp_default.as_posix()}"\n[run]\nphase = "turn"\n'
+        '[inputs]\nspeed = "60 m/s"\nbank = { from = "0 deg", to = "1 m", num = 3 }\n'
+    )
+    proc = _cli("run", p, "--out", tmp_path / "out")
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert "ftv study: error:" in err and "does not convert to rad" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- in-process
+def test_in_process_rows(reference, spec_file):
+    out, summary = reference["out"], reference["summary"]
+    assert summary["state"] == "complete" and summary["computed"] == N_POINTS
+    assert summary["system_loads"] == 2  # one per group, reused for every point
+    side = json.loads((out / "study.json").read_text())
+    assert side["state"] == "complete"
+    units = {c["name"]: c["unit"] for c in side["columns"]}
+    assert units["alpha"] == "deg" and units["thrust_margin"] == "N" and units["speed"] == "km/h"
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["point"]) for r in rows] == list(range(N_POINTS))
+    statuses = {r["status"] for r in rows}
+    assert statuses <= {"ok", "infeasible"} and "ok" in statuses
+    fast = [r for r in rows if r["case"] == "cruise" and r["speed [km/h]"] == "480.0"][0]
+    assert fast["status"] == "infeasible" and fast["limiting"] and fast["message"]
+    for r in rows:
+        if r["status"] != "ok":
+            assert r["feasible"] == "false" and r["limiting"]
+            continue
+        assert float(r["thrust_available [N]"]) >= float(r["thrust_L [N]"]) - 1e-9
+        assert float(r["thrust_margin [N]"]) >= -1e-9
+        if r["case"] == "turn":
+            V, phi = float(r["speed_SI [m/s]"]), float(r["bank_SI [rad]"])
+            assert float(r["radius [m]"]) == pytest.approx(V**2 / (G0 * math.tan(phi)), rel=1e-6)
+
+
+def test_resume_of_a_complete_study_computes_nothing(reference, spec_file, tmp_path):
+    import shutil
+
+    out = tmp_path / "copy"
+    shutil.copytree(reference["out"], out)
+    s = run_study(spec_file, out, in_process=True, resume=True, progress=False)
+    assert s["computed"] == 0 and s["reused"] == N_POINTS and s["state"] == "complete"
+    _same(_table(out), reference["table"])
+
+
+def test_torn_journal_line_and_missing_rows_are_recomputed(reference, spec_file, tmp_path):
+    out = tmp_path / "torn"
+    out.mkdir()
+    for name in ("study.json", "spec.toml"):
+        (out / name).write_text((reference["out"] / name).read_text())
+    lines = (reference["out"] / "points.csv").read_text().splitlines(keepends=True)
+    kept = lines[: 1 + 7]  # header and 7 rows
+    (out / "points.csv").write_text("".join(kept) + lines[9][:25])  # a row cut while written
+    with pytest.raises(ValueError, match="--resume"):
+        run_study(spec_file, out, in_process=True, progress=False)  # no silent overwrite
+    s = run_study(spec_file, out, in_process=True, resume=True, progress=False, keep_systems=True)
+    assert s["computed"] == N_POINTS - 7 and s["reused"] == 7
+    _same(_table(out), reference["table"])
+
+
+def test_changed_columns_refuse_resume(reference, spec_file, tmp_path):
+    import shutil
+
+    out = tmp_path / "copy"
+    shutil.copytree(reference["out"], out)
+    p = tmp_path / "changed.toml"
+    p.write_text(spec_file.read_text().replace("thrust_margin = true", "linearise = true"))
+    with pytest.raises(ValueError, match="other columns"):
+        run_study(p, out, in_process=True, resume=True, progress=False)
+
+
+def test_plots(reference, tmp_path):
+    from ftv.study import plot_study
+
+    files = plot_study(reference["out"], tmp_path / "plots")
+    names = sorted(f.name for f in files)
+    assert len(files) == 3, names  # cruise curve; turn V-phi map per variant
+    assert any(n.startswith("turn_speed_bank") and "external-air" in n for n in names)
+    for f in files:
+        assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
+
+
+def test_chunks_and_affinity(spec_file):
+    spec = load_spec(spec_file)
+    chunks = make_chunks(spec.points, 2)
+    assert sorted(p.id for _, pts in chunks for p in pts) == list(range(N_POINTS))
+    assert all(len({p.group for p in pts}) == 1 for _, pts in chunks)
+    homes = plan_affinity(chunks, ["a", "b"])
+    by_group = {}
+    for (g, _), h in zip(chunks, homes, strict=True):
+        by_group.setdefault(g, set()).add(h)
+    assert all(len(v) == 1 for v in by_group.values())  # one home worker per group
+    assert set().union(*by_group.values()) == {"a", "b"}
+    one = [(0, pts) for _, pts in chunks]
+    assert set(plan_affinity(one, ["a", "b"])) == {"a", "b"}  # one group: both workers
+
+
+# --------------------------------------------------------------------------- Dask
+def test_local_cluster_gives_the_same_table(reference, spec_file, tmp_path):
+    pytest.importorskip("distributed")
+    s = run_study(spec_file, tmp_path / "lc", workers=2, progress=False)
+    assert s["state"] == "complete" and s["backend"] == "dask LocalCluster"
+    assert s["system_loads"] <= 2 * len(load_spec(spec_file).groups)
+    _same(_table(tmp_path / "lc"), reference["table"])
+
+
+def test_external_scheduler_gives_the_same_table(reference, spec_file, cluster, tmp_path):
+    s = run_study(spec_file, tmp_path / "ext", scheduler=cluster["address"], progress=False)
+    assert s["state"] == "complete" and s["workers"] == 2
+    _same(_table(tmp_path / "ext"), reference["table"])
+
+
+def test_killed_worker_loses_no_finished_point(reference, spec_file, cluster, tmp_path):
+    """Kill one of two workers mid-study: the other finishes it; then kill the last one:
+    the study stops with every finished row kept, and --resume completes the table."""
+    client = cluster["client"]
+    client.run(os.environ.__setitem__, "FTV_STUDY_POINT_DELAY_S", "0.4")
+    addr = cluster["address"]
+    victim, survivor = cluster["workers"]
+
+    out = tmp_path / "kill1"
+    proc = _cli("run", spec_file, "--out", out, "--scheduler", addr, "--chunk-size", "1", "--quiet")
+    try:
+        _wait(lambda: len(_journal_rows(out)) >= 3, 120, "three finished points", proc)
+        before = _journal_rows(out)
+        victim.kill()
+        victim.wait(timeout=10)
+        _, err = proc.communicate(timeout=180)
+    finally:
+        _stop(proc)
+    assert proc.returncode == 0, err
+    with open(out / "results.csv", newline="") as f:
+        final = list(csv.reader(f))[1:]
+    for row in before:
+        assert row in final  # the rows written before the kill are kept as they were
+    _same(_table(out), reference["table"])
+
+    out = tmp_path / "kill2"
+    proc = _cli(
+        "run",
+        spec_file,
+        "--out",
+        out,
+        "--scheduler",
+        addr,
+        "--chunk-size",
+        "1",
+        "--worker-timeout",
+        "3",
+        "--quiet",
+    )
+    try:
+        _wait(lambda: len(_journal_rows(out)) >= 3, 120, "three finished points", proc)
+        survivor.kill()
+        survivor.wait(timeout=10)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        _stop(proc)
+    assert proc.returncode == 3, err  # stopped, incomplete, resumable
+    done = _journal_rows(out)
+    assert 3 <= len(done) < N_POINTS
+    assert not (out / "results.csv").exists()  # no partial table presented as complete
+    side = json.loads((out / "study.json").read_text())
+    assert side["state"] == "no-workers" and side["counts"]["missing"] == N_POINTS - len(done)
+    s = run_study(spec_file, out, in_process=True, resume=True, progress=False, keep_systems=True)
+    assert s["computed"] == N_POINTS - len(done) and s["reused"] == len(done)
+    _same(_table(out), reference["table"])
+
+
+def test_ctrl_c_then_resume(reference, spec_file, tmp_path):
+    pytest.importorskip("distributed")
+    out = tmp_path / "intr"
+    env = _env(FTV_STUDY_POINT_DELAY_S="0.4")
+    proc = _cli("run", spec_file, "--out", out, "--workers", "1", "--chunk-size", "1", env=env)
+    try:
+        _wait(lambda: len(_journal_rows(out)) >= 2, 120, "two finished points", proc)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        _stop(proc)
+    assert proc.returncode == 130, err
+    done = _journal_rows(out)
+    assert 2 <= len(done) < N_POINTS
+    assert json.loads((out / "study.json").read_text())["state"] == "interrupted"
+    assert not (out / "results.csv").exists()
+    proc = _cli("run", spec_file, "--out", out, "--resume", "--workers", "0", "--json")
+    res, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    s = json.loads(res)
+    assert s["computed"] == N_POINTS - len(done)
+    _same(_table(out), reference["table"])
