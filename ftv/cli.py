@@ -74,6 +74,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument("--json", action="store_true", help="print JSON")
 
+    from .study import cli as study_cli
+
+    study_cli.add_parser(sub)
+
     p = sub.add_parser("paper", help="the main job: reproduce the seed's study and report")
     p.add_argument("--out", default="report", help="output directory")
     p.add_argument("--ssp", default=str(DEFAULT_SSP))
@@ -158,7 +162,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    handlers = {"simulate": cmd_simulate, "trim": cmd_trim, "paper": cmd_paper}
+    from .study import cli as study_cli
+
+    handlers = {
+        "simulate": cmd_simulate,
+        "trim": cmd_trim,
+        "paper": cmd_paper,
+        "study": study_cli.main,
+    }
     try:
         return handlers[args.command](args)
     except KeyboardInterrupt:

@@ -21,7 +21,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "study", help="system studies: sweeps over flight conditions and variants (Dask)"
     )
-    sub = p.add_subparsers(dest="study_command", metavar="{run,plot}")
+    sub = p.add_subparsers(dest="study_command", metavar="{run,plot,swap}")
     r = sub.add_parser("run", help="run (or resume) a study spec (TOML)")
     r.add_argument("spec", help="the study spec, e.g. studies/example.toml")
     r.add_argument("--out", required=True, help="output directory (journal, results, sidecar)")
@@ -60,8 +60,23 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     q.add_argument("--out", default=None, help="where the PNGs go (default: DIR/plots)")
     q.add_argument("--x", default="speed", help="input on the horizontal axis (default speed)")
     q.add_argument("--y", default=None, help="input on the vertical axis (default: per phase)")
+    w = sub.add_parser("swap", help="the same trims with each co-flow map x air supply variant")
+    w.add_argument("--ssp", default=None, help="the .ssp archive or folder (default ssp/CTAT.ssp)")
+    w.add_argument("--out", required=True, help="output directory (CSV, Markdown table, PNG)")
     p.set_defaults(_study_parser=p)
     return p
+
+
+def cmd_swap(args) -> int:
+    from pathlib import Path
+
+    from .. import swap_study
+
+    ssp = Path(args.ssp) if args.ssp else Path(__file__).resolve().parents[2] / "ssp" / "CTAT.ssp"
+    paths = swap_study.write(swap_study.run(ssp), Path(args.out))
+    for f in paths.values():
+        print(f)
+    return 0
 
 
 def cmd_run(args) -> int:
@@ -114,7 +129,7 @@ def main(args) -> int:
         args._study_parser.print_help()
         return 2
     try:
-        return {"run": cmd_run, "plot": cmd_plot}[cmd](args)
+        return {"run": cmd_run, "plot": cmd_plot, "swap": cmd_swap}[cmd](args)
     except KeyboardInterrupt:
         print("ftv study: interrupted", file=sys.stderr)
         return 130
