@@ -3,12 +3,21 @@
 Only the flat subset the CTAT system uses is read: components at the top level of the
 system, connections between their connectors, parameter bindings on the components
 (sources relative to the archive root, SSP 1.0 ``sourceBase="SSD"`` default resolved
-from the .ssd's folder). Anything else raises SSDError naming the file and line.
+from the .ssd's folder).
+
+Every file is treated as untrusted: it is parsed without entity expansion or network
+access (a DOCTYPE is refused), larger than :data:`MAX_FILE_BYTES` is refused, it must
+conform to the SSP 1.0 schema (the normative XSDs fmpy ships), and then to what the
+master can run. Every problem raises :class:`SSDError` with a one-line message naming
+the file, the line and the element: ``path:line: <ssd:Element name>: what is wrong``.
 """
 
 from __future__ import annotations
 
+import math
+import os
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 
 from lxml import etree
@@ -18,7 +27,16 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
 }
+_PREFIX = {uri: prefix for prefix, uri in NS.items()}
 _TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
+#: an .ssd or .ssv larger than this is refused (64 MiB)
+MAX_FILE_BYTES = 64 * 1024**2
+#: a system with more components than this is refused
+MAX_COMPONENTS = 1000
+#: the component type the master runs (SSP 1.0: the default of Component/@type)
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+
+_PARSER = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False, load_dtd=False)
 
 
 class SSDError(ValueError):
@@ -31,6 +49,9 @@ class Connector:
     kind: str
     type: str = "Real"
     unit: str | None = None
+    line: int = 0
+    #: the .ssd gives the type (else ``type`` is the default "Real": the FMU's type holds)
+    typed: bool = True
 
 
 @dataclass
@@ -40,6 +61,8 @@ class Component:
     connectors: dict[str, Connector] = field(default_factory=dict)
     parameter_sets: list[Path] = field(default_factory=list)
     line: int = 0
+    #: the line of each ParameterBinding, in the order of parameter_sets
+    binding_lines: list[int] = field(default_factory=list)
 
 
 @dataclass
@@ -67,24 +90,116 @@ class ParameterValue:
     type: str
     value: object
     unit: str | None = None
+    #: where the value comes from (the .ssv and the line of its typed element)
+    file: Path | None = None
+    line: int = 0
+
+    @property
+    def origin(self) -> str:
+        return f"{self.file}:{self.line}" if self.file is not None else "parameter value"
+
+
+def _short(text: str) -> str:
+    """``{namespace}Local`` -> ``ssd:Local`` in lxml's messages."""
+    for uri, prefix in _PREFIX.items():
+        text = text.replace("{" + uri + "}", prefix + ":")
+    return text
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _label(el) -> str:
+    """``<ssd:Component name='x'>``: the element as a message names it."""
+    tag = _short(f"{{{etree.QName(el).namespace}}}{etree.QName(el).localname}")
+    name = el.get("name")
+    return f"<{tag}{f' name={name!r}' if name is not None else ''}>"
 
 
 def _parse(path: Path):
     try:
-        return etree.parse(str(path))
-    except OSError:
+        size = path.stat().st_size
+    except FileNotFoundError:
         raise SSDError(f"{path}: file not found") from None
+    except OSError as exc:
+        raise SSDError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if not path.is_file():
+        raise SSDError(f"{path}: not a regular file")
+    if size > MAX_FILE_BYTES:
+        raise SSDError(
+            f"{path}: {size} bytes, more than the limit of {MAX_FILE_BYTES} for an SSP file; "
+            "refusing to read it"
+        )
+    try:
+        tree = etree.parse(str(path), _PARSER)
+    except OSError as exc:
+        raise SSDError(f"{path}: cannot read: {_one_line(exc)}") from None
     except etree.XMLSyntaxError as exc:
-        raise SSDError(f"{path}:{exc.lineno}: not well-formed XML: {exc.msg}") from None
+        raise SSDError(f"{path}:{exc.lineno}: not well-formed XML: {_one_line(exc.msg)}") from None
+    except etree.LxmlError as exc:  # pragma: no cover - other parser failures
+        raise SSDError(f"{path}: cannot parse: {_one_line(exc)}") from None
+    if tree.docinfo.doctype:
+        raise SSDError(
+            f"{path}:1: a DOCTYPE declaration ({_one_line(tree.docinfo.doctype)[:60]}) is not "
+            "allowed in an SSP file (entities are not expanded); remove it"
+        )
+    return tree
+
+
+def _schema_dir() -> Path:
+    import fmpy
+
+    return Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
+
+
+@cache
+def _schema(name: str) -> etree.XMLSchema:
+    return etree.XMLSchema(etree.parse(str(_schema_dir() / name)))
+
+
+def _schema_check(tree, path: Path, schema_name: str) -> None:
+    """Raise SSDError (one line: the first problem, and how many more) if ``tree`` does
+    not conform to the SSP 1.0 schema ``schema_name``."""
+    try:
+        schema = _schema(schema_name)
+    except (OSError, etree.LxmlError):  # pragma: no cover - fmpy without its schemas
+        return
+    if schema.validate(tree):
+        return
+    errors = list(schema.error_log)
+    first = errors[0]
+    more = f" (and {len(errors) - 1} more problems)" if len(errors) > 1 else ""
+    raise SSDError(
+        f"{path}:{first.line}: does not conform to the SSP 1.0 schema ({schema_name}): "
+        f"{_one_line(_short(first.message))}{more}"
+    )
+
+
+def _float_attr(path: Path, el, attr: str) -> float | None:
+    raw = el.get(attr)
+    if raw is None:
+        return None
+    try:
+        value = float(raw)
+    except ValueError:
+        raise SSDError(
+            f"{path}:{el.sourceline}: {_label(el)}: {attr}={raw!r} is not a number"
+        ) from None
+    if not math.isfinite(value):
+        raise SSDError(f"{path}:{el.sourceline}: {_label(el)}: {attr}={raw!r} is not finite")
+    return value
 
 
 def read_ssd(path: str | Path, root: str | Path | None = None) -> SystemStructure:
     """Parse ``path`` (.ssd). ``root`` is the archive root for resolving sources."""
     path = Path(path)
     root = Path(root) if root is not None else path.parent
-    doc = _parse(path).getroot()
+    tree = _parse(path)
+    doc = tree.getroot()
     if etree.QName(doc).localname != "SystemStructureDescription":
         raise SSDError(f"{path}:{doc.sourceline}: root element is not SystemStructureDescription")
+    _schema_check(tree, path, "SystemStructureDescription.xsd")
     system = doc.find("ssd:System", NS)
     if system is None:
         raise SSDError(f"{path}: no <ssd:System> element")
@@ -101,14 +216,35 @@ def read_ssd(path: str | Path, root: str | Path | None = None) -> SystemStructur
             raise SSDError(f"{path}:{el.sourceline}: component without name or source")
         if name in components:
             raise SSDError(f"{path}:{el.sourceline}: component {name!r} defined twice")
+        if "." in name or any(ord(ch) < 32 for ch in name):
+            raise SSDError(
+                f"{path}:{el.sourceline}: {_label(el)}: a component name may not contain '.' "
+                "or control characters (the master addresses variables as component.variable)"
+            )
+        ctype = el.get("type", FMU_TYPE)
+        if ctype != FMU_TYPE:
+            raise SSDError(
+                f"{path}:{el.sourceline}: {_label(el)}: type {ctype!r} is not supported; the "
+                f"master runs FMUs ({FMU_TYPE})"
+            )
+        if len(components) >= MAX_COMPONENTS:
+            raise SSDError(
+                f"{path}:{el.sourceline}: more than {MAX_COMPONENTS} components; refusing"
+            )
         comp = Component(name, source, line=el.sourceline)
         for c in el.iterfind("ssd:Connectors/ssd:Connector", NS):
-            ctype, unit = "Real", None
+            cname = c.get("name")
+            if cname in comp.connectors:
+                raise SSDError(
+                    f"{path}:{c.sourceline}: {_label(c)} of component {name!r} is defined twice"
+                )
+            ctype, unit, typed = "Real", None, False
             for t in _TYPES:
                 te = c.find(f"ssc:{t}", NS)
                 if te is not None:
-                    ctype, unit = t, te.get("unit")
-            comp.connectors[c.get("name")] = Connector(c.get("name"), c.get("kind"), ctype, unit)
+                    ctype, unit, typed = t, te.get("unit"), True
+            con = Connector(cname, c.get("kind"), ctype, unit, c.sourceline, typed)
+            comp.connectors[cname] = con
         for pb in el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             src = pb.get("source")
             if src is None:
@@ -118,8 +254,14 @@ def read_ssd(path: str | Path, root: str | Path | None = None) -> SystemStructur
                 )
             if pb.get("prefix"):
                 raise SSDError(f"{path}:{pb.sourceline}: parameter binding prefixes unsupported")
+            if "://" in src or src.startswith(("file:", "/")) or "\\" in src or "\0" in src:
+                raise SSDError(
+                    f"{path}:{pb.sourceline}: <ssd:ParameterBinding source={src!r}>: give a "
+                    "path relative to the .ssd (the .ssv files are part of the SSP)"
+                )
             base = path.parent if pb.get("sourceBase", "SSD") == "SSD" else root
-            comp.parameter_sets.append((base / src).resolve())
+            comp.parameter_sets.append(Path(os.path.normpath(base.absolute() / src)))
+            comp.binding_lines.append(pb.sourceline)
         components[name] = comp
     connections = []
     for c in system.iterfind("ssd:Connections/ssd:Connection", NS):
@@ -153,18 +295,32 @@ def read_ssd(path: str | Path, root: str | Path | None = None) -> SystemStructur
     start, stop = 0.0, None
     de = doc.find("ssd:DefaultExperiment", NS)
     if de is not None:
-        start = float(de.get("startTime", 0.0))
-        stop = float(de.get("stopTime")) if de.get("stopTime") else None
+        start = _float_attr(path, de, "startTime")
+        start = 0.0 if start is None else start
+        stop = _float_attr(path, de, "stopTime")
+        if stop is not None and not stop > start:
+            raise SSDError(
+                f"{path}:{de.sourceline}: <ssd:DefaultExperiment>: stopTime {stop!r} is not "
+                f"after startTime {start!r}"
+            )
     return SystemStructure(doc.get("name", path.stem), path, components, connections, start, stop)
 
 
 def read_ssv(path: str | Path) -> list[ParameterValue]:
-    """Parse a parameter set (.ssv) into a list of ParameterValue."""
+    """Parse a parameter set (.ssv) into a list of ParameterValue (with file and line)."""
     path = Path(path)
-    doc = _parse(path).getroot()
+    tree = _parse(path)
+    doc = tree.getroot()
+    if etree.QName(doc).localname != "ParameterSet":
+        raise SSDError(f"{path}:{doc.sourceline}: root element is not ssv:ParameterSet")
+    _schema_check(tree, path, "SystemStructureParameterValues.xsd")
     out = []
+    seen: set[str] = set()
     for p in doc.iterfind("ssv:Parameters/ssv:Parameter", NS):
         name = p.get("name")
+        if name in seen:
+            raise SSDError(f"{path}:{p.sourceline}: parameter {name!r} is given twice")
+        seen.add(name)
         for t in _TYPES:
             te = p.find(f"ssv:{t}", NS)
             if te is None:
@@ -173,6 +329,8 @@ def read_ssv(path: str | Path) -> list[ParameterValue]:
             try:
                 if t == "Real":
                     val = float(raw)
+                    if not math.isfinite(val):
+                        raise ValueError(raw)
                 elif t == "Integer":
                     val = int(raw)
                 elif t == "Boolean":
@@ -182,10 +340,11 @@ def read_ssv(path: str | Path) -> list[ParameterValue]:
                 else:
                     val = raw
             except (TypeError, ValueError):
+                what = "a finite Real" if t == "Real" else f"a valid {t}"
                 raise SSDError(
-                    f"{path}:{te.sourceline}: parameter {name!r}: {raw!r} is not a valid {t}"
+                    f"{path}:{te.sourceline}: parameter {name!r}: {raw!r} is not {what}"
                 ) from None
-            out.append(ParameterValue(name, t, val, te.get("unit")))
+            out.append(ParameterValue(name, t, val, te.get("unit"), path, te.sourceline))
             break
         else:
             raise SSDError(f"{path}:{p.sourceline}: parameter {name!r} has no typed value")

@@ -10,7 +10,10 @@ as SSP 1.0 requires (method 0 or 8, "version needed to extract" at most 2.0).
 anything and refuses entries that would land outside ``dest`` (``..``, absolute or drive
 paths, backslashes), symbolic links, encrypted entries, duplicate names, more than
 :data:`MAX_FILES` entries or more than :data:`MAX_BYTES` unpacked (counted while
-writing too, not only from the headers, which can lie; what was written is then removed).
+writing too, not only from the headers, which can lie; what was written is then removed,
+and so are the folders it created, ``dest`` included). A corrupt, truncated or encrypted
+entry, or a compression method Python cannot read, raises :class:`SSPArchiveError` too,
+never a zipfile/zlib exception.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from __future__ import annotations
 import os
 import stat
 import zipfile
+import zlib
 from pathlib import Path, PurePosixPath
 
 #: refuse archives with more entries than this
@@ -87,20 +91,28 @@ def pack_ssp(ssp_dir: str | Path, out_file: str | Path, fmu_dir: str | Path | No
     members = _members(ssp_dir, Path(fmu_dir) if fmu_dir is not None else None)
     out_file.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_file.with_name(out_file.name + ".part")
-    with zipfile.ZipFile(tmp, "w", allowZip64=False) as zf:
-        for name, path in members:
-            info = zipfile.ZipInfo(name, date_time=_EPOCH)
-            info.external_attr = (stat.S_IFREG | 0o644) << 16
-            info.create_system = 3  # unix, so that the mode above is read as such
-            if name.endswith((".fmu", ".ssp", ".zip")):
-                info.compress_type = zipfile.ZIP_STORED
-            else:
-                info.compress_type = zipfile.ZIP_DEFLATED
-            with path.open("rb") as src, zf.open(info, "w") as dst:
-                while chunk := src.read(_CHUNK):
-                    dst.write(chunk)
-    os.replace(tmp, out_file)
+    try:
+        with zipfile.ZipFile(tmp, "w", allowZip64=False) as zf:
+            for name, path in members:
+                info = zipfile.ZipInfo(name, date_time=_EPOCH)
+                info.external_attr = (stat.S_IFREG | 0o644) << 16
+                info.create_system = 3  # unix, so that the mode above is read as such
+                if name.endswith((".fmu", ".ssp", ".zip")):
+                    info.compress_type = zipfile.ZIP_STORED
+                else:
+                    info.compress_type = zipfile.ZIP_DEFLATED
+                with path.open("rb") as src, zf.open(info, "w") as dst:
+                    while chunk := src.read(_CHUNK):
+                        dst.write(chunk)
+        os.replace(tmp, out_file)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # no half-written archive left behind
+        raise
     return out_file
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def _check_name(name: str) -> PurePosixPath:
@@ -133,9 +145,19 @@ def extract_ssp(
     """
     path, dest = Path(path), Path(dest)
     try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise SSPArchiveError(f"{path}: cannot read the archive ({exc.strerror or exc})") from None
+    if size > max_bytes:
+        raise SSPArchiveError(
+            f"{path}: the archive is {size} bytes, more than the limit of {max_bytes}; "
+            f"refusing to unpack"
+        )
+    try:
         zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError) as exc:
-        raise SSPArchiveError(f"{path}: not a readable ZIP archive ({exc})") from None
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError, EOFError,
+            NotImplementedError) as exc:  # fmt: skip
+        raise SSPArchiveError(f"{path}: not a readable ZIP archive ({_one_line(exc)})") from None
     with zf:
         infos = zf.infolist()
         if len(infos) > max_files:
@@ -152,7 +174,10 @@ def extract_ssp(
         seen: set[str] = set()
         plan = []
         for info in infos:
-            rel = _check_name(info.filename)
+            try:
+                rel = _check_name(info.filename)
+            except SSPArchiveError as exc:
+                raise SSPArchiveError(f"{path}: {exc}") from None
             mode = info.external_attr >> 16
             if stat.S_ISLNK(mode):
                 raise SSPArchiveError(f"{path}: entry {info.filename!r} is a symbolic link")
@@ -168,9 +193,13 @@ def extract_ssp(
         if require_ssd and "SystemStructure.ssd" not in seen:
             raise SSPArchiveError(f"{path}: no SystemStructure.ssd at the root; not an SSP")
 
-        dest.mkdir(parents=True, exist_ok=True)
+        made = [p for p in (dest, *dest.parents) if not p.exists() and not p.is_symlink()]
+        try:
+            dest.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise SSPArchiveError(f"{path}: cannot create {dest}: {exc.strerror or exc}") from None
         root = dest.resolve()
-        created: list[Path] = []
+        created: list[Path] = list(reversed(made))  # outermost first, as they were made
         try:
             written = 0
             for info, rel in plan:
@@ -185,15 +214,25 @@ def extract_ssp(
                 except OSError as exc:
                     raise SSPArchiveError(f"{path}: cannot write {target}: {exc}") from None
                 created.append(target)
-                with os.fdopen(fd, "wb") as out, zf.open(info) as src:
-                    while chunk := src.read(_CHUNK):
-                        written += len(chunk)
-                        if written > max_bytes:
-                            raise SSPArchiveError(
-                                f"{path}: unpacks to more than {max_bytes} bytes (the headers "
-                                f"said {total}); stopped"
-                            )
-                        out.write(chunk)
+                try:
+                    with os.fdopen(fd, "wb") as out, zf.open(info) as src:
+                        while chunk := src.read(_CHUNK):
+                            written += len(chunk)
+                            if written > max_bytes:
+                                raise SSPArchiveError(
+                                    f"{path}: unpacks to more than {max_bytes} bytes (the "
+                                    f"headers said {total}); stopped"
+                                )
+                            out.write(chunk)
+                except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError,
+                        RuntimeError, ValueError) as exc:  # fmt: skip
+                    raise SSPArchiveError(
+                        f"{path}: entry {info.filename!r} cannot be unpacked: {_one_line(exc)}"
+                    ) from None
+                except OSError as exc:
+                    raise SSPArchiveError(
+                        f"{path}: writing {target} failed: {exc.strerror or exc}"
+                    ) from None
         except BaseException:
             for p in reversed(created):  # undo: leave dest as it was
                 if p.is_dir() and not p.is_symlink():
@@ -217,7 +256,10 @@ def _safe_mkdir(root: Path, parts: tuple[str, ...], created: list[Path]) -> Path
         if cur.is_symlink():
             raise SSPArchiveError(f"{cur} is a symbolic link; refusing to unpack through it")
         if not cur.exists():
-            cur.mkdir()
+            try:
+                cur.mkdir()
+            except OSError as exc:
+                raise SSPArchiveError(f"cannot create {cur}: {exc.strerror or exc}") from None
             created.append(cur)
         elif not cur.is_dir():
             raise SSPArchiveError(f"{cur} exists and is not a directory")
