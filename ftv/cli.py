@@ -107,7 +107,7 @@ def cmd_simulate(args) -> int:
     ) as system:
         stop = args.stop_time if args.stop_time is not None else (system.structure.stop_time or 15)
         res = system.simulate(stop, args.step, out=args.out, progress=not args.json)
-    summary = {k: res[k] for k in ("final", "steps", "wall_s", "csv")}
+    summary = {k: res[k] for k in ("final", "steps", "wall_s", "csv", "meta") if k in res}
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
