@@ -3,17 +3,24 @@ in-process, on a LocalCluster of one worker and of two workers; scaling efficien
 one to two workers.
 
     python bench/bench_study.py [--points 2000] [--ssp ssp/CTAT.ssp] [--json out.json]
+                                [--backends in-process,1,2] [--stub-trim MS]
 
 Each backend is warmed up first (its workers load the system), so the rates are those of
 a running study: trims, result transfer, journal and final table; the load time of the
 system (once per worker) is reported apart. ``point`` is the mean wall time of a point
-on its worker, ``overhead`` what the study machinery adds to it. Timings only, no
-assertions (bench/ convention).
+on its worker, ``cpu`` its CPU time (on a shared machine the two differ by what other
+processes take), ``overhead`` what the study machinery adds to the wall time. Timings
+only, no assertions (bench/ convention).
+
+``--stub-trim MS`` replaces each trim by MS milliseconds of CPU work (after one real trim
+per phase, whose result it returns): the rate and the scaling of the study machinery at
+the trim speed the trim is being optimised to (a few ms), independent of today's trim.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import logging
 import math
@@ -61,6 +68,25 @@ def write_spec(d: Path, ssp: Path, points: int, name: str) -> Path:
     return p
 
 
+def install_stub(ms: float) -> None:
+    """In this process: trims cost ``ms`` ms of CPU and return a cached real result."""
+    from ftv.trim import api
+
+    real = getattr(api, "_bench_real_trim", None) or api.trim_phase
+    api._bench_real_trim = real
+    cache: dict = {}
+
+    def stub(system, phase, **kw):
+        if phase not in cache:
+            cache[phase] = real(system, phase, **kw)
+        end = time.thread_time() + ms / 1e3
+        while time.thread_time() < end:
+            pass
+        return copy.copy(cache[phase])
+
+    api.trim_phase = stub
+
+
 def measure(label, spec, out, warm_spec, workers, **kw) -> dict:
     run_study(warm_spec, out / f"{label}-warm", progress=False, chunk_size=1, **kw)
     t0 = time.perf_counter()
@@ -77,6 +103,7 @@ def measure(label, spec, out, warm_spec, workers, **kw) -> dict:
         "trims_per_s": rate,
         "trims_per_s_per_worker": rate / workers,
         "point_ms": 1e3 * point_s,
+        "point_cpu_ms": 1e3 * s["cpu_s"] / n,
         "overhead_pct": 100.0 * (wall * workers / s["busy_s"] - 1.0),
         "counts": s["counts"],
     }
@@ -87,7 +114,10 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=2000)
     ap.add_argument("--ssp", default=str(ROOT / "ssp" / "CTAT.ssp"))
     ap.add_argument("--json", default=None)
+    ap.add_argument("--backends", default="in-process,1,2", help="in-process and/or worker counts")
+    ap.add_argument("--stub-trim", type=float, default=None, metavar="MS")
     args = ap.parse_args()
+    backends = [b.strip() for b in args.backends.split(",") if b.strip()]
     from distributed import Client, LocalCluster
 
     from ftv.study import worker
@@ -98,9 +128,15 @@ def main() -> None:
     print(spec.summary())
     results = []
     t0 = time.perf_counter()
-    results.append(measure("in-process", spec, tmp, warm, 1, in_process=True, keep_systems=True))
-    worker.close_all()
-    for n in (1, 2):
+    if args.stub_trim is not None:
+        print(f"trims replaced by {args.stub_trim:g} ms of CPU work (--stub-trim)")
+    if "in-process" in backends:
+        if args.stub_trim is not None:
+            install_stub(args.stub_trim)
+        kw = dict(in_process=True, keep_systems=True)
+        results.append(measure("in-process", spec, tmp, warm, 1, **kw))
+        worker.close_all()
+    for n in [int(b) for b in backends if b != "in-process"]:
         with (
             LocalCluster(
                 n_workers=n,
@@ -111,22 +147,27 @@ def main() -> None:
             ) as cluster,
             Client(cluster) as client,
         ):
+            if args.stub_trim is not None:
+                client.run(install_stub, args.stub_trim)
             results.append(measure(f"dask {n} worker(s)", spec, tmp, warm, n, client=client))
     print(
         f"\n{'backend':20s} {'points':>6s} {'wall':>8s} {'trims/s':>8s} {'per worker':>10s} "
-        f"{'point':>9s} {'overhead':>8s}"
+        f"{'point':>9s} {'cpu':>9s} {'overhead':>8s}"
     )
     for r in results:
         print(
             f"{r['backend']:20s} {r['points']:6d} {r['wall_s']:7.1f}s {r['trims_per_s']:8.1f} "
-            f"{r['trims_per_s_per_worker']:10.1f} {r['point_ms']:7.2f}ms {r['overhead_pct']:7.1f}%"
+            f"{r['trims_per_s_per_worker']:10.1f} {r['point_ms']:7.2f}ms "
+            f"{r['point_cpu_ms']:7.2f}ms {r['overhead_pct']:7.1f}%"
         )
-    one, two = results[1]["trims_per_s"], results[2]["trims_per_s"]
-    eff = two / (2 * one)
-    print(f"\nscaling efficiency 1 -> 2 workers: {100 * eff:.1f} %")
-    print(
-        f"ok/infeasible: {results[0]['counts']}; total bench time {time.perf_counter() - t0:.0f} s"
-    )
+    by = {r["workers"]: r for r in results if r["backend"] != "in-process"}
+    eff = None
+    if 1 in by and 2 in by:
+        eff = by[2]["trims_per_s"] / (2 * by[1]["trims_per_s"])
+        cpu = by[1]["point_cpu_ms"] / by[2]["point_cpu_ms"]
+        print(f"\nscaling efficiency 1 -> 2 workers: {100 * eff:.1f} % (wall clock)")
+        print(f"CPU per point, 1 worker / 2 workers: {100 * cpu:.1f} %")
+    print(f"counts: {results[0]['counts']}; total bench time {time.perf_counter() - t0:.0f} s")
     if args.json:
         Path(args.json).write_text(json.dumps({"results": results, "efficiency": eff}, indent=1))
 

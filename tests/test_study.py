@@ -123,6 +123,15 @@ def _cli(*args, env=None, **kw) -> subprocess.Popen:
     )
 
 
+def _in_process(spec, out, *args) -> dict:
+    """An in-process run (--workers 0) in a subprocess, so that no FMU is loaded in the
+    test process; returns the summary."""
+    proc = _cli("run", spec, "--out", out, "--workers", "0", "--json", "--quiet", *args)
+    res, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    return json.loads(res)
+
+
 def _stop(proc: subprocess.Popen) -> None:
     if proc.poll() is None:
         proc.kill()
@@ -143,12 +152,9 @@ def spec_file(ssp_default, tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def reference(spec_file, tmp_path_factory) -> dict:
     """The in-process run: the table every other backend must reproduce."""
-    from ftv.study import worker
-
     out = tmp_path_factory.mktemp("study_ref") / "out"
-    summary = run_study(spec_file, out, in_process=True, progress=False, keep_systems=True)
-    yield {"out": out, "summary": summary, "table": _table(out)}
-    worker.close_all()
+    summary = _in_process(spec_file, out)
+    return {"out": out, "summary": summary, "table": _table(out)}
 
 
 @pytest.fixture(scope="module")
@@ -343,6 +349,27 @@ def test_in_process_rows(reference, spec_file):
             assert float(r["radius [m]"]) == pytest.approx(V**2 / (G0 * math.tan(phi)), rel=1e-6)
 
 
+def test_failed_points_are_rows_with_their_reason(ssp_default, tmp_path):
+    p = tmp_path / "fail.toml"
+    p.write_text(
+        f'[system]\nssp = "{ssp_default.as_posix()}"\n[run]\nphase = "cruise"\n'
+        '[inputs]\nspeed = ["288 km/h", "30 km/h"]\nmass = ["46 kg", "0 kg"]\n'
+    )
+    s = _in_process(p, tmp_path / "out")
+    assert s["state"] == "complete" and s["counts"]["missing"] == 0
+    assert s["system_loads"] == 2  # the system that does not initialize is not reloaded
+    with open(tmp_path / "out" / "results.csv", newline="") as f:
+        rows = {(r["speed [km/h]"], r["mass [kg]"]): r for r in csv.DictReader(f)}
+    assert rows[("288.0", "46.0")]["status"] == "ok"
+    slow = rows[("30.0", "46.0")]
+    assert slow["status"] == "infeasible" and slow["limiting"] and slow["message"]
+    for v in ("288.0", "30.0"):
+        bad = rows[(v, "0.0")]
+        assert bad["status"] == "error" and "does not initialize" in bad["error"]
+        assert "airframe" in bad["error"] and bad["feasible"] == ""
+    assert rows[("288.0", "0.0")]["error"] == rows[("30.0", "0.0")]["error"]
+
+
 def test_resume_of_a_complete_study_computes_nothing(reference, spec_file, tmp_path):
     import shutil
 
@@ -363,7 +390,7 @@ def test_torn_journal_line_and_missing_rows_are_recomputed(reference, spec_file,
     (out / "points.csv").write_text("".join(kept) + lines[9][:25])  # a row cut while written
     with pytest.raises(ValueError, match="--resume"):
         run_study(spec_file, out, in_process=True, progress=False)  # no silent overwrite
-    s = run_study(spec_file, out, in_process=True, resume=True, progress=False, keep_systems=True)
+    s = _in_process(spec_file, out, "--resume")
     assert s["computed"] == N_POINTS - 7 and s["reused"] == 7
     _same(_table(out), reference["table"])
 
@@ -472,7 +499,7 @@ def test_killed_worker_loses_no_finished_point(reference, spec_file, cluster, tm
     assert not (out / "results.csv").exists()  # no partial table presented as complete
     side = json.loads((out / "study.json").read_text())
     assert side["state"] == "no-workers" and side["counts"]["missing"] == N_POINTS - len(done)
-    s = run_study(spec_file, out, in_process=True, resume=True, progress=False, keep_systems=True)
+    s = _in_process(spec_file, out, "--resume")
     assert s["computed"] == N_POINTS - len(done) and s["reused"] == len(done)
     _same(_table(out), reference["table"])
 

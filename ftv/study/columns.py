@@ -146,10 +146,11 @@ STATUS_COLUMNS = [
 ]
 TAIL_COLUMNS = [
     Column("wall", "s", "wall time of the point on its worker"),
+    Column("cpu", "s", "CPU time of the point (its worker thread)"),
     Column("worker", None, "host:pid of the worker process"),
 ]
 #: columns that differ between two runs of the same spec (timing, placement)
-NONDETERMINISTIC = ("wall [s]", "worker")
+NONDETERMINISTIC = ("wall [s]", "cpu [s]", "worker")
 
 
 def report_outputs(rep: dict) -> dict[str, object]:

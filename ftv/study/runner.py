@@ -189,6 +189,7 @@ class _Recorder:
         self.status: dict[str, int] = {}
         self.loads: list[float] = []
         self.busy_s = 0.0
+        self.cpu_s = 0.0
 
     def chunk(self, points: list[Point], result: dict) -> None:
         rows = result["rows"]
@@ -204,6 +205,7 @@ class _Recorder:
             w = out.get("worker") or result.get("worker") or "?"
             self.by_worker[w] = self.by_worker.get(w, 0) + 1
             self.busy_s += float(out.get("wall [s]") or 0.0)
+            self.cpu_s += float(out.get("cpu [s]") or 0.0)
         if result.get("load_s"):
             self.loads.append(result["load_s"])
         self.computed += len(points)
@@ -423,37 +425,46 @@ def run_study(
     in_process = in_process or (workers == 0 and client is None and scheduler is None)
     stream = stream or sys.stderr
     store = Store(out, spec)
-    store.open(resume=resume, force=force)
+    store.check(resume=resume, force=force)  # refuse before anything starts
     todo = store.todo(retry_errors=retry_errors)
     done_before = len(spec.points) - len(todo)
-    prog = Progress(len(spec.points), done_before, enabled=progress, stream=stream)
-    rec = _Recorder(store, prog)
     t0 = time.perf_counter()
     started = time.strftime("%Y-%m-%dT%H:%M:%S")
     backend, n_workers, state = "in-process", 1, "done"
     cluster = None
     own_client = False
+    if todo and not in_process:  # the cluster first: unreachable or unfit, nothing written
+        try:
+            if client is None:
+                client, cluster = _connect(scheduler, workers, not progress)
+                own_client = True
+            backend = (
+                f"dask scheduler {scheduler}"
+                if scheduler
+                else ("dask LocalCluster" if cluster is not None else "dask client")
+            )
+            n_workers = _preflight(client, spec, worker_timeout)
+        except BaseException:
+            if own_client:
+                _close(client, cluster)
+            raise
+    prog = Progress(len(spec.points), done_before, enabled=progress, stream=stream)
+    rec = _Recorder(store, prog)
     try:
+        store.begin()
         with _Interrupt() as intr:
             if not todo:
                 state = "done"
             elif in_process:
                 state = _run_in_process(spec, todo, rec, intr, keep_systems)
             else:
-                if client is None:
-                    client, cluster = _connect(scheduler, workers, not progress)
-                    own_client = True
-                backend = (
-                    f"dask scheduler {scheduler}"
-                    if scheduler
-                    else ("dask LocalCluster" if cluster is not None else "dask client")
-                )
-                n_workers = _preflight(client, spec, worker_timeout)
                 state = _run_dask(
                     spec, todo, rec, intr, client, n_workers, chunk_size, worker_timeout
                 )
-    except BaseException:
-        store.finish("interrupted", _run_record(started, t0, backend, n_workers, rec, "failed"))
+    except BaseException as exc:
+        end = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+        if store._f is not None:
+            store.finish(end, _run_record(started, t0, backend, n_workers, rec, end))
         raise
     finally:
         if todo:
@@ -482,6 +493,7 @@ def run_study(
         "system_loads": len(rec.loads),
         "load_s": sum(rec.loads),
         "busy_s": rec.busy_s,
+        "cpu_s": rec.cpu_s,
         "results": str(final) if final else None,
         "journal": str(store.dir / "points.csv"),
         "interrupted": state == "interrupted",

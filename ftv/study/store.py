@@ -38,16 +38,17 @@ class StudyStoreError(ValueError):
     """An output directory that does not fit the study (message says what to do)."""
 
 
-def _read_journal(path: Path) -> tuple[list[str] | None, list[list[str]]]:
-    """Header and rows of a journal; a torn last line (killed while writing) is dropped
-    and cut from the file so that appending goes on cleanly."""
+def _read_journal(path: Path, repair: bool = False) -> tuple[list[str] | None, list[list[str]]]:
+    """Header and rows of a journal; a torn last line (killed while writing) is dropped,
+    and with ``repair`` cut from the file so that appending goes on cleanly."""
     if not path.is_file():
         return None, []
     data = path.read_bytes()
     if data and not data.endswith(b"\n"):
         cut = data.rfind(b"\n") + 1
-        with open(path, "r+b") as f:
-            f.truncate(cut)
+        if repair:
+            with open(path, "r+b") as f:
+                f.truncate(cut)
         data = data[:cut]
     if not data:
         return None, []
@@ -72,10 +73,16 @@ class Store:
         self._f = None
         self._writer = None
         self._last_sync = 0.0
+        self._wipe = False
         self.runs: list[dict] = []
 
     # ------------------------------------------------------------------ opening
     def open(self, resume: bool = False, force: bool = False) -> None:
+        self.check(resume, force)
+        self.begin()
+
+    def check(self, resume: bool = False, force: bool = False) -> None:
+        """Read what the directory holds and refuse what does not fit; writes nothing."""
         journal = self.dir / JOURNAL
         exists = journal.is_file() or (self.dir / SIDECAR).is_file()
         if exists and not (resume or force):
@@ -83,10 +90,12 @@ class Store:
                 f"{self.dir} already holds a study; add --resume to compute only what is "
                 "missing, or --force to start it over (or choose another --out)"
             )
-        self.dir.mkdir(parents=True, exist_ok=True)
-        if exists and force and not resume:
-            for name in (JOURNAL, RESULTS, SIDECAR, SPEC_COPY):
-                (self.dir / name).unlink(missing_ok=True)
+        if self.dir.exists() and not self.dir.is_dir():
+            raise StudyStoreError(f"--out {self.dir} is a file, not a directory")
+        self._wipe = exists and force and not resume
+        self.rows = {}
+        if self._wipe:
+            return
         header, body = _read_journal(journal)
         if header is not None and header != self.headers:
             added = [h for h in self.headers if h not in header]
@@ -105,11 +114,19 @@ class Store:
         old = self._read_sidecar()
         if old:
             self.runs = old.get("runs", [])
+
+    def begin(self) -> None:
+        """Start writing: the journal opened for appending, the spec copy, the sidecar."""
+        journal = self.dir / JOURNAL
+        self.dir.mkdir(parents=True, exist_ok=True)
+        if self._wipe:
+            for name in (JOURNAL, RESULTS, SIDECAR, SPEC_COPY):
+                (self.dir / name).unlink(missing_ok=True)
+        header, _ = _read_journal(journal, repair=True)
         (self.dir / RESULTS).unlink(missing_ok=True)  # about to change: no stale final table
-        new_file = header is None
         self._f = open(journal, "a", encoding="utf-8", newline="")
         self._writer = csv.writer(self._f, lineterminator="\n")
-        if new_file:
+        if header is None:
             self._writer.writerow(self.headers)
             self._f.flush()
         (self.dir / SPEC_COPY).write_text(self.spec.text, encoding="utf-8")

@@ -100,6 +100,13 @@ def cached_groups() -> list[str]:
         return list(_IDLE)
 
 
+class SystemInitError(RuntimeError):
+    """The system of a group cannot be initialized (every point of the group fails)."""
+
+
+_BROKEN: dict[tuple, dict] = {}  # (group, file times) -> the row of its points
+
+
 class _Watch:
     """Counts the plant evaluations that a component refused (PlantError)."""
 
@@ -238,13 +245,18 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
     Returns (outputs keyed by column header, whether the system must be reset)."""
     from ..trim import api
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     out: dict[str, object] = {"status": "error", "error": ""}
     dirty = False
     watch = None
     log = io.StringIO()  # fmpy prints the FMUs' log messages: keep them with the row
+    init_error = None
     try:
-        plant, watch = _watched_plant(system)
+        try:
+            with contextlib.redirect_stdout(log):
+                plant, watch = _watched_plant(system)
+        except Exception as exc:  # noqa: BLE001 - the system does not initialize
+            raise SystemInitError(f"the system does not initialize: {_error_text(exc)}") from None
         watch.errors = 0
         kw = {"V": point["speed"], "h": point.get("altitude", 0.0)}
         for name, arg in (("gamma", "gamma"), ("bank", "bank"), ("pitch_rate", "pitch_rate")):
@@ -266,11 +278,18 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
                 if analyses.get("check_flight") is not None:
                     dirty = True  # the system stepped; the next trim resets it anyway
                     out.update(_check_flight(system, res, analyses["check_flight"]))
+    except SystemInitError as exc:
+        out["status"] = "error"
+        out["error"] = init_error = str(exc)
+        dirty = True
     except Exception as exc:  # noqa: BLE001 - a failed point is a row with its reason
         out["status"] = "error"
         out["error"] = _error_text(exc)
         dirty = True
     out["fmu_log"] = _log_text(log.getvalue())
+    if init_error is not None:  # the same row for every point of the group
+        out = {"status": "error", "error": init_error, "fmu_log": out["fmu_log"]}
+        out["init_error"] = True
     if watch is not None:
         out["plant_errors [1]"] = watch.errors
         dirty = dirty or watch.errors > 0
@@ -278,6 +297,7 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
     if delay > 0:
         time.sleep(delay)
     out["wall [s]"] = time.perf_counter() - t0
+    out["cpu [s]"] = time.thread_time() - c0
     return out, dirty
 
 
@@ -295,7 +315,16 @@ def run_chunk(group: dict, points: list[dict], analyses: dict) -> dict:
     system = None
     load_error = None
     try:
+        stamp = tuple(os.path.getmtime(f) for f in (group["ssp"], *group["swaps"].values()))
+    except OSError:
+        stamp = ()
+    broken_key = (key, stamp)
+    try:
         for p in points:
+            if broken_key in _BROKEN:
+                rows[p["id"]] = {**_BROKEN[broken_key], "wall [s]": 0.0, "cpu [s]": 0.0}
+                rows[p["id"]]["worker"] = name
+                continue
             if system is None and load_error is None:
                 try:
                     system, dt = _checkout(key, group)
@@ -312,6 +341,8 @@ def run_chunk(group: dict, points: list[dict], analyses: dict) -> dict:
             out, dirty = run_point(system, p, analyses)
             out["worker"] = name
             rows[p["id"]] = out
+            if out.pop("init_error", False):  # a property of the group: not again
+                _BROKEN[broken_key] = {k: out[k] for k in ("status", "error", "fmu_log")}
             if dirty and system.mode != "stepping":
                 try:
                     system.reset()
