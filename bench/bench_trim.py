@@ -1,5 +1,6 @@
-"""Benchmark: one cruise trim and one turn trim through the FMUs (system loaded), the same
-on the monolithic model, and plant evaluations per trim.
+"""Benchmark: one cruise trim and one turn trim through the FMUs (system loaded), cold (no
+warm start) and in a sweep (each trim warm-started from its neighbour, as in a study), the
+same on the monolithic model, and plant evaluations per trim.
 
     python bench/bench_trim.py [ssp/CTAT.ssp]
 """
@@ -44,7 +45,14 @@ def main() -> None:
             f"{'trim':28s} {'FMU system':>12s} {'evals':>6s} {'per eval':>9s} {'monolithic':>11s}"
         )
         for label, (phase, kw) in CASES.items():
-            t_fmu, r = _time(lambda phase=phase, kw=kw: api.trim_phase(s, phase, **kw))
+
+            def cold(phase=phase, kw=kw):
+                s._trim_plant.__dict__.pop("_warm", None) if getattr(
+                    s, "_trim_plant", None
+                ) else None
+                return api.trim_phase(s, phase, **kw)
+
+            t_fmu, r = _time(cold)
             spec = {
                 "cruise": lambda: phases.cruise(80.0),
                 "turn": lambda: phases.turn(60.0, 0.5235987755982988),
@@ -56,8 +64,22 @@ def main() -> None:
             t_mono, _ = _time(lambda spec=spec: TrimSolver(mono).solve(spec()))
             print(
                 f"{label:28s} {1e3 * t_fmu:9.2f} ms {r.evaluations:6d} "
-                f"{1e3 * t_fmu / r.evaluations:6.2f} ms {1e3 * t_mono:8.2f} ms"
+                f"{1e3 * t_fmu / r.evaluations:6.2f} ms {1e3 * t_mono:8.2f} ms   (cold)"
             )
+        # a sweep, as a study runs it: each point warm-started from the one before
+        sweeps = (
+            ("cruise sweep 144-432 km/h", "cruise", [dict(V=v / 3.6) for v in range(144, 433, 6)]),
+            ("turn sweep 216 km/h, 0-40 deg", "turn",
+             [dict(V=60.0, bank=b * 0.017453292519943295) for b in range(0, 41)]),
+        )  # fmt: skip
+        for label, phase, pts in sweeps:
+            api.trim_phase(s, phase, **pts[0])
+            t = time.perf_counter()
+            ev = 0
+            for kw in pts:
+                ev += api.trim_phase(s, phase, **kw).evaluations
+            dt = (time.perf_counter() - t) / len(pts)
+            print(f"{label:28s} {1e3 * dt:9.2f} ms {ev / len(pts):6.1f}   per trim (warm)")
 
 
 if __name__ == "__main__":

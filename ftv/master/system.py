@@ -532,6 +532,8 @@ class FMUComponent:
         n_in, n_out = len(self.in_names), len(self.out_names)
         self._in_vr = (ctypes.c_uint * n_in)(*[self.vr[n] for n in self.in_names])
         self._in_val = (ctypes.c_double * n_in)()
+        self._last_in: list[float] | None = None
+        self.dirty = True
         self.out_val = [0.0] * n_out
         self._plans = {mode: self._split(deps) for mode, deps in self.depends_by_mode.items()}
         self.use("step")
@@ -556,15 +558,30 @@ class FMUComponent:
         self.feedthrough = bool(self._ft_idx)
 
     # ------------------------------------------------------------------ hot path
-    def set_inputs(self, comps: list[FMUComponent]) -> None:
+    #: the instance changed behind the connections (a step, a parameter or state written,
+    #: a reset): its outputs must be read again even if its inputs are the same
+    dirty = True
+
+    def set_inputs(self, comps: list[FMUComponent]) -> bool:
+        """Write the connected inputs; False (and no FMI call) if they are the values the
+        FMU already holds, so a component whose inputs did not change is not recomputed."""
         if not self.in_names:
-            return
+            return False
+        new = [
+            comps[link.src].out_val[link.src_slot] * link.factor + link.offset
+            for link in self.in_links
+        ]
+        if new == self._last_in:
+            return False
         v = self._in_val
-        for i, link in enumerate(self.in_links):
-            v[i] = comps[link.src].out_val[link.src_slot] * link.factor + link.offset
+        for i, x in enumerate(new):
+            v[i] = x
+        self._last_in = None  # unknown until the FMU accepted them
         status = self._raw_set(self._c, self._in_vr, len(v), v)
         if status > 1:
             raise self._fail("fmi2SetReal", status)
+        self._last_in = new
+        return True
 
     def get_state_outputs(self) -> None:
         """Read the connected outputs that depend on no input (valid in any order)."""
@@ -601,6 +618,7 @@ class FMUComponent:
                 raise FMUValueError(self, self.out_names[i], v)
 
     def do_step(self, t: float, h: float) -> None:
+        self.dirty = True
         status = self._raw_step(self._c, t, h, 1)
         if status > 1:
             raise self._fail("fmi2DoStep", status)
@@ -1129,6 +1147,7 @@ class CoSimSystem:
     def _use(self, mode: str) -> None:
         for comp in self.components:
             comp.use(mode)
+            comp.dirty = True  # a mode change (or a reset) may change any output
         self.groups, self.loops = self._orders[mode]
 
     @staticmethod
@@ -1154,6 +1173,8 @@ class CoSimSystem:
         }.get(var.type)
         if setter is None:
             raise MasterError(f"{origin}: {comp.name}.{var.name} is a {var.type}; cannot set it")
+        comp.dirty = True
+        comp._last_in = None  # an input set by hand: the next propagation writes all again
         try:
             setter([var.valueReference], [value])
         except Exception as exc:  # noqa: BLE001 - fmpy's FMICallException
@@ -1305,6 +1326,7 @@ class CoSimSystem:
             for comp, vrs, vals, idx in plan:
                 for k, i in enumerate(idx):
                     vals[k] = values[i]
+                comp.dirty = True
                 status = comp._raw_set(comp._c, vrs, len(idx), vals)
                 if status > 1:
                     raise comp._fail("fmi2SetReal", status).located(self.time)
@@ -1392,6 +1414,8 @@ class CoSimSystem:
         the system is back in initialization mode at the start time."""
         for comp in self.components:
             self._call(comp, "reset")
+            comp._last_in = None  # fmi2Reset restores the start values of the inputs
+            comp.dirty = True
             comp.failed = 0
         self._trim_plant = None
         self.initialize()
@@ -1430,14 +1454,17 @@ class CoSimSystem:
         comps = self.components
         try:
             for comp in comps:
-                comp.get_state_outputs()
+                if comp.dirty:
+                    comp.get_state_outputs()
             for grp in self.groups:
                 if grp in self.loops:
                     self._solve_loop(grp)
                 else:
                     comp = comps[grp[0]]
-                    comp.set_inputs(comps)
-                    comp.get_outputs()
+                    if comp.set_inputs(comps) or comp.dirty:
+                        comp.get_outputs()
+            for comp in comps:
+                comp.dirty = False
         except (FMUStatusError, FMUValueError) as exc:
             raise exc.located(self.time) from None
         except MasterError:
@@ -1451,11 +1478,16 @@ class CoSimSystem:
         comps = self.components
         prev = None
         for c in grp:  # start the iteration from the values the FMUs hold now
-            comps[c].get_outputs()
-        for _ in range(self.loop_max_iter):
-            for c in grp:
-                comps[c].set_inputs(comps)
+            if comps[c].dirty:
                 comps[c].get_outputs()
+        for _ in range(self.loop_max_iter):
+            changed = False
+            for c in grp:
+                if comps[c].set_inputs(comps):
+                    changed = True
+                    comps[c].get_outputs()
+            if not changed:  # every input already holds its value: an exact fixed point
+                return
             cur = [v for c in grp for v in comps[c].out_val]  # copies of the values
             if prev is not None:
                 err = max(

@@ -26,8 +26,17 @@ def plant_for(system):
     return plant
 
 
-def solve(system, spec, tol: float = 1e-10) -> TrimResult:
-    return TrimSolver(plant_for(system), tol=tol).solve(spec)
+def solve(system, spec, tol: float = 1e-10, warm: bool = True) -> TrimResult:
+    """Trim ``spec`` on the system's FMUs. With ``warm``, a trim of the same form as an
+    earlier feasible one on this system starts from that one's solution and Jacobian (a
+    sweep over nearby conditions then takes a few plant evaluations per point)."""
+    plant = plant_for(system)
+    key = (spec.phase, tuple(spec.free), tuple(spec.residuals))
+    cache = plant.__dict__.setdefault("_warm", {})
+    res = TrimSolver(plant, tol=tol).solve(spec, warm=cache.get(key) if warm else None)
+    if res.feasible:
+        cache[key] = res
+    return res
 
 
 def trim_phase(

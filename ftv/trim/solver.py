@@ -115,6 +115,10 @@ class TrimResult:
     wall_s: float
     limiting: str | None = None
     message: str = ""
+    #: the free variables' values (solver coordinates) and the last Jacobian: a warm start
+    #: for the next trim of the same form (see ``TrimSolver.solve(warm=...)``)
+    z: list[float] | None = None
+    jacobian: np.ndarray | None = None
 
 
 def _is_ms(name: str) -> bool:
@@ -208,13 +212,20 @@ class TrimSolver:
             J[:, j] = (rp - r) / (zp[j] - z[j])
         return J, nev
 
-    def solve(self, spec: TrimSpec) -> TrimResult:
+    def solve(self, spec: TrimSpec, warm: TrimResult | None = None) -> TrimResult:
+        """Solve ``spec``. ``warm``: an earlier result of the same form (free variables and
+        residuals) to start from - its solution as the first guess and its Jacobian as
+        the first one (Broyden keeps it up to date; a poor step brings a fresh one)."""
         spec.validate()
         t0 = time.perf_counter()
         lo, hi = self._bounds(spec)
         z = np.array(
             [self._z_from_value(spec, n, spec.guess.get(n, 0.0)) for n in spec.free], dtype=float
         )
+        J0 = None
+        if warm is not None and warm.z is not None and len(warm.z) == len(spec.free):
+            z = np.array(warm.z, dtype=float)
+            J0 = None if warm.jacobian is None else np.array(warm.jacobian)
         z = np.clip(z, lo, hi)
         nev = 0
         limiting = None
@@ -224,7 +235,7 @@ class TrimSolver:
             r, fc, controls, x, res = self._residual(spec, z)
             nev += 1
             it = 0
-            J = None
+            J = J0
             fresh = False  # is J a finite-difference Jacobian at the current z?
             stuck = False  # no descent along Gauss-Newton with a fresh Jacobian
             for _ in range(self.max_iter):
@@ -347,4 +358,6 @@ class TrimSolver:
             wall_s=time.perf_counter() - t0,
             limiting=limiting,
             message=message,
+            z=[float(v) for v in z],
+            jacobian=None if J is None else np.array(J),
         )
