@@ -42,6 +42,7 @@ ssp = "{ssp}"
 variant = "default"
 [run]
 thrust_margin = false
+chunk_size = {chunk}
 [inputs]
 altitude = "0 m"
 [[case]]
@@ -58,7 +59,7 @@ bank = {{ from = "0 deg", to = "45 deg", num = {n_bank} }}
 """
 
 
-def write_spec(d: Path, ssp: Path, points: int, name: str) -> Path:
+def write_spec(d: Path, ssp: Path, points: int, name: str, chunk: int = 16) -> Path:
     n_cruise = max(2, points // 10)
     n_turn = max(4, points - n_cruise)
     n_bank = min(40, max(2, int(math.sqrt(n_turn / 1.1))))
@@ -88,7 +89,7 @@ def install_stub(ms: float) -> None:
 
 
 def measure(label, spec, out, warm_spec, workers, **kw) -> dict:
-    run_study(warm_spec, out / f"{label}-warm", progress=False, chunk_size=1, **kw)
+    run_study(warm_spec, out / f"{label}-warm", progress=False, **kw)
     t0 = time.perf_counter()
     s = run_study(spec, out / label, progress=False, **kw)
     wall = time.perf_counter() - t0
@@ -116,6 +117,7 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     ap.add_argument("--backends", default="in-process,1,2", help="in-process and/or worker counts")
     ap.add_argument("--stub-trim", type=float, default=None, metavar="MS")
+    ap.add_argument("--chunk-size", type=int, default=16, help="points per task")
     args = ap.parse_args()
     backends = [b.strip() for b in args.backends.split(",") if b.strip()]
     from distributed import Client, LocalCluster
@@ -123,8 +125,10 @@ def main() -> None:
     from ftv.study import worker
 
     tmp = Path(tempfile.mkdtemp(prefix="ftv_bench_study_"))
-    spec = load_spec(write_spec(tmp, Path(args.ssp).resolve(), args.points, "grid"))
-    warm = load_spec(write_spec(tmp, Path(args.ssp).resolve(), 8, "warm"))
+    spec = load_spec(
+        write_spec(tmp, Path(args.ssp).resolve(), args.points, "grid", chunk=args.chunk_size)
+    )
+    warm = load_spec(write_spec(tmp, Path(args.ssp).resolve(), 8, "warm", chunk=1))
     print(spec.summary())
     results = []
     t0 = time.perf_counter()

@@ -40,6 +40,7 @@ ssp = "{ssp}"
 
 [run]
 thrust_margin = true
+chunk_size = 2
 
 [inputs]
 altitude = "0 m"
@@ -419,17 +420,23 @@ def test_plots(reference, tmp_path):
 
 def test_chunks_and_affinity(spec_file):
     spec = load_spec(spec_file)
-    chunks = make_chunks(spec.points, 2)
+    assert all(len(ids) <= 2 for _, ids in spec.chunks)  # [run] chunk_size = 2
+    chunks = make_chunks(spec, spec.points)
     assert sorted(p.id for _, pts in chunks for p in pts) == list(range(N_POINTS))
     assert all(len({p.group for p in pts}) == 1 for _, pts in chunks)
+    one = [p for p in spec.points if p.id == 5]
+    assert [[p.id for p in pts] for _, pts in make_chunks(spec, one)] == [
+        spec.chunks[one[0].chunk][1]
+    ]  # a point is computed with its whole chunk
+    assert load_spec(spec_file, chunk_size=3).points[0].key != spec.points[0].key
     homes = plan_affinity(chunks, ["a", "b"])
     by_group = {}
     for (g, _), h in zip(chunks, homes, strict=True):
         by_group.setdefault(g, set()).add(h)
     assert all(len(v) == 1 for v in by_group.values())  # one home worker per group
     assert set().union(*by_group.values()) == {"a", "b"}
-    one = [(0, pts) for _, pts in chunks]
-    assert set(plan_affinity(one, ["a", "b"])) == {"a", "b"}  # one group: both workers
+    single = [(0, pts) for _, pts in chunks]
+    assert set(plan_affinity(single, ["a", "b"])) == {"a", "b"}  # one group: both workers
 
 
 # --------------------------------------------------------------------------- Dask
@@ -456,7 +463,7 @@ def test_killed_worker_loses_no_finished_point(reference, spec_file, cluster, tm
     victim, survivor = cluster["workers"]
 
     out = tmp_path / "kill1"
-    proc = _cli("run", spec_file, "--out", out, "--scheduler", addr, "--chunk-size", "1", "--quiet")
+    proc = _cli("run", spec_file, "--out", out, "--scheduler", addr, "--quiet")
     try:
         _wait(lambda: len(_journal_rows(out)) >= 3, 120, "three finished points", proc)
         before = _journal_rows(out)
@@ -480,8 +487,6 @@ def test_killed_worker_loses_no_finished_point(reference, spec_file, cluster, tm
         out,
         "--scheduler",
         addr,
-        "--chunk-size",
-        "1",
         "--worker-timeout",
         "3",
         "--quiet",
@@ -508,7 +513,7 @@ def test_ctrl_c_then_resume(reference, spec_file, tmp_path):
     pytest.importorskip("distributed")
     out = tmp_path / "intr"
     env = _env(FTV_STUDY_POINT_DELAY_S="0.4")
-    proc = _cli("run", spec_file, "--out", out, "--workers", "1", "--chunk-size", "1", env=env)
+    proc = _cli("run", spec_file, "--out", out, "--workers", "1", env=env)
     try:
         _wait(lambda: len(_journal_rows(out)) >= 2, 120, "two finished points", proc)
         proc.send_signal(signal.SIGINT)

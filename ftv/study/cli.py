@@ -44,7 +44,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     r.add_argument(
         "--retry-errors", action="store_true", help="with --resume: recompute error rows too"
     )
-    r.add_argument("--chunk-size", type=int, default=None, help="points per task (default: auto)")
+    r.add_argument(
+        "--chunk-size",
+        type=int,
+        default=None,
+        help="points per task (overrides [run] chunk_size, default 16; part of the points' "
+        "definition: resume with the same value)",
+    )
     r.add_argument(
         "--worker-timeout",
         type=float,
@@ -83,7 +89,7 @@ def cmd_run(args) -> int:
     from .runner import format_summary, run_study
     from .spec import load_spec
 
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, chunk_size=args.chunk_size)
     if args.dry_run:
         print(spec.summary())
         print(f"  {len(spec.columns)} columns: " + ", ".join(spec.headers))
@@ -99,7 +105,6 @@ def cmd_run(args) -> int:
         resume=args.resume,
         force=args.force,
         retry_errors=args.retry_errors,
-        chunk_size=args.chunk_size,
         progress=not args.quiet,
         worker_timeout=args.worker_timeout,
     )

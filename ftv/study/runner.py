@@ -3,7 +3,9 @@ core) or on an existing Dask scheduler (``tcp://host:port``, workers started wit
 ``dask worker``).
 
 Points are grouped by system (see :class:`~ftv.study.spec.Group`) and cut into chunks of
-neighbouring points of one group; each chunk is one Dask task. A worker keeps the system
+neighbouring points of one group (``[run] chunk_size``, fixed by the spec, so that a
+point's row does not depend on the number of workers: the trims of a chunk warm-start
+each other, the first one cold); each chunk is one Dask task. A worker keeps the system
 of a group loaded (``ftv.study.worker``), so it instantiates the FMUs once per group.
 The chunks are submitted group after group (earlier chunks first), and their rows are
 written to the journal as each chunk completes.
@@ -19,7 +21,6 @@ no worker is left for ``worker_timeout`` seconds the study stops the same way.
 from __future__ import annotations
 
 import logging
-import math
 import os
 import signal
 import sys
@@ -126,20 +127,12 @@ class _Interrupt:
 
 
 # --------------------------------------------------------------------------- chunks
-def make_chunks(
-    points: list[Point], n_workers: int, chunk_size: int | None = None
-) -> list[tuple[int, list[Point]]]:
-    """(group, points) chunks: group after group, each cut into runs of neighbouring
-    points; about four chunks per worker and group, at most 25 points each."""
-    by_group: dict[int, list[Point]] = {}
-    for p in points:
-        by_group.setdefault(p.group, []).append(p)
-    chunks = []
-    for g, pts in by_group.items():
-        size = chunk_size or max(1, min(25, math.ceil(len(pts) / (4 * max(1, n_workers)))))
-        for i in range(0, len(pts), size):
-            chunks.append((g, pts[i : i + size]))
-    return chunks
+def make_chunks(spec: StudySpec, todo: list[Point]) -> list[tuple[int, list[Point]]]:
+    """The spec's chunks that hold a point to compute, whole (their points run in order,
+    warm-starting each other, so a chunk is always computed from its first point)."""
+    need = {p.chunk for p in todo}
+    by_id = {p.id: p for p in spec.points}
+    return [(g, [by_id[i] for i in ids]) for c, (g, ids) in enumerate(spec.chunks) if c in need]
 
 
 def plan_affinity(chunks: list[tuple[int, list]], workers: list[str]) -> list[str | None]:
@@ -191,9 +184,11 @@ class _Recorder:
         self.busy_s = 0.0
         self.cpu_s = 0.0
 
-    def chunk(self, points: list[Point], result: dict) -> None:
+    def chunk(self, points: list[Point], result: dict, write: set[int] | None = None) -> None:
+        """Write the rows of a chunk's points (those in ``write``, default all)."""
         rows = result["rows"]
         failed = 0
+        points = [p for p in points if write is None or p.id in write]
         for p in points:
             out = rows.get(p.id)
             if out is None:
@@ -211,8 +206,9 @@ class _Recorder:
         self.computed += len(points)
         self.progress.update(len(points), failed)
 
-    def failed(self, points: list[Point], status: str, error: str) -> None:
-        self.chunk(points, {"rows": {p.id: {"status": status, "error": error} for p in points}})
+    def failed(self, points: list[Point], status: str, error: str, write=None) -> None:
+        rows = {p.id: {"status": status, "error": error} for p in points}
+        self.chunk(points, {"rows": rows}, write)
 
 
 # --------------------------------------------------------------------------- backends
@@ -222,12 +218,28 @@ def _run_in_process(
     from . import worker
 
     worker.preload()
+    want = {p.id for p in todo}
+    by_id = {p.id: p for p in spec.points}
+
+    def emit(pid, out):  # point by point into the journal
+        if pid in want:
+            rec.chunk([by_id[pid]], {"rows": {pid: out}})
+
     try:
-        for p in sorted(todo, key=lambda p: (p.group, p.id)):  # one system at a time
+        for g, pts in make_chunks(spec, todo):
             if intr.flag:
                 return "interrupted"
-            res = worker.run_chunk(spec.groups[p.group].as_dict(), [p.task()], spec.analyses)
-            rec.chunk([p], res)
+            res = worker.run_chunk(
+                spec.groups[g].as_dict(),
+                [p.task() for p in pts],
+                spec.analyses,
+                emit=emit,
+                should_stop=lambda: intr.flag,
+            )
+            if res["load_s"]:
+                rec.loads.append(res["load_s"])
+            if intr.flag:
+                return "interrupted"
     except KeyboardInterrupt:
         return "interrupted"
     finally:
@@ -304,7 +316,6 @@ def _run_dask(
     intr: _Interrupt,
     client,
     n_workers: int,
-    chunk_size: int | None,
     worker_timeout: float,
 ) -> str:
     from distributed import as_completed
@@ -312,7 +323,8 @@ def _run_dask(
 
     from . import worker
 
-    chunks = make_chunks(todo, n_workers, chunk_size or spec.chunk_size)
+    chunks = make_chunks(spec, todo)
+    want = {p.id for p in todo}
     pending: dict = {}
 
     def submit(g, pts, prio, where=None):
@@ -369,8 +381,9 @@ def _run_dask(
                 g, pts = pending.pop(fut)
                 if isinstance(res, BaseException):
                     if isinstance(res, KilledWorker) and len(pts) > 1:
-                        for p in pts:  # isolate the point that kills its worker
-                            ac.add(submit(g, [p], 1))
+                        for p in pts:  # isolate the point that kills its worker (cold)
+                            if p.id in want:
+                                ac.add(submit(g, [p], 1))
                     elif isinstance(res, KilledWorker):
                         rec.failed(
                             pts,
@@ -378,11 +391,12 @@ def _run_dask(
                             "the worker process died while computing this point, every time "
                             "it was tried (an FMU may crash the process): "
                             f"{type(res).__name__}: {res}",
+                            want,
                         )
                     else:
-                        rec.failed(pts, "lost", f"{type(res).__name__}: {res}")
+                        rec.failed(pts, "lost", f"{type(res).__name__}: {res}", want)
                 else:
-                    rec.chunk(pts, res)
+                    rec.chunk(pts, res, want)
                 fut.release()
     except KeyboardInterrupt:
         state = "interrupted"
@@ -406,7 +420,6 @@ def run_study(
     resume: bool = False,
     force: bool = False,
     retry_errors: bool = False,
-    chunk_size: int | None = None,
     client=None,
     progress: bool = True,
     worker_timeout: float = 120.0,
@@ -458,9 +471,7 @@ def run_study(
             elif in_process:
                 state = _run_in_process(spec, todo, rec, intr, keep_systems)
             else:
-                state = _run_dask(
-                    spec, todo, rec, intr, client, n_workers, chunk_size, worker_timeout
-                )
+                state = _run_dask(spec, todo, rec, intr, client, n_workers, worker_timeout)
     except BaseException as exc:
         end = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
         if store._f is not None:

@@ -18,6 +18,7 @@ A spec (paths relative to the spec file)::
     thrust_margin = true
     check_flight = { duration = "8 s", step = "0.01 s", record = ["airframe.V"] }
     linearise = true                  # or { matrices = true }
+    chunk_size = 16                   # points per task (neighbours, warm-started in turn)
 
     [record]
     outputs = "all"                   # or a list of output names ("alpha", "thrust_L", ...)
@@ -116,6 +117,8 @@ CATEGORY_INPUTS = {
     "penalty": "bleed penalty (engine-bleed, external-air)",
 }
 MASS_PARAMETER = "airframe.m"
+#: points per chunk (one Dask task); part of each point's definition, see ``chunks``
+DEFAULT_CHUNK = 16
 DEFAULT_CHECK_RECORD = [
     "airframe.V",
     "airframe.alpha",
@@ -169,6 +172,7 @@ class Point:
     group: int
     values: dict[str, object]  # column header -> value (inputs, display and SI)
     flight: dict[str, float | None]  # what the worker trims (SI)
+    chunk: int = -1  # the chunk (run of neighbouring points of one group) it belongs to
 
     def task(self) -> dict:
         return {"id": self.id, "phase": self.phase, **self.flight}
@@ -184,8 +188,9 @@ class StudySpec:
     points: list[Point]
     columns: list[Column]
     analyses: dict
-    chunk_size: int | None = None
+    chunk_size: int = DEFAULT_CHUNK
     cases: list[dict] = field(default_factory=list)
+    chunks: list[tuple[int, list[int]]] = field(default_factory=list)  # (group, point ids)
 
     @property
     def headers(self) -> list[str]:
@@ -461,8 +466,12 @@ def _input_kind(name: str) -> str:
     )
 
 
-def load_spec(path: str | Path) -> StudySpec:
-    """Read and validate a spec file; expand its points. Raises StudySpecError."""
+def load_spec(path: str | Path, chunk_size: int | None = None) -> StudySpec:
+    """Read and validate a spec file; expand its points. Raises StudySpecError.
+
+    ``chunk_size`` overrides ``[run] chunk_size``. The points of a chunk run in order on
+    one system, each trim warm-started from the previous feasible one of the chunk, the
+    first from cold; so the chunks are part of the points' definition (their keys)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -472,6 +481,10 @@ def load_spec(path: str | Path) -> StudySpec:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise StudySpecError(f"study spec {path}: not valid TOML: {exc}") from None
+    if chunk_size is not None:
+        if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+            raise StudySpecError(f"chunk size {chunk_size!r} must be a positive integer")
+        doc.setdefault("run", {})["chunk_size"] = chunk_size
     try:
         return _build(path, text, doc)
     except StudySpecError as exc:
@@ -542,9 +555,10 @@ def _build(path: Path, text: str, doc: dict) -> StudySpec:
             lin = {}
         _check_keys(lin, ("matrices",), "[run] linearise")
         analyses["linearise"] = {"matrices": bool(lin.get("matrices", False))}
-    chunk = run.get("chunk_size")
-    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
+    chunk = run.get("chunk_size", DEFAULT_CHUNK)
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise StudySpecError(f"[run] chunk_size = {chunk!r} must be a positive integer")
+    analyses["chunk_size"] = chunk
 
     # cases
     common = doc.get("inputs", {})
@@ -817,6 +831,16 @@ def _expand(
                     raise StudySpecError(f"[run] check_flight: {n} has different units by variant")
         analyses["check_flight"]["units"] = units
 
+    chunks: list[tuple[int, list[int]]] = []
+    by_group: dict[int, list[Point]] = {}
+    for p in points:
+        by_group.setdefault(p.group, []).append(p)
+    for g, pts in by_group.items():
+        for i in range(0, len(pts), chunk):
+            for p in pts[i : i + chunk]:
+                p.chunk = len(chunks)
+            chunks.append((g, [p.id for p in pts[i : i + chunk]]))
+
     columns = _columns(input_cols, analyses, outputs)
     return StudySpec(
         path=path,
@@ -829,6 +853,7 @@ def _expand(
         analyses=analyses,
         chunk_size=chunk,
         cases=[{k: v for k, v in c.items() if k != "inputs"} for c in cases],
+        chunks=chunks,
     )
 
 

@@ -18,6 +18,7 @@ import io
 import math
 import os
 import socket
+import sys
 import threading
 import time
 import traceback
@@ -98,6 +99,40 @@ def close_all() -> None:
 def cached_groups() -> list[str]:
     with _LOCK:
         return list(_IDLE)
+
+
+class _ThreadStdout:
+    """sys.stdout that sends what one thread prints to that thread's buffer (fmpy prints
+    the FMU log messages; a Dask worker may run points in several threads at once)."""
+
+    def __init__(self, orig):
+        self._orig = orig
+        self._local = threading.local()
+
+    def write(self, text):
+        buf = getattr(self._local, "buf", None)
+        return (buf if buf is not None else self._orig).write(text)
+
+    def flush(self):
+        buf = getattr(self._local, "buf", None)
+        (buf if buf is not None else self._orig).flush()
+
+    def __getattr__(self, name):
+        return getattr(self._orig, name)
+
+
+@contextlib.contextmanager
+def _capture(buf: io.StringIO):
+    """Collect what the FMUs log (through fmpy's print) in ``buf``, in this thread."""
+    with _LOCK:
+        if not isinstance(sys.stdout, _ThreadStdout):
+            sys.stdout = _ThreadStdout(sys.stdout)
+        proxy = sys.stdout
+    proxy._local.buf = buf
+    try:
+        yield
+    finally:
+        proxy._local.buf = None
 
 
 class SystemInitError(RuntimeError):
@@ -253,7 +288,7 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
     init_error = None
     try:
         try:
-            with contextlib.redirect_stdout(log):
+            with _capture(log):
                 plant, watch = _watched_plant(system)
         except Exception as exc:  # noqa: BLE001 - the system does not initialize
             raise SystemInitError(f"the system does not initialize: {_error_text(exc)}") from None
@@ -264,13 +299,13 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
                 kw[arg] = point[name]
         if point.get("throttle") is not None:
             kw["throttle"] = point["throttle"]
-        with contextlib.redirect_stdout(log):
+        with _capture(log):
             res = api.trim_phase(system, point["phase"], **kw)
         rep = api.report(res)
         out.update(report_outputs(rep))
         out["status"] = "ok" if rep["feasible"] else "infeasible"
         if rep["feasible"]:
-            with contextlib.redirect_stdout(log):
+            with _capture(log):
                 if analyses.get("thrust_margin", True):
                     out.update(_thrust_margin(plant, res, rep))
                 if analyses.get("linearise") is not None:
@@ -301,10 +336,22 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
     return out, dirty
 
 
-def run_chunk(group: dict, points: list[dict], analyses: dict) -> dict:
-    """Run points of one group on this worker's system of that group (loaded if needed).
+def _forget_warm_start(system) -> None:
+    """The next trim starts cold (``ftv.trim.api.solve`` keeps the last feasible trim of
+    each form on the system's plant as a warm start): a chunk's results then depend on
+    the chunk alone, not on what the worker ran before it."""
+    plant = getattr(system, "_trim_plant", None)
+    if plant is not None:
+        vars(plant).pop("_warm", None)
 
-    Returns {"rows": {point id: outputs}, "worker", "load_s", "t0", "t1"}."""
+
+def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should_stop=None) -> dict:
+    """Run the points of one chunk, in order, on this worker's system of their group
+    (loaded if needed); the first trim cold, each next one warm-started by the trim.
+
+    ``emit(point id, outputs)``: called as each point finishes (in-process streaming);
+    ``should_stop()``: stop before the next point. Returns {"rows": {point id: outputs},
+    "worker", "load_s", "t0", "t1"}."""
     import json
 
     key = json.dumps(group, sort_keys=True)
@@ -321,34 +368,36 @@ def run_chunk(group: dict, points: list[dict], analyses: dict) -> dict:
     broken_key = (key, stamp)
     try:
         for p in points:
-            if broken_key in _BROKEN:
-                rows[p["id"]] = {**_BROKEN[broken_key], "wall [s]": 0.0, "cpu [s]": 0.0}
-                rows[p["id"]]["worker"] = name
-                continue
-            if system is None and load_error is None:
+            if should_stop is not None and should_stop():
+                break
+            if system is None and load_error is None and broken_key not in _BROKEN:
                 try:
                     system, dt = _checkout(key, group)
                     load_s += dt
+                    _forget_warm_start(system)
                 except Exception as exc:  # noqa: BLE001 - every point of the group says so
                     load_error = (
                         f"loading the system (variant {group['variant']!r}) failed: "
                         f"{_error_text(exc)}"
                     )
-            if load_error is not None:
-                rows[p["id"]] = {"status": "error", "error": load_error, "wall [s]": 0.0}
-                rows[p["id"]]["worker"] = name
-                continue
-            out, dirty = run_point(system, p, analyses)
+            if broken_key in _BROKEN:
+                out = {**_BROKEN[broken_key], "wall [s]": 0.0, "cpu [s]": 0.0}
+            elif load_error is not None:
+                out = {"status": "error", "error": load_error, "wall [s]": 0.0, "cpu [s]": 0.0}
+            else:
+                out, dirty = run_point(system, p, analyses)
+                if out.pop("init_error", False):  # a property of the group: not again
+                    _BROKEN[broken_key] = {k: out[k] for k in ("status", "error", "fmu_log")}
+                if dirty and system.mode != "stepping":
+                    try:
+                        system.reset()
+                    except Exception:  # noqa: BLE001 - cannot reset: load it afresh
+                        _discard(system)
+                        system = None
             out["worker"] = name
             rows[p["id"]] = out
-            if out.pop("init_error", False):  # a property of the group: not again
-                _BROKEN[broken_key] = {k: out[k] for k in ("status", "error", "fmu_log")}
-            if dirty and system.mode != "stepping":
-                try:
-                    system.reset()
-                except Exception:  # noqa: BLE001 - cannot reset: load it afresh
-                    _discard(system)
-                    system = None
+            if emit is not None:
+                emit(p["id"], out)
     except BaseException:
         if system is not None:
             _discard(system)  # interrupted mid-point: its state is unknown
