@@ -59,13 +59,16 @@ bank = {{ from = "0 deg", to = "45 deg", num = {n_bank} }}
 """
 
 
-def write_spec(d: Path, ssp: Path, points: int, name: str, chunk: int = 16) -> Path:
+def write_spec(d: Path, ssp: Path, points: int, name: str, chunk: int = 64) -> Path:
     n_cruise = max(2, points // 10)
     n_turn = max(4, points - n_cruise)
     n_bank = min(40, max(2, int(math.sqrt(n_turn / 1.1))))
     n_speed = max(2, round(n_turn / n_bank))
     p = d / f"{name}.toml"
-    p.write_text(SPEC.format(ssp=ssp.as_posix(), n_cruise=n_cruise, n_speed=n_speed, n_bank=n_bank))
+    text = SPEC.format(
+        ssp=ssp.as_posix(), n_cruise=n_cruise, n_speed=n_speed, n_bank=n_bank, chunk=chunk
+    )
+    p.write_text(text)
     return p
 
 
@@ -117,7 +120,7 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     ap.add_argument("--backends", default="in-process,1,2", help="in-process and/or worker counts")
     ap.add_argument("--stub-trim", type=float, default=None, metavar="MS")
-    ap.add_argument("--chunk-size", type=int, default=16, help="points per task")
+    ap.add_argument("--chunk-size", type=int, default=64, help="points per task")
     args = ap.parse_args()
     backends = [b.strip() for b in args.backends.split(",") if b.strip()]
     from distributed import Client, LocalCluster

@@ -48,7 +48,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--chunk-size",
         type=int,
         default=None,
-        help="points per task (overrides [run] chunk_size, default 16; part of the points' "
+        help="points per task (overrides [run] chunk_size, default 64; part of the points' "
         "definition: resume with the same value)",
     )
     r.add_argument(

@@ -18,7 +18,7 @@ A spec (paths relative to the spec file)::
     thrust_margin = true
     check_flight = { duration = "8 s", step = "0.01 s", record = ["airframe.V"] }
     linearise = true                  # or { matrices = true }
-    chunk_size = 16                   # points per task (neighbours, warm-started in turn)
+    chunk_size = 64                   # points per task (neighbours, warm-started in turn)
 
     [record]
     outputs = "all"                   # or a list of output names ("alpha", "thrust_L", ...)
@@ -118,7 +118,7 @@ CATEGORY_INPUTS = {
 }
 MASS_PARAMETER = "airframe.m"
 #: points per chunk (one Dask task); part of each point's definition, see ``chunks``
-DEFAULT_CHUNK = 16
+DEFAULT_CHUNK = 64
 DEFAULT_CHECK_RECORD = [
     "airframe.V",
     "airframe.alpha",
