@@ -340,9 +340,9 @@ def _forget_warm_start(system) -> None:
     """The next trim starts cold (``ftv.trim.api.solve`` keeps the last feasible trim of
     each form on the system's plant as a warm start): a chunk's results then depend on
     the chunk alone, not on what the worker ran before it."""
-    plant = getattr(system, "_trim_plant", None)
-    if plant is not None:
-        vars(plant).pop("_warm", None)
+    from ..trim.api import clear_warm_start
+
+    clear_warm_start(system)
 
 
 def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should_stop=None) -> dict:

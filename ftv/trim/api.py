@@ -39,6 +39,14 @@ def solve(system, spec, tol: float = 1e-10, warm: bool = True) -> TrimResult:
     return res
 
 
+def clear_warm_start(system) -> None:
+    """Forget the trims a system keeps as warm starts (results then depend on the point
+    alone, not on what was trimmed before; studies do this per chunk)."""
+    plant = getattr(system, "_trim_plant", None)
+    if plant is not None:
+        plant.__dict__.pop("_warm", None)
+
+
 def trim_phase(
     system,
     phase: str,
@@ -48,15 +56,17 @@ def trim_phase(
     bank: float = 0.0,
     pitch_rate: float = math.radians(2.0),
     throttle: float | None = None,
+    warm: bool = True,
 ) -> TrimResult:
-    """Trim one of the seed's phases (SI inputs)."""
+    """Trim one of the seed's phases (SI inputs). ``warm=False``: start cold (from the
+    phase's first guess), whatever was trimmed before on this system."""
     if phase == "cruise":
         spec = phases.cruise(V, h)
     elif phase == "transition":
         spec = phases.transition(V, gamma, h)
     elif phase == "pullup":
         if throttle is None:
-            cr = solve(system, phases.cruise(V, h))
+            cr = solve(system, phases.cruise(V, h), warm=warm)
             if not cr.feasible:
                 cr.phase = "pullup"
                 cr.message = f"the cruise trim that gives the pull-up thrust failed: {cr.message}"
@@ -67,7 +77,7 @@ def trim_phase(
         spec = phases.turn(V, bank, h)
     else:
         raise ValueError(f"phase {phase!r} unknown; choose from {phases.PHASES}")
-    return solve(system, spec)
+    return solve(system, spec, warm=warm)
 
 
 def check_flight(
