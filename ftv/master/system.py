@@ -586,30 +586,25 @@ class FMUComponent:
     def get_state_outputs(self) -> None:
         """Read the connected outputs that depend on no input (valid in any order)."""
         if self._st_idx:
-            status = self._raw_get(self._c, self._st_vr, len(self._st_idx), self._st_val)
-            if status > 1:
-                raise self._fail("fmi2GetReal", status)
-            ov, sv = self.out_val, self._st_val
-            acc = 0.0
-            for k, i in enumerate(self._st_idx):
-                ov[i] = x = sv[k]
-                acc += x
-            if acc - acc != 0.0:  # a NaN or inf among them (or an overflow of the sum)
-                self._check_finite(self._st_idx)
+            self._read(self._st_idx, self._st_vr, self._st_val)
 
     def get_outputs(self) -> None:
         """Read the connected feed-through outputs (after the inputs were set)."""
         if self._ft_idx:
-            status = self._raw_get(self._c, self._ft_vr, len(self._ft_idx), self._ft_val)
-            if status > 1:
-                raise self._fail("fmi2GetReal", status)
-            ov, fv = self.out_val, self._ft_val
-            acc = 0.0
-            for k, i in enumerate(self._ft_idx):
-                ov[i] = x = fv[k]
-                acc += x
-            if acc - acc != 0.0:
-                self._check_finite(self._ft_idx)
+            self._read(self._ft_idx, self._ft_vr, self._ft_val)
+
+    def _read(self, idx, vrs, vals) -> None:
+        """fmi2GetReal of ``vrs`` into the connected-output slots ``idx``; NaN/inf fail."""
+        status = self._raw_get(self._c, vrs, len(idx), vals)
+        if status > 1:
+            raise self._fail("fmi2GetReal", status)
+        ov = self.out_val
+        acc = 0.0
+        for k, i in enumerate(idx):
+            ov[i] = x = vals[k]
+            acc += x
+        if acc - acc != 0.0:  # a NaN or inf among them (or an overflow of the sum)
+            self._check_finite(idx)
 
     def _check_finite(self, idx) -> None:
         for i in idx:
