@@ -315,21 +315,27 @@ class SystemInfo:
     stop_time: float | None = None
 
 
+def unit_definitions(md) -> dict[str, UnitDef]:
+    """The UnitDefinitions (with a BaseUnit) of an fmpy ModelDescription, by name."""
+    out = {}
+    for u in md.unitDefinitions:
+        if u.baseUnit is not None:
+            b = u.baseUnit
+            out[u.name] = UnitDef(
+                u.name,
+                tuple(int(getattr(b, k)) for k in BASE_UNIT_ATTRS),
+                float(b.factor),
+                float(b.offset),
+            )
+    return out
+
+
 def _fmu_variables(fmu: Path, cache: dict) -> dict:
     if fmu not in cache:
         from fmpy import read_model_description
 
         md = read_model_description(str(fmu), validate=False)
-        udefs = {}
-        for u in md.unitDefinitions:
-            if u.baseUnit is not None:
-                b = u.baseUnit
-                udefs[u.name] = UnitDef(
-                    u.name,
-                    tuple(int(getattr(b, k)) for k in BASE_UNIT_ATTRS),
-                    float(b.factor),
-                    float(b.offset),
-                )
+        udefs = unit_definitions(md)
         variables = {}
         for v in md.modelVariables:
             unit = v.unit

@@ -50,6 +50,7 @@ from .validate import (
     START_KINDS,
     UnitDef,
     known_unit,
+    unit_definitions,
     validate_ssd,
 )
 
@@ -294,16 +295,7 @@ def _read_fmu(model: str, path: Path) -> _Fmu:
             f"{path}: cannot read modelDescription.xml ({exc}); rebuild it with "
             f"`python build_fmus.py`"
         ) from None
-    unit_defs = {}
-    for u in md.unitDefinitions:
-        if u.baseUnit is not None:
-            b = u.baseUnit
-            unit_defs[u.name] = UnitDef(
-                u.name,
-                tuple(int(getattr(b, k)) for k in BASE_UNIT_ATTRS),
-                float(b.factor),
-                float(b.offset),
-            )
+    unit_defs = unit_definitions(md)
     variables: dict[str, _Var] = {}
     for v in md.modelVariables:
         if v.causality not in _KINDS:
