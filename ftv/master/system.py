@@ -45,6 +45,7 @@ Robustness (the files and FMUs come from other teams and tools):
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import logging
@@ -1445,9 +1446,24 @@ class CoSimSystem:
         else:
             self._guarded(self._propagate)
 
+    @contextlib.contextmanager
+    def _propagation_errors(self):
+        """An FMU's failure during a propagation, located at the current time; anything
+        else unexpected as one MasterError line."""
+        try:
+            yield
+        except (FMUStatusError, FMUValueError) as exc:
+            raise exc.located(self.time) from None
+        except MasterError:
+            raise
+        except Exception as exc:
+            raise MasterError(
+                f"propagation at t = {_fmt_t(self.time)} s failed: {_one_line(exc)}"
+            ) from None
+
     def _propagate(self) -> None:
         comps = self.components
-        try:
+        with self._propagation_errors():
             for comp in comps:
                 if comp.dirty:
                     comp.get_state_outputs()
@@ -1460,14 +1476,6 @@ class CoSimSystem:
                         comp.get_outputs()
             for comp in comps:
                 comp.dirty = False
-        except (FMUStatusError, FMUValueError) as exc:
-            raise exc.located(self.time) from None
-        except MasterError:
-            raise
-        except Exception as exc:
-            raise MasterError(
-                f"propagation at t = {_fmt_t(self.time)} s failed: {_one_line(exc)}"
-            ) from None
 
     def _solve_loop(self, grp: list[int]) -> None:
         comps = self.components
@@ -1514,20 +1522,12 @@ class CoSimSystem:
         """Jacobi coupling (as libcosim's fixed-step algorithm): every connected output as
         the FMUs hold it now, then every input; no chain is resolved at the instant."""
         comps = self.components
-        try:
+        with self._propagation_errors():
             for comp in comps:
                 comp.get_state_outputs()
                 comp.get_outputs()
             for comp in comps:
                 comp.set_inputs(comps)
-        except (FMUStatusError, FMUValueError) as exc:
-            raise exc.located(self.time) from None
-        except MasterError:
-            raise
-        except Exception as exc:
-            raise MasterError(
-                f"propagation at t = {_fmt_t(self.time)} s failed: {_one_line(exc)}"
-            ) from None
 
     def step(self, h: float) -> None:
         """Advance every FMU by h (inputs held), then propagate at the new instant."""
