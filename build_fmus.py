@@ -42,8 +42,8 @@ def build_all(verbose: bool = True, dest: Path = FMU_DIR) -> list[Path]:
 
 def cruise_trim(variant: str = "default") -> tuple[dict, dict]:
     """Trim a variant of the system (as just written) at the case-study cruise."""
+    from ftv.core.models.rigid_body import STATE_NAMES
     from ftv.master.system import CoSimSystem
-    from ftv.models.rigid_body import STATE_NAMES
     from ftv.trim import api
 
     with CoSimSystem(SSP_DIR, variant) as system:

@@ -20,9 +20,9 @@ sys.path.insert(0, str(ROOT))
 
 from scipy.integrate import solve_ivp  # noqa: E402
 
+from ftv.core.models.ctat import CTATModel  # noqa: E402
+from ftv.core.models.integrators import rk4_step  # noqa: E402
 from ftv.master.system import CoSimSystem  # noqa: E402
-from ftv.models.ctat import CTATModel  # noqa: E402
-from ftv.models.integrators import rk4_step  # noqa: E402
 from ftv.trim import api  # noqa: E402
 
 T, H = 15.0, 0.01

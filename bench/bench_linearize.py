@@ -18,10 +18,11 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from ftv.core.models.ctat import CTATModel  # noqa: E402
 from ftv.master.system import CoSimSystem  # noqa: E402
-from ftv.models.ctat import CTATModel, CTATPlant  # noqa: E402
 from ftv.trim import api, phases  # noqa: E402
 from ftv.trim.linearize import format_modes, linearize  # noqa: E402
+from ftv.trim.reference import CTATPlant  # noqa: E402
 from ftv.trim.solver import TrimSolver  # noqa: E402
 
 

@@ -136,8 +136,8 @@ def _best_us(fn, number: int) -> float:
 
 
 def bench_rhs() -> None:
-    from ftv.models.ctat import CTATModel
-    from ftv.models.rigid_body import derivatives
+    from ftv.core.models.ctat import CTATModel
+    from ftv.core.models.rigid_body import derivatives
 
     x = [80.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0037, 0.0, 0.0, 0.0, 10.0]
     c = dict(throttle_L=0.867, throttle_R=0.867, ms_pitch_L=-0.1386, ms_pitch_R=-0.1386,
@@ -163,9 +163,9 @@ def bench_rhs() -> None:
 
 def _rhs_parts(m, x) -> dict[str, float]:
     """us per call of each component of the monolithic RHS (new engine state each call)."""
-    from ftv.environment.atmosphere import isa
-    from ftv.models.ctat import bleed_outputs, coflow_outputs
-    from ftv.propulsion.nozzle import twin_nozzle_loads
+    from ftv.core.environment.atmosphere import isa
+    from ftv.core.models.ctat import bleed_outputs, coflow_outputs
+    from ftv.core.propulsion.nozzle import twin_nozzle_loads
 
     atm = isa(10.0)
     cyc = m.jet.cycle

@@ -15,9 +15,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from ftv.core.models.ctat import CTATModel  # noqa: E402
 from ftv.master.system import CoSimSystem  # noqa: E402
-from ftv.models.ctat import CTATModel, CTATPlant  # noqa: E402
 from ftv.trim import api, phases  # noqa: E402
+from ftv.trim.reference import CTATPlant  # noqa: E402
 from ftv.trim.solver import TrimSolver  # noqa: E402
 
 CASES = {

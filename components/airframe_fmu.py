@@ -3,11 +3,11 @@ atmosphere, driven by the propulsive body force and moment (docs/CONNECTORS.md).
 
 import math
 
-from ftv.fmi.slave import Experiment, FtvSlave, Var
-from ftv.models.airframe import Airframe as AirframeCore
-from ftv.models.integrators import rk4_step
-from ftv.models.rigid_body import STATE_NAMES, STATE_UNITS, MassProperties
-from ftv.vehicle import load_vehicle
+from ftv.core.fmi.slave import Experiment, FtvSlave, Var
+from ftv.core.models.airframe import Airframe as AirframeCore
+from ftv.core.models.integrators import rk4_step
+from ftv.core.models.rigid_body import STATE_NAMES, STATE_UNITS, MassProperties
+from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
 _LOADS = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")

@@ -1,10 +1,10 @@
 """Autopilot FMU (component ``autopilot``): a gain-scheduled LQR tracker that flies the
 CTAT with the throttles and the co-flow thrust vectoring. Same outputs as Controls; inputs
-are the airframe's and engine's outputs and the reference inputs (ftv.autopilot.law)."""
+are the airframe's and engine's outputs and the reference inputs (ftv.core.autopilot)."""
 
 import math
 
-from ftv.autopilot.law import (
+from ftv.core.autopilot import (
     CHANNELS,
     AutopilotLaw,
     GainSchedule,
@@ -13,7 +13,7 @@ from ftv.autopilot.law import (
     References,
     default_schedule_text,
 )
-from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.core.fmi.slave import Experiment, FtvSlave, Var
 
 _MEAS = {
     "u": ("m/s", "body x velocity"), "v": ("m/s", "body y velocity"),

@@ -3,12 +3,12 @@
 temperature (seed Fig. 12), same cycle code as the engine; ``BleedPenaltyExternal``: a
 tank or electric compressor, no engine penalty, reports the supply power."""
 
-from ftv.environment.atmosphere import isa
-from ftv.fmi.slave import Experiment, FtvSlave, Var
-from ftv.models.ctat import bleed_outputs
-from ftv.propulsion.bleed import EngineBleedPenalty, ExternalAirSupply
-from ftv.propulsion.cycle import ETA_RANGES
-from ftv.vehicle import load_vehicle
+from ftv.core.environment.atmosphere import isa
+from ftv.core.fmi.slave import Experiment, FtvSlave, Var
+from ftv.core.models.ctat import bleed_outputs
+from ftv.core.propulsion.bleed import EngineBleedPenalty, ExternalAirSupply
+from ftv.core.propulsion.cycle import ETA_RANGES
+from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
 _SIDES = ("L", "R")

@@ -5,11 +5,11 @@ thrust-vector angles (seed Fig. 11). Two variants with identical connectors:
 
 import re
 
-from ftv.fmi.files import FileParameterError, resolve_file_parameter
-from ftv.fmi.slave import Experiment, FtvSlave, Var
-from ftv.models.ctat import coflow_outputs
-from ftv.propulsion.coflow import CoflowTableError, QuadraticCoflowMap, TabulatedCoflowMap
-from ftv.vehicle import load_vehicle
+from ftv.core.fmi.files import FileParameterError, resolve_file_parameter
+from ftv.core.fmi.slave import Experiment, FtvSlave, Var
+from ftv.core.models.ctat import coflow_outputs
+from ftv.core.propulsion.coflow import CoflowTableError, QuadraticCoflowMap, TabulatedCoflowMap
+from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
 #: the shipped table, read when the module loads (a host may delete the unpacked FMU later)
@@ -130,6 +130,6 @@ class CoflowMapTabulated(_CoflowMapSlave):
                 raise FileParameterError(
                     f"parameter table_file = {self.table_file!r}: {path}{where} is not a "
                     "co-flow table (CSV, header 'ms_ratio [%],deflection [deg],thrust_ratio "
-                    "[1]', then numbers; see ftv.propulsion.coflow)"
+                    "[1]', then numbers; see ftv.core.propulsion.coflow)"
                 ) from None
         return _SHIPPED_TABLE

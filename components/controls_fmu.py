@@ -1,7 +1,7 @@
 """Controls FMU: the system's control inputs (throttle and secondary-flow commands per
 engine, yaw command), constant or from a piecewise-constant time table."""
 
-from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.core.fmi.slave import Experiment, FtvSlave, Var
 
 _OUT = ("throttle_L", "throttle_R", "ms_pitch_L", "ms_pitch_R", "ms_yaw")
 _DESC = {

@@ -1,9 +1,9 @@
 """FTVNozzle FMU: the twin co-flow Coanda nozzles turn each engine's thrust by the
 deflection the co-flow map gives, at the thrust-vector points (seed eqs. 2, 5)."""
 
-from ftv.fmi.slave import Experiment, FtvSlave, Var
-from ftv.propulsion.nozzle import THRUST_TURNED, ThrustVectorPoints, twin_nozzle_loads
-from ftv.vehicle import load_vehicle
+from ftv.core.fmi.slave import Experiment, FtvSlave, Var
+from ftv.core.propulsion.nozzle import THRUST_TURNED, ThrustVectorPoints, twin_nozzle_loads
+from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
 _IN = ("thrust_L", "thrust_R", "alpha_T_L", "alpha_T_R", "beta_T", "thrust_ratio_L",

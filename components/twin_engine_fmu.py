@@ -3,11 +3,11 @@ first-order spool dynamics; thrust and fuel flow scaled by the bleed penalty's f
 
 import math
 
-from ftv.environment.atmosphere import isa
-from ftv.fmi.slave import Experiment, FtvSlave, Var
-from ftv.propulsion.cycle import BLEED_MAX, ETA_RANGES
-from ftv.propulsion.engine import MicroJet
-from ftv.vehicle import load_vehicle
+from ftv.core.environment.atmosphere import isa
+from ftv.core.fmi.slave import Experiment, FtvSlave, Var
+from ftv.core.propulsion.cycle import BLEED_MAX, ETA_RANGES
+from ftv.core.propulsion.engine import MicroJet
+from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
 _FLIGHT = ("h", "V")

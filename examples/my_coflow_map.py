@@ -10,11 +10,11 @@ ms_ratio strictly increasing from 0, deflection 0 in a leading dead zone and str
 increasing after it, thrust ratio in (0, 1]); a bad table stops the build with the line and
 column at fault. ``bundled_text`` makes the build embed the table in the FMU, so the FMU
 works wherever it is copied. The slot's connectors, units and ranges come from the base
-class ``ftv.slots.CoflowMapSlot`` (docs/SLOTS.md).
+class ``ftv.core.slots.CoflowMapSlot`` (docs/SLOTS.md).
 """
 
-from ftv.propulsion.coflow import TabulatedCoflowMap
-from ftv.slots import CoflowMapSlot, bundled_text
+from ftv.core.propulsion.coflow import TabulatedCoflowMap
+from ftv.core.slots import CoflowMapSlot, bundled_text
 
 TABLE_FILE = "my_coflow_table.csv"
 TABLE = bundled_text(__file__, TABLE_FILE)  # read now; embedded in the FMU by the build

@@ -7,12 +7,12 @@
 An ILLUSTRATIVE deck (not a data sheet): static thrust T0 N^2 at spool speed N = N/Nmax,
 less the ram drag of the intake flow, mdot V; primary flow proportional to N; fuel flow
 at a constant thrust-specific consumption; exhaust temperature rising with N. Scale the
-constants to your engine, or read a table with ``ftv.slots.bundled_text``. The spool
+constants to your engine, or read a table with ``ftv.core.slots.bundled_text``. The spool
 dynamics (first order, ``tau_spool``), the bleed-penalty factors and the connectors come
-from ``ftv.slots.EngineSlot`` (docs/SLOTS.md).
+from ``ftv.core.slots.EngineSlot`` (docs/SLOTS.md).
 """
 
-from ftv.slots import EngineSlot, Var
+from ftv.core.slots import EngineSlot, Var
 
 T0_N = 200.0  # static thrust per engine at N = 1, sea level
 MDOT0_KG_S = 0.40  # primary mass flow at N = 1

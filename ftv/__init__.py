@@ -1,12 +1,14 @@
 """ftv: co-flow fluidic thrust-vectoring trim and secondary-air sizing for the CTAT.
 
-The physics core (``ftv.environment``, ``ftv.models``, ``ftv.aero``, ``ftv.propulsion``)
-is plain Python on numpy/scipy. Every import inside this package is relative so that the
-package can be vendored, under a unique name, inside each FMU (see ``ftv.fmi``).
+The physics core, ``ftv.core`` (environment, models, aero, propulsion, the vehicle data,
+the FMU-side variable tables and units), is plain Python on numpy (scipy only where a
+component solves at run time) and imports nothing of the host side. Every import inside
+this package is relative so that the core can be vendored, under a unique name, inside
+each FMU (see ``ftv.fmi.build``).
 
 Public API (stable): :func:`open_system` -> :class:`System` (get, set, step, simulate,
 fly, trim -> :class:`TrimPoint`), :func:`run_study`, :func:`paper`; the slot base classes
-and contracts in :mod:`ftv.slots`; the checker :func:`ftv.conformance.check_component`;
+and contracts in :mod:`ftv.core.slots`; the checker :func:`ftv.conformance.check_component`;
 the builders :func:`ftv.builder.build` and :func:`ftv.builder.build_component`.
 """
 

@@ -15,7 +15,7 @@ import inspect
 #: (module, names) documented, in order
 PUBLIC = [
     ("ftv.api", ["open_system", "System", "TrimPoint", "run_study", "paper"]),
-    ("ftv.slots", ["CoflowMapSlot", "BleedPenaltySlot", "EngineSlot", "bundled_text",
+    ("ftv.core.slots", ["CoflowMapSlot", "BleedPenaltySlot", "EngineSlot", "bundled_text",
                    "SlotContract", "Connector", "CONTRACTS"]),
     ("ftv.conformance", ["check_component", "CheckReport", "check_swaps"]),
     ("ftv.builder", ["build", "build_fmus", "write_system", "build_component"]),
@@ -44,7 +44,7 @@ def render() -> str:
         "documentation model); a test checks it is current -->",
         "",
         "`import ftv` gives `ftv.open_system`, `ftv.System`, `ftv.TrimPoint`, `ftv.run_study`, "
-        "`ftv.paper`. The slot base classes and contracts are in `ftv.slots`, the checker in "
+        "`ftv.paper`. The slot base classes and contracts are in `ftv.core.slots`, the checker in "
         "`ftv.conformance`, the builders in `ftv.builder`. These names are stable; everything "
         "else in the package is internal. Slot contracts: [SLOTS.md](SLOTS.md).",
         "",

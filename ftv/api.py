@@ -25,7 +25,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from .environment.atmosphere import H_MAX_M, H_MIN_M
+from .core.environment.atmosphere import H_MAX_M, H_MIN_M
 
 __all__ = ["System", "TrimPoint", "open_system", "paper", "run_study"]
 

@@ -9,11 +9,11 @@ With no ``--vehicle``: the CTAT (what ``python build_fmus.py`` builds in the rep
 
 An FMU built for another vehicle carries that vehicle's data inside it: the build puts a
 copy of the data files at the top of each component's script
-(:func:`ftv.vehicle.embed_default_vehicle`), so the FMU's own copy of the physics core reads
+(:func:`ftv.core.vehicle.embed_default_vehicle`), so the FMU's own copy of the physics core reads
 them instead of the CTAT's.
 
 ``ftv build-component FILE.py:CLASS --slot SLOT --out FILE.fmu`` builds a user's subclass of
-a slot's base class (:mod:`ftv.slots`) into an FMU, checks it against the slot's contract
+a slot's base class (:mod:`ftv.core.slots`) into an FMU, checks it against the slot's contract
 (:mod:`ftv.conformance`) and keeps it only if it fits.
 """
 
@@ -27,9 +27,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import vehicle as _vehicle_mod
+from .core import vehicle as _vehicle_mod
+from .core.vehicle import CTAT_DIR, load_vehicle
 from .fmi.build import FmuBuildError, build_fmu
-from .vehicle import CTAT_DIR, load_vehicle
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 COMPONENTS_DIR = REPO_ROOT / "components"
@@ -82,7 +82,7 @@ def _embedded_script(script: Path, name: str, texts: dict[str, str], where: Path
         raise BuildError(f"{script}: a component script for ftv build must not use __future__")
     header = (
         f"# ftv build: the data of vehicle {name!r} embedded (generated; do not edit)\n"
-        "from ftv.vehicle import embed_default_vehicle as _ftv_embed_vehicle\n\n"
+        "from ftv.core.vehicle import embed_default_vehicle as _ftv_embed_vehicle\n\n"
         f"_ftv_embed_vehicle({name!r}, {texts!r})\n"
         f"# ---- component script {script.name} ----\n"
     )
@@ -98,7 +98,7 @@ def build_fmus(
     verbose: bool = True,
 ) -> list[Path]:
     """Build the system's FMUs (or the models in ``only``) for a vehicle into ``dest``."""
-    from .aero.cache import warm
+    from .core.aero.cache import warm
 
     dest = Path(dest)
     known = [cls for _, cls in FMUS]
@@ -109,7 +109,7 @@ def build_fmus(
     ctat = _is_ctat(vehicle_dir)
     vehicle = load_vehicle(None if ctat else vehicle_dir)
     warm(vehicle)  # the derived aerodynamic data travel inside the FMUs
-    from .propulsion import cycle, cycle_table
+    from .core.propulsion import cycle, cycle_table
 
     cycle_table.warm(cycle.CycleDesign.from_vehicle(vehicle))  # so do the cycle tables
     texts = None if ctat else vehicle_texts(vehicle_dir)
@@ -135,8 +135,8 @@ def build_fmus(
 
 def cruise_trim(ssp_dir: str | Path) -> tuple[dict, dict]:
     """Trim the default system in ``ssp_dir`` at the case-study cruise (288 km/h)."""
+    from .core.models.rigid_body import STATE_NAMES
     from .master.system import CoSimSystem
-    from .models.rigid_body import STATE_NAMES
     from .trim import api
 
     with CoSimSystem(ssp_dir) as system:
@@ -230,7 +230,7 @@ def build(
 # ------------------------------------------------------------------ user components
 def _import_user(path: Path, class_name: str):
     """Import the user's file (this ftv importable); return (class, data files it read)."""
-    from . import slots
+    from .core import slots
 
     digest = hashlib.sha256(str(path).encode()).hexdigest()[:8]
     modname = f"_ftvuser_{path.stem}_{digest}"
@@ -266,8 +266,8 @@ def build_component(
     is checked against the slot (:func:`ftv.conformance.check_component`) and removed if
     it does not fit. Returns the :class:`~ftv.conformance.CheckReport`.
     """
-    from . import slots
     from .conformance import check_component
+    from .core import slots
 
     if slot not in slots.CONTRACTS:
         raise BuildError(f"--slot {slot!r}: choose from {', '.join(slots.CONTRACTS)}")
@@ -309,7 +309,7 @@ def build_component(
         script.parent.mkdir()
         script.write_text(
             "# ftv build-component: data files embedded (generated; do not edit)\n"
-            "from ftv.slots import _embed_data as _ftv_embed_data\n\n"
+            "from ftv.core.slots import _embed_data as _ftv_embed_data\n\n"
             f"_ftv_embed_data({texts!r})\n# ---- {path.name} ----\n" + src,
             encoding="utf-8",
         )

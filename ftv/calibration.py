@@ -1,15 +1,15 @@
 """The one calibrated aerodynamic term: Cm0 offset for the seed's case study.
 
-The seed gives no aerodynamic data; the DATCOM-style estimate (ftv.aero.datcom) leaves the
+The seed gives no aerodynamic data; the DATCOM-style estimate (ftv.core.aero.datcom) leaves the
 zero-lift pitching moment Cm0 the least certain term (it hangs on section camber and
 reflex). It is calibrated - and only it - so that the level cruise trim at 288 km/h
 (seed section VI case study) needs 13.81 deg of thrust vectoring, with the seed's own
 assumptions for the trim study: the secondary air does not change the engine (external
 supply) and eq. (5) turns the net thrust (``thrust_turned = net``). The trim is the
-monolithic model's (ftv.models.ctat), which the FMU system reproduces
+monolithic model's (ftv.core.models.ctat), which the FMU system reproduces
 (tests/test_trim.py).
 
-The calibration depends on the convention (``ftv.propulsion.nozzle``): turning the jet
+The calibration depends on the convention (``ftv.core.propulsion.nozzle``): turning the jet
 (gross thrust, the physical default of the nozzle FMU) with the same offset the case study
 needs about 9.9 deg; the offset that would give 13.81 deg with it is printed too. The
 stored offset is the net-thrust one: it is the one that reproduces the seed.
@@ -26,10 +26,11 @@ import re
 
 from scipy.optimize import brentq
 
-from .models.ctat import CTATModel, CTATPlant
+from .core.models.ctat import CTATModel
+from .core.vehicle import CTAT_DIR, load_vehicle
 from .trim import phases
+from .trim.reference import CTATPlant
 from .trim.solver import TrimSolver
-from .vehicle import CTAT_DIR, load_vehicle
 
 KEY = "aero.calibration.Cm0_offset"
 CASE_SPEED_M_S = 288.0 / 3.6  #: seed section VI

@@ -311,7 +311,7 @@ def register_trim(sub) -> None:
 
 
 def cmd_trim(args) -> int:
-    from .environment.atmosphere import H_MAX_M, H_MIN_M
+    from .core.environment.atmosphere import H_MAX_M, H_MIN_M
     from .trim import api
     from .units import UnitError, parse_quantity
 
@@ -528,6 +528,7 @@ def entry() -> None:
     """Console-script entry: run and exit with the command's status."""
     code = main()
     sys.exit(code if isinstance(code, int) else 0)
+
 
 if __name__ == "__main__":
     entry()

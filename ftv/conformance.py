@@ -3,7 +3,7 @@
 Two parts (:func:`check_component`):
 
 1. **Interface**, from the modelDescription alone (no FMU code runs): FMI 2.0
-   co-simulation; every connector of the slot's contract (:data:`ftv.slots.CONTRACTS`)
+   co-simulation; every connector of the slot's contract (:data:`ftv.core.slots.CONTRACTS`)
    present with its causality, type and a unit convertible to the contract's; each input's
    declared range contains the interval the system feeds it; each output depends on no
    input beyond the contract's (the master orders the components by these).
@@ -30,7 +30,7 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .slots import CONTRACTS, SlotContract
+from .core.slots import CONTRACTS, SlotContract
 
 __all__ = ["CheckReport", "check_component", "check_swaps"]
 

@@ -83,8 +83,7 @@ def check_output(
         if not ok:
             want = "a folder" if folder else "a regular file or a new path"
             raise OutputError(
-                f"{what} {p}: is {_kind(st.st_mode)}{link}; refusing to write over it "
-                f"(give {want})"
+                f"{what} {p}: is {_kind(st.st_mode)}{link}; refusing to write over it (give {want})"
             )
     inp = _is_input(p, inputs)
     if inp is not None:

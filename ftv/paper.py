@@ -36,10 +36,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .calibration import CASE_ALTITUDE_M, CASE_ANGLE_DEG, CASE_SPEED_M_S
+from .core.vehicle import load_vehicle
 from .master.system import CoSimSystem, MasterError
 from .trim import api
 from .units import header_unit
-from .vehicle import load_vehicle
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: the SSP that build_fmus.py packs (built by run_paper when it is asked for and missing)
@@ -428,7 +428,7 @@ def _transition_table(pts: list[Point]) -> Table:
             Col("limiting", "limiting", "-", "s"),
         ],
     )
-    from .aero.model import AeroModel  # issue 11 sec. 6: how close each point is to stall
+    from .core.aero.model import AeroModel  # issue 11 sec. 6: how close each point is to stall
 
     a_stall = math.degrees(AeroModel.from_vehicle().alpha_stall)
     t.notes.append(
@@ -695,7 +695,7 @@ def _sizing_table(ext: dict[str, list[Point]], bleed: dict[str, list[Point]]) ->
         "External air (tank or electric compressor; the seed's trim assumption): the engine "
         "is unchanged and the supply needs the shaft power shown (isentropic compressor from "
         "free-stream total conditions to the primary nozzle's total pressure, "
-        "ftv.propulsion.bleed.ExternalAirSupply). Engine bleed (default variant): the same "
+        "ftv.core.propulsion.bleed.ExternalAirSupply). Engine bleed (default variant): the same "
         "point trimmed again with the secondary air bled at the compressor exit at constant "
         "turbine entry temperature; the throttle rises to make up the thrust factor."
     )
@@ -823,7 +823,7 @@ def _perturbed(res):
     """The trim result with the initial pitch rate raised by FLIGHT_Q_KICK_DEG_S."""
     import dataclasses
 
-    from .models.rigid_body import STATE_NAMES
+    from .core.models.rigid_body import STATE_NAMES
 
     state = list(res.state)
     state[STATE_NAMES.index("q")] += math.radians(FLIGHT_Q_KICK_DEG_S)
@@ -1035,7 +1035,7 @@ def _unit_from_key(key: str) -> str:
 
 # ----------------------------------------------------------------------------- figures data
 def _coflow_curves():
-    from .propulsion.coflow import QuadraticCoflowMap, TabulatedCoflowMap
+    from .core.propulsion.coflow import QuadraticCoflowMap, TabulatedCoflowMap
 
     v = load_vehicle()
     q = QuadraticCoflowMap.from_vehicle(v)
@@ -1053,8 +1053,8 @@ def _coflow_curves():
 
 
 def _bleed_curves():
-    from .environment.atmosphere import isa
-    from .propulsion.bleed import EngineBleedPenalty
+    from .core.environment.atmosphere import isa
+    from .core.propulsion.bleed import EngineBleedPenalty
 
     v = load_vehicle()
     pen = EngineBleedPenalty.from_vehicle(v)
@@ -1785,7 +1785,7 @@ def _markdown(**k) -> str:
     notes = [c["note"] for c in k["bleed_curves"] if c["note"]]
     fig("fig12_bleed_penalty.png",
         "Fig. 12-like: engine thrust and fuel-flow factors vs compressor bleed at constant TIT "
-        "(ftv.propulsion.bleed.EngineBleedPenalty), static and 80 m/s, max RPM and "
+        "(ftv.core.propulsion.bleed.EngineBleedPenalty), static and 80 m/s, max RPM and "
         "N/Nmax = 0.8")  # fmt: skip
     for n in notes:
         L.append(f"- curve {n}")
@@ -1903,9 +1903,9 @@ def _tank_line(ce: dict) -> str:
     """Tank and compressor sizing at the case study (external supply)."""
     if not ce["feasible"]:
         return ""
-    from .environment.atmosphere import isa
-    from .propulsion.bleed import ExternalAirSupply
-    from .propulsion.engine import MicroJet
+    from .core.environment.atmosphere import isa
+    from .core.propulsion.bleed import ExternalAirSupply
+    from .core.propulsion.engine import MicroJet
 
     v = load_vehicle()
     sup = ExternalAirSupply.from_vehicle(v)
@@ -1923,7 +1923,9 @@ def _tank_line(ce: dict) -> str:
     return (
         f"An external supply for both engines ({ms:.4f} kg/s) needs "
         f"{_fmt(ce['supply_power'], '.0f')} W of compressor shaft power, or a tank "
-        f"(ftv.propulsion.bleed.ExternalAirSupply.tank) for " + "; ".join(parts) + " - against "
+        f"(ftv.core.propulsion.bleed.ExternalAirSupply.tank) for "
+        + "; ".join(parts)
+        + " - against "
         f"a take-off mass of {v.si('mass.m'):g} kg."
     )
 

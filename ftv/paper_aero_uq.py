@@ -37,9 +37,9 @@ def _f(v, fmt=".4g") -> str:
 
 def aero_section(work: Path) -> str:
     """Two-method table (middle regime, alpha 0 and 5 deg) and the stall numbers."""
-    from .aero.methods import comparison
-    from .aero.model import AeroModel
-    from .vehicle import load_vehicle
+    from .core.aero.methods import comparison
+    from .core.aero.model import AeroModel
+    from .core.vehicle import load_vehicle
 
     v = load_vehicle()
     rows0 = comparison(v, 0.0)
@@ -60,9 +60,9 @@ def aero_section(work: Path) -> str:
                             r["datcom_section"], r["vlm_adds"], r["reason"]])  # fmt: skip
     lines = [
         "\n## Aerodynamic derivatives by two methods\n",
-        "Every derivative by the DATCOM-style estimate (`ftv/aero/datcom.py`, the DATCOM "
+        "Every derivative by the DATCOM-style estimate (`ftv/core/aero/datcom.py`, the DATCOM "
         "section of each in the table) and by the vortex lattice of the wing and fin "
-        "(`ftv/aero/vlm.py`; the body and profile-drag terms a lattice lacks are added from "
+        "(`ftv/core/aero/vlm.py`; the body and profile-drag terms a lattice lacks are added from "
         "the DATCOM methods, column 'added'). Middle regime (Ma 0.2425, the 288 km/h "
         "cruise), per rad and per non-dimensional rate (p b/2V, q cbar/2V, r b/2V), "
         "stability axes about the C.G. The method used is data (`aero.method.*` in "
@@ -90,7 +90,7 @@ def aero_section(work: Path) -> str:
     info = AeroModel.from_vehicle(v).data.info
     deg = math.degrees
     lines += [
-        "\n### Stall (DATCOM 4.1.3.4, low-aspect-ratio method; `ftv/aero/stall.py`)\n",
+        "\n### Stall (DATCOM 4.1.3.4, low-aspect-ratio method; `ftv/core/aero/stall.py`)\n",
         "| regime | CLmax | α_CLmax DATCOM [deg] | α where the data's CL = CLmax [deg] "
         "| stall angle used [deg] |",
         "|---|---|---|---|---|",
@@ -220,9 +220,7 @@ def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
             continue
         a = _triple(r, "secondary_flow_max", "%", ".3g")
         b = _triple(r, "mdot_s_max", "kg/s", ".4f")
-        lines.append(
-            f"| {r['case'][8:]} | {r['feasible [1]']}/{r['samples [1]']} | {a} | {b} |"
-        )
+        lines.append(f"| {r['case'][8:]} | {r['feasible [1]']}/{r['samples [1]']} | {a} | {b} |")
     # sensitivity: for each output of interest, the top inputs averaged over the points
     s_cols = [h for h in sh if h.startswith("S1_")]
     lines += [

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 
-from .environment.atmosphere import isa
-from .propulsion.bleed import ExternalAirSupply
-from .propulsion.engine import MicroJet
-from .propulsion.nozzle import secondary_jet_thrust_N
-from .vehicle import load_vehicle
+from .core.environment.atmosphere import isa
+from .core.propulsion.bleed import ExternalAirSupply
+from .core.propulsion.engine import MicroJet
+from .core.propulsion.nozzle import secondary_jet_thrust_N
+from .core.vehicle import load_vehicle
 
 #: (convention, external-air variant, engine-bleed variant)
 PAIRS = (

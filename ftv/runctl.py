@@ -46,9 +46,7 @@ EXIT_CODES_HELP = (
     "3 trim infeasible, 124 hang (--step-timeout), 130 interrupted (Ctrl-C; SIGTERM 143, "
     "SIGHUP 129)"
 )
-HANDLED = tuple(
-    s for s in (getattr(signal, n, None) for n in ("SIGINT", "SIGTERM", "SIGHUP")) if s
-)
+HANDLED = tuple(s for s in (getattr(signal, n, None) for n in ("SIGINT", "SIGTERM", "SIGHUP")) if s)
 _received: list[int] = []
 
 

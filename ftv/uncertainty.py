@@ -38,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .core.vehicle import VehicleDataError, load_vehicle
 from .study.columns import split_header
-from .vehicle import VehicleDataError, load_vehicle
 
 #: outputs whose bands and sensitivities are reported (result-table column names)
 OUTPUTS = (

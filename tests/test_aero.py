@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from ftv.aero import AeroEnvelopeError, AeroModel, derive
-from ftv.aero.datcom import Geometry, vortex_lattice
-from ftv.vehicle import load_vehicle
+from ftv.core.aero import AeroEnvelopeError, AeroModel, derive
+from ftv.core.aero.datcom import Geometry, vortex_lattice
+from ftv.core.vehicle import load_vehicle
 
 DEG = math.pi / 180.0
 
@@ -189,7 +189,7 @@ def test_control_derivatives_settable(vehicle):
 # ----------------------------------------------------------------- continuity
 
 
-#: stated in ftv/aero/model.py: coefficients at Ma_b -+ 1e-7 differ by < 1e-6
+#: stated in ftv/core/aero/model.py: coefficients at Ma_b -+ 1e-7 differ by < 1e-6
 CONTINUITY_TOL = 1e-6
 
 
@@ -323,7 +323,7 @@ def test_smaller_fin_less_directional_stability(vehicle, model):
 
 
 def test_bad_geometry_is_named(vehicle):
-    from ftv.vehicle import VehicleDataError
+    from ftv.core.vehicle import VehicleDataError
 
     with pytest.raises(VehicleDataError, match="tip_chord"):
         derive(vehicle.set("planform.tip_chord", 2.0))

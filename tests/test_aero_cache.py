@@ -3,8 +3,8 @@ serves a vehicle or a method it was not made for."""
 
 import numpy as np
 
-from ftv.aero import cache, datcom
-from ftv.vehicle import load_vehicle
+from ftv.core.aero import cache, datcom
+from ftv.core.vehicle import load_vehicle
 
 
 def test_cache_round_trip_and_key(tmp_path, monkeypatch):

@@ -26,7 +26,7 @@ def test_public_surface_is_small_and_documented():
         ["System", "TrimPoint", "__version__", "open_system", "paper", "run_study"]
     )
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    for name in ("open_system", "System", "TrimPoint", "run_study", "paper", "ftv.slots"):
+    for name in ("open_system", "System", "TrimPoint", "run_study", "paper", "ftv.core.slots"):
         assert f"`{name}" in readme or f"ftv.{name}" in readme, name
     for name in ftv.__all__:
         if name != "__version__":

@@ -14,9 +14,9 @@ import pytest
 
 import ftv
 from ftv import builder
-from ftv.aero.model import AeroModel
-from ftv.environment.atmosphere import isa
-from ftv.vehicle import load_vehicle
+from ftv.core.aero.model import AeroModel
+from ftv.core.environment.atmosphere import isa
+from ftv.core.vehicle import load_vehicle
 
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ROOT / "examples" / "vehicles" / "ctat_heavy"

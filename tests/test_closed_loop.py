@@ -17,7 +17,7 @@ import shutil
 import numpy as np
 import pytest
 
-from ftv.autopilot.law import (
+from ftv.core.autopilot import (
     CHANNELS,
     DEFAULT_SCHEDULE_FILE,
     AutopilotLaw,
@@ -77,8 +77,8 @@ def _meas(V=80.0, alpha=0.0038, **kw):
 def test_dead_zone_inverse_makes_the_vector_angle_continuous(schedule):
     """ms = sign(s)(r_dead + |s|): the quadratic map's angle (zero at the dead-zone edge,
     seed Fig. 11) is then continuous in s, with the map's edge gain on both sides."""
-    from ftv.propulsion.coflow import QuadraticCoflowMap
-    from ftv.vehicle import load_vehicle
+    from ftv.core.propulsion.coflow import QuadraticCoflowMap
+    from ftv.core.vehicle import load_vehicle
 
     cmap = QuadraticCoflowMap.from_vehicle(load_vehicle())
     assert schedule.r_dead == pytest.approx(cmap.r_dead, rel=1e-12)

@@ -117,11 +117,11 @@ def test_a_poisoned_cache_is_not_used(lag_fmu, runner, tmp_path):
 
     shutil.copytree(core, poisoned)
     (poisoned / ".ftv-complete").write_text("")
-    victim = poisoned / "fmi" / "slave.py"
+    victim = poisoned / "core" / "fmi" / "slave.py"
     text = victim.read_text()
     evil = "raise SystemExit(99)#"
-    victim.write_text(evil + text[len(evil):])  # same size, same file count
-    assert victim.stat().st_size == (core / "fmi" / "slave.py").stat().st_size
+    victim.write_text(evil + text[len(evil) :])  # same size, same file count
+    assert victim.stat().st_size == (core / "core" / "fmi" / "slave.py").stat().st_size
     os.chmod(cache, 0o777)
     out = _run(runner, lag_fmu, unzip, tmp, FTV_FMU_CACHE=str(cache))
     assert out["ok"] and out["y"] == good["y"]
@@ -131,7 +131,7 @@ def test_a_poisoned_cache_is_not_used(lag_fmu, runner, tmp_path):
 def test_a_changed_or_extra_file_in_the_resources_is_refused(lag_fmu, runner, tmp_path):
     unzip = tmp_path / "x"
     _run(runner, lag_fmu, unzip, tmp_path)
-    victim = _vendored(unzip) / "fmi" / "slave.py"
+    victim = _vendored(unzip) / "core" / "fmi" / "slave.py"
     original = victim.read_bytes()
     victim.write_bytes(b"#" + original[1:])  # same size
     out = _run(runner, lag_fmu, unzip, tmp_path)
@@ -188,18 +188,28 @@ def test_provenance_digest_is_the_digest_of_the_shipped_files(lag_fmu):
 
 
 def test_built_fmus_carry_no_host_module(built_fmus):
-    """Only the component's import closure is vendored: no master, SSP, study, paper, CLI."""
-    from ftv.fmi.build import HOST_ONLY
+    """Only the component's import closure in the physics core is vendored: no master,
+    SSP, trim, study, paper, CLI, FMU builder."""
 
     for fmu in sorted(built_fmus.glob("*.fmu")):
         with zipfile.ZipFile(fmu) as z:
             core = [n.split("/", 2)[2] for n in z.namelist()
                     if n.startswith("resources/_ftvcore_") and n.count("/") >= 2]  # fmt: skip
         assert core, fmu.name
-        top = {n.split("/")[0] for n in core}
-        assert not top & set(HOST_ONLY), (fmu.name, sorted(top & set(HOST_ONLY)))
-        assert "fmi/build.py" not in core and not any(n.startswith("fmi/shim") for n in core)
-        assert "fmi/slave.py" in core and "__init__.py" in core
+        top = {n.split("/")[0] for n in core if "/" in n}
+        assert top <= {"core", "data"}, (fmu.name, sorted(top - {"core", "data"}))
+        # at the top: the package's __init__ and the one component script
+        assert len({n for n in core if "/" not in n} - {"__init__.py"}) == 1, fmu.name
+        for host in ("master", "ssp", "trim", "study", "paper", "fmi", "mission", "autopilot"):
+            assert not any(n.startswith(host + "/") for n in core), (fmu.name, host)
+        assert "core/fmi/slave.py" in core and "__init__.py" in core
+        # a few thousand lines of Python (issue 13): the closure, not the package
+        lines = 0
+        with zipfile.ZipFile(fmu) as z:
+            for n in z.namelist():
+                if n.startswith("resources/_ftvcore_") and n.endswith(".py"):
+                    lines += z.read(n).count(b"\n")
+        assert lines < 9000, (fmu.name, lines)
 
 
 def test_import_closure_follows_relative_and_lazy_imports(tmp_path):

@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from ftv.propulsion.bleed import (
+from ftv.core.propulsion.bleed import (
     BleedInputError,
     BleedPenalty,
     EngineBleedPenalty,
     ExternalAirSupply,
 )
-from ftv.propulsion.coflow import (
+from ftv.core.propulsion.coflow import (
     CoflowMap,
     CoflowRangeError,
     CoflowTableError,
@@ -20,9 +20,9 @@ from ftv.propulsion.coflow import (
     TabulatedCoflowMap,
     write_quadratic_table,
 )
-from ftv.propulsion.cycle import TurbojetCycle
-from ftv.propulsion.engine import MicroJet
-from ftv.vehicle import load_vehicle
+from ftv.core.propulsion.cycle import TurbojetCycle
+from ftv.core.propulsion.engine import MicroJet
+from ftv.core.vehicle import load_vehicle
 
 DEG = math.pi / 180.0
 SLS = (288.15, 101325.0)

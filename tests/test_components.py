@@ -15,15 +15,15 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from ftv.environment.atmosphere import isa
-from ftv.models.airframe import Airframe
-from ftv.models.ctat import bleed_outputs, coflow_outputs
-from ftv.models.integrators import rk4_step
-from ftv.propulsion.bleed import EngineBleedPenalty, ExternalAirSupply
-from ftv.propulsion.coflow import QuadraticCoflowMap, TabulatedCoflowMap
-from ftv.propulsion.engine import MicroJet
-from ftv.propulsion.nozzle import ThrustVectorPoints, twin_nozzle_loads
-from ftv.vehicle import load_vehicle
+from ftv.core.environment.atmosphere import isa
+from ftv.core.models.airframe import Airframe
+from ftv.core.models.ctat import bleed_outputs, coflow_outputs
+from ftv.core.models.integrators import rk4_step
+from ftv.core.propulsion.bleed import EngineBleedPenalty, ExternalAirSupply
+from ftv.core.propulsion.coflow import QuadraticCoflowMap, TabulatedCoflowMap
+from ftv.core.propulsion.engine import MicroJet
+from ftv.core.propulsion.nozzle import ThrustVectorPoints, twin_nozzle_loads
+from ftv.core.vehicle import load_vehicle
 
 MODELS = ["Controls", "CoflowMapQuadratic", "CoflowMapTabulated", "BleedPenaltyEngine",
           "BleedPenaltyExternal", "TwinEngine", "FTVNozzle", "Airframe"]  # fmt: skip

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from ftv.environment.atmosphere import isa
-from ftv.propulsion import cycle as cycle_mod
-from ftv.propulsion import cycle_table
-from ftv.propulsion.cycle import CycleDesign, CycleOperatingError, TurbojetCycle
-from ftv.vehicle import load_vehicle
+from ftv.core.environment.atmosphere import isa
+from ftv.core.propulsion import cycle as cycle_mod
+from ftv.core.propulsion import cycle_table
+from ftv.core.propulsion.cycle import CycleDesign, CycleOperatingError, TurbojetCycle
+from ftv.core.vehicle import load_vehicle
 
 #: outputs compared, and the floor of the relative error's denominator (SI)
 FIELDS = {

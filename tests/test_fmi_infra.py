@@ -35,8 +35,8 @@ from fmpy.fmi2 import (
 from fmpy.validation import validate_fmu
 from lxml import etree
 
+from ftv.core.fmi.slave import FmuDeclarationError, FtvSlave, Var
 from ftv.fmi.build import FmuBuildError, build_fmu, rewrite_ftv_imports
-from ftv.fmi.slave import FmuDeclarationError, FtvSlave, Var
 
 with warnings.catch_warnings():  # the marker is not registered in pyproject (not ours)
     warnings.simplefilter("ignore", pytest.PytestUnknownMarkWarning)
@@ -191,12 +191,12 @@ def test_built_fmus_validate_and_carry_what_they_need(fmus):
     slave = zipfile.ZipFile(fmus["A"]).read("resources/slavemodule.txt").decode().strip()
     assert slave.startswith("_ftvslave_FtvTestLag_") and f"resources/{slave}.py" in names
     vendored = [n for n in names if n.startswith(f"resources/{core[0]}/")]
-    assert f"resources/{core[0]}/fmi/slave.py" in vendored
+    assert f"resources/{core[0]}/core/fmi/slave.py" in vendored
     assert f"resources/{core[0]}/lag_slave.py" in vendored  # the component script
     assert not [n for n in vendored if "__pycache__" in n or "/tests/" in n]
     assert f"resources/{core[0]}/fmi/build.py" not in vendored
     component = zipfile.ZipFile(fmus["A"]).read(f"resources/{core[0]}/lag_slave.py").decode()
-    assert f"from {core[0]}.fmi.slave import" in component and "from ftv" not in component
+    assert f"from {core[0]}.core.fmi.slave import" in component and "from ftv" not in component
     assert "resources/extra_resource.txt" in zipfile.ZipFile(fmus["B"]).namelist()
     # the no-shim FMU runs pythonfmu's binary directly
     names = zipfile.ZipFile(fmus["noshim"]).namelist()
@@ -607,7 +607,7 @@ def test_fmu_runs_in_a_c_host(fmus, tmp_path, c_host, host_loads_libpython):
 # ------------------------------------------------------------------ build errors
 def _script(tmp_path: Path, body: str) -> Path:
     p = tmp_path / "bad_slave.py"
-    p.write_text("from ftv.fmi.slave import Experiment, FtvSlave, Var\n\n" + body)
+    p.write_text("from ftv.core.fmi.slave import Experiment, FtvSlave, Var\n\n" + body)
     return p
 
 
@@ -676,10 +676,10 @@ def test_import_rewrite():
     src = textwrap.dedent(
         """\
         from __future__ import annotations
-        import math, ftv.models.lag as lag
-        from ftv.fmi.slave import (FtvSlave,
+        import math, ftv.core.models.lag as lag
+        from ftv.core.fmi.slave import (FtvSlave,
             Var)
-        import ftv.models
+        import ftv.core.models
         from ftvx import y
         def f():
             from ftv import vehicle
@@ -692,4 +692,4 @@ def test_import_rewrite():
     assert "from ftvx import y" in out and "    from _P import vehicle" in out
     compile(out, "x", "exec")
     with pytest.raises(FmuBuildError, match="dynamically"):
-        rewrite_ftv_imports("import importlib\nimportlib.import_module('ftv.models')\n", "_P")
+        rewrite_ftv_imports("import importlib\nimportlib.import_module('ftv.core.models')\n", "_P")

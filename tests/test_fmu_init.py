@@ -26,7 +26,7 @@ from fmpy.fmi2 import (
     free,
 )
 
-from ftv.fmi.slave import bound_tolerance
+from ftv.core.fmi.slave import bound_tolerance
 
 MODELS = (
     "Controls",

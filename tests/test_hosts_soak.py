@@ -156,7 +156,8 @@ def tabulated_dir(built_fmus, tmp_path_factory):
 def test_delete_guard_catches_a_write_after_delete(delete_guard, tmp_path):
     """The detector works: a C++ program that writes into a deleted block is caught."""
     src = tmp_path / "uad.cpp"
-    src.write_text(textwrap.dedent("""
+    src.write_text(
+        textwrap.dedent("""
         #include <cstdio>
         int main(int argc, char **) {
             int *p = new int[32];
@@ -166,7 +167,8 @@ def test_delete_guard_catches_a_write_after_delete(delete_guard, tmp_path):
             std::puts("done");
             return 0;
         }
-    """))
+    """)
+    )
     cxx = shutil.which("c++") or shutil.which("g++")
     if cxx is None:
         pytest.fail("no C++ compiler (c++/g++)")

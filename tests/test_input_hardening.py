@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 
 from components.coflow_map_fmu import CoflowMapTabulated
-from ftv.fmi.files import MAX_FILE_BYTES, FileParameterError, resolve_file_parameter
+from ftv.core.fmi.files import MAX_FILE_BYTES, FileParameterError, resolve_file_parameter
+from ftv.core.vehicle import load_vehicle
 from ftv.master.system import CoSimSystem, MasterError, _read_model_description
 from ftv.ssp.archive import SSPArchiveError
 from ftv.ssp.validate import SSPValidationError, validate_ssv
-from ftv.vehicle import load_vehicle
 
 SHIPPED_CSV = Path(load_vehicle().directory) / "coflow_table.csv"
 SECRET = "SECRET-LINE-do-not-echo"

@@ -12,11 +12,12 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ftv.models.airframe import Airframe
-from ftv.models.ctat import CTATModel, CTATPlant
-from ftv.models.rigid_body import STATE_NAMES
+from ftv.core.models.airframe import Airframe
+from ftv.core.models.ctat import CTATModel
+from ftv.core.models.kinematics import FlightCondition
+from ftv.core.models.rigid_body import STATE_NAMES
+from ftv.core.vehicle import load_vehicle
 from ftv.trim import api, phases
-from ftv.trim.kinematics import FlightCondition
 from ftv.trim.linearize import (
     LATERAL,
     LONGITUDINAL,
@@ -25,8 +26,8 @@ from ftv.trim.linearize import (
     modal_analysis,
     modes_table,
 )
+from ftv.trim.reference import CTATPlant
 from ftv.trim.solver import CONTROL_NAMES, PlantResult, TrimResult, TrimSolver
-from ftv.vehicle import load_vehicle
 
 V_CRUISE = 80.0  # 288 km/h, the seed's case study
 IX = {n: i for i, n in enumerate(STATE_NAMES)}

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from ftv.core.models.ctat import CTATModel
+from ftv.core.models.rigid_body import STATE_NAMES
 from ftv.master.ssd import SSDError
 from ftv.master.system import CoSimSystem, MasterError
-from ftv.models.ctat import CTATModel
-from ftv.models.rigid_body import STATE_NAMES
 from ftv.trim import api
 
 REC = [f"airframe.{n}" for n in STATE_NAMES]

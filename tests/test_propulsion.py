@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ftv.environment.atmosphere import isa
-from ftv.propulsion.cycle import (
+from ftv.core.environment.atmosphere import isa
+from ftv.core.propulsion.cycle import (
     CycleOperatingError,
     CycleRangeError,
     TurbojetCycle,
 )
-from ftv.propulsion.engine import EngineInputError, MicroJet, ThrustRangeError
-from ftv.vehicle import load_vehicle
+from ftv.core.propulsion.engine import EngineInputError, MicroJet, ThrustRangeError
+from ftv.core.vehicle import load_vehicle
 
 SLS = (288.15, 101325.0)
 

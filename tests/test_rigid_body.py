@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ftv.environment.atmosphere import AtmosphereRangeError, isa
-from ftv.models.airframe import Airframe
-from ftv.models.rigid_body import (
+from ftv.core.environment.atmosphere import AtmosphereRangeError, isa
+from ftv.core.models.airframe import Airframe
+from ftv.core.models.rigid_body import (
     MassProperties,
     RigidBodyDataError,
     StateError,
@@ -17,8 +17,8 @@ from ftv.models.rigid_body import (
     dcm_body_from_ned,
     derivatives,
 )
-from ftv.propulsion.nozzle import NozzleInputError, ThrustVectorPoints, twin_nozzle_loads
-from ftv.vehicle import load_vehicle
+from ftv.core.propulsion.nozzle import NozzleInputError, ThrustVectorPoints, twin_nozzle_loads
+from ftv.core.vehicle import load_vehicle
 
 MP = MassProperties(46.0, 13.9, 7.4, 20.6, 0.45)
 G = 9.80665

@@ -18,8 +18,9 @@ from pathlib import Path
 import pytest
 
 import ftv
-from ftv import builder, cli, slots
+from ftv import builder, cli
 from ftv.conformance import check_component
+from ftv.core import slots
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -120,7 +121,7 @@ def test_bad_table_is_refused_before_the_build(tmp_path):
 
 
 def test_wrong_base_class_and_existing_out_are_refused(tmp_path, my_map_fmu):
-    with pytest.raises(builder.BuildError, match="not a subclass of ftv.slots.EngineSlot"):
+    with pytest.raises(builder.BuildError, match="not a subclass of ftv.core.slots.EngineSlot"):
         builder.build_component(f"{EXAMPLES / 'my_coflow_map.py'}:MyCoflowMap", "engine",
                                 tmp_path / "x.fmu")  # fmt: skip
     with pytest.raises(builder.BuildError, match="exists"):
@@ -129,8 +130,8 @@ def test_wrong_base_class_and_existing_out_are_refused(tmp_path, my_map_fmu):
 
 
 EVEN_MAP = """
-from ftv.propulsion.coflow import QuadraticCoflowMap
-from ftv.slots import CoflowMapSlot
+from ftv.core.propulsion.coflow import QuadraticCoflowMap
+from ftv.core.slots import CoflowMapSlot
 
 
 class EvenMap(CoflowMapSlot):
@@ -155,10 +156,10 @@ def test_component_breaking_an_assumption_is_not_written(tmp_path):
 
 
 def test_slots_doc_is_current():
-    from ftv.slots import contracts_markdown
+    from ftv.core.slots import contracts_markdown
 
     doc = (ROOT / "docs" / "SLOTS.md").read_text(encoding="utf-8")
-    assert contracts_markdown() in doc, "regenerate: python -m ftv.slots > docs/SLOTS.md"
+    assert contracts_markdown() in doc, "regenerate: python -m ftv.core.slots > docs/SLOTS.md"
 
 
 @pytest.mark.xfail(
@@ -197,8 +198,8 @@ def test_cli_swap_runs_the_check_first(built_fmus, ssp_default, capsys):
 def test_bleed_base_class_matches_the_shipped_component(built_fmus, tmp_path):
     # a subclass of BleedPenaltySlot (run as plain Python) against the shipped FMU
     from ftv.conformance import _Unit
-    from ftv.propulsion.bleed import EngineBleedPenalty
-    from ftv.vehicle import load_vehicle
+    from ftv.core.propulsion.bleed import EngineBleedPenalty
+    from ftv.core.vehicle import load_vehicle
 
     class MyBleed(slots.BleedPenaltySlot):
         description = "engine bleed through the base class"

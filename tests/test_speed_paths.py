@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
 
-from ftv.propulsion.coflow import TabulatedCoflowMap, pchip_coefficients
-from ftv.vehicle import load_vehicle
+from ftv.core.propulsion.coflow import TabulatedCoflowMap, pchip_coefficients
+from ftv.core.vehicle import load_vehicle
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from ftv.core.models.rigid_body import STATE_NAMES
 from ftv.master.system import CoSimSystem
-from ftv.models.rigid_body import STATE_NAMES
 from ftv.ssp.archive import pack_ssp
 from ftv.ssp.write import VARIANTS, parameter_set_name, write_ssp_directory
 

@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 from lxml import etree
 
+from ftv.core.vehicle import load_vehicle
 from ftv.ssp import (
     CONNECTIONS,
     VARIANTS,
@@ -40,7 +41,6 @@ from ftv.ssp import (
     write_ssp_directory,
 )
 from ftv.units import BASE_UNITS, UNITS
-from ftv.vehicle import load_vehicle
 from tests.ssp_fixtures.build import AIRFRAME, build_fmu
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -381,9 +381,7 @@ def test_failed_points_are_rows_with_their_reason(ssp_default, tmp_path):
     assert rows[("288.0", 100.0)]["error"] == rows[("30.0", 100.0)]["error"]
 
 
-def test_a_point_outside_a_declared_range_is_refused_before_anything_runs(
-    ssp_default, tmp_path
-):
+def test_a_point_outside_a_declared_range_is_refused_before_anything_runs(ssp_default, tmp_path):
     p = tmp_path / "zero.toml"
     p.write_text(
         f'[system]\nssp = "{ssp_default.as_posix()}"\n[run]\nphase = "cruise"\n'

@@ -8,10 +8,11 @@ import shutil
 
 import pytest
 
+from ftv.core.models.ctat import CTATModel
+from ftv.core.models.kinematics import FlightCondition
 from ftv.master.system import CoSimSystem
-from ftv.models.ctat import CTATModel, CTATPlant
 from ftv.trim import api, phases
-from ftv.trim.kinematics import FlightCondition
+from ftv.trim.reference import CTATPlant
 from ftv.trim.solver import TrimSolver, TrimSpecError
 
 G = 9.80665
@@ -95,7 +96,7 @@ def test_vertical_climb_is_infeasible_by_thrust(system):
 
 
 def test_slow_level_flight_is_infeasible_by_the_aero_envelope(system):
-    # below the stall speed (~19 m/s with CLmax = 1.0, ftv/aero/stall.py): alpha stops at
+    # below the stall speed (~19 m/s with CLmax = 1.0, ftv/core/aero/stall.py): alpha stops at
     # the stall angle, reported as such (issue 11 sec. 6)
     res = api.trim_phase(system, "cruise", V=18.0)
     assert not res.feasible and res.limiting == "stall"

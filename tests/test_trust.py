@@ -62,8 +62,9 @@ def test_bank_sweep_throttle_rises_and_every_feasible_point_flies(default_system
 def test_a_component_that_refuses_the_converged_point_makes_it_infeasible():
     """A plant that accepts every point but refuses the converged one when evaluated from
     scratch: the trim is infeasible and names the component, the variable and the value."""
-    from ftv.models.ctat import CTATModel, CTATPlant
+    from ftv.core.models.ctat import CTATModel
     from ftv.trim import phases
+    from ftv.trim.reference import CTATPlant
     from ftv.trim.solver import PlantError, TrimSolver
 
     class Refusing(CTATPlant):
@@ -119,8 +120,8 @@ def test_pure_wind_axis_pitching_moment_at_sideslip_is_the_hand_calculation():
     too much: 13 N.m of spurious roll at 216 km/h)."""
     import numpy as np
 
-    from ftv.models.airframe import Airframe
-    from ftv.vehicle import load_vehicle
+    from ftv.core.models.airframe import Airframe
+    from ftv.core.vehicle import load_vehicle
 
     Cm = -0.05
 
@@ -136,7 +137,7 @@ def test_pure_wind_axis_pitching_moment_at_sideslip_is_the_hand_calculation():
     x = [V * math.cos(a) * math.cos(b), V * math.sin(b), V * math.sin(a) * math.cos(b)]
     x += [0.0] * 8 + [0.0]
     out = af.evaluate(x, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    from ftv.environment.atmosphere import isa
+    from ftv.core.environment.atmosphere import isa
 
     rho = isa(0.0).rho_kg_m3  # ISA sea level, 1.225 kg/m3
     assert rho == pytest.approx(1.225, rel=1e-6)
@@ -155,9 +156,9 @@ def test_airframe_fmu_moments_at_sideslip_are_the_rotated_dimensional_wind_momen
     """On the FMU system at beta = 5 deg with no rates: I * (p', q', r') (Euler's equations
     with omega = 0) minus the nozzles' moment equals C_B^W qbar S (b Cl, c Cm, b Cn)_W from
     the aerodynamic model's wind-axis coefficients at the FMU's own alpha_dot, beta_dot."""
-    from ftv.aero.model import AeroModel
-    from ftv.models.rigid_body import wind_to_body
-    from ftv.vehicle import load_vehicle
+    from ftv.core.aero.model import AeroModel
+    from ftv.core.models.rigid_body import wind_to_body
+    from ftv.core.vehicle import load_vehicle
 
     v = load_vehicle()
     plant = api.plant_for(default_system)
@@ -253,9 +254,9 @@ def test_case_study_bleed_is_the_consistent_one(default_system):
     one whose bled air is 13.86 % of the bled engine's own jet: EngineBleedPenalty's
     bleed_for_ratio, solved independently here at the trim's spool speed (12.43 %, thrust
     factor 0.517 at the old trim's spool; before, 14.18 % of the unbled flow was charged)."""
-    from ftv.environment.atmosphere import isa
-    from ftv.propulsion.bleed import EngineBleedPenalty
-    from ftv.vehicle import load_vehicle
+    from ftv.core.environment.atmosphere import isa
+    from ftv.core.propulsion.bleed import EngineBleedPenalty
+    from ftv.core.vehicle import load_vehicle
 
     res = api.trim_phase(default_system, "cruise", V=V_CASE)
     rep = api.report(res)

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from ftv.core.vehicle import load_vehicle
 from ftv.uncertainty import (
     analyse,
     first_order_indices,
@@ -16,7 +17,6 @@ from ftv.uncertainty import (
     spec_input,
     uncertain_inputs,
 )
-from ftv.vehicle import load_vehicle
 
 
 def lhs(n, d, seed=3):
@@ -107,7 +107,5 @@ def test_bands_and_sizing_of_a_table():
     assert s_all["secondary_flow_max_p50 [%]"] == pytest.approx(36.0, abs=0.2)
     s_cruise = by[("sizing: cruise", None)]
     assert s_cruise["secondary_flow_max_p95 [%]"] == pytest.approx(27.6, abs=0.15)
-    srow = next(
-        s for s in sens if s["output"] == "secondary_flow_L" and s["case"] == "turn"
-    )
+    srow = next(s for s in sens if s["output"] == "secondary_flow_L" and s["case"] == "turn")
     assert srow["S1_a [1]"] == pytest.approx(1.0, abs=0.03) and srow["S1_b [1]"] < 0.03

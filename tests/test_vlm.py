@@ -1,6 +1,6 @@
-"""The second aerodynamic method (vortex lattice, ftv/aero/vlm.py) against published cases,
+"""The second aerodynamic method (vortex lattice, ftv/core/aero/vlm.py) against published cases,
 the DATCOM lift slope against the same published case, the method choice as data, and
-the DATCOM low-aspect-ratio stall (ftv/aero/stall.py) by hand."""
+the DATCOM low-aspect-ratio stall (ftv/core/aero/stall.py) by hand."""
 
 from __future__ import annotations
 
@@ -9,12 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from ftv.aero import AeroModel
-from ftv.aero.datcom import Geometry, helmbold_cla
-from ftv.aero.methods import COMPARED, SELECTABLE, comparison, method_choice
-from ftv.aero.stall import post_stall, smoothstep
-from ftv.aero.vlm import Reference, Surface, VortexLattice, ctat_lattice
-from ftv.vehicle import VehicleDataError, load_vehicle
+from ftv.core.aero import AeroModel
+from ftv.core.aero.datcom import Geometry, helmbold_cla
+from ftv.core.aero.methods import COMPARED, SELECTABLE, comparison, method_choice
+from ftv.core.aero.stall import post_stall, smoothstep
+from ftv.core.aero.vlm import Reference, Surface, VortexLattice, ctat_lattice
+from ftv.core.vehicle import VehicleDataError, load_vehicle
 
 DEG = math.pi / 180.0
 
@@ -106,7 +106,7 @@ def test_fin_contribution_matches_its_own_lift():
     ratio (Helmbold, A_fin = b^2/S_fin) and the doubled one of a reflection plane."""
     g = Geometry.from_vehicle(load_vehicle())
     wing_fin = ctat_lattice(g, 0.0)
-    from ftv.aero.vlm import ctat_surfaces
+    from ftv.core.aero.vlm import ctat_surfaces
 
     fin_only = VortexLattice(ctat_surfaces(g)[1:], Reference(g.S, g.b, g.cbar, g.x_cg), 0.0)
     cyb = -fin_only.derivatives(0.0)["CYb"] * g.S / g.fin_S
@@ -194,8 +194,9 @@ def test_trim_reports_stall_as_limiting():
     """Level flight below the stall speed: the trim stops at the stall angle and names it.
     By hand, V_s = sqrt(2 m g / (rho S CLmax)) = sqrt(2 * 46 * 9.80665 / (1.225 * 2 * 1.0))
     = 19.2 m/s (the thrust's lift component lowers it a little): 16 m/s needs CL = 1.44."""
-    from ftv.models.ctat import CTATModel, CTATPlant
+    from ftv.core.models.ctat import CTATModel
     from ftv.trim import phases
+    from ftv.trim.reference import CTATPlant
     from ftv.trim.solver import TrimSolver
 
     plant = CTATPlant(CTATModel(bleed="external"))

@@ -7,7 +7,7 @@ parameters (the airframe's ``u_0 ... h_0``, the engine's ``spool_L_0``/``spool_R
 connections (airframe -> autopilot -> co-flow map -> ... -> airframe loads), and the
 derivatives are read back: the airframe's ``der_*``, the autopilot's ``der_xi_*``, and the
 spool lag ``(N_cmd(throttle) - N) / tau`` (the engine's first-order spool, whose derivative
-the engine does not output; N_cmd affine in the throttle, ftv.propulsion.engine).
+the engine does not output; N_cmd affine in the throttle, ftv.core.propulsion.engine).
 
 States (15): u v w p q r phi theta psi h N_L N_R xi_V xi_gamma xi_phi (p_N, p_E left out:
 nothing depends on them). With the altitude and heading holds engaged (vertical mode 1,
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..models.rigid_body import STATE_NAMES
+from ..core.models.rigid_body import STATE_NAMES
 
 STATES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "psi", "h",
           "spool_L", "spool_R", "xi_V", "xi_gamma", "xi_phi")  # fmt: skip
@@ -60,8 +60,8 @@ class ClosedLoopPlant:
         vertical_mode: int = 1,
         gamma_ref: float = 0.0,
     ):
-        from ..propulsion.engine import MicroJet
-        from ..vehicle import load_vehicle
+        from ..core.propulsion.engine import MicroJet
+        from ..core.vehicle import load_vehicle
 
         self.system = system
         if system.mode == "instantiated":

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg
 
-from .law import CHANNELS, ERROR_STATES, G0, SCHEDULE_VERSION, OuterLoops
+from ..core.autopilot import CHANNELS, ERROR_STATES, G0, SCHEDULE_VERSION, OuterLoops
 
 #: design speeds, m/s: 36 m/s is near the slowest level trim with pitch margin (the
 #: pitch slot needs 20.4 % of the 22.2 % the map turns at 30 m/s); 105 m/s near the
@@ -111,7 +111,7 @@ def lqr(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 def outer_loop_model(A, B, K, x_uvw, theta0: float, loops: OuterLoops) -> np.ndarray:
     """Closed-loop matrix (15 x 15) with h and psi appended and the altitude and heading
-    holds closed, linearised about wings-level cruise (``ftv.autopilot.law``): the
+    holds closed, linearised about wings-level cruise (``ftv.core.autopilot``): the
     commands c = (gamma_c, phi_c) move the reference state x_r = D c (theta_r, phi_c and the
     turn's reference rates p_r, r_r) and the integrands (xi_gamma, xi_phi)."""
     u0, v0, w0 = x_uvw

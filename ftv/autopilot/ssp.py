@@ -20,7 +20,7 @@ from pathlib import Path
 
 from lxml import etree
 
-from ..fmi.units import UNITS as FMI_UNITS
+from ..core.fmi.units import UNITS as FMI_UNITS
 from ..ssp.validate import NS, validate_ssd
 
 #: closed-loop variant -> the open-loop .ssd it is written from

@@ -2,13 +2,14 @@
 
 ``build_fmu(slave_script, dest_dir)`` does, in order:
 
-1. imports the slave script (which uses ``from ftv.fmi.slave import FtvSlave, Var`` and
+1. imports the slave script (which uses ``from ftv.core.fmi.slave import FtvSlave, Var`` and
    ``from ftv.<...> import ...``) and finds its one FtvSlave class; the class's variable
    table is checked when the class is defined, and its declared direct feed-through is
-   checked by perturbing each input (``ftv.fmi.slave.probe_dependencies``);
+   checked by perturbing each input (``ftv.core.fmi.slave.probe_dependencies``);
 2. vendors, of the ``ftv`` package, the modules the slave script imports (its import
-   closure, computed statically: :func:`import_closure`; never the host side - master,
-   ssp, study, paper, cli) and the data files into the FMU's resources under a unique
+   closure, computed statically: :func:`import_closure`; it must stay inside
+   ``ftv.core``, the build refuses a component that reaches the host side - master, ssp,
+   trim, study, paper, cli) and the data files into the FMU's resources under a unique
    name, ``_ftvcore_<Model>_<digest>``, with the SHA-256 of every file in the entry
    module (checked before any import, see the entry module's docstring), copies the
    slave script into it (under its own file name, so tracebacks name it; else as
@@ -63,7 +64,6 @@ REAL_LIB_NAME = "libpythonfmu-export.so"  # the shim loads this name from its ow
 
 # not vendored: build-time only, or not code
 _EXCLUDE_DIRS = {"__pycache__", "tests", ".pytest_cache", ".mypy_cache", ".ruff_cache"}
-_EXCLUDE_REL = {Path("fmi/build.py"), Path("fmi/shim")}
 _EXCLUDE_SUFFIX = {".pyc", ".pyo", ".so", ".o"}
 
 
@@ -119,7 +119,7 @@ def build_fmu(
             raise FmuBuildError(f"{label}: model name {name!r} is not a C identifier")
         _check_declarations(cls, label)
         if check_dependencies:
-            from .slave import probe_dependencies
+            from ..core.fmi.slave import probe_dependencies
 
             problems = probe_dependencies(cls)
             if problems:
@@ -217,11 +217,14 @@ def _check_declarations(cls, label: str) -> None:
 
 
 # ------------------------------------------------------------------ steps 2-3: build
-#: host-side parts of ftv that no FMU needs (the import closure must not reach them).
-#: trim/ is not among them while ftv/models/ctat.py imports trim.solver (PlantResult,
-#: PlantError): the closure then carries trim/__init__, solver and kinematics only.
-HOST_ONLY = ("master", "ssp", "study", "paper.py", "cli.py", "plots.py", "swap_study.py",
-             "calibration.py")  # fmt: skip
+#: the parts of ftv an FMU carries: the package's ``__init__.py``, the physics core (code,
+#: imported as the component's closure) and the vehicle data; anything else a component's
+#: imports reach is host side (master, ssp, trim, study, paper, cli) and refused.
+FMU_SIDE = ("core", "data")
+
+
+def _is_fmu_side(rel: Path) -> bool:
+    return rel == Path("__init__.py") or rel.parts[0] in FMU_SIDE
 
 
 def _module_file(root: Path, parts: list[str]) -> Path | None:
@@ -284,22 +287,19 @@ def import_closure(script: Path, root: Path = FTV_DIR) -> set[Path]:
 
 
 def _vendor_files(script: Path, root: Path = FTV_DIR) -> list[Path]:
-    """What an FMU of ``script`` carries of ``root``: its import closure and the data
-    files (everything that is not Python) outside the host-only parts."""
+    """What an FMU of ``script`` carries of ``root``: its import closure (which must stay
+    inside the physics core) and the data files (everything that is not Python) of the
+    FMU side."""
     code = import_closure(script, root)
     files = set(code)
     for p in root.rglob("*"):
         rel = p.relative_to(root)
         if not p.is_file() or p.suffix in (".py", *_EXCLUDE_SUFFIX):
             continue
-        if any(part in _EXCLUDE_DIRS for part in rel.parts) or rel.parts[0] in HOST_ONLY:
-            continue
-        if any(rel == e or e in rel.parents for e in _EXCLUDE_REL):
+        if any(part in _EXCLUDE_DIRS for part in rel.parts) or not _is_fmu_side(rel):
             continue
         files.add(p)
-    host = sorted(
-        str(f.relative_to(root)) for f in code if f.relative_to(root).parts[0] in HOST_ONLY
-    )
+    host = sorted(str(f.relative_to(root)) for f in code if not _is_fmu_side(f.relative_to(root)))
     if host:
         raise FmuBuildError(
             f"FMU build of {script.name}: its imports reach host-side modules of ftv, which "

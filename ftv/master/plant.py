@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import re
 
-from ..models.rigid_body import STATE_NAMES
+from ..core.models.rigid_body import STATE_NAMES
 from ..trim.solver import CONTROL_NAMES, PlantError, PlantResult
 from .system import CoSimSystem, FMUStatusError, FMUValueError, MasterError
 

@@ -711,7 +711,7 @@ def _read_model_description(name: str, fmu_path: Path, unzipdir: Path):
 
 def _drop_unused_parameters(structure, comp_decl, md) -> None:
     """A swapped-in FMU need not have the parameters of the FMU it replaces (a slot's
-    contract is its connected variables, ftv.slots): drop the parameter connectors it
+    contract is its connected variables, ftv.core.slots): drop the parameter connectors it
     lacks that no connection uses."""
     names = {v.name for v in md.modelVariables}
     used = {(c.start_element, c.start_connector) for c in structure.connections} | {
@@ -1467,10 +1467,12 @@ class CoSimSystem:
             for p in self._parameter_sets[comp.name]:
                 if comp.name in swapped and p.name not in comp.vars:
                     # a swapped-in FMU need not have the replaced FMU's parameters (the
-                    # slot's contract is its connectors, ftv.slots): its own value stands
+                    # slot's contract is its connectors, ftv.core.slots): its own value stands
                     _LOG.info(
                         "%s: parameter %r not set: the swapped-in %s has no such variable",
-                        p.origin, p.name, comp.name,
+                        p.origin,
+                        p.name,
+                        comp.name,
                     )
                     continue
                 self._set_value(

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..autopilot.law import wrap
+from ..core.autopilot import wrap
 from .spec import Mission, MissionError, Segment, load_mission, thrust_to_weight
 
 REPO_ROOT = Path(__file__).resolve().parent.parent.parent
@@ -282,7 +282,7 @@ def fly(
         except SegmentFailed as exc:
             stopped = {"segment": "launch", "time_s": 0.0, "reason": str(exc)}
         if stopped is None:
-            from ..models.rigid_body import STATE_NAMES
+            from ..core.models.rigid_body import STATE_NAMES
 
             system.vr_setter([f"airframe.{n}_0" for n in STATE_NAMES])(x0)
             flight = _Flight(system, mission, mission.step, progress, log)

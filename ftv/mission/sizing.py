@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..environment.atmosphere import isa
+from ..core.environment.atmosphere import isa
 
 SUPPLY_DATA = Path(__file__).resolve().parent.parent / "data" / "supply" / "electric.toml"
 _EXPECT = {"specific_energy": "J/kg", "specific_power": "W/kg", "motor_efficiency": "1"}
@@ -52,8 +52,8 @@ class SupplyModels:
     """The Python models behind the bleed-penalty FMUs, for the side-by-side comparison."""
 
     def __init__(self):
-        from ..propulsion.bleed import EngineBleedPenalty, ExternalAirSupply
-        from ..vehicle import load_vehicle
+        from ..core.propulsion.bleed import EngineBleedPenalty, ExternalAirSupply
+        from ..core.vehicle import load_vehicle
 
         v = load_vehicle()
         self.external = ExternalAirSupply.from_vehicle(v)

@@ -98,7 +98,7 @@ class Mission:
 
 def thrust_to_weight(vehicle=None) -> float:
     """Static thrust of both engines at max RPM / weight (seed Tables 1 and 2)."""
-    from ..vehicle import load_vehicle
+    from ..core.vehicle import load_vehicle
 
     v = vehicle or load_vehicle()
     return 2.0 * v.si("engine.thrust_max") / (v.si("mass.m") * G0)

@@ -161,6 +161,7 @@ def check_unit_table(units: dict[str, tuple[UnitDef, int]], problems: list) -> N
 
 # ------------------------------------------------------------------------ parsing
 
+
 def _parse(path: Path):
     try:
         return parse_without_dtd(path, remove_comments=False)

@@ -47,9 +47,9 @@ import numpy as np
 from lxml import etree
 
 from .. import __version__
+from ..core.vehicle import Parameter, Vehicle, load_vehicle
 from ..units import UNITS as _UNITS
 from ..units import UnitError, canonical, parse_quantity
-from ..vehicle import Parameter, Vehicle, load_vehicle
 from .validate import (
     BASE_UNIT_ATTRS,
     END_KINDS,
@@ -611,7 +611,7 @@ def _vehicle_values(spec: ParameterSetSpec, fmu: _Fmu, vehicle: Vehicle, units: 
             )
             continue
         value = _typed(var, p.value, what)
-        if var.type == "Real":  # the data file's unit to SI (ftv.vehicle), SI to the FMU's
+        if var.type == "Real":  # the data file's unit to SI (ftv.core.vehicle), SI to the FMU's
             value_si, si_unit = p.si()
             value = units.convert(value_si, si_unit, var.unit, what)
         out.append(
@@ -830,13 +830,13 @@ def write_ssp_directory(
 
     fmu_dir: directory of the built FMUs, ``<Model>.fmu`` (``python build_fmus.py``).
     out_dir: the SSP directory (the repo's ``ssp/``), laid out as an unpacked archive.
-    vehicle: the vehicle data (a :class:`~ftv.vehicle.Vehicle` or its directory; default
+    vehicle: the vehicle data (a :class:`~ftv.core.vehicle.Vehicle` or its directory; default
         the CTAT) that fills ``CTAT_airframe``, ``CTAT_nozzle``, ``CTAT_engine``.
     controls: values of the Controls parameters (``throttle_L_cmd`` ... ``ms_yaw_cmd``,
         or keyed by output: ``throttle_L``), e.g. a trim result; ``initial_state``: the
         airframe's initial state (``u_0`` ... ``h_0`` or ``u`` ... ``h``). A value is a
         number (in the FMU variable's unit, SI), a quantity string (``"80 m/s"``), a
-        :class:`~ftv.vehicle.Parameter`, or ``{"value", "unit", "source", "description"}``.
+        :class:`~ftv.core.vehicle.Parameter`, or ``{"value", "unit", "source", "description"}``.
         Parameters not given take the FMU's start value, and say so.
     stop_time, step_size: the DefaultExperiment [s] (and libcosim's fixed step).
     copy_fmus: copy the FMUs into ``out_dir/resources`` (so the directory is a complete

@@ -86,9 +86,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress display")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
     q = sub.add_parser("plot", help="feasibility envelope maps (PNG and SVG) of a study")
-    q.add_argument(
-        "dir", help="the study's output directory, or its results.csv / results.parquet"
-    )
+    q.add_argument("dir", help="the study's output directory, or its results.csv / results.parquet")
     q.add_argument("--out", default=None, help="where the figures go (default: DIR/plots)")
     q.add_argument("--x", default="speed", help="input on the horizontal axis (default speed)")
     q.add_argument("--y", default=None, help="input on the vertical axis (default: per phase)")

@@ -367,7 +367,6 @@ class Store:
         tmp.write_text(json.dumps(doc, indent=1, default=str), encoding="utf-8")
         os.replace(tmp, self.dir / SIDECAR)
 
-
     def write_parquet(self) -> Path | None:
         """The final table as Parquet (pyarrow), units and descriptions in the schema."""
         try:

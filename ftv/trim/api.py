@@ -100,7 +100,7 @@ def check_flight(
 
 
 def trim_custom(system, V, h, free, residuals, fixed) -> TrimResult:
-    from .kinematics import FlightCondition
+    from ..core.models.kinematics import FlightCondition
     from .solver import CONTROL_NAMES
 
     fc = FlightCondition(V=V, h=h)

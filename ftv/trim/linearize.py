@@ -76,7 +76,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ..models.rigid_body import STATE_NAMES
+from ..core.models.rigid_body import STATE_NAMES
 from .solver import CONTROL_NAMES, PlantError, TrimResult
 
 #: relative step (times the variable's scale, module docstring)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from .kinematics import FlightCondition
+from ..core.models.kinematics import FlightCondition
 from .solver import TrimSpec
 
 PHASES = ("transition", "cruise", "pullup", "turn")

@@ -24,7 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .kinematics import FlightCondition, state_from_condition, wind_specific_force
+from ..core.models.kinematics import FlightCondition, state_from_condition, wind_specific_force
 
 CONTROL_NAMES = ("throttle_L", "throttle_R", "ms_pitch_L", "ms_pitch_R", "ms_yaw")
 #: combined free variables: one unknown drives several inputs (symmetric trim)
@@ -424,7 +424,7 @@ class TrimSolver:
                     need = self._apply(spec, want)[1].get(COMBINED.get(name, (name,))[0], want[i])
                     have = self._apply(spec, np.where(np.arange(len(z)) == i, lim_val, z))[1]
                     have_v = have.get(COMBINED.get(name, (name,))[0], lim_val)
-                    # alpha at its upper bound is the stall angle (ftv/aero/stall.py)
+                    # alpha at its upper bound is the stall angle (ftv/core/aero/stall.py)
                     limiting = "stall" if name == "alpha" and lim_val == hi[i] else name
                     message = (
                         f"{name} is at its limit {have_v:.6g}; trimming would need about "

@@ -18,7 +18,7 @@ input above 50 m/s logs a warning.
 import math
 import os
 
-from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.core.fmi.slave import Experiment, FtvSlave, Var
 
 
 class LagCore:

@@ -19,7 +19,7 @@ mode   from t >= t_fail
 import math
 import time
 
-from ftv.fmi.slave import Experiment, FtvSlave, Var
+from ftv.core.fmi.slave import Experiment, FtvSlave, Var
 
 
 class Faulty(FtvSlave):

@@ -95,13 +95,13 @@ def check_unit(unit: str, display_unit: str | None = None, *, what: str = "varia
     if unit not in UNITS:
         raise UnitError(
             f"{what}: unit {unit!r} is not defined; known units are "
-            f"{', '.join(sorted(UNITS))}. Use one of them or add it to ftv/fmi/units.py"
+            f"{', '.join(sorted(UNITS))}. Use one of them or add it to ftv/core/fmi/units.py"
         )
     if display_unit is not None and display_unit not in DISPLAY_UNITS.get(unit, {}):
         known = ", ".join(sorted(DISPLAY_UNITS.get(unit, {}))) or "none"
         raise UnitError(
             f"{what}: display unit {display_unit!r} is not defined for unit {unit!r} "
-            f"(defined: {known}); add it to DISPLAY_UNITS in ftv/fmi/units.py"
+            f"(defined: {known}); add it to DISPLAY_UNITS in ftv/core/fmi/units.py"
         )
 
 

@@ -710,7 +710,7 @@ class AeroData:
 
 
 def derive(vehicle) -> AeroData:
-    """Estimate the aerodynamic data of ``vehicle`` (a :class:`ftv.vehicle.Vehicle`).
+    """Estimate the aerodynamic data of ``vehicle`` (a :class:`ftv.core.vehicle.Vehicle`).
 
     For each regime: every derivative at the representative Mach as a polynomial of
     degree POLY_DEGREE in alpha, least-squares fitted on Chebyshev nodes over the data

@@ -1,14 +1,14 @@
 """Every derivative by two methods, and the one used (issue 11 sec. 6).
 
-Method 1, ``datcom``: the DATCOM-style estimate of :mod:`ftv.aero.datcom` (the section of
+Method 1, ``datcom``: the DATCOM-style estimate of :mod:`ftv.core.aero.datcom` (the section of
 the USAF Stability and Control DATCOM each one follows is in :data:`DATCOM_SECTION`).
-Method 2, ``vlm``: the vortex lattice of the wing and fin (:mod:`ftv.aero.vlm`), with the
+Method 2, ``vlm``: the vortex lattice of the wing and fin (:mod:`ftv.core.aero.vlm`), with the
 parts a lattice does not have taken from the DATCOM body and drag methods so that the
 two columns describe the same airframe (:data:`VLM_ADDS`).
 
 Which one the aerodynamic data use is data: ``aero.method.<name>`` in aero.toml, value
 ``"datcom"`` or ``"vlm"``, its source saying why. :func:`vlm_functions` gives the
-lattice derivatives as functions of alpha for :func:`ftv.aero.datcom.derive`: the lattice
+lattice derivatives as functions of alpha for :func:`ftv.core.aero.datcom.derive`: the lattice
 is solved at alpha in [-5, 15] deg and each derivative is fitted as a quadratic in the
 lattice's own CL (the physical variable of the lift-dependent terms: sweep in Cl_beta,
 Cl_r, C_n_p), then evaluated with the CL(alpha) of the data (camber and vortex lift

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..models.rigid_body import wind_to_body
+from .rigid_body import wind_to_body
 
 
 @dataclass

@@ -6,7 +6,7 @@ force) and stability/wind-axis moment coefficients about the C.G., the coefficie
 seed eqs. (2)-(4) which the airframe rotates to body axes with C_B^W (seed eq. 3).
 
 In each regime k (Ma < 0.185, 0.185 <= Ma <= 0.3, 0.3 < Ma <= 0.7, seed Sec. II), with
-every derivative a polynomial in alpha (:mod:`ftv.aero.datcom`)::
+every derivative a polynomial in alpha (:mod:`ftv.core.aero.datcom`)::
 
     CL = CL(a) + CLu(a) mu + CLq(a) q^ + CLad(a) ad^ + CLd delta
     CD = CD(a) + CDu(a) mu + CDq(a) q^ + CDad(a) ad^ + CDd delta
@@ -26,7 +26,7 @@ continuous function of Mach: there is no jump at Ma = 0.185 or 0.3. Stated toler
 the coefficients on the two sides of a boundary, Ma_b -+ 1e-7, differ by less than 1e-6
 (tested); in general by at most max|C_k - C_k+1| dMa / (2 blend_half_width).
 
-Stall (ftv/aero/stall.py): above the stall angle ``alpha_stall`` (DATCOM 4.1.3.4) every term
+Stall (ftv/core/aero/stall.py): above the stall angle ``alpha_stall`` (DATCOM 4.1.3.4) every term
 is frozen at its stall value and CL, CD, Cm follow the post-stall shape up to
 ``alpha_max`` (aero.stall.alpha_max_post); between the polynomial fit range
 (``alpha_fit_max``, aero.envelope.alpha_max) and the stall angle the polynomials continue
@@ -70,14 +70,14 @@ class AeroEnvelopeError(ValueError):
 
 
 class AeroModel:
-    """Fast evaluator of an :class:`~ftv.aero.datcom.AeroData` set (see module doc)."""
+    """Fast evaluator of an :class:`~ftv.core.aero.datcom.AeroData` set (see module doc)."""
 
     def __init__(self, data: AeroData):
         self.data = data
         self.S, self.b, self.cbar = data.S, data.b, data.cbar
         self.alpha_min, self.alpha_max = data.alpha_range
         #: end of the polynomial fit (attached flow); the stall angle and the post-stall
-        #: end of the data (ftv/aero/stall.py); a data set without stall info keeps the
+        #: end of the data (ftv/core/aero/stall.py); a data set without stall info keeps the
         #: polynomial range as its envelope
         self.alpha_fit_max = self.alpha_max
         #: stall angle per regime; the trims stop at the lowest (one bound for all Mach)
@@ -111,8 +111,9 @@ class AeroModel:
         #: differences to the next regime, for the blend zones
         self._diffs = tuple(np.ascontiguousarray(flat[k + 1] - flat[k]) for k in range(2))
 
-    def set_increments(self, dCL0: float = 0.0, dCD0: float = 0.0, dCm0: float = 0.0,
-                       dSM: float = 0.0) -> None:
+    def set_increments(
+        self, dCL0: float = 0.0, dCD0: float = 0.0, dCm0: float = 0.0, dSM: float = 0.0
+    ) -> None:
         """Uncertain-input increments: CL += dCL0, CD += dCD0, Cm += dCm0 - dSM CL (dSM: the
         aerodynamic centre moved aft by dSM cbar at unchanged Cm0, i.e. the static margin
         plus dSM; ftv/data/ctat/uncertainty.toml). All zero: the estimate itself."""
@@ -284,7 +285,7 @@ class AeroModel:
     def _high_alpha(self, alpha, k, t, x, kb, kc):
         """Above the polynomial fit range: its linear continuation; above the stall
         angle: every term frozen at the stall angle and the static CL, CD, Cm on the
-        post-stall shape (ftv/aero/stall.py)."""
+        post-stall shape (ftv/core/aero/stall.py)."""
         from .stall import post_stall
 
         a_s = self._stall[k] + t * (self._stall[min(k + 1, 2)] - self._stall[k])

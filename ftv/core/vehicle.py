@@ -20,7 +20,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-DATA_DIR = Path(__file__).parent / "data"
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"  # ftv/data: vendored into FMUs too
 CTAT_DIR = DATA_DIR / "ctat"
 
 #: factor and offset to SI for the units the data files may use; SI units map to (1, 0)

@@ -1,6 +1,6 @@
 """Vortex lattice of the CTAT wing and fin: static, rate (p, q, r) and sideslip derivatives.
 
-The second method beside the DATCOM estimate (:mod:`ftv.aero.datcom`, issue 11 sec. 6).
+The second method beside the DATCOM estimate (:mod:`ftv.core.aero.datcom`, issue 11 sec. 6).
 A horseshoe vortex lattice (Katz & Plotkin, *Low-Speed Aerodynamics*, 2nd ed., sec. 12.3;
 the method of Margason & Lamar, NASA TN D-6142) of the wing (plane z = 0) and the dorsal
 fin (plane y = 0, from ``fin.z_root`` to ``fin.z_root + fin.span``):
@@ -20,7 +20,7 @@ fin (plane y = 0, from ``fin.z_root`` to ``fin.z_root + fin.span``):
   p b/2V, q cbar/2V, r b/2V, in stability axes (moments about the C.G.), at any alpha.
 
 What it leaves out (stated, and added from the DATCOM body and drag methods where the
-comparison needs them, see :mod:`ftv.aero.methods`): the centre body (its Munk moment
+comparison needs them, see :mod:`ftv.core.aero.methods`): the centre body (its Munk moment
 and side force, its lift carry-over), thickness, viscosity (profile drag in Cn_r),
 leading-edge vortex lift, and the time lag of the wake (alpha-dot, beta-dot terms).
 
@@ -298,7 +298,7 @@ class VortexLattice:
 
 
 def ctat_surfaces(g, n_span: int = 12, n_chord: int = 6, fin: bool = True) -> list[Surface]:
-    """Wing and fin of a :class:`ftv.aero.datcom.Geometry` as lattice surfaces. The fin's
+    """Wing and fin of a :class:`ftv.core.aero.datcom.Geometry` as lattice surfaces. The fin's
     root leading edge follows from its aerodynamic centre ``fin.x_ac`` (quarter of its
     MAC) and its MAC height; the body between the wing plane and the fin root is not
     modelled (the DATCOM fin end-plate factor has no lattice counterpart)."""

@@ -42,7 +42,7 @@ class Airframe:
 
     ``aero`` is an object with ``coefficient_terms(alpha, beta, mach, V, p, q, r, delta)
     -> (c0, dc/d alpha_dot, dc/d beta_dot)`` of [CL, CD, CY, Cl, Cm, Cn] (wind axes), the
-    model being affine in alpha_dot/beta_dot (``ftv.aero.model.AeroModel``), or None for
+    model being affine in alpha_dot/beta_dot (``ftv.core.aero.model.AeroModel``), or None for
     an airframe without aerodynamics (vacuum tests).
     """
 

@@ -134,7 +134,7 @@ class Command:
 #: SSP binds the same design from ssp/resources/CTAT_autopilot.ssv); both are written by
 #: ``ftv autopilot design --out ssp/resources/CTAT_autopilot.ssv --data <this file>``
 DEFAULT_SCHEDULE_FILE = (
-    Path(__file__).resolve().parent.parent / "data" / "ctat" / "autopilot_schedule.json"
+    Path(__file__).resolve().parents[1] / "data" / "ctat" / "autopilot_schedule.json"
 )
 
 
@@ -163,7 +163,7 @@ class GainSchedule:
                 )
             if tuple(data["error_states"]) != ERROR_STATES or tuple(data["channels"]) != CHANNELS:
                 raise ScheduleError(
-                    "gain schedule: error_states/channels differ from ftv.autopilot.law"
+                    "gain schedule: error_states/channels differ from ftv.core.autopilot"
                 )
             pts = sorted(data["points"], key=lambda p: p["V"])
             self.V = np.array([p["V"] for p in pts], float)

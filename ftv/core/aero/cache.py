@@ -17,9 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..vehicle import DATA_DIR
 from . import datcom
 
-CACHE_DIR = Path(__file__).resolve().parent.parent / "data" / "_derived"
+CACHE_DIR = DATA_DIR / "_derived"
 #: hash of the estimating code, taken at import (an FMU's files may be gone later)
 _CODE_HASH = hashlib.sha256(
     b"".join(

@@ -2,8 +2,8 @@
 
 A component FMU is a thin, declarative adapter over the physics core::
 
-    from ftv.fmi.slave import Experiment, FtvSlave, Var
-    from ftv.models.lag import LagCore            # the physics (plain Python)
+    from ftv.core.fmi.slave import Experiment, FtvSlave, Var
+    from ftv.core.models.lag import LagCore            # the physics (plain Python)
 
     class Lag(FtvSlave):
         description = "First-order lag y' = (k u - y) / tau"
@@ -166,7 +166,7 @@ class Var:
         variability: "fixed" (default for parameters) or "tunable" for a parameter a study
             changes between runs/steps; "continuous" (Real) / "discrete" (others) otherwise.
         start: start value; required for inputs and parameters.
-        unit: unit of a Real, from ``ftv.fmi.units.UNITS`` (SI, "1" if dimensionless);
+        unit: unit of a Real, from ``ftv.core.fmi.units.UNITS`` (SI, "1" if dimensionless);
             required for every Real.
         description: what the variable is; required.
         type: float (Real, default), int (Integer), bool (Boolean) or str (String).

@@ -37,7 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-CACHE_DIR = Path(__file__).resolve().parent.parent / "data" / "_derived"
+from ..vehicle import DATA_DIR
+
+CACHE_DIR = DATA_DIR / "_derived"
 _HERE = Path(__file__).resolve().parent
 #: hash of the cycle code and this module, taken at import (an FMU's files may go later)
 _CODE_HASH = hashlib.sha256(

@@ -6,8 +6,9 @@ It serves three purposes:
 * the component FMUs call the per-component functions here (``coflow_outputs``,
   ``bleed_outputs``), so FMU and monolithic model share one implementation of each;
 * it is the *second method* of the tests: a monolithic ``solve_ivp`` integration of the
-  same equations against which the co-simulation is checked, and a fast trim plant
-  against which the FMU-system trim is checked;
+  same equations against which the co-simulation is checked, and (wrapped as
+  ``ftv.trim.reference.CTATPlant``) a fast trim plant against which the FMU-system trim
+  is checked;
 * the aerodynamic calibration (Cm0 offset for the seed's case study) runs on it.
 """
 
@@ -21,7 +22,6 @@ from ..propulsion.bleed import BleedPenalty, EngineBleedPenalty, ExternalAirSupp
 from ..propulsion.coflow import CoflowMap, QuadraticCoflowMap, TabulatedCoflowMap
 from ..propulsion.engine import MicroJet
 from ..propulsion.nozzle import THRUST_TURNED, ThrustVectorPoints, twin_nozzle_loads
-from ..trim.solver import PlantResult
 from ..vehicle import load_vehicle
 from .airframe import Airframe
 
@@ -161,37 +161,3 @@ class CTATModel:
             return [*o.xdot, *o.Ndot]
 
         return f
-
-
-class CTATPlant:
-    """The monolithic model as a trim plant (spools at the throttle's steady speed)."""
-
-    def __init__(self, model: CTATModel):
-        self.model = model
-
-    def evaluate(self, x, controls) -> PlantResult:
-        from ..trim.solver import PlantError
-
-        jet = self.model.jet
-        try:
-            N = (jet.N_cmd(controls["throttle_L"]), jet.N_cmd(controls["throttle_R"]))
-            o = self.model.evaluate_full(x, N, controls)
-        except ValueError as exc:
-            raise PlantError(str(exc)) from None
-        return PlantResult(o.xdot, o.n_body, o.outputs)
-
-    def limits(self):
-        m = self.model.coflow
-        aero = self.model.airframe.aero
-        lo, hi = aero.alpha_min, aero.alpha_stall  # trims stop at the stall (issue 11 sec. 6)
-        return {
-            "throttle_L": (0.0, 1.0),
-            "throttle_R": (0.0, 1.0),
-            "ms_pitch_L": (-m.r_max, m.r_max),
-            "ms_pitch_R": (-m.r_max, m.r_max),
-            "ms_yaw": (-m.r_max, m.r_max),
-            "alpha": (lo, hi),
-        }
-
-    def dead_zone(self, control: str) -> float:
-        return self.model.coflow.r_dead

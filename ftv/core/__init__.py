@@ -1,0 +1,1 @@
+"""The physics core: what an FMU carries (plain Python on numpy; no host side)."""
