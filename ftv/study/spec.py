@@ -68,6 +68,7 @@ import tempfile
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 from ..units import UNITS, UnitError, canonical, from_si, si_unit, to_si, user_unit
 from .columns import (
@@ -286,51 +287,64 @@ def _parse_input(name: str, raw, si: str | None, where: str) -> _Input:
         from ..uncertainty import spec_input
 
         raw = spec_input(name, raw, where)
-    dist = raw.get("distribution")
     has = {k for k in ("value", "values", "from", "to", "num", "step") if k in raw}
     if not has:
         raise StudySpecError(
             f"{where}: give value, values, or from/to with num, step or a distribution"
         )
-    if si is None:  # category
-        if has - {"value", "values"} or "unit" in raw:
-            raise StudySpecError(
-                f"{where}: {name} takes text values (value or values), not a range"
-            )
-        vals = [raw["value"]] if "value" in raw else raw["values"]
-        if not isinstance(vals, list) or not vals:
-            raise StudySpecError(f"{where}: values is empty; list at least one")
-        mode = "fixed"
-        if dist is not None:
-            if dist != "choice":
-                raise StudySpecError(f"{where}: a list takes distribution = 'choice', not {dist!r}")
-            mode = "random"
-        return _Input(name, False, None, None, mode, list(vals), distribution=dist or "")
-
+    if si is None:
+        return _parse_category(name, raw, has, where)
     unit = raw.get("unit")
     if unit is not None:
         unit = _unit_for(str(unit), si, f"{where}.unit")
     if "value" in has or "values" in has:
-        if has - {"value", "values"} or has == {"value", "values"}:
-            raise StudySpecError(f"{where}: give either value, values, or a from/to range")
-        vals = [raw["value"]] if "value" in has else raw["values"]
-        if not isinstance(vals, list):
-            raise StudySpecError(f"{where}: values must be a list")
-        if not vals:
-            raise StudySpecError(f"{where}: values is empty (an empty range); list at least one")
-        if unit is None:
-            first_unit = next(
-                (u for u in (_number_and_unit(v, where)[1] for v in vals) if u is not None), None
-            )
-            unit = _unit_for(first_unit, si, where) if first_unit else canonical(si)
-        disp = [_in_unit(v, unit, si, f"{where} ({v!r})") for v in vals]
-        mode = "fixed"
-        if dist is not None:
-            if dist != "choice":
-                raise StudySpecError(f"{where}: a list takes distribution = 'choice', not {dist!r}")
-            mode = "random"
-        return _Input(name, True, si, unit, mode, disp, distribution=dist or "")
+        return _parse_list(name, raw, has, si, unit, where)
+    return _parse_range(name, raw, has, si, unit, where)
 
+
+def _list_mode(dist, where: str) -> str:
+    """A list is fixed values, or random with ``distribution = "choice"``."""
+    if dist is None:
+        return "fixed"
+    if dist != "choice":
+        raise StudySpecError(f"{where}: a list takes distribution = 'choice', not {dist!r}")
+    return "random"
+
+
+def _parse_category(name: str, raw: dict, has: set, where: str) -> _Input:
+    """A category input (text values: variant, map, penalty, a non-Real parameter)."""
+    if has - {"value", "values"} or "unit" in raw:
+        raise StudySpecError(f"{where}: {name} takes text values (value or values), not a range")
+    vals = [raw["value"]] if "value" in raw else raw["values"]
+    if not isinstance(vals, list) or not vals:
+        raise StudySpecError(f"{where}: values is empty; list at least one")
+    dist = raw.get("distribution")
+    mode = _list_mode(dist, where)
+    return _Input(name, False, None, None, mode, list(vals), distribution=dist or "")
+
+
+def _parse_list(name: str, raw: dict, has: set, si: str, unit: str | None, where: str) -> _Input:
+    """A numeric value or list of values (in the unit of the first that names one)."""
+    if has - {"value", "values"} or has == {"value", "values"}:
+        raise StudySpecError(f"{where}: give either value, values, or a from/to range")
+    vals = [raw["value"]] if "value" in has else raw["values"]
+    if not isinstance(vals, list):
+        raise StudySpecError(f"{where}: values must be a list")
+    if not vals:
+        raise StudySpecError(f"{where}: values is empty (an empty range); list at least one")
+    if unit is None:
+        first_unit = next(
+            (u for u in (_number_and_unit(v, where)[1] for v in vals) if u is not None), None
+        )
+        unit = _unit_for(first_unit, si, where) if first_unit else canonical(si)
+    disp = [_in_unit(v, unit, si, f"{where} ({v!r})") for v in vals]
+    dist = raw.get("distribution")
+    mode = _list_mode(dist, where)
+    return _Input(name, True, si, unit, mode, disp, distribution=dist or "")
+
+
+def _parse_range(name: str, raw: dict, has: set, si: str, unit: str | None, where: str) -> _Input:
+    """``from``/``to``: uniform random with a distribution, else a grid (num or step)."""
     if "from" not in raw or "to" not in raw:
         raise StudySpecError(f"{where}: a range needs both 'from' and 'to'")
     if unit is None:
@@ -338,6 +352,7 @@ def _parse_input(name: str, raw, si: str | None, where: str) -> _Input:
         unit = _unit_for(u0, si, f"{where}.from") if u0 else canonical(si)
     a = _in_unit(raw["from"], unit, si, f"{where}.from")
     b = _in_unit(raw["to"], unit, si, f"{where}.to")
+    dist = raw.get("distribution")
     if dist is not None:
         if has & {"num", "step"}:
             raise StudySpecError(f"{where}: a random input takes no num or step (use samples)")
@@ -349,27 +364,36 @@ def _parse_input(name: str, raw, si: str | None, where: str) -> _Input:
     if ("num" in raw) == ("step" in raw):
         raise StudySpecError(f"{where}: a grid takes either num or step (or a distribution)")
     if "num" in raw:
-        n = raw["num"]
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise StudySpecError(f"{where}.num = {n!r}: empty range; num must be an integer >= 1")
-        if n == 1 and a != b:
-            raise StudySpecError(f"{where}: num = 1 but from != to; use value = ... for one value")
-        if n > 1 and a == b:
-            raise StudySpecError(f"{where}: from = to gives no range; use value = ...")
-        if n > MAX_AXIS:
-            raise StudySpecError(f"{where}: num = {n}; a grid axis is limited to {MAX_AXIS:g}")
-        vals = [_nice(a + (b - a) * k / (n - 1)) for k in range(n)] if n > 1 else [a]
+        vals = _grid_num(raw["num"], a, b, where)
     else:
-        h = _in_unit(raw["step"], unit, si, f"{where}.step")
-        if not h > 0:
-            raise StudySpecError(f"{where}.step must be positive (got {raw['step']!r})")
-        if b < a:
-            raise StudySpecError(f"{where}: empty range: 'to' is below 'from' with a positive step")
-        n = int(math.floor((b - a) / h + 1e-9)) + 1
-        if n > MAX_AXIS:
-            raise StudySpecError(f"{where}: {n} values; a grid axis is limited to {MAX_AXIS:g}")
-        vals = [_nice(a + k * h) for k in range(n)]
+        vals = _grid_step(raw["step"], a, b, unit, si, where)
     return _Input(name, True, si, unit, "grid", vals)
+
+
+def _grid_num(n, a: float, b: float, where: str) -> list[float]:
+    """``num`` values from ``a`` to ``b``, ends included."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise StudySpecError(f"{where}.num = {n!r}: empty range; num must be an integer >= 1")
+    if n == 1 and a != b:
+        raise StudySpecError(f"{where}: num = 1 but from != to; use value = ... for one value")
+    if n > 1 and a == b:
+        raise StudySpecError(f"{where}: from = to gives no range; use value = ...")
+    if n > MAX_AXIS:
+        raise StudySpecError(f"{where}: num = {n}; a grid axis is limited to {MAX_AXIS:g}")
+    return [_nice(a + (b - a) * k / (n - 1)) for k in range(n)] if n > 1 else [a]
+
+
+def _grid_step(step, a: float, b: float, unit: str, si: str, where: str) -> list[float]:
+    """From ``a`` by ``step`` up to ``b`` (included when the steps reach it)."""
+    h = _in_unit(step, unit, si, f"{where}.step")
+    if not h > 0:
+        raise StudySpecError(f"{where}.step must be positive (got {step!r})")
+    if b < a:
+        raise StudySpecError(f"{where}: empty range: 'to' is below 'from' with a positive step")
+    n = int(math.floor((b - a) / h + 1e-9)) + 1
+    if n > MAX_AXIS:
+        raise StudySpecError(f"{where}: {n} values; a grid axis is limited to {MAX_AXIS:g}")
+    return [_nice(a + k * h) for k in range(n)]
 
 
 # --------------------------------------------------------------------------- the system
@@ -540,11 +564,86 @@ def load_spec(
         raise StudySpecError(f"study spec {path}: {exc}") from None
 
 
+@dataclass
+class CaseSpec:
+    """The parsed, validated spec. :func:`_validate` fills it from the TOML document (no
+    system read yet), :func:`_validate_system` checks it against the SSP (variants,
+    parameters, every case's inputs); then :func:`_expand` makes the points,
+    :func:`_group` the systems they run on and :func:`_chunk` the tasks."""
+
+    path: Path
+    text: str
+    name: str
+    description: str
+    seed: int
+    common_samples: bool
+    ssp: Path  # absolute
+    ssp_text: str  # as written: part of each point's key
+    variant: str  # the base variant ([system] variant)
+    parameters: dict  # [system] parameters, as written
+    swaps: dict[str, str]  # component -> absolute FMU path
+    swaps_text: dict  # [system] swaps as written: part of each point's key
+    analyses: dict
+    chunk: int
+    common: dict  # [inputs]: common to every case
+    raw_cases: list
+    outputs: object  # [record] outputs
+    max_points: int = MAX_POINTS
+    # from the system (_validate_system)
+    variants: list[str] = field(default_factory=list)
+    fixed: dict[str, object] = field(default_factory=dict)  # parameters, each in its unit
+    cases: list[dict] = field(default_factory=list)
+
+
+class _PhaseCatalog(NamedTuple):
+    inputs: dict[str, tuple[str, ...]]  # phase -> its flight inputs
+    required: dict[str, tuple[str, ...]]  # phase -> the inputs it cannot do without
+    flight: dict[str, tuple[str, str]]  # flight input -> (SI unit, description)
+    defaults: dict[str, float]  # flight input -> SI value when a phase takes it unsaid
+
+
+def _phases() -> _PhaseCatalog:
+    """The phase catalog as the spec reads it, here and nowhere else: when the phase
+    registry (ftv/trim/phases.py) holds these tables, this function returns them from it."""
+    return _PhaseCatalog(PHASE_INPUTS, PHASE_REQUIRED, FLIGHT_INPUTS, FLIGHT_DEFAULTS)
+
+
 def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> StudySpec:
+    """validate -> expand -> group -> chunk."""
     if "mission" in doc:  # a mission sweep (issue 16): ftv/study/mission.py
         from .mission import build
 
         return build(path, text, doc, max_points)
+    cs = _validate(path, text, doc, max_points)
+    info = _SystemInfo(cs.ssp, "[system] ssp")
+    try:
+        _validate_system(cs, info)
+        input_cols = _input_columns(cs.cases)
+        points, systems, records = _expand(cs, info, input_cols)
+        groups = _group(cs, points, systems)
+        _check_points(cs, info, points, groups, records)
+        chunks = _chunk(points, cs.chunk)
+        columns = _columns(input_cols, cs.analyses, cs.outputs)
+    finally:
+        info.close()
+    return StudySpec(
+        path=path,
+        name=cs.name,
+        description=cs.description,
+        text=text,
+        groups=groups,
+        points=points,
+        columns=columns,
+        analyses=cs.analyses,
+        chunk_size=cs.chunk,
+        cases=[{k: v for k, v in c.items() if k != "inputs"} for c in cs.cases],
+        chunks=chunks,
+    )
+
+
+# --------------------------------------------------------------------------- validate
+def _validate(path: Path, text: str, doc: dict, max_points: int) -> CaseSpec:
+    """The document's own checks (tables, keys, types, files), in the order of the spec."""
     base = path.resolve().parent
     _check_keys(doc, _TOP_KEYS, "the spec")
     study = doc.get("study", {})
@@ -561,7 +660,6 @@ def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> St
         raise StudySpecError(f"[study] seed = {seed!r} must be an integer")
     if not isinstance(study.get("common_samples", False), bool):
         raise StudySpecError("[study] common_samples must be true or false")
-
     ssp_text = str(system.get("ssp", DEFAULT_SSP))
     ssp = (base / ssp_text).resolve()
     if not ssp.exists():
@@ -570,6 +668,36 @@ def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> St
             "give the .ssp archive or SSP directory relative to the spec file)"
         )
     swaps = system.get("swaps", {})
+    swaps_abs = _validate_swaps(swaps, base)
+    parameters = system.get("parameters", {})
+    _check_keys(parameters, list(parameters), "[system] parameters")
+    analyses = _validate_analyses(run)
+    common = doc.get("inputs", {})
+    _check_keys(common, list(common), "[inputs]")
+    return CaseSpec(
+        path=path,
+        text=text,
+        name=name,
+        description=str(study.get("description", "")),
+        seed=seed,
+        common_samples=study.get("common_samples", False),
+        ssp=ssp,
+        ssp_text=ssp_text,
+        variant=str(system.get("variant", "default")),
+        parameters=parameters,
+        swaps=swaps_abs,
+        swaps_text=swaps,
+        analyses=analyses,
+        chunk=analyses["chunk_size"],
+        common=common,
+        raw_cases=_validate_raw_cases(doc.get("case"), run),
+        outputs=record.get("outputs", "all"),
+        max_points=max_points,
+    )
+
+
+def _validate_swaps(swaps, base: Path) -> dict[str, str]:
+    """``[system] swaps``: component -> the absolute path of an FMU that exists."""
     _check_keys(swaps, list(swaps), "[system] swaps")
     swaps_abs = {}
     for comp, fmu in swaps.items():
@@ -577,11 +705,11 @@ def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> St
         if not p.is_file():
             raise StudySpecError(f"[system] swaps.{comp} = {fmu!r}: FMU {p} not found")
         swaps_abs[comp] = str(p)
-    fixed_params = system.get("parameters", {})
-    _check_keys(fixed_params, list(fixed_params), "[system] parameters")
-    base_variant = str(system.get("variant", "default"))
+    return swaps_abs
 
-    # analyses
+
+def _validate_analyses(run: dict) -> dict:
+    """``[run]``: what runs at each point after its trim, and the chunk size."""
     if run.get("trim", True) is not True:
         raise StudySpecError(
             "[run] trim = false: every study point is a trim (the rest start from it)"
@@ -589,21 +717,7 @@ def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> St
     analyses: dict = {"thrust_margin": bool(run.get("thrust_margin", True))}
     cf = run.get("check_flight")
     if cf is not None and cf is not False:
-        if cf is True:
-            raise StudySpecError('[run] check_flight needs a duration: { duration = "8 s" }')
-        _check_keys(cf, ("duration", "step", "record"), "[run] check_flight")
-        if "duration" not in cf:
-            raise StudySpecError('[run] check_flight needs a duration, e.g. duration = "8 s"')
-        dur = _in_unit(cf["duration"], "s", "s", "[run] check_flight.duration")
-        step = _in_unit(cf.get("step", "0.01 s"), "s", "s", "[run] check_flight.step")
-        if not (dur > 0 and step > 0 and step <= dur):
-            raise StudySpecError(
-                "[run] check_flight: duration and step must be positive, step <= duration"
-            )
-        rec = cf.get("record", DEFAULT_CHECK_RECORD)
-        if not isinstance(rec, list) or not rec or not all(isinstance(r, str) for r in rec):
-            raise StudySpecError("[run] check_flight.record must be a list of component.output")
-        analyses["check_flight"] = {"duration": dur, "step": step, "record": list(rec)}
+        analyses["check_flight"] = _validate_check_flight(cf)
     lin = run.get("linearise")
     if lin is not None and lin is not False:
         if lin is True:
@@ -614,11 +728,30 @@ def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> St
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise StudySpecError(f"[run] chunk_size = {chunk!r} must be a positive integer")
     analyses["chunk_size"] = chunk
+    return analyses
 
-    # cases
-    common = doc.get("inputs", {})
-    _check_keys(common, list(common), "[inputs]")
-    raw_cases = doc.get("case")
+
+def _validate_check_flight(cf) -> dict:
+    """``[run] check_flight``: duration, step (s) and the outputs it records."""
+    if cf is True:
+        raise StudySpecError('[run] check_flight needs a duration: { duration = "8 s" }')
+    _check_keys(cf, ("duration", "step", "record"), "[run] check_flight")
+    if "duration" not in cf:
+        raise StudySpecError('[run] check_flight needs a duration, e.g. duration = "8 s"')
+    dur = _in_unit(cf["duration"], "s", "s", "[run] check_flight.duration")
+    step = _in_unit(cf.get("step", "0.01 s"), "s", "s", "[run] check_flight.step")
+    if not (dur > 0 and step > 0 and step <= dur):
+        raise StudySpecError(
+            "[run] check_flight: duration and step must be positive, step <= duration"
+        )
+    rec = cf.get("record", DEFAULT_CHECK_RECORD)
+    if not isinstance(rec, list) or not rec or not all(isinstance(r, str) for r in rec):
+        raise StudySpecError("[run] check_flight.record must be a list of component.output")
+    return {"duration": dur, "step": step, "record": list(rec)}
+
+
+def _validate_raw_cases(raw_cases, run: dict) -> list:
+    """``[[case]]``, or the one case of ``[run] phase``."""
     if raw_cases is None:
         if "phase" not in run:
             raise StudySpecError(
@@ -630,173 +763,150 @@ def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> St
         raise StudySpecError("[run] phase and [[case]] both given: put the phase in each case")
     if not isinstance(raw_cases, list) or not raw_cases:
         raise StudySpecError("[[case]]: give at least one case")
-
-    info = _SystemInfo(ssp, "[system] ssp")
-    try:
-        return _expand(
-            path,
-            text,
-            name,
-            str(study.get("description", "")),
-            seed,
-            ssp,
-            ssp_text,
-            base_variant,
-            fixed_params,
-            swaps_abs,
-            swaps,
-            analyses,
-            chunk,
-            common,
-            raw_cases,
-            record.get("outputs", "all"),
-            info,
-            max_points,
-        )
-    finally:
-        info.close()
+    return raw_cases
 
 
-def _expand(
-    path,
-    text,
-    name,
-    description,
-    seed,
-    ssp,
-    ssp_text,
-    base_variant,
-    fixed_params,
-    swaps_abs,
-    swaps_text,
-    analyses,
-    chunk,
-    common,
-    raw_cases,
-    outputs,
-    info,
-    max_points=MAX_POINTS,
-) -> StudySpec:
-    variants = info.variants()
-    if base_variant not in variants:
+def _validate_system(cs: CaseSpec, info: _SystemInfo) -> None:
+    """The spec against the SSP: the base variant, the fixed parameters (each against the
+    base variant) and every case; the point count bounded case by case, before any point
+    is built."""
+    cs.variants = info.variants()
+    if cs.variant not in cs.variants:
         raise StudySpecError(
-            f"[system] variant = {base_variant!r} unknown; {_suggest(base_variant, variants)}"
-            f"variants in {ssp.name}: {', '.join(variants)}"
+            f"[system] variant = {cs.variant!r} unknown; {_suggest(cs.variant, cs.variants)}"
+            f"variants in {cs.ssp.name}: {', '.join(cs.variants)}"
         )
-    # fixed parameters: check each against the base variant
-    fixed: dict[str, object] = {}
-    for key, val in fixed_params.items():
+    for key, val in cs.parameters.items():
         where = f"[system] parameters.{key}"
-        var, unit = info.variable(base_variant, key, swaps_abs, ("parameter",), where)
-        fixed[key] = _param_value(val, var, unit, where)
-
-    cases: list[dict] = []
+        var, unit = info.variable(cs.variant, key, cs.swaps, ("parameter",), where)
+        cs.fixed[key] = _param_value(val, var, unit, where)
     names_seen: set[str] = set()
     total = 0
-    for ci, rc in enumerate(raw_cases):
-        where = f"[[case]] {ci + 1}"
-        _check_keys(rc, _CASE_KEYS, where)
-        phase = rc.get("phase")
-        if phase not in PHASE_INPUTS:
-            raise StudySpecError(
-                f"{where}: phase {phase!r} unknown; choose from {', '.join(PHASE_INPUTS)}"
-            )
-        cname = str(rc.get("name", phase))
-        if cname in names_seen:
-            raise StudySpecError(f"{where}: case name {cname!r} repeats; name each case")
-        names_seen.add(cname)
-        where = f"case {cname!r}"
-        raw_inputs = rc.get("inputs", {})
-        _check_keys(raw_inputs, list(raw_inputs), f"{where} inputs")
-        merged = dict(common)
-        for k, v in raw_inputs.items():
-            merged[k] = v  # the case's own value wins over [inputs]
-        inputs: list[_Input] = []
-        for iname, raw in merged.items():
-            src = f"{where} inputs.{iname}" if iname in raw_inputs else f"[inputs] {iname}"
-            try:
-                kind = _input_kind(iname)
-            except StudySpecError as exc:
-                raise StudySpecError(f"{src}: {exc}") from None
-            if kind == "flight":
-                if iname not in PHASE_INPUTS[phase]:
-                    raise StudySpecError(
-                        f"{src}: {iname} is not an input of the {phase} trim (its flight "
-                        f"inputs: {', '.join(PHASE_INPUTS[phase])}); move it to the case "
-                        "that uses it"
-                    )
-                inputs.append(_parse_input(iname, raw, FLIGHT_INPUTS[iname][0], src))
-            elif kind == "category":
-                inp = _parse_input(iname, raw, None, src)
-                allowed = (
-                    variants
-                    if iname == "variant"
-                    else sorted({k[0 if iname == "map" else 1] for k in VARIANT_OF})
-                )
-                for v in inp.values:
-                    if v not in allowed:
-                        raise StudySpecError(
-                            f"{src}: {iname} {v!r} unknown; {_suggest(str(v), allowed)}"
-                            f"choose from {', '.join(allowed)}"
-                        )
-                inputs.append(inp)
-            else:
-                key = MASS_PARAMETER if iname == "mass" else iname
-                var, unit = info.variable(base_variant, key, swaps_abs, ("parameter",), src)
-                if var.type == "Real":
-                    inp = _parse_input(iname, raw, UNITS[canonical(unit)][0], src)
-                else:
-                    inp = _parse_input(iname, raw, None, src)
-                inputs.append(inp)
-        given = {i.name for i in inputs}
-        for req in PHASE_REQUIRED.get(phase, ()):
-            if req not in given:
-                raise StudySpecError(f"{where}: the {phase} trim needs the input {req!r}")
-        if "variant" in given and given & {"map", "penalty"}:
-            raise StudySpecError(f"{where}: give either variant or map/penalty, not both")
-        samples = rc.get("samples")
-        randoms = [i for i in inputs if i.mode == "random"]
-        if randoms and samples is None:
-            raise StudySpecError(
-                f"{where}: random inputs ({', '.join(i.name for i in randoms)}) need "
-                "samples = N in the case"
-            )
-        if samples is not None:
-            if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-                raise StudySpecError(f"{where}: samples = {samples!r} must be an integer >= 1")
-            if not randoms:
-                raise StudySpecError(f"{where}: samples given but no input is random")
-        sampling = rc.get("sampling", "uniform")
-        if sampling not in ("uniform", "lhs"):
-            raise StudySpecError(f"{where}: sampling {sampling!r} unknown; use uniform or lhs")
-        cseed = rc.get("seed", seed)
-        if isinstance(cseed, bool) or not isinstance(cseed, int):
-            raise StudySpecError(f"{where}: seed = {cseed!r} must be an integer")
-        total += math.prod(len(i.values) for i in inputs if i.mode != "random") * (samples or 1)
-        if total > max_points:
-            raise StudySpecError(
-                f"{where}: the study has {total} points or more, above the limit of "
-                f"{max_points}; give fewer values (or raise the limit: --max-points N)"
-            )
-        cases.append(
-            {
-                "name": cname,
-                "phase": phase,
-                "inputs": inputs,
-                "samples": samples or 0,
-                "sampling": sampling,
-                "seed": cseed,
-                "common": tomllib.loads(text).get("study", {}).get("common_samples", False),
-            }
+    for ci, rc in enumerate(cs.raw_cases):
+        case = _validate_case(cs, info, ci, rc, names_seen)
+        total += math.prod(len(i.values) for i in case["inputs"] if i.mode != "random") * (
+            case["samples"] or 1
         )
+        if total > cs.max_points:
+            raise StudySpecError(
+                f"case {case['name']!r}: the study has {total} points or more, above the "
+                f"limit of {cs.max_points}; give fewer values (or raise the limit: "
+                "--max-points N)"
+            )
+        cs.cases.append(case)
 
-    # input columns: first-seen display unit of each input
+
+def _validate_case(cs: CaseSpec, info: _SystemInfo, ci: int, rc, names_seen: set) -> dict:
+    """One ``[[case]]``: its phase, name, inputs (the case's own over ``[inputs]``) and
+    sampling."""
+    where = f"[[case]] {ci + 1}"
+    _check_keys(rc, _CASE_KEYS, where)
+    phases = _phases()
+    phase = rc.get("phase")
+    if phase not in phases.inputs:
+        raise StudySpecError(
+            f"{where}: phase {phase!r} unknown; choose from {', '.join(phases.inputs)}"
+        )
+    cname = str(rc.get("name", phase))
+    if cname in names_seen:
+        raise StudySpecError(f"{where}: case name {cname!r} repeats; name each case")
+    names_seen.add(cname)
+    where = f"case {cname!r}"
+    raw_inputs = rc.get("inputs", {})
+    _check_keys(raw_inputs, list(raw_inputs), f"{where} inputs")
+    inputs: list[_Input] = []
+    for iname, raw in {**cs.common, **raw_inputs}.items():  # the case's own value wins
+        src = f"{where} inputs.{iname}" if iname in raw_inputs else f"[inputs] {iname}"
+        inputs.append(_case_input(cs, info, phase, iname, raw, src))
+    given = {i.name for i in inputs}
+    for req in phases.required.get(phase, ()):
+        if req not in given:
+            raise StudySpecError(f"{where}: the {phase} trim needs the input {req!r}")
+    if "variant" in given and given & {"map", "penalty"}:
+        raise StudySpecError(f"{where}: give either variant or map/penalty, not both")
+    samples, sampling, seed = _validate_sampling(rc, inputs, cs.seed, where)
+    return {
+        "name": cname,
+        "phase": phase,
+        "inputs": inputs,
+        "samples": samples or 0,
+        "sampling": sampling,
+        "seed": seed,
+        "common": cs.common_samples,
+    }
+
+
+def _case_input(cs: CaseSpec, info: _SystemInfo, phase: str, iname: str, raw, src: str):
+    """One input of a case: a flight input of its phase, a category of the SSP's variants,
+    or a parameter of the base variant (in that variable's unit)."""
+    try:
+        kind = _input_kind(iname)
+    except StudySpecError as exc:
+        raise StudySpecError(f"{src}: {exc}") from None
+    phases = _phases()
+    if kind == "flight":
+        if iname not in phases.inputs[phase]:
+            raise StudySpecError(
+                f"{src}: {iname} is not an input of the {phase} trim (its flight "
+                f"inputs: {', '.join(phases.inputs[phase])}); move it to the case "
+                "that uses it"
+            )
+        return _parse_input(iname, raw, phases.flight[iname][0], src)
+    if kind == "category":
+        inp = _parse_input(iname, raw, None, src)
+        allowed = (
+            cs.variants
+            if iname == "variant"
+            else sorted({k[0 if iname == "map" else 1] for k in VARIANT_OF})
+        )
+        for v in inp.values:
+            if v not in allowed:
+                raise StudySpecError(
+                    f"{src}: {iname} {v!r} unknown; {_suggest(str(v), allowed)}"
+                    f"choose from {', '.join(allowed)}"
+                )
+        return inp
+    key = MASS_PARAMETER if iname == "mass" else iname
+    var, unit = info.variable(cs.variant, key, cs.swaps, ("parameter",), src)
+    si = UNITS[canonical(unit)][0] if var.type == "Real" else None
+    return _parse_input(iname, raw, si, src)
+
+
+def _validate_sampling(rc: dict, inputs: list[_Input], seed: int, where: str):
+    """A case's ``samples`` (given exactly when an input is random), ``sampling`` and
+    ``seed`` (default: ``[study] seed``)."""
+    samples = rc.get("samples")
+    randoms = [i for i in inputs if i.mode == "random"]
+    if randoms and samples is None:
+        raise StudySpecError(
+            f"{where}: random inputs ({', '.join(i.name for i in randoms)}) need "
+            "samples = N in the case"
+        )
+    if samples is not None:
+        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+            raise StudySpecError(f"{where}: samples = {samples!r} must be an integer >= 1")
+        if not randoms:
+            raise StudySpecError(f"{where}: samples given but no input is random")
+    sampling = rc.get("sampling", "uniform")
+    if sampling not in ("uniform", "lhs"):
+        raise StudySpecError(f"{where}: sampling {sampling!r} unknown; use uniform or lhs")
+    cseed = rc.get("seed", seed)
+    if isinstance(cseed, bool) or not isinstance(cseed, int):
+        raise StudySpecError(f"{where}: seed = {cseed!r} must be an integer")
+    return samples, sampling, cseed
+
+
+# --------------------------------------------------------------------------- expand
+def _input_columns(cases: list[dict]) -> dict[str, tuple[Column, Column | None]]:
+    """Input name -> (display column, SI column or None); the display unit is the one of
+    the input's first appearance."""
+    flight = _phases().flight
     input_cols: dict[str, tuple[Column, Column | None]] = {}
     for case in cases:
         for inp in case["inputs"]:
             if inp.name == "variant" or inp.name in input_cols:
                 continue
-            desc = FLIGHT_INPUTS.get(inp.name, (None, CATEGORY_INPUTS.get(inp.name, inp.name)))[1]
+            desc = flight.get(inp.name, (None, CATEGORY_INPUTS.get(inp.name, inp.name)))[1]
             if inp.name == "mass":
                 desc = f"vehicle mass ({MASS_PARAMETER})"
             if inp.numeric:
@@ -806,87 +916,118 @@ def _expand(
                 )
             else:
                 input_cols[inp.name] = (Column(inp.name, None, desc), None)
-    col_unit = {n: c[0].unit for n, c in input_cols.items()}
+    return input_cols
 
-    groups: list[Group] = []
-    group_index: dict[Group, int] = {}
+
+def _expand(cs: CaseSpec, info: _SystemInfo, input_cols: dict):
+    """Every point of every case, in spec order: the points (group not yet set), the
+    system (variant, parameters) of each, and the check-flight outputs' units by variant."""
+    an_key = json.dumps(cs.analyses, sort_keys=True)
     points: list[Point] = []
-    check_vars_by_variant: dict[str, list[tuple[str, str]]] = {}
-    an_key = json.dumps(analyses, sort_keys=True)
-    for ci, case in enumerate(cases):
-        combos = _case_values(case, ci)
-        for combo in combos:
-            values: dict[str, object] = {}
-            flight: dict[str, float | None] = {
-                k: FLIGHT_DEFAULTS.get(k) for k in PHASE_INPUTS[case["phase"]]
-            }
-            variant = base_variant
-            mp: dict[str, str] = {}
-            params = dict(fixed)
-            for inp, disp in zip(case["inputs"], combo, strict=True):
-                if inp.name == "variant":
-                    variant = disp
-                    continue
-                if not inp.numeric:
-                    values[inp.name] = disp
-                    if inp.name in ("map", "penalty"):
-                        mp[inp.name] = disp
-                    else:
-                        key = MASS_PARAMETER if inp.name == "mass" else inp.name
-                        params[key] = disp
-                    continue
-                si = to_si(disp, inp.unit)
-                shown = from_si(si, col_unit[inp.name]) if col_unit[inp.name] != inp.unit else disp
-                values[input_cols[inp.name][0].header] = shown
-                values[input_cols[inp.name][1].header] = si
-                if inp.name in FLIGHT_INPUTS:
-                    flight[inp.name] = si
-                else:
-                    key = MASS_PARAMETER if inp.name == "mass" else inp.name
-                    var, unit = info.variable(base_variant, key, swaps_abs, ("parameter",), key)
-                    params[key] = from_si(si, canonical(unit))
-                    _check_range(var, params[key], unit, f"case {case['name']!r} input {key}")
-                    from ..uncertainty import linked_parameters
-
-                    for also in linked_parameters(key):  # ftv/data/ctat/uncertainty.toml
-                        try:
-                            info.variable(base_variant, also, swaps_abs, ("parameter",), key)
-                        except StudySpecError:
-                            continue  # not in this variant (e.g. no engine bleed)
-                        params[also] = params[key]
-            if mp:
-                variant = _variant_from(base_variant, mp, variants, f"case {case['name']!r}")
-            if variant != base_variant:  # parameters must exist in this variant too
-                for key in params:
-                    info.variable(variant, key, swaps_abs, ("parameter",), f"variant {variant!r}")
-            if "check_flight" in analyses and variant not in check_vars_by_variant:
-                check_vars_by_variant[variant] = [
-                    (r, info.variable(variant, r, swaps_abs, ("output",), "[run] check_flight")[1])
-                    for r in analyses["check_flight"]["record"]
-                ]
-            g = Group(
-                str(ssp),
-                variant,
-                tuple(sorted(params.items())),
-                tuple(sorted(swaps_abs.items())),
-            )
-            if g not in group_index:
-                group_index[g] = len(groups)
-                groups.append(g)
+    systems: list[tuple[str, dict]] = []
+    records: dict[str, list[tuple[str, str]]] = {}
+    for ci, case in enumerate(cs.cases):
+        for combo in _case_values(case, ci):
+            values, flight, variant, params = _point_inputs(cs, info, case, combo, input_cols)
+            _check_variant(cs, info, variant, params, records)
             definition = {
                 "case": case["name"],
                 "phase": case["phase"],
                 "values": values,
-                "system": [ssp_text, variant, sorted(params.items()), sorted(swaps_text.items())],
+                "system": [cs.ssp_text, variant, sorted(params.items()),
+                           sorted(cs.swaps_text.items())],
                 "analyses": an_key,
-            }
+            }  # fmt: skip
             key = hashlib.sha1(
                 json.dumps(definition, sort_keys=True, default=str).encode()
             ).hexdigest()[:16]
             values = {"variant": variant, **values}
-            points.append(
-                Point(len(points), key, case["name"], case["phase"], group_index[g], values, flight)
-            )
+            points.append(Point(len(points), key, case["name"], case["phase"], -1, values, flight))
+            systems.append((variant, params))
+    return points, systems, records
+
+
+def _point_inputs(cs: CaseSpec, info: _SystemInfo, case: dict, combo: tuple, input_cols):
+    """One combination of a case's inputs: its table values (display and SI), the flight
+    condition to trim (SI), its variant and its parameters (each in its variable's unit)."""
+    phases = _phases()
+    values: dict[str, object] = {}
+    flight: dict[str, float | None] = {
+        k: phases.defaults.get(k) for k in phases.inputs[case["phase"]]
+    }
+    variant = cs.variant
+    mp: dict[str, str] = {}
+    params = dict(cs.fixed)
+    for inp, disp in zip(case["inputs"], combo, strict=True):
+        key = MASS_PARAMETER if inp.name == "mass" else inp.name
+        if inp.name == "variant":
+            variant = disp
+        elif not inp.numeric:
+            values[inp.name] = disp
+            if inp.name in ("map", "penalty"):
+                mp[inp.name] = disp
+            else:
+                params[key] = disp
+        else:
+            shown, si_col = input_cols[inp.name]
+            si = to_si(disp, inp.unit)
+            values[shown.header] = from_si(si, shown.unit) if shown.unit != inp.unit else disp
+            values[si_col.header] = si
+            if inp.name in phases.flight:
+                flight[inp.name] = si
+            else:
+                _set_parameter(cs, info, params, key, si, f"case {case['name']!r} input {key}")
+    if mp:
+        variant = _variant_from(cs.variant, mp, cs.variants, f"case {case['name']!r}")
+    return values, flight, variant, params
+
+
+def _set_parameter(cs: CaseSpec, info: _SystemInfo, params: dict, key: str, si, where: str):
+    """``params[key]`` from an SI value, in range, and the parameters linked to it."""
+    from ..uncertainty import linked_parameters
+
+    var, unit = info.variable(cs.variant, key, cs.swaps, ("parameter",), key)
+    params[key] = from_si(si, canonical(unit))
+    _check_range(var, params[key], unit, where)
+    for also in linked_parameters(key):  # ftv/data/ctat/uncertainty.toml
+        try:
+            info.variable(cs.variant, also, cs.swaps, ("parameter",), key)
+        except StudySpecError:
+            continue  # not in this variant (e.g. no engine bleed)
+        params[also] = params[key]
+
+
+def _check_variant(cs: CaseSpec, info: _SystemInfo, variant: str, params: dict, records):
+    """A point's variant has its parameters; the check flight's outputs (and their units)
+    of each variant, looked up once."""
+    if variant != cs.variant:  # parameters must exist in this variant too
+        for key in params:
+            info.variable(variant, key, cs.swaps, ("parameter",), f"variant {variant!r}")
+    if "check_flight" in cs.analyses and variant not in records:
+        records[variant] = [
+            (r, info.variable(variant, r, cs.swaps, ("output",), "[run] check_flight")[1])
+            for r in cs.analyses["check_flight"]["record"]
+        ]
+
+
+# --------------------------------------------------------------------------- group, chunk
+def _group(cs: CaseSpec, points: list[Point], systems: list[tuple[str, dict]]) -> list[Group]:
+    """The distinct systems, in order of first use; sets each point's group."""
+    groups: list[Group] = []
+    index: dict[Group, int] = {}
+    swaps = tuple(sorted(cs.swaps.items()))
+    for p, (variant, params) in zip(points, systems, strict=True):
+        g = Group(str(cs.ssp), variant, tuple(sorted(params.items())), swaps)
+        if g not in index:
+            index[g] = len(groups)
+            groups.append(g)
+        p.group = index[g]
+    return groups
+
+
+def _check_points(cs: CaseSpec, info: _SystemInfo, points, groups, records) -> None:
+    """The whole expansion: some point, every group's FMU sources as the master checks
+    them, no point twice, one unit for each check-flight output (stored in analyses)."""
     if not points:
         raise StudySpecError("the spec gives no point")
     for g in groups:  # the master's checks of every FMU source, before any point runs
@@ -897,39 +1038,29 @@ def _expand(
             f"{dup} points repeat another point exactly (same case and inputs): remove the "
             "duplicate values"
         )
-
-    if "check_flight" in analyses:
+    if "check_flight" in cs.analyses:
         units = {}
-        for lst in check_vars_by_variant.values():
+        for lst in records.values():
             for n, u in lst:
                 if units.setdefault(n, u) != u:
                     raise StudySpecError(f"[run] check_flight: {n} has different units by variant")
-        analyses["check_flight"]["units"] = units
+        cs.analyses["check_flight"]["units"] = units
 
-    chunks: list[tuple[int, list[int]]] = []
+
+def _chunk(points: list[Point], size: int) -> list[tuple[int, list[int]]]:
+    """Runs of at most ``size`` neighbouring points of one group: (group, point ids); sets
+    each point's chunk."""
     by_group: dict[int, list[Point]] = {}
     for p in points:
         by_group.setdefault(p.group, []).append(p)
+    chunks: list[tuple[int, list[int]]] = []
     for g, pts in by_group.items():
-        for i in range(0, len(pts), chunk):
-            for p in pts[i : i + chunk]:
+        for i in range(0, len(pts), size):
+            part = pts[i : i + size]
+            for p in part:
                 p.chunk = len(chunks)
-            chunks.append((g, [p.id for p in pts[i : i + chunk]]))
-
-    columns = _columns(input_cols, analyses, outputs)
-    return StudySpec(
-        path=path,
-        name=name,
-        description=description,
-        text=text,
-        groups=groups,
-        points=points,
-        columns=columns,
-        analyses=analyses,
-        chunk_size=chunk,
-        cases=[{k: v for k, v in c.items() if k != "inputs"} for c in cases],
-        chunks=chunks,
-    )
+            chunks.append((g, [p.id for p in part]))
+    return chunks
 
 
 def _param_value(val, var, unit: str, where: str):
