@@ -40,9 +40,11 @@ from .spec import (
     StudySpecError,
     _case_values,
     _check_keys,
+    _chunk,
     _nice,
     _parse_input,
     _suggest,
+    _validate_swaps,
 )
 
 PHASE = "mission"
@@ -100,10 +102,8 @@ def apply(raw: dict, overrides: dict[str, float]) -> dict:
 
 
 def build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> StudySpec:
-    """The StudySpec of a mission sweep (``[mission]`` in the spec)."""
-    from ..mission.fly import DEFAULT_SSP, OPEN_LOOP
-    from ..mission.spec import MissionError, load_mission, parse_mission
-
+    """The StudySpec of a mission sweep (``[mission]`` in the spec): validate the sweep,
+    its inputs, every point's mission (before any flies), then chunk."""
     base = path.resolve().parent
     _check_keys(doc, _TOP, "a mission sweep")
     study = doc.get("study", {})
@@ -112,6 +112,43 @@ def build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> Stu
     _check_keys(msec, ("file", "variant", "swaps"), "[mission]")
     run = doc.get("run", {})
     _check_keys(run, ("chunk_size",), "[run]")
+    mpath, mission, ssp, variant = _mission(base, msec)
+    swaps = _validate_swaps(msec.get("swaps", {}), base, "[mission] swaps")
+    chunk = run.get("chunk_size", 1)  # no warm start between flights: one per task
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise StudySpecError(f"[run] chunk_size = {chunk!r} must be a positive integer")
+    known = _fields(mission)
+    inputs = _inputs(doc.get("inputs", {}), mission, known, max_points)
+    cols = list(META_COLUMNS)
+    for inp in inputs:
+        cols += [Column(inp.name, inp.unit, known[inp.name][1]),
+                 Column(f"{inp.name}_SI", inp.si, f"{known[inp.name][1]}, SI")]  # fmt: skip
+    cols += STATUS_COLUMNS + RESULT_COLUMNS + [c for _, c in SIZING_COLUMNS] + TAIL_COLUMNS
+    mtext = mpath.read_text(encoding="utf-8")
+    raw = tomllib.loads(mtext)
+    system = [str(ssp), variant, sorted(swaps.items())]
+    points = _points(mission, mpath, mtext, raw, inputs, cols[len(META_COLUMNS) :], system)
+    analyses = {"mission": {"file": str(mpath), "raw": raw}, "chunk_size": chunk}
+    return StudySpec(
+        path=path,
+        name=str(study.get("name", path.stem)),
+        description=str(study.get("description", "")),
+        text=text,
+        groups=[Group(str(ssp.resolve()), variant, (), tuple(sorted(swaps.items())))],
+        points=points,
+        columns=cols,
+        analyses=analyses,
+        chunk_size=chunk,
+        cases=[{"name": mission.name, "phase": PHASE, "mission": str(mpath)}],
+        chunks=_chunk(points, chunk),
+    )
+
+
+def _mission(base: Path, msec: dict):
+    """``[mission]``: the mission file (loaded), its SSP and the closed-loop variant."""
+    from ..mission.fly import DEFAULT_SSP, OPEN_LOOP
+    from ..mission.spec import MissionError, load_mission
+
     if "file" not in msec:
         raise StudySpecError(
             '[mission] file is missing: the mission to fly, e.g. "../missions/short.toml"'
@@ -130,18 +167,11 @@ def build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> Stu
             f"[mission] variant {variant!r} is not a closed-loop variant; "
             f"{_suggest(variant, OPEN_LOOP)}choose from {', '.join(OPEN_LOOP)}"
         )
-    swaps = {}
-    for comp, fmu in msec.get("swaps", {}).items():
-        p = (base / str(fmu)).resolve()
-        if not p.is_file():
-            raise StudySpecError(f"[mission] swaps.{comp} = {fmu!r}: FMU {p} not found")
-        swaps[comp] = str(p)
-    chunk = run.get("chunk_size", 1)  # no warm start between flights: one per task
-    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
-        raise StudySpecError(f"[run] chunk_size = {chunk!r} must be a positive integer")
+    return mpath, mission, ssp, variant
 
-    known = _fields(mission)
-    raw_inputs = doc.get("inputs", {})
+
+def _inputs(raw_inputs: dict, mission, known: dict, max_points: int) -> list:
+    """``[inputs]``: mission quantities, each values or a grid; at most ``max_points``."""
     if not raw_inputs:
         raise StudySpecError(
             "[inputs]: give at least one mission quantity to sweep, e.g. "
@@ -164,19 +194,17 @@ def build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> Stu
         n *= len(inp.values)
     if n > max_points:
         raise StudySpecError(f"the sweep has {n} points, above the limit of {max_points}")
+    return inputs
 
-    mtext = mpath.read_text(encoding="utf-8")
-    raw = tomllib.loads(mtext)
-    group = Group(str(ssp.resolve()), variant, (), tuple(sorted(swaps.items())))
-    cols = list(META_COLUMNS)
-    for inp in inputs:
-        cols += [Column(inp.name, inp.unit, known[inp.name][1]),
-                 Column(f"{inp.name}_SI", inp.si, f"{known[inp.name][1]}, SI")]  # fmt: skip
-    cols += STATUS_COLUMNS + RESULT_COLUMNS + [c for _, c in SIZING_COLUMNS] + TAIL_COLUMNS
+
+def _points(mission, mpath: Path, mtext: str, raw: dict, inputs, in_cols, system) -> list:
+    """Every combination of the inputs: a point whose mission parses, none twice."""
+    from ..mission.spec import MissionError, parse_mission
+
+    variant = system[1]
     points = []
     case = {"name": mission.name, "inputs": inputs, "samples": 0, "sampling": "uniform",
             "seed": 0, "common": False}  # fmt: skip
-    in_cols = cols[len(META_COLUMNS) :]
     for combo in _case_values(case, 0):
         values, over = {}, {}
         for k, (inp, disp) in enumerate(zip(inputs, combo, strict=True)):
@@ -189,31 +217,13 @@ def build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> Stu
         except MissionError as exc:
             raise StudySpecError(f"point {values}: {exc}") from None
         definition = {"mission": hashlib.sha1(mtext.encode()).hexdigest(), "values": values,
-                      "system": [str(ssp), variant, sorted(swaps.items())]}  # fmt: skip
+                      "system": system}  # fmt: skip
         key = hashlib.sha1(json.dumps(definition, sort_keys=True).encode()).hexdigest()[:16]
         points.append(Point(len(points), key, mission.name, PHASE, 0,
                             {"variant": variant, **values}, {"overrides": over}))  # fmt: skip
     if len({p.key for p in points}) != len(points):
         raise StudySpecError("points repeat another point exactly: remove the duplicate values")
-    chunks = []
-    for i in range(0, len(points), chunk):
-        for p in points[i : i + chunk]:
-            p.chunk = len(chunks)
-        chunks.append((0, [p.id for p in points[i : i + chunk]]))
-    analyses = {"mission": {"file": str(mpath), "raw": raw}, "chunk_size": chunk}
-    return StudySpec(
-        path=path,
-        name=str(study.get("name", path.stem)),
-        description=str(study.get("description", "")),
-        text=text,
-        groups=[group],
-        points=points,
-        columns=cols,
-        analyses=analyses,
-        chunk_size=chunk,
-        cases=[{"name": mission.name, "phase": PHASE, "mission": str(mpath)}],
-        chunks=chunks,
-    )
+    return points
 
 
 def run_point(group: dict, point: dict, analyses: dict) -> dict:

@@ -335,6 +335,95 @@ def _preflight(client, spec: StudySpec, timeout: float) -> int:
     return len(reports)
 
 
+class _Tasks:
+    """The chunks submitted to Dask and not yet back: submit, take a result in, cancel."""
+
+    def __init__(self, client, spec: StudySpec, want: set[int]):
+        self.client = client
+        self.spec = spec
+        self.want = want  # ids of the points this run computes
+        self.pending: dict = {}  # future -> (group, points)
+
+    def submit(self, g: int, pts: list[Point], prio: int, where: str | None = None):
+        from . import worker
+
+        fut = self.client.submit(
+            worker.run_chunk,
+            _group(self.spec, g),
+            [p.task() for p in pts],
+            self.spec.analyses,
+            pure=False,
+            priority=prio,
+            workers=None if where is None else [where],
+            allow_other_workers=where is not None,
+        )
+        self.pending[fut] = (g, pts)
+        return fut
+
+    def done(self, fut, res, rec: _Recorder, ac) -> None:
+        """A chunk's result (or the exception that ended it) into the journal; a chunk that
+        killed its worker goes back as single points, cold."""
+        from distributed.scheduler import KilledWorker
+
+        g, pts = self.pending.pop(fut)
+        if not isinstance(res, BaseException):
+            rec.chunk(pts, res, self.want)
+        elif isinstance(res, KilledWorker) and len(pts) > 1:
+            for p in pts:  # isolate the point that kills its worker (cold)
+                if p.id in self.want:
+                    ac.add(self.submit(g, [p], 1))
+        elif isinstance(res, KilledWorker):
+            rec.failed(
+                pts,
+                "error",
+                "the worker process died while computing this point, every time "
+                f"it was tried (an FMU may crash the process): {type(res).__name__}: {res}",
+                self.want,
+            )
+        else:
+            rec.failed(pts, "lost", f"{type(res).__name__}: {res}", self.want)
+        fut.release()
+
+    def cancel(self) -> None:
+        if self.pending:
+            try:
+                self.client.cancel(list(self.pending))
+            except Exception:  # noqa: BLE001
+                pass
+
+
+class _WorkerWatch:
+    """Whether the cluster still has a worker, asked every 2 s; shows the wait."""
+
+    def __init__(self, client, progress: Progress, timeout: float):
+        self.client = client
+        self.progress = progress
+        self.timeout = timeout
+        self.since: float | None = None  # no worker since (monotonic s)
+        self.last_check = time.monotonic()
+
+    def alive(self) -> bool:
+        """False once no worker has been there for ``timeout`` seconds."""
+        now = time.monotonic()
+        if now - self.last_check <= 2.0:
+            return True
+        self.last_check = now
+        try:
+            alive = len(self.client.nthreads())
+        except Exception:  # noqa: BLE001 - scheduler gone
+            alive = 0
+        if alive:
+            self.since = None
+            self.progress.note = ""
+        else:
+            self.since = self.since or now
+            self.progress.note = "waiting for a worker"
+            if now - self.since > self.timeout:
+                return False
+        self.progress.update()
+        return True
+
+
 def _run_dask(
     spec: StudySpec,
     todo: list[Point],
@@ -345,93 +434,36 @@ def _run_dask(
     worker_timeout: float,
 ) -> str:
     from distributed import as_completed
-    from distributed.scheduler import KilledWorker
-
-    from . import worker
 
     chunks = make_chunks(spec, todo)
-    want = {p.id for p in todo}
-    pending: dict = {}
-
-    def submit(g, pts, prio, where=None):
-        fut = client.submit(
-            worker.run_chunk,
-            _group(spec, g),
-            [p.task() for p in pts],
-            spec.analyses,
-            pure=False,
-            priority=prio,
-            workers=None if where is None else [where],
-            allow_other_workers=where is not None,
-        )
-        pending[fut] = (g, pts)
-        return fut
-
+    tasks = _Tasks(client, spec, {p.id for p in todo})
     try:
         addrs = sorted(client.nthreads())
     except Exception:  # noqa: BLE001
         addrs = []
     homes = plan_affinity(chunks, addrs)
-    futs = [submit(g, pts, -i, homes[i]) for i, (g, pts) in enumerate(chunks)]
+    futs = [tasks.submit(g, pts, -i, homes[i]) for i, (g, pts) in enumerate(chunks)]
     ac = as_completed(futs, with_results=True, raise_errors=False)
-    no_workers_since = None
-    last_check = time.monotonic()
+    watch = _WorkerWatch(client, rec.progress, worker_timeout)
     state = "done"
     try:
-        while pending:
+        while tasks.pending:
             if intr.flag:
                 state = "interrupted"
                 break
             batch = ac.next_batch(block=False) if ac.has_ready() else []
             if not batch:
                 time.sleep(0.02)
-                now = time.monotonic()
-                if now - last_check > 2.0:
-                    last_check = now
-                    try:
-                        alive = len(client.nthreads())
-                    except Exception:  # noqa: BLE001 - scheduler gone
-                        alive = 0
-                    if alive:
-                        no_workers_since = None
-                        rec.progress.note = ""
-                    else:
-                        no_workers_since = no_workers_since or now
-                        rec.progress.note = "waiting for a worker"
-                        if now - no_workers_since > worker_timeout:
-                            state = "no-workers"
-                            break
-                    rec.progress.update()
+                if not watch.alive():
+                    state = "no-workers"
+                    break
                 continue
             for fut, res in batch:
-                g, pts = pending.pop(fut)
-                if isinstance(res, BaseException):
-                    if isinstance(res, KilledWorker) and len(pts) > 1:
-                        for p in pts:  # isolate the point that kills its worker (cold)
-                            if p.id in want:
-                                ac.add(submit(g, [p], 1))
-                    elif isinstance(res, KilledWorker):
-                        rec.failed(
-                            pts,
-                            "error",
-                            "the worker process died while computing this point, every time "
-                            "it was tried (an FMU may crash the process): "
-                            f"{type(res).__name__}: {res}",
-                            want,
-                        )
-                    else:
-                        rec.failed(pts, "lost", f"{type(res).__name__}: {res}", want)
-                else:
-                    rec.chunk(pts, res, want)
-                fut.release()
+                tasks.done(fut, res, rec, ac)
     except KeyboardInterrupt:
         state = "interrupted"
     finally:
-        if pending:
-            try:
-                client.cancel(list(pending))
-            except Exception:  # noqa: BLE001
-                pass
+        tasks.cancel()
     return state
 
 
@@ -503,22 +535,10 @@ def _run_locked(
     cluster = None
     own_client = False
     if todo and not in_process:  # the cluster first: unreachable or unfit, nothing written
-        try:
-            if client is None:
-                client, cluster = _connect(scheduler, workers, not progress, dashboard)
-                if dashboard is not None and cluster is not None:
-                    print(f"ftv study: Dask dashboard at {cluster.dashboard_link}", file=stream)
-                own_client = True
-            backend = (
-                f"dask scheduler {scheduler}"
-                if scheduler
-                else ("dask LocalCluster" if cluster is not None else "dask client")
-            )
-            n_workers = _preflight(client, spec, worker_timeout)
-        except BaseException:
-            if own_client:
-                _close(client, cluster)
-            raise
+        own_client = client is None
+        client, cluster, backend, n_workers = _open_cluster(
+            spec, client, scheduler, workers, progress, dashboard, worker_timeout, stream
+        )
     prog = Progress(len(spec.points), done_before, enabled=progress, stream=stream)
     rec = _Recorder(store, prog)
     try:
@@ -546,6 +566,7 @@ def _run_locked(
     final = store.finish(
         {"done": "incomplete", "interrupted": "interrupted"}.get(state, state), run
     )
+    uq = None
     if final:  # random inputs: percentile bands and sensitivity indices (issue 11 sec. 7)
         from ..uncertainty import write_analysis
 
@@ -563,19 +584,50 @@ def _run_locked(
         "rate_pt_s": rec.computed / wall if wall > 0 else 0.0,
         "backend": backend,
         "workers": n_workers,
-        "by_worker": rec.by_worker,
-        "system_loads": len(rec.loads),
-        "load_s": sum(rec.loads),
-        "busy_s": rec.busy_s,
-        "cpu_s": rec.cpu_s,
+        **_work_record(rec),
         "results": str(final) if final else None,
         "journal": str(store.dir / "points.csv"),
         "interrupted": state == "interrupted",
         "signal": intr.signum if state == "interrupted" else None,
     }
-    if final and uq:
+    if uq:
         summary.update(uq)
     return summary
+
+
+def _open_cluster(spec, client, scheduler, workers, progress, dashboard, worker_timeout, stream):
+    """The Dask client (the caller's, or one of our own on a scheduler or a LocalCluster),
+    its cluster, the backend's name and the worker count, workers checked fit to run the
+    study; a client of our own is closed again if anything fails."""
+    cluster = None
+    own_client = client is None
+    try:
+        if own_client:
+            client, cluster = _connect(scheduler, workers, not progress, dashboard)
+            if dashboard is not None and cluster is not None:
+                print(f"ftv study: Dask dashboard at {cluster.dashboard_link}", file=stream)
+        backend = (
+            f"dask scheduler {scheduler}"
+            if scheduler
+            else ("dask LocalCluster" if cluster is not None else "dask client")
+        )
+        n_workers = _preflight(client, spec, worker_timeout)
+    except BaseException:
+        if own_client and client is not None:
+            _close(client, cluster)
+        raise
+    return client, cluster, backend, n_workers
+
+
+def _work_record(rec: _Recorder) -> dict:
+    """Where the points ran and what it took."""
+    return {
+        "by_worker": rec.by_worker,
+        "system_loads": len(rec.loads),
+        "load_s": sum(rec.loads),
+        "busy_s": rec.busy_s,
+        "cpu_s": rec.cpu_s,
+    }
 
 
 def _run_record(started, t0, backend, n_workers, rec: _Recorder, state) -> dict:

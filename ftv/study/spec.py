@@ -668,7 +668,7 @@ def _validate(path: Path, text: str, doc: dict, max_points: int) -> CaseSpec:
             "give the .ssp archive or SSP directory relative to the spec file)"
         )
     swaps = system.get("swaps", {})
-    swaps_abs = _validate_swaps(swaps, base)
+    swaps_abs = _validate_swaps(swaps, base, "[system] swaps")
     parameters = system.get("parameters", {})
     _check_keys(parameters, list(parameters), "[system] parameters")
     analyses = _validate_analyses(run)
@@ -696,14 +696,14 @@ def _validate(path: Path, text: str, doc: dict, max_points: int) -> CaseSpec:
     )
 
 
-def _validate_swaps(swaps, base: Path) -> dict[str, str]:
-    """``[system] swaps``: component -> the absolute path of an FMU that exists."""
-    _check_keys(swaps, list(swaps), "[system] swaps")
+def _validate_swaps(swaps, base: Path, where: str) -> dict[str, str]:
+    """``swaps`` (a table): component -> the absolute path of an FMU that exists."""
+    _check_keys(swaps, list(swaps), where)
     swaps_abs = {}
     for comp, fmu in swaps.items():
         p = (base / str(fmu)).resolve()
         if not p.is_file():
-            raise StudySpecError(f"[system] swaps.{comp} = {fmu!r}: FMU {p} not found")
+            raise StudySpecError(f"{where}.{comp} = {fmu!r}: FMU {p} not found")
         swaps_abs[comp] = str(p)
     return swaps_abs
 
