@@ -22,7 +22,23 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "study", help="system studies: sweeps over flight conditions and variants (Dask)"
     )
     sub = p.add_subparsers(dest="study_command", metavar="{run,plot,swap}")
-    r = sub.add_parser("run", help="run (or resume) a study spec (TOML)")
+    _add_run(sub.add_parser("run", help="run (or resume) a study spec (TOML)"))
+    q = sub.add_parser("plot", help="feasibility envelope maps (PNG and SVG) of a study")
+    q.add_argument("dir", help="the study's output directory, or its results.csv / results.parquet")
+    q.add_argument("--out", default=None, help="where the figures go (default: DIR/plots)")
+    q.add_argument("--x", default="speed", help="input on the horizontal axis (default speed)")
+    q.add_argument("--y", default=None, help="input on the vertical axis (default: per phase)")
+    w = sub.add_parser("swap", help="the same trims with each co-flow map x air supply variant")
+    w.add_argument(
+        "--ssp", default=None, help="the .ssp archive or an SSP folder (default ssp/CTAT.ssp)"
+    )
+    w.add_argument("--out", required=True, help="output directory (CSV, Markdown table, PNG)")
+    p.set_defaults(_study_parser=p)
+    return p
+
+
+def _add_run(r: argparse.ArgumentParser) -> None:
+    """The arguments of ``ftv study run``."""
     r.add_argument("spec", help="the study spec, e.g. studies/example.toml")
     r.add_argument("--out", required=True, help="output directory (journal, results, sidecar)")
     r.add_argument(
@@ -85,18 +101,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     r.add_argument("--quiet", action="store_true", help="no progress display")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
-    q = sub.add_parser("plot", help="feasibility envelope maps (PNG and SVG) of a study")
-    q.add_argument("dir", help="the study's output directory, or its results.csv / results.parquet")
-    q.add_argument("--out", default=None, help="where the figures go (default: DIR/plots)")
-    q.add_argument("--x", default="speed", help="input on the horizontal axis (default speed)")
-    q.add_argument("--y", default=None, help="input on the vertical axis (default: per phase)")
-    w = sub.add_parser("swap", help="the same trims with each co-flow map x air supply variant")
-    w.add_argument(
-        "--ssp", default=None, help="the .ssp archive or an SSP folder (default ssp/CTAT.ssp)"
-    )
-    w.add_argument("--out", required=True, help="output directory (CSV, Markdown table, PNG)")
-    p.set_defaults(_study_parser=p)
-    return p
 
 
 def register(subparsers) -> None:
