@@ -33,6 +33,16 @@ def split_header(cell: str) -> tuple[str, str | None]:
     return cell, None
 
 
+def _left_right(key: str, name: str, unit: str, description: str):
+    """A left/right pair of the report (a list: left, right) as two columns; ``{}`` in
+    ``name`` is the side's letter (L, R), in ``description`` its word (left, right)."""
+    sides = (("L", "left"), ("R", "right"))
+    return [
+        ((key, k), Column(name.format(s), unit, description.format(word)))
+        for k, (s, word) in enumerate(sides)
+    ]
+
+
 #: report key (or (key, index) for a list) -> column; in table order
 REPORT_COLUMNS: list[tuple[str | tuple[str, int], Column]] = [
     ("feasible", Column("feasible", None, "the trim converged inside every limit")),
@@ -45,31 +55,20 @@ REPORT_COLUMNS: list[tuple[str | tuple[str, int], Column]] = [
     ("beta_deg", Column("beta", "deg", "sideslip angle")),
     ("theta_deg", Column("theta", "deg", "pitch attitude")),
     ("phi_deg", Column("phi", "deg", "bank attitude (Euler)")),
-    (("thrust_N", 0), Column("thrust_L", "N", "thrust, left engine")),
-    (("thrust_N", 1), Column("thrust_R", "N", "thrust, right engine")),
-    (("throttle", 0), Column("throttle_L", "1", "throttle, left engine")),
-    (("throttle", 1), Column("throttle_R", "1", "throttle, right engine")),
+    *_left_right("thrust_N", "thrust_{}", "N", "thrust, {} engine"),
+    *_left_right("throttle", "throttle_{}", "1", "throttle, {} engine"),
     ("tv_pitch_left_deg", Column("tv_pitch_L", "deg", "thrust-vector pitch deflection, left")),
     ("tv_pitch_right_deg", Column("tv_pitch_R", "deg", "thrust-vector pitch deflection, right")),
     ("tv_yaw_deg", Column("tv_yaw", "deg", "thrust-vector yaw deflection")),
-    (
-        ("secondary_flow_pct", 0),
-        Column("secondary_flow_L", "%", "secondary mass flow, % of the primary, left"),
+    *_left_right(
+        "secondary_flow_pct", "secondary_flow_{}", "%", "secondary mass flow, % of the primary, {}"
     ),
-    (
-        ("secondary_flow_pct", 1),
-        Column("secondary_flow_R", "%", "secondary mass flow, % of the primary, right"),
-    ),
-    (("secondary_flow_kg_s", 0), Column("mdot_s_L", "kg/s", "secondary mass flow, left")),
-    (("secondary_flow_kg_s", 1), Column("mdot_s_R", "kg/s", "secondary mass flow, right")),
-    (("primary_flow_kg_s", 0), Column("mdot_p_L", "kg/s", "primary mass flow, left")),
-    (("primary_flow_kg_s", 1), Column("mdot_p_R", "kg/s", "primary mass flow, right")),
-    (("ms_command", 0), Column("ms_pitch_L_cmd", "1", "pitch secondary-flow command, left")),
-    (("ms_command", 1), Column("ms_pitch_R_cmd", "1", "pitch secondary-flow command, right")),
+    *_left_right("secondary_flow_kg_s", "mdot_s_{}", "kg/s", "secondary mass flow, {}"),
+    *_left_right("primary_flow_kg_s", "mdot_p_{}", "kg/s", "primary mass flow, {}"),
+    *_left_right("ms_command", "ms_pitch_{}_cmd", "1", "pitch secondary-flow command, {}"),
     (("ms_command", 2), Column("ms_yaw_cmd", "1", "yaw secondary-flow command")),
     ("fuel_flow_kg_s", Column("fuel_flow", "kg/s", "fuel flow of both engines")),
-    (("thrust_factor", 0), Column("thrust_factor_L", "1", "bleed thrust factor, left")),
-    (("thrust_factor", 1), Column("thrust_factor_R", "1", "bleed thrust factor, right")),
+    *_left_right("thrust_factor", "thrust_factor_{}", "1", "bleed thrust factor, {}"),
     ("supply_power_W", Column("supply_power", "W", "power of the secondary-air supply")),
     ("radius_m", Column("radius", "m", "turn or pull-up radius")),
     ("turn_rate_deg_s", Column("turn_rate", "deg/s", "turn rate")),
@@ -214,3 +213,24 @@ def fmt(value) -> str:
     except ImportError:  # pragma: no cover
         pass
     return str(value)
+
+
+def column(name: str) -> Column:
+    """The catalog's column called ``name`` (a trim output, a derived, meta, status or tail
+    column): where a study table or a report table takes its unit and its meaning."""
+    for c in catalog():
+        if c.name == name:
+            return c
+    raise KeyError(f"no column {name!r} in ftv.study.columns")
+
+
+def catalog() -> list[Column]:
+    """Every fixed column of the catalog, in table order (inputs, check-flight and
+    linearisation columns depend on the spec: :func:`check_columns`, :func:`linear_columns`)."""
+    return [
+        *META_COLUMNS,
+        *STATUS_COLUMNS,
+        *(c for _, c in REPORT_COLUMNS),
+        *DERIVED_COLUMNS,
+        *TAIL_COLUMNS,
+    ]

@@ -174,84 +174,86 @@ def _edges(v):
     return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
 
 
+#: the value panels of a map: column, label, colour map
+_MAP_FIELDS = (
+    ("secondary_flow_max [%]", "required secondary flow [% of primary]", "viridis"),
+    ("thrust_margin [N]", "thrust margin at full throttle [N]", "plasma"),
+)
+
+
 def _maps(rows, xh, yh, title, path: Path) -> None:
-    import numpy as np
+    """Three panels over (x, y): the secondary flow, the thrust margin, the limit."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.colors import ListedColormap
     from matplotlib.figure import Figure
-    from matplotlib.patches import Patch
 
     xs = [_float(r[xh]) for r in rows]
     ys = [_float(r[yh]) for r in rows]
     feas = [r.get("status") == "ok" for r in rows]
-    fields = [
-        ("secondary_flow_max [%]", "required secondary flow [% of primary]", "viridis"),
-        ("thrust_margin [N]", "thrust margin at full throttle [N]", "plasma"),
-    ]
     fig = Figure(figsize=(16.5, 5.2))
     FigureCanvasAgg(fig)
     grid = _grid(xs, ys)
-    for k, (col, label, cmap) in enumerate(fields):
+    for k, (col, label, cmap) in enumerate(_MAP_FIELDS):
         ax = fig.add_subplot(1, 3, k + 1)
         vals = [_float(r.get(col, "")) if f else math.nan for r, f in zip(rows, feas, strict=True)]
-        if grid is not None:
-            ux, uy = grid
-            Z = np.full((len(uy), len(ux)), np.nan)
-            I = np.zeros((len(uy), len(ux)), bool)
-            for xv, yv, v, f in zip(xs, ys, vals, feas, strict=True):
-                i, j = uy.index(yv), ux.index(xv)
-                Z[i, j] = v
-                I[i, j] = not f
-            ax.pcolormesh(
-                _edges(ux),
-                _edges(uy),
-                np.where(I, 1.0, np.nan),
-                cmap="Greys",
-                vmin=0,
-                vmax=4,
-                shading="flat",
-            )
-            m = ax.pcolormesh(_edges(ux), _edges(uy), Z, cmap=cmap, shading="flat")
-        else:
-            xi = [a for a, f in zip(xs, feas, strict=True) if not f]
-            yi = [b for b, f in zip(ys, feas, strict=True) if not f]
-            ax.scatter(xi, yi, c="0.8", s=14, marker="x", lw=0.8)
-            m = ax.scatter(xs, ys, c=vals, cmap=cmap, s=18)
+        m = _value_panel(ax, xs, ys, vals, feas, grid, cmap)
         fig.colorbar(m, ax=ax, label=label)
-        ax.set_xlabel(_axis_label(xh))
-        ax.set_ylabel(_axis_label(yh))
-        ax.set_title(label + " (grey: not trimmable)", fontsize=9)
+        _label_axes(ax, xh, yh, label + " (grey: not trimmable)")
     ax = fig.add_subplot(1, 3, 3)
-    classes = [_limit_class(r) for r in rows]
+    _limit_panel(ax, [_limit_class(r) for r in rows], xs, ys, grid)
+    _label_axes(ax, xh, yh, "limiting constraint")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=_DPI)  # PNG and SVG, renamed into place
+
+
+def _label_axes(ax, xh: str, yh: str, title: str) -> None:
+    ax.set_xlabel(_axis_label(xh))
+    ax.set_ylabel(_axis_label(yh))
+    ax.set_title(title, fontsize=9)
+
+
+def _value_panel(ax, xs, ys, vals, feas, grid, cmap):
+    """A value over the plane (cells on a full grid, else points), the points that cannot
+    be trimmed in grey; returns the mappable for the colour bar."""
+    import numpy as np
+
+    if grid is None:
+        xi = [a for a, f in zip(xs, feas, strict=True) if not f]
+        yi = [b for b, f in zip(ys, feas, strict=True) if not f]
+        ax.scatter(xi, yi, c="0.8", s=14, marker="x", lw=0.8)
+        return ax.scatter(xs, ys, c=vals, cmap=cmap, s=18)
+    ux, uy = grid
+    Z = np.full((len(uy), len(ux)), np.nan)
+    I = np.zeros((len(uy), len(ux)), bool)
+    for xv, yv, v, f in zip(xs, ys, vals, feas, strict=True):
+        i, j = uy.index(yv), ux.index(xv)
+        Z[i, j] = v
+        I[i, j] = not f
+    ex, ey = _edges(ux), _edges(uy)
+    ax.pcolormesh(ex, ey, np.where(I, 1.0, np.nan), cmap="Greys", vmin=0, vmax=4, shading="flat")
+    return ax.pcolormesh(ex, ey, Z, cmap=cmap, shading="flat")
+
+
+def _limit_panel(ax, classes: list[str], xs, ys, grid) -> None:
+    """The limiting constraint of each point, one colour a class, with its legend."""
+    import numpy as np
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
     present = [c for c in LIMIT_STYLE if c in classes]
     present += sorted(set(classes) - set(present))
     styles = {c: _style(c, k) for k, c in enumerate(present)}
     idx = {c: i for i, c in enumerate(present)}
     colours = ListedColormap([styles[c][1] for c in present])
+    scale = {"cmap": colours, "vmin": -0.5, "vmax": len(present) - 0.5}
     if grid is not None:
         ux, uy = grid
         Z = np.full((len(uy), len(ux)), np.nan)
         for xv, yv, c in zip(xs, ys, classes, strict=True):
             Z[uy.index(yv), ux.index(xv)] = idx[c]
-        ax.pcolormesh(
-            _edges(ux),
-            _edges(uy),
-            Z,
-            cmap=colours,
-            vmin=-0.5,
-            vmax=len(present) - 0.5,
-            shading="flat",
-        )
+        ax.pcolormesh(_edges(ux), _edges(uy), Z, shading="flat", **scale)
     else:
-        ax.scatter(
-            xs,
-            ys,
-            c=[idx[c] for c in classes],
-            cmap=colours,
-            vmin=-0.5,
-            vmax=len(present) - 0.5,
-            s=18,
-        )
+        ax.scatter(xs, ys, c=[idx[c] for c in classes], s=18, **scale)
     ax.legend(
         handles=[Patch(color=styles[c][1], label=styles[c][0]) for c in present],
         fontsize=7,
@@ -260,12 +262,6 @@ def _maps(rows, xh, yh, title, path: Path) -> None:
         ncol=2,
         framealpha=0.85,
     )
-    ax.set_xlabel(_axis_label(xh))
-    ax.set_ylabel(_axis_label(yh))
-    ax.set_title("limiting constraint", fontsize=9)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=_DPI)  # PNG and SVG, renamed into place
 
 
 def _curves(rows, xh, title, path: Path) -> None:

@@ -92,13 +92,11 @@ class StudySpecError(ValueError):
 
 #: flight inputs: name -> (SI unit, description)
 FLIGHT_INPUTS = {
-    "speed": ("m/s", "airspeed"),
-    "altitude": ("m", "altitude"),
-    "gamma": ("rad", "flight-path angle"),
-    "bank": ("rad", "wind-axis bank angle"),
+    "speed": ("m/s", "airspeed"), "altitude": ("m", "altitude"),
+    "gamma": ("rad", "flight-path angle"), "bank": ("rad", "wind-axis bank angle"),
     "pitch_rate": ("rad/s", "pull-up pitch rate"),
     "throttle": ("1", "pull-up throttle (default: the cruise trim's)"),
-}
+}  # fmt: skip
 PHASE_INPUTS = {
     "cruise": ("speed", "altitude"),
     "transition": ("speed", "gamma", "altitude"),
