@@ -2,7 +2,9 @@
 
 A header cell is ``name [unit]`` (``name`` alone for text and flags). The trim outputs are
 those of :func:`ftv.trim.api.report`, flattened (left/right pairs become two columns) and
-named without the unit suffix that the report keys carry; angles in degrees as there.
+named without the unit suffix that the report keys carry; angles in degrees as there. The
+one column catalog of the study tables (trim studies and mission sweeps) and, through
+:func:`column` and :func:`catalog`, of the report's tables.
 """
 
 from __future__ import annotations
@@ -174,6 +176,29 @@ TAIL_COLUMNS = [
 ]
 #: columns that differ between two runs of the same spec (timing, placement)
 NONDETERMINISTIC = ("wall [s]", "cpu [s]", "worker")
+
+#: a mission sweep: sizing.json total key -> column (in table order)
+MISSION_SIZING_COLUMNS = [
+    ("secondary_air_kg", Column("secondary_air", "kg", "secondary air used over the mission")),
+    ("peak_secondary_flow_kg_s",
+     Column("peak_secondary_flow", "kg/s", "highest secondary mass flow, both nozzles")),
+    ("peak_supply_power_W",
+     Column("peak_supply_power", "W", "highest power of an electric compressor supply")),
+    ("tank_volume_L", Column("tank_volume", "L", "air tank volume for the mission")),
+    ("tank_loaded_mass_kg", Column("tank_loaded_mass", "kg", "tank shell + air charge")),
+    ("compressor_battery_mass_kg",
+     Column("compressor_battery_mass", "kg", "battery of an electric compressor supply")),
+    ("bleed_extra_fuel_kg",
+     Column("bleed_extra_fuel", "kg", "extra fuel burnt to supply the air by engine bleed")),
+]  # fmt: skip
+#: a mission sweep: how the flight ended
+MISSION_COLUMNS = [
+    Column("limiting", None, "incomplete: the segment where the mission stopped"),
+    Column("complete", None, "the mission was flown to its end"),
+    Column("stopped_time", "s", "incomplete: mission time when it stopped"),
+    Column("stopped", None, "incomplete: why the mission stopped"),
+    Column("flown_rows", "1", "recorded communication points"),
+]
 
 
 def report_outputs(rep: dict) -> dict[str, object]:

@@ -31,7 +31,14 @@ import tomllib
 from pathlib import Path
 
 from ..units import to_si
-from .columns import META_COLUMNS, STATUS_COLUMNS, TAIL_COLUMNS, Column
+from .columns import (
+    META_COLUMNS,
+    MISSION_COLUMNS,
+    MISSION_SIZING_COLUMNS,
+    STATUS_COLUMNS,
+    TAIL_COLUMNS,
+    Column,
+)
 from .spec import (
     MAX_POINTS,
     Group,
@@ -50,27 +57,6 @@ from .spec import (
 PHASE = "mission"
 _TOP = ("study", "mission", "inputs", "run")
 _LAUNCH_UNITS = {"speed": "m/s", "gamma": "rad", "altitude": "m", "heading": "rad"}
-#: sizing.json total key -> column (in table order)
-SIZING_COLUMNS = [
-    ("secondary_air_kg", Column("secondary_air", "kg", "secondary air used over the mission")),
-    ("peak_secondary_flow_kg_s",
-     Column("peak_secondary_flow", "kg/s", "highest secondary mass flow, both nozzles")),
-    ("peak_supply_power_W",
-     Column("peak_supply_power", "W", "highest power of an electric compressor supply")),
-    ("tank_volume_L", Column("tank_volume", "L", "air tank volume for the mission")),
-    ("tank_loaded_mass_kg", Column("tank_loaded_mass", "kg", "tank shell + air charge")),
-    ("compressor_battery_mass_kg",
-     Column("compressor_battery_mass", "kg", "battery of an electric compressor supply")),
-    ("bleed_extra_fuel_kg",
-     Column("bleed_extra_fuel", "kg", "extra fuel burnt to supply the air by engine bleed")),
-]  # fmt: skip
-RESULT_COLUMNS = [
-    Column("limiting", None, "incomplete: the segment where the mission stopped"),
-    Column("complete", None, "the mission was flown to its end"),
-    Column("stopped_time", "s", "incomplete: mission time when it stopped"),
-    Column("stopped", None, "incomplete: why the mission stopped"),
-    Column("flown_rows", "1", "recorded communication points"),
-]
 
 
 def _fields(mission) -> dict[str, tuple[str, str]]:
@@ -123,7 +109,7 @@ def build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> Stu
     for inp in inputs:
         cols += [Column(inp.name, inp.unit, known[inp.name][1]),
                  Column(f"{inp.name}_SI", inp.si, f"{known[inp.name][1]}, SI")]  # fmt: skip
-    cols += STATUS_COLUMNS + RESULT_COLUMNS + [c for _, c in SIZING_COLUMNS] + TAIL_COLUMNS
+    cols += STATUS_COLUMNS + MISSION_COLUMNS + [c for _, c in MISSION_SIZING_COLUMNS] + TAIL_COLUMNS
     mtext = mpath.read_text(encoding="utf-8")
     raw = tomllib.loads(mtext)
     system = [str(ssp), variant, sorted(swaps.items())]
@@ -242,7 +228,7 @@ def run_point(group: dict, point: dict, analyses: dict) -> dict:
             res = fly(mission, Path(tmp) / "out", ssp=group["ssp"], variant=group["variant"],
                       swaps=group["swaps"] or None, progress=False)  # fmt: skip
         tot = res.sizing["total"]
-        for k, col in SIZING_COLUMNS:
+        for k, col in MISSION_SIZING_COLUMNS:
             out[col.header] = tot[k]
         out["complete"] = res.complete
         out["flown_rows [1]"] = res.rows
