@@ -178,11 +178,12 @@ def _num(text: str) -> float:
 def analyse(headers: list[str], rows: list[dict], inputs: list[str]) -> tuple[list, list]:
     """(uncertainty rows, sensitivity rows) of a study table: ``inputs`` = the headers of
     the uncertain-input columns (SI units)."""
-    from .study.spec import FLIGHT_INPUTS
+    from .study.spec import phase_catalog
 
+    flight = phase_catalog().flight
     names = {split_header(h)[0]: h for h in headers}
     # the point columns: case and the flight inputs (display units)
-    grid = [h for h in headers if split_header(h)[0] in FLIGHT_INPUTS]
+    grid = [h for h in headers if split_header(h)[0] in flight]
     outs = [(o, names[o]) for o in OUTPUTS if o in names]
     groups: dict[tuple, list[dict]] = {}
     for r in rows:

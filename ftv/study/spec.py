@@ -593,17 +593,18 @@ class CaseSpec:
     cases: list[dict] = field(default_factory=list)
 
 
-class _PhaseCatalog(NamedTuple):
+class PhaseCatalog(NamedTuple):
     inputs: dict[str, tuple[str, ...]]  # phase -> its flight inputs
     required: dict[str, tuple[str, ...]]  # phase -> the inputs it cannot do without
     flight: dict[str, tuple[str, str]]  # flight input -> (SI unit, description)
     defaults: dict[str, float]  # flight input -> SI value when a phase takes it unsaid
 
 
-def _phases() -> _PhaseCatalog:
-    """The phase catalog as the spec reads it, here and nowhere else: when the phase
-    registry (ftv/trim/phases.py) holds these tables, this function returns them from it."""
-    return _PhaseCatalog(PHASE_INPUTS, PHASE_REQUIRED, FLIGHT_INPUTS, FLIGHT_DEFAULTS)
+def phase_catalog() -> PhaseCatalog:
+    """The phase catalog as the study spec and the uncertainty analysis read it, here and
+    nowhere else: when the phase registry (ftv/trim/phases.py) holds these tables, this
+    function returns them from it."""
+    return PhaseCatalog(PHASE_INPUTS, PHASE_REQUIRED, FLIGHT_INPUTS, FLIGHT_DEFAULTS)
 
 
 def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> StudySpec:
@@ -754,7 +755,7 @@ def _validate_raw_cases(raw_cases, run: dict) -> list:
         if "phase" not in run:
             raise StudySpecError(
                 "no [[case]] and no [run] phase: say what to trim "
-                "(cruise, transition, turn, pullup)"
+                f"({', '.join(phase_catalog().inputs)})"
             )
         raw_cases = [{"name": run["phase"], "phase": run["phase"], "inputs": {}}]
     elif "phase" in run:
@@ -799,7 +800,7 @@ def _validate_case(cs: CaseSpec, info: _SystemInfo, ci: int, rc, names_seen: set
     sampling."""
     where = f"[[case]] {ci + 1}"
     _check_keys(rc, _CASE_KEYS, where)
-    phases = _phases()
+    phases = phase_catalog()
     phase = rc.get("phase")
     if phase not in phases.inputs:
         raise StudySpecError(
@@ -841,7 +842,7 @@ def _case_input(cs: CaseSpec, info: _SystemInfo, phase: str, iname: str, raw, sr
         kind = _input_kind(iname)
     except StudySpecError as exc:
         raise StudySpecError(f"{src}: {exc}") from None
-    phases = _phases()
+    phases = phase_catalog()
     if kind == "flight":
         if iname not in phases.inputs[phase]:
             raise StudySpecError(
@@ -898,7 +899,7 @@ def _validate_sampling(rc: dict, inputs: list[_Input], seed: int, where: str):
 def _input_columns(cases: list[dict]) -> dict[str, tuple[Column, Column | None]]:
     """Input name -> (display column, SI column or None); the display unit is the one of
     the input's first appearance."""
-    flight = _phases().flight
+    flight = phase_catalog().flight
     input_cols: dict[str, tuple[Column, Column | None]] = {}
     for case in cases:
         for inp in case["inputs"]:
@@ -948,7 +949,7 @@ def _expand(cs: CaseSpec, info: _SystemInfo, input_cols: dict):
 def _point_inputs(cs: CaseSpec, info: _SystemInfo, case: dict, combo: tuple, input_cols):
     """One combination of a case's inputs: its table values (display and SI), the flight
     condition to trim (SI), its variant and its parameters (each in its variable's unit)."""
-    phases = _phases()
+    phases = phase_catalog()
     values: dict[str, object] = {}
     flight: dict[str, float | None] = {
         k: phases.defaults.get(k) for k in phases.inputs[case["phase"]]
