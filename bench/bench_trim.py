@@ -48,9 +48,7 @@ def main() -> None:
         for label, (phase, kw) in CASES.items():
 
             def cold(phase=phase, kw=kw):
-                s._trim_plant.__dict__.pop("_warm", None) if getattr(
-                    s, "_trim_plant", None
-                ) else None
+                api.clear_warm_start(s)
                 return api.trim_phase(s, phase, **kw)
 
             t_fmu, r = _time(cold)

@@ -244,7 +244,7 @@ def cmd_simulate(args) -> int:
                 f"{k + 1} rows, more than --max-rows {args.max_rows}; give a larger --step, "
                 "a shorter --stop-time, or raise --max-rows"
             )
-        from .master.flight import fly  # warns when a --swap moves the trim (issue 12)
+        from .trim.flight import fly  # warns when a --swap moves the trim (issue 12)
 
         res = fly(
             system,

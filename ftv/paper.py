@@ -290,7 +290,7 @@ def _authority(system, p: Point, n: int) -> dict | None:
     thrust per engine as the (symmetric, nose-up) secondary flow goes from 0 to r_max."""
     if not p.ok:
         return None
-    from .trim.solver import PlantError
+    from .trim.plant import PlantError
 
     plant = api.plant_for(system)
     r_max = system.get("coflow_map.r_max")

@@ -26,8 +26,9 @@ from ftv.trim.linearize import (
     modal_analysis,
     modes_table,
 )
+from ftv.trim.plant import CONTROL_NAMES, PlantResult
 from ftv.trim.reference import CTATPlant
-from ftv.trim.solver import CONTROL_NAMES, PlantResult, TrimResult, TrimSolver
+from ftv.trim.solver import TrimResult, TrimSolver
 
 V_CRUISE = 80.0  # 288 km/h, the seed's case study
 IX = {n: i for i, n in enumerate(STATE_NAMES)}

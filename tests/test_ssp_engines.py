@@ -149,7 +149,7 @@ def test_fmpy_ssp_flies_it_from_zero_connectors(trimmed, reference):
 
 
 def _flight(archive, variant=None, swaps=None, **fly_kw):
-    from ftv.master.flight import fly
+    from ftv.trim.flight import fly
 
     warned: list[str] = []
     with CoSimSystem(archive, variant, swaps=swaps) as s:

@@ -64,8 +64,9 @@ def test_a_component_that_refuses_the_converged_point_makes_it_infeasible():
     scratch: the trim is infeasible and names the component, the variable and the value."""
     from ftv.core.models.ctat import CTATModel
     from ftv.trim import phases
+    from ftv.trim.plant import PlantError
     from ftv.trim.reference import CTATPlant
-    from ftv.trim.solver import PlantError, TrimSolver
+    from ftv.trim.solver import TrimSolver
 
     class Refusing(CTATPlant):
         def evaluate_fresh(self, x, controls):
@@ -192,7 +193,7 @@ def test_a_refused_point_names_component_variable_and_value_and_the_plant_recove
     jet at N/Nmax 0.89: at most 41.8 % with the cycle's 30 % bleed) is refused by the bleed
     penalty, named with its input and value; the next, feasible, point evaluates exactly
     as it does on a fresh system (nothing stale is left behind)."""
-    from ftv.trim.solver import PlantError
+    from ftv.trim.plant import PlantError
 
     plant = api.plant_for(default_system)
     x = [V_CASE] + [0.0] * 11

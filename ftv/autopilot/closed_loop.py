@@ -1,7 +1,7 @@
 """The closed-loop system linearised through the FMUs (the check of the autopilot design).
 
 The closed-loop SSP variant (``closed-loop``: every FMU plus the Autopilot) is held in
-initialization mode, like the trim plant (ftv.master.plant): the states are written as
+initialization mode, like the trim plant (ftv.trim.system_plant): the states are written as
 parameters (the airframe's ``u_0 ... h_0``, the engine's ``spool_L_0``/``spool_R_0`` with
 ``start_steady`` off, the autopilot's integrators ``xi_*_0``), the master propagates the
 connections (airframe -> autopilot -> co-flow map -> ... -> airframe loads), and the

@@ -1495,7 +1495,6 @@ class CoSimSystem:
             comp._last_in = None  # fmi2Reset restores the start values of the inputs
             comp.dirty = True
             comp.failed = 0
-        self._trim_plant = None
         self.initialize()
 
     def exit_initialization(self) -> None:

@@ -146,35 +146,6 @@ class SystemInitError(RuntimeError):
 _BROKEN: dict[tuple, dict] = {}  # (group, file times) -> the row of its points
 
 
-class _Watch:
-    """Counts the plant evaluations that a component refused (PlantError)."""
-
-    def __init__(self):
-        self.errors = 0
-
-
-def _watched_plant(system):
-    from ..trim import api
-    from ..trim.solver import PlantError
-
-    plant = api.plant_for(system)
-    watch = getattr(plant, "_study_watch", None)
-    if watch is None:
-        watch = _Watch()
-        inner = plant.evaluate
-
-        def evaluate(x, controls):
-            try:
-                return inner(x, controls)
-            except PlantError:
-                watch.errors += 1
-                raise
-
-        plant.evaluate = evaluate
-        plant._study_watch = watch
-    return plant, watch
-
-
 def _error_text(exc: BaseException) -> str:
     text = f"{type(exc).__name__}: {exc}"
     if not isinstance(exc, ValueError | RuntimeError):
@@ -217,7 +188,7 @@ def _linearise(plant, res, matrices: bool) -> dict:
     trim, by central differences on the plant (engines at their steady state)."""
     import numpy as np
 
-    from ..trim.solver import CONTROL_NAMES
+    from ..trim.plant import CONTROL_NAMES
 
     n = len(LIN_STATES)
     x0 = list(res.state)
@@ -260,12 +231,12 @@ def _linearise(plant, res, matrices: bool) -> dict:
     return out
 
 
-def _check_flight(system, res, cfg: dict) -> dict:
+def _check_flight(session, res, cfg: dict) -> dict:
     from ..trim import api
     from .columns import DISPLAY_UNIT
 
     sim = api.check_flight(
-        system, res, cfg["duration"], cfg["step"], record=cfg["record"], progress=False
+        session, res, cfg["duration"], cfg["step"], record=cfg["record"], progress=False
     )
     rows, names = sim["rows"], sim["names"]
     out = {}
@@ -283,20 +254,22 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
 
     Returns (outputs keyed by column header, whether the system must be reset)."""
     from ..trim import api
+    from ..trim.session import session_for
 
     t0, c0 = time.perf_counter(), time.thread_time()
     out: dict[str, object] = {"status": "error", "error": ""}
     dirty = False
-    watch = None
+    errors0 = None  # the session's count of refused plant evaluations before the point
+    session = session_for(system)
     log = io.StringIO()  # fmpy prints the FMUs' log messages: keep them with the row
     init_error = None
     try:
         try:
             with _capture(log):
-                plant, watch = _watched_plant(system)
+                plant = session.plant
         except Exception as exc:  # noqa: BLE001 - the system does not initialize
             raise SystemInitError(f"the system does not initialize: {_error_text(exc)}") from None
-        watch.errors = 0
+        errors0 = session.plant_errors
         kw = {"V": point["speed"], "h": point.get("altitude", 0.0)}
         for name, arg in (("gamma", "gamma"), ("bank", "bank"), ("pitch_rate", "pitch_rate")):
             if point.get(name) is not None:
@@ -304,7 +277,7 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
         if point.get("throttle") is not None:
             kw["throttle"] = point["throttle"]
         with _capture(log):
-            res = api.trim_phase(system, point["phase"], **kw)
+            res = api.trim_phase(session, point["phase"], **kw)
         rep = api.report(res)
         out.update(report_outputs(rep))
         out["status"] = "ok" if rep["feasible"] else "infeasible"
@@ -316,7 +289,7 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
                     out.update(_linearise(plant, res, analyses["linearise"]["matrices"]))
                 if analyses.get("check_flight") is not None:
                     dirty = True  # the system stepped; the next trim resets it anyway
-                    out.update(_check_flight(system, res, analyses["check_flight"]))
+                    out.update(_check_flight(session, res, analyses["check_flight"]))
     except SystemInitError as exc:
         out["status"] = "error"
         out["error"] = init_error = str(exc)
@@ -329,9 +302,10 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
     if init_error is not None:  # the same row for every point of the group
         out = {"status": "error", "error": init_error, "fmu_log": out["fmu_log"]}
         out["init_error"] = True
-    if watch is not None:
-        out["plant_errors [1]"] = watch.errors
-        dirty = dirty or watch.errors > 0
+    if errors0 is not None:
+        errors = session.plant_errors - errors0
+        out["plant_errors [1]"] = errors
+        dirty = dirty or errors > 0
     delay = float(os.environ.get("FTV_STUDY_POINT_DELAY_S", "0") or 0)
     if delay > 0:
         time.sleep(delay)
@@ -341,12 +315,19 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
 
 
 def _forget_warm_start(system) -> None:
-    """The next trim starts cold (``ftv.trim.api.solve`` keeps the last feasible trim of
-    each form on the system's plant as a warm start): a chunk's results then depend on
-    the chunk alone, not on what the worker ran before it."""
-    from ..trim.api import clear_warm_start
+    """The next trim starts cold (the system's ``TrimSession`` keeps the last feasible trim
+    of each form as a warm start): a chunk's results then depend on the chunk alone, not on
+    what the worker ran before it."""
+    from ..trim.session import session_for
 
-    clear_warm_start(system)
+    session_for(system).clear_warm_starts()
+
+
+def _reset(system) -> None:
+    """fmi2Reset the system and start its trims again (new plant, no warm starts)."""
+    from ..trim.session import session_for
+
+    session_for(system).reset()
 
 
 def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should_stop=None) -> dict:
@@ -399,7 +380,7 @@ def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should
                     _BROKEN[broken_key] = {k: out[k] for k in ("status", "error", "fmu_log")}
                 if dirty and system.mode != "stepping":
                     try:
-                        system.reset()
+                        _reset(system)
                     except Exception:  # noqa: BLE001 - cannot reset: load it afresh
                         _discard(system)
                         system = None

@@ -1,118 +1,52 @@
 """Trim the composed FMU system: one call per phase, results as plain dicts for JSON,
-tables and reports (SI inside; degrees and percent in the report, as named)."""
+tables and reports (SI inside; degrees and percent in the report, as named).
+
+Each function takes a ``CoSimSystem`` or a ``TrimSession``; a system's trims share its
+session (:func:`ftv.trim.session.session_for`): plant, warm starts, counters.
+"""
 
 from __future__ import annotations
 
 import math
 
 from . import phases
-from .solver import TrimResult, TrimSolver
+from .session import session_for
+from .solver import TrimResult
+from .system_plant import FMUPlant
 
-G0 = 9.80665
 
-
-def plant_for(system):
-    """The FMUPlant of a CoSimSystem (created once, kept on the system); a system that
-    has stepped is reset to initialization mode first."""
-    plant = getattr(system, "_trim_plant", None)
-    if system.mode == "stepping":
-        system.reset()
-        plant = None
-    if plant is None:
-        from ..master.plant import FMUPlant
-
-        plant = FMUPlant(system)
-        system._trim_plant = plant
-    return plant
+def plant_for(system) -> FMUPlant:
+    """The trim plant of a system (or session): made once per session; a system that has
+    stepped is reset to initialization mode first (``TrimSession.plant``)."""
+    return session_for(system).plant
 
 
 def solve(system, spec, tol: float = 1e-10, warm: bool = True) -> TrimResult:
-    """Trim ``spec`` on the system's FMUs. With ``warm``, a trim of the same form as an
-    earlier feasible one on this system starts from that one's solution and Jacobian (a
-    sweep over nearby conditions then takes a few plant evaluations per point)."""
-    plant = plant_for(system)
-    key = (spec.phase, tuple(spec.free), tuple(spec.residuals))
-    cache = plant.__dict__.setdefault("_warm", {})
-    res = TrimSolver(plant, tol=tol).solve(spec, warm=cache.get(key) if warm else None)
-    if res.feasible:
-        cache[key] = res
-    return res
+    """Trim ``spec`` on the system's FMUs (``TrimSession.solve``): with ``warm``, from the
+    last feasible trim of the same form of the system's session."""
+    return session_for(system).solve(spec, tol=tol, warm=warm)
 
 
 def clear_warm_start(system) -> None:
-    """Forget the trims a system keeps as warm starts (results then depend on the point
-    alone, not on what was trimmed before; studies do this per chunk)."""
-    plant = getattr(system, "_trim_plant", None)
-    if plant is not None:
-        plant.__dict__.pop("_warm", None)
+    """Forget the trims a system's session keeps as warm starts (results then depend on
+    the point alone, not on what was trimmed before; studies do this per chunk)."""
+    session_for(system).clear_warm_starts()
 
 
-def trim_phase(
-    system,
-    phase: str,
-    V: float,
-    h: float = 0.0,
-    gamma: float = 0.0,
-    bank: float = 0.0,
-    pitch_rate: float = math.radians(2.0),
-    throttle: float | None = None,
-    warm: bool = True,
-) -> TrimResult:
-    """Trim one of the seed's phases (SI inputs). ``warm=False``: start cold (from the
-    phase's first guess), whatever was trimmed before on this system."""
-    if phase == "cruise":
-        spec = phases.cruise(V, h)
-    elif phase == "transition":
-        spec = phases.transition(V, gamma, h)
-    elif phase == "pullup":
-        if throttle is None:
-            cr = solve(system, phases.cruise(V, h), warm=warm)
-            if not cr.feasible:
-                cr.phase = "pullup"
-                cr.message = f"the cruise trim that gives the pull-up thrust failed: {cr.message}"
-                return cr
-            throttle = cr.controls["throttle_L"]
-        spec = phases.pullup(V, throttle, pitch_rate, h)
-    elif phase == "turn":
-        spec = phases.turn(V, bank, h)
-    else:
-        raise ValueError(f"phase {phase!r} unknown; choose from {phases.PHASES}")
-    return solve(system, spec, warm=warm)
+def trim_phase(system, phase: str, V: float, **conditions) -> TrimResult:
+    """Trim one of the seed's phases (SI inputs: ``TrimSession.trim_phase``) on a system
+    or a session. ``warm=False``: start cold, whatever was trimmed before."""
+    return session_for(system).trim_phase(phase, V, **conditions)
 
 
-def check_flight(
-    system,
-    res: TrimResult,
-    duration: float,
-    step: float = 0.01,
-    out=None,
-    record: list[str] | None = None,
-    progress: bool = False,
-) -> dict:
-    """Fly the composed system open-loop from a trim point (the seed's check runs):
-    the trim's state and controls are applied in initialization mode, then the system
-    steps for ``duration`` s. Returns the master's result dict (rows, names, ...)."""
-    plant = plant_for(system)
-    plant.evaluate(res.state, res.controls)
-    return system.simulate(
-        system.time + duration, step, out=out, record=record, progress=progress, initialized=True
-    )
+def check_flight(system, res: TrimResult, duration: float, step: float = 0.01, **kw) -> dict:
+    """Fly the system open-loop from a trim point (``TrimSession.check_flight``)."""
+    return session_for(system).check_flight(res, duration, step, **kw)
 
 
 def trim_custom(system, V, h, free, residuals, fixed) -> TrimResult:
-    from ..core.models.kinematics import FlightCondition
-    from .solver import CONTROL_NAMES
-
-    fc = FlightCondition(V=V, h=h)
-    controls = {}
-    for k, v in fixed.items():
-        if k in CONTROL_NAMES:
-            controls[k] = v
-        elif hasattr(fc, k):
-            setattr(fc, k, v)
-        else:
-            raise ValueError(f"--fix {k}: not a flight-condition variable or control")
-    return solve(system, phases.custom(fc, free, residuals, controls))
+    """A custom trim (``TrimSession.trim_custom``)."""
+    return session_for(system).trim_custom(V, h, free, residuals, fixed)
 
 
 def report(res: TrimResult) -> dict:

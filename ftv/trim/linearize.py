@@ -1,6 +1,6 @@
 """Linear model of the composed system at a trim point, and its flight-mechanics modes.
 
-``linearize(plant, result)`` differentiates the plant (``ftv.trim.solver.Plant``: the
+``linearize(plant, result)`` differentiates the plant (``ftv.trim.plant.Plant``: the
 composed FMU system in initialization mode, or the monolithic ``CTATPlant``) at a trim
 point by central finite differences::
 
@@ -77,7 +77,8 @@ import numpy as np
 import scipy.linalg
 
 from ..core.models.rigid_body import STATE_NAMES
-from .solver import CONTROL_NAMES, PlantError, TrimResult
+from .plant import CONTROL_NAMES, PlantError
+from .solver import TrimResult
 
 #: relative step (times the variable's scale, module docstring)
 REL_STEP = 1e-5

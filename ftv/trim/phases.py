@@ -12,11 +12,12 @@ reports. Inputs and outputs follow the seed:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
+from ..core.environment.atmosphere import H_MAX_M, H_MIN_M
 from ..core.models.kinematics import FlightCondition
 from .solver import TrimSpec
-
-PHASES = ("transition", "cruise", "pullup", "turn")
 
 #: first guesses: a statically stable airframe with Cm0 < 0 needs a nose-up moment, i.e. a
 #: negative alpha_T (seed), so the pitch secondary flow starts on the negative slot
@@ -108,3 +109,98 @@ def derived(result) -> dict[str, float]:
         out["gamma_dot_rad_s"] = gamma_dot
         out["radius_m"] = V / gamma_dot if gamma_dot else math.inf
     return out
+
+
+# --------------------------------------------------------------------------- registry
+# One catalog of the phases and of their conditions, as data: the command line (``ftv
+# trim`` options and their ranges), the study spec (inputs a case may give, required
+# inputs, defaults), the Python API (``System.trim``) and the report read it from here.
+
+_DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A trim condition (an input of one or more phases), SI inside.
+
+    ``argument``: the keyword of ``TrimSession.trim_phase``; ``low``/``high``: the
+    plausible range (SI), ``open_low``/``open_high`` whether an end is excluded;
+    ``shown``: the unit a message gives it in; ``default``: the SI value a phase that
+    takes it uses when it is not given (None: no default)."""
+
+    argument: str
+    unit: str
+    description: str
+    low: float
+    high: float
+    open_low: bool = False
+    open_high: bool = False
+    shown: str = ""
+    default: float | None = None
+
+    @property
+    def unit_shown(self) -> str:
+        return self.shown or self.unit
+
+
+CONDITIONS = {
+    "speed": Condition("V", "m/s", "airspeed", 0.0, 1000.0, open_low=True),
+    "altitude": Condition("h", "m", "altitude", H_MIN_M, H_MAX_M, default=0.0),
+    "gamma": Condition(
+        "gamma", "rad", "flight-path angle", -90 * _DEG, 90 * _DEG, shown="deg", default=0.0
+    ),
+    "bank": Condition(
+        "bank", "rad", "wind-axis bank angle", -90 * _DEG, 90 * _DEG, True, True, "deg", 0.0
+    ),
+    "pitch_rate": Condition(
+        "pitch_rate",
+        "rad/s",
+        "pull-up pitch rate",
+        -90 * _DEG,
+        90 * _DEG,
+        shown="deg/s",
+        default=math.radians(2.0),
+    ),  # fmt: skip
+    "throttle": Condition(
+        "throttle", "1", "pull-up throttle (default: the cruise trim's)", 0.0, 1.0
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Phase:
+    """A phase of the seed: the conditions it takes (``inputs``), those it cannot do
+    without (``required``), a label for tables, and the trim problem it poses
+    (``build``: SI keywords ``V, h, gamma, bank, pitch_rate, throttle`` -> TrimSpec)."""
+
+    name: str
+    label: str
+    inputs: tuple[str, ...]
+    required: tuple[str, ...]
+    build: Callable[..., TrimSpec]
+
+
+REGISTRY = {
+    p.name: p
+    for p in (
+        Phase("transition", "transition (take-off)", ("speed", "gamma", "altitude"),
+              ("speed",), lambda V, h, gamma, **_: transition(V, gamma, h)),
+        Phase("cruise", "cruise", ("speed", "altitude"), ("speed",),
+              lambda V, h, **_: cruise(V, h)),
+        Phase("pullup", "pull-up onset", ("speed", "pitch_rate", "throttle", "altitude"),
+              ("speed",),
+              lambda V, h, pitch_rate, throttle, **_: pullup(V, throttle, pitch_rate, h)),
+        Phase("turn", "level coordinated turn", ("speed", "bank", "altitude"), ("speed", "bank"),
+              lambda V, h, bank, **_: turn(V, bank, h)),
+    )
+}  # fmt: skip
+#: the seed's phases, in the order of its section V
+PHASES = tuple(REGISTRY)
+
+
+def spec_of(phase: str, **conditions: float | None) -> TrimSpec:
+    """The trim problem of a registered phase at SI ``conditions`` (the keywords of
+    ``Phase.build``; a pull-up needs its throttle)."""
+    if phase not in REGISTRY:
+        raise ValueError(f"phase {phase!r} unknown; choose from {PHASES}")
+    return REGISTRY[phase].build(**conditions)

@@ -8,7 +8,7 @@ so the physics core never imports trim.
 from __future__ import annotations
 
 from ..core.models.ctat import CTATModel
-from .solver import PlantError, PlantResult
+from .plant import PlantError, PlantResult
 
 
 class CTATPlant:

@@ -20,13 +20,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, fields, replace
-from typing import Protocol
 
 import numpy as np
 
 from ..core.models.kinematics import FlightCondition, state_from_condition, wind_specific_force
+from .plant import CONTROL_NAMES, Plant, PlantError, PlantResult
 
-CONTROL_NAMES = ("throttle_L", "throttle_R", "ms_pitch_L", "ms_pitch_R", "ms_yaw")
 #: combined free variables: one unknown drives several inputs (symmetric trim)
 COMBINED = {"throttle": ("throttle_L", "throttle_R"), "ms_pitch": ("ms_pitch_L", "ms_pitch_R")}
 CONDITION_NAMES = tuple(f.name for f in fields(FlightCondition))
@@ -36,36 +35,6 @@ RESIDUAL_NAMES = (*STATE_RESIDUALS, "alpha_dot", "fy_wind", "dh")
 
 class TrimSpecError(ValueError):
     """A trim posed wrongly: unknown variable or residual, or not square."""
-
-
-class PlantError(RuntimeError):
-    """A component failed while the plant was evaluated (message names it).
-
-    ``limiting``: what failed, as reported in a trim's ``limiting`` (the component and,
-    where the component's message names them, the variable and its value)."""
-
-    def __init__(self, message: str, limiting: str | None = None):
-        super().__init__(message)
-        self.limiting = limiting or "component"
-
-
-@dataclass
-class PlantResult:
-    """What one plant evaluation returns."""
-
-    xdot: list[float]
-    n_body: tuple[float, float, float]
-    outputs: dict[str, float] = field(default_factory=dict)
-
-
-class Plant(Protocol):
-    """What the trim needs of a system: evaluate derivatives at a state and inputs."""
-
-    def evaluate(self, x: list[float], controls: dict[str, float]) -> PlantResult: ...
-
-    def limits(self) -> dict[str, tuple[float, float]]: ...
-
-    def dead_zone(self, control: str) -> float: ...
 
 
 @dataclass

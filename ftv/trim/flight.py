@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from . import api
+
 #: airframe derivatives that a trim zeroes (body accelerations and angular accelerations)
 RESIDUALS = ("der_u", "der_v", "der_w", "der_p", "der_q", "der_r")
 #: above this (m/s2 or rad/s2) the start point is not a trim point; a build's trims
@@ -66,8 +68,6 @@ def fly(
         )
     if not retrim:
         return system.simulate(stop_time, step, out=out, progress=progress, initialized=True)
-    from ..trim import api
-
     u, v, w = (system.get(f"airframe.{n}") for n in ("u", "v", "w"))
     V, h = math.sqrt(u * u + v * v + w * w), system.get("airframe.h")
     trim = api.trim_phase(system, "cruise", V=V, h=h, warm=False)

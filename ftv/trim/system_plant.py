@@ -1,4 +1,4 @@
-"""The composed FMU system as a trim plant (see ``ftv.trim.solver.Plant``).
+"""The composed FMU system as a trim plant (``ftv.trim.plant.Plant``).
 
 The system is held in FMI initialization mode: the trim writes the airframe's initial
 state parameters (``airframe.u_0`` ... ``airframe.h_0``) and the controls' commands,
@@ -12,8 +12,8 @@ from __future__ import annotations
 import re
 
 from ..core.models.rigid_body import STATE_NAMES
-from ..trim.solver import CONTROL_NAMES, PlantError, PlantResult
-from .system import CoSimSystem, FMUStatusError, FMUValueError, MasterError
+from ..master.system import CoSimSystem, FMUStatusError, FMUValueError, MasterError
+from .plant import CONTROL_NAMES, PlantError, PlantResult
 
 #: "name = value" in a component's error message (FtvSlave names the input or quantity)
 _NAMED_VALUE = re.compile(r"'?([A-Za-z_][\w.]*)'? = (-?(?:\d[\d.eE+-]*|nan|inf))")
@@ -95,7 +95,9 @@ class FMUPlant:
         self._limits = self._read_limits()
         r_dead = system.get("coflow_map.r_dead")
         self._dead = {"ms_pitch_L": r_dead, "ms_pitch_R": r_dead, "ms_yaw": r_dead}
+        #: evaluations, and those a component refused (``PlantError``)
         self.evaluations = 0
+        self.errors = 0
 
     def _read_limits(self) -> dict[str, tuple[float, float]]:
         s = self.system
@@ -132,6 +134,7 @@ class FMUPlant:
             vals = self._get()
         except MasterError as exc:
             self._recover()
+            self.errors += 1
             raise PlantError(str(exc), limiting_of(exc)) from None
         self._good = [list(c.out_val) for c in self.system.components]
         xdot = vals[:12]

@@ -1,0 +1,170 @@
+"""The trims of one composed FMU system: its plant, its warm starts and its counters.
+
+A ``TrimSession(system)`` owns what successive trims of a system share, so that nothing is
+kept in fields set on the system or on the plant from outside:
+
+- the plant (``FMUPlant``, the system in FMI initialization mode), created on first use;
+  a system that has stepped (a check flight) is reset first, and its plant made again;
+- the warm starts: per trim form (phase, free variables, residuals) the last feasible
+  trim, whose solution and Jacobian start the next trim of that form (a sweep over nearby
+  conditions then takes a few plant evaluations per point, ``bench/bench_trim.py``);
+- counters: trims solved, plant evaluations and the evaluations a component refused, over
+  every plant the session made.
+
+A caller that keeps a system for several trims (the study worker, ``ftv.api.System``, the
+swap study) holds its session; the functions of :mod:`ftv.trim.api` take a system or a
+session and find a system's session with :func:`session_for`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from . import phases
+from .solver import TrimResult, TrimSolver
+from .system_plant import FMUPlant
+
+
+class TrimSession:
+    """The plant, warm starts and counters of the trims of one ``CoSimSystem``."""
+
+    def __init__(self, system):
+        self.system = system
+        self._plant: FMUPlant | None = None
+        self._warm: dict[tuple, TrimResult] = {}
+        #: trims solved in this session (each phase trim, and the cruise a pull-up needs)
+        self.trims = 0
+        self._retired = [0, 0]  # evaluations and refusals of the plants made before
+
+    # -- the plant ------------------------------------------------------------------
+    @property
+    def plant(self) -> FMUPlant:
+        """The system as a trim plant; a system that has stepped is reset first (its
+        warm starts then go: they were trimmed from another state of the FMUs)."""
+        if self.system.mode == "stepping":
+            self.reset()
+        if self._plant is None:
+            self._plant = FMUPlant(self.system)
+        return self._plant
+
+    def reset(self) -> None:
+        """fmi2Reset the system (back in initialization mode at the start time, parameter
+        sets applied) and start again: a new plant, no warm starts."""
+        self.system.reset()
+        if self._plant is not None:
+            self._retired[0] += self._plant.evaluations
+            self._retired[1] += self._plant.errors
+        self._plant = None
+        self._warm.clear()
+
+    @property
+    def evaluations(self) -> int:
+        """Plant evaluations in this session (trims, thrust margins, linearisations)."""
+        return self._retired[0] + (self._plant.evaluations if self._plant else 0)
+
+    @property
+    def plant_errors(self) -> int:
+        """Plant evaluations that a component refused in this session (``PlantError``)."""
+        return self._retired[1] + (self._plant.errors if self._plant else 0)
+
+    # -- warm starts ----------------------------------------------------------------
+    def clear_warm_starts(self) -> None:
+        """Forget the warm starts: the next trims start cold, so that their results depend
+        on the point alone, not on what was trimmed before (studies do this per chunk)."""
+        self._warm.clear()
+
+    # -- trims ----------------------------------------------------------------------
+    def solve(self, spec, tol: float = 1e-10, warm: bool = True) -> TrimResult:
+        """Trim ``spec`` on the system's FMUs. With ``warm``, a trim of the same form as an
+        earlier feasible one of this session starts from that one's solution and Jacobian."""
+        plant = self.plant
+        key = (spec.phase, tuple(spec.free), tuple(spec.residuals))
+        res = TrimSolver(plant, tol=tol).solve(spec, warm=self._warm.get(key) if warm else None)
+        self.trims += 1
+        if res.feasible:
+            self._warm[key] = res
+        return res
+
+    def trim_phase(
+        self,
+        phase: str,
+        V: float,
+        h: float = 0.0,
+        gamma: float = 0.0,
+        bank: float = 0.0,
+        pitch_rate: float = math.radians(2.0),
+        throttle: float | None = None,
+        warm: bool = True,
+    ) -> TrimResult:
+        """Trim one of the seed's phases (SI inputs, :mod:`ftv.trim.phases`). ``warm=False``:
+        start cold (from the phase's first guess), whatever was trimmed before. A pull-up
+        without ``throttle`` holds the throttle of the cruise trim at the same V and h."""
+        if phase == "pullup" and throttle is None:
+            cr = self.solve(phases.cruise(V, h), warm=warm)
+            if not cr.feasible:
+                cr.phase = "pullup"
+                cr.message = f"the cruise trim that gives the pull-up thrust failed: {cr.message}"
+                return cr
+            throttle = cr.controls["throttle_L"]
+        spec = phases.spec_of(
+            phase, V=V, h=h, gamma=gamma, bank=bank, pitch_rate=pitch_rate, throttle=throttle
+        )
+        return self.solve(spec, warm=warm)
+
+    def trim_custom(self, V, h, free, residuals, fixed) -> TrimResult:
+        """A custom trim (``phases.custom``) at V, h: ``fixed`` holds flight-condition
+        variables and controls (SI), ``free`` and ``residuals`` pose the square problem."""
+        from ..core.models.kinematics import FlightCondition
+        from .plant import CONTROL_NAMES
+
+        fc = FlightCondition(V=V, h=h)
+        controls = {}
+        for k, v in fixed.items():
+            if k in CONTROL_NAMES:
+                controls[k] = v
+            elif hasattr(fc, k):
+                setattr(fc, k, v)
+            else:
+                raise ValueError(f"--fix {k}: not a flight-condition variable or control")
+        return self.solve(phases.custom(fc, free, residuals, controls))
+
+    def check_flight(
+        self,
+        res: TrimResult,
+        duration: float,
+        step: float = 0.01,
+        out=None,
+        record: list[str] | None = None,
+        progress: bool = False,
+    ) -> dict:
+        """Fly the composed system open-loop from a trim point (the seed's check runs):
+        the trim's state and controls are applied in initialization mode, then the system
+        steps for ``duration`` s. Returns the master's result dict (rows, names, ...)."""
+        self.plant.evaluate(res.state, res.controls)
+        system = self.system
+        return system.simulate(
+            system.time + duration,
+            step,
+            out=out,
+            record=record,
+            progress=progress,
+            initialized=True,
+        )
+
+
+#: the sessions of the systems trimmed through :func:`session_for` (open systems only)
+_SESSIONS: dict[int, TrimSession] = {}
+
+
+def session_for(target) -> TrimSession:
+    """The session of a system (made on first use and kept while the system is open), or
+    ``target`` itself when it is a session. A plain registry, not a field on the system:
+    the master knows nothing of trims; a closed system's session goes at the next look-up."""
+    if isinstance(target, TrimSession):
+        return target
+    for key in [k for k, s in _SESSIONS.items() if s.system.mode == "closed"]:
+        del _SESSIONS[key]
+    session = _SESSIONS.get(id(target))
+    if session is None or session.system is not target:
+        session = _SESSIONS[id(target)] = TrimSession(target)
+    return session
