@@ -25,25 +25,10 @@ import math
 from pathlib import Path
 from typing import Any
 
-from .core.environment.atmosphere import H_MAX_M, H_MIN_M
-
 __all__ = ["System", "TrimPoint", "open_system", "paper", "run_study"]
 
 #: the repository's packed CTAT system (``python build_fmus.py`` writes it)
 DEFAULT_SSP = Path(__file__).resolve().parent.parent / "ssp" / "CTAT.ssp"
-
-#: trim conditions: keyword -> (SI unit, trim_phase argument)
-_DEG = math.pi / 180.0
-#: trim condition -> (SI unit, trim argument, plausible range (lo, hi) in SI, open ends,
-#: unit shown in a message); the same bounds as the ``ftv trim`` options
-_CONDITIONS = {
-    "speed": ("m/s", "V", (0.0, 1000.0), (True, False), "m/s"),
-    "altitude": ("m", "h", (H_MIN_M, H_MAX_M), (False, False), "m"),
-    "gamma": ("rad", "gamma", (-90 * _DEG, 90 * _DEG), (False, False), "deg"),
-    "bank": ("rad", "bank", (-90 * _DEG, 90 * _DEG), (True, True), "deg"),
-    "pitch_rate": ("rad/s", "pitch_rate", (-90 * _DEG, 90 * _DEG), (False, False), "deg/s"),
-    "throttle": ("1", "throttle", (0.0, 1.0), (False, False), "1"),
-}
 
 
 def _quantity(value, unit: str, what: str) -> float:
@@ -61,9 +46,11 @@ def _quantity(value, unit: str, what: str) -> float:
 
 def _plausible(value: float, what: str) -> float:
     """Refuse a condition outside its plausible range (before any FMU runs)."""
+    from .trim.phases import CONDITIONS  # units and ranges: the phase registry
     from .units import from_si
 
-    _, _, (lo, hi), (open_lo, open_hi), shown = _CONDITIONS[what]
+    c = CONDITIONS[what]
+    lo, hi, open_lo, open_hi, shown = c.low, c.high, c.open_low, c.open_high, c.unit_shown
     bad_lo = value <= lo if open_lo else value < lo
     bad_hi = value >= hi if open_hi else value > hi
     if not math.isfinite(value) or bad_lo or bad_hi:
@@ -272,21 +259,21 @@ class System:
         exception.
         """
         from .trim import api as _trim
-        from .trim.phases import PHASES
+        from .trim.phases import CONDITIONS, PHASES
 
         warm = bool(conditions.pop("warm", True))
         free = conditions.pop("free", None)
         residuals = conditions.pop("residuals", None)
         fix = conditions.pop("fix", None)
-        unknown = set(conditions) - set(_CONDITIONS)
+        unknown = set(conditions) - set(CONDITIONS)
         if unknown:
             raise ValueError(
                 f"trim({phase!r}): unknown condition(s) {sorted(unknown)}; "
-                f"choose from {sorted(_CONDITIONS)} (custom: free, residuals, fix)"
+                f"choose from {sorted(CONDITIONS)} (custom: free, residuals, fix)"
             )
         kw = {"V": 80.0}
         for key, value in conditions.items():
-            unit, arg = _CONDITIONS[key][:2]
+            unit, arg = CONDITIONS[key].unit, CONDITIONS[key].argument
             kw[arg] = _plausible(_quantity(value, unit, key), key)
         self._ready()
         if phase == "custom":

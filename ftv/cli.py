@@ -268,17 +268,16 @@ def cmd_simulate(args) -> int:
 
 
 # --------------------------------------------------------------------------- trim
-PHASES = ["transition", "cruise", "pullup", "turn", "custom"]
-
-
 def register_trim(sub) -> None:
+    from .trim.phases import PHASES  # the phase registry
+
     t = sub.add_parser(
         "trim",
         help="trim the composed system in a flight phase",
         description="Trim the composed FMU system in a flight phase of the seed. Exit 3 "
         "when the phase cannot be trimmed (the limiting variable is named).",
     )
-    t.add_argument("phase", choices=PHASES, help="the flight phase")
+    t.add_argument("phase", choices=[*PHASES, "custom"], help="the flight phase")
     system_options(t)
     t.add_argument(
         "--speed", default="288 km/h", help="airspeed > 0, e.g. '288 km/h', 150kn (SI: m/s)"
@@ -311,23 +310,23 @@ def register_trim(sub) -> None:
 
 
 def cmd_trim(args) -> int:
-    from .core.environment.atmosphere import H_MAX_M, H_MIN_M
     from .trim import api
+    from .trim.phases import CONDITIONS
     from .units import UnitError, parse_quantity
 
-    deg = math.pi / 180
-    kw = dict(
-        V=quantity(args.speed, "m/s", "--speed", low=0.0, open_low=True, high=1000.0),
-        h=quantity(args.altitude, "m", "--altitude", low=H_MIN_M, high=H_MAX_M),
-    )
-    gamma = quantity(args.gamma, "rad", "--gamma", low=-90 * deg, high=90 * deg, unit_shown="deg")
-    bank = quantity(args.bank, "rad", "--bank", low=-90 * deg, high=90 * deg, open_low=True,
-                    open_high=True, unit_shown="deg")  # fmt: skip
-    rate = quantity(args.pitch_rate, "rad/s", "--pitch-rate", low=-90 * deg, high=90 * deg,
-                    unit_shown="deg/s")  # fmt: skip
+    def condition(name: str, option: str) -> float:  # units and ranges: the phase registry
+        c = CONDITIONS[name]
+        text = getattr(args, option[2:].replace("-", "_"))
+        return quantity(text, c.unit, option, low=c.low, high=c.high, open_low=c.open_low,
+                        open_high=c.open_high, unit_shown=c.unit_shown)  # fmt: skip
+
+    kw = dict(V=condition("speed", "--speed"), h=condition("altitude", "--altitude"))
+    gamma = condition("gamma", "--gamma")
+    bank = condition("bank", "--bank")
+    rate = condition("pitch_rate", "--pitch-rate")
     throttle = None
     if args.throttle is not None:
-        throttle = quantity(args.throttle, "1", "--throttle", low=0.0, high=1.0)
+        throttle = condition("throttle", "--throttle")
     fixed = {}
     if args.phase == "custom":
         if not args.free or not args.residuals:

@@ -38,7 +38,7 @@ from pathlib import Path
 from .calibration import CASE_ALTITUDE_M, CASE_ANGLE_DEG, CASE_SPEED_M_S
 from .core.vehicle import load_vehicle
 from .master.system import CoSimSystem, MasterError
-from .trim import api
+from .trim import api, phases
 from .units import header_unit
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -316,7 +316,7 @@ def _authority(system, p: Point, n: int) -> dict | None:
 def _trim_phases(system, g: Grids, tag: str) -> dict[str, list[Point]]:
     """Every trim point of the study on one system."""
     t0 = time.perf_counter()
-    pts: dict[str, list[Point]] = {k: [] for k in ("transition", "cruise", "pullup", "turn")}
+    pts: dict[str, list[Point]] = {k: [] for k in phases.PHASES}
     for V in g.transition_V_m_s:
         for gam in g.transition_gamma_deg:
             pts["transition"].append(_trim(system, "transition", V, gamma_deg=gam))
@@ -666,7 +666,7 @@ def _sizing_table(ext: dict[str, list[Point]], bleed: dict[str, list[Point]]) ->
             Col("limiting_bleed", "limiting, engine bleed", "-", "s"),
         ],
     )
-    for phase in ("transition", "cruise", "pullup", "turn"):
+    for phase in phases.PHASES:
         for pe, pb in zip(ext[phase], bleed[phase], strict=True):
             fe = pe.get("fuel_flow_kg_s", scale=6e4)
             fb = pb.get("fuel_flow_kg_s", scale=6e4)

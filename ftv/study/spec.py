@@ -69,6 +69,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..trim.phases import CONDITIONS, REGISTRY
 from ..units import UNITS, UnitError, canonical, from_si, si_unit, to_si, user_unit
 from .columns import (
     DERIVED_COLUMNS,
@@ -89,24 +90,12 @@ class StudySpecError(ValueError):
     """A study spec that cannot run: the message names the file, the entry and the fix."""
 
 
-#: flight inputs: name -> (SI unit, description)
-FLIGHT_INPUTS = {
-    "speed": ("m/s", "airspeed"),
-    "altitude": ("m", "altitude"),
-    "gamma": ("rad", "flight-path angle"),
-    "bank": ("rad", "wind-axis bank angle"),
-    "pitch_rate": ("rad/s", "pull-up pitch rate"),
-    "throttle": ("1", "pull-up throttle (default: the cruise trim's)"),
-}
-PHASE_INPUTS = {
-    "cruise": ("speed", "altitude"),
-    "transition": ("speed", "gamma", "altitude"),
-    "turn": ("speed", "bank", "altitude"),
-    "pullup": ("speed", "pitch_rate", "throttle", "altitude"),
-}
-PHASE_REQUIRED = {"cruise": ("speed",), "transition": ("speed",), "turn": ("speed", "bank")}
-#: SI defaults of flight inputs a phase takes but the spec does not give
-FLIGHT_DEFAULTS = {"altitude": 0.0, "gamma": 0.0, "bank": 0.0, "pitch_rate": math.radians(2.0)}
+#: the phase registry (ftv.trim.phases): flight inputs name -> (SI unit, description), the
+#: inputs each phase takes and needs, and the SI defaults of inputs a spec does not give
+FLIGHT_INPUTS = {k: (c.unit, c.description) for k, c in CONDITIONS.items()}
+PHASE_INPUTS = {p.name: p.inputs for p in REGISTRY.values()}
+PHASE_REQUIRED = {p.name: p.required for p in REGISTRY.values()}
+FLIGHT_DEFAULTS = {k: c.default for k, c in CONDITIONS.items() if c.default is not None}
 #: (map, penalty) -> SSP variant (the variants build_fmus.py writes)
 VARIANT_OF = {
     ("quadratic", "engine-bleed"): "default",
@@ -622,8 +611,7 @@ def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> St
     if raw_cases is None:
         if "phase" not in run:
             raise StudySpecError(
-                "no [[case]] and no [run] phase: say what to trim "
-                "(cruise, transition, turn, pullup)"
+                f"no [[case]] and no [run] phase: say what to trim ({', '.join(PHASE_INPUTS)})"
             )
         raw_cases = [{"name": run["phase"], "phase": run["phase"], "inputs": {}}]
     elif "phase" in run:

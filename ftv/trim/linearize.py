@@ -262,6 +262,58 @@ class _Differ:
         return sgn * (-3.0 * self.f0() + 4.0 * f1 - f2) / (2.0 * h)
 
 
+def _checked_steps(result: TrimResult, dead_zone: str, steps) -> dict[str, float]:
+    """The steps of every variable (defaults, then ``steps``), once the request is checked:
+    a converged trim, a known dead-zone treatment, positive finite steps."""
+    if dead_zone not in ("edge", "physical"):
+        raise LinearizeError(f"dead_zone={dead_zone!r}: choose 'edge' or 'physical'")
+    if not result.converged:
+        raise LinearizeError(
+            f"the {result.phase} trim did not converge ({result.message or 'no message'}); "
+            "linearize a converged trim point"
+        )
+    st = default_steps(result)
+    for k, v in (steps or {}).items():
+        if k not in st:
+            raise LinearizeError(f"step for {k!r}: not a state or control {list(st)}")
+        if not (v > 0.0 and math.isfinite(v)):
+            raise LinearizeError(f"step for {k!r} = {v!r} must be a positive number")
+        st[k] = float(v)
+    return st
+
+
+def _dead_zone_steps(d: _Differ, st: dict[str, float], controls: dict[str, float]) -> None:
+    """A control in the co-flow dead zone: a step that stays beyond the edge (noted)."""
+    for n in CONTROL_NAMES:
+        if d.in_dead_zone(n, st[n]):
+            st[n] = min(st[n], DEAD_ZONE_STEP)
+            d.notes.append(
+                f"{n} = {controls[n]:.3g} is in the co-flow dead zone (|r| <= "
+                f"{d.plant.dead_zone(n):.4g}): its column is the effect per unit command "
+                "beyond the dead-zone edge (dead_zone='edge')"
+            )
+
+
+def _columns(d: _Differ, names, st: dict[str, float], richardson: bool):
+    """The columns d(xdot)/d(name) and, with ``richardson``, their change from step h to
+    2h (a kink or saturation of a component map within the step is noted)."""
+    D = np.empty((12, len(names)))
+    E = np.zeros((12, len(names))) if richardson else None
+    for j, n in enumerate(names):
+        D[:, j] = d.derivative(n, st[n])
+        if richardson:
+            D2 = d.derivative(n, 2.0 * st[n])
+            E[:, j] = np.abs(D[:, j] - D2)
+            scale = max(np.max(np.abs(D[:, j])), 1e-300)
+            if np.max(E[:, j]) > KINK_TOL * scale and not d.in_dead_zone(n, st[n]):
+                d.notes.append(
+                    f"{n}: the columns at steps {st[n]:.3g} and {2 * st[n]:.3g} differ by "
+                    f"{np.max(E[:, j]) / scale:.2g} (relative): a kink or saturation of a "
+                    "component map lies within the step"
+                )
+    return D, E
+
+
 def linearize(
     plant,
     result: TrimResult,
@@ -279,52 +331,14 @@ def linearize(
     2h and report the discrepancy (``A_err``, ``B_err``, ``notes``); ``dead_zone``:
     "edge" or "physical". The plant is left evaluated at the trim point.
     """
-    if dead_zone not in ("edge", "physical"):
-        raise LinearizeError(f"dead_zone={dead_zone!r}: choose 'edge' or 'physical'")
-    if not result.converged:
-        raise LinearizeError(
-            f"the {result.phase} trim did not converge ({result.message or 'no message'}); "
-            "linearize a converged trim point"
-        )
+    st = _checked_steps(result, dead_zone, steps)
     t0 = time.perf_counter()
     x0 = np.asarray(result.state, dtype=float)
     controls = {n: float(result.controls.get(n, 0.0)) for n in CONTROL_NAMES}
-    st = default_steps(result)
-    for k, v in (steps or {}).items():
-        if k not in st:
-            raise LinearizeError(f"step for {k!r}: not a state or control {list(st)}")
-        if not (v > 0.0 and math.isfinite(v)):
-            raise LinearizeError(f"step for {k!r} = {v!r} must be a positive number")
-        st[k] = float(v)
     d = _Differ(plant, x0, controls, dead_zone)
-    for n in CONTROL_NAMES:
-        if d.in_dead_zone(n, st[n]):
-            st[n] = min(st[n], DEAD_ZONE_STEP)
-            d.notes.append(
-                f"{n} = {controls[n]:.3g} is in the co-flow dead zone (|r| <= "
-                f"{plant.dead_zone(n):.4g}): its column is the effect per unit command beyond "
-                "the dead-zone edge (dead_zone='edge')"
-            )
-
-    def jac(names):
-        D = np.empty((12, len(names)))
-        E = np.zeros((12, len(names))) if richardson else None
-        for j, n in enumerate(names):
-            D[:, j] = d.derivative(n, st[n])
-            if richardson:
-                D2 = d.derivative(n, 2.0 * st[n])
-                E[:, j] = np.abs(D[:, j] - D2)
-                scale = max(np.max(np.abs(D[:, j])), 1e-300)
-                if np.max(E[:, j]) > KINK_TOL * scale and not d.in_dead_zone(n, st[n]):
-                    d.notes.append(
-                        f"{n}: the columns at steps {st[n]:.3g} and {2 * st[n]:.3g} differ by "
-                        f"{np.max(E[:, j]) / scale:.2g} (relative): a kink or saturation of a "
-                        "component map lies within the step"
-                    )
-        return D, E
-
-    A, A_err = jac(STATE_NAMES)
-    B, B_err = jac(CONTROL_NAMES)
+    _dead_zone_steps(d, st, controls)
+    A, A_err = _columns(d, STATE_NAMES, st, richardson)
+    B, B_err = _columns(d, CONTROL_NAMES, st, richardson)
     xdot0 = np.asarray(plant.evaluate(list(x0), dict(controls)).xdot, dtype=float)
     d.evaluations += 1
     names = tuple(STATE_NAMES)

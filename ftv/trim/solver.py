@@ -280,8 +280,56 @@ class TrimSolver:
         return red
 
     def _solve(self, spec: TrimSpec, warm: TrimResult | None = None) -> TrimResult:
+        """One solve of ``spec``: start point, Newton iterations, verification of a
+        converged point from scratch, and the diagnosis of a point that did not trim."""
         t0 = time.perf_counter()
         lo, hi = self._bounds(spec)
+        z, J = self._start(spec, warm, lo, hi)
+        self._stalled = False
+        self._plant_errors = 0
+        self._nev = 0  # plant evaluations of this solve (kept when a component refuses)
+        limiting, message, verified = None, "", False
+        try:
+            pt = self._residual(spec, z)
+            self._nev += 1
+            z, pt, J, it, stuck = self._newton(spec, z, pt, J, lo, hi)
+            max_res = float(np.max(np.abs(pt[0])))
+            converged = max_res <= self.tol
+            if converged:
+                pt, max_res, verified, limiting, message = self._verify(spec, z, pt)
+            converged = converged and verified
+            if not converged and limiting is None:
+                limiting, message = self._diagnose(spec, z, pt[0], J, lo, hi, max_res, stuck)
+        except PlantError as exc:
+            return self._refused(spec, z, exc, t0)
+        r, fc, controls, x, res = pt
+        residuals = dict(zip(spec.residuals, map(float, r), strict=True))
+        jacobian = None if J is None else np.array(J)
+        return TrimResult(  # the fields in their order (TrimResult)
+            spec.phase,
+            converged,  # feasible: converged (and verified) within the limits
+            converged,
+            fc,
+            controls,
+            x,
+            list(res.xdot),
+            dict(res.outputs),
+            max_res,
+            residuals,
+            it,
+            self._nev,
+            time.perf_counter() - t0,
+            limiting,
+            message,
+            [float(v) for v in z],
+            jacobian,
+            self._plant_errors,
+            verified,
+        )
+
+    def _start(self, spec: TrimSpec, warm: TrimResult | None, lo, hi):
+        """The first z (the spec's guess, or a warm start's solution) inside the bounds,
+        and the first Jacobian (a warm start's, or None)."""
         z = np.array(
             [self._z_from_value(spec, n, spec.guess.get(n, 0.0)) for n in spec.free], dtype=float
         )
@@ -289,181 +337,160 @@ class TrimSolver:
         if warm is not None and warm.z is not None and len(warm.z) == len(spec.free):
             z = np.array(warm.z, dtype=float)
             J0 = None if warm.jacobian is None else np.array(warm.jacobian)
-        z = np.clip(z, lo, hi)
-        nev = 0
-        limiting = None
-        message = ""
-        self._stalled = False
-        self._plant_errors = 0
-        verified = False
-        try:
-            r, fc, controls, x, res = self._residual(spec, z)
-            nev += 1
-            it = 0
-            J = J0
-            fresh = False  # is J a finite-difference Jacobian at the current z?
-            stuck = False  # no descent along Gauss-Newton with a fresh Jacobian
-            for _ in range(self.max_iter):
-                if np.max(np.abs(r)) <= self.tol:
-                    break
-                it += 1
-                if J is None or not fresh and self._stalled:
-                    J, n = self._jacobian(spec, z, r, lo, hi)
-                    nev += n
-                    fresh = True
-                dz = -np.linalg.lstsq(J, r, rcond=1e-12)[0]
-                norm0 = np.linalg.norm(r)
-                t = 1.0
-                while True:
-                    zn = np.clip(z + t * dz, lo, hi)
-                    try:
-                        rn, fcn, cn, xn, resn = self._residual(spec, zn)
-                        ok = np.linalg.norm(rn) < (1 - 1e-4 * t) * norm0
-                    except PlantError:  # a trial outside what a component accepts: shorten
-                        ok = False
-                    nev += 1
-                    if ok:
-                        break
-                    if t < 1e-3:
-                        zn = z  # no acceptable step along the Newton direction
-                        break
-                    t *= 0.5
-                if zn is z or np.allclose(zn, z, rtol=0, atol=1e-15):
-                    if not fresh:  # a stale (Broyden) Jacobian: recompute before giving up
-                        self._stalled = True
-                        continue
-                    # a nearly singular Jacobian (e.g. a map that is flat where a channel
-                    # leaves its dead zone) gives a Gauss-Newton step that is huge along
-                    # a direction that does nothing: damped (Levenberg-Marquardt) steps
-                    lm = self._damped_step(spec, z, r, J, lo, hi, norm0)
-                    nev += lm[1]
-                    if lm[0] is not None:
-                        zn, (rn, fcn, cn, xn, resn) = lm[0]
-                        dzs, drs = zn - z, rn - r
-                        J = J + np.outer(drs - J @ dzs, dzs) / float(dzs @ dzs)
-                        self._stalled = True  # a fresh Jacobian at the new point
-                        fresh = False
-                        z, r, fc, controls, x, res = zn, rn, fcn, cn, xn, resn
-                        continue
-                    stuck = True
-                    break  # stuck (at a bound, or no descent)
-                # Broyden's update: J carries on without new finite differences as long as
-                # the residual keeps falling fast; a slow step brings a fresh Jacobian
-                dzs, drs = zn - z, rn - r
-                J = J + np.outer(drs - J @ dzs, dzs) / float(dzs @ dzs)
-                self._stalled = np.linalg.norm(rn) > 0.5 * norm0
+        return np.clip(z, lo, hi), J0
+
+    @staticmethod
+    def _broyden(J, dz, dr):
+        """Broyden's (good) rank-one update of J along the step dz that changed r by dr."""
+        return J + np.outer(dr - J @ dz, dz) / float(dz @ dz)
+
+    def _line_search(self, spec: TrimSpec, z, dz, lo, hi, norm0):
+        """Backtracking along dz from 1 down to 1e-3: (z_new, its residual tuple) at the
+        first fraction that lowers the residual, (z, None) if none does."""
+        t = 1.0
+        while True:
+            zn = np.clip(z + t * dz, lo, hi)
+            try:
+                pt = self._residual(spec, zn)
+                ok = np.linalg.norm(pt[0]) < (1 - 1e-4 * t) * norm0
+            except PlantError:  # a trial outside what a component accepts: shorten
+                ok = False
+            self._nev += 1
+            if ok:
+                return zn, pt
+            if t < 1e-3:
+                return z, None  # no acceptable step along the Newton direction
+            t *= 0.5
+
+    def _newton(self, spec: TrimSpec, z, pt, J, lo, hi):
+        """Gauss-Newton iterations from z (residual tuple ``pt``) with Broyden updates of
+        J: (z, pt, J, iterations, stuck). ``stuck``: no descent along
+        Gauss-Newton with a fresh Jacobian, nor along a damped step."""
+        it = 0
+        fresh = False  # is J a finite-difference Jacobian at the current z?
+        for _ in range(self.max_iter):
+            r = pt[0]
+            if np.max(np.abs(r)) <= self.tol:
+                break
+            it += 1
+            if J is None or not fresh and self._stalled:
+                J, n = self._jacobian(spec, z, r, lo, hi)
+                self._nev += n
+                fresh = True
+            dz = -np.linalg.lstsq(J, r, rcond=1e-12)[0]
+            norm0 = np.linalg.norm(r)
+            zn, ptn = self._line_search(spec, z, dz, lo, hi, norm0)
+            if ptn is None or np.allclose(zn, z, rtol=0, atol=1e-15):
+                if not fresh:  # a stale (Broyden) Jacobian: recompute before giving up
+                    self._stalled = True
+                    continue
+                # a nearly singular Jacobian (e.g. a map that is flat where a channel
+                # leaves its dead zone) gives a Gauss-Newton step that is huge along
+                # a direction that does nothing: damped (Levenberg-Marquardt) steps
+                lm, n = self._damped_step(spec, z, r, J, lo, hi, norm0)
+                self._nev += n
+                if lm is None:
+                    return z, pt, J, it, True  # stuck (at a bound, or no descent)
+                zn, ptn = lm
+                J = self._broyden(J, zn - z, ptn[0] - r)
+                self._stalled = True  # a fresh Jacobian at the new point
                 fresh = False
-                z, r, fc, controls, x, res = zn, rn, fcn, cn, xn, resn
-            max_res = float(np.max(np.abs(r)))
-            converged = max_res <= self.tol
-            if converged:
-                # the answer is the converged point evaluated again from scratch: fresh
-                # inputs through every component, so that no output a component computed
-                # earlier (or failed to recompute) can stand in for the answer's own
-                try:
-                    r, fc, controls, x, res = self._residual(spec, z, fresh=True)
-                    nev += 1
-                    max_res = float(np.max(np.abs(r)))
-                    verified = max_res <= self.tol
-                    if not verified:
-                        limiting = "verification"
-                        message = (
-                            "the converged point evaluated again from scratch gives residual "
-                            f"{max_res:.3g} > {self.tol:g}: a component's outputs depended "
-                            "on what it computed before"
-                        )
-                except PlantError as exc:
-                    nev += 1
-                    limiting = exc.limiting
-                    message = f"a component refuses the converged point: {exc}"
-                    max_res = math.inf
-                    r = np.full(len(spec.residuals), math.nan)
-                    res = PlantResult([math.nan] * 12, (math.nan,) * 3, {})
-            converged = converged and verified
-            feasible = converged
-            if not converged and limiting is None:
-                at_bound = [
-                    i for i in range(len(z)) if z[i] <= lo[i] + 1e-12 or z[i] >= hi[i] - 1e-12
-                ]
-                if at_bound and J is not None:
-                    want = z - np.linalg.lstsq(J, r, rcond=1e-12)[0]
-                    i = max(at_bound, key=lambda k: abs(want[k] - z[k]))
-                    name = spec.free[i]
-                    lim_val = lo[i] if z[i] <= lo[i] + 1e-12 else hi[i]
-                    need = self._apply(spec, want)[1].get(COMBINED.get(name, (name,))[0], want[i])
-                    have = self._apply(spec, np.where(np.arange(len(z)) == i, lim_val, z))[1]
-                    have_v = have.get(COMBINED.get(name, (name,))[0], lim_val)
-                    # alpha at its upper bound is the stall angle (ftv/core/aero/stall.py)
-                    limiting = "stall" if name == "alpha" and lim_val == hi[i] else name
-                    message = (
-                        f"{name} is at its limit {have_v:.6g}; trimming would need about "
-                        f"{need:.6g} (linear estimate); largest residual {max_res:.3g}"
-                    )
-                else:
-                    worst = spec.residuals[int(np.argmax(np.abs(r)))]
-                    Jd, n = self._jacobian(spec, z, r, lo, hi)  # a fresh one to judge by
-                    nev += n
-                    grad = Jd.T @ r
-                    ratio = np.linalg.norm(grad) / max(np.linalg.norm(Jd) * np.linalg.norm(r),
-                                                       1e-300)  # fmt: skip
-                    # a Gauss-Newton step with a fresh Jacobian is a descent direction: if none
-                    # of its fractions lowers the residual, z is a (local) minimum
-                    stationary = stuck or ratio <= 1e-3
-                    if stationary:
-                        # the residual has a non-zero minimum inside the limits: what the
-                        # components can give (e.g. the pitch moment of the nozzles when
-                        # bleeding costs thrust) falls short of what the trim needs
-                        limiting = worst
-                        message = (
-                            f"no trim within the limits: residual {worst} cannot be brought "
-                            f"below {abs(r[spec.residuals.index(worst)]):.4g} (a minimum of "
-                            "what the components can give; e.g. not enough control authority)"
-                        )
-                    else:
-                        limiting = "convergence"
-                        message = (
-                            f"no convergence in {self.max_iter} iterations "
-                            f"(largest residual {worst} = {max_res:.3g})"
-                        )
+                z, pt = zn, ptn
+                continue
+            # Broyden's update: J carries on without new finite differences as long as
+            # the residual keeps falling fast; a slow step brings a fresh Jacobian
+            J = self._broyden(J, zn - z, ptn[0] - r)
+            self._stalled = np.linalg.norm(ptn[0]) > 0.5 * norm0
+            fresh = False
+            z, pt = zn, ptn
+        return z, pt, J, it, False
+
+    def _verify(self, spec: TrimSpec, z, pt):
+        """The converged point evaluated again from scratch: fresh inputs through every
+        component, so that no output a component computed earlier (or failed to
+        recompute) can stand in for the answer's own. (pt, max residual, verified,
+        limiting, message)."""
+        self._nev += 1
+        try:
+            pt = self._residual(spec, z, fresh=True)
         except PlantError as exc:
-            fc, controls = self._apply(spec, z)
-            x = state_from_condition(fc)
-            return TrimResult(
-                spec.phase,
-                False,
-                False,
-                fc,
-                controls,
-                x,
-                [math.nan] * 12,
-                {},
-                math.inf,
-                {},
-                0,
-                nev,
-                time.perf_counter() - t0,
-                exc.limiting,
-                str(exc),
-                plant_errors=self._plant_errors,
+            nan = PlantResult([math.nan] * 12, (math.nan,) * 3, {})
+            r = np.full(len(spec.residuals), math.nan)
+            message = f"a component refuses the converged point: {exc}"
+            return (r, *pt[1:4], nan), math.inf, False, exc.limiting, message
+        max_res = float(np.max(np.abs(pt[0])))
+        if max_res <= self.tol:
+            return pt, max_res, True, None, ""
+        message = (
+            "the converged point evaluated again from scratch gives residual "
+            f"{max_res:.3g} > {self.tol:g}: a component's outputs depended "
+            "on what it computed before"
+        )
+        return pt, max_res, False, "verification", message
+
+    def _diagnose(self, spec: TrimSpec, z, r, J, lo, hi, max_res: float, stuck: bool):
+        """Why z does not trim: (limiting, message). A variable at its bound
+        (with a linear estimate of the value the trim would need), a non-zero minimum of
+        the residual inside the limits, or no convergence."""
+        at_bound = [i for i in range(len(z)) if z[i] <= lo[i] + 1e-12 or z[i] >= hi[i] - 1e-12]
+        if at_bound and J is not None:
+            want = z - np.linalg.lstsq(J, r, rcond=1e-12)[0]
+            i = max(at_bound, key=lambda k: abs(want[k] - z[k]))
+            name = spec.free[i]
+            lim_val = lo[i] if z[i] <= lo[i] + 1e-12 else hi[i]
+            need = self._apply(spec, want)[1].get(COMBINED.get(name, (name,))[0], want[i])
+            have = self._apply(spec, np.where(np.arange(len(z)) == i, lim_val, z))[1]
+            have_v = have.get(COMBINED.get(name, (name,))[0], lim_val)
+            # alpha at its upper bound is the stall angle (ftv/core/aero/stall.py)
+            limiting = "stall" if name == "alpha" and lim_val == hi[i] else name
+            message = (
+                f"{name} is at its limit {have_v:.6g}; trimming would need about "
+                f"{need:.6g} (linear estimate); largest residual {max_res:.3g}"
             )
+            return limiting, message
+        worst = spec.residuals[int(np.argmax(np.abs(r)))]
+        Jd, n = self._jacobian(spec, z, r, lo, hi)  # a fresh one to judge by
+        self._nev += n
+        grad = Jd.T @ r
+        ratio = np.linalg.norm(grad) / max(np.linalg.norm(Jd) * np.linalg.norm(r), 1e-300)
+        # a Gauss-Newton step with a fresh Jacobian is a descent direction: if none of its
+        # fractions lowers the residual, z is a (local) minimum
+        if stuck or ratio <= 1e-3:
+            # the residual has a non-zero minimum inside the limits: what the components
+            # can give (e.g. the pitch moment of the nozzles when bleeding costs thrust)
+            # falls short of what the trim needs
+            message = (
+                f"no trim within the limits: residual {worst} cannot be brought "
+                f"below {abs(r[spec.residuals.index(worst)]):.4g} (a minimum of "
+                "what the components can give; e.g. not enough control authority)"
+            )
+            return worst, message
+        message = (
+            f"no convergence in {self.max_iter} iterations "
+            f"(largest residual {worst} = {max_res:.3g})"
+        )
+        return "convergence", message
+
+    def _refused(self, spec: TrimSpec, z, exc: PlantError, t0: float) -> TrimResult:
+        """The result when a component refuses a point the solve cannot do without (the
+        start point, or both sides of a finite difference)."""
+        fc, controls = self._apply(spec, z)
+        x = state_from_condition(fc)
         return TrimResult(
-            phase=spec.phase,
-            feasible=feasible,
-            converged=converged,
-            condition=fc,
-            controls=controls,
-            state=x,
-            xdot=list(res.xdot),
-            outputs=dict(res.outputs),
-            max_residual=max_res,
-            residuals=dict(zip(spec.residuals, map(float, r), strict=True)),
-            iterations=it,
-            evaluations=nev,
-            wall_s=time.perf_counter() - t0,
-            limiting=limiting,
-            message=message,
-            z=[float(v) for v in z],
-            jacobian=None if J is None else np.array(J),
+            spec.phase,
+            False,
+            False,
+            fc,
+            controls,
+            x,
+            [math.nan] * 12,
+            {},
+            math.inf,
+            {},
+            0,
+            self._nev,
+            time.perf_counter() - t0,
+            exc.limiting,
+            str(exc),
             plant_errors=self._plant_errors,
-            verified=verified,
         )
