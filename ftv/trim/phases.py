@@ -7,6 +7,10 @@ reports. Inputs and outputs follow the seed:
   radius V/q, and the along-path acceleration the fixed thrust leaves
 - level coordinated turn: V, bank mu -> alpha, beta, thrust, alpha_T left/right, beta_T,
   turn rate and radius (coordinated = no side force in wind axes)
+
+The registry at the end (``REGISTRY``, ``CONDITIONS``) is the one catalog of the phases
+and their conditions (inputs, required inputs, labels, SI units, plausible ranges,
+defaults) that the command line, the study spec, the Python API and the report read.
 """
 
 from __future__ import annotations
