@@ -70,6 +70,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
+from ..trim.phases import CONDITIONS, REGISTRY
 from ..units import UNITS, UnitError, canonical, from_si, si_unit, to_si, user_unit
 from .columns import (
     DERIVED_COLUMNS,
@@ -90,22 +91,12 @@ class StudySpecError(ValueError):
     """A study spec that cannot run: the message names the file, the entry and the fix."""
 
 
-#: flight inputs: name -> (SI unit, description)
-FLIGHT_INPUTS = {
-    "speed": ("m/s", "airspeed"), "altitude": ("m", "altitude"),
-    "gamma": ("rad", "flight-path angle"), "bank": ("rad", "wind-axis bank angle"),
-    "pitch_rate": ("rad/s", "pull-up pitch rate"),
-    "throttle": ("1", "pull-up throttle (default: the cruise trim's)"),
-}  # fmt: skip
-PHASE_INPUTS = {
-    "cruise": ("speed", "altitude"),
-    "transition": ("speed", "gamma", "altitude"),
-    "turn": ("speed", "bank", "altitude"),
-    "pullup": ("speed", "pitch_rate", "throttle", "altitude"),
-}
-PHASE_REQUIRED = {"cruise": ("speed",), "transition": ("speed",), "turn": ("speed", "bank")}
-#: SI defaults of flight inputs a phase takes but the spec does not give
-FLIGHT_DEFAULTS = {"altitude": 0.0, "gamma": 0.0, "bank": 0.0, "pitch_rate": math.radians(2.0)}
+#: the phase registry (ftv.trim.phases): flight inputs name -> (SI unit, description), the
+#: inputs each phase takes and needs, and the SI defaults of inputs a spec does not give
+FLIGHT_INPUTS = {k: (c.unit, c.description) for k, c in CONDITIONS.items()}
+PHASE_INPUTS = {p.name: p.inputs for p in REGISTRY.values()}
+PHASE_REQUIRED = {p.name: p.required for p in REGISTRY.values()}
+FLIGHT_DEFAULTS = {k: c.default for k, c in CONDITIONS.items() if c.default is not None}
 #: (map, penalty) -> SSP variant (the variants build_fmus.py writes)
 VARIANT_OF = {
     ("quadratic", "engine-bleed"): "default",
@@ -601,9 +592,8 @@ class PhaseCatalog(NamedTuple):
 
 
 def phase_catalog() -> PhaseCatalog:
-    """The phase catalog as the study spec and the uncertainty analysis read it, here and
-    nowhere else: when the phase registry (ftv/trim/phases.py) holds these tables, this
-    function returns them from it."""
+    """The phase catalog as the study spec and the uncertainty analysis read it: the
+    tables above, taken from the phase registry (ftv.trim.phases)."""
     return PhaseCatalog(PHASE_INPUTS, PHASE_REQUIRED, FLIGHT_INPUTS, FLIGHT_DEFAULTS)
 
 
