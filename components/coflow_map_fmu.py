@@ -6,65 +6,16 @@ thrust-vector angles (seed Fig. 11). Two variants with identical connectors:
 import re
 
 from ftv.core.fmi.files import FileParameterError, resolve_file_parameter
-from ftv.core.fmi.slave import Experiment, FtvSlave, Var
-from ftv.core.models.ctat import coflow_outputs
 from ftv.core.propulsion.coflow import CoflowTableError, QuadraticCoflowMap, TabulatedCoflowMap
+from ftv.core.slots import CoflowMapSlot, Var
 from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
 #: the shipped table, read when the module loads (a host may delete the unpacked FMU later)
 _SHIPPED_TABLE = TabulatedCoflowMap.from_vehicle(_V)
-_IN = ("ms_pitch_L", "ms_pitch_R", "ms_yaw")
-
-_CONNECTORS = (
-    Var("ms_pitch_L", "input", start=0.0, unit="1", range=(-1.0, 1.0),
-        description="left pitch-slot secondary/primary mass-flow ratio (signed: slot side)"),
-    Var("ms_pitch_R", "input", start=0.0, unit="1", range=(-1.0, 1.0),
-        description="right pitch-slot secondary/primary mass-flow ratio (signed)"),
-    Var("ms_yaw", "input", start=0.0, unit="1", range=(-1.0, 1.0),
-        description="yaw-slot secondary/primary mass-flow ratio of both engines (signed)"),
-    Var("alpha_T_L", "output", unit="rad", depends_on=("ms_pitch_L",),
-        description="left jet pitch deflection (negative pitches the nose up)"),
-    Var("alpha_T_R", "output", unit="rad", depends_on=("ms_pitch_R",),
-        description="right jet pitch deflection"),
-    Var("beta_T", "output", unit="rad", depends_on=("ms_yaw",),
-        description="common jet yaw deflection"),
-    Var("thrust_ratio_L", "output", unit="1", depends_on=("ms_pitch_L", "ms_yaw"),
-        description="left turned-jet thrust / unturned thrust"),
-    Var("thrust_ratio_R", "output", unit="1", depends_on=("ms_pitch_R", "ms_yaw"),
-        description="right turned-jet thrust / unturned thrust"),
-    Var("ms_total_L", "output", unit="1", depends_on=("ms_pitch_L", "ms_yaw"),
-        description="left secondary/primary ratio of all slots, |pitch| + |yaw|"),
-    Var("ms_total_R", "output", unit="1", depends_on=("ms_pitch_R", "ms_yaw"),
-        description="right secondary/primary ratio of all slots, |pitch| + |yaw|"),
-    Var("r_dead", "calculatedParameter", unit="1", description="dead zone: no deflection below"),
-    Var("r_max", "calculatedParameter", unit="1", description="ratio of the largest deflection"),
-    Var("delta_max", "calculatedParameter", unit="rad", description="largest deflection"),
-)  # fmt: skip
-
-
-class _CoflowMapSlave(FtvSlave):
-    """Common adapter: the map object comes from ``make_map``; pitch and yaw slots act
-    independently (small-angle superposition), thrust ratios multiply."""
-
-    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
-    state_exclude = ("map",)
-
-    def make_map(self):
-        raise NotImplementedError
-
-    def initialize(self, t0: float) -> None:
-        self.map = self.make_map()
-        self.r_dead, self.r_max, self.delta_max = (
-            self.map.r_dead,
-            self.map.r_max,
-            self.map.delta_max,
-        )
-
-    def outputs(self, t: float) -> None:
-        (self.alpha_T_L, self.alpha_T_R, self.beta_T, self.thrust_ratio_L, self.thrust_ratio_R,
-         self.ms_total_L, self.ms_total_R) = coflow_outputs(
-            self.map, self.ms_pitch_L, self.ms_pitch_R, self.ms_yaw)  # fmt: skip
+#: the slot's connectors, as its contract declares them (ftv.core.slots; the base class
+#: computes them: pitch and yaw slots act independently, thrust ratios multiply)
+_CONNECTORS = CoflowMapSlot.variables
 
 
 def _p(name, unit, key):
@@ -78,7 +29,7 @@ def _p(name, unit, key):
     )
 
 
-class CoflowMapQuadratic(_CoflowMapSlave):
+class CoflowMapQuadratic(CoflowMapSlot):
     model_name = "CoflowMapQuadratic"
     description = (
         "Co-flow FTV map, quadratic with dead zone (AIAA 2006-4980 Fig. 11): delta = a0 + a1 r "
@@ -100,7 +51,7 @@ class CoflowMapQuadratic(_CoflowMapSlave):
         )  # fmt: skip
 
 
-class CoflowMapTabulated(_CoflowMapSlave):
+class CoflowMapTabulated(CoflowMapSlot):
     model_name = "CoflowMapTabulated"
     description = (
         "Co-flow FTV map from a table (CSV: ms_ratio [%], deflection [deg], thrust_ratio [1]), "

@@ -5,20 +5,17 @@ import math
 
 from ftv.core.environment.atmosphere import isa
 from ftv.core.fmi.slave import Experiment, FtvSlave, Var
-from ftv.core.propulsion.cycle import BLEED_MAX, ETA_RANGES
+from ftv.core.propulsion.cycle import ETA_RANGES
 from ftv.core.propulsion.engine import MicroJet
+from ftv.core.slots import CONTRACTS
 from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
-_FLIGHT = ("h", "V")
 _SIDES = ("L", "R")
-#: flight envelope the engine accepts (the declared h and V ranges): inside this box the
-#: cycle tables hold at every throttle (corrected spool speed N/sqrt(Tt2/288.15 K) in
-#: [0.25, 1.10] for N in [1/3, 1]: full throttle at V = 0 leaves the tables above ~7.7 km;
-#: flight Mach <= 0.6: 195 m/s is Mach 0.571 at -500 m and 0.593 at 3000 m, ISA); the seed
-#: flies below 1500 m and at most 432 km/h
-H_RANGE_M = (-500.0, 3000.0)
-V_RANGE_M_S = (0.0, 195.0)
+#: the slot's connectors (ftv.core.slots): the contract declares the flight envelope the
+#: engine accepts (ENVELOPE_H_M, ENVELOPE_V_M_S: inside it the cycle tables hold at every
+#: throttle) and the bleed fraction up to the cycle tables' end (BLEED_FRACTION_MAX)
+_CONTRACT = CONTRACTS["engine"]
 _IDLE = _V.si("engine.N_idle") / _V.si("engine.N_max")
 
 
@@ -32,19 +29,7 @@ class TwinEngine(FtvSlave):
     state_exclude = ("jet",)
 
     variables = (
-        *(Var(f"throttle_{s}", "input", start=0.8, unit="1", range=(0.0, 1.0),
-              description=f"{s} engine throttle (0 idle .. 1 max RPM)") for s in _SIDES),
-        *(Var(f"thrust_factor_{s}", "input", start=1.0, unit="1", range=(0.0, 1.5),
-              description=f"{s} thrust factor of the bleed penalty") for s in _SIDES),
-        *(Var(f"fuel_factor_{s}", "input", start=1.0, unit="1", range=(0.0, 3.0),
-              description=f"{s} fuel-flow factor of the bleed penalty") for s in _SIDES),
-        *(Var(f"bleed_fraction_{s}", "input", start=0.0, unit="1", range=(0.0, BLEED_MAX),
-              description=f"{s} fraction of the compressor air bled for the secondary flow "
-                          "(bleed penalty; 0: external supply)") for s in _SIDES),
-        Var("h", "input", start=0.0, unit="m", range=H_RANGE_M,
-            description="altitude (ISA ambient of the intake)"),
-        Var("V", "input", start=0.0, unit="m/s", range=V_RANGE_M_S,
-            description="flight speed (ram)"),
+        *_CONTRACT.vars("input"),
         Var("tau_spool", "parameter", start=_V.si("engine.tau_spool"), unit="s",
             range=(1e-3, None), description=_V["engine.tau_spool"].description),
         *(Var(f"spool_{s}_0", "parameter", start=0.8, unit="1", range=(_IDLE, 1.0),
@@ -57,28 +42,7 @@ class TwinEngine(FtvSlave):
           for n in ("eta_c", "eta_t")),
         Var("start_steady", "parameter", type=bool, start=True,
             description="initialise the spools at the steady speed of the throttle inputs"),
-        *(Var(f"thrust_{s}", "output", unit="N", depends_on=(f"thrust_factor_{s}", *_FLIGHT),
-              description=f"{s} engine net thrust") for s in _SIDES),
-        *(Var(f"mdot_p_{s}", "output", unit="kg/s", depends_on=(f"bleed_fraction_{s}", *_FLIGHT),
-              description=f"{s} engine primary jet (nozzle) mass flow: compressor - bled + "
-                          "fuel") for s in _SIDES),
-        *(Var(f"mdot_c_{s}", "output", unit="kg/s", depends_on=(f"bleed_fraction_{s}", *_FLIGHT),
-              description=f"{s} engine compressor (intake) air flow") for s in _SIDES),
-        *(Var(f"ram_drag_{s}", "output", unit="N", depends_on=(f"bleed_fraction_{s}", *_FLIGHT),
-              description=f"{s} engine ram drag: compressor air flow x flight speed (net "
-                          "thrust = gross - ram drag)") for s in _SIDES),
-        *(Var(f"mdot_bleed_{s}", "output", unit="kg/s",
-              depends_on=(f"bleed_fraction_{s}", *_FLIGHT),
-              description=f"{s} air bled at the compressor exit") for s in _SIDES),
-        *(Var(f"fuel_flow_{s}", "output", unit="kg/s",
-              depends_on=(f"fuel_factor_{s}", *_FLIGHT),
-              description=f"{s} engine fuel flow") for s in _SIDES),
-        Var("fuel_flow", "output", unit="kg/s", depends_on=("fuel_factor_L", "fuel_factor_R",
-            *_FLIGHT), description="fuel flow of both engines"),
-        *(Var(f"EGT_{s}", "output", unit="K", depends_on=(f"bleed_fraction_{s}", *_FLIGHT),
-              description=f"{s} exhaust (turbine exit) temperature") for s in _SIDES),
-        *(Var(f"spool_{s}", "output", unit="1", depends_on=(),
-              description=f"{s} spool speed N/Nmax (state)") for s in _SIDES),
+        *_CONTRACT.vars("output"),
     )  # fmt: skip
 
     def setup(self) -> None:

@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from fnmatch import fnmatchcase
 from pathlib import Path
 
 from .environment.atmosphere import isa
 from .fmi.slave import Experiment, FtvSlave, Var
 from .models.ctat import bleed_outputs, coflow_outputs
+from .propulsion.cycle_table import BLEED_MAX
 
 __all__ = [
     "CONTRACTS",
@@ -45,12 +47,17 @@ __all__ = [
 # ------------------------------------------------------------------ contracts
 @dataclass(frozen=True)
 class Connector:
-    """One variable of a slot's contract.
+    """One variable of a slot's contract, and the FMU variable that declares it.
 
     ``accepts``: for an input, the interval the component must accept (its declared
     min/max must contain it); ``bounds``: for an output, the interval every value must lie
     in. ``depends_on``: for an output, the inputs it may depend on (the master orders the
     components by these; an undeclared dependency breaks the Gauss-Seidel coupling).
+    ``start`` and ``range`` (inputs) are what the shipped components and the base classes
+    declare: the start value, and the declared min/max when it is wider than ``accepts``
+    (None: ``accepts``). The contract is the one place these connectors are typed: the
+    base classes and the shipped components take their ``Var`` tables from it
+    (:meth:`SlotContract.vars`).
     """
 
     name: str
@@ -61,6 +68,22 @@ class Connector:
     bounds: tuple[float | None, float | None] = (None, None)
     depends_on: tuple[str, ...] | None = None
     description: str = ""
+    start: float | None = None
+    range: tuple[float | None, float | None] | None = None
+
+    def var(self, **override) -> Var:
+        """The FMU variable declaring this connector; ``override``: fields a component
+        declares otherwise (a wider ``range``; a ``description`` in which ``{}`` stands for
+        the contract's)."""
+        desc = override.pop("description", "{}").replace("{}", self.description)
+        if self.causality == "input":
+            kw = dict(start=self.start, range=self.accepts if self.range is None else self.range)
+        elif self.causality == "output":
+            kw = dict(depends_on=self.depends_on)
+        else:
+            kw = {}
+        kw.update(override)
+        return Var(self.name, self.causality, unit=self.unit, description=desc, **kw)
 
 
 @dataclass(frozen=True)
@@ -78,88 +101,81 @@ class SlotContract:
     def by_name(self) -> dict[str, Connector]:
         return {c.name: c for c in self.connectors}
 
+    def vars(self, *causalities: str, override: dict | None = None) -> tuple[Var, ...]:
+        """The ``Var`` table of the connectors (of ``causalities``; all if none given), in
+        the contract's order. ``override``: connector-name pattern (``fnmatch``, e.g.
+        ``"ms_total_?"``) -> the :meth:`Connector.var` fields a component declares
+        otherwise."""
+        out = []
+        for c in self.connectors:
+            if causalities and c.causality not in causalities:
+                continue
+            kw = {}
+            for pattern, fields in (override or {}).items():
+                if fnmatchcase(c.name, pattern):
+                    kw.update(fields)
+            out.append(c.var(**kw))
+        return tuple(out)
+
+
+_SIDES = ("L", "R")
+_SIDE_WORD = {"L": "left", "R": "right"}
+
+
+def _conn(name: str, causality: str, unit: str = "1", **kw) -> tuple[Connector, ...]:
+    """The connector ``name``, or the pair of them if ``name`` has ``{s}``: then ``{s}`` (L,
+    R) and ``{side}`` (left, right) are filled in, in the name, the description and the
+    names of ``depends_on``."""
+    sides = _SIDES if "{s}" in name else ("",)
+
+    def fill(text: str, s: str) -> str:
+        return text.format(s=s, side=_SIDE_WORD.get(s, ""))
+
+    out = []
+    for s in sides:
+        k = dict(kw, description=fill(kw.get("description", ""), s))
+        if kw.get("depends_on") is not None:
+            k["depends_on"] = tuple(fill(d, s) for d in kw["depends_on"])
+        out.append(Connector(fill(name, s), causality, unit, **k))
+    return tuple(out)
+
+
+def _table(*rows: tuple[Connector, ...]) -> tuple[Connector, ...]:
+    return tuple(c for row in rows for c in row)
+
 
 _R = (-1.0, 1.0)
+_HALF_PI = (-math.pi / 2, math.pi / 2)
+# fmt: off
 _COFLOW = SlotContract(
     slot="coflow_map",
     description="signed secondary/primary mass-flow ratio per slot -> jet deflections and "
     "turned-jet thrust ratios (seed Fig. 11)",
-    connectors=(
-        Connector("ms_pitch_L", "input", accepts=_R, description="left pitch-slot ms/mp, signed"),
-        Connector("ms_pitch_R", "input", accepts=_R, description="right pitch-slot ms/mp, signed"),
-        Connector("ms_yaw", "input", accepts=_R, description="yaw-slot ms/mp, signed"),
-        Connector(
-            "alpha_T_L",
-            "output",
-            "rad",
-            bounds=(-math.pi / 2, math.pi / 2),
-            depends_on=("ms_pitch_L",),
-            description="left jet pitch deflection",
-        ),
-        Connector(
-            "alpha_T_R",
-            "output",
-            "rad",
-            bounds=(-math.pi / 2, math.pi / 2),
-            depends_on=("ms_pitch_R",),
-            description="right jet pitch deflection",
-        ),
-        Connector(
-            "beta_T",
-            "output",
-            "rad",
-            bounds=(-math.pi / 2, math.pi / 2),
-            depends_on=("ms_yaw",),
-            description="common jet yaw deflection",
-        ),
-        Connector(
-            "thrust_ratio_L",
-            "output",
-            bounds=(0.0, 1.0),
-            depends_on=("ms_pitch_L", "ms_yaw"),
-            description="left turned/unturned thrust",
-        ),
-        Connector(
-            "thrust_ratio_R",
-            "output",
-            bounds=(0.0, 1.0),
-            depends_on=("ms_pitch_R", "ms_yaw"),
-            description="right turned/unturned thrust",
-        ),
-        Connector(
-            "ms_total_L",
-            "output",
-            bounds=(0.0, None),
-            depends_on=("ms_pitch_L", "ms_yaw"),
-            description="left |pitch| + |yaw| ratio",
-        ),
-        Connector(
-            "ms_total_R",
-            "output",
-            bounds=(0.0, None),
-            depends_on=("ms_pitch_R", "ms_yaw"),
-            description="right |pitch| + |yaw| ratio",
-        ),
-        Connector(
-            "r_dead",
-            "calculatedParameter",
-            bounds=(0.0, 1.0),
-            description="dead zone: no deflection for |ms/mp| below (the trim reads it)",
-        ),
-        Connector(
-            "r_max",
-            "calculatedParameter",
-            bounds=(0.0, 1.0),
-            description="ratio of the largest deflection (the trim's bound on ms)",
-        ),
-        Connector(
-            "delta_max",
-            "calculatedParameter",
-            "rad",
-            bounds=(0.0, math.pi / 2),
-            description="largest deflection",
-        ),
-    ),  # fmt: skip
+    connectors=_table(
+        _conn("ms_pitch_L", "input", accepts=_R, start=0.0,
+              description="left pitch-slot secondary/primary mass-flow ratio (signed: slot side)"),
+        _conn("ms_pitch_R", "input", accepts=_R, start=0.0,
+              description="right pitch-slot secondary/primary mass-flow ratio (signed)"),
+        _conn("ms_yaw", "input", accepts=_R, start=0.0,
+              description="yaw-slot secondary/primary mass-flow ratio of both engines (signed)"),
+        _conn("alpha_T_L", "output", "rad", bounds=_HALF_PI, depends_on=("ms_pitch_L",),
+              description="left jet pitch deflection (negative pitches the nose up)"),
+        _conn("alpha_T_R", "output", "rad", bounds=_HALF_PI, depends_on=("ms_pitch_R",),
+              description="right jet pitch deflection"),
+        _conn("beta_T", "output", "rad", bounds=_HALF_PI, depends_on=("ms_yaw",),
+              description="common jet yaw deflection"),
+        _conn("thrust_ratio_{s}", "output", bounds=(0.0, 1.0),
+              depends_on=("ms_pitch_{s}", "ms_yaw"),
+              description="{side} turned-jet thrust / unturned thrust"),
+        _conn("ms_total_{s}", "output", bounds=(0.0, None), depends_on=("ms_pitch_{s}", "ms_yaw"),
+              description="{side} secondary/primary ratio of all slots, |pitch| + |yaw|"),
+        _conn("r_dead", "calculatedParameter", bounds=(0.0, 1.0),
+              description="dead zone: no deflection below"),
+        _conn("r_max", "calculatedParameter", bounds=(0.0, 1.0),
+              description="ratio of the largest deflection"),
+        _conn("delta_max", "calculatedParameter", "rad", bounds=(0.0, math.pi / 2),
+              description="largest deflection"),
+    ),
     assumptions=(
         "deflection is odd in the command: alpha_T(-r) = -alpha_T(r), beta_T likewise",
         "zero deflection inside the dead zone |r| < r_dead, and 0 < r_dead < r_max",
@@ -171,100 +187,55 @@ _COFLOW = SlotContract(
     shipped=("CoflowMapQuadratic", "CoflowMapTabulated"),
     base_class="ftv.core.slots.CoflowMapSlot",
 )
-
-_SIDES = ("L", "R")
-_BLEED_IN_ALL = ("ms_total_L", "ms_total_R", "h", "V", "spool_L", "spool_R", "mdot_p_L",
-                 "mdot_p_R")  # fmt: skip
+# fmt: on
 
 
 #: the flight envelope every engine-side slot must accept (the shipped TwinEngine and
-#: BleedPenalty FMUs' declared h and V ranges: inside it the engine-cycle tables hold at
-#: every throttle; see components/twin_engine_fmu.py)
+#: BleedPenalty FMUs' declared h and V ranges): inside this box the engine-cycle tables
+#: hold at every throttle (corrected spool speed N/sqrt(Tt2/288.15 K) in [0.25, 1.10] for
+#: N in [1/3, 1]: full throttle at V = 0 leaves the tables above ~7.7 km; flight Mach
+#: <= 0.6: 195 m/s is Mach 0.571 at -500 m and 0.593 at 3000 m, ISA); the seed flies below
+#: 1500 m and at most 432 km/h
 ENVELOPE_H_M = (-500.0, 3000.0)
 ENVELOPE_V_M_S = (0.0, 195.0)
 #: the secondary/primary ratio a bleed-penalty slot must accept per engine: 0.29, where
-#: the engine-bleed FMU's tables end (30 % of the compressor air); the co-flow maps'
-#: largest ratio per slot is 0.2224 (quadratic map), so trims stay well inside
+#: the engine-bleed FMU's tables end (30 % of the compressor air; the unbled primary flow
+#: is 1.6-2.7 % more than the compressor air, the fuel: 0.29 of it is inside the tables at
+#: every spool speed and flight condition of the envelope); the co-flow maps' largest
+#: ratio per slot is 0.2224 (quadratic map), so trims stay well inside
 MS_TOTAL_MAX = 0.29
-#: the bleed fraction (of the compressor air) an engine slot must accept
-BLEED_FRACTION_MAX = 0.3
+#: the bleed fraction (of the compressor air) an engine slot must accept: 0.3, where the
+#: engine cycle's bleed tables end
+BLEED_FRACTION_MAX = BLEED_MAX
+_BLEED_SIDE = ("ms_total_{s}", "h", "V", "spool_{s}", "mdot_p_{s}")
+_BLEED_IN_ALL = ("ms_total_L", "ms_total_R", "h", "V", "spool_L", "spool_R", "mdot_p_L",
+                 "mdot_p_R")  # fmt: skip
 
-
-def _bleed_side(s):
-    return (f"ms_total_{s}", "h", "V", f"spool_{s}", f"mdot_p_{s}")
-
-
+# fmt: off
 _BLEED = SlotContract(
     slot="bleed_penalty",
     description="what supplying the co-flow secondary air costs each engine (seed Fig. 12): "
     "secondary flow, flight condition, spool -> thrust and fuel-flow factors, supply power",
-    connectors=(
-        *(
-            Connector(
-                f"ms_total_{s}",
-                "input",
-                accepts=(0.0, MS_TOTAL_MAX),
-                description=f"{s} secondary/primary ratio of all slots",
-            )
-            for s in _SIDES
-        ),
-        Connector("h", "input", "m", accepts=ENVELOPE_H_M, description="altitude"),
-        Connector("V", "input", "m/s", accepts=ENVELOPE_V_M_S, description="flight speed"),
-        *(
-            Connector(
-                f"spool_{s}", "input", accepts=(0.0, 1.0), description=f"{s} spool speed N/Nmax"
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"mdot_p_{s}",
-                "input",
-                "kg/s",
-                accepts=(0.0, None),
-                description=f"{s} primary mass flow, unbled",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"thrust_factor_{s}",
-                "output",
-                bounds=(0.0, 1.0),
-                depends_on=_bleed_side(s),
-                description=f"{s} thrust / unbled thrust",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"fuel_factor_{s}",
-                "output",
-                bounds=(0.0, None),
-                depends_on=_bleed_side(s),
-                description=f"{s} fuel flow / unbled fuel flow",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"bleed_fraction_{s}",
-                "output",
-                bounds=(0.0, 1.0),
-                depends_on=_bleed_side(s),
-                description=f"{s} fraction of compressor air bled",
-            )
-            for s in _SIDES
-        ),
-        Connector(
-            "supply_power",
-            "output",
-            "W",
-            bounds=(0.0, None),
-            depends_on=_BLEED_IN_ALL,
-            description="external power the secondary-air supply needs",
-        ),
-    ),  # fmt: skip
+    connectors=_table(
+        _conn("ms_total_{s}", "input", accepts=(0.0, MS_TOTAL_MAX), start=0.0,
+              description="{s} secondary/primary mass-flow ratio of all slots"),
+        _conn("h", "input", "m", accepts=ENVELOPE_H_M, start=0.0, description="altitude"),
+        _conn("V", "input", "m/s", accepts=ENVELOPE_V_M_S, start=0.0, description="flight speed"),
+        _conn("spool_{s}", "input", accepts=(0.0, 1.0), range=(0.0, 1.05), start=0.8,
+              description="{s} engine spool speed N/Nmax (the engine cycle needs a running "
+                          "engine, N/Nmax >= ~0.26, only while secondary air flows)"),
+        _conn("mdot_p_{s}", "input", "kg/s", accepts=(0.0, None), start=0.31,
+              description="{s} engine primary jet (nozzle) mass flow (the external supply "
+                          "delivers ms_total times it; start: spool 0.8 at sea level)"),
+        _conn("thrust_factor_{s}", "output", bounds=(0.0, 1.0), depends_on=_BLEED_SIDE,
+              description="{s} engine thrust / unbled thrust"),
+        _conn("fuel_factor_{s}", "output", bounds=(0.0, None), depends_on=_BLEED_SIDE,
+              description="{s} engine fuel flow / unbled fuel flow"),
+        _conn("bleed_fraction_{s}", "output", bounds=(0.0, 1.0), depends_on=_BLEED_SIDE,
+              description="{s} fraction of the compressor air bled (0: external supply)"),
+        _conn("supply_power", "output", "W", bounds=(0.0, None), depends_on=_BLEED_IN_ALL,
+              description="external power the secondary-air supply needs (0 for engine bleed)"),
+    ),
     assumptions=(
         "no secondary flow costs nothing: thrust_factor = fuel_factor = 1 at ms_total = 0",
         "thrust_factor in [0, 1] and does not increase with the secondary flow",
@@ -273,157 +244,51 @@ _BLEED = SlotContract(
     shipped=("BleedPenaltyEngine", "BleedPenaltyExternal"),
     base_class="ftv.core.slots.BleedPenaltySlot",
 )
+# fmt: on
 
-
-def _eng_dep(s, factor):
-    return (f"{factor}_{s}", "h", "V")
-
-
-def _bled(s):
-    """Outputs of the bled engine's cycle: its air flows and temperatures (issue 11 sec. 3:
-    compressor flow = primary jet flow - fuel flow + bled flow)."""
-    return (f"bleed_fraction_{s}", "h", "V")
-
-
+# the bled engine's cycle (issue 11 sec. 3: compressor flow = primary jet flow - fuel flow
+# + bled flow): its air flows and temperatures depend on the bleed and the flight condition
+_BLED = ("bleed_fraction_{s}", "h", "V")
+# fmt: off
 _ENGINE = SlotContract(
     slot="engine",
     description="the two engines: throttle, bleed-penalty factors, flight condition -> "
     "thrust, primary and fuel flow, EGT, spool speed (a state)",
-    connectors=(
-        *(
-            Connector(
-                f"throttle_{s}",
-                "input",
-                accepts=(0.0, 1.0),
-                description=f"{s} throttle (0 idle .. 1 max)",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"thrust_factor_{s}",
-                "input",
-                accepts=(0.0, 1.0),
-                description=f"{s} thrust factor of the bleed penalty",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"fuel_factor_{s}",
-                "input",
-                accepts=(0.0, 1.5),
-                description=f"{s} fuel-flow factor of the bleed penalty",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"bleed_fraction_{s}",
-                "input",
-                accepts=(0.0, BLEED_FRACTION_MAX),
-                description=f"{s} fraction of the compressor air bled (0: external supply)",
-            )
-            for s in _SIDES
-        ),
-        Connector("h", "input", "m", accepts=ENVELOPE_H_M, description="altitude"),
-        Connector("V", "input", "m/s", accepts=ENVELOPE_V_M_S, description="flight speed"),
-        *(
-            Connector(
-                f"mdot_c_{s}",
-                "output",
-                "kg/s",
-                bounds=(0.0, None),
-                depends_on=_bled(s),
-                description=f"{s} compressor (intake) air flow",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"mdot_bleed_{s}",
-                "output",
-                "kg/s",
-                bounds=(0.0, None),
-                depends_on=_bled(s),
-                description=f"{s} air bled at the compressor exit",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"ram_drag_{s}",
-                "output",
-                "N",
-                bounds=(0.0, None),
-                depends_on=_bled(s),
-                description=f"{s} ram drag: compressor air flow x flight speed",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"thrust_{s}",
-                "output",
-                "N",
-                bounds=(0.0, None),
-                depends_on=_eng_dep(s, "thrust_factor"),
-                description=f"{s} net thrust",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"mdot_p_{s}",
-                "output",
-                "kg/s",
-                bounds=(0.0, None),
-                depends_on=_bled(s),
-                description=f"{s} primary jet mass flow of the bled engine",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"fuel_flow_{s}",
-                "output",
-                "kg/s",
-                bounds=(0.0, None),
-                depends_on=_eng_dep(s, "fuel_factor"),
-                description=f"{s} fuel flow",
-            )
-            for s in _SIDES
-        ),
-        Connector(
-            "fuel_flow",
-            "output",
-            "kg/s",
-            bounds=(0.0, None),
-            depends_on=("fuel_factor_L", "fuel_factor_R", "h", "V"),
-            description="fuel flow of both engines",
-        ),
-        *(
-            Connector(
-                f"EGT_{s}",
-                "output",
-                "K",
-                bounds=(0.0, None),
-                depends_on=_bled(s),
-                description=f"{s} exhaust temperature",
-            )
-            for s in _SIDES
-        ),
-        *(
-            Connector(
-                f"spool_{s}",
-                "output",
-                bounds=(0.0, 1.1),
-                depends_on=(),
-                description=f"{s} spool speed N/Nmax (a state: no feed-through)",
-            )
-            for s in _SIDES
-        ),
-    ),  # fmt: skip
+    connectors=_table(
+        _conn("throttle_{s}", "input", accepts=(0.0, 1.0), start=0.8,
+              description="{s} engine throttle (0 idle .. 1 max RPM)"),
+        _conn("thrust_factor_{s}", "input", accepts=(0.0, 1.0), range=(0.0, 1.5), start=1.0,
+              description="{s} thrust factor of the bleed penalty"),
+        _conn("fuel_factor_{s}", "input", accepts=(0.0, 1.5), range=(0.0, 3.0), start=1.0,
+              description="{s} fuel-flow factor of the bleed penalty"),
+        _conn("bleed_fraction_{s}", "input", accepts=(0.0, BLEED_FRACTION_MAX), start=0.0,
+              description="{s} fraction of the compressor air bled for the secondary flow "
+                          "(bleed penalty; 0: external supply)"),
+        _conn("h", "input", "m", accepts=ENVELOPE_H_M, start=0.0,
+              description="altitude (ISA ambient of the intake)"),
+        _conn("V", "input", "m/s", accepts=ENVELOPE_V_M_S, start=0.0,
+              description="flight speed (ram)"),
+        _conn("thrust_{s}", "output", "N", bounds=(0.0, None),
+              depends_on=("thrust_factor_{s}", "h", "V"), description="{s} engine net thrust"),
+        _conn("mdot_p_{s}", "output", "kg/s", bounds=(0.0, None), depends_on=_BLED,
+              description="{s} engine primary jet (nozzle) mass flow: compressor - bled + fuel"),
+        _conn("mdot_c_{s}", "output", "kg/s", bounds=(0.0, None), depends_on=_BLED,
+              description="{s} engine compressor (intake) air flow"),
+        _conn("ram_drag_{s}", "output", "N", bounds=(0.0, None), depends_on=_BLED,
+              description="{s} engine ram drag: compressor air flow x flight speed (net "
+                          "thrust = gross - ram drag)"),
+        _conn("mdot_bleed_{s}", "output", "kg/s", bounds=(0.0, None), depends_on=_BLED,
+              description="{s} air bled at the compressor exit"),
+        _conn("fuel_flow_{s}", "output", "kg/s", bounds=(0.0, None),
+              depends_on=("fuel_factor_{s}", "h", "V"), description="{s} engine fuel flow"),
+        _conn("fuel_flow", "output", "kg/s", bounds=(0.0, None),
+              depends_on=("fuel_factor_L", "fuel_factor_R", "h", "V"),
+              description="fuel flow of both engines"),
+        _conn("EGT_{s}", "output", "K", bounds=(0.0, None), depends_on=_BLED,
+              description="{s} exhaust (turbine exit) temperature"),
+        _conn("spool_{s}", "output", bounds=(0.0, 1.1), depends_on=(),
+              description="{s} spool speed N/Nmax (state)"),
+    ),
     assumptions=(
         "the spool speed is a state: no output depends on the throttle within a step",
         "thrust is proportional to the thrust factor (thrust_factor scales the unbled thrust)",
@@ -433,31 +298,10 @@ _ENGINE = SlotContract(
     shipped=("TwinEngine",),
     base_class="ftv.core.slots.EngineSlot",
 )
+# fmt: on
 
 #: every slot's contract, by slot name (the SSP component name)
 CONTRACTS: dict[str, SlotContract] = {c.slot: c for c in (_COFLOW, _BLEED, _ENGINE)}
-
-
-def _vars(contract: SlotContract) -> tuple[Var, ...]:
-    out = []
-    for c in contract.connectors:
-        if c.causality == "input":
-            lo, hi = c.accepts
-            start = 0.0 if (lo is None or lo <= 0.0 <= (hi if hi is not None else 1.0)) else lo
-            if c.name.startswith(("throttle_", "spool_")):
-                start = 0.8
-            if c.name.startswith(("thrust_factor_", "fuel_factor_")):
-                start = 1.0
-            if c.name.startswith("mdot_p_"):
-                start = 0.4
-            out.append(Var(c.name, "input", start=start, unit=c.unit, range=c.accepts,
-                           description=c.description))  # fmt: skip
-        elif c.causality == "output":
-            out.append(Var(c.name, "output", unit=c.unit, depends_on=c.depends_on,
-                           description=c.description))  # fmt: skip
-        else:
-            out.append(Var(c.name, c.causality, unit=c.unit, description=c.description))
-    return tuple(out)
 
 
 # ------------------------------------------------------------------ data files
@@ -518,13 +362,21 @@ class CoflowMapSlot(FtvSlave):
     slot = "coflow_map"
     default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
     state_exclude = ("map",)
-    variables = _vars(_COFLOW)
+    variables = _COFLOW.vars()
 
     def make_map(self):
         """Return the co-flow map object (a :class:`~ftv.core.propulsion.coflow.CoflowMap`)."""
         raise NotImplementedError(f"{type(self).__name__} must implement make_map()")
 
     def setup(self) -> None:
+        # built at instantiation too, so that a map whose data do not hold fails there
+        # (``ftv build-component`` instantiates the class before it builds)
+        self._make()
+
+    def initialize(self, t0: float) -> None:
+        self._make()  # again: the map may depend on parameters, final only now
+
+    def _make(self) -> None:
         self.map = self.make_map()
         self.r_dead, self.r_max, self.delta_max = (
             self.map.r_dead,
@@ -550,7 +402,7 @@ class BleedPenaltySlot(FtvSlave):
     slot = "bleed_penalty"
     default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
     state_exclude = ("penalty",)
-    variables = _vars(_BLEED)
+    variables = _BLEED.vars()
 
     def make_penalty(self):
         """Return the penalty object (a :class:`~ftv.core.propulsion.bleed.BleedPenalty`)."""
@@ -563,15 +415,26 @@ class BleedPenaltySlot(FtvSlave):
         atm = isa(self.h)
         power = 0.0
         for s in _SIDES:
-            tf, ff, b, pw = bleed_outputs(
-                self.penalty,
-                getattr(self, f"ms_total_{s}"),
-                getattr(self, f"mdot_p_{s}"),
-                atm.T_K,
-                atm.p_Pa,
-                self.V,
-                getattr(self, f"spool_{s}"),
-            )
+            ms = getattr(self, f"ms_total_{s}")
+            if ms * getattr(self, f"mdot_p_{s}") == 0.0:
+                # no secondary air drawn: no penalty and no supply power, exactly, whatever
+                # the engine's state (a stopped engine, or a master's zero start values)
+                setattr(self, f"thrust_factor_{s}", 1.0)
+                setattr(self, f"fuel_factor_{s}", 1.0)
+                setattr(self, f"bleed_fraction_{s}", 0.0)
+                continue
+            try:
+                tf, ff, b, pw = bleed_outputs(
+                    self.penalty,
+                    ms,
+                    getattr(self, f"mdot_p_{s}"),
+                    atm.T_K,
+                    atm.p_Pa,
+                    self.V,
+                    getattr(self, f"spool_{s}"),
+                )
+            except ValueError as exc:  # name the input that asks too much
+                raise type(exc)(f"ms_total_{s} = {ms!r}: {exc}") from None
             setattr(self, f"thrust_factor_{s}", tf)
             setattr(self, f"fuel_factor_{s}", ff)
             setattr(self, f"bleed_fraction_{s}", b)
@@ -596,7 +459,7 @@ class EngineSlot(FtvSlave):
     #: spool speed N/Nmax at throttle 0
     idle = 1.0 / 3.0
     variables = (
-        *_vars(_ENGINE),
+        *_ENGINE.vars(),
         Var("tau_spool", "parameter", start=0.8, unit="s", range=(1e-3, None),
             description="first-order spool time constant"),
     )  # fmt: skip
