@@ -510,24 +510,14 @@ def code_manifest(core: Path) -> tuple[dict[str, str], str]:
     return manifest, hashlib.sha256(text.encode()).hexdigest()
 
 
-def _pythonfmu_build(
-    script: Path, cls_name: str, model: str, extras: list[Path], tmp: Path, label: str
-) -> Path:
-    """Stage the vendored sources, run pythonfmu's builder; return the raw FMU path."""
-    from pythonfmu import FmuBuilder
+def _source_digest(script: Path, cls_name: str, model: str, core: Path, extras) -> str:
+    """10 hex digits of everything the FMU's code is made of: the unique name of its
+    vendored core (two FMUs of different code never share one in a process)."""
     from pythonfmu import __version__ as pythonfmu_version
-
-    stage = tmp / "stage"
-    stage.mkdir()
-    core_tmp = stage / "_core"
-    for f in _vendor_files(script):  # the import closure and the data, nothing host-side
-        dest = core_tmp / f.relative_to(FTV_DIR)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(f, dest)
 
     h = hashlib.sha256()
     h.update(f"{model}\0{cls_name}\0{pythonfmu_version}\0".encode())
-    _tree_digest(h, core_tmp)
+    _tree_digest(h, core)
     h.update(script.read_bytes())
     for p in extras:
         h.update(p.name.encode())
@@ -535,12 +525,13 @@ def _pythonfmu_build(
             _tree_digest(h, p)
         else:
             h.update(p.read_bytes())
-    digest = h.hexdigest()[:10]
-    pkg = f"_ftvcore_{model}_{digest}"
-    slavemod = f"_ftvslave_{model}_{digest}"
-    core = stage / pkg
-    core_tmp.rename(core)
+    return h.hexdigest()[:10]
 
+
+def _write_entry(script: Path, cls_name: str, model: str, core: Path, entry: Path, label: str):
+    """The component script (its ftv imports pointed at the vendored core) and the
+    bootstrap module pythonfmu loads."""
+    pkg = core.name
     component = rewrite_ftv_imports(script.read_text(encoding="utf-8"), pkg, label=label)
     stem = script.stem
     if not stem.isidentifier() or (core / stem).exists() or (core / f"{stem}.py").exists():
@@ -556,21 +547,44 @@ def _pythonfmu_build(
         code_sha256=code_sha256,
         ftv_version=FTV_VERSION,
     )
-    entry = stage / f"{slavemod}.py"
     entry.write_text(bootstrap, encoding="utf-8")
 
-    # the shim finds libpython here when the host has none (first one that loads wins)
+
+def _write_libpython_list(path: Path) -> None:
+    """Where the shim finds libpython when the host has none (first one that loads wins)."""
     libdir = sysconfig.get_config_var("LIBDIR") or ""
     candidates = []
     for n in (sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LDLIBRARY")):
         if n and ".so" in n:
             candidates += [str(Path(libdir) / n), n]
-    lp = stage / "ftv_libpython.txt"
-    lp.write_text(
+    path.write_text(
         "# libpython candidates for non-Python hosts (ftv shim); first that loads wins\n"
         + "".join(f"{c}\n" for c in dict.fromkeys(candidates)),
         encoding="utf-8",
     )
+
+
+def _pythonfmu_build(
+    script: Path, cls_name: str, model: str, extras: list[Path], tmp: Path, label: str
+) -> Path:
+    """Stage the vendored sources, run pythonfmu's builder; return the raw FMU path."""
+    from pythonfmu import FmuBuilder
+
+    stage = tmp / "stage"
+    stage.mkdir()
+    core_tmp = stage / "_core"
+    for f in _vendor_files(script):  # the import closure and the data, nothing host-side
+        dest = core_tmp / f.relative_to(FTV_DIR)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(f, dest)
+    digest = _source_digest(script, cls_name, model, core_tmp, extras)
+    pkg = f"_ftvcore_{model}_{digest}"
+    core = stage / pkg
+    core_tmp.rename(core)
+    entry = stage / f"_ftvslave_{model}_{digest}.py"
+    _write_entry(script, cls_name, model, core, entry, label)
+    lp = stage / "ftv_libpython.txt"
+    _write_libpython_list(lp)
 
     project = [core, lp]
     for p in extras:

@@ -434,27 +434,48 @@ def _zero_lift_drag(g: Geometry, mach: float, V_re: float, rho: float, mu: float
     }
 
 
-def _estimate(
-    g: Geometry, mach: float, V_re: float, rho: float, mu: float, cm0_offset: float, grid
-):
-    """All derivatives at one Mach number as functions of alpha (rad, numpy arrays), plus
-    the scalars behind them. Reynolds numbers use V_re (held fixed for the Ma
-    derivatives); ``grid`` = alpha nodes (rad) of the envelope for the CL nonlinearity."""
-    A, lam = g.A, g.taper
-    beta = math.sqrt(1.0 - mach * mach)
-    kappa = g.cla2d / (2.0 * math.pi)
-    tan_c2, tan_c4 = g.tan_sweep(0.5), g.tan_sweep(0.25)
-    cos_c4 = 1.0 / math.sqrt(1.0 + tan_c4**2)
-    cos_le = 1.0 / math.sqrt(1.0 + g.tan_le**2)
-    area = g.S_wing / g.S  # wing area over the reference area
-    mac_r = g.mac / g.cbar
-    d_b = g.body_d / g.b
+@dataclass(frozen=True)
+class _Planform:
+    """The wing numbers every step of the estimate at one Mach number uses."""
 
-    # --- lift (DATCOM 4.1.3.2 + wing-body factor, Polhamus nonlinearity)
-    CLa_w = helmbold_cla(A, mach, tan_c2, kappa)  # on S_wing
-    K_wb = 1.0 + 0.025 * d_b - 0.25 * d_b**2  # Hoak/DATCOM wing-body lift factor
+    A: float  # aspect ratio of the wing
+    lam: float  # taper ratio
+    beta: float  # Prandtl-Glauert sqrt(1 - Ma^2)
+    kappa: float  # section lift slope / 2 pi
+    tan_c2: float  # tangent of the half-chord sweep
+    tan_c4: float  # tangent of the quarter-chord sweep
+    cos_c4: float
+    cos_le: float  # cosine of the leading-edge sweep
+    area: float  # wing area over the reference area
+    mac_r: float  # wing MAC over the reference chord
+    d_b: float  # body diameter over the span
+
+    @classmethod
+    def of(cls, g: Geometry, mach: float) -> _Planform:
+        tan_c4 = g.tan_sweep(0.25)
+        return cls(
+            A=g.A,
+            lam=g.taper,
+            beta=math.sqrt(1.0 - mach * mach),
+            kappa=g.cla2d / (2.0 * math.pi),
+            tan_c2=g.tan_sweep(0.5),
+            tan_c4=tan_c4,
+            cos_c4=1.0 / math.sqrt(1.0 + tan_c4**2),
+            cos_le=1.0 / math.sqrt(1.0 + g.tan_le**2),
+            area=g.S_wing / g.S,
+            mac_r=g.mac / g.cbar,
+            d_b=g.body_d / g.b,
+        )
+
+
+def _lift(g: Geometry, w: _Planform, mach: float, grid) -> dict:
+    """Lift (DATCOM 4.1.3.2 + wing-body factor, Polhamus nonlinearity): the CL polynomial
+    in alpha (rad) and its parts."""
+    A, area = w.A, w.area
+    CLa_w = helmbold_cla(A, mach, w.tan_c2, w.kappa)  # on S_wing
+    K_wb = 1.0 + 0.025 * w.d_b - 0.25 * w.d_b**2  # Hoak/DATCOM wing-body lift factor
     Kp = CLa_w * area * K_wb  # on S
-    Kv = (CLa_w - CLa_w**2 / (math.pi * A)) / cos_le * area * K_wb
+    Kv = (CLa_w - CLa_w**2 / (math.pi * A)) / w.cos_le * area * K_wb
     a_zl = g.alpha0 - g.incidence  # zero-lift alpha of the wing, body axes
     CL0 = -Kp * a_zl
     ae = grid - a_zl
@@ -466,11 +487,12 @@ def _estimate(
     basis = np.stack([grid**2, grid**3], axis=1)
     c23 = np.linalg.lstsq(basis, resid, rcond=None)[0]
     cl_poly = np.array([CL0, Kp, c23[0], c23[1]])
+    return {"CLa_w": CLa_w, "K_wb": K_wb, "Kp": Kp, "Kv": Kv, "CL0": CL0, "cl_poly": cl_poly}
 
-    def CL(a):
-        return P.polyval(a, cl_poly)
 
-    # --- aerodynamic centre, neutral point (lattice + Multhopp body)
+def _neutral_point(g: Geometry, mach: float, Kp: float) -> dict:
+    """Aerodynamic centre of the wing (lattice) and the neutral point with the body's
+    Multhopp moment."""
     lat = vortex_lattice(g, mach)
     x_ac = lat.x_ac
     x_cover0, x_cover1 = 0.0, g.cr  # body length covered by the wing root
@@ -485,34 +507,21 @@ def _estimate(
     x_np = x_ac - Cma_body * g.cbar / Kp
     static_margin = (x_np - g.x_cg) / g.cbar
     Cma = -Kp * static_margin
+    return {"lat": lat, "x_ac": x_ac, "Cma_body": Cma_body, "x_np": x_np,
+            "static_margin": static_margin, "Cma": Cma}  # fmt: skip
 
-    # --- pitching moment (DATCOM 4.1.4.1 Cm0 of the wing; compressibility 1/B)
-    B4 = math.sqrt(1.0 - (mach * cos_c4) ** 2)
-    Cm_ac = A * cos_c4**2 / (A + 2.0 * cos_c4) * g.cm0_2d / B4 * area * mac_r
-    arm_w = (g.x_cg - x_ac) / g.cbar
 
-    def Cm(a):
-        return Cm_ac + cm0_offset + CL(a) * arm_w + Cma_body * a
-
-    # --- drag
-    cd0 = _zero_lift_drag(g, mach, V_re, rho, mu)
-    A_ref = g.b**2 / g.S
-    s_fuse = 1.0 - 2.0 * d_b**2
-    e_osw = 1.0 / (1.0 / (g.span_eff_u * s_fuse) + 0.38 * cd0["CD0"] * math.pi * A_ref)
-    k_ind = 1.0 / (math.pi * A_ref * e_osw)
-
-    def CD(a):
-        return cd0["CD0"] + k_ind * CL(a) ** 2
-
-    # --- pitch damping (DATCOM 7.1.1.1, 7.1.1.2), apparent mass for alpha-dot
+def _pitch_damping(g: Geometry, w: _Planform, mach: float, lat, K_wb: float) -> dict:
+    """Pitch damping (DATCOM 7.1.1.1, 7.1.1.2) and the apparent mass for alpha-dot."""
+    A, cos_c4, area, mac_r = w.A, w.cos_c4, w.area, w.mac_r
     lat0 = vortex_lattice(g, 0.0) if mach > 0.0 else lat
     xbar = (lat0.x_ac - g.x_cg) / g.mac  # wing ac aft of the C.G., in wing MACs
-    CLa_w0 = helmbold_cla(A, 0.0, tan_c2, kappa)
+    CLa_w0 = helmbold_cla(A, 0.0, w.tan_c2, w.kappa)
     Bq = math.sqrt(1.0 - (mach * cos_c4) ** 2)
     CLq = (
         (0.5 + 2.0 * xbar) * CLa_w0 * (A + 2 * cos_c4) / (A * Bq + 2 * cos_c4) * area * mac_r * K_wb
     )
-    t2 = tan_c4**2
+    t2 = w.tan_c4**2
     cmq0 = -(
         g.cmq_K
         * g.cla2d
@@ -535,22 +544,17 @@ def _estimate(
     F3d = 1.0 / ellipe(max(0.0, 1.0 - ratio**2))  # elliptic-plate/strip apparent mass
     CLad = math.pi * F3d * int_c2 / (g.S * g.cbar)
     Cmad = -CLad * (x_half - g.x_cg) / g.cbar
+    return {"CLq": CLq, "Cmq": Cmq, "CLad": CLad, "Cmad": Cmad}
 
-    # --- lateral-directional
-    # fin (DATCOM 5.3.1.1 / Roskam VI 10.2.4.1): effective A, Helmbold slope, sidewash
+
+def _fin_and_body(g: Geometry, w: _Planform, mach: float) -> dict:
+    """Side force and yaw moment of the fin (DATCOM 5.3.1.1 / Roskam VI 10.2.4.1:
+    effective A, Helmbold slope, sidewash) and of the body (DATCOM 5.2.1.1 side force at
+    x0; Munk apparent-mass yaw moment)."""
     A_fin = g.fin_ar_factor * g.fin_b**2 / g.fin_S
-    CLa_fin = helmbold_cla(A_fin, mach, g.fin_tan_sweep(0.5), kappa)
-    eta_sig = 0.724 + 3.06 * (g.fin_S / g.S) / (1.0 + cos_c4) + 0.009 * A  # mid wing z_w = 0
+    CLa_fin = helmbold_cla(A_fin, mach, g.fin_tan_sweep(0.5), w.kappa)
+    eta_sig = 0.724 + 3.06 * (g.fin_S / g.S) / (1.0 + w.cos_c4) + 0.009 * w.A  # mid wing z_w = 0
     CYb_fin = -CLa_fin * eta_sig * g.fin_S / g.S
-    l_f, z_f = g.fin_x_ac - g.x_cg, g.fin_z_mac
-
-    def fin_xs(a):  # fin ac aft of the C.G. along the stability x axis
-        return l_f * np.cos(a) + z_f * np.sin(a)
-
-    def fin_zs(a):  # fin ac above the stability x axis
-        return z_f * np.cos(a) - l_f * np.sin(a)
-
-    # body (DATCOM 5.2.1.1 side force at x0; Munk apparent-mass yaw moment)
     fineness = g.body_l / g.body_d
     k1, k2 = spheroid_apparent_mass(fineness)
     vol = math.pi / 6.0 * g.body_d**2 * g.body_l
@@ -560,7 +564,15 @@ def _estimate(
     CYb_body = -2.0 * S0 / g.S  # K_i = 1 for a mid wing
     x0 = g.body_x_nose + x0_frac * g.body_l
     Cnb_body = -2.0 * (k2 - k1) * vol / (g.S * g.b) - CYb_body * (x0 - g.x_cg) / g.b
-    # wing
+    return {"CLa_fin": CLa_fin, "CYb_fin": CYb_fin, "l_f": g.fin_x_ac - g.x_cg,
+            "z_f": g.fin_z_mac, "CYb_body": CYb_body, "Cnb_body": Cnb_body}  # fmt: skip
+
+
+def _wing_lateral(g: Geometry, w: _Planform, Kp: float, x_ac: float) -> dict:
+    """The wing's lateral-directional parts (DATCOM 5.1.1.1, 5.2.3.1, 7.1.2.3; strip
+    theory for the roll derivatives)."""
+    A, lam, tan_c4, cos_c4 = w.A, w.lam, w.tan_c4, w.cos_c4
+    t2 = tan_c4**2
     CYb_wing = -0.0001 * abs(math.degrees(g.dihedral)) * 180.0 / math.pi  # DATCOM 5.1.1.1
     geo_l = (1 + 2 * lam) / (1 + lam)
     geo_r = g.cr * g.b * (1 + 3 * lam) / (12.0 * g.S)  # strip-theory y^2 c integral
@@ -570,7 +582,7 @@ def _estimate(
         cos_c4 - A / 2 - A * A / (8 * cos_c4) + 6 * xbar_c * math.sin(L4) / A
     )  # DATCOM 5.2.3.1 / Roskam VI eq. 10.49
     cnp_cl0 = -(A + 6 * (A + cos_c4) * (xbar_c * tan_c4 / A + t2 / 12)) / (6 * (A + 4 * cos_c4))
-    B = beta
+    B = w.beta
     cnp_M = (
         (A + 4 * cos_c4)
         / (A * B + 4 * cos_c4)
@@ -578,64 +590,103 @@ def _estimate(
         / (A + 0.5 * (A + cos_c4) * t2)
     )  # DATCOM 7.1.2.3
     Clp_wing = -Kp / 12.0 * (1 + 3 * lam) / (1 + lam)
+    return {"CYb_wing": CYb_wing, "geo_l": geo_l, "geo_r": geo_r, "cnb_cl2": cnb_cl2,
+            "cnp_cl0": cnp_cl0, "cnp_M": cnp_M, "Clp_wing": Clp_wing}  # fmt: skip
 
-    def const(v):
-        return lambda a: np.full_like(a, v, dtype=float)
 
-    funcs = {
+def _const(v):
+    return lambda a: np.full_like(a, v, dtype=float)
+
+
+def _derivative_functions(g: Geometry, w: _Planform, s: dict, cm0_offset: float) -> dict:
+    """Every derivative as a function of alpha (rad, numpy arrays), from the scalars ``s``
+    of the steps above (a declarative table of the build-up: one line a derivative)."""
+    cl_poly, Kp, tan_c4, fin_y = s["cl_poly"], s["Kp"], w.tan_c4, s["CYb_fin"]
+    arm_w = (g.x_cg - s["x_ac"]) / g.cbar
+    l_f, z_f, b = s["l_f"], s["z_f"], g.b
+
+    def CL(a):
+        return P.polyval(a, cl_poly)
+
+    def fin_xs(a):  # fin ac aft of the C.G. along the stability x axis
+        return l_f * np.cos(a) + z_f * np.sin(a)
+
+    def fin_zs(a):  # fin ac above the stability x axis
+        return z_f * np.cos(a) - l_f * np.sin(a)
+
+    return {
         "CL": CL,
-        "CLad": const(CLad),
-        "CLq": const(CLq),
-        "CD": CD,
-        "CDad": const(0.0),  # DATCOM: no drag per alpha-dot, q
-        "CDq": const(0.0),
-        "Cm": Cm,
-        "Cmad": const(Cmad),
-        "Cmq": const(Cmq),
-        "Cl0": const(0.0),  # symmetric airframe
+        "CLad": _const(s["CLad"]),
+        "CLq": _const(s["CLq"]),
+        "CD": lambda a: s["CD0"] + s["k_ind"] * CL(a) ** 2,
+        "CDad": _const(0.0),  # DATCOM: no drag per alpha-dot, q
+        "CDq": _const(0.0),
+        "Cm": lambda a: s["Cm_ac"] + cm0_offset + CL(a) * arm_w + s["Cma_body"] * a,
+        "Cmad": _const(s["Cmad"]),
+        "Cmq": _const(s["Cmq"]),
+        "Cl0": _const(0.0),  # symmetric airframe
         "Clb": lambda a: (
-            -CL(a) * tan_c4 * geo_l / 3.0
-            - g.dihedral * Kp * geo_l / 6.0
-            + CYb_fin * fin_zs(a) / g.b
+            -CL(a) * tan_c4 * s["geo_l"] / 3.0
+            - g.dihedral * Kp * s["geo_l"] / 6.0
+            + fin_y * fin_zs(a) / b
         ),
-        "Clp": lambda a: Clp_wing + 2.0 * CYb_fin * (fin_zs(a) / g.b) ** 2,
-        "Clr": lambda a: CL(a) * geo_r - 2.0 * CYb_fin * fin_xs(a) * fin_zs(a) / g.b**2,
-        "Cn0": const(0.0),
-        "Cnb": lambda a: cnb_cl2 * CL(a) ** 2 + Cnb_body - CYb_fin * fin_xs(a) / g.b,
-        "Cnp": lambda a: cnp_cl0 * cnp_M * CL(a) - 2.0 * CYb_fin * fin_xs(a) * fin_zs(a) / g.b**2,
+        "Clp": lambda a: s["Clp_wing"] + 2.0 * fin_y * (fin_zs(a) / b) ** 2,
+        "Clr": lambda a: CL(a) * s["geo_r"] - 2.0 * fin_y * fin_xs(a) * fin_zs(a) / b**2,
+        "Cn0": _const(0.0),
+        "Cnb": lambda a: s["cnb_cl2"] * CL(a) ** 2 + s["Cnb_body"] - fin_y * fin_xs(a) / b,
+        "Cnp": lambda a: (
+            s["cnp_cl0"] * s["cnp_M"] * CL(a) - 2.0 * fin_y * fin_xs(a) * fin_zs(a) / b**2
+        ),
         "Cnr": lambda a: (
-            -geo_r * (cd0["CD0_wing"] + k_ind * CL(a) ** 2) + 2.0 * CYb_fin * (fin_xs(a) / g.b) ** 2
+            -s["geo_r"] * (s["CD0_wing"] + s["k_ind"] * CL(a) ** 2)
+            + 2.0 * fin_y * (fin_xs(a) / b) ** 2
         ),
-        "CY0": const(0.0),
-        "CYb": lambda a: CYb_fin + CYb_body + CYb_wing + 0.0 * a,
-        "CYp": lambda a: 2.0 * CYb_fin * fin_zs(a) / g.b,
-        "CYr": lambda a: -2.0 * CYb_fin * fin_xs(a) / g.b,
+        "CY0": _const(0.0),
+        "CYb": lambda a: fin_y + s["CYb_body"] + s["CYb_wing"] + 0.0 * a,
+        "CYp": lambda a: 2.0 * fin_y * fin_zs(a) / b,
+        "CYr": lambda a: -2.0 * fin_y * fin_xs(a) / b,
     }
-    info = {
-        "CLa_wing_helmbold": CLa_w,
-        "CLa_wing_lattice": lat.CLa,
-        "CLa": Kp,
-        "CL0": CL0,
-        "Kv_polhamus": Kv,
-        "x_ac_wing": x_ac,
-        "x_ac_wing_mac_frac": (x_ac - g.x_le_mac) / g.mac,
-        "Cma_body": Cma_body,
-        "x_np": x_np,
-        "static_margin": static_margin,
-        "Cma": Cma,
-        "Cm_ac": Cm_ac,
-        "oswald_e": e_osw,
-        "k_induced": k_ind,
-        "CLa_fin": CLa_fin,
-        "CYb_fin": CYb_fin,
-        "CYb_body": CYb_body,
-        "Cnb_body": Cnb_body,
-        "fin_arm": l_f,
-        "fin_height": z_f,
-        "V_reynolds": V_re,
-        **cd0,
-    }
-    return funcs, info
+
+
+#: the scalars behind the estimate that the report shows: info name -> step scalar name
+_INFO = {
+    "CLa_wing_helmbold": "CLa_w", "CLa_wing_lattice": "CLa_lattice", "CLa": "Kp",
+    "CL0": "CL0", "Kv_polhamus": "Kv", "x_ac_wing": "x_ac", "x_ac_wing_mac_frac": "x_ac_frac",
+    "Cma_body": "Cma_body", "x_np": "x_np", "static_margin": "static_margin", "Cma": "Cma",
+    "Cm_ac": "Cm_ac", "oswald_e": "e_osw", "k_induced": "k_ind", "CLa_fin": "CLa_fin",
+    "CYb_fin": "CYb_fin", "CYb_body": "CYb_body", "Cnb_body": "Cnb_body", "fin_arm": "l_f",
+    "fin_height": "z_f", "V_reynolds": "V_re",
+}  # fmt: skip
+
+
+def _estimate(
+    g: Geometry, mach: float, V_re: float, rho: float, mu: float, cm0_offset: float, grid
+):
+    """All derivatives at one Mach number as functions of alpha (rad, numpy arrays), plus
+    the scalars behind them. Reynolds numbers use V_re (held fixed for the Ma
+    derivatives); ``grid`` = alpha nodes (rad) of the envelope for the CL nonlinearity."""
+    w = _Planform.of(g, mach)
+    s = _lift(g, w, mach, grid)
+    s.update(_neutral_point(g, mach, s["Kp"]))
+    lat = s["lat"]
+    s["CLa_lattice"] = lat.CLa
+    s["x_ac_frac"] = (s["x_ac"] - g.x_le_mac) / g.mac
+    # pitching moment (DATCOM 4.1.4.1 Cm0 of the wing; compressibility 1/B)
+    B4 = math.sqrt(1.0 - (mach * w.cos_c4) ** 2)
+    s["Cm_ac"] = w.A * w.cos_c4**2 / (w.A + 2.0 * w.cos_c4) * g.cm0_2d / B4 * w.area * w.mac_r
+    # drag: zero-lift build-up and induced drag (Oswald e with the fuselage and CD0 terms)
+    cd0 = _zero_lift_drag(g, mach, V_re, rho, mu)
+    s.update(cd0)
+    A_ref = g.b**2 / g.S
+    s_fuse = 1.0 - 2.0 * w.d_b**2
+    s["e_osw"] = 1.0 / (1.0 / (g.span_eff_u * s_fuse) + 0.38 * cd0["CD0"] * math.pi * A_ref)
+    s["k_ind"] = 1.0 / (math.pi * A_ref * s["e_osw"])
+    s.update(_pitch_damping(g, w, mach, lat, s["K_wb"]))
+    s.update(_fin_and_body(g, w, mach))
+    s.update(_wing_lateral(g, w, s["Kp"], s["x_ac"]))
+    s["V_re"] = V_re
+    info = {name: s[key] for name, key in _INFO.items()}
+    return _derivative_functions(g, w, s, cm0_offset), {**info, **cd0}
 
 
 def _alpha_grid(n: int = 49, lo: float = math.radians(-10.0), hi: float = math.radians(20.0)):
@@ -709,22 +760,23 @@ class AeroData:
         return out
 
 
-def derive(vehicle) -> AeroData:
-    """Estimate the aerodynamic data of ``vehicle`` (a :class:`ftv.core.vehicle.Vehicle`).
+#: derivatives the vehicle data give directly (constant in alpha): name -> parameter
+_GIVEN = {
+    "CLd": "aero.control.CLd",
+    "CDd": "aero.control.CDd",
+    "Cmd": "aero.control.Cmd",
+    "CYd": "aero.control.CYd",
+    "Cld": "aero.control.Cld",
+    "Cnd": "aero.control.Cnd",
+    "CYbd": "aero.sidewash.CYbd",
+    "Clbd": "aero.sidewash.Clbd",
+    "Cnbd": "aero.sidewash.Cnbd",
+}
 
-    For each regime: every derivative at the representative Mach as a polynomial of
-    degree POLY_DEGREE in alpha, least-squares fitted on Chebyshev nodes over the data
-    envelope [alpha_min, alpha_max] (exact for the polynomial ones). Raises
-    VehicleDataError for inconsistent geometry or regime settings.
-    """
-    g = Geometry.from_vehicle(vehicle)
-    a_lo, a_hi = vehicle.si("aero.envelope.alpha_min"), vehicle.si("aero.envelope.alpha_max")
-    beta_max = vehicle.si("aero.envelope.beta_max")
-    mach_max = vehicle.si("aero.envelope.mach_max")
-    m1, m2 = vehicle.si("aero.regimes.mach_1"), vehicle.si("aero.regimes.mach_2")
-    reps = tuple(vehicle.si(f"aero.regimes.mach_rep_{r}") for r in REGIMES)
-    h = vehicle.si("aero.regimes.blend_half_width")
-    cm0_off = vehicle.si("aero.calibration.Cm0_offset")
+
+def _check_envelope(a_lo, a_hi, m1, m2, mach_max, reps, h) -> None:
+    """Raise VehicleDataError unless the alpha envelope, the regimes, their representative
+    Mach numbers and the blend half-width fit together."""
     if not (-math.pi / 2 < a_lo < a_hi < math.pi / 2):
         raise VehicleDataError(
             f"aero.envelope: alpha_min = {math.degrees(a_lo):g} deg, alpha_max = "
@@ -748,73 +800,91 @@ def derive(vehicle) -> AeroData:
             f"narrowest regime ({min(m1, m2 - m1, mach_max - m2) / 2:.4f}) and leave the "
             f"representative Mach numbers {reps} outside the blend zones"
         )
-    grid = _alpha_grid(lo=a_lo, hi=a_hi)
-    user = {
-        "CLd": "aero.control.CLd",
-        "CDd": "aero.control.CDd",
-        "Cmd": "aero.control.Cmd",
-        "CYd": "aero.control.CYd",
-        "Cld": "aero.control.Cld",
-        "Cnd": "aero.control.Cnd",
-        "CYbd": "aero.sidewash.CYbd",
-        "Clbd": "aero.sidewash.Clbd",
-        "Cnbd": "aero.sidewash.Cnbd",
-    }
-    user_vals = {k: vehicle.si(p) for k, p in user.items()}
 
-    coeffs = {name: np.zeros((3, POLY_DEGREE + 1)) for name in POLY_NAMES}
-    infos: list[dict] = []
-    worst = 0.0
 
-    def fit(values):
-        nonlocal worst
-        c = P.polyfit(grid, values, POLY_DEGREE)
-        worst = max(worst, float(np.max(np.abs(P.polyval(grid, c) - values))))
+class _Fit:
+    """Least-squares polynomials of degree POLY_DEGREE on the alpha grid, keeping the
+    largest residual of all fits (AeroData.fit_residual)."""
+
+    def __init__(self, grid):
+        self.grid = grid
+        self.worst = 0.0
+
+    def __call__(self, values):
+        c = P.polyfit(self.grid, values, POLY_DEGREE)
+        self.worst = max(self.worst, float(np.max(np.abs(P.polyval(self.grid, c) - values))))
         return c
 
-    choice = method_choice(vehicle)
-    geo_r = g.cr * g.b * (1 + 3 * g.taper) / (12.0 * g.S)
-    for k, mach in enumerate(reps):
-        V_re, rho, mu = _reference_speed(g, mach)
-        funcs, info = _estimate(g, mach, V_re, rho, mu, cm0_off, grid)
-        if any(m == "vlm" for m in choice.values()):
-            vf = vlm_functions(g, mach, info, geo_r, funcs["CL"])
-            funcs.update({n: f for n, f in vf.items() if choice[n] == "vlm"})
-        for name, f in funcs.items():
-            coeffs[name][k] = fit(f(grid))
-        # speed derivatives: Ma dC/dMa by central differences, Reynolds numbers held
-        fp, _ = _estimate(g, mach + _DMACH, V_re, rho, mu, cm0_off, grid)
-        fm, _ = _estimate(g, mach - _DMACH, V_re, rho, mu, cm0_off, grid)
-        for name in ("CL", "CD", "Cm"):
-            du = mach * (fp[name](grid) - fm[name](grid)) / (2.0 * _DMACH)
-            coeffs[name + "u"][k] = fit(du)
-        for name, v in user_vals.items():
-            coeffs[name][k, 0] = v
-        info["mach_rep"] = mach
-        st = stall_of(g, vehicle, info["CLa"], lambda a, f=funcs["CL"]: float(f(np.array([a]))[0]),
-                      a_hi)  # fmt: skip
-        info.update(
-            alpha_stall=st.alpha_stall, CLmax=st.CLmax, alpha_CLmax_datcom=st.alpha_CLmax_datcom,
-            CL_at_stall=st.CL_at_stall, alpha_max_post=st.alpha_max_post,
-            stall_blend_width=st.blend_width, stall_CN90=st.CN90,
-            stall_low_aspect_ratio=float(st.low_aspect_ratio),
-        )  # fmt: skip
-        infos.append(info)
 
-    info_t = {key: tuple(float(inf[key]) for inf in infos) for key in infos[0]}
+def _regime(g: Geometry, vehicle, mach: float, fit: _Fit, cm0_off: float, a_hi: float):
+    """One regime at its representative Mach: name -> polynomial coefficients, and the
+    scalars behind them (with the stall)."""
+    grid = fit.grid
+    choice = method_choice(vehicle)
+    V_re, rho, mu = _reference_speed(g, mach)
+    funcs, info = _estimate(g, mach, V_re, rho, mu, cm0_off, grid)
+    if any(m == "vlm" for m in choice.values()):
+        geo_r = g.cr * g.b * (1 + 3 * g.taper) / (12.0 * g.S)
+        vf = vlm_functions(g, mach, info, geo_r, funcs["CL"])
+        funcs.update({n: f for n, f in vf.items() if choice[n] == "vlm"})
+    rows = {name: fit(f(grid)) for name, f in funcs.items()}
+    # speed derivatives: Ma dC/dMa by central differences, Reynolds numbers held
+    fp, _ = _estimate(g, mach + _DMACH, V_re, rho, mu, cm0_off, grid)
+    fm, _ = _estimate(g, mach - _DMACH, V_re, rho, mu, cm0_off, grid)
+    for name in ("CL", "CD", "Cm"):
+        rows[name + "u"] = fit(mach * (fp[name](grid) - fm[name](grid)) / (2.0 * _DMACH))
+    info["mach_rep"] = mach
+    st = stall_of(g, vehicle, info["CLa"], lambda a, f=funcs["CL"]: float(f(np.array([a]))[0]),
+                  a_hi)  # fmt: skip
+    info.update(
+        alpha_stall=st.alpha_stall, CLmax=st.CLmax, alpha_CLmax_datcom=st.alpha_CLmax_datcom,
+        CL_at_stall=st.CL_at_stall, alpha_max_post=st.alpha_max_post,
+        stall_blend_width=st.blend_width, stall_CN90=st.CN90,
+        stall_low_aspect_ratio=float(st.low_aspect_ratio),
+    )  # fmt: skip
+    return rows, info
+
+
+def derive(vehicle) -> AeroData:
+    """Estimate the aerodynamic data of ``vehicle`` (a :class:`ftv.core.vehicle.Vehicle`).
+
+    For each regime: every derivative at the representative Mach as a polynomial of
+    degree POLY_DEGREE in alpha, least-squares fitted on Chebyshev nodes over the data
+    envelope [alpha_min, alpha_max] (exact for the polynomial ones). Raises
+    VehicleDataError for inconsistent geometry or regime settings.
+    """
+    g = Geometry.from_vehicle(vehicle)
+    a_lo, a_hi = vehicle.si("aero.envelope.alpha_min"), vehicle.si("aero.envelope.alpha_max")
+    mach_max = vehicle.si("aero.envelope.mach_max")
+    m1, m2 = vehicle.si("aero.regimes.mach_1"), vehicle.si("aero.regimes.mach_2")
+    reps = tuple(vehicle.si(f"aero.regimes.mach_rep_{r}") for r in REGIMES)
+    h = vehicle.si("aero.regimes.blend_half_width")
+    _check_envelope(a_lo, a_hi, m1, m2, mach_max, reps, h)
+    fit = _Fit(_alpha_grid(lo=a_lo, hi=a_hi))
+    given = {k: vehicle.si(p) for k, p in _GIVEN.items()}
+    coeffs = {name: np.zeros((3, POLY_DEGREE + 1)) for name in POLY_NAMES}
+    infos: list[dict] = []
+    for k, mach in enumerate(reps):
+        rows, info = _regime(g, vehicle, mach, fit, vehicle.si("aero.calibration.Cm0_offset"),
+                             a_hi)  # fmt: skip
+        for name, row in rows.items():
+            coeffs[name][k] = row
+        for name, v in given.items():
+            coeffs[name][k, 0] = v
+        infos.append(info)
     return AeroData(
         coeffs=coeffs,
         mach_bounds=(m1, m2),
         mach_rep=reps,
         blend_half_width=h,
         alpha_range=(a_lo, a_hi),
-        beta_max=beta_max,
+        beta_max=vehicle.si("aero.envelope.beta_max"),
         mach_max=mach_max,
         S=g.S,
         b=g.b,
         cbar=g.cbar,
-        info=info_t,
-        fit_residual=worst,
+        info={key: tuple(float(inf[key]) for inf in infos) for key in infos[0]},
+        fit_residual=fit.worst,
     )
 
 

@@ -84,8 +84,9 @@ import pickle
 import sys
 import traceback
 from dataclasses import KW_ONLY, dataclass
+from functools import partial
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NoReturn
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Slave
@@ -270,167 +271,155 @@ _RESERVED_ATTRS = frozenset(
 )
 
 
-def _compile_table(cls: type) -> tuple[_Spec, ...]:
-    """Check a component's ``variables`` and complete them; raise FmuDeclarationError."""
-    model = cls.__dict__.get("model_name") or cls.__name__
-    specs: list[_Spec] = []
-    names: set[str] = set()
-    attrs: set[str] = set()
-    reserved = set(_RESERVED_ATTRS) | {n for n in dir(FtvSlave) if not n.startswith("__")}
+def _declaration_error(cls: type, model: str, var: Var | None, msg: str) -> NoReturn:
+    where = f"variable {var.name!r} of " if var is not None else ""
+    raise FmuDeclarationError(f"{where}FMU class {cls.__qualname__} ({model}): {msg}")
 
-    def fail(var: Var | None, msg: str) -> None:
-        where = f"variable {var.name!r} of " if var is not None else ""
-        raise FmuDeclarationError(f"{where}FMU class {cls.__qualname__} ({model}): {msg}")
 
-    for vr, v in enumerate(cls.variables):
-        if not isinstance(v, Var):
-            fail(None, f"variables[{vr}] is {v!r}, not a Var(...)")
-        if not isinstance(v.name, str) or not v.name.strip():
-            fail(v, "the name must be a non-empty string")
-        if v.name in names:
-            fail(v, "the name is declared twice")
-        names.add(v.name)
-        if v.causality not in _CAUSALITIES:
-            fail(v, f"causality {v.causality!r} is not one of {', '.join(_CAUSALITIES)}")
-        vtype = _TYPES.get(v.type)
-        if vtype is None:
-            fail(v, f"type {v.type!r} is not float, int, bool or str")
-        if not isinstance(v.description, str) or not v.description.strip():
-            fail(v, "it has no description; say what it is (with its meaning and frame)")
+def _check_name_and_type(v: Var, names: set[str], fail) -> str:
+    """The FMI type name of ``v``, once its name, causality, type and description hold."""
+    if not isinstance(v.name, str) or not v.name.strip():
+        fail("the name must be a non-empty string")
+    if v.name in names:
+        fail("the name is declared twice")
+    names.add(v.name)
+    if v.causality not in _CAUSALITIES:
+        fail(f"causality {v.causality!r} is not one of {', '.join(_CAUSALITIES)}")
+    vtype = _TYPES.get(v.type)
+    if vtype is None:
+        fail(f"type {v.type!r} is not float, int, bool or str")
+    if not isinstance(v.description, str) or not v.description.strip():
+        fail("it has no description; say what it is (with its meaning and frame)")
+    return vtype
 
-        attr = v.attr or v.name
-        if not attr.isidentifier():
-            fail(v, f"{attr!r} is not a Python identifier; give attr='...'")
-        if attr in reserved or attr.startswith("_ftv") or hasattr(cls, attr):
-            fail(v, f"attribute {attr!r} is reserved by the FMU machinery; give attr='...'")
-        if attr in attrs:
-            fail(v, f"attribute {attr!r} is used by two variables")
-        attrs.add(attr)
 
-        # variability
-        variability = v.variability
-        if v.causality in ("parameter", "calculatedParameter"):
-            variability = variability or "fixed"
-            if variability not in ("fixed", "tunable"):
-                fail(v, f"a parameter is 'fixed' or 'tunable', not {variability!r}")
-        else:
-            variability = variability or ("continuous" if vtype == "Real" else "discrete")
-            if variability not in ("continuous", "discrete"):
-                fail(v, f"an {v.causality} is 'continuous' or 'discrete', not {variability!r}")
-            if variability == "continuous" and vtype != "Real":
-                fail(v, f"a {vtype} variable cannot be continuous; use 'discrete'")
+def _check_attr(cls: type, v: Var, reserved: set[str], attrs: set[str], fail) -> str:
+    """The instance attribute holding ``v``: an identifier no machinery or other uses."""
+    attr = v.attr or v.name
+    if not attr.isidentifier():
+        fail(f"{attr!r} is not a Python identifier; give attr='...'")
+    if attr in reserved or attr.startswith("_ftv") or hasattr(cls, attr):
+        fail(f"attribute {attr!r} is reserved by the FMU machinery; give attr='...'")
+    if attr in attrs:
+        fail(f"attribute {attr!r} is used by two variables")
+    attrs.add(attr)
+    return attr
 
-        # initial and start
-        start = v.start
-        initial = v.initial
-        if v.causality in ("input", "parameter"):
-            if initial not in (None, "exact"):
-                fail(v, f"an {v.causality} has initial 'exact', not {initial!r}")
-            initial = None if v.causality == "input" else "exact"
-            if start is None:
-                fail(v, f"an {v.causality} needs a start value")
-        else:
-            initial = initial or "calculated"
-            if initial not in ("calculated", "exact", "approx"):
-                fail(v, f"initial must be 'calculated', 'exact' or 'approx', not {initial!r}")
-            if v.causality == "calculatedParameter" and initial == "exact":
-                fail(v, "a calculatedParameter has initial 'calculated' or 'approx'")
-            if initial == "calculated" and start is not None:
-                fail(v, "initial='calculated' takes no start value (give initial='exact')")
-            if initial != "calculated" and start is None:
-                fail(v, f"initial={initial!r} needs a start value")
-        if start is not None:
-            try:
-                if vtype == "Boolean" and not isinstance(start, bool):
-                    raise TypeError("not a bool")
-                if vtype == "Integer" and (isinstance(start, bool) or int(start) != start):
-                    raise TypeError("not an integer")
-                start = _PY_TYPE[vtype](start)
-            except (TypeError, ValueError) as exc:
-                fail(v, f"start {v.start!r} is not a {vtype} ({exc})")
-            if vtype == "Real" and not math.isfinite(start):
-                fail(v, f"start {start!r} is not finite")
 
-        # unit
-        unit, display_unit = v.unit, v.display_unit
-        if vtype == "Real":
-            if unit is None:
-                fail(v, "a Real needs a unit (SI; '1' if dimensionless)")
-            display_unit = display_unit or DEFAULT_DISPLAY_UNIT.get(unit)
-            try:
-                check_unit(unit, display_unit, what=f"variable {v.name!r} of {model}")
-            except ValueError as exc:
-                raise FmuDeclarationError(str(exc)) from None
-        elif unit is not None or display_unit is not None:
-            fail(v, f"only a Real has a unit (this is a {vtype})")
+def _variability(v: Var, vtype: str, fail) -> str:
+    variability = v.variability
+    if v.causality in ("parameter", "calculatedParameter"):
+        variability = variability or "fixed"
+        if variability not in ("fixed", "tunable"):
+            fail(f"a parameter is 'fixed' or 'tunable', not {variability!r}")
+    else:
+        variability = variability or ("continuous" if vtype == "Real" else "discrete")
+        if variability not in ("continuous", "discrete"):
+            fail(f"an {v.causality} is 'continuous' or 'discrete', not {variability!r}")
+        if variability == "continuous" and vtype != "Real":
+            fail(f"a {vtype} variable cannot be continuous; use 'discrete'")
+    return variability
 
-        # range
-        lo = hi = None
+
+def _initial_and_start(v: Var, vtype: str, fail) -> tuple[str | None, Any]:
+    """FMI ``initial`` and the start value converted to the variable's type."""
+    start = v.start
+    initial = v.initial
+    if v.causality in ("input", "parameter"):
+        if initial not in (None, "exact"):
+            fail(f"an {v.causality} has initial 'exact', not {initial!r}")
+        initial = None if v.causality == "input" else "exact"
+        if start is None:
+            fail(f"an {v.causality} needs a start value")
+    else:
+        initial = initial or "calculated"
+        if initial not in ("calculated", "exact", "approx"):
+            fail(f"initial must be 'calculated', 'exact' or 'approx', not {initial!r}")
+        if v.causality == "calculatedParameter" and initial == "exact":
+            fail("a calculatedParameter has initial 'calculated' or 'approx'")
+        if initial == "calculated" and start is not None:
+            fail("initial='calculated' takes no start value (give initial='exact')")
+        if initial != "calculated" and start is None:
+            fail(f"initial={initial!r} needs a start value")
+    if start is not None:
+        try:
+            if vtype == "Boolean" and not isinstance(start, bool):
+                raise TypeError("not a bool")
+            if vtype == "Integer" and (isinstance(start, bool) or int(start) != start):
+                raise TypeError("not an integer")
+            start = _PY_TYPE[vtype](start)
+        except (TypeError, ValueError) as exc:
+            fail(f"start {v.start!r} is not a {vtype} ({exc})")
+        if vtype == "Real" and not math.isfinite(start):
+            fail(f"start {start!r} is not finite")
+    return initial, start
+
+
+def _units(v: Var, vtype: str, model: str, fail) -> tuple[str | None, str | None]:
+    """Unit and display unit of a Real (from the unit table); none for other types."""
+    unit, display_unit = v.unit, v.display_unit
+    if vtype == "Real":
+        if unit is None:
+            fail("a Real needs a unit (SI; '1' if dimensionless)")
+        display_unit = display_unit or DEFAULT_DISPLAY_UNIT.get(unit)
+        try:
+            check_unit(unit, display_unit, what=f"variable {v.name!r} of {model}")
+        except ValueError as exc:
+            raise FmuDeclarationError(str(exc)) from None
+    elif unit is not None or display_unit is not None:
+        fail(f"only a Real has a unit (this is a {vtype})")
+    return unit, display_unit
+
+
+def _range_and_items(v: Var, vtype: str, start: Any, fail):
+    """(min, max, items): the declared range, or an Enumeration's 1 .. len(items)."""
+    lo = hi = None
+    if v.range is not None:
+        if v.causality not in ("input", "parameter") or vtype not in ("Real", "Integer"):
+            fail("a range is declared on a Real or Integer input or parameter")
+        try:
+            lo, hi = v.range
+            lo = None if lo is None else float(lo)
+            hi = None if hi is None else float(hi)
+        except (TypeError, ValueError):
+            fail(f"range {v.range!r} is not (min, max) with None for an open side")
+        if lo is not None and hi is not None and not lo <= hi:
+            fail(f"range {v.range!r} has min > max")
+        if (lo is not None and start < lo) or (hi is not None and start > hi):
+            fail(f"start {start!r} is outside the range {v.range!r}")
+    items = None
+    if v.items is not None:
+        items = tuple(v.items)
+        if vtype != "Integer" or v.causality not in ("input", "parameter"):
+            fail("items (an Enumeration) are declared on an Integer input or parameter")
+        if not items or not all(isinstance(n, str) and n.isidentifier() for n in items):
+            fail(f"items {v.items!r} must be identifiers")
+        if len(set(items)) != len(items):
+            fail(f"items {v.items!r} repeat")
         if v.range is not None:
-            if v.causality not in ("input", "parameter") or vtype not in ("Real", "Integer"):
-                fail(v, "a range is declared on a Real or Integer input or parameter")
-            try:
-                lo, hi = v.range
-                lo = None if lo is None else float(lo)
-                hi = None if hi is None else float(hi)
-            except (TypeError, ValueError):
-                fail(v, f"range {v.range!r} is not (min, max) with None for an open side")
-            if lo is not None and hi is not None and not lo <= hi:
-                fail(v, f"range {v.range!r} has min > max")
-            if (lo is not None and start < lo) or (hi is not None and start > hi):
-                fail(v, f"start {start!r} is outside the range {v.range!r}")
+            fail("an Enumeration's range is its items (1 .. len(items)); give no range")
+        lo, hi = 1.0, float(len(items))
+        if not 1 <= start <= len(items):
+            fail(f"start {start!r} is not an item number 1 .. {len(items)}")
+    return lo, hi, items
 
-        items = None
-        if v.items is not None:
-            items = tuple(v.items)
-            if vtype != "Integer" or v.causality not in ("input", "parameter"):
-                fail(v, "items (an Enumeration) are declared on an Integer input or parameter")
-            if not items or not all(isinstance(n, str) and n.isidentifier() for n in items):
-                fail(v, f"items {v.items!r} must be identifiers")
-            if len(set(items)) != len(items):
-                fail(v, f"items {v.items!r} repeat")
-            if v.range is not None:
-                fail(v, "an Enumeration's range is its items (1 .. len(items)); give no range")
-            lo, hi = 1.0, float(len(items))
-            if not 1 <= start <= len(items):
-                fail(v, f"start {start!r} is not an item number 1 .. {len(items)}")
 
-        # dependencies (checked against the inputs below)
-        if v.causality == "output":
-            if v.depends_on is None:
-                fail(
-                    v,
-                    "an output declares depends_on=(...): the inputs it feeds through "
-                    "directly, or () if it depends on the state only",
-                )
-            depends_on = tuple(v.depends_on)
-            init_deps = None if v.initial_depends_on is None else tuple(v.initial_depends_on)
-        else:
-            if v.depends_on is not None or v.initial_depends_on is not None:
-                fail(v, "only an output declares depends_on / initial_depends_on")
-            depends_on, init_deps = (), None
-
-        specs.append(
-            _Spec(
-                vr=vr,
-                name=v.name,
-                attr=attr,
-                causality=v.causality,
-                variability=variability,
-                type=vtype,
-                start=start,
-                initial=initial,
-                unit=unit,
-                display_unit=display_unit,
-                description=v.description.strip(),
-                depends_on=depends_on,
-                initial_depends_on=init_deps,
-                lo=lo,
-                hi=hi,
-                items=items,
+def _dependencies(v: Var, fail) -> tuple[tuple[str, ...], tuple[str, ...] | None]:
+    """An output's declared dependencies (checked against the inputs by the caller)."""
+    if v.causality == "output":
+        if v.depends_on is None:
+            fail(
+                "an output declares depends_on=(...): the inputs it feeds through "
+                "directly, or () if it depends on the state only"
             )
-        )
+        init_deps = None if v.initial_depends_on is None else tuple(v.initial_depends_on)
+        return tuple(v.depends_on), init_deps
+    if v.depends_on is not None or v.initial_depends_on is not None:
+        fail("only an output declares depends_on / initial_depends_on")
+    return (), None
 
+
+def _check_dependency_names(cls: type, model: str, specs: list[_Spec]) -> None:
     by_name = {s.name: s for s in specs}
     for s in specs:
         for dep in s.depends_on:
@@ -445,6 +434,33 @@ def _compile_table(cls: type) -> tuple[_Spec, ...]:
                     f"variable {s.name!r} of FMU class {cls.__qualname__} ({model}): "
                     f"initial_depends_on names {dep!r}, which is not an input or parameter"
                 )
+
+
+def _compile_table(cls: type) -> tuple[_Spec, ...]:
+    """Check a component's ``variables`` and complete them; raise FmuDeclarationError."""
+    model = cls.__dict__.get("model_name") or cls.__name__
+    specs: list[_Spec] = []
+    names: set[str] = set()
+    attrs: set[str] = set()
+    reserved = set(_RESERVED_ATTRS) | {n for n in dir(FtvSlave) if not n.startswith("__")}
+    for vr, v in enumerate(cls.variables):
+        if not isinstance(v, Var):
+            _declaration_error(cls, model, None, f"variables[{vr}] is {v!r}, not a Var(...)")
+        fail = partial(_declaration_error, cls, model, v)
+        vtype = _check_name_and_type(v, names, fail)
+        attr = _check_attr(cls, v, reserved, attrs, fail)
+        variability = _variability(v, vtype, fail)
+        initial, start = _initial_and_start(v, vtype, fail)
+        unit, display_unit = _units(v, vtype, model, fail)
+        lo, hi, items = _range_and_items(v, vtype, start, fail)
+        depends_on, init_deps = _dependencies(v, fail)
+        specs.append(
+            _Spec(vr=vr, name=v.name, attr=attr, causality=v.causality, variability=variability,
+                  type=vtype, start=start, initial=initial, unit=unit, display_unit=display_unit,
+                  description=v.description.strip(), depends_on=depends_on,
+                  initial_depends_on=init_deps, lo=lo, hi=hi, items=items)
+        )  # fmt: skip
+    _check_dependency_names(cls, model, specs)
     return tuple(specs)
 
 
@@ -927,11 +943,10 @@ def _describe(exc: BaseException) -> str:
     return text
 
 
-def model_description(cls: type[FtvSlave], model_options: dict[str, str]) -> Element:
-    """Build the FMI 2.0 modelDescription tree of an FtvSlave class."""
+def _md_root(cls: type[FtvSlave], model_options: dict[str, str]) -> Element:
+    """The fmiModelDescription element with its attributes and the CoSimulation element."""
     from pythonfmu.fmi2slave import FMI2_MODEL_OPTIONS
 
-    table = cls._ftv_table
     name = cls._ftv_model_name
     attrib = {
         "fmiVersion": "2.0",
@@ -955,38 +970,49 @@ def model_description(cls: type[FtvSlave], model_options: dict[str, str]) -> Ele
         canNotUseMemoryManagementFunctions="true",
     )
     SubElement(root, "CoSimulation", options)
+    return root
 
+
+def _md_unit_definitions(root: Element, table) -> None:
+    """UnitDefinitions: every unit the variables use, with its SI base and display units."""
     used = sorted({s.unit for s in table if s.unit is not None})
-    if used:
-        defs = SubElement(root, "UnitDefinitions")
-        for unit in used:
-            exps, factor, offset = UNITS[unit]
-            u = SubElement(defs, "Unit", {"name": unit})
-            base = {k: str(exps[k]) for k in BASE_UNITS if exps.get(k)}
-            if factor != 1.0:
-                base["factor"] = fmt(factor)
-            if offset != 0.0:
-                base["offset"] = fmt(offset)
-            SubElement(u, "BaseUnit", base)
-            for dname, (dfactor, doffset) in DISPLAY_UNITS.get(unit, {}).items():
-                d = {"name": dname, "factor": fmt(dfactor)}
-                if doffset != 0.0:
-                    d["offset"] = fmt(doffset)
-                SubElement(u, "DisplayUnit", d)
+    if not used:
+        return
+    defs = SubElement(root, "UnitDefinitions")
+    for unit in used:
+        exps, factor, offset = UNITS[unit]
+        u = SubElement(defs, "Unit", {"name": unit})
+        base = {k: str(exps[k]) for k in BASE_UNITS if exps.get(k)}
+        if factor != 1.0:
+            base["factor"] = fmt(factor)
+        if offset != 0.0:
+            base["offset"] = fmt(offset)
+        SubElement(u, "BaseUnit", base)
+        for dname, (dfactor, doffset) in DISPLAY_UNITS.get(unit, {}).items():
+            d = {"name": dname, "factor": fmt(dfactor)}
+            if doffset != 0.0:
+                d["offset"] = fmt(doffset)
+            SubElement(u, "DisplayUnit", d)
 
+
+def _md_type_definitions(root: Element, table, name: str) -> None:
+    """TypeDefinitions: one Enumeration per variable with items."""
     enums = [s for s in table if s.items]
-    if enums:
-        types = SubElement(root, "TypeDefinitions")
-        for s in enums:
-            st = SubElement(types, "SimpleType", {"name": f"{name}.{s.name}"})
-            en = SubElement(st, "Enumeration")
-            for k, item in enumerate(s.items, start=1):
-                SubElement(en, "Item", {"name": item, "value": str(k)})
+    if not enums:
+        return
+    types = SubElement(root, "TypeDefinitions")
+    for s in enums:
+        st = SubElement(types, "SimpleType", {"name": f"{name}.{s.name}"})
+        en = SubElement(st, "Enumeration")
+        for k, item in enumerate(s.items, start=1):
+            SubElement(en, "Item", {"name": item, "value": str(k)})
 
+
+def _md_experiment(root: Element, cls: type[FtvSlave]) -> None:
+    """LogCategories and the DefaultExperiment."""
     cats = SubElement(root, "LogCategories")
     for cat, text in cls.log_categories.items():
         SubElement(cats, "Category", {"name": cat, "description": text})
-
     de = cls.default_experiment
     if de is not None:
         d = {"startTime": fmt(de.start)}
@@ -998,6 +1024,29 @@ def model_description(cls: type[FtvSlave], model_options: dict[str, str]) -> Ele
             d["stepSize"] = fmt(de.step)
         SubElement(root, "DefaultExperiment", d)
 
+
+def _md_type_attributes(s: _Spec) -> dict[str, str]:
+    """The attributes of a ScalarVariable's type element: unit, min, max, start."""
+    t: dict[str, str] = {}
+    if s.type == "Real":
+        t["unit"] = s.unit
+        if s.display_unit:
+            t["displayUnit"] = s.display_unit
+    if s.lo is not None:
+        t["min"] = fmt(s.lo) if s.type == "Real" else str(int(s.lo))
+    if s.hi is not None:
+        t["max"] = fmt(s.hi) if s.type == "Real" else str(int(s.hi))
+    if s.start is not None:
+        if s.type == "Real":
+            t["start"] = fmt(s.start)
+        elif s.type == "Boolean":
+            t["start"] = "true" if s.start else "false"
+        else:
+            t["start"] = str(s.start)
+    return t
+
+
+def _md_model_variables(root: Element, table, name: str) -> None:
     mv = SubElement(root, "ModelVariables")
     for s in table:
         sv = {
@@ -1010,27 +1059,15 @@ def model_description(cls: type[FtvSlave], model_options: dict[str, str]) -> Ele
         if s.initial is not None:
             sv["initial"] = s.initial
         node = SubElement(mv, "ScalarVariable", sv)
-        t: dict[str, str] = {}
-        if s.type == "Real":
-            t["unit"] = s.unit
-            if s.display_unit:
-                t["displayUnit"] = s.display_unit
-        if s.lo is not None:
-            t["min"] = fmt(s.lo) if s.type == "Real" else str(int(s.lo))
-        if s.hi is not None:
-            t["max"] = fmt(s.hi) if s.type == "Real" else str(int(s.hi))
-        if s.start is not None:
-            if s.type == "Real":
-                t["start"] = fmt(s.start)
-            elif s.type == "Boolean":
-                t["start"] = "true" if s.start else "false"
-            else:
-                t["start"] = str(s.start)
+        t = _md_type_attributes(s)
         if s.items:
             SubElement(node, "Enumeration", {"declaredType": f"{name}.{s.name}", **t})
         else:
             SubElement(node, s.type, t)
 
+
+def _md_model_structure(root: Element, table) -> None:
+    """ModelStructure: the outputs' direct feed-through and the initial unknowns."""
     structure = SubElement(root, "ModelStructure")
     index = {s.name: s.vr + 1 for s in table}
     outputs = [s for s in table if s.causality == "output"]
@@ -1053,6 +1090,18 @@ def model_description(cls: type[FtvSlave], model_options: dict[str, str]) -> Ele
                 deps = set(s.initial_depends_on) | set(s.depends_on)
                 u["dependencies"] = " ".join(str(i) for i in sorted(index[d] for d in deps))
             SubElement(node, "Unknown", u)
+
+
+def model_description(cls: type[FtvSlave], model_options: dict[str, str]) -> Element:
+    """Build the FMI 2.0 modelDescription tree of an FtvSlave class (its elements in the
+    order the standard's schema requires)."""
+    table, name = cls._ftv_table, cls._ftv_model_name
+    root = _md_root(cls, model_options)
+    _md_unit_definitions(root, table)
+    _md_type_definitions(root, table, name)
+    _md_experiment(root, cls)
+    _md_model_variables(root, table, name)
+    _md_model_structure(root, table)
     return root
 
 

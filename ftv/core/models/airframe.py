@@ -81,82 +81,24 @@ class Airframe:
         """State derivatives and air data for state ``x`` (see rigid_body.STATE_NAMES)
         and the propulsive force/moment in body axes (N, N m)."""
         check_state(x)
-        u, v, w, p, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
+        u, v, w = x[0], x[1], x[2]
         atm = isa(x[11])
         Vsq = u * u + v * v + w * w
         V = math.sqrt(Vsq)
         mach = V / atm.a_m_s
         qbar = 0.5 * atm.rho_kg_m3 * Vsq
-        m = self.mass.m
         fp, mp_ = force_prop_b, moment_prop_b
         uw2 = u * u + w * w
         if self.aero is None or V < self.V_MIN or uw2 < 1e-18:
-            alpha = math.atan2(w, u) if V >= self.V_MIN else 0.0
-            beta = math.asin(max(-1.0, min(1.0, v / V))) if V >= self.V_MIN else 0.0
-            fa, ma = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-            xdot = derivatives(x, fp, mp_, self.mass, self.g)
-            ad = bd = 0.0
-            if V >= self.V_MIN and uw2 > 1e-18:
-                ad = (u * xdot[2] - w * xdot[0]) / uw2
-                bd = (xdot[1] * uw2 - v * (u * xdot[0] + w * xdot[2])) / (Vsq * math.sqrt(uw2))
+            alpha, beta, fa, ma, xdot, ad, bd = self._without_aero(x, fp, mp_, V, Vsq, uw2)
         else:
             alpha = math.atan2(w, u)
             beta = math.asin(max(-1.0, min(1.0, v / V)))
-            c0, cA, cB = self.aero.coefficient_terms(alpha, beta, mach, V, p, q, r, delta)
-            ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
-            # C_B^W of seed eq. (3), row by row (plain floats: faster than numpy at 3x3)
-            C = ((ca * cb, -ca * sb, -sa), (sb, cb, 0.0), (sa * cb, -sa * sb, ca))
-            qS = qbar * self.S
-            ref = (qS * self.b, qS * self.cbar, qS * self.b)
-            loads = []
-            for c in (c0.tolist(), cA.tolist(), cB.tolist()):
-                fw0, fw1, fw2 = -c[1], c[2], -c[0]  # seed eq. (4): C_B^W [-CD, CY, -CL]
-                f = [qS * (Ci[0] * fw0 + Ci[1] * fw1 + Ci[2] * fw2) for Ci in C]
-                # seed eq. (2): m_a = C_B^W qbar S [b Cl, c Cm, b Cn]_W - the dimensional
-                # moments are rotated (each coefficient scaled by its own reference length
-                # in wind axes first; scaling after the rotation would give the Cm-into-roll
-                # term at beta != 0 the span instead of the chord)
-                mw0, mw1, mw2 = ref[0] * c[3], ref[1] * c[4], ref[2] * c[5]
-                m_ = [Ci[0] * mw0 + Ci[1] * mw1 + Ci[2] * mw2 for Ci in C]
-                loads.append((f, m_))
-            (f0, m0), (dfA, dmA), (dfB, dmB) = loads
-            # accelerations at alpha_dot = beta_dot = 0 (the derivatives are affine in the loads)
-            x0 = derivatives(
-                x,
-                [f0[i] + fp[i] for i in range(3)],
-                [m0[i] + mp_[i] for i in range(3)],
-                self.mass,
-                self.g,
-            )
-            # alpha_dot = k_a . acc, beta_dot = k_b . acc (exact kinematics of alpha, beta)
-            ka0, ka2 = -w / uw2, u / uw2
-            den = Vsq * math.sqrt(uw2)
-            kb0, kb1, kb2 = -v * u / den, uw2 / den, -v * w / den
-            kaA = (ka0 * dfA[0] + ka2 * dfA[2]) / m
-            kaB = (ka0 * dfB[0] + ka2 * dfB[2]) / m
-            kbA = (kb0 * dfA[0] + kb1 * dfA[1] + kb2 * dfA[2]) / m
-            kbB = (kb0 * dfB[0] + kb1 * dfB[1] + kb2 * dfB[2]) / m
-            a11, a12, b1 = 1.0 - kaA, -kaB, ka0 * x0[0] + ka2 * x0[2]
-            a21, a22, b2 = -kbA, 1.0 - kbB, kb0 * x0[0] + kb1 * x0[1] + kb2 * x0[2]
-            det = a11 * a22 - a12 * a21
-            ad = (b1 * a22 - a12 * b2) / det
-            bd = (a11 * b2 - a21 * b1) / det
-            dF = [dfA[i] * ad + dfB[i] * bd for i in range(3)]
-            dM = [dmA[i] * ad + dmB[i] * bd for i in range(3)]
-            fa = tuple(f0[i] + dF[i] for i in range(3))
-            ma = tuple(m0[i] + dM[i] for i in range(3))
-            # patch the six dynamic derivatives (seed eqs. 1, 4 are linear in the loads)
-            mass = self.mass
-            dL, dMy, dN = dM
-            xdot = x0
-            xdot[0] += dF[0] / m
-            xdot[1] += dF[1] / m
-            xdot[2] += dF[2] / m
-            xdot[3] += (mass.Izz * dL + mass.Ixz * dN) / mass.det_xz
-            xdot[4] += dMy / mass.Iyy
-            xdot[5] += (mass.Ixz * dL + mass.Ixx * dN) / mass.det_xz
+            terms = self.aero.coefficient_terms(alpha, beta, mach, V, x[3], x[4], x[5], delta)
+            loads = self._body_loads(alpha, beta, qbar, terms)
+            fa, ma, xdot, ad, bd = self._with_rates(x, fp, mp_, loads, Vsq, uw2)
         gamma = math.asin(max(-1.0, min(1.0, xdot[11] / V))) if V >= self.V_MIN else 0.0
-        wg = m * self.g
+        wg = self.mass.m * self.g
         ftot = [fa[i] + fp[i] for i in range(3)]
         return AirframeOutputs(
             xdot=xdot,
@@ -175,3 +117,81 @@ class Airframe:
             force_aero_b=fa,
             moment_aero_b=ma,
         )
+
+    def _without_aero(self, x, fp, mp_, V, Vsq, uw2):
+        """No aerodynamic loads (no model, or too slow for air data): the propulsive loads
+        alone; alpha, beta and their rates where the airspeed defines them."""
+        u, v, w = x[0], x[1], x[2]
+        alpha = math.atan2(w, u) if V >= self.V_MIN else 0.0
+        beta = math.asin(max(-1.0, min(1.0, v / V))) if V >= self.V_MIN else 0.0
+        xdot = derivatives(x, fp, mp_, self.mass, self.g)
+        ad = bd = 0.0
+        if V >= self.V_MIN and uw2 > 1e-18:
+            ad = (u * xdot[2] - w * xdot[0]) / uw2
+            bd = (xdot[1] * uw2 - v * (u * xdot[0] + w * xdot[2])) / (Vsq * math.sqrt(uw2))
+        return alpha, beta, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), xdot, ad, bd
+
+    def _body_loads(self, alpha, beta, qbar, terms):
+        """Body-axis force and moment (N, N m) of each of the coefficient terms (c0,
+        dc/d alpha_dot, dc/d beta_dot) of [CL, CD, CY, Cl, Cm, Cn] (wind axes)."""
+        ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+        # C_B^W of seed eq. (3), row by row (plain floats: faster than numpy at 3x3)
+        C = ((ca * cb, -ca * sb, -sa), (sb, cb, 0.0), (sa * cb, -sa * sb, ca))
+        qS = qbar * self.S
+        ref = (qS * self.b, qS * self.cbar, qS * self.b)
+        loads = []
+        for c in (t.tolist() for t in terms):
+            fw0, fw1, fw2 = -c[1], c[2], -c[0]  # seed eq. (4): C_B^W [-CD, CY, -CL]
+            f = [qS * (Ci[0] * fw0 + Ci[1] * fw1 + Ci[2] * fw2) for Ci in C]
+            # seed eq. (2): m_a = C_B^W qbar S [b Cl, c Cm, b Cn]_W - the dimensional
+            # moments are rotated (each coefficient scaled by its own reference length
+            # in wind axes first; scaling after the rotation would give the Cm-into-roll
+            # term at beta != 0 the span instead of the chord)
+            mw0, mw1, mw2 = ref[0] * c[3], ref[1] * c[4], ref[2] * c[5]
+            m_ = [Ci[0] * mw0 + Ci[1] * mw1 + Ci[2] * mw2 for Ci in C]
+            loads.append((f, m_))
+        return loads
+
+    def _with_rates(self, x, fp, mp_, loads, Vsq, uw2):
+        """Total aerodynamic loads and state derivatives with the alpha-dot, beta-dot
+        terms: the loads are affine in (alpha_dot, beta_dot) and these are linear in the
+        accelerations, so a 2x2 linear system gives them exactly (module docstring)."""
+        u, v, w = x[0], x[1], x[2]
+        m = self.mass.m
+        (f0, m0), (dfA, dmA), (dfB, dmB) = loads
+        # accelerations at alpha_dot = beta_dot = 0 (the derivatives are affine in the loads)
+        x0 = derivatives(
+            x,
+            [f0[i] + fp[i] for i in range(3)],
+            [m0[i] + mp_[i] for i in range(3)],
+            self.mass,
+            self.g,
+        )
+        # alpha_dot = k_a . acc, beta_dot = k_b . acc (exact kinematics of alpha, beta)
+        ka0, ka2 = -w / uw2, u / uw2
+        den = Vsq * math.sqrt(uw2)
+        kb0, kb1, kb2 = -v * u / den, uw2 / den, -v * w / den
+        kaA = (ka0 * dfA[0] + ka2 * dfA[2]) / m
+        kaB = (ka0 * dfB[0] + ka2 * dfB[2]) / m
+        kbA = (kb0 * dfA[0] + kb1 * dfA[1] + kb2 * dfA[2]) / m
+        kbB = (kb0 * dfB[0] + kb1 * dfB[1] + kb2 * dfB[2]) / m
+        a11, a12, b1 = 1.0 - kaA, -kaB, ka0 * x0[0] + ka2 * x0[2]
+        a21, a22, b2 = -kbA, 1.0 - kbB, kb0 * x0[0] + kb1 * x0[1] + kb2 * x0[2]
+        det = a11 * a22 - a12 * a21
+        ad = (b1 * a22 - a12 * b2) / det
+        bd = (a11 * b2 - a21 * b1) / det
+        dF = [dfA[i] * ad + dfB[i] * bd for i in range(3)]
+        dM = [dmA[i] * ad + dmB[i] * bd for i in range(3)]
+        fa = tuple(f0[i] + dF[i] for i in range(3))
+        ma = tuple(m0[i] + dM[i] for i in range(3))
+        # patch the six dynamic derivatives (seed eqs. 1, 4 are linear in the loads)
+        mass = self.mass
+        dL, dMy, dN = dM
+        xdot = x0
+        xdot[0] += dF[0] / m
+        xdot[1] += dF[1] / m
+        xdot[2] += dF[2] / m
+        xdot[3] += (mass.Izz * dL + mass.Ixz * dN) / mass.det_xz
+        xdot[4] += dMy / mass.Iyy
+        xdot[5] += (mass.Ixz * dL + mass.Ixx * dN) / mass.det_xz
+        return fa, ma, xdot, ad, bd
