@@ -339,7 +339,15 @@ def bundled_text(anchor: str | Path, name: str) -> str:
 
 
 # ------------------------------------------------------------------ base classes
-class CoflowMapSlot(FtvSlave):
+class _SlotBase(FtvSlave):
+    """What every slot's base class shares: the connectors come from the slot's contract
+    (``variables = CONTRACTS[slot].vars()``) and the system's default experiment."""
+
+    slot: str = ""
+    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
+
+
+class CoflowMapSlot(_SlotBase):
     """Base class of a co-flow map component (slot ``coflow_map``).
 
     Subclass it and implement :meth:`make_map` to return a
@@ -360,13 +368,8 @@ class CoflowMapSlot(FtvSlave):
     """
 
     slot = "coflow_map"
-    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
-    state_exclude = ("map",)
     variables = _COFLOW.vars()
-
-    def make_map(self):
-        """Return the co-flow map object (a :class:`~ftv.core.propulsion.coflow.CoflowMap`)."""
-        raise NotImplementedError(f"{type(self).__name__} must implement make_map()")
+    state_exclude = ("map",)
 
     def setup(self) -> None:
         # built at instantiation too, so that a map whose data do not hold fails there
@@ -384,13 +387,17 @@ class CoflowMapSlot(FtvSlave):
             self.map.delta_max,
         )
 
+    def make_map(self):
+        """Return the co-flow map object (a :class:`~ftv.core.propulsion.coflow.CoflowMap`)."""
+        raise NotImplementedError(f"{type(self).__name__} must implement make_map()")
+
     def outputs(self, t: float) -> None:
         (self.alpha_T_L, self.alpha_T_R, self.beta_T, self.thrust_ratio_L, self.thrust_ratio_R,
          self.ms_total_L, self.ms_total_R) = coflow_outputs(
             self.map, self.ms_pitch_L, self.ms_pitch_R, self.ms_yaw)  # fmt: skip
 
 
-class BleedPenaltySlot(FtvSlave):
+class BleedPenaltySlot(_SlotBase):
     """Base class of a secondary-air supply / bleed penalty (slot ``bleed_penalty``).
 
     Implement :meth:`make_penalty` to return a :class:`ftv.core.propulsion.bleed.BleedPenalty`
@@ -400,7 +407,6 @@ class BleedPenaltySlot(FtvSlave):
     """
 
     slot = "bleed_penalty"
-    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
     state_exclude = ("penalty",)
     variables = _BLEED.vars()
 
@@ -442,7 +448,7 @@ class BleedPenaltySlot(FtvSlave):
         self.supply_power = power
 
 
-class EngineSlot(FtvSlave):
+class EngineSlot(_SlotBase):
     """Base class of an engine pair (slot ``engine``), e.g. from your own engine deck.
 
     Implement :meth:`steady` (one engine, unbled, at spool speed ``N`` = N/Nmax) and,
@@ -455,7 +461,6 @@ class EngineSlot(FtvSlave):
     """
 
     slot = "engine"
-    default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
     #: spool speed N/Nmax at throttle 0
     idle = 1.0 / 3.0
     variables = (

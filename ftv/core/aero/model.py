@@ -220,17 +220,9 @@ class AeroModel:
         c0, ca, cb = self.coefficient_terms(alpha, beta, mach, V, p, q, r, delta)
         return c0 + ca * alpha_dot + cb * beta_dot
 
-    def coefficient_terms(
-        self,
-        alpha: float,
-        beta: float,
-        mach: float,
-        V: float,
-        p: float,
-        q: float,
-        r: float,
-        delta: float = 0.0,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def coefficient_terms(self, alpha: float, beta: float, mach: float, V: float, p: float,
+                          q: float, r: float, delta: float = 0.0
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
         """(c0, dc/d alpha_dot, dc/d beta_dot): the coefficients at alpha_dot = beta_dot = 0
         and their (exact, the model being affine) derivatives in alpha_dot and beta_dot
         (per rad/s), from one polynomial evaluation. Same checks as ``coefficients``."""

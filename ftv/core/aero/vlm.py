@@ -218,14 +218,8 @@ class VortexLattice:
         U_b = -(V_b[None, :] + np.cross(w_b[None, :], rb))
         return np.column_stack([-U_b[:, 0], U_b[:, 1], -U_b[:, 2]])
 
-    def solve(
-        self,
-        alpha: float,
-        beta: float = 0.0,
-        p_hat: float = 0.0,
-        q_hat: float = 0.0,
-        r_hat: float = 0.0,
-    ) -> dict:
+    def solve(self, alpha: float, beta: float = 0.0, p_hat: float = 0.0, q_hat: float = 0.0,
+              r_hat: float = 0.0) -> dict:  # fmt: skip
         """Coefficients [CL, CD_i, CY, Cl, Cm, Cn] (wind forces, stability-axis moments about
         the reference point) of the lattice at alpha, beta (rad) and the non-dimensional
         stability-axis rates p b/2V, q cbar/2V, r b/2V. Also the circulations."""

@@ -52,6 +52,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .cubic import monotone_cubic_root
+
 
 class CoflowRangeError(ValueError):
     """A ratio or angle outside what the co-flow map covers (or NaN)."""
@@ -197,13 +199,8 @@ class QuadraticCoflowMap(CoflowMap):
 
     @classmethod
     def from_vehicle(cls, vehicle) -> QuadraticCoflowMap:
-        return cls(
-            vehicle.si("coflow.r_dead"),
-            vehicle.si("coflow.r_case"),
-            vehicle.si("coflow.delta_case"),
-            vehicle.si("coflow.a2"),
-            vehicle.si("coflow.delta_max"),
-        )
+        keys = ("r_dead", "r_case", "delta_case", "a2", "delta_max")
+        return cls(*(vehicle.si(f"coflow.{k}") for k in keys))
 
     @property
     def r_dead(self) -> float:
@@ -398,25 +395,8 @@ class TabulatedCoflowMap(CoflowMap):
 def _cubic_root(c, h, target) -> float:
     """Root in [0, h] of the increasing cubic c0 t^3 + c1 t^2 + c2 t + c3 = target."""
     c0, c1, c2, c3 = c
-    lo, hi = 0.0, h
-    g_lo, g_hi = c3 - target, ((c0 * h + c1) * h + c2) * h + c3 - target
-    t = h * (-g_lo) / (g_hi - g_lo) if g_hi != g_lo else 0.5 * h
-    for _ in range(100):
-        g = ((c0 * t + c1) * t + c2) * t + c3 - target
-        if g == 0.0:
-            return t
-        if g > 0.0:
-            hi = t
-        else:
-            lo = t
-        dg = (3.0 * c0 * t + 2.0 * c1) * t + c2
-        tn = t - g / dg if dg > 0.0 else 0.5 * (lo + hi)
-        if not lo <= tn <= hi:
-            tn = 0.5 * (lo + hi)
-        if abs(tn - t) <= 4e-16 * max(h, abs(t)):
-            return tn
-        t = tn
-    return t
+    g_hi = ((c0 * h + c1) * h + c2) * h + c3 - target
+    return monotone_cubic_root(c0, c1, c2, c3, target, h, c3 - target, g_hi, 4e-16 * h, 100)
 
 
 # --- CSV ---------------------------------------------------------------------------------

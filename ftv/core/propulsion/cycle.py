@@ -85,6 +85,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import cycle_table
+from .cubic import monotone_cubic_root
 from .cycle_table import BLEED_MAX, MACH_MAX, N_CORR_MAX, N_CORR_MIN  # noqa: F401 (re-exported)
 
 #: efficiencies for which the engine calibration (190 N at 640 g/min, seed Table 1) has a
@@ -707,23 +708,8 @@ class TurbojetCycle:
                 continue
             if g0 > 0.0 or gh < 0.0:
                 raise CycleOperatingError(self._unsustainable_msg(b, N_ref, mach, target * Tt2))
-            a, z = 0.0, h  # safeguarded Newton on the monotone cubic, root in [0, h]
-            t = h * (-g0) / (gh - g0) if gh != g0 else 0.5 * h
-            for _ in range(40):
-                g = ((c0 * t + c1) * t + c2) * t + c3 - target
-                if g > 0.0:
-                    z = t
-                else:
-                    a = t
-                dg = (3.0 * c0 * t + 2.0 * c1) * t + c2
-                tn = t - g / dg if dg > 0.0 else 0.5 * (a + z)
-                if not a <= tn <= z:
-                    tn = 0.5 * (a + z)
-                if abs(tn - t) <= 1e-15 * (1.0 + abs(xs[i])):
-                    t = tn
-                    break
-                t = tn
-            return i, xs[i] + t
+            tol = 1e-15 * (1.0 + abs(xs[i]))
+            return i, xs[i] + monotone_cubic_root(c0, c1, c2, c3, target, h, g0, gh, tol, 40)
         raise CycleOperatingError(self._unsustainable_msg(b, N_ref, mach, target * Tt2))
 
     def _finish(self, N, tt4, T0, p0, V, b, mach) -> CycleResult:

@@ -144,7 +144,9 @@ class TensorCubic:
     def cubic0(self, i: int, j: int, dy: float, k: int, dz: float) -> tuple:
         """3-D: the cubic in the first variable of cell (i, j, k) at offsets dy, dz."""
         c = self._row((i * self._shape[1] + j) * self._shape[2] + k)
-        # unrolled nested Horner: for each power of dx, a cubic in dy of cubics in dz
+        # unrolled nested Horner: for each power of dx, a cubic in dy of cubics in dz (unrolled
+        # for speed, as are the four powers alike: it runs in every engine step, and a helper
+        # per power measured ~1.5x slower)
         a0 = (
             (
                 (((c[0] * dz + c[1]) * dz + c[2]) * dz + c[3]) * dy

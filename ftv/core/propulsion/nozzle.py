@@ -43,11 +43,7 @@ class ThrustVectorPoints:
 
     @classmethod
     def from_vehicle(cls, vehicle) -> ThrustVectorPoints:
-        return cls(
-            vehicle.si("thrust_point.XT"),
-            vehicle.si("thrust_point.YT"),
-            vehicle.si("thrust_point.ZT"),
-        )
+        return cls(*(vehicle.si(f"thrust_point.{k}") for k in ("XT", "YT", "ZT")))
 
     @property
     def r_left(self) -> tuple[float, float, float]:
