@@ -95,8 +95,7 @@ class Airframe:
             alpha = math.atan2(w, u)
             beta = math.asin(max(-1.0, min(1.0, v / V)))
             terms = self.aero.coefficient_terms(alpha, beta, mach, V, x[3], x[4], x[5], delta)
-            loads = self._body_loads(alpha, beta, qbar, terms)
-            fa, ma, xdot, ad, bd = self._with_rates(x, fp, mp_, loads, Vsq, uw2)
+            fa, ma, xdot, ad, bd = self._with_aero(x, fp, mp_, terms, alpha, beta, qbar, Vsq)
         gamma = math.asin(max(-1.0, min(1.0, xdot[11] / V))) if V >= self.V_MIN else 0.0
         wg = self.mass.m * self.g
         ftot = [fa[i] + fp[i] for i in range(3)]
@@ -131,16 +130,20 @@ class Airframe:
             bd = (xdot[1] * uw2 - v * (u * xdot[0] + w * xdot[2])) / (Vsq * math.sqrt(uw2))
         return alpha, beta, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), xdot, ad, bd
 
-    def _body_loads(self, alpha, beta, qbar, terms):
-        """Body-axis force and moment (N, N m) of each of the coefficient terms (c0,
-        dc/d alpha_dot, dc/d beta_dot) of [CL, CD, CY, Cl, Cm, Cn] (wind axes)."""
+    def _with_aero(self, x, fp, mp_, terms, alpha, beta, qbar, Vsq):
+        """Aerodynamic loads (body axes, N and N m) and state derivatives, with the
+        alpha-dot and beta-dot terms: ``terms`` = (c0, dc/d alpha_dot, dc/d beta_dot) of
+        [CL, CD, CY, Cl, Cm, Cn] (wind axes); the loads are affine in (alpha_dot, beta_dot)
+        and these are linear in the accelerations, so a 2x2 linear system gives them
+        exactly (module docstring)."""
+        c0, cA, cB = terms
         ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
         # C_B^W of seed eq. (3), row by row (plain floats: faster than numpy at 3x3)
         C = ((ca * cb, -ca * sb, -sa), (sb, cb, 0.0), (sa * cb, -sa * sb, ca))
         qS = qbar * self.S
         ref = (qS * self.b, qS * self.cbar, qS * self.b)
         loads = []
-        for c in (t.tolist() for t in terms):
+        for c in (c0.tolist(), cA.tolist(), cB.tolist()):
             fw0, fw1, fw2 = -c[1], c[2], -c[0]  # seed eq. (4): C_B^W [-CD, CY, -CL]
             f = [qS * (Ci[0] * fw0 + Ci[1] * fw1 + Ci[2] * fw2) for Ci in C]
             # seed eq. (2): m_a = C_B^W qbar S [b Cl, c Cm, b Cn]_W - the dimensional
@@ -150,13 +153,8 @@ class Airframe:
             mw0, mw1, mw2 = ref[0] * c[3], ref[1] * c[4], ref[2] * c[5]
             m_ = [Ci[0] * mw0 + Ci[1] * mw1 + Ci[2] * mw2 for Ci in C]
             loads.append((f, m_))
-        return loads
-
-    def _with_rates(self, x, fp, mp_, loads, Vsq, uw2):
-        """Total aerodynamic loads and state derivatives with the alpha-dot, beta-dot
-        terms: the loads are affine in (alpha_dot, beta_dot) and these are linear in the
-        accelerations, so a 2x2 linear system gives them exactly (module docstring)."""
         u, v, w = x[0], x[1], x[2]
+        uw2 = u * u + w * w
         m = self.mass.m
         (f0, m0), (dfA, dmA), (dfB, dmB) = loads
         # accelerations at alpha_dot = beta_dot = 0 (the derivatives are affine in the loads)
