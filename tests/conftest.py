@@ -1,4 +1,6 @@
-"""Test configuration: the repository root is importable (``ftv``, ``components``)."""
+"""Test configuration: the repository root is importable (``ftv``, ``components``), and the
+fixtures several test files share: the vehicle data, the sea-level-static (SLS) ambient, the
+built FMUs and an SSP of them."""
 
 import sys
 from pathlib import Path
@@ -9,6 +11,45 @@ if str(ROOT) not in sys.path:
 
 
 import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def vehicle():
+    """The shipped CTAT vehicle data (ftv/data/ctat/*.toml); ``Vehicle.set`` returns a copy,
+    so one instance serves every test."""
+    from ftv.core.vehicle import load_vehicle
+
+    return load_vehicle()
+
+
+@pytest.fixture(scope="session")
+def sls() -> tuple[float, float]:
+    """Sea-level static ambient (T0 in K, p0 in Pa): the ISA sea-level values (ISO 2533),
+    typed here rather than taken from ftv's own atmosphere model."""
+    return (288.15, 101325.0)
+
+
+@pytest.fixture(scope="session")
+def seed_quadratic(vehicle):
+    """The seed's co-flow map (AIAA 2006-4980 section VI, Fig. 11) written out from
+    coflow.toml, independently of ftv.core.propulsion.coflow: zero below the dead zone r0,
+    then delta = a0 + a1 r + a2 r^2 through (r0, 0) and the case study (rc, dc) with the
+    curvature a2, saturated at delta_max. Signed r gives a signed deflection (slot side).
+    Returns (delta(r) in rad, r_max)."""
+    import math
+
+    r0, rc = vehicle.si("coflow.r_dead"), vehicle.si("coflow.r_case")
+    dc, a2, dmax = (vehicle.si(f"coflow.{k}") for k in ("delta_case", "a2", "delta_max"))
+    a1 = (dc - a2 * (rc * rc - r0 * r0)) / (rc - r0)
+    a0 = -a1 * r0 - a2 * r0 * r0
+    r_max = (-a1 + math.sqrt(a1 * a1 - 4.0 * a2 * (a0 - dmax))) / (2.0 * a2)
+
+    def delta(r: float) -> float:
+        x = abs(r)
+        d = 0.0 if x < r0 else dmax if x > r_max else a0 + a1 * x + a2 * x * x
+        return math.copysign(d, r) if d else 0.0
+
+    return delta, r_max
 
 
 @pytest.fixture(scope="session")

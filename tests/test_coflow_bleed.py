@@ -22,15 +22,8 @@ from ftv.core.propulsion.coflow import (
 )
 from ftv.core.propulsion.cycle import TurbojetCycle
 from ftv.core.propulsion.engine import MicroJet
-from ftv.core.vehicle import load_vehicle
 
 DEG = math.pi / 180.0
-SLS = (288.15, 101325.0)
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
 
 
 @pytest.fixture(scope="module")
@@ -44,13 +37,32 @@ def tmap(vehicle):
 
 
 # --- quadratic map: seed numbers ----------------------------------------------------------
-def test_quadratic_passes_through_case_study(qmap):
+def test_quadratic_is_the_seed_quadratic_written_out(qmap, seed_quadratic):
+    """The map against the quadratic written out in conftest from coflow.toml (its own
+    coefficients, not QuadraticCoflowMap's), over the dead zone, the curve and saturation,
+    both slot signs; and the coefficients coflow.toml's header quotes in seed units."""
+    delta, r_max = seed_quadratic
+    assert qmap.r_max == pytest.approx(r_max, rel=1e-13)
+    for r in np.linspace(-0.3, 0.3, 601):
+        assert qmap.deflection(float(r)) == pytest.approx(delta(float(r)), rel=1e-12, abs=1e-15)
+    # coflow.toml header: -0.5915 deg + 0.48318 deg/% r + 0.040107 deg/%^2 r^2, r_max 22.24 %
+    A0, A1, A2 = qmap.coefficients_deg_percent
+    assert (A0, A1, A2) == pytest.approx((-0.5915, 0.48318, 0.040107), rel=1e-4)
+    assert 100.0 * r_max == pytest.approx(22.24, abs=0.005)
+
+
+@pytest.mark.regression
+def test_regression_quadratic_passes_through_case_study(qmap):
+    """Regression, not validation: the map is constructed through the seed's case study
+    (13.86 % -> 13.81 deg), in both unit systems, and its inverse returns it."""
     assert qmap.angle(0.1386) == pytest.approx(13.81 * DEG, rel=1e-13)
     a0, a1, a2 = qmap.coefficients
     r = 0.1386
     assert a0 + a1 * r + a2 * r * r == pytest.approx(13.81 * DEG, rel=1e-12)
     A0, A1, A2 = qmap.coefficients_deg_percent  # seed units: deg against percent
     assert A0 + A1 * 13.86 + A2 * 13.86**2 == pytest.approx(13.81, rel=1e-12)
+    assert qmap.ratio_for_angle(13.81 * DEG) == pytest.approx(0.1386, abs=1e-12)
+    assert qmap.ratio_for_deflection(-13.81 * DEG) == pytest.approx(-0.1386, abs=1e-12)
 
 
 def test_quadratic_dead_zone_and_continuity(qmap):
@@ -72,8 +84,7 @@ def test_quadratic_shape_convex_monotone_saturating(qmap, vehicle):
     d = np.array([qmap.angle(x) for x in r])
     assert np.all(np.diff(d) > 0.0)
     assert np.all(np.diff(d, 2) > 0.0)
-    assert qmap.delta_max == pytest.approx(30.0 * DEG, rel=1e-15)
-    assert qmap.delta_max >= 30.0 * DEG - 1e-15  # the seed needs up to 30 deg
+    assert qmap.delta_max == pytest.approx(30.0 * DEG, rel=1e-15)  # the seed needs up to 30 deg
     assert qmap.angle(qmap.r_max) == pytest.approx(qmap.delta_max, rel=1e-14)
     assert qmap.angle(0.5) == qmap.delta_max  # saturation beyond r_max
     # the slope of the polynomial, by hand
@@ -88,15 +99,16 @@ def test_quadratic_inverse_round_trips(qmap):
         assert abs(qmap.angle(r) - d) <= 1e-10
     for r in np.linspace(qmap.r_dead + 1e-6, qmap.r_max, 301):
         assert abs(qmap.ratio_for_angle(qmap.angle(float(r))) - r) <= 1e-10
-    assert qmap.ratio_for_angle(13.81 * DEG) == pytest.approx(0.1386, abs=1e-12)
     assert qmap.ratio_for_angle(0.0) == 0.0
 
 
 def test_signed_helpers(qmap):
-    assert qmap.deflection(-0.1386) == pytest.approx(-13.81 * DEG, rel=1e-13)
-    assert qmap.deflection(0.1386) == -qmap.deflection(-0.1386)
+    """Odd in r: the slot on the other side turns the jet the other way by as much."""
+    for r in (0.005, 0.05, 0.1386, 0.2, 0.25):
+        assert qmap.deflection(-r) == -qmap.deflection(r)
+    for r in (0.05, 0.1386, 0.2):  # between the dead zone and saturation: invertible
+        assert qmap.ratio_for_deflection(-qmap.deflection(r)) == pytest.approx(-r, abs=1e-12)
     assert qmap.deflection(-0.005) == 0.0
-    assert qmap.ratio_for_deflection(-13.81 * DEG) == pytest.approx(-0.1386, abs=1e-12)
     with pytest.raises(CoflowRangeError, match="finite"):
         qmap.deflection(float("nan"))
 
@@ -144,14 +156,14 @@ def _pchip_bound(t, q):
     return r, h / 4.0 * np.maximum(e[:-1], e[1:])
 
 
-def test_tabulated_reproduces_quadratic_within_interpolation_bound(qmap, tmap):
+def test_tabulated_reproduces_quadratic_within_interpolation_bound(qmap, tmap, seed_quadratic):
     r, bound = _pchip_bound(tmap, qmap)
     for i in range(len(r) - 1):
         xs = np.linspace(r[i], r[i + 1], 41)
         err = max(abs(tmap.angle(float(x)) - qmap.angle(float(x))) for x in xs)
         assert err <= bound[i] + 1e-14, (i, r[i], err, bound[i])
     # nodes (incl. dead-zone edge, case study, r_max) are exact
-    assert tmap.angle(0.1386) == pytest.approx(13.81 * DEG, rel=1e-12)
+    assert tmap.angle(0.1386) == pytest.approx(seed_quadratic[0](0.1386), rel=1e-12)
     assert tmap.r_dead == pytest.approx(qmap.r_dead, rel=1e-14)
     assert tmap.r_max == pytest.approx(qmap.r_max, rel=1e-14)
     assert tmap.delta_max == pytest.approx(qmap.delta_max, rel=1e-14)
@@ -259,74 +271,74 @@ def external(vehicle):
 
 @pytest.mark.parametrize("V", [0.0, 80.0])
 @pytest.mark.parametrize("N", [0.8, 1.0])
-def test_engine_bleed_thrust_factor_falls_monotonically(engine_bleed, N, V):
-    assert engine_bleed.factors(0.0, *SLS, V, N) == (1.0, 1.0)
+def test_engine_bleed_thrust_factor_falls_monotonically(engine_bleed, N, V, sls):
+    assert engine_bleed.factors(0.0, *sls, V, N) == (1.0, 1.0)
     bs = np.linspace(0.0, 0.2, 41)
-    tf, ff = zip(*(engine_bleed.factors(float(b), *SLS, V, N) for b in bs), strict=True)
+    tf, ff = zip(*(engine_bleed.factors(float(b), *sls, V, N) for b in bs), strict=True)
     assert np.all(np.diff(tf) < 0.0)
     assert np.all(np.diff(ff) < 0.0)
-    tiny = engine_bleed.factors(1e-9, *SLS, V, N)  # continuous at zero bleed
+    tiny = engine_bleed.factors(1e-9, *sls, V, N)  # continuous at zero bleed
     assert tiny[0] == pytest.approx(1.0, abs=1e-7) and tiny[1] == pytest.approx(1.0, abs=1e-7)
     assert tf[-1] < 0.5  # "severely reduces the thrust" (seed section VI)
 
 
-def test_engine_bleed_is_the_cycle_at_constant_tit(engine_bleed, vehicle):
+def test_engine_bleed_is_the_cycle_at_constant_tit(engine_bleed, vehicle, sls):
     cyc = TurbojetCycle.from_vehicle(vehicle)
     jet = MicroJet.from_vehicle(vehicle)
     N, V, b = 0.9, 60.0, 0.12
-    tf, ff = engine_bleed.factors(b, *SLS, V, N)
-    bled = cyc.point(N, *SLS, V, b)
-    out = jet.outputs(N, *SLS, V, tf, ff, bleed_fraction=b)
+    tf, ff = engine_bleed.factors(b, *sls, V, N)
+    bled = cyc.point(N, *sls, V, b)
+    out = jet.outputs(N, *sls, V, tf, ff, bleed_fraction=b)
     assert out.thrust_N == pytest.approx(bled.thrust_N, rel=1e-13)
     assert out.mdot_fuel_kg_s == pytest.approx(bled.mdot_fuel_kg_s, rel=1e-13)
     assert out.mdot_p_kg_s == bled.mdot_primary_kg_s
     assert out.mdot_bleed_kg_s == pytest.approx(b * bled.mdot_air_kg_s, rel=1e-13)
-    assert bled.TIT_K == pytest.approx(cyc.point(N, *SLS, V).TIT_K, rel=1e-13)
+    assert bled.TIT_K == pytest.approx(cyc.point(N, *sls, V).TIT_K, rel=1e-13)
     # at zero bleed the engine's thrust is the cycle's exactly
-    tf0, ff0 = engine_bleed.factors(0.0, *SLS, V, N)
-    assert jet.outputs(N, *SLS, V, tf0, ff0).thrust_N == cyc.point(N, *SLS, V).thrust_N
+    tf0, ff0 = engine_bleed.factors(0.0, *sls, V, N)
+    assert jet.outputs(N, *sls, V, tf0, ff0).thrust_N == cyc.point(N, *sls, V).thrust_N
     # and the exact solve agrees with the tables
-    ex = cyc.point(N, *SLS, V, b, exact=True)
+    ex = cyc.point(N, *sls, V, b, exact=True)
     assert bled.thrust_N == pytest.approx(ex.thrust_N, abs=2e-4 * 190.0)
 
 
-def test_engine_bleed_secondary_ratio_inverse(engine_bleed, vehicle):
+def test_engine_bleed_secondary_ratio_inverse(engine_bleed, vehicle, sls):
     cyc = TurbojetCycle.from_vehicle(vehicle)
-    b = engine_bleed.bleed_for_ratio(0.1386, *SLS, 80.0, 0.85)
-    p = cyc.point(0.85, *SLS, 80.0, b)
+    b = engine_bleed.bleed_for_ratio(0.1386, *sls, 80.0, 0.85)
+    p = cyc.point(0.85, *sls, 80.0, b)
     assert p.mdot_bleed_kg_s / p.mdot_primary_kg_s == pytest.approx(0.1386, rel=1e-10)
-    assert engine_bleed.secondary_flow_kg_s(b, *SLS, 80.0, 0.85) == p.mdot_bleed_kg_s
-    assert engine_bleed.supply_power_W(0.05, *SLS, 80.0, 0.85) == 0.0
+    assert engine_bleed.secondary_flow_kg_s(b, *sls, 80.0, 0.85) == p.mdot_bleed_kg_s
+    assert engine_bleed.supply_power_W(0.05, *sls, 80.0, 0.85) == 0.0
 
 
-def test_bleed_input_errors(engine_bleed, external):
+def test_bleed_input_errors(engine_bleed, external, sls):
     for pen in (engine_bleed, external):
         assert isinstance(pen, BleedPenalty)
         with pytest.raises(BleedInputError, match="not percent"):
-            pen.factors(13.86, *SLS, 0.0, 1.0)
+            pen.factors(13.86, *sls, 0.0, 1.0)
         with pytest.raises(BleedInputError):
-            pen.factors(float("nan"), *SLS, 0.0, 1.0)
+            pen.factors(float("nan"), *sls, 0.0, 1.0)
         with pytest.raises(BleedInputError, match=">= 0"):
-            pen.supply_power_W(-0.1, *SLS, 0.0, 1.0)
+            pen.supply_power_W(-0.1, *sls, 0.0, 1.0)
 
 
-def test_external_supply_no_penalty_and_power_by_hand(external, vehicle):
-    assert external.factors(0.15, *SLS, 80.0, 0.9) == (1.0, 1.0)
+def test_external_supply_no_penalty_and_power_by_hand(external, vehicle, sls):
+    assert external.factors(0.15, *sls, 80.0, 0.9) == (1.0, 1.0)
     cyc = TurbojetCycle.from_vehicle(vehicle)
-    r = cyc.point(0.9, *SLS, 80.0)
+    r = cyc.point(0.9, *sls, 80.0)
     ms = 0.1386 * r.mdot_primary_kg_s
-    T0, V = SLS[0], 80.0
+    T0, V = sls[0], 80.0
     Tt0 = T0 + V * V / (2 * 1004.5)
-    pt0 = SLS[1] * (Tt0 / T0) ** 3.5
+    pt0 = sls[1] * (Tt0 / T0) ** 3.5
     P = ms * 1004.5 * Tt0 * ((r.pt5_Pa / pt0) ** (0.4 / 1.4) - 1.0) / 0.70
-    assert external.supply_power_W(ms, *SLS, V, 0.9) == pytest.approx(P, rel=1e-12)
-    assert external.supply_power_W(0.0, *SLS, V, 0.9) == 0.0
+    assert external.supply_power_W(ms, *sls, V, 0.9) == pytest.approx(P, rel=1e-12)
+    assert external.supply_power_W(0.0, *sls, V, 0.9) == 0.0
 
 
-def test_external_tank_sizing_by_hand(external):
+def test_external_tank_sizing_by_hand(external, sls):
     ms, t = 0.05, 600.0
-    tank = external.tank(ms, t, *SLS, 80.0, 0.9)
-    p_min = 1.5 * external.supply_pressure_Pa(*SLS, 80.0, 0.9)
+    tank = external.tank(ms, t, *sls, 80.0, 0.9)
+    p_min = 1.5 * external.supply_pressure_Pa(*sls, 80.0, 0.9)
     RT = 287.0 * 288.15  # R = cp (g-1)/g = 1004.5 * 0.4/1.4 = 287.0 J/(kg K)
     vol = ms * t * RT / (3.0e7 - p_min)
     assert tank.air_used_kg == pytest.approx(30.0, rel=1e-15)
@@ -334,4 +346,4 @@ def test_external_tank_sizing_by_hand(external):
     assert tank.shell_mass_kg == pytest.approx(3.0e7 * vol / 5.0e4, rel=1e-12)
     assert tank.loaded_mass_kg == pytest.approx(tank.shell_mass_kg + 3.0e7 * vol / RT, rel=1e-12)
     with pytest.raises(BleedInputError, match="endurance"):
-        external.tank(ms, -1.0, *SLS, 80.0, 0.9)
+        external.tank(ms, -1.0, *sls, 80.0, 0.9)

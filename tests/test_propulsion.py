@@ -1,5 +1,6 @@
-"""Micro-jet cycle and engine: seed Table 1 calibration, conservation, hand formulas,
-monotonicity, spool dynamics (closed form), inverse map, errors."""
+"""Micro-jet cycle and engine: the design point by a hand-written cycle, the seed Table 1
+calibration targets (regression checks), conservation, hand formulas, monotonicity, spool
+dynamics (closed form), inverse map, errors."""
 
 import math
 
@@ -14,14 +15,6 @@ from ftv.core.propulsion.cycle import (
     TurbojetCycle,
 )
 from ftv.core.propulsion.engine import EngineInputError, MicroJet, ThrustRangeError
-from ftv.core.vehicle import load_vehicle
-
-SLS = (288.15, 101325.0)
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
 
 
 @pytest.fixture(scope="module")
@@ -34,32 +27,72 @@ def engine(vehicle):
     return MicroJet.from_vehicle(vehicle)
 
 
-# --- seed Table 1 -------------------------------------------------------------------------
-def test_sls_max_rpm_matches_seed_table_1(cycle):
+def hand_cycle_sls(vehicle, mdot_air, mdot_fuel, eta_b):
+    """Max-RPM sea-level-static turbojet written out here from the TOML data (two-gas model,
+    Saravanamuttoo, Rogers & Cohen ch. 3), independently of cycle.py: intake loss,
+    compressor at PR_max and eta_c, combustor energy balance h = cp (T - T_LHV), shaft
+    balance eta_m P_turbine = P_compressor, turbine expansion at eta_t, unchoked nozzle
+    expanded to ambient. Returns (TIT_K, EGT_K, pt5_Pa, Ve_m_s, thrust_N)."""
+    si = vehicle.si
+    T0, p0 = 288.15, 101325.0
+    cpa, cpg = si("cycle.cp_air"), si("cycle.cp_gas")
+    ka = (si("cycle.gamma_air") - 1.0) / si("cycle.gamma_air")
+    kg = (si("cycle.gamma_gas") - 1.0) / si("cycle.gamma_gas")
+    PR, TL = si("engine.PR_max"), si("cycle.T_LHV")
+    Tt3 = T0 * (1.0 + (PR**ka - 1.0) / si("cycle.eta_c"))
+    pt4 = PR * p0 * (1.0 - si("cycle.dp_intake")) * (1.0 - si("cycle.dp_comb"))
+    mp = mdot_air + mdot_fuel
+    TIT = TL + (mdot_air * cpa * (Tt3 - TL) + eta_b * mdot_fuel * si("cycle.LHV")) / (mp * cpg)
+    EGT = TIT - mdot_air * cpa * (Tt3 - T0) / (si("cycle.eta_m") * mp * cpg)
+    pt5 = pt4 * (1.0 - (1.0 - EGT / TIT) / si("cycle.eta_t")) ** (1.0 / kg)
+    Ve = math.sqrt(2.0 * cpg * EGT * (1.0 - (p0 / pt5) ** kg))
+    return TIT, EGT, pt5, Ve, mp * Ve  # V0 = 0 and pe = p0: no ram drag, no pressure thrust
+
+
+# --- design point -------------------------------------------------------------------------
+def test_design_point_is_the_hand_cycle(cycle, vehicle):
+    """Given the two numbers the calibration solves for (intake air flow, combustion
+    efficiency) and the seed's fuel flow, the hand-written cycle gives the code's TIT, EGT,
+    turbine-exit pressure and thrust."""
     r = cycle.design_point()
-    assert r.thrust_N == pytest.approx(190.0, rel=0.01)
-    assert r.mdot_fuel_kg_s * 6.0e4 == pytest.approx(640.0, rel=0.02)  # g/min
-    assert r.EGT_K <= 973.0 + 1e-9
-    assert r.PR == pytest.approx(4.0, rel=1e-12)
-    assert r.rpm == pytest.approx(108000.0, rel=1e-12)
-    # a 190 N, PR 4 micro-jet swallows 0.35-0.45 kg/s (DESIGN.md); TIT is a result
-    assert 0.35 <= r.mdot_air_kg_s <= 0.45
-    assert r.EGT_K < r.TIT_K < 1300.0
-    assert not r.nozzle_choked  # micro-jet nozzle pressure ratio ~1.5 at SLS
+    ma, mf = r.mdot_air_kg_s, r.mdot_fuel_kg_s
+    TIT, EGT, pt5, Ve, F = hand_cycle_sls(vehicle, ma, mf, cycle.cal.eta_b)
+    assert r.TIT_K == pytest.approx(TIT, rel=1e-12)
+    assert r.EGT_K == pytest.approx(EGT, rel=1e-12)
+    assert r.pt5_Pa == pytest.approx(pt5, rel=1e-10)
+    assert r.Ve_m_s == pytest.approx(Ve, rel=1e-10)
+    assert r.thrust_N == pytest.approx(F, rel=1e-10)
+    assert pt5 / 101325.0 < ((7.0 / 3.0) / 2.0) ** 4.0  # below the critical ratio: unchoked
+    assert not r.nozzle_choked
+    # a physical combustor (eta_b <= 1; 0.72 here, low as micro-jet combustors are) and a
+    # TIT a small uncooled turbine survives
+    assert 0.5 < cycle.cal.eta_b <= 1.0 and EGT < TIT < 1300.0
     assert abs(r.match_residual) < 1e-12
 
 
-def test_fast_path_equals_exact_at_design(cycle, engine):
-    a = engine.steady(1.0, *SLS, 0.0)
+@pytest.mark.regression
+def test_regression_design_point_hits_seed_table_1(cycle):
+    """Regression, not validation: the calibration solves intake flow and combustion
+    efficiency so that max RPM SLS gives the seed Table 1 thrust and EGT at its fuel flow."""
+    r = cycle.design_point()
+    assert r.thrust_N == pytest.approx(190.0, rel=1e-9)
+    assert r.mdot_fuel_kg_s * 6.0e4 == pytest.approx(640.0, rel=1e-12)  # g/min
+    assert r.EGT_K == pytest.approx(973.0, rel=1e-9)
+
+
+def test_fast_path_equals_exact_at_design(cycle, engine, sls):
+    a = engine.steady(1.0, *sls, 0.0)
     b = cycle.design_point()
     assert a.thrust_N == pytest.approx(b.thrust_N, rel=1e-9)
     assert a.mdot_fuel_kg_s == pytest.approx(b.mdot_fuel_kg_s, rel=1e-9)
 
 
-def test_idle_point_is_the_data_sheet_idle(cycle, vehicle):
+@pytest.mark.regression
+def test_regression_idle_point_is_the_data_sheet_idle(cycle, vehicle, sls):
+    """Regression: the running-line flow exponent is solved so that idle (36,000 rpm) gives
+    the data sheet's idle thrust."""
     d = cycle.design
-    r = cycle.point(d.idle_fraction, *SLS, 0.0, exact=True)
-    assert r.rpm == pytest.approx(vehicle.value("engine.N_idle"), rel=1e-12)
+    r = cycle.point(d.idle_fraction, *sls, 0.0, exact=True)
     assert r.thrust_N == pytest.approx(vehicle.si("engine.thrust_idle"), rel=1e-9)
     assert r.EGT_K < 973.0
     assert 1.0 < cycle.cal.flow_exponent < 2.0
@@ -123,9 +156,9 @@ def test_choked_point_is_choked(cycle):
 
 
 # --- hand formulas ------------------------------------------------------------------------
-@pytest.mark.parametrize("args", [(1.0, 1148.0, *SLS, 0.0), (1.0, 1400.0, *SLS, 150.0)])
-def test_ideal_jet_velocity_by_hand(cycle, vehicle, args):
-    r = cycle.chain(*args)
+@pytest.mark.parametrize("N, TIT, V", [(1.0, 1148.0, 0.0), (1.0, 1400.0, 150.0)])
+def test_ideal_jet_velocity_by_hand(cycle, vehicle, sls, N, TIT, V):
+    r = cycle.chain(N, TIT, *sls, V)
     cpg, g = vehicle.si("cycle.cp_gas"), vehicle.si("cycle.gamma_gas")
     Rg = cpg * (g - 1.0) / g
     Te = r.EGT_K * (r.pe_Pa / r.pt5_Pa) ** ((g - 1.0) / g)
@@ -192,20 +225,23 @@ def test_thrust_decreases_with_altitude(engine, V, throttle):
     assert np.all(np.diff(F) < 0.0)
 
 
-def test_thrust_smooth_in_throttle(engine):
+def test_thrust_smooth_in_throttle(engine, sls):
     # C2 spline: second differences are small and vary smoothly (no kinks)
     t = np.linspace(0.05, 0.95, 181)
-    F = np.array([engine.steady(x, *SLS, 80.0).thrust_N for x in t])
+    F = np.array([engine.steady(x, *sls, 80.0).thrust_N for x in t])
     d2 = np.diff(F, 2)
     assert np.max(np.abs(np.diff(d2))) < 1e-2 * np.max(np.abs(d2))
 
 
 # --- spool dynamics -----------------------------------------------------------------------
 def test_spool_dynamics_first_order_closed_form(engine, vehicle):
+    """dN/dt = (N_cmd - N)/tau integrated numerically is the first-order step response
+    N(t) = Nc + (N0 - Nc) exp(-t/tau), with tau and the linear idle..max schedule
+    N_cmd = N_idle/N_max + throttle (1 - N_idle/N_max) taken from engine.toml."""
     tau = vehicle.si("engine.tau_spool")
-    assert engine.tau_spool_s == tau
-    N0, thr = engine.idle_fraction, 0.8
-    Nc = engine.N_cmd(thr)
+    idle = vehicle.value("engine.N_idle") / vehicle.value("engine.N_max")
+    N0, thr = idle, 0.8
+    Nc = idle + thr * (1.0 - idle)
     sol = solve_ivp(lambda t, y: [engine.spool_derivative(y[0], thr)], (0.0, 5.0), [N0],
                     rtol=1e-11, atol=1e-13, dense_output=True)  # fmt: skip
     for t in (0.1, tau, 2.0, 5.0):
@@ -218,52 +254,55 @@ def test_spool_dynamics_first_order_closed_form(engine, vehicle):
     assert engine.spool_derivative(Nc, thr) == 0.0
 
 
-def test_throttle_schedule(engine, vehicle):
-    assert engine.idle_fraction == pytest.approx(36000.0 / 108000.0, rel=1e-12)
-    assert engine.N_cmd(0.0) == engine.idle_fraction
-    assert engine.N_cmd(1.0) == pytest.approx(1.0, rel=1e-15)
-    assert engine.throttle_for_N(engine.N_cmd(0.37)) == pytest.approx(0.37, rel=1e-14)
+def test_throttle_schedule(engine):
+    """Throttle 0 is idle (36,000 of 108,000 rpm, engine.toml), 1 is max RPM, linear between."""
+    for t in (0.0, 0.25, 0.37, 1.0):
+        assert engine.N_cmd(t) == pytest.approx(1.0 / 3.0 + t * 2.0 / 3.0, rel=1e-14)
+        assert engine.throttle_for_N(1.0 / 3.0 + t * 2.0 / 3.0) == pytest.approx(t, abs=1e-14)
 
 
-def test_outputs_at_spool_state_equal_steady(engine):
-    thr = 0.6
-    s = engine.steady(thr, 278.4, 84560.0, 90.0)
-    o = engine.outputs(engine.N_cmd(thr), 278.4, 84560.0, 90.0)
-    assert o.thrust_N == s.thrust_N
-    assert o.mdot_p_kg_s == s.mdot_primary_kg_s
-    assert o.mdot_fuel_kg_s == s.mdot_fuel_kg_s
-    assert o.EGT_K == s.EGT_K
-    o2 = engine.outputs(engine.N_cmd(thr), 278.4, 84560.0, 90.0, thrust_factor=0.5, fuel_factor=0.8)
-    assert o2.thrust_N == pytest.approx(0.5 * s.thrust_N, rel=1e-15)
-    assert o2.mdot_fuel_kg_s == pytest.approx(0.8 * s.mdot_fuel_kg_s, rel=1e-15)
+def test_outputs_follow_the_spool_state_not_the_throttle(engine, cycle):
+    """The engine's outputs at a spool speed are the cycle at that speed: at the throttle's
+    steady speed they are the steady point, in a transient (spool lagging) the cycle's
+    point at the lagging speed, lower in thrust and fuel."""
+    thr, amb = 0.6, (278.4, 84560.0, 90.0)
+    s = engine.steady(thr, *amb)
+    o = engine.outputs(engine.N_cmd(thr), *amb)
+    assert (o.thrust_N, o.mdot_p_kg_s, o.mdot_fuel_kg_s, o.EGT_K) == (
+        s.thrust_N, s.mdot_primary_kg_s, s.mdot_fuel_kg_s, s.EGT_K)  # fmt: skip
+    lag = engine.outputs(0.7, *amb)
+    c = cycle.point(0.7, *amb, exact=True)
+    assert lag.thrust_N == pytest.approx(c.thrust_N, abs=2e-4 * 190.0)
+    assert lag.mdot_fuel_kg_s == pytest.approx(c.mdot_fuel_kg_s, rel=2e-4)
+    assert lag.thrust_N < o.thrust_N and lag.mdot_fuel_kg_s < o.mdot_fuel_kg_s
 
 
 # --- inverse map --------------------------------------------------------------------------
 @pytest.mark.parametrize("V", [0.0, 80.0, 120.0])
-def test_throttle_for_thrust_is_exact_inverse(engine, V):
-    F_lo, F_hi = engine.thrust_range(*SLS, V)
+def test_throttle_for_thrust_is_exact_inverse(engine, V, sls):
+    F_lo, F_hi = engine.thrust_range(*sls, V)
     for F in np.linspace(F_lo, F_hi, 9):
-        t = engine.throttle_for_thrust(float(F), *SLS, V)
+        t = engine.throttle_for_thrust(float(F), *sls, V)
         assert 0.0 <= t <= 1.0
-        assert engine.steady(t, *SLS, V).thrust_N == pytest.approx(F, abs=1e-9)
+        assert engine.steady(t, *sls, V).thrust_N == pytest.approx(F, abs=1e-9)
     for t in (0.0, 0.2, 0.55, 0.9, 1.0):
-        F = engine.steady(t, *SLS, V).thrust_N
-        assert engine.throttle_for_thrust(F, *SLS, V) == pytest.approx(t, abs=1e-10)
+        F = engine.steady(t, *sls, V).thrust_N
+        assert engine.throttle_for_thrust(F, *sls, V) == pytest.approx(t, abs=1e-10)
 
 
-def test_throttle_for_thrust_beyond_max_raises(engine):
+def test_throttle_for_thrust_beyond_max_raises(engine, sls):
     with pytest.raises(ThrustRangeError, match=r"above the engine's max-RPM thrust"):
-        engine.throttle_for_thrust(200.0, *SLS, 0.0)
+        engine.throttle_for_thrust(200.0, *sls, 0.0)
     with pytest.raises(ThrustRangeError, match=r"below the lowest thrust"):
-        engine.throttle_for_thrust(1.0, *SLS, 0.0)
+        engine.throttle_for_thrust(1.0, *sls, 0.0)
     assert issubclass(ThrustRangeError, ValueError)
 
 
 # --- errors -------------------------------------------------------------------------------
 @pytest.mark.parametrize("bad", [float("nan"), -0.01, 1.01, float("inf"), None])
-def test_bad_throttle_raises_naming_value_and_range(engine, bad):
+def test_bad_throttle_raises_naming_value_and_range(engine, bad, sls):
     with pytest.raises(EngineInputError) as exc:
-        engine.steady(bad, *SLS, 0.0)
+        engine.steady(bad, *sls, 0.0)
     msg = str(exc.value)
     assert repr(bad) in msg and "[0, 1]" in msg
     assert isinstance(exc.value, ValueError)
