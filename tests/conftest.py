@@ -53,6 +53,38 @@ def seed_quadratic(vehicle):
 
 
 @pytest.fixture(scope="session")
+def hand_cycle_sls(vehicle):
+    """The max-RPM sea-level-static turbojet written out from engine.toml (two-gas model,
+    Saravanamuttoo, Rogers & Cohen, Gas Turbine Theory, ch. 3), independently of
+    ftv/core/propulsion/cycle.py: intake loss, compressor at PR_max and eta_c, combustor
+    energy balance with h = cp (T - T_LHV), shaft balance eta_m P_turbine = P_compressor,
+    turbine expansion at eta_t, unchoked nozzle expanded to ambient. Given the air and fuel
+    flows (kg/s) and the combustion efficiency, returns (TIT_K, EGT_K, pt5_Pa, Ve_m_s,
+    thrust_N)."""
+    import math
+
+    si = vehicle.si
+    T0, p0 = 288.15, 101325.0
+    cpa, cpg = si("cycle.cp_air"), si("cycle.cp_gas")
+    ka = (si("cycle.gamma_air") - 1.0) / si("cycle.gamma_air")
+    kg = (si("cycle.gamma_gas") - 1.0) / si("cycle.gamma_gas")
+    PR, TL = si("engine.PR_max"), si("cycle.T_LHV")
+
+    def cycle(mdot_air, mdot_fuel, eta_b):
+        Tt3 = T0 * (1.0 + (PR**ka - 1.0) / si("cycle.eta_c"))
+        pt4 = PR * p0 * (1.0 - si("cycle.dp_intake")) * (1.0 - si("cycle.dp_comb"))
+        mp = mdot_air + mdot_fuel
+        heat = mdot_air * cpa * (Tt3 - TL) + eta_b * mdot_fuel * si("cycle.LHV")
+        TIT = TL + heat / (mp * cpg)
+        EGT = TIT - mdot_air * cpa * (Tt3 - T0) / (si("cycle.eta_m") * mp * cpg)
+        pt5 = pt4 * (1.0 - (1.0 - EGT / TIT) / si("cycle.eta_t")) ** (1.0 / kg)
+        Ve = math.sqrt(2.0 * cpg * EGT * (1.0 - (p0 / pt5) ** kg))
+        return TIT, EGT, pt5, Ve, mp * Ve  # V0 = 0 and pe = p0: no ram drag, no pressure thrust
+
+    return cycle
+
+
+@pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> Path:
     """The eight component FMUs, built once per test session from components/."""
     import build_fmus

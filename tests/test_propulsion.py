@@ -27,36 +27,14 @@ def engine(vehicle):
     return MicroJet.from_vehicle(vehicle)
 
 
-def hand_cycle_sls(vehicle, mdot_air, mdot_fuel, eta_b):
-    """Max-RPM sea-level-static turbojet written out here from the TOML data (two-gas model,
-    Saravanamuttoo, Rogers & Cohen ch. 3), independently of cycle.py: intake loss,
-    compressor at PR_max and eta_c, combustor energy balance h = cp (T - T_LHV), shaft
-    balance eta_m P_turbine = P_compressor, turbine expansion at eta_t, unchoked nozzle
-    expanded to ambient. Returns (TIT_K, EGT_K, pt5_Pa, Ve_m_s, thrust_N)."""
-    si = vehicle.si
-    T0, p0 = 288.15, 101325.0
-    cpa, cpg = si("cycle.cp_air"), si("cycle.cp_gas")
-    ka = (si("cycle.gamma_air") - 1.0) / si("cycle.gamma_air")
-    kg = (si("cycle.gamma_gas") - 1.0) / si("cycle.gamma_gas")
-    PR, TL = si("engine.PR_max"), si("cycle.T_LHV")
-    Tt3 = T0 * (1.0 + (PR**ka - 1.0) / si("cycle.eta_c"))
-    pt4 = PR * p0 * (1.0 - si("cycle.dp_intake")) * (1.0 - si("cycle.dp_comb"))
-    mp = mdot_air + mdot_fuel
-    TIT = TL + (mdot_air * cpa * (Tt3 - TL) + eta_b * mdot_fuel * si("cycle.LHV")) / (mp * cpg)
-    EGT = TIT - mdot_air * cpa * (Tt3 - T0) / (si("cycle.eta_m") * mp * cpg)
-    pt5 = pt4 * (1.0 - (1.0 - EGT / TIT) / si("cycle.eta_t")) ** (1.0 / kg)
-    Ve = math.sqrt(2.0 * cpg * EGT * (1.0 - (p0 / pt5) ** kg))
-    return TIT, EGT, pt5, Ve, mp * Ve  # V0 = 0 and pe = p0: no ram drag, no pressure thrust
-
-
 # --- design point -------------------------------------------------------------------------
-def test_design_point_is_the_hand_cycle(cycle, vehicle):
+def test_design_point_is_the_hand_cycle(cycle, hand_cycle_sls):
     """Given the two numbers the calibration solves for (intake air flow, combustion
     efficiency) and the seed's fuel flow, the hand-written cycle gives the code's TIT, EGT,
     turbine-exit pressure and thrust."""
     r = cycle.design_point()
     ma, mf = r.mdot_air_kg_s, r.mdot_fuel_kg_s
-    TIT, EGT, pt5, Ve, F = hand_cycle_sls(vehicle, ma, mf, cycle.cal.eta_b)
+    TIT, EGT, pt5, Ve, F = hand_cycle_sls(ma, mf, cycle.cal.eta_b)
     assert r.TIT_K == pytest.approx(TIT, rel=1e-12)
     assert r.EGT_K == pytest.approx(EGT, rel=1e-12)
     assert r.pt5_Pa == pytest.approx(pt5, rel=1e-10)
