@@ -16,11 +16,6 @@ DEG = math.pi / 180.0
 
 
 @pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
-
-
-@pytest.fixture(scope="module")
 def model(vehicle):
     return AeroModel.from_vehicle(vehicle)
 

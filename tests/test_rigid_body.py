@@ -165,15 +165,30 @@ def test_bad_inputs_name_the_value():
         twin_nozzle_loads(ThrustVectorPoints(1, 1), float("nan"), 1, 0, 0, 0)
 
 
-def test_airframe_without_aero_is_the_rigid_body():
-    v = load_vehicle()
-    af = Airframe.from_vehicle(v, aero=None)
+def test_airframe_without_aero_is_the_rigid_body(vehicle):
+    """Without aerodynamics the airframe's derivatives are the rigid-body equations written
+    out here (seed eqs. 4, 1 with Ixz, 6, 7) with airframe.toml's mass and inertia, not the
+    ``derivatives`` function the airframe calls."""
+    af = Airframe.from_vehicle(vehicle, aero=None)
     x = [30.0, 1.0, 2.0, 0.1, 0.2, 0.3, 0.1, 0.2, 0.3, 0, 0, 200.0]
-    out = af.evaluate(x, (10, 20, -300), (1, 2, 3))
-    ref = derivatives(x, (10, 20, -300), (1, 2, 3), af.mass, af.g)
-    assert out.xdot == pytest.approx(ref, rel=1e-15)
+    F, Mo = (10.0, 20.0, -300.0), (1.0, 2.0, 3.0)
+    out = af.evaluate(x, F, Mo)
+    u, v, w, p, q, r, phi, th, psi = x[:9]
+    m, g = vehicle.si("mass.m"), vehicle.si("mass.g0")
+    Ixx, Iyy, Izz, Ixz = (vehicle.si(f"inertia.{k}") for k in ("Ixx", "Iyy", "Izz", "Ixz"))
+    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
+    # m (V' + omega x V) = F + m g (gravity along the body axes)
+    acc = np.array(F) / m + g * np.array([-st, ct * sf, ct * cf]) - np.cross([p, q, r], [u, v, w])
+    # I omega' + omega x (I omega) = M
+    inertia = np.array([[Ixx, 0.0, -Ixz], [0.0, Iyy, 0.0], [-Ixz, 0.0, Izz]])
+    om = np.array([p, q, r])
+    rates = np.linalg.solve(inertia, np.array(Mo) - np.cross(om, inertia @ om))
+    euler = [p + (q * sf + r * cf) * st / ct, q * cf - r * sf, (q * sf + r * cf) / ct]
+    ned = dcm_body_from_ned(phi, th, psi).T @ np.array([u, v, w])
+    ref = [*acc, *rates, *euler, ned[0], ned[1], -ned[2]]
+    assert out.xdot == pytest.approx(ref, rel=1e-12, abs=1e-14)
     # alpha_dot from the exact kinematics
-    assert out.alpha_dot == pytest.approx((x[0] * ref[2] - x[2] * ref[0]) / (x[0] ** 2 + x[2] ** 2))
+    assert out.alpha_dot == pytest.approx((u * acc[2] - w * acc[0]) / (u * u + w * w), rel=1e-12)
 
 
 def test_alpha_dot_terms_solved_exactly_without_a_loop():

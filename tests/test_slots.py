@@ -162,24 +162,24 @@ def test_slots_doc_is_current():
     assert contracts_markdown() in doc, "regenerate: python -m ftv.core.slots > docs/SLOTS.md"
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="open: after the merge of issue 11 (gross-thrust nozzle, compressor-to-jet "
-    "bookkeeping) the deck's trimmed thrust differs from the closed form by 0.08 % "
-    "(53.585 vs 53.542 N); the closed form must take the deck's ram drag into account",
-)
-def test_user_engine_deck_builds_fits_and_trims(tmp_path, ssp_default):
+@pytest.mark.parametrize("variant", ["external-air-net-thrust", "external-air"])
+def test_user_engine_deck_builds_fits_and_trims(tmp_path, ssp_default, variant):
+    """The example engine deck swapped in trims the cruise at the throttle of its own closed
+    form. With the nozzle turning the net thrust (seed eq. 5) the thrust the cruise needs is
+    the airframe's, whatever engine makes it; turning the jet (gross thrust) it also depends
+    on the engine's ram drag (its intake flow), so there only the closed form is checked
+    (before: one xfail test, 0.08 % apart on the gross-thrust nozzle)."""
     fmu = tmp_path / "my_engine.fmu"
     rep = builder.build_component(f"{EXAMPLES / 'my_engine_deck.py'}:MyEngineDeck", "engine", fmu)
     assert rep.fits and rep.ran, rep.format()
-    with ftv.open_system(ssp_default, "external-air") as s:
+    with ftv.open_system(ssp_default, variant) as s:
         shipped = s.trim("cruise", speed="288 km/h").to_dict()
-    with ftv.open_system(ssp_default, "external-air", swaps={"engine": fmu}) as s:
+    with ftv.open_system(ssp_default, variant, swaps={"engine": fmu}) as s:
         assert s.get("engine.T0") == pytest.approx(200.0)
         yours = s.trim("cruise", speed="288 km/h").to_dict()
     assert shipped["feasible"] and yours["feasible"]
-    # the thrust the cruise needs is the airframe's (drag), whatever engine makes it
-    assert yours["thrust_N"][0] == pytest.approx(shipped["thrust_N"][0], rel=1e-6)
+    if variant == "external-air-net-thrust":
+        assert yours["thrust_N"][0] == pytest.approx(shipped["thrust_N"][0], rel=1e-6)
     # external air: no bleed penalty, so the deck's closed form T = 200 N^2 - 0.4 N V at
     # sea level gives the spool speed, and throttle = (N - idle) / (1 - idle)
     T, V = yours["thrust_N"][0], yours["V_m_s"]

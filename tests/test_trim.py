@@ -49,9 +49,10 @@ def test_cruise_trims_and_equals_the_monolithic_model(system, mono, V):
     assert res.state[7] == pytest.approx(res.condition.alpha, abs=1e-12)  # level: theta = alpha
 
 
-def test_case_study_288_kmh(ssp_default):
-    """The seed's trim assumptions (external air, eq. 5 on the net thrust) reproduce its
-    case study (calibration; a regression check)."""
+@pytest.mark.regression
+def test_regression_case_study_288_kmh(ssp_default):
+    """Regression, not validation: the seed's trim assumptions (external air, eq. 5 on the
+    net thrust) reproduce its case study, to which Cm0 and the co-flow map are calibrated."""
     with CoSimSystem(ssp_default, "external-air-net-thrust") as s:
         rep = api.report(api.trim_phase(s, "cruise", V=288 / 3.6))
     assert rep["tv_pitch_left_deg"] == pytest.approx(-13.81, abs=1e-3)  # seed section VI

@@ -329,7 +329,8 @@ def test_thrust_turned_is_an_enumeration_set_by_name_only_to_its_items(ssp_defau
             s.initialize()
 
 
-def test_seed_convention_reproduces_the_case_study_and_the_jet_needs_less_deflection(
+@pytest.mark.regression
+def test_regression_seed_convention_reproduces_the_case_study_and_the_jet_needs_less_deflection(
     ssp_default,
 ):
     """Net thrust turned (seed eq. 5): the calibrated 13.81 deg at 13.86 % (a regression
