@@ -1,7 +1,8 @@
 """The paper study (ftv.paper.run_paper, quick mode) on the real FMUs: the report links
 only files that exist, every CSV carries units, the turn table agrees with the closed form
-R = V^2/(g tan mu), the case study reproduces the seed's numbers (by calibration), and a
-failed run leaves no report.md."""
+R = V^2/(g tan mu), the climb limits respect the thrust-to-weight bound, the case study
+reproduces the seed's numbers (by calibration: a regression check), and a failed run leaves
+no report.md."""
 
 from __future__ import annotations
 
@@ -87,9 +88,13 @@ def test_turn_radius_is_the_closed_form(quick_report):
     assert all(r["limiting"] and r["radius [m]"] == "" for r in steep)
 
 
-def test_case_study_matches_the_seed(quick_report):
-    """288 km/h cruise: 13.81 deg with 13.86 % of the primary flow (seed section VI; matched
-    by calibration of Cm0 and by the quadratic map's construction, as the report says)."""
+@pytest.mark.regression
+def test_regression_case_study_reproduces_the_calibration(quick_report):
+    """Regression, not validation: 288 km/h cruise, 13.81 deg with 13.86 % of the primary
+    flow (seed section VI), matched by calibration of Cm0 and by the quadratic map's
+    construction, as the report says. The physics checks ride along: the secondary flow
+    is the ratio times the primary flow, bleeding costs throttle and fuel, and turning the
+    jet needs less deflection than turning the net thrust."""
     _, rows = _read_csv(quick_report.parent / "data" / "case_study.csv")
     by_variant = {r["variant"]: r for r in rows}
     ext = by_variant["external-air-net-thrust"]  # the seed's assumptions
@@ -116,14 +121,29 @@ def test_case_study_matches_the_seed(quick_report):
     assert "secondary jet's own momentum" in text
 
 
-def test_vertical_climb_is_reported_untrimmable(quick_report):
-    """T/W = 2 x 190 N / (46 kg g) < 1: the vertical climb cannot trim; throttle limits."""
-    assert 2 * 190.0 / (46.0 * G0) < 1.0
+def test_vertical_climb_is_reported_untrimmable(quick_report, vehicle):
+    """Along the flight path of a steady climb, thrust - drag = W sin(gamma), and the two
+    engines give at most 2 T_max(V, h) (full throttle, engine model; the table's variant
+    takes no bleed from them): so sin(gamma_max) <= 2 T_max / W, and where 2 T_max < W
+    (46 kg, 190 N engines) the vertical climb must be reported untrimmable, throttle first."""
+    from ftv.core.environment.atmosphere import isa
+    from ftv.core.propulsion.engine import MicroJet
+
+    text = quick_report.read_text(encoding="utf-8")
+    h = float(re.search(r"altitude: ISA, h = ([-+0-9.e]+) m", text).group(1))
+    W = vehicle.si("mass.m") * vehicle.si("mass.g0")
+    jet, at = MicroJet.from_vehicle(vehicle), isa(h)
     _, rows = _read_csv(quick_report.parent / "data" / "climb_limits.csv")
+    assert rows
     for r in rows:
+        V = float(r["V [m/s]"])
+        tw = 2.0 * jet.steady(1.0, at.T_K, at.p_Pa, V).thrust_N / W
+        assert tw < 1.0
         assert r["vertical_feasible"] == "false"
         assert r["vertical_limiting"].startswith("throttle")
-        assert 0.0 < float(r["gamma_max [deg]"]) < 90.0
+        gmax = float(r["gamma_max [deg]"])
+        assert 0.0 < gmax <= math.degrees(math.asin(tw)) + 1e-9
+        assert float(r["gamma_first_infeasible [deg]"]) > gmax
 
 
 def test_failed_run_leaves_no_report(ssp_default, tmp_path, monkeypatch):
