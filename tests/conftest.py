@@ -94,6 +94,55 @@ def built_fmus(tmp_path_factory) -> Path:
     return d
 
 
+_SMALL_STUDY = """
+[study]
+name = "small"
+
+[system]
+ssp = "{ssp}"
+
+[run]
+thrust_margin = true
+chunk_size = 2
+
+[inputs]
+altitude = "0 m"
+
+[[case]]
+name = "cruise"
+phase = "cruise"
+[case.inputs]
+speed = {{ from = "150 km/h", to = "480 km/h", num = 4 }}
+
+[[case]]
+name = "turn"
+phase = "turn"
+[case.inputs]
+speed = ["216 km/h", "288 km/h"]
+bank = ["20 deg", "40 deg"]
+variant = ["default", "external-air"]
+"""
+
+
+class _StudySpecs:
+    """Study spec texts (TOML) the study and CLI tests share."""
+
+    @staticmethod
+    def small(ssp: Path) -> str:
+        """12 points: 4 cruise speeds, and 2 speeds x 2 banks x 2 variants of turns."""
+        return _SMALL_STUDY.format(ssp=Path(ssp).as_posix())
+
+    @staticmethod
+    def head(ssp: Path, phase: str) -> str:
+        """The [system] and [run] tables of a one-phase spec; append [inputs]."""
+        return f'[system]\nssp = "{Path(ssp).as_posix()}"\n[run]\nphase = "{phase}"\n'
+
+
+@pytest.fixture(scope="session")
+def study_spec() -> _StudySpecs:
+    return _StudySpecs()
+
+
 @pytest.fixture(scope="session")
 def ssp_default(built_fmus, tmp_path_factory) -> Path:
     """An SSP directory of the real FMUs (untrimmed controls, sea-level 80 m/s start)."""

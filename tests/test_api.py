@@ -48,7 +48,8 @@ def test_trim_with_quantities_matches_cli_json(system, ssp_default):
     d = tp.to_dict()
     assert tp.feasible and tp.limiting is None
     assert d["V_m_s"] == pytest.approx(60.0)
-    # coordinated level turn (DESIGN section 3): R = V^2 / (g tan phi)
+    # level coordinated turn (the seed's turn trim, Table 4): L cos phi = W and L sin phi =
+    # m V^2 / R give R = V^2 / (g tan phi)
     phi = math.radians(d["phi_deg"])
     assert d["radius_m"] == pytest.approx(60.0**2 / (9.80665 * math.tan(phi)), rel=2e-3)
     from ftv import cli

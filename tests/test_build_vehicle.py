@@ -41,7 +41,10 @@ def _static_thrust(fmu: Path, tmp: Path) -> float:
         u.close()
 
 
+@pytest.mark.regression
 def test_heavy_build_layout_and_data(heavy, built_fmus, tmp_path):
+    """Layout, and a regression check of the embedding: each build's engine reproduces the
+    static thrust its own engine.toml is calibrated to (230 N heavy, 190 N CTAT)."""
     assert heavy["vehicle"] == "CTAT-H"
     assert sorted(p.name for p in heavy["fmus"]) == sorted(f"{c}.fmu" for _, c in builder.FMUS)
     assert heavy["ssp"].name == "CTAT-H.ssp" and heavy["ssp"].is_file()

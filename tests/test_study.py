@@ -4,9 +4,9 @@ processes; no finished point lost when a worker is killed or the study is interr
 ``--resume`` completing it to the table of an uninterrupted run; envelope plots.
 
 The independent checks: unit conversions by hand (km/h / 3.6, deg * pi / 180), the level
-coordinated turn radius R = V^2 / (g tan phi) (DESIGN section 3), thrust at full throttle
-not below the trim thrust, Latin-hypercube strata, and the in-process run as the
-reference for the distributed ones.
+coordinated turn radius R = V^2 / (g tan phi) (L cos phi = W and L sin phi = m V^2 / R; the
+seed's turn trim, Table 4), thrust at full throttle not below the trim thrust,
+Latin-hypercube strata, and the in-process run as the reference for the distributed ones.
 """
 
 from __future__ import annotations
@@ -30,35 +30,6 @@ from ftv.study.runner import make_chunks, plan_affinity
 ROOT = Path(__file__).resolve().parent.parent
 G0 = 9.80665
 N_POINTS = 12
-
-SPEC = """
-[study]
-name = "small"
-
-[system]
-ssp = "{ssp}"
-
-[run]
-thrust_margin = true
-chunk_size = 2
-
-[inputs]
-altitude = "0 m"
-
-[[case]]
-name = "cruise"
-phase = "cruise"
-[case.inputs]
-speed = {{ from = "150 km/h", to = "480 km/h", num = 4 }}
-
-[[case]]
-name = "turn"
-phase = "turn"
-[case.inputs]
-speed = ["216 km/h", "288 km/h"]
-bank = ["20 deg", "40 deg"]
-variant = ["default", "external-air"]
-"""
 
 
 def _env(**extra) -> dict:
@@ -144,9 +115,9 @@ def _stop(proc: subprocess.Popen) -> None:
 
 # --------------------------------------------------------------------------- fixtures
 @pytest.fixture(scope="session")
-def spec_file(ssp_default, tmp_path_factory) -> Path:
+def spec_file(ssp_default, tmp_path_factory, study_spec) -> Path:
     p = tmp_path_factory.mktemp("study_spec") / "small.toml"
-    p.write_text(SPEC.format(ssp=ssp_default.as_posix()))
+    p.write_text(study_spec.small(ssp_default))
     return p
 
 
@@ -309,11 +280,11 @@ def test_bad_spec_is_refused_before_any_work(ssp_default, tmp_path, body, messag
     assert not out.exists()  # nothing was started
 
 
-def test_bad_spec_cli_message(ssp_default, tmp_path):
+def test_bad_spec_cli_message(ssp_default, tmp_path, study_spec):
     p = tmp_path / "bad.toml"
     p.write_text(
-        f'[system]\nssp = "{ssp_default.as_posix()}"\n[run]\nphase = "turn"\n'
-        '[inputs]\nspeed = "60 m/s"\nbank = { from = "0 deg", to = "1 m", num = 3 }\n'
+        study_spec.head(ssp_default, "turn")
+        + '[inputs]\nspeed = "60 m/s"\nbank = { from = "0 deg", to = "1 m", num = 3 }\n'
     )
     proc = _cli("run", p, "--out", tmp_path / "out")
     _, err = proc.communicate(timeout=60)
@@ -354,14 +325,13 @@ def test_in_process_rows(reference, spec_file):
             assert float(r["radius [m]"]) == pytest.approx(V**2 / (G0 * math.tan(phi)), rel=1e-6)
 
 
-def test_failed_points_are_rows_with_their_reason(ssp_default, tmp_path):
+def test_failed_points_are_rows_with_their_reason(ssp_default, tmp_path, study_spec):
     # Izz = 100 kg.m2 is inside the airframe's declared range but breaks the triangle
     # inequality of the inertia (Izz > Ixx + Iyy = 21.3 kg.m2): that system does not
     # initialize, which is a row per point, not a crash of the study
     p = tmp_path / "fail.toml"
     p.write_text(
-        f'[system]\nssp = "{ssp_default.as_posix()}"\n[run]\nphase = "cruise"\n'
-        '[inputs]\nspeed = ["288 km/h", "30 km/h"]\n'
+        study_spec.head(ssp_default, "cruise") + '[inputs]\nspeed = ["288 km/h", "30 km/h"]\n'
         '"airframe.Izz" = ["20.6 kg*m**2", "100 kg*m**2"]\n'
     )
     s = _in_process(p, tmp_path / "out")
@@ -381,11 +351,13 @@ def test_failed_points_are_rows_with_their_reason(ssp_default, tmp_path):
     assert rows[("288.0", 100.0)]["error"] == rows[("30.0", 100.0)]["error"]
 
 
-def test_a_point_outside_a_declared_range_is_refused_before_anything_runs(ssp_default, tmp_path):
+def test_a_point_outside_a_declared_range_is_refused_before_anything_runs(
+    ssp_default, tmp_path, study_spec
+):
     p = tmp_path / "zero.toml"
     p.write_text(
-        f'[system]\nssp = "{ssp_default.as_posix()}"\n[run]\nphase = "cruise"\n'
-        '[inputs]\nspeed = ["288 km/h"]\nmass = ["46 kg", "0 kg"]\n'
+        study_spec.head(ssp_default, "cruise")
+        + '[inputs]\nspeed = ["288 km/h"]\nmass = ["46 kg", "0 kg"]\n'
     )
     proc = _cli("run", p, "--out", tmp_path / "out", "--workers", "0", "--quiet")
     _, err = proc.communicate(timeout=300)
@@ -609,7 +581,9 @@ def test_resume_with_a_changed_spec_is_refused_naming_it(reference, spec_file, t
     assert (out / "results.csv").read_bytes() == (reference["out"] / "results.csv").read_bytes()
 
 
-def test_resume_with_a_changed_system_is_refused_and_the_folder_is_locked(ssp_default, tmp_path):
+def test_resume_with_a_changed_system_is_refused_and_the_folder_is_locked(
+    ssp_default, tmp_path, study_spec
+):
     import shutil
 
     from ftv.study.store import Store, StudyStoreError
@@ -617,7 +591,7 @@ def test_resume_with_a_changed_system_is_refused_and_the_folder_is_locked(ssp_de
     ssp = tmp_path / "ssp"
     shutil.copytree(ssp_default, ssp)
     spec_path = tmp_path / "s.toml"
-    spec_path.write_text(SPEC.format(ssp=ssp.as_posix()))
+    spec_path.write_text(study_spec.small(ssp))
     spec = load_spec(spec_path)
     out = tmp_path / "out"
     first = Store(out, spec)
@@ -637,8 +611,8 @@ def test_resume_with_a_changed_system_is_refused_and_the_folder_is_locked(ssp_de
         Store(out, spec).check(resume=True)
 
 
-def test_point_bound_is_checked_before_points_are_built(ssp_default, tmp_path):
-    head = f'[system]\nssp = "{ssp_default.as_posix()}"\n[run]\nphase = "turn"\n[inputs]\n'
+def test_point_bound_is_checked_before_points_are_built(ssp_default, tmp_path, study_spec):
+    head = study_spec.head(ssp_default, "turn") + "[inputs]\n"
     for body, words in (
         ('speed = { from = "100 km/h", to = "400 km/h", num = 1000000000 }\nbank = "30 deg"\n',
          "a grid axis is limited"),
@@ -655,13 +629,13 @@ def test_point_bound_is_checked_before_points_are_built(ssp_default, tmp_path):
         load_spec(tmp_path / "big.toml", max_points=5)
 
 
-def test_dry_run_runs_the_masters_source_checks(ssp_default, tmp_path):
+def test_dry_run_runs_the_masters_source_checks(ssp_default, tmp_path, study_spec):
     import shutil
 
     ssp = tmp_path / "ssp"
     shutil.copytree(ssp_default, ssp)
     spec = tmp_path / "s.toml"
-    spec.write_text(SPEC.format(ssp=ssp.as_posix()))
+    spec.write_text(study_spec.small(ssp))
     ok = _cli("run", spec, "--out", tmp_path / "o", "--dry-run")
     res, err = ok.communicate(timeout=300)
     assert ok.returncode == 0 and "12 points" in res, err
@@ -688,11 +662,10 @@ def test_dry_run_runs_the_masters_source_checks(ssp_default, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_a_study_where_every_point_fails_exits_nonzero(ssp_default, tmp_path):
+def test_a_study_where_every_point_fails_exits_nonzero(ssp_default, tmp_path, study_spec):
     p = tmp_path / "fail.toml"
     p.write_text(
-        f'[system]\nssp = "{ssp_default.as_posix()}"\n[run]\nphase = "cruise"\n'
-        '[inputs]\nspeed = ["288 km/h", "200 km/h"]\n'
+        study_spec.head(ssp_default, "cruise") + '[inputs]\nspeed = ["288 km/h", "200 km/h"]\n'
         '"airframe.Izz" = "100 kg*m**2"\n'  # in range; breaks the triangle inequality
     )
     proc = _cli("run", p, "--out", tmp_path / "out", "--workers", "0", "--quiet")
