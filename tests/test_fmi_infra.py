@@ -16,7 +16,6 @@ import subprocess
 import sys
 import sysconfig
 import textwrap
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -38,9 +37,7 @@ from lxml import etree
 from ftv.core.fmi.slave import FmuDeclarationError, FtvSlave, Var
 from ftv.fmi.build import FmuBuildError, build_fmu, rewrite_ftv_imports
 
-with warnings.catch_warnings():  # the marker is not registered in pyproject (not ours)
-    warnings.simplefilter("ignore", pytest.PytestUnknownMarkWarning)
-    slow = pytest.mark.slow
+slow = pytest.mark.slow  # registered in pyproject.toml
 
 FIXTURES = Path(__file__).parent / "fmi_fixtures"
 LAG_SCRIPT = FIXTURES / "lag_slave.py"

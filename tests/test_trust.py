@@ -271,6 +271,11 @@ def test_case_study_bleed_is_the_consistent_one(default_system):
     bled = pen.cycle.point(N, a.T_K, a.p_Pa, V_CASE, b)
     assert rep["primary_flow_kg_s"][0] == pytest.approx(bled.mdot_primary_kg_s, rel=1e-12)
     assert rep["compressor_flow_kg_s"][0] == pytest.approx(bled.mdot_air_kg_s, rel=1e-12)
+    # mass conservation, whatever the penalty model: the air bled at the compressor (b x
+    # compressor flow) is the secondary flow the nozzle blows, ms/mp x the primary jet flow
+    mb = rep["bleed_fraction_pct"][0] / 100 * rep["compressor_flow_kg_s"][0]
+    assert mb == pytest.approx(rep["secondary_flow_kg_s"][0], rel=1e-9)
+    assert mb == pytest.approx(r * rep["primary_flow_kg_s"][0], rel=1e-9)
 
 
 # -- 4. thrust vectoring of the jet, not of the net thrust -------------------------------
