@@ -683,9 +683,9 @@ def test_import_rewrite():
         """
     )
     out = rewrite_ftv_imports(src, "_P")
-    assert "import math; import _P.models.lag as lag" in out
-    assert "from _P.fmi.slave import FtvSlave, Var" in out
-    assert "import _P.models; ftv = _P" in out
+    assert "import math; import _P.core.models.lag as lag" in out
+    assert "from _P.core.fmi.slave import FtvSlave, Var" in out
+    assert "import _P.core.models; ftv = _P" in out
     assert "from ftvx import y" in out and "    from _P import vehicle" in out
     compile(out, "x", "exec")
     with pytest.raises(FmuBuildError, match="dynamically"):
