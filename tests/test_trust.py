@@ -272,6 +272,11 @@ def test_case_study_bleed_is_the_consistent_one(default_system):
     bled = pen.cycle.point(N, a.T_K, a.p_Pa, V_CASE, b)
     assert rep["primary_flow_kg_s"][0] == pytest.approx(bled.mdot_primary_kg_s, rel=1e-12)
     assert rep["compressor_flow_kg_s"][0] == pytest.approx(bled.mdot_air_kg_s, rel=1e-12)
+    # mass conservation, whatever the penalty model: the air bled at the compressor (b x
+    # compressor flow) is the secondary flow the nozzle blows, ms/mp x the primary jet flow
+    mb = rep["bleed_fraction_pct"][0] / 100 * rep["compressor_flow_kg_s"][0]
+    assert mb == pytest.approx(rep["secondary_flow_kg_s"][0], rel=1e-9)
+    assert mb == pytest.approx(r * rep["primary_flow_kg_s"][0], rel=1e-9)
 
 
 # -- 4. thrust vectoring of the jet, not of the net thrust -------------------------------
@@ -330,7 +335,8 @@ def test_thrust_turned_is_an_enumeration_set_by_name_only_to_its_items(ssp_defau
             s.initialize()
 
 
-def test_seed_convention_reproduces_the_case_study_and_the_jet_needs_less_deflection(
+@pytest.mark.regression
+def test_regression_seed_convention_reproduces_the_case_study_and_the_jet_needs_less_deflection(
     ssp_default,
 ):
     """Net thrust turned (seed eq. 5): the calibrated 13.81 deg at 13.86 % (a regression
