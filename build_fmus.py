@@ -25,12 +25,9 @@ FMU_DIR = ROOT / "fmus"
 SSP_DIR = ROOT / "ssp"
 SSP_FILE = SSP_DIR / "CTAT.ssp"
 
-#: (slave script, class name) -> FMU model name; the list lives in ftv.builder (ftv build)
-from ftv.builder import FMUS  # noqa: E402
-
-#: the CTAT 288 km/h cruise (seed case study) at which the packed SSP starts
-CRUISE_SPEED_M_S = 80.0
-CRUISE_ALTITUDE_M = 0.0  # the seed gives no altitude (< 1500 m); ISA sea level
+#: FMUS: (slave script, class name) of the FMUs, and the 288 km/h cruise (seed case study)
+#: at which the packed SSP starts: ftv.builder reads them from ftv/data/ctat/system.toml
+from ftv.builder import CRUISE_ALTITUDE_M, CRUISE_SPEED_M_S, FMUS  # noqa: E402
 
 
 def build_all(verbose: bool = True, dest: Path = FMU_DIR) -> list[Path]:
@@ -91,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.fmus_only:
             write_ssp(initial_state={"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S})
             if not args.no_trim:
-                from ftv.ssp.write import VARIANTS
+                from ftv.ssp.system import VARIANTS
 
                 trims = {}  # each variant flies from its own trim (issue 12)
                 for name in VARIANTS:

@@ -28,29 +28,19 @@ import time
 from pathlib import Path
 
 from .core import vehicle as _vehicle_mod
-from .core.vehicle import CTAT_DIR, load_vehicle
+from .core.vehicle import CTAT_DIR, SYSTEM_FILE, load_vehicle
 from .fmi.build import FmuBuildError, build_fmu
+from .ssp.system import SYSTEM
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 COMPONENTS_DIR = REPO_ROOT / "components"
 
 #: (component script in components/, class name = FMU model name) of the system's FMUs
-FMUS: list[tuple[str, str]] = [
-    ("controls_fmu.py", "Controls"),
-    ("coflow_map_fmu.py", "CoflowMapQuadratic"),
-    ("coflow_map_fmu.py", "CoflowMapTabulated"),
-    ("bleed_penalty_fmu.py", "BleedPenaltyEngine"),
-    ("bleed_penalty_fmu.py", "BleedPenaltyExternal"),
-    ("twin_engine_fmu.py", "TwinEngine"),
-    ("ftv_nozzle_fmu.py", "FTVNozzle"),
-    ("ftv_nozzle_fmu.py", "FTVNozzleNet"),
-    ("airframe_fmu.py", "Airframe"),
-    ("autopilot_fmu.py", "Autopilot"),
-]
+FMUS: list[tuple[str, str]] = [(script, model) for model, script in SYSTEM.models.items()]
 
-#: the case-study cruise (seed section VI) at which a built SSP starts
-CRUISE_SPEED_M_S = 80.0
-CRUISE_ALTITUDE_M = 0.0
+#: the case-study cruise (seed section VI) at which a built SSP starts (system.toml [start])
+CRUISE_SPEED_M_S = SYSTEM.si("start.speed")
+CRUISE_ALTITUDE_M = SYSTEM.si("start.altitude")
 
 _BUILD_OUTPUTS = {"fmus", "ssp"}
 
@@ -64,7 +54,11 @@ def vehicle_texts(directory: str | Path) -> dict[str, str]:
     """The vehicle's data files (``*.toml`` and the files they name, e.g. CSV) as text."""
     directory = Path(directory)
     vehicle = load_vehicle(directory)  # checks the TOML (value, unit, source)
-    texts = {p.name: p.read_text(encoding="utf-8") for p in sorted(directory.glob("*.toml"))}
+    texts = {
+        p.name: p.read_text(encoding="utf-8")
+        for p in sorted(directory.glob("*.toml"))
+        if p.name != SYSTEM_FILE  # the composition, not vehicle data
+    }
     for p in vehicle.params.values():
         if isinstance(p.value, str) and (directory / p.value).is_file():
             texts[p.value] = (directory / p.value).read_text(encoding="utf-8")

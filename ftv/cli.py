@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .ssp.system import CLOSED_LOOP, VARIANTS
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: the system of every command without --ssp: $FTV_SSP, else the repository's packed SSP
@@ -80,7 +81,7 @@ def system_options(p: argparse.ArgumentParser, positional: bool = False) -> None
     p.add_argument(
         "--variant",
         default=None,
-        help="SSP variant: default, tabulated-map, external-air, tabulated-map-external-air",
+        help="SSP variant: " + ", ".join([*VARIANTS, *CLOSED_LOOP.open_loop]),
     )
     p.add_argument(
         "--set",

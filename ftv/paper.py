@@ -38,6 +38,7 @@ from pathlib import Path
 from .calibration import CASE_ALTITUDE_M, CASE_ANGLE_DEG, CASE_SPEED_M_S
 from .core.vehicle import load_vehicle
 from .master.system import CoSimSystem, MasterError
+from .ssp.system import VARIANTS
 from .trim import api
 from .units import header_unit
 
@@ -781,17 +782,7 @@ def _case_table() -> Table:
     )
 
 
-_VARIANT_TEXT = {
-    "default": "quadratic co-flow map, engine compressor bleed, nozzle turns the jet",
-    "external-air": "quadratic co-flow map, external air supply, nozzle turns the jet",
-    "net-thrust": "quadratic co-flow map, engine compressor bleed, seed eq. 5 on the net thrust",
-    "external-air-net-thrust": (
-        "quadratic co-flow map, external air supply, seed eq. 5 on the net thrust "
-        "(the seed's trim assumptions)"
-    ),
-    "tabulated-map": "tabulated co-flow map, engine compressor bleed",
-    "tabulated-map-external-air": "tabulated co-flow map, external air supply",
-}
+_VARIANT_TEXT = {name: v.summary for name, v in VARIANTS.items()}  # ftv/data/ctat/system.toml
 
 
 # ----------------------------------------------------------------------------- flights

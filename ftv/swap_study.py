@@ -15,15 +15,16 @@ import math
 from pathlib import Path
 
 from .master.system import CoSimSystem
+from .ssp.system import SYSTEM
 from .trim import api
 from .units import header_unit
 
-#: SSP variant -> (co-flow map, secondary-air supply)
+#: SSP variant -> (co-flow map, secondary-air supply): every open-loop variant whose nozzle
+#: turns the jet, with the labels of its choices (ftv/data/ctat/system.toml)
 VARIANTS = {
-    "default": ("quadratic", "engine bleed"),
-    "tabulated-map": ("tabulated", "engine bleed"),
-    "external-air": ("quadratic", "external supply"),
-    "tabulated-map-external-air": ("tabulated", "external supply"),
+    name: (SYSTEM.label(name, "coflow_map"), SYSTEM.label(name, "bleed_penalty"))
+    for name, v in SYSTEM.variants.items()
+    if v.choices["nozzle"] == SYSTEM.variants["default"].choices["nozzle"]
 }
 #: the trim set: (phase, V m/s, bank rad)
 POINTS = [("cruise", v / 3.6, 0.0) for v in (144.0, 216.0, 288.0, 360.0, 432.0)] + [

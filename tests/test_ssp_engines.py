@@ -23,7 +23,8 @@ import pytest
 from ftv.core.models.rigid_body import STATE_NAMES
 from ftv.master.system import CoSimSystem
 from ftv.ssp.archive import pack_ssp
-from ftv.ssp.write import VARIANTS, parameter_set_name, write_ssp_directory
+from ftv.ssp.system import VARIANTS
+from ftv.ssp.write import parameter_set_name, write_ssp_directory
 
 FIXTURES = Path(__file__).parent / "ssp_fixtures"
 STOP, H = 15.0, 0.01

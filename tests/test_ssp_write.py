@@ -611,7 +611,8 @@ def test_variant_runs_in_libcosim(archive, tmp_path):
 def test_one_parameter_set_name_per_variant_on_every_component(ssp_dir):
     # Ecos applies the sets of one name, libcosim the first binding of each component:
     # each component binds one .ssv, named after the variant, holding all its parameters
-    from ftv.ssp.write import PARAMETER_SETS, parameter_set_file, parameter_set_name
+    from ftv.ssp.system import PARAMETER_SETS
+    from ftv.ssp.write import parameter_set_file, parameter_set_name
 
     for variant in VARIANTS.values():
         root = etree.parse(str(ssp_dir / variant.file)).getroot()

@@ -21,21 +21,14 @@ from pathlib import Path
 from lxml import etree
 
 from ..core.fmi.units import UNITS as FMI_UNITS
+from ..ssp.system import CLOSED_LOOP, SYSTEM_NAME, VARIANTS
 from ..ssp.validate import NS, validate_ssd
 
-#: closed-loop variant -> the open-loop .ssd it is written from
-CLOSED_LOOP_VARIANTS = {
-    "closed-loop": "SystemStructure.ssd",
-    "closed-loop-external-air": "external-air.ssd",
-    "closed-loop-tabulated-map": "tabulated-map.ssd",
-}
-AUTOPILOT_SSV = "resources/CTAT_autopilot.ssv"
+#: closed-loop variant -> the open-loop .ssd it is written from (ftv/data/ctat/system.toml)
+CLOSED_LOOP_VARIANTS = {name: VARIANTS[base].file for name, base in CLOSED_LOOP.open_loop.items()}
+AUTOPILOT_SSV = CLOSED_LOOP.parameter_set
 #: feedback connections (startElement, startConnector) -> autopilot input of the same name
-FEEDBACK = tuple(
-    [("airframe", n) for n in ("u", "v", "w", "p", "q", "r", "phi", "theta", "psi", "h",
-                               "V", "gamma")]
-    + [("engine", "spool_L"), ("engine", "spool_R")]
-)  # fmt: skip
+FEEDBACK = CLOSED_LOOP.feedback
 GENERATION_TOOL = "ftv-cosim (ftv.autopilot.ssp)"
 PROVENANCE_NS = "urn:ftv-cosim:ssp:provenance"
 
@@ -71,17 +64,17 @@ def closed_loop_tree(open_loop_ssd: Path, autopilot_fmu: Path, variant: str):
     """The closed-loop .ssd as an lxml tree, from an open-loop one."""
     tree = etree.parse(str(open_loop_ssd))
     root = tree.getroot()
-    root.set("name", f"CTAT-{variant}")
+    root.set("name", f"{SYSTEM_NAME}-{variant}")
     desc = root.get("description", "CTAT") + ", flown by the autopilot (closed loop)"
     root.set("description", desc)
     root.set("generationTool", GENERATION_TOOL)
     system = root.find("ssd:System", NS)
     system.set("description", desc)
     elements = system.find("ssd:Elements", NS)
-    old = elements.find("ssd:Component[@name='controls']", NS)
+    old = elements.find(f"ssd:Component[@name='{CLOSED_LOOP.replaces}']", NS)
     md, variables = _fmu_variables(autopilot_fmu)
     comp = etree.Element(
-        _q("ssd", "Component"), name="autopilot", type="application/x-fmu-sharedlibrary",
+        _q("ssd", "Component"), name=CLOSED_LOOP.instance, type="application/x-fmu-sharedlibrary",
         source=f"resources/{autopilot_fmu.name}", implementation="CoSimulation",
         description=md.description or "",
     )  # fmt: skip
@@ -105,15 +98,15 @@ def closed_loop_tree(open_loop_ssd: Path, autopilot_fmu: Path, variant: str):
     elements.replace(old, comp)
     connections = system.find("ssd:Connections", NS)
     for c in connections.findall("ssd:Connection", NS):
-        if c.get("startElement") == "controls":
-            c.set("startElement", "autopilot")
+        if c.get("startElement") == CLOSED_LOOP.replaces:
+            c.set("startElement", CLOSED_LOOP.instance)
     for elem, name in FEEDBACK:
         etree.SubElement(
             connections,
             _q("ssd", "Connection"),
             startElement=elem,
             startConnector=name,
-            endElement="autopilot",
+            endElement=CLOSED_LOOP.instance,
             endConnector=name,
         )
     ssd_units = root.find("ssd:Units", NS)
@@ -132,7 +125,7 @@ def write_closed_loop_variants(ssp_dir: Path, fmu_dir: Path) -> list[Path]:
     """Copy Autopilot.fmu into ``ssp_dir/resources`` and write the closed-loop .ssd files
     (the autopilot's parameter set must exist: ``ftv autopilot design``)."""
     ssp_dir, fmu_dir = Path(ssp_dir), Path(fmu_dir)
-    src = fmu_dir / "Autopilot.fmu"
+    src = fmu_dir / f"{CLOSED_LOOP.model}.fmu"
     if not src.is_file():
         raise FileNotFoundError(f"{src} is missing; build it with `python build_fmus.py`")
     if not (ssp_dir / AUTOPILOT_SSV).is_file():
@@ -140,7 +133,7 @@ def write_closed_loop_variants(ssp_dir: Path, fmu_dir: Path) -> list[Path]:
             f"{ssp_dir / AUTOPILOT_SSV} is missing; write it with `ftv autopilot design "
             f"--out {ssp_dir / AUTOPILOT_SSV}`"
         )
-    dest = ssp_dir / "resources" / "Autopilot.fmu"
+    dest = ssp_dir / "resources" / src.name
     shutil.copy2(src, dest)
     out = []
     for variant, base in CLOSED_LOOP_VARIANTS.items():

@@ -22,6 +22,8 @@ from pathlib import Path
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"  # ftv/data: vendored into FMUs too
 CTAT_DIR = DATA_DIR / "ctat"
+#: the system composition beside the vehicle data (ftv.ssp.system), not parameters
+SYSTEM_FILE = "system.toml"
 
 #: factor and offset to SI for the units the data files may use; SI units map to (1, 0)
 _TO_SI: dict[str, tuple[float, str]] = {
@@ -209,7 +211,7 @@ def load_vehicle(directory: str | Path | None = None) -> Vehicle:
         raise VehicleDataError(f"vehicle data directory {directory} does not exist")
     params: dict[str, Parameter] = {}
     name = directory.name
-    files = sorted(directory.glob("*.toml"))
+    files = sorted(p for p in directory.glob("*.toml") if p.name != SYSTEM_FILE)
     if not files:
         raise VehicleDataError(f"no .toml parameter files in {directory}")
     for path in files:

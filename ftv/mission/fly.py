@@ -33,20 +33,15 @@ from pathlib import Path
 import numpy as np
 
 from ..core.autopilot import wrap
+from ..ssp.system import CLOSED_LOOP, VARIANTS
 from .spec import Mission, MissionError, Segment, load_mission, thrust_to_weight
 
 REPO_ROOT = Path(__file__).resolve().parent.parent.parent
 DEFAULT_SSP = REPO_ROOT / "ssp" / "CTAT.ssp"
 #: closed-loop variant -> the open-loop variant whose trim gives the launch state
-OPEN_LOOP = {
-    "closed-loop": "default",
-    "closed-loop-external-air": "external-air",
-    "closed-loop-tabulated-map": "tabulated-map",
-}
+OPEN_LOOP = dict(CLOSED_LOOP.open_loop)  # ftv/data/ctat/system.toml [closed_loop.variants]
 ENGINE_BLEED = {
-    "closed-loop": True,
-    "closed-loop-external-air": False,
-    "closed-loop-tabulated-map": True,
+    c: VARIANTS[o].choices["bleed_penalty"] == "engine-bleed" for c, o in OPEN_LOOP.items()
 }
 REFERENCES = ("V_ref", "h_ref", "gamma_ref", "phi_ref", "psi_ref", "q_ref")
 

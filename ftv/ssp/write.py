@@ -13,8 +13,9 @@ The system is flat (six components at the top level, parameter bindings on the
 components) so that engines that read only this subset of SSP, like the Open Simulation
 Platform's libcosim, load it. Connectors, their kinds, types and units are read from the
 FMUs' modelDescription.xml, never typed here, so the SSD cannot disagree with the FMUs.
-What is typed here is the composition: which FMU is which instance (docs/CONNECTORS.md),
-the connections, and which parameter set binds to which component.
+The composition (which FMU is which instance, the connections, which parameter set binds
+to which component, the variants) is data, ``ftv/data/ctat/system.toml``, read by
+:mod:`ftv.ssp.system`.
 
 Each component has one ParameterBinding, to a set named after its variant: libcosim
 applies only the first binding of a component, Ecos only the sets of the one name it is
@@ -50,6 +51,16 @@ from .. import __version__
 from ..core.vehicle import Parameter, Vehicle, load_vehicle
 from ..units import UNITS as _UNITS
 from ..units import UnitError, canonical, parse_quantity
+from .system import (
+    CONNECTIONS,
+    INSTANCES,
+    PARAMETER_SETS,
+    SYSTEM,
+    SYSTEM_NAME,
+    VARIANTS,
+    ParameterSetSpec,
+    Variant,
+)
 from .validate import (
     BASE_UNIT_ATTRS,
     END_KINDS,
@@ -61,7 +72,6 @@ from .validate import (
     validate_ssd,
 )
 
-SYSTEM_NAME = "CTAT"
 GENERATION_TOOL = f"ftv-cosim {__version__} (ftv.ssp.write)"
 FMU_MIME = "application/x-fmu-sharedlibrary"
 #: annotation type and namespace of the provenance of a parameter value
@@ -69,189 +79,6 @@ PROVENANCE_TYPE = "ftv-cosim.provenance"
 PROVENANCE_NS = "urn:ftv-cosim:ssp:provenance"
 #: the libcosim annotation that names its master algorithm (OSP-IS, "OSPAnnotations")
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
-
-#: instance names of the system, in SSD order (docs/CONNECTORS.md)
-INSTANCES = ("controls", "coflow_map", "bleed_penalty", "engine", "nozzle", "airframe")
-
-#: instance -> FMU model of the default variant
-DEFAULT_MODELS: dict[str, str] = {
-    "controls": "Controls",
-    "coflow_map": "CoflowMapQuadratic",
-    "bleed_penalty": "BleedPenaltyEngine",
-    "engine": "TwinEngine",
-    "nozzle": "FTVNozzle",
-    "airframe": "Airframe",
-}
-
-
-@dataclass(frozen=True)
-class Variant:
-    """One system variant: an .ssd file at the SSP root and the FMU of each instance."""
-
-    name: str
-    file: str
-    models: Mapping[str, str]
-    description: str
-
-    @property
-    def ssd_name(self) -> str:
-        """The ``name`` of the SystemStructureDescription (unique among the root .ssd)."""
-        return SYSTEM_NAME if self.name == "default" else f"{SYSTEM_NAME}-{self.name}"
-
-
-def _variant(name: str, file: str, description: str, **swap: str) -> Variant:
-    return Variant(name, file, {**DEFAULT_MODELS, **swap}, description)
-
-
-VARIANTS: dict[str, Variant] = {
-    v.name: v
-    for v in (
-        _variant(
-            "default",
-            "SystemStructure.ssd",
-            "CTAT, quadratic co-flow map, secondary air bled from the engines",
-        ),
-        _variant(
-            "tabulated-map",
-            "tabulated-map.ssd",
-            "CTAT, tabulated co-flow map, secondary air bled from the engines",
-            coflow_map="CoflowMapTabulated",
-        ),
-        _variant(
-            "external-air",
-            "external-air.ssd",
-            "CTAT, quadratic co-flow map, secondary air from an external supply",
-            bleed_penalty="BleedPenaltyExternal",
-        ),
-        _variant(
-            "tabulated-map-external-air",
-            "tabulated-map-external-air.ssd",
-            "CTAT, tabulated co-flow map, secondary air from an external supply",
-            coflow_map="CoflowMapTabulated",
-            bleed_penalty="BleedPenaltyExternal",
-        ),
-        # the seed's convention, eq. (5) on the net thrust (the others turn the jet)
-        _variant(
-            "net-thrust",
-            "net-thrust.ssd",
-            "CTAT, engine bleed, nozzle turning the net thrust (seed eq. 5 convention)",
-            nozzle="FTVNozzleNet",
-        ),
-        _variant(
-            "external-air-net-thrust",
-            "external-air-net-thrust.ssd",
-            "CTAT, external air, nozzle turning the net thrust: the seed's trim assumptions",
-            bleed_penalty="BleedPenaltyExternal",
-            nozzle="FTVNozzleNet",
-        ),
-    )
-}
-
-
-def _fan(src: str, dst: str, *names: str) -> list[tuple[str, str, str, str]]:
-    return [(src, n, dst, n) for n in names]
-
-
-#: (startElement, startConnector, endElement, endConnector), docs/CONNECTORS.md
-CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
-    _fan("controls", "engine", "throttle_L", "throttle_R")
-    + _fan("controls", "coflow_map", "ms_pitch_L", "ms_pitch_R", "ms_yaw")
-    + _fan(
-        "coflow_map",
-        "nozzle",
-        "alpha_T_L",
-        "alpha_T_R",
-        "beta_T",
-        "thrust_ratio_L",
-        "thrust_ratio_R",
-        "ms_total_L",
-        "ms_total_R",
-    )
-    + _fan("coflow_map", "bleed_penalty", "ms_total_L", "ms_total_R")
-    + _fan(
-        "bleed_penalty",
-        "engine",
-        "thrust_factor_L",
-        "thrust_factor_R",
-        "fuel_factor_L",
-        "fuel_factor_R",
-        "bleed_fraction_L",
-        "bleed_fraction_R",
-    )
-    + _fan("engine", "nozzle", "thrust_L", "thrust_R", "mdot_p_L", "mdot_p_R")
-    + _fan("engine", "bleed_penalty", "spool_L", "spool_R", "mdot_p_L", "mdot_p_R")
-    + _fan("airframe", "engine", "h", "V")
-    + _fan("airframe", "bleed_penalty", "h", "V")
-    + _fan("nozzle", "airframe", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
-    + _fan("engine", "nozzle", "ram_drag_L", "ram_drag_R")
-    + _fan("airframe", "nozzle", "alpha", "beta")
-)
-
-
-@dataclass(frozen=True)
-class ParameterSetSpec:
-    """A parameter set (.ssv in ``resources/``) and the component it is bound to.
-
-    ``vehicle_files``: data files whose parameters bind to FMU parameters of the same
-    name (the last part of the dotted name: ``mass.m`` -> ``m``). ``caller``: the set's
-    values come from an argument of :func:`write_ssp_directory` instead (``controls`` or
-    ``initial_state``), keyed by parameter name or by the output it sets (the parameter
-    named output + ``alias_suffix``: ``throttle_L`` -> ``throttle_L_cmd``).
-    ``expected``: parameters the set should hold (docs/CONNECTORS.md); a warning says
-    which of them the FMU or the data lack.
-    """
-
-    name: str
-    instance: str
-    description: str
-    vehicle_files: tuple[str, ...] = ()
-    caller: str | None = None
-    alias_suffix: str = ""
-    expected: tuple[str, ...] = ()
-
-    @property
-    def file(self) -> str:
-        return f"resources/{self.name}.ssv"
-
-
-#: the parts of the parameter sets. The parts of one component are merged into the one
-#: .ssv the component binds in each variant (``parameter_set_file``; a parameter that two
-#: parts name is taken from the first): libcosim applies only the first binding of each
-#: component (its default parameter set is ``parameterSets[0]``, libcosim ssp_loader.cpp)
-#: and Ecos only sets of one name.
-PARAMETER_SETS: tuple[ParameterSetSpec, ...] = (
-    ParameterSetSpec(
-        "CTAT_controls",
-        "controls",
-        "throttle and secondary-flow commands",
-        caller="controls",
-        alias_suffix="_cmd",
-    ),
-    ParameterSetSpec(
-        "CTAT_engine", "engine", "micro-jet parameters", vehicle_files=("engine.toml",)
-    ),
-    ParameterSetSpec(
-        "CTAT_nozzle",
-        "nozzle",
-        "thrust-vector points (seed eq. 2)",
-        vehicle_files=("airframe.toml", "nozzle.toml"),
-        expected=("XT", "YT", "ZT"),
-    ),
-    ParameterSetSpec(
-        "CTAT_initial_state",
-        "airframe",
-        "initial state of the rigid body (u_0 ... h_0)",
-        caller="initial_state",
-        alias_suffix="_0",
-    ),
-    ParameterSetSpec(
-        "CTAT_airframe",
-        "airframe",
-        "mass and inertia",
-        vehicle_files=("airframe.toml",),
-        expected=("m", "Ixx", "Iyy", "Izz", "Ixz"),
-    ),
-)
 
 
 def parameter_set_name(variant: Variant) -> str:
@@ -518,7 +345,7 @@ def _check_composition(fmus: Mapping[str, _Fmu], units: _UnitTable) -> None:
         raise SSPWriteError(
             "the FMUs do not fit the composition of docs/CONNECTORS.md:\n  "
             + "\n  ".join(unique)
-            + "\nfix the FMU (components/) or the composition (ftv/ssp/write.py)"
+            + "\nfix the FMU (components/) or the composition (ftv/data/ctat/system.toml)"
         )
 
 
@@ -600,14 +427,14 @@ def _vehicle_values(spec: ParameterSetSpec, fmu: _Fmu, vehicle: Vehicle, units: 
                 f"{what}: {var.name!r} is a {var.kind} (variability {var.variability}, "
                 f"initial {var.initial}) of {fmu.path.name}, not a settable parameter; left out",
                 SSPWriteWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
             continue
         if isinstance(p.value, list | dict):
             warnings.warn(
                 f"{what}: a table cannot be bound to the scalar {var.name!r}; left out",
                 SSPWriteWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
             continue
         value = _typed(var, p.value, what)
@@ -649,7 +476,7 @@ def _caller_values(spec, fmu: _Fmu, given: Mapping | None, source: str, units: _
                 f"{spec.caller}[{key!r}]: {fmu.path.name} has no settable parameter {key!r}"
                 f"{' or ' + repr(name) if name != key else ''}; left out of {spec.file}",
                 SSPWriteWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
             continue
         var = fmu.variables[name]
@@ -819,8 +646,8 @@ def write_ssp_directory(
     controls: dict | None = None,
     initial_state: dict | None = None,
     *,
-    stop_time: float = 15.0,
-    step_size: float = 0.01,
+    stop_time: float = SYSTEM.si("experiment.stop_time"),
+    step_size: float = SYSTEM.si("experiment.step_size"),
     copy_fmus: bool = True,
     controls_source: str = "given to ftv.ssp.write_ssp_directory (controls)",
     initial_state_source: str = "given to ftv.ssp.write_ssp_directory (initial_state)",
@@ -859,15 +686,7 @@ def write_ssp_directory(
     fmus = _read_fmus(fmu_dir, models)
     units = _UnitTable(fmus)
     _check_composition(fmus, units)
-    for name, x in (("stop_time", stop_time), ("step_size", step_size)):
-        if not (math.isfinite(x) and x > 0):
-            raise SSPWriteError(f"{name} = {x} s must be a positive number")
-
-    unknown = sorted(set(variant_trims or {}) - set(VARIANTS))
-    if unknown:
-        raise SSPWriteError(
-            f"variant_trims names no variant: {unknown}; variants: {list(VARIANTS)}"
-        )
+    _check_arguments(stop_time, step_size, variant_trims)
     for variant in VARIANTS.values():
         trim = (variant_trims or {}).get(variant.name, {})
         given = {
@@ -880,49 +699,74 @@ def write_ssp_directory(
                 trim.get("initial_state_source", initial_state_source),
             ),
         }
-        for inst in INSTANCES:
-            specs = [sp for sp in PARAMETER_SETS if sp.instance == inst]
-            if not specs:
-                continue
-            fmu = fmus[variant.models[inst]]
-            file = parameter_set_file(variant, inst)
-            values: list[_Value] = []
-            for spec in specs:
-                if spec.caller is not None:
-                    got = _caller_values(spec, fmu, *given[spec.caller], units)
-                else:
-                    got = _vehicle_values(spec, fmu, vehicle, units)
-                    lacking = [n for n in spec.expected if n not in {v.name for v in got}]
-                    if lacking or not got:
-                        warnings.warn(
-                            f"{file}: {', '.join(lacking) or 'no parameter'} of "
-                            f"{fmu.path.name} not found as a settable FMU parameter with a "
-                            f"value in the vehicle data ({', '.join(spec.vehicle_files)}); "
-                            f"left at the FMU's start value",
-                            SSPWriteWarning,
-                            stacklevel=2,
-                        )
-                have = {v.name for v in values}
-                values += [v for v in got if v.name not in have]
-            merged = ParameterSetSpec(
-                parameter_set_name(variant),
-                inst,
-                "; ".join(sp.description for sp in specs),
-            )
-            _write(_ssv_tree(merged, fmu, values, units), out_dir / file)
-
+        _write_parameter_sets(variant, fmus, given, vehicle, units, out_dir)
     for variant in VARIANTS.values():
         _write(_ssd_tree(variant, fmus, units, stop_time, step_size), out_dir / variant.file)
+    _install(fmus.values(), out_dir, copy_fmus)
+    return out_dir / VARIANTS["default"].file
 
+
+def _check_arguments(stop_time: float, step_size: float, variant_trims) -> None:
+    for name, x in (("stop_time", stop_time), ("step_size", step_size)):
+        if not (math.isfinite(x) and x > 0):
+            raise SSPWriteError(f"{name} = {x} s must be a positive number")
+    unknown = sorted(set(variant_trims or {}) - set(VARIANTS))
+    if unknown:
+        raise SSPWriteError(
+            f"variant_trims names no variant: {unknown}; variants: {list(VARIANTS)}"
+        )
+
+
+def _write_parameter_sets(variant: Variant, fmus, given, vehicle, units, out_dir: Path) -> None:
+    """One .ssv per component of ``variant``: the parts (PARAMETER_SETS) of the component
+    merged, a parameter two parts name taken from the first."""
+    for inst in INSTANCES:
+        specs = [sp for sp in PARAMETER_SETS if sp.instance == inst]
+        if not specs:
+            continue
+        fmu = fmus[variant.models[inst]]
+        file = parameter_set_file(variant, inst)
+        values: list[_Value] = []
+        for spec in specs:
+            if spec.caller is not None:
+                got = _caller_values(spec, fmu, *given[spec.caller], units)
+            else:
+                got = _vehicle_values(spec, fmu, vehicle, units)
+                _warn_lacking(spec, got, fmu, file)
+            have = {v.name for v in values}
+            values += [v for v in got if v.name not in have]
+        merged = ParameterSetSpec(
+            parameter_set_name(variant),
+            inst,
+            "; ".join(sp.description for sp in specs),
+        )
+        _write(_ssv_tree(merged, fmu, values, units), out_dir / file)
+
+
+def _warn_lacking(spec: ParameterSetSpec, got: list[_Value], fmu: _Fmu, file: str) -> None:
+    lacking = [n for n in spec.expected if n not in {v.name for v in got}]
+    if lacking or not got:
+        warnings.warn(
+            f"{file}: {', '.join(lacking) or 'no parameter'} of "
+            f"{fmu.path.name} not found as a settable FMU parameter with a "
+            f"value in the vehicle data ({', '.join(spec.vehicle_files)}); "
+            f"left at the FMU's start value",
+            SSPWriteWarning,
+            stacklevel=4,
+        )
+
+
+def _install(fmus, out_dir: Path, copy_fmus: bool) -> None:
+    """Copy the FMUs into ``out_dir/resources`` (unless ``copy_fmus`` is false) and
+    validate every .ssd (its sources and FMUs too when they were copied)."""
     if copy_fmus:
         (out_dir / "resources").mkdir(parents=True, exist_ok=True)
-        for fmu in fmus.values():
+        for fmu in fmus:
             dest = out_dir / "resources" / fmu.path.name
             if not (dest.is_file() and filecmp.cmp(fmu.path, dest, shallow=False)):
                 shutil.copy2(fmu.path, dest)
-        for variant in VARIANTS.values():
+    for variant in VARIANTS.values():
+        if copy_fmus:
             validate_ssd(out_dir / variant.file)
-    else:
-        for variant in VARIANTS.values():
+        else:
             validate_ssd(out_dir / variant.file, check_sources=False, check_fmus=False)
-    return out_dir / VARIANTS["default"].file

@@ -69,6 +69,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..ssp.system import SYSTEM
 from ..units import UNITS, UnitError, canonical, from_si, si_unit, to_si, user_unit
 from .columns import (
     DERIVED_COLUMNS,
@@ -108,11 +109,10 @@ PHASE_REQUIRED = {"cruise": ("speed",), "transition": ("speed",), "turn": ("spee
 #: SI defaults of flight inputs a phase takes but the spec does not give
 FLIGHT_DEFAULTS = {"altitude": 0.0, "gamma": 0.0, "bank": 0.0, "pitch_rate": math.radians(2.0)}
 #: (map, penalty) -> SSP variant (the variants build_fmus.py writes)
-VARIANT_OF = {
-    ("quadratic", "engine-bleed"): "default",
-    ("quadratic", "external-air"): "external-air",
-    ("tabulated", "engine-bleed"): "tabulated-map",
-    ("tabulated", "external-air"): "tabulated-map-external-air",
+VARIANT_OF = {  # ftv/data/ctat/system.toml
+    (m, p): SYSTEM.variant_of(coflow_map=m, bleed_penalty=p)
+    for m in SYSTEM.options["coflow_map"]
+    for p in SYSTEM.options["bleed_penalty"]
 }
 CATEGORY_INPUTS = {
     "variant": "SSP variant",
