@@ -1,5 +1,6 @@
 """Messages that a terminal shows as they are meant.
 
+* :func:`one_line`: a message (or an exception) on one line, for a one-line error.
 * :func:`clean_fmu_text`: an FMU's log message with terminal escape sequences and control
   characters removed and cut to :data:`MAX_MESSAGE` characters (the full text goes to the
   ``ftv.master`` logger at DEBUG level: ``ftv --log-file FILE``).
@@ -23,6 +24,15 @@ _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 _WORKDIR = re.compile(
     r"(?P<dir>(?:[A-Za-z]:)?[^\s'\"():]*ftv_master_\d+_[A-Za-z0-9_]+)[/\\](?P<part>ssp|fmu_\d{3})[/\\]"
 )
+
+
+def one_line(text) -> str:
+    """``text`` (or an exception's message) on one line, runs of white space as one space;
+    an exception without a message gives its type's name."""
+    line = " ".join(str(text).split())
+    if not line and isinstance(text, BaseException):
+        return type(text).__name__
+    return line
 
 
 def clean_fmu_text(text: str, limit: int = MAX_MESSAGE) -> str:

@@ -5,8 +5,10 @@ number is refused (``30`` could be degrees or radians: write ``30deg`` or ``0.52
 
 Two layers:
 
-* ``UNITS``: the small table of the units the FMUs declare (FMI ``UnitDefinitions``, SSP
-  connectors, study columns). It is what the FMI/SSP writers and validators use.
+* ``UNITS``: the units the FMUs declare (FMI ``UnitDefinitions``, SSP connectors, study
+  columns), derived from the one table :data:`ftv.core.fmi.units.UNITS` (the core cannot
+  import this module; this module reads the core's). The FMI/SSP writers and validators
+  use it.
 * any other unit a user writes is read with `pint <https://pint.readthedocs.io>`_ (loaded
   only then: its import costs about a second), converted to the SI unit of the table with
   the same base-unit exponents. ``tests/test_units.py`` checks that every entry of the
@@ -18,42 +20,24 @@ from __future__ import annotations
 import math
 import re
 
-#: unit -> (SI unit, factor, offset): SI = value * factor + offset
+from .core.fmi import units as _fmi_units
+
+#: the one unit table, the FMUs' (FMI UnitDefinitions): unit -> (exponents, factor, offset)
+_FMI = _fmi_units.UNITS
+
+
+def _si_name(unit: str) -> str:
+    """The SI unit of ``unit``: itself if it has factor 1 and offset 0, else the first such
+    unit of the table with the same base-unit exponents (``kN`` -> ``N``)."""
+    exps, factor, offset = _FMI[unit]
+    if factor == 1.0 and offset == 0.0:
+        return unit
+    return next(u for u, (e, f, o) in _FMI.items() if e == exps and f == 1.0 and o == 0.0)
+
+
+#: unit -> (SI unit, factor, offset): SI = value * factor + offset (from ftv.core.fmi.units)
 UNITS: dict[str, tuple[str, float, float]] = {
-    "1": ("1", 1.0, 0.0),
-    "%": ("1", 0.01, 0.0),
-    "m": ("m", 1.0, 0.0),
-    "km": ("m", 1000.0, 0.0),
-    "ft": ("m", 0.3048, 0.0),
-    "s": ("s", 1.0, 0.0),
-    "min": ("s", 60.0, 0.0),
-    "m/s": ("m/s", 1.0, 0.0),
-    "km/h": ("m/s", 1 / 3.6, 0.0),
-    "kt": ("m/s", 1852 / 3600, 0.0),
-    "m/s2": ("m/s2", 1.0, 0.0),
-    "rad": ("rad", 1.0, 0.0),
-    "deg": ("rad", math.pi / 180, 0.0),
-    "rad/s": ("rad/s", 1.0, 0.0),
-    "deg/s": ("rad/s", math.pi / 180, 0.0),
-    "rad/s2": ("rad/s2", 1.0, 0.0),
-    "rpm": ("rad/s", 2 * math.pi / 60, 0.0),
-    "kg": ("kg", 1.0, 0.0),
-    "g": ("kg", 1e-3, 0.0),
-    "kg/s": ("kg/s", 1.0, 0.0),
-    "g/min": ("kg/s", 1e-3 / 60, 0.0),
-    "N": ("N", 1.0, 0.0),
-    "N.m": ("N.m", 1.0, 0.0),
-    "K": ("K", 1.0, 0.0),
-    "degC": ("K", 1.0, 273.15),
-    "Pa": ("Pa", 1.0, 0.0),
-    "kPa": ("Pa", 1000.0, 0.0),
-    "W": ("W", 1.0, 0.0),
-    "kW": ("W", 1000.0, 0.0),
-    "kg/m3": ("kg/m3", 1.0, 0.0),
-    "kg.m2": ("kg.m2", 1.0, 0.0),
-    "m2": ("m2", 1.0, 0.0),
-    "1/s": ("1/s", 1.0, 0.0),
-    "J/kg": ("J/kg", 1.0, 0.0),
+    u: (_si_name(u), factor, offset) for u, (_, factor, offset) in _FMI.items()
 }
 _ALIASES = {
     "°": "deg",
@@ -73,29 +57,8 @@ _ALIASES = {
     "-": "1",
 }
 
-#: SI base-unit exponents (kg, m, s, A, K, mol, cd, rad) for FMI BaseUnit elements
-BASE_UNITS: dict[str, dict[str, int]] = {
-    "1": {},
-    "m": {"m": 1},
-    "s": {"s": 1},
-    "m/s": {"m": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2},
-    "rad": {"rad": 1},
-    "rad/s": {"rad": 1, "s": -1},
-    "rad/s2": {"rad": 1, "s": -2},
-    "kg": {"kg": 1},
-    "kg/s": {"kg": 1, "s": -1},
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "N.m": {"kg": 1, "m": 2, "s": -2},
-    "K": {"K": 1},
-    "Pa": {"kg": 1, "m": -1, "s": -2},
-    "W": {"kg": 1, "m": 2, "s": -3},
-    "kg/m3": {"kg": 1, "m": -3},
-    "kg.m2": {"kg": 1, "m": 2},
-    "m2": {"m": 2},
-    "1/s": {"s": -1},
-    "J/kg": {"m": 2, "s": -2},
-}
+#: SI base-unit exponents (kg, m, s, A, K, mol, cd, rad) of each SI unit of the table
+BASE_UNITS: dict[str, dict[str, int]] = {si: dict(_FMI[si][0]) for si, _, _ in UNITS.values()}
 
 
 class UnitError(ValueError):
@@ -229,6 +192,8 @@ PINT_SYNTAX = {
     "kg/m3": "kg/m**3",
     "kg.m2": "kg*m**2",
     "m2": "m**2",
+    "m3": "m**3",
+    "deg/s2": "deg/s**2",
     "N.m": "N*m",
     "-": "1",
     "": "1",

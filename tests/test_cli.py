@@ -269,10 +269,7 @@ def test_unit_table_agrees_with_pint():
 
     ureg = pint_registry()
     for u, (si, factor, offset) in UNITS.items():
-        pu = {"kg.m2": "kg*m**2", "N.m": "N*m", "m/s2": "m/s**2", "rad/s2": "rad/s**2",
-              "kg/m3": "kg/m**3", "m2": "m**2", "1": "dimensionless"}.get(u, u)  # fmt: skip
-        psi = {"kg.m2": "kg*m**2", "N.m": "N*m", "m/s2": "m/s**2", "rad/s2": "rad/s**2",
-               "kg/m3": "kg/m**3", "m2": "m**2", "1": "dimensionless"}.get(si, si)  # fmt: skip
+        pu, psi = ("dimensionless" if x == "1" else header_unit(x) for x in (u, si))
         for x in (0.0, 1.0, 37.5):
             want = ureg.Quantity(x, pu).to(psi).magnitude
             assert x * factor + offset == pytest.approx(want, rel=1e-12, abs=1e-12), u

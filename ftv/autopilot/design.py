@@ -33,7 +33,8 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg
 
-from ..core.autopilot import CHANNELS, ERROR_STATES, G0, SCHEDULE_VERSION, OuterLoops
+from ..core.autopilot import CHANNELS, ERROR_STATES, SCHEDULE_VERSION, OuterLoops
+from ..core.environment.atmosphere import G0
 
 #: design speeds, m/s: 36 m/s is near the slowest level trim with pitch margin (the
 #: pitch slot needs 20.4 % of the 22.2 % the map turns at 30 m/s); 105 m/s near the

@@ -65,7 +65,8 @@ from pathlib import Path
 
 import numpy as np
 
-G0 = 9.80665  # m/s2, standard gravity
+from .environment.atmosphere import G0  # m/s2, standard gravity
+
 #: the error state of the gain matrices, in order (module docstring)
 ERROR_STATES = (
     "u", "v", "w", "p", "q", "r", "phi", "theta", "spool_L", "spool_R",

@@ -22,6 +22,8 @@ from pathlib import Path
 
 from lxml import etree
 
+from ..messages import one_line as _one_line
+
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -104,10 +106,6 @@ def _short(text: str) -> str:
     for uri, prefix in _PREFIX.items():
         text = text.replace("{" + uri + "}", prefix + ":")
     return text
-
-
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
 
 
 def _label(el) -> str:

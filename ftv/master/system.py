@@ -75,6 +75,7 @@ from fmpy.fmi2 import (
 from .. import __version__ as FTV_VERSION
 from ..fmi.provenance import code_digest
 from ..messages import clean_fmu_text
+from ..messages import one_line as _one_line
 from ..ssp.archive import MAX_BYTES, SSPArchiveError, check_ssp_folder, extract_ssp
 from ..ssp.xmlsafe import DTDError, XMLSyntaxError, parse_without_dtd
 from ..units import UnitError, canonical, compatible, convert
@@ -115,10 +116,6 @@ _STATUS = {
     4: "fmi2Fatal",
     5: "fmi2Pending",
 }
-
-
-def _one_line(text) -> str:
-    return " ".join(str(text).split())
 
 
 def _fmt_t(t: float | None) -> str:

@@ -48,10 +48,10 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..core.environment.atmosphere import G0
 from ..units import UnitError, parse_quantity
 
 KINDS = ("climb", "descent", "cruise", "turn", "pullup")
-G0 = 9.80665
 
 
 class MissionError(ValueError):

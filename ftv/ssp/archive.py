@@ -24,6 +24,8 @@ import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
 
+from ..messages import one_line
+
 #: refuse archives with more entries than this
 MAX_FILES = 10_000
 #: refuse archives that unpack to more bytes than this (2 GiB)
@@ -142,10 +144,6 @@ def check_ssp_folder(root: str | Path, *, max_files: int = MAX_FILES) -> None:
                 )
 
 
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
-
-
 def _check_name(name: str) -> PurePosixPath:
     if not name or "\x00" in name:
         raise SSPArchiveError(f"entry {name!r}: empty name or NUL byte")
@@ -188,7 +186,7 @@ def extract_ssp(
         zf = zipfile.ZipFile(path)
     except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError, EOFError,
             NotImplementedError) as exc:  # fmt: skip
-        raise SSPArchiveError(f"{path}: not a readable ZIP archive ({_one_line(exc)})") from None
+        raise SSPArchiveError(f"{path}: not a readable ZIP archive ({one_line(exc)})") from None
     with zf:
         infos = zf.infolist()
         if len(infos) > max_files:
@@ -258,7 +256,7 @@ def extract_ssp(
                 except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError,
                         RuntimeError, ValueError) as exc:  # fmt: skip
                     raise SSPArchiveError(
-                        f"{path}: entry {info.filename!r} cannot be unpacked: {_one_line(exc)}"
+                        f"{path}: entry {info.filename!r} cannot be unpacked: {one_line(exc)}"
                     ) from None
                 except OSError as exc:
                     raise SSPArchiveError(

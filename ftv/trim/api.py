@@ -8,8 +8,6 @@ import math
 from . import phases
 from .solver import TrimResult, TrimSolver
 
-G0 = 9.80665
-
 
 def plant_for(system):
     """The FMUPlant of a CoSimSystem (created once, kept on the system); a system that

@@ -10,6 +10,9 @@ unit from this table, and where a person reads it in another unit (deg for rad, 
 m/s) the variable gets a ``displayUnit``. ``DEFAULT_DISPLAY_UNIT`` names the display unit
 a variable gets when its declaration does not say (angles are shown in degrees).
 
+This is the one unit table of the project: the host side (``ftv.units``: command line,
+study specs, SSP writer and validator) derives its table from this one.
+
 To use a unit that is not here, add it to ``UNITS`` (and its display units to
 ``DISPLAY_UNITS``); the FMU build fails on an unknown unit.
 
@@ -33,12 +36,15 @@ UNITS: dict[str, tuple[dict[str, int], float, float]] = {
     "deg": ({"rad": 1}, _DEG, 0.0),
     "m": ({"m": 1}, 1.0, 0.0),
     "km": ({"m": 1}, 1e3, 0.0),
+    "ft": ({"m": 1}, 0.3048, 0.0),  # international foot (exact)
     "m2": ({"m": 2}, 1.0, 0.0),
     "m3": ({"m": 3}, 1.0, 0.0),
     "s": ({"s": 1}, 1.0, 0.0),
+    "min": ({"s": 1}, 60.0, 0.0),
     "1/s": ({"s": -1}, 1.0, 0.0),
     "m/s": ({"m": 1, "s": -1}, 1.0, 0.0),
     "km/h": ({"m": 1, "s": -1}, 1.0 / 3.6, 0.0),
+    "kt": ({"m": 1, "s": -1}, 1852 / 3600, 0.0),  # knot: international nautical mile per hour
     "m/s2": ({"m": 1, "s": -2}, 1.0, 0.0),
     "rad/s": ({"rad": 1, "s": -1}, 1.0, 0.0),
     "deg/s": ({"rad": 1, "s": -1}, _DEG, 0.0),
