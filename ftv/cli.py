@@ -173,14 +173,37 @@ def _open_system(args, **kw):
 
 
 # --------------------------------------------------------------------------- simulate
+#: subcommand defined here -> (one-line help, description)
+_TEXTS = {
+    "simulate": (
+        "co-simulate an SSP system and record every connector (CSV)",
+        "Co-simulate an SSP system from its start time; every output at every communication "
+        "point goes to --out (CSV, header 'name [unit]') with a provenance sidecar "
+        "OUT.meta.json.",
+    ),
+    "trim": (
+        "trim the composed system in a flight phase",
+        "Trim the composed FMU system in a flight phase of the seed. Exit 3 when the phase "
+        "cannot be trimmed (the limiting variable is named).",
+    ),
+    "paper": (
+        "the main job: reproduce the seed's study and write the report",
+        "Trim the paper's phases on the packed system and write report.md, its tables (CSV) "
+        "and figures (PNG and SVG) into --out.",
+    ),
+}
+
+
+def _subcommand(sub, name: str, handler):
+    """The parser of subcommand ``name`` (texts from ``_TEXTS``), running ``handler(args)``."""
+    summary, description = _TEXTS[name]
+    p = sub.add_parser(name, help=summary, description=description)
+    p.set_defaults(handler=handler)
+    return p
+
+
 def register_simulate(sub) -> None:
-    s = sub.add_parser(
-        "simulate",
-        help="co-simulate an SSP system and record every connector (CSV)",
-        description="Co-simulate an SSP system from its start time; every output at every "
-        "communication point goes to --out (CSV, header 'name [unit]') with a provenance "
-        "sidecar OUT.meta.json.",
-    )
+    s = _subcommand(sub, "simulate", cmd_simulate)
     system_options(s, positional=True)
     s.add_argument(
         "--stop-time",
@@ -205,7 +228,6 @@ def register_simulate(sub) -> None:
         action="store_true",
         help="trim a cruise at the start point's speed and altitude first, then fly from it",
     )
-    s.set_defaults(handler=cmd_simulate)
 
 
 def cmd_simulate(args) -> int:
@@ -273,12 +295,7 @@ PHASES = ["transition", "cruise", "pullup", "turn", "custom"]
 
 
 def register_trim(sub) -> None:
-    t = sub.add_parser(
-        "trim",
-        help="trim the composed system in a flight phase",
-        description="Trim the composed FMU system in a flight phase of the seed. Exit 3 "
-        "when the phase cannot be trimmed (the limiting variable is named).",
-    )
+    t = _subcommand(sub, "trim", cmd_trim)
     t.add_argument("phase", choices=PHASES, help="the flight phase")
     system_options(t)
     t.add_argument(
@@ -308,7 +325,6 @@ def register_trim(sub) -> None:
         help="custom: fixed condition or control with its unit (alpha=2deg, throttle_L=0.8)",
     )
     t.add_argument("--json", action="store_true", help="print JSON on stdout")
-    t.set_defaults(handler=cmd_trim)
 
 
 def cmd_trim(args) -> int:
@@ -360,16 +376,10 @@ def cmd_trim(args) -> int:
 
 # --------------------------------------------------------------------------- paper
 def register_paper(sub) -> None:
-    p = sub.add_parser(
-        "paper",
-        help="the main job: reproduce the seed's study and write the report",
-        description="Trim the paper's phases on the packed system and write report.md, "
-        "its tables (CSV) and figures (PNG and SVG) into --out.",
-    )
+    p = _subcommand(sub, "paper", cmd_paper)
     p.add_argument("--out", default="report", help="output folder (default report)")
     ssp_option(p)
     p.add_argument("--quick", action="store_true", help="fewer points (for tests)")
-    p.set_defaults(handler=cmd_paper)
 
 
 def cmd_paper(args) -> int:

@@ -173,55 +173,10 @@ def extract_ssp(
     written. Raises :class:`SSPArchiveError`. Returns ``dest``.
     """
     path, dest = Path(path), Path(dest)
-    try:
-        size = path.stat().st_size
-    except OSError as exc:
-        raise SSPArchiveError(f"{path}: cannot read the archive ({exc.strerror or exc})") from None
-    if size > max_bytes:
-        raise SSPArchiveError(
-            f"{path}: the archive is {size} bytes, more than the limit of {max_bytes}; "
-            f"refusing to unpack"
-        )
-    try:
-        zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError, EOFError,
-            NotImplementedError) as exc:  # fmt: skip
-        raise SSPArchiveError(f"{path}: not a readable ZIP archive ({one_line(exc)})") from None
-    with zf:
-        infos = zf.infolist()
-        if len(infos) > max_files:
-            raise SSPArchiveError(
-                f"{path}: {len(infos)} entries, more than the limit of {max_files}; "
-                f"refusing to unpack"
-            )
-        total = sum(i.file_size for i in infos)
-        if total > max_bytes:
-            raise SSPArchiveError(
-                f"{path}: unpacks to {total} bytes, more than the limit of {max_bytes}; "
-                f"refusing to unpack"
-            )
-        seen: set[str] = set()
-        plan = []
-        for info in infos:
-            try:
-                rel = _check_name(info.filename)
-            except SSPArchiveError as exc:
-                raise SSPArchiveError(f"{path}: {exc}") from None
-            mode = info.external_attr >> 16
-            if stat.S_ISLNK(mode):
-                raise SSPArchiveError(f"{path}: entry {info.filename!r} is a symbolic link")
-            if info.flag_bits & 0x1:
-                raise SSPArchiveError(f"{path}: entry {info.filename!r} is encrypted")
-            key = rel.as_posix().rstrip("/")
-            if key in seen:
-                raise SSPArchiveError(f"{path}: entry {info.filename!r} appears twice")
-            seen.add(key)
-            plan.append((info, rel))
-        if require_ssd is None:
-            require_ssd = path.suffix.lower() == ".ssp"
-        if require_ssd and "SystemStructure.ssd" not in seen:
-            raise SSPArchiveError(f"{path}: no SystemStructure.ssd at the root; not an SSP")
-
+    if require_ssd is None:
+        require_ssd = path.suffix.lower() == ".ssp"
+    with _open_zip(path, max_bytes) as zf:
+        plan, total = _plan(path, zf, max_files, max_bytes, require_ssd)
         made = [p for p in (dest, *dest.parents) if not p.exists() and not p.is_symlink()]
         try:
             dest.mkdir(parents=True, exist_ok=True)
@@ -236,43 +191,110 @@ def extract_ssp(
                     _safe_mkdir(root, rel.parts, created)
                     continue
                 parent = _safe_mkdir(root, rel.parts[:-1], created)
-                target = parent / rel.parts[-1]
-                flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0)
-                try:
-                    fd = os.open(target, flags, 0o644)
-                except OSError as exc:
-                    raise SSPArchiveError(f"{path}: cannot write {target}: {exc}") from None
-                created.append(target)
-                try:
-                    with os.fdopen(fd, "wb") as out, zf.open(info) as src:
-                        while chunk := src.read(_CHUNK):
-                            written += len(chunk)
-                            if written > max_bytes:
-                                raise SSPArchiveError(
-                                    f"{path}: unpacks to more than {max_bytes} bytes (the "
-                                    f"headers said {total}); stopped"
-                                )
-                            out.write(chunk)
-                except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError,
-                        RuntimeError, ValueError) as exc:  # fmt: skip
-                    raise SSPArchiveError(
-                        f"{path}: entry {info.filename!r} cannot be unpacked: {one_line(exc)}"
-                    ) from None
-                except OSError as exc:
-                    raise SSPArchiveError(
-                        f"{path}: writing {target} failed: {exc.strerror or exc}"
-                    ) from None
+                written = _write_entry(
+                    path, zf, info, parent / rel.parts[-1], created, written, (total, max_bytes)
+                )
         except BaseException:
-            for p in reversed(created):  # undo: leave dest as it was
-                if p.is_dir() and not p.is_symlink():
-                    try:
-                        p.rmdir()
-                    except OSError:
-                        pass
-                else:
-                    p.unlink(missing_ok=True)
+            _undo(created)  # leave dest as it was
             raise
     return dest
+
+
+def _open_zip(path: Path, max_bytes: int) -> zipfile.ZipFile:
+    """The archive, opened once its size on disk is within ``max_bytes``."""
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise SSPArchiveError(f"{path}: cannot read the archive ({exc.strerror or exc})") from None
+    if size > max_bytes:
+        raise SSPArchiveError(
+            f"{path}: the archive is {size} bytes, more than the limit of {max_bytes}; "
+            f"refusing to unpack"
+        )
+    try:
+        return zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError, EOFError,
+            NotImplementedError) as exc:  # fmt: skip
+        raise SSPArchiveError(f"{path}: not a readable ZIP archive ({one_line(exc)})") from None
+
+
+def _plan(path: Path, zf: zipfile.ZipFile, max_files: int, max_bytes: int, require_ssd: bool):
+    """Every entry checked before anything is written: ``([(info, relative path)], total
+    bytes the headers announce)``."""
+    infos = zf.infolist()
+    if len(infos) > max_files:
+        raise SSPArchiveError(
+            f"{path}: {len(infos)} entries, more than the limit of {max_files}; refusing to unpack"
+        )
+    total = sum(i.file_size for i in infos)
+    if total > max_bytes:
+        raise SSPArchiveError(
+            f"{path}: unpacks to {total} bytes, more than the limit of {max_bytes}; "
+            f"refusing to unpack"
+        )
+    seen: set[str] = set()
+    plan = []
+    for info in infos:
+        try:
+            rel = _check_name(info.filename)
+        except SSPArchiveError as exc:
+            raise SSPArchiveError(f"{path}: {exc}") from None
+        mode = info.external_attr >> 16
+        if stat.S_ISLNK(mode):
+            raise SSPArchiveError(f"{path}: entry {info.filename!r} is a symbolic link")
+        if info.flag_bits & 0x1:
+            raise SSPArchiveError(f"{path}: entry {info.filename!r} is encrypted")
+        key = rel.as_posix().rstrip("/")
+        if key in seen:
+            raise SSPArchiveError(f"{path}: entry {info.filename!r} appears twice")
+        seen.add(key)
+        plan.append((info, rel))
+    if require_ssd and "SystemStructure.ssd" not in seen:
+        raise SSPArchiveError(f"{path}: no SystemStructure.ssd at the root; not an SSP")
+    return plan, total
+
+
+def _write_entry(path: Path, zf, info, target: Path, created: list[Path], written: int,
+                 limits: tuple[int, int]) -> int:  # fmt: skip
+    """Unpack one entry into ``target`` (never through a link); returns the bytes written
+    so far, refusing more than ``limits`` = (bytes the headers said, max_bytes)."""
+    total, max_bytes = limits
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(target, flags, 0o644)
+    except OSError as exc:
+        raise SSPArchiveError(f"{path}: cannot write {target}: {exc}") from None
+    created.append(target)
+    try:
+        with os.fdopen(fd, "wb") as out, zf.open(info) as src:
+            while chunk := src.read(_CHUNK):
+                written += len(chunk)
+                if written > max_bytes:
+                    raise SSPArchiveError(
+                        f"{path}: unpacks to more than {max_bytes} bytes (the "
+                        f"headers said {total}); stopped"
+                    )
+                out.write(chunk)
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError,
+            RuntimeError, ValueError) as exc:  # fmt: skip
+        raise SSPArchiveError(
+            f"{path}: entry {info.filename!r} cannot be unpacked: {one_line(exc)}"
+        ) from None
+    except OSError as exc:
+        raise SSPArchiveError(f"{path}: writing {target} failed: {exc.strerror or exc}") from None
+    return written
+
+
+def _undo(created: list[Path]) -> None:
+    """Remove what an unpacking created, innermost first."""
+    for p in reversed(created):
+        if p.is_dir() and not p.is_symlink():
+            try:
+                p.rmdir()
+            except OSError:
+                pass
+        else:
+            p.unlink(missing_ok=True)
 
 
 def _safe_mkdir(root: Path, parts: tuple[str, ...], created: list[Path]) -> Path:
