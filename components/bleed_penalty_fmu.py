@@ -7,17 +7,12 @@ from ftv.core.environment.atmosphere import isa
 from ftv.core.fmi.slave import Experiment, FtvSlave, Var
 from ftv.core.models.ctat import bleed_outputs
 from ftv.core.propulsion.bleed import EngineBleedPenalty, ExternalAirSupply
-from ftv.core.propulsion.cycle import ETA_RANGES
+from ftv.core.propulsion.cycle import ENVELOPE_H_M, ENVELOPE_V_M_S, ETA_RANGES
 from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
 _SIDES = ("L", "R")
 _ALL_IN = ("ms_total_L", "ms_total_R", "h", "V", "spool_L", "spool_R", "mdot_p_L", "mdot_p_R")
-
-
-#: the engine's flight envelope (components/twin_engine_fmu.py H_RANGE_M, V_RANGE_M_S)
-H_RANGE_M = (-500.0, 3000.0)
-V_RANGE_M_S = (0.0, 195.0)
 
 
 def _side_in(s):
@@ -29,8 +24,8 @@ def _connectors(ms_total_max: float, note: str):
         *(Var(f"ms_total_{s}", "input", start=0.0, unit="1", range=(0.0, ms_total_max),
               description=f"{s} secondary/primary mass-flow ratio of all slots{note}")
           for s in _SIDES),
-        Var("h", "input", start=0.0, unit="m", range=H_RANGE_M, description="altitude"),
-        Var("V", "input", start=0.0, unit="m/s", range=V_RANGE_M_S, description="flight speed"),
+        Var("h", "input", start=0.0, unit="m", range=ENVELOPE_H_M, description="altitude"),
+        Var("V", "input", start=0.0, unit="m/s", range=ENVELOPE_V_M_S, description="flight speed"),
         *(Var(f"spool_{s}", "input", start=0.8, unit="1", range=(0.0, 1.05),
               description=f"{s} engine spool speed N/Nmax (the engine cycle needs a running "
                           "engine, N/Nmax >= ~0.26, only while secondary air flows)")

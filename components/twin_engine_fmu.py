@@ -5,20 +5,13 @@ import math
 
 from ftv.core.environment.atmosphere import isa
 from ftv.core.fmi.slave import Experiment, FtvSlave, Var
-from ftv.core.propulsion.cycle import BLEED_MAX, ETA_RANGES
+from ftv.core.propulsion.cycle import BLEED_MAX, ENVELOPE_H_M, ENVELOPE_V_M_S, ETA_RANGES
 from ftv.core.propulsion.engine import MicroJet
 from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
 _FLIGHT = ("h", "V")
 _SIDES = ("L", "R")
-#: flight envelope the engine accepts (the declared h and V ranges): inside this box the
-#: cycle tables hold at every throttle (corrected spool speed N/sqrt(Tt2/288.15 K) in
-#: [0.25, 1.10] for N in [1/3, 1]: full throttle at V = 0 leaves the tables above ~7.7 km;
-#: flight Mach <= 0.6: 195 m/s is Mach 0.571 at -500 m and 0.593 at 3000 m, ISA); the seed
-#: flies below 1500 m and at most 432 km/h
-H_RANGE_M = (-500.0, 3000.0)
-V_RANGE_M_S = (0.0, 195.0)
 _IDLE = _V.si("engine.N_idle") / _V.si("engine.N_max")
 
 
@@ -41,9 +34,9 @@ class TwinEngine(FtvSlave):
         *(Var(f"bleed_fraction_{s}", "input", start=0.0, unit="1", range=(0.0, BLEED_MAX),
               description=f"{s} fraction of the compressor air bled for the secondary flow "
                           "(bleed penalty; 0: external supply)") for s in _SIDES),
-        Var("h", "input", start=0.0, unit="m", range=H_RANGE_M,
+        Var("h", "input", start=0.0, unit="m", range=ENVELOPE_H_M,
             description="altitude (ISA ambient of the intake)"),
-        Var("V", "input", start=0.0, unit="m/s", range=V_RANGE_M_S,
+        Var("V", "input", start=0.0, unit="m/s", range=ENVELOPE_V_M_S,
             description="flight speed (ram)"),
         Var("tau_spool", "parameter", start=_V.si("engine.tau_spool"), unit="s",
             range=(1e-3, None), description=_V["engine.tau_spool"].description),

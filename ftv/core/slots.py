@@ -29,6 +29,7 @@ from pathlib import Path
 from .environment.atmosphere import isa
 from .fmi.slave import Experiment, FtvSlave, Var
 from .models.ctat import bleed_outputs, coflow_outputs
+from .propulsion.cycle import ENVELOPE_H_M, ENVELOPE_V_M_S  # every engine-side slot accepts it
 
 __all__ = [
     "CONTRACTS",
@@ -177,11 +178,6 @@ _BLEED_IN_ALL = ("ms_total_L", "ms_total_R", "h", "V", "spool_L", "spool_R", "md
                  "mdot_p_R")  # fmt: skip
 
 
-#: the flight envelope every engine-side slot must accept (the shipped TwinEngine and
-#: BleedPenalty FMUs' declared h and V ranges: inside it the engine-cycle tables hold at
-#: every throttle; see components/twin_engine_fmu.py)
-ENVELOPE_H_M = (-500.0, 3000.0)
-ENVELOPE_V_M_S = (0.0, 195.0)
 #: the secondary/primary ratio a bleed-penalty slot must accept per engine: 0.29, where
 #: the engine-bleed FMU's tables end (30 % of the compressor air); the co-flow maps'
 #: largest ratio per slot is 0.2224 (quadratic map), so trims stay well inside

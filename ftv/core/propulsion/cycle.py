@@ -87,6 +87,14 @@ import numpy as np
 from . import cycle_table
 from .cycle_table import BLEED_MAX, MACH_MAX, N_CORR_MAX, N_CORR_MIN  # noqa: F401 (re-exported)
 
+#: the flight envelope of the engine model: the declared h and V ranges of the engine-side
+#: FMUs (TwinEngine, BleedPenalty*) and of their slot contracts (ftv.core.slots). Inside
+#: this box the cycle tables hold at every throttle (corrected spool speed
+#: N/sqrt(Tt2/288.15 K) in [0.25, 1.10] for N in [1/3, 1]: full throttle at V = 0 leaves the
+#: tables above ~7.7 km; flight Mach <= 0.6: 195 m/s is Mach 0.571 at -500 m and 0.593 at
+#: 3000 m, ISA); the seed flies below 1500 m and at most 432 km/h
+ENVELOPE_H_M = (-500.0, 3000.0)
+ENVELOPE_V_M_S = (0.0, 195.0)
 #: efficiencies for which the engine calibration (190 N at 640 g/min, seed Table 1) has a
 #: solution, each with the other at its engine.toml value (found by bisection: eta_c
 #: 0.575, eta_t 0.636); both near their lower ends together have none (eta_c 0.62 with
