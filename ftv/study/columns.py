@@ -7,8 +7,9 @@ named without the unit suffix that the report keys carry; angles in degrees as t
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+
+from ..core.fmi.units import DEFAULT_DISPLAY_UNIT, DISPLAY_UNITS
 
 
 @dataclass(frozen=True)
@@ -140,8 +141,9 @@ def _d_unit(i: str, j: str) -> str:
     return f"{top}/{den[0]}" if len(den) == 1 else f"{top}/({'*'.join(den)})"
 
 
-#: units shown for check-flight variables (angles in degrees)
-DISPLAY_UNIT = {"rad": ("deg", 180 / math.pi), "rad/s": ("deg/s", 180 / math.pi)}
+#: units shown for check-flight variables (angles in degrees): (unit, factor) by SI unit,
+#: the FMUs' default display units (ftv.core.fmi.units, the one unit table)
+DISPLAY_UNIT = {u: (d, DISPLAY_UNITS[u][d][0]) for u, d in DEFAULT_DISPLAY_UNIT.items()}
 
 
 def check_columns(variables: list[tuple[str, str]]) -> list[Column]:
