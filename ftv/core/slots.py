@@ -30,6 +30,7 @@ from pathlib import Path
 from .environment.atmosphere import isa
 from .fmi.slave import Experiment, FtvSlave, Var
 from .models.ctat import bleed_outputs, coflow_outputs
+from .propulsion.cycle import ENVELOPE_H_M, ENVELOPE_V_M_S  # every engine-side slot accepts it
 from .propulsion.cycle_table import BLEED_MAX
 
 __all__ = [
@@ -190,14 +191,6 @@ _COFLOW = SlotContract(
 # fmt: on
 
 
-#: the flight envelope every engine-side slot must accept (the shipped TwinEngine and
-#: BleedPenalty FMUs' declared h and V ranges): inside this box the engine-cycle tables
-#: hold at every throttle (corrected spool speed N/sqrt(Tt2/288.15 K) in [0.25, 1.10] for
-#: N in [1/3, 1]: full throttle at V = 0 leaves the tables above ~7.7 km; flight Mach
-#: <= 0.6: 195 m/s is Mach 0.571 at -500 m and 0.593 at 3000 m, ISA); the seed flies below
-#: 1500 m and at most 432 km/h
-ENVELOPE_H_M = (-500.0, 3000.0)
-ENVELOPE_V_M_S = (0.0, 195.0)
 #: the secondary/primary ratio a bleed-penalty slot must accept per engine: 0.29, where
 #: the engine-bleed FMU's tables end (30 % of the compressor air; the unbled primary flow
 #: is 1.6-2.7 % more than the compressor air, the fuel: 0.29 of it is inside the tables at

@@ -70,6 +70,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
+from ..ssp.system import SYSTEM
 from ..trim.phases import CONDITIONS, REGISTRY
 from ..units import UNITS, UnitError, canonical, from_si, si_unit, to_si, user_unit
 from .columns import (
@@ -98,11 +99,10 @@ PHASE_INPUTS = {p.name: p.inputs for p in REGISTRY.values()}
 PHASE_REQUIRED = {p.name: p.required for p in REGISTRY.values()}
 FLIGHT_DEFAULTS = {k: c.default for k, c in CONDITIONS.items() if c.default is not None}
 #: (map, penalty) -> SSP variant (the variants build_fmus.py writes)
-VARIANT_OF = {
-    ("quadratic", "engine-bleed"): "default",
-    ("quadratic", "external-air"): "external-air",
-    ("tabulated", "engine-bleed"): "tabulated-map",
-    ("tabulated", "external-air"): "tabulated-map-external-air",
+VARIANT_OF = {  # ftv/data/ctat/system.toml
+    (m, p): SYSTEM.variant_of(coflow_map=m, bleed_penalty=p)
+    for m in SYSTEM.options["coflow_map"]
+    for p in SYSTEM.options["bleed_penalty"]
 }
 CATEGORY_INPUTS = {
     "variant": "SSP variant",
