@@ -27,10 +27,7 @@ SSP_FILE = SSP_DIR / "CTAT.ssp"
 
 #: (slave script, class name) -> FMU model name; the list lives in ftv.builder (ftv build)
 from ftv.builder import FMUS  # noqa: E402
-
-#: the CTAT 288 km/h cruise (seed case study) at which the packed SSP starts
-CRUISE_SPEED_M_S = 80.0
-CRUISE_ALTITUDE_M = 0.0  # the seed gives no altitude (< 1500 m); ISA sea level
+from ftv.default_system import CRUISE_ALTITUDE_M, CRUISE_SPEED_M_S  # noqa: E402, F401
 
 
 def build_all(verbose: bool = True, dest: Path = FMU_DIR) -> list[Path]:
@@ -42,41 +39,15 @@ def build_all(verbose: bool = True, dest: Path = FMU_DIR) -> list[Path]:
 
 def cruise_trim(variant: str = "default") -> tuple[dict, dict]:
     """Trim a variant of the system (as just written) at the case-study cruise."""
-    from ftv.core.models.rigid_body import STATE_NAMES
-    from ftv.master.system import CoSimSystem
-    from ftv.trim import api
+    from ftv.default_system import cruise_trim as trim
 
-    with CoSimSystem(SSP_DIR, variant) as system:
-        res = api.trim_phase(system, "cruise", V=CRUISE_SPEED_M_S, h=CRUISE_ALTITUDE_M)
-    if not res.feasible:
-        raise SystemExit(
-            f"build_fmus: the 288 km/h cruise of variant {variant!r} does not trim: {res.message}"
-        )
-    controls = {f"{k}_cmd": v for k, v in res.controls.items()}
-    state = {f"{n}_0": v for n, v in zip(STATE_NAMES, res.state, strict=True)}
-    return controls, state
+    return trim(SSP_DIR, variant)
 
 
 def write_ssp(controls=None, initial_state=None, variant_trims=None) -> Path:
-    from ftv.ssp.archive import pack_ssp
-    from ftv.ssp.write import write_ssp_directory
+    from ftv.default_system import write_ssp as write
 
-    write_ssp_directory(
-        FMU_DIR,
-        SSP_DIR,
-        controls=controls,
-        initial_state=initial_state,
-        copy_fmus=True,
-        variant_trims=variant_trims,
-    )
-    from ftv.autopilot.ssp import AUTOPILOT_SSV, write_closed_loop_variants
-
-    if (SSP_DIR / AUTOPILOT_SSV).is_file():  # closed-loop variants (issue 16)
-        write_closed_loop_variants(SSP_DIR, FMU_DIR)
-    else:
-        print(f"  no {AUTOPILOT_SSV}: closed-loop variants left out (`ftv autopilot design`)")
-    pack_ssp(SSP_DIR, SSP_FILE)
-    return SSP_FILE
+    return write(FMU_DIR, SSP_DIR, SSP_FILE, controls, initial_state, variant_trims)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -89,19 +60,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"building {len(FMUS)} FMUs into {FMU_DIR.relative_to(ROOT)}/")
         build_all()
         if not args.fmus_only:
-            write_ssp(initial_state={"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S})
-            if not args.no_trim:
-                from ftv.ssp.write import VARIANTS
+            if args.no_trim:
+                write_ssp(initial_state={"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S})
+            else:  # each variant flies from its own trim (issue 12)
+                from ftv.default_system import trim_and_write
 
-                trims = {}  # each variant flies from its own trim (issue 12)
-                for name in VARIANTS:
-                    c, x = cruise_trim(name)
-                    src = f"trimmed 288 km/h cruise of variant {name!r} (build_fmus.py)"
-                    trims[name] = dict(
-                        controls=c, initial_state=x, controls_source=src, initial_state_source=src
-                    )
-                controls, state = trims["default"]["controls"], trims["default"]["initial_state"]
-                write_ssp(controls, state, variant_trims=trims)
+                controls = trim_and_write(FMU_DIR, SSP_DIR, SSP_FILE)
                 print(
                     f"  SSP controls: trimmed 288 km/h cruise, throttle "
                     f"{controls['throttle_L_cmd']:.4f}, ms_pitch {controls['ms_pitch_L_cmd']:.4f}"

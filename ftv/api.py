@@ -26,11 +26,10 @@ from pathlib import Path
 from typing import Any
 
 from .core.environment.atmosphere import H_MAX_M, H_MIN_M
+from .default_system import default_ssp
 
 __all__ = ["System", "TrimPoint", "open_system", "paper", "run_study"]
 
-#: the repository's packed CTAT system (``python build_fmus.py`` writes it)
-DEFAULT_SSP = Path(__file__).resolve().parent.parent / "ssp" / "CTAT.ssp"
 
 #: trim conditions: keyword -> (SI unit, trim_phase argument)
 _DEG = math.pi / 180.0
@@ -334,7 +333,7 @@ def open_system(
     **An FMU is a program**: loading one runs its code in this process (README, security).
     """
     if ssp is None:
-        ssp = DEFAULT_SSP
+        ssp = default_ssp(env=False)
         if not ssp.exists():
             raise FileNotFoundError(
                 f"{ssp} does not exist; build it with 'python build_fmus.py' or give an SSP"
@@ -361,4 +360,4 @@ def paper(out: str | Path, ssp: str | Path | None = None, quick: bool = False) -
     with its figures and CSVs; returns the report's path. ``quick``: few points (tests)."""
     from .paper import run_paper
 
-    return run_paper(Path(out), Path(ssp) if ssp is not None else DEFAULT_SSP, quick=quick)
+    return run_paper(Path(out), Path(ssp) if ssp is not None else default_ssp(env=False), quick)

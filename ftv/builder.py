@@ -30,9 +30,10 @@ from pathlib import Path
 from .core import vehicle as _vehicle_mod
 from .core.vehicle import CTAT_DIR, load_vehicle
 from .fmi.build import FmuBuildError, build_fmu
+from .resources import source_path
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-COMPONENTS_DIR = REPO_ROOT / "components"
+#: the component scripts: the checkout's components/, or the copy a wheel carries
+COMPONENTS_DIR = source_path("components")
 
 #: (component script in components/, class name = FMU model name) of the system's FMUs
 FMUS: list[tuple[str, str]] = [

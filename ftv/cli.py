@@ -12,15 +12,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from pathlib import Path
 
 from . import __version__
+from .default_system import default_ssp
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-#: the system of every command without --ssp: $FTV_SSP, else the repository's packed SSP
-DEFAULT_SSP = Path(os.environ.get("FTV_SSP") or REPO_ROOT / "ssp" / "CTAT.ssp")
 #: a simulate run writing more rows than this is refused unless --max-rows is raised
 DEFAULT_MAX_ROWS = 1_000_000
 #: modules whose ``register(subparsers)`` adds a subcommand (after the built-in ones)
@@ -102,11 +99,15 @@ def system_options(p: argparse.ArgumentParser, positional: bool = False) -> None
     )
 
 
+def _note(msg: str) -> None:
+    print(f"ftv: {msg}", file=sys.stderr, flush=True)
+
+
 def ssp_path(args) -> Path:
     pos = getattr(args, "ssp_pos", None)
     if pos is not None and args.ssp is not None and Path(pos) != Path(args.ssp):
         raise UsageError(f"two SSPs given ({pos} and --ssp {args.ssp}); give one")
-    return Path(pos or args.ssp or DEFAULT_SSP)
+    return Path(pos or args.ssp or default_ssp(log=_note))
 
 
 def inputs_of(args) -> list[Path]:
@@ -504,7 +505,8 @@ def main(argv: list[str] | None = None) -> int:
             raise
         from .messages import archive_paths
 
-        print(f"ftv: error: {archive_paths(str(exc), ssp or DEFAULT_SSP)}", file=sys.stderr)
+        print(f"ftv: error: {archive_paths(str(exc), ssp or default_ssp(build=False))}",
+              file=sys.stderr)  # fmt: skip
         return _exit_code(exc)
     finally:
         sys.stdout.flush()

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from ftv import paper
+from ftv.paper import facts, figures
 
 G0 = 9.80665  # m/s2, the closed form's g (standard gravity, as the vehicle's mass.g0)
 _HEADER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]* \[[^\[\]]+\]$")
@@ -133,7 +134,7 @@ def test_failed_run_leaves_no_report(ssp_default, tmp_path, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("injected failure in the figures step")
 
-    monkeypatch.setattr(paper, "_trim_panels", boom)
+    monkeypatch.setattr(figures, "trim_panels", boom)
     out = tmp_path / "report"
     with pytest.raises(RuntimeError, match="injected failure"):
         paper.run_paper(out, ssp_default, quick=True)
@@ -151,7 +152,7 @@ def test_failed_run_keeps_the_previous_report(quick_report, ssp_default, monkeyp
     def boom(*args, **kwargs):
         raise RuntimeError("injected failure at the start")
 
-    monkeypatch.setattr(paper, "_facts", boom)
+    monkeypatch.setattr(facts, "vehicle_facts", boom)
     with pytest.raises(RuntimeError, match="injected failure"):
         paper.run_paper(root, ssp_default, quick=True)
     after = {p: p.read_bytes() for p in root.rglob("*") if p.is_file()}
@@ -168,25 +169,9 @@ def test_foreign_output_folders_are_not_replaced(ssp_default, tmp_path):
     assert not (tmp_path / "report.md").exists()
 
 
-def test_missing_ssp_is_built_or_named(tmp_path, monkeypatch):
-    """The default SSP is built with build_fmus.py when missing (if the build does not
-    produce it, the error says so); any other missing SSP is an error naming it."""
-    calls = []
-
-    class FakeBuild:
-        SSP_FILE = tmp_path / "repo" / "ssp" / "CTAT.ssp"
-
-        @staticmethod
-        def main(argv):
-            calls.append(argv)
-            return 0
-
-    monkeypatch.setattr(paper, "_load_build_module", lambda: FakeBuild)
-    monkeypatch.setattr(paper, "BUILT_SSP", FakeBuild.SSP_FILE)
+def test_missing_ssp_is_named(tmp_path):
+    """A given SSP that does not exist is an error naming it, before anything is written
+    (no build is tried: only the default system is built, ftv.default_system)."""
     with pytest.raises(paper.PaperError, match="typo.ssp not found"):
         paper.run_paper(tmp_path / "out", tmp_path / "typo.ssp", quick=True)
-    assert calls == []
-    with pytest.raises(paper.PaperError, match="build_fmus.py ran but SSP .* is still not found"):
-        paper.run_paper(tmp_path / "out", FakeBuild.SSP_FILE, quick=True)
-    assert calls == [[]]
     assert not (tmp_path / "out").exists()

@@ -8,9 +8,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parent.parent.parent
-DEFAULT_SSP = REPO_ROOT / "ssp" / "CTAT.ssp"
-
 
 def register(subparsers) -> None:
     """Add ``fly`` and ``autopilot`` to an argparse subparsers object."""
@@ -55,11 +52,10 @@ def cmd_autopilot(args) -> int:
     if args.autopilot_command != "design":
         print("ftv autopilot: choose a command: design", file=sys.stderr)
         return 2
-    import os
-
     from ..autopilot.design import CONTROL_STEP_S, write_design
+    from ..default_system import default_ssp
 
-    ssp = args.ssp or os.environ.get("FTV_SSP") or str(DEFAULT_SSP)
+    ssp = args.ssp or str(default_ssp())
     print(f"designing the autopilot on {ssp} (variant {args.variant or 'default'})")
     pts = write_design(ssp, args.out, args.variant, data=args.data)
     worst = min(pts, key=lambda p: p.margin)

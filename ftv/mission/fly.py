@@ -33,10 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from ..core.autopilot import wrap
+from ..default_system import default_ssp
 from .spec import Mission, MissionError, Segment, load_mission, thrust_to_weight
 
-REPO_ROOT = Path(__file__).resolve().parent.parent.parent
-DEFAULT_SSP = REPO_ROOT / "ssp" / "CTAT.ssp"
 #: closed-loop variant -> the open-loop variant whose trim gives the launch state
 OPEN_LOOP = {
     "closed-loop": "default",
@@ -258,7 +257,7 @@ def fly(
     t_wall = time.perf_counter()
     out = Path(out)
     _prepare_out(out)
-    ssp = Path(ssp or mission.ssp or DEFAULT_SSP)
+    ssp = Path(ssp or mission.ssp or default_ssp(env=False))
     variant = variant or mission.variant
     if variant not in OPEN_LOOP:
         raise MissionError(

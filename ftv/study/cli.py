@@ -108,11 +108,11 @@ def cmd_swap(args) -> int:
     from pathlib import Path
 
     from .. import swap_study
-    from ..cli import DEFAULT_SSP
+    from ..default_system import default_ssp
     from ..outputs import OutputError, check_output
     from .spec import StudySpecError
 
-    ssp = Path(args.ssp) if args.ssp else DEFAULT_SSP
+    ssp = Path(args.ssp) if args.ssp else default_ssp()
     try:
         check_output(args.out, inputs=[ssp], folder=True)
     except OutputError as exc:

@@ -101,7 +101,8 @@ def apply(raw: dict, overrides: dict[str, float]) -> dict:
 
 def build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> StudySpec:
     """The StudySpec of a mission sweep (``[mission]`` in the spec)."""
-    from ..mission.fly import DEFAULT_SSP, OPEN_LOOP
+    from ..default_system import default_ssp
+    from ..mission.fly import OPEN_LOOP
     from ..mission.spec import MissionError, load_mission, parse_mission
 
     base = path.resolve().parent
@@ -121,7 +122,7 @@ def build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> Stu
         mission = load_mission(mpath)
     except MissionError as exc:
         raise StudySpecError(f"[mission] file: {exc}") from None
-    ssp = Path(mission.ssp or DEFAULT_SSP)
+    ssp = Path(mission.ssp or default_ssp(env=False))
     if not ssp.exists():
         raise StudySpecError(f"{mpath}: SSP {ssp} not found (run 'python build_fmus.py')")
     variant = str(msec.get("variant", mission.variant))

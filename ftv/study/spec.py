@@ -69,6 +69,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..default_system import default_ssp
 from ..units import UNITS, UnitError, canonical, from_si, si_unit, to_si, user_unit
 from .columns import (
     DERIVED_COLUMNS,
@@ -80,9 +81,6 @@ from .columns import (
     check_columns,
     linear_columns,
 )
-
-REPO_ROOT = Path(__file__).resolve().parent.parent.parent
-DEFAULT_SSP = REPO_ROOT / "ssp" / "CTAT.ssp"
 
 
 class StudySpecError(ValueError):
@@ -562,7 +560,7 @@ def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> St
     if not isinstance(study.get("common_samples", False), bool):
         raise StudySpecError("[study] common_samples must be true or false")
 
-    ssp_text = str(system.get("ssp", DEFAULT_SSP))
+    ssp_text = str(system["ssp"] if "ssp" in system else default_ssp(env=False))
     ssp = (base / ssp_text).resolve()
     if not ssp.exists():
         raise StudySpecError(

@@ -18,7 +18,7 @@ _DPI = 150
 
 def _save(fig: Figure, path: Path) -> Path:
     """PNG at 150 dpi with an SVG beside it, each renamed into place when complete."""
-    from .outputs import save_figure
+    from ..outputs import save_figure
 
     FigureCanvasAgg(fig)
     return save_figure(fig, Path(path), dpi=_DPI)[0]

@@ -7,10 +7,10 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from .spec import load_mission, parse_mission
+from ..mission.spec import load_mission, parse_mission
+from ..resources import source_path
 
-REPO_ROOT = Path(__file__).resolve().parent.parent.parent
-EXAMPLE = REPO_ROOT / "missions" / "example.toml"
+EXAMPLE = source_path("missions/example.toml")
 #: a short mission for the quick report (tests): a level hold and a short turn
 QUICK = {
     "mission": {"name": "quick", "min_altitude": "-20 m"},
@@ -52,8 +52,6 @@ def _has_closed_loop(ssp: Path) -> bool:
 def mission_section(ssp: Path, work: Path, quick: bool, log=print) -> str:
     """Fly the mission(s), put figures in ``work/figures`` and data in ``work/data``, and
     return the report's Markdown section."""
-    from .fly import fly
-
     head = "\n## Mission: closed-loop flight and secondary-air sizing\n\n"
     if not _has_closed_loop(Path(ssp)):
         return head + (
@@ -67,26 +65,7 @@ def mission_section(ssp: Path, work: Path, quick: bool, log=print) -> str:
     else:
         mission = load_mission(EXAMPLE)
         what = "the example mission `missions/example.toml`"
-    rows, figs = [], []
-    for tag, label, variant, swaps in _cases(Path(ssp), quick):
-        out = work / f"mission_{tag}"
-        res = fly(mission, out, ssp=ssp, variant=variant, swaps=swaps, progress=False)
-        log(
-            f"mission {mission.name} ({label}): {'complete' if res.complete else 'stopped'}, "
-            f"{res.wall_s:.1f} s wall"
-        )
-        shutil.move(str(out / "sizing.json"), str(work / "data" / f"mission_{tag}_sizing.json"))
-        if (out / "trajectory.csv").is_file():
-            shutil.move(str(out / "trajectory.csv"), str(work / "data" / f"mission_{tag}.csv"))
-        for name in ("mission_time", "ground_track"):
-            if (out / f"{name}.png").is_file():
-                dest = work / "figures" / f"{name}_{tag}.png"
-                shutil.move(str(out / f"{name}.png"), str(dest))
-                if (out / f"{name}.svg").is_file():  # the SVG beside each PNG
-                    shutil.move(str(out / f"{name}.svg"), str(dest.with_suffix(".svg")))
-                figs.append((label, dest.name))
-        shutil.rmtree(out, ignore_errors=True)
-        rows.append((label, res))
+    rows, figs = _fly_cases(mission, ssp, work, quick, log)
     lines = [
         head,
         f"The CTAT flies {what} closed-loop through the FMUs: the Autopilot FMU (a "
@@ -134,3 +113,30 @@ def mission_section(ssp: Path, work: Path, quick: bool, log=print) -> str:
         if f.endswith(".png"):  # the SVG beside it
             lines.append(f"([SVG](figures/{f[: -len('.png')]}.svg))")
     return "\n".join(lines) + "\n"
+
+
+def _fly_cases(mission, ssp: Path, work: Path, quick: bool, log):
+    """Fly the mission on each closed-loop variant; its data and figures into ``work``."""
+    from ..mission.fly import fly
+
+    rows, figs = [], []
+    for tag, label, variant, swaps in _cases(Path(ssp), quick):
+        out = work / f"mission_{tag}"
+        res = fly(mission, out, ssp=ssp, variant=variant, swaps=swaps, progress=False)
+        log(
+            f"mission {mission.name} ({label}): {'complete' if res.complete else 'stopped'}, "
+            f"{res.wall_s:.1f} s wall"
+        )
+        shutil.move(str(out / "sizing.json"), str(work / "data" / f"mission_{tag}_sizing.json"))
+        if (out / "trajectory.csv").is_file():
+            shutil.move(str(out / "trajectory.csv"), str(work / "data" / f"mission_{tag}.csv"))
+        for name in ("mission_time", "ground_track"):
+            if (out / f"{name}.png").is_file():
+                dest = work / "figures" / f"{name}_{tag}.png"
+                shutil.move(str(out / f"{name}.png"), str(dest))
+                if (out / f"{name}.svg").is_file():  # the SVG beside each PNG
+                    shutil.move(str(out / f"{name}.svg"), str(dest.with_suffix(".svg")))
+                figs.append((label, dest.name))
+        shutil.rmtree(out, ignore_errors=True)
+        rows.append((label, res))
+    return rows, figs

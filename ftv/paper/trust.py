@@ -3,7 +3,7 @@ co-flow nozzle turns - the jet (gross thrust; ram drag along the flight path: th
 FMU's default) or the net thrust (seed eq. 5 as the seed applies it) - side by side, which
 one reproduces the seed and why, and the size of the neglected secondary-jet momentum.
 
-``convention_lines(case_rows)`` returns markdown lines for ``ftv.paper``; the numbers are
+``convention_lines(case_rows)`` returns markdown lines for ``ftv.paper.report``; the numbers are
 the case-study trims of the SSP variants (``case_rows``: variant -> row of the case table).
 """
 
@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 
-from .core.environment.atmosphere import isa
-from .core.propulsion.bleed import ExternalAirSupply
-from .core.propulsion.engine import MicroJet
-from .core.propulsion.nozzle import secondary_jet_thrust_N
-from .core.vehicle import load_vehicle
+from ..core.environment.atmosphere import isa
+from ..core.propulsion.bleed import ExternalAirSupply
+from ..core.propulsion.engine import MicroJet
+from ..core.propulsion.nozzle import secondary_jet_thrust_N
+from ..core.vehicle import load_vehicle
 
 #: (convention, external-air variant, engine-bleed variant)
 PAIRS = (

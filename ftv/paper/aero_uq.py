@@ -18,12 +18,13 @@ import shutil
 import time
 from pathlib import Path
 
-from .study.columns import split_header
+from ..resources import source_path
+from ..study.columns import split_header
 
 #: samples per case of the uncertainty study in the report (full study file: 256)
 REPORT_SAMPLES = 16
 QUICK_SAMPLES = 4
-SPEC = Path(__file__).resolve().parent.parent / "studies" / "uncertainty.toml"
+SPEC = source_path("studies/uncertainty.toml")
 
 
 def _f(v, fmt=".4g") -> str:
@@ -37,9 +38,9 @@ def _f(v, fmt=".4g") -> str:
 
 def aero_section(work: Path) -> str:
     """Two-method table (middle regime, alpha 0 and 5 deg) and the stall numbers."""
-    from .core.aero.methods import comparison
-    from .core.aero.model import AeroModel
-    from .core.vehicle import load_vehicle
+    from ..core.aero.methods import comparison
+    from ..core.aero.model import AeroModel
+    from ..core.vehicle import load_vehicle
 
     v = load_vehicle()
     rows0 = comparison(v, 0.0)
@@ -132,12 +133,11 @@ def _read(path: Path) -> tuple[list[str], list[dict]]:
     return rows[0], [dict(zip(rows[0], r, strict=True)) for r in rows[1:]]
 
 
-def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
-    """Run the uncertainty study with the report's sample count; bands and sensitivities."""
-    from .study.runner import run_study
-    from .study.spec import load_spec
+def _run(ssp: Path, work: Path, n: int, quick: bool):
+    """The study with ``n`` samples; its tables are copied into ``work/data``."""
+    from ..study.runner import run_study
+    from ..study.spec import load_spec
 
-    n = QUICK_SAMPLES if quick else REPORT_SAMPLES
     tmp = work / "uq_tmp"
     tmp.mkdir()
     spec_path = _spec_with_samples(n, tmp / "uncertainty.toml")
@@ -162,7 +162,14 @@ def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
     sh, sens = _read(tmp / "run" / "sensitivity.csv")
     _figure(unc, work / "figures" / "uncertainty_bands.png")
     shutil.rmtree(tmp, ignore_errors=True)
+    del summary
+    return wall, uh, unc, sh, sens
 
+
+def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
+    """Run the uncertainty study with the report's sample count; bands and sensitivities."""
+    n = QUICK_SAMPLES if quick else REPORT_SAMPLES
+    wall, uh, unc, sh, sens = _run(ssp, work, n, quick)
     lines = [
         "\n## Uncertainty of the headline answers\n",
         f"The uncertain inputs of `ftv/data/ctat/uncertainty.toml` (uniform, each with its "
@@ -179,20 +186,30 @@ def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
         "| inputs | range | source |",
         "|---|---|---|",
     ]
-    from .uncertainty import uncertain_inputs
+    from ..uncertainty import uncertain_inputs
 
     for u in uncertain_inputs().values():
         lines.append(
             f"| {u.name.split('.', 1)[1]} ({', '.join(u.parameters)}) "
             f"| [{u.low:g}, {u.high:g}] {u.unit} | {u.source} |"
         )
+    lines += _bands(uh, unc) + _sizing(unc) + _sensitivity(sh, sens, n)
+    lines.append(
+        "\n![uncertainty bands](figures/uncertainty_bands.png)\n\n"
+        "(figure also as [SVG](figures/uncertainty_bands.svg))\n"
+    )
+    return "\n".join(lines) + "\n"
+
+
+def _bands(uh: list[str], unc: list[dict]) -> list[str]:
+    """p05 / p50 / p95 of the trims' headline outputs at every point."""
     keys = [
         ("alpha", "deg"), ("throttle_L", "1"), ("tv_pitch_L", "deg"),
         ("secondary_flow_L", "%"), ("secondary_flow_R", "%"),
     ]  # fmt: skip
     point_cols = [h for h in uh if split_header(h)[0] in ("speed", "bank", "pitch_rate")]
     head = "| point | feasible | " + " | ".join(f"{k} p05 / p50 / p95 [{u}]" for k, u in keys)
-    lines += ["", head + " |", "|" + "---|" * (2 + len(keys))]
+    lines = ["", head + " |", "|" + "---|" * (2 + len(keys))]
     for r in unc:
         if r["case"].startswith("sizing"):
             continue
@@ -208,7 +225,11 @@ def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
         lines.append(
             f"| {label} | {r['feasible [1]']}/{r['samples [1]']} | " + " | ".join(cells) + " |"
         )
-    lines += [
+    return lines
+
+
+def _sizing(unc: list[dict]) -> list[str]:
+    lines = [
         "",
         "**Secondary-air sizing** (the largest ms/mp and ms of one sample over the points "
         "of a case, then over all points; 'feasible': samples whose every point trims):\n",
@@ -221,9 +242,13 @@ def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
         a = _triple(r, "secondary_flow_max", "%", ".3g")
         b = _triple(r, "mdot_s_max", "kg/s", ".4f")
         lines.append(f"| {r['case'][8:]} | {r['feasible [1]']}/{r['samples [1]']} | {a} | {b} |")
-    # sensitivity: for each output of interest, the top inputs averaged over the points
+    return lines
+
+
+def _sensitivity(sh: list[str], sens: list[dict], n: int) -> list[str]:
+    """For each output of interest, the first-order indices averaged over the points."""
     s_cols = [h for h in sh if h.startswith("S1_")]
-    lines += [
+    lines = [
         "",
         f"**First-order sensitivity indices** (given-data estimator, `ftv/uncertainty.py`; "
         f"sampling error about +-{1.5 / math.sqrt(max(n, 1)):.2f} at {n} samples), mean "
@@ -241,12 +266,7 @@ def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
     for (case, out), vals in agg.items():
         mean = [sum(c) / len(c) for c in zip(*vals, strict=True)]
         lines.append(f"| {case} | {out} | " + " | ".join(_f(m, ".2f") for m in mean) + " |")
-    lines.append(
-        "\n![uncertainty bands](figures/uncertainty_bands.png)\n\n"
-        "(figure also as [SVG](figures/uncertainty_bands.svg))\n"
-    )
-    del summary
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def _triple(r: dict, key: str, unit: str, fmt: str) -> str:
@@ -288,7 +308,7 @@ def _figure(unc: list[dict], path: Path) -> None:
     fig.suptitle("Cruise trims with their uncertainty bands (external air)")
     fig.tight_layout()
     FigureCanvasAgg(fig)
-    from .outputs import save_figure
+    from ..outputs import save_figure
 
     save_figure(fig, path)  # PNG (150 dpi) and an SVG beside it
 

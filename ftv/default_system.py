@@ -1,0 +1,181 @@
+"""The default system (the CTAT's FMUs and SSP) for every command and API call given no SSP.
+
+Resolution (:func:`default_ssp`): ``$FTV_SSP`` if set (commands only, as before); else, in
+a source checkout, the ``ssp/CTAT.ssp`` that ``python build_fmus.py`` packs (the developer
+path of the README); else the system built from the package's own data on first use into
+a user cache, ``$XDG_CACHE_HOME/ftv/<digest>/ssp/CTAT.ssp`` (default ``~/.cache``).
+The digest covers the package version, every source and data file of ``ftv/`` and the
+component scripts, so a changed package builds a new system and never uses a stale one.
+The cache build is done once: under a lock (a second process waits for the first), into a
+temporary folder renamed into place when complete, so an interrupted build leaves nothing
+that looks finished.
+
+:func:`build_system` is the build itself (FMUs, SSP, the per-variant cruise trims, the
+closed-loop variants with the shipped autopilot gain schedule); ``build_fmus.py`` runs the
+same function on the repository's ``fmus/`` and ``ssp/``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from . import __version__
+from .resources import CHECKOUT, PACKAGE_DIR, in_checkout, source_path
+
+#: the case-study cruise (seed section VI) at which the packed SSP starts
+CRUISE_SPEED_M_S = 80.0
+CRUISE_ALTITUDE_M = 0.0  # the seed gives no altitude (< 1500 m); ISA sea level
+SSP_NAME = "CTAT.ssp"
+_DIGEST_SUFFIXES = {".py", ".toml", ".json", ".csv", ".c", ".in"}
+
+
+def default_ssp(env: bool = True, build: bool = True, log=None) -> Path:
+    """The default system's SSP (see the module docstring); ``env``: honour ``$FTV_SSP``;
+    ``build=False``: the path only, nothing is built (for messages)."""
+    if env and os.environ.get("FTV_SSP"):
+        return Path(os.environ["FTV_SSP"])
+    if in_checkout() and (CHECKOUT / "ssp" / SSP_NAME).exists():
+        return CHECKOUT / "ssp" / SSP_NAME
+    return cached_ssp(log=log) if build else cache_dir() / "ssp" / SSP_NAME
+
+
+def cache_root() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "ftv"
+
+
+def source_digest() -> str:
+    """SHA-256 (16 hex digits) of the version, the package's files and the components."""
+    h = hashlib.sha256(__version__.encode())
+    comp = source_path("components")
+    files = [p for p in sorted(PACKAGE_DIR.rglob("*")) if p.suffix in _DIGEST_SUFFIXES]
+    files += sorted(comp.glob("*.py"))
+    for p in files:
+        if {"__pycache__", "_derived"} & set(p.parts):  # caches the build itself writes
+            continue
+        h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    return cache_root() / f"{__version__}-{source_digest()}"
+
+
+def cached_ssp(log=None) -> Path:
+    """The cached default system's SSP, built on first use (under a lock, atomically)."""
+    final = cache_dir()
+    ssp = final / "ssp" / SSP_NAME
+    if ssp.is_file():
+        return ssp
+    final.parent.mkdir(parents=True, exist_ok=True)
+    with _locked(final.with_name(final.name + ".lock")):
+        if ssp.is_file():  # another process built it while this one waited
+            return ssp
+        if log:
+            log(f"building the default system into {final} (first use, about a minute)")
+        tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}-", dir=final.parent))
+        try:
+            build_system(tmp / "fmus", tmp / "ssp", tmp / "ssp" / SSP_NAME, log=None)
+            if final.exists():  # an interrupted build of an older layout: replace it
+                shutil.rmtree(final)
+            os.replace(tmp, final)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return ssp
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    """An exclusive lock on ``path`` held for the block (blocks until it is free)."""
+    with open(path, "a+b") as fh:
+        if os.name == "nt":  # pragma: no cover - Windows
+            import msvcrt
+
+            fh.seek(0)
+            msvcrt.locking(fh.fileno(), msvcrt.LK_LOCK, 1)
+        else:
+            import fcntl
+
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            if os.name != "nt":
+                import fcntl
+
+                fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+# ------------------------------------------------------------------ the build
+def cruise_trim(ssp_dir: Path, variant: str = "default") -> tuple[dict, dict]:
+    """Trim a variant of the system (as just written) at the case-study cruise."""
+    from .core.models.rigid_body import STATE_NAMES
+    from .master.system import CoSimSystem
+    from .trim import api
+
+    with CoSimSystem(ssp_dir, variant) as system:
+        res = api.trim_phase(system, "cruise", V=CRUISE_SPEED_M_S, h=CRUISE_ALTITUDE_M)
+    if not res.feasible:
+        raise SystemExit(
+            f"build_fmus: the 288 km/h cruise of variant {variant!r} does not trim: {res.message}"
+        )
+    controls = {f"{k}_cmd": v for k, v in res.controls.items()}
+    state = {f"{n}_0": v for n, v in zip(STATE_NAMES, res.state, strict=True)}
+    return controls, state
+
+
+def write_ssp(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, controls=None, initial_state=None,
+              variant_trims=None, log=print) -> Path:  # fmt: skip
+    """Write the SSP folder of the FMUs in ``fmu_dir`` (closed-loop variants if the
+    autopilot's parameter set is there) and pack it into ``ssp_file``."""
+    from .autopilot.ssp import AUTOPILOT_SSV, write_closed_loop_variants
+    from .ssp.archive import pack_ssp
+    from .ssp.write import write_ssp_directory
+
+    write_ssp_directory(fmu_dir, ssp_dir, controls=controls, initial_state=initial_state,
+                        copy_fmus=True, variant_trims=variant_trims)  # fmt: skip
+    if (ssp_dir / AUTOPILOT_SSV).is_file():  # closed-loop variants (issue 16)
+        write_closed_loop_variants(ssp_dir, fmu_dir)
+    elif log:
+        log(f"  no {AUTOPILOT_SSV}: closed-loop variants left out (`ftv autopilot design`)")
+    pack_ssp(ssp_dir, ssp_file)
+    return ssp_file
+
+
+def trim_and_write(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, log=print) -> dict:
+    """The SSP with every variant starting from its own trimmed cruise (issue 12)."""
+    from .ssp.write import VARIANTS
+
+    x0 = {"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S}
+    write_ssp(fmu_dir, ssp_dir, ssp_file, initial_state=x0, log=log)
+    trims = {}
+    for name in VARIANTS:
+        c, x = cruise_trim(ssp_dir, name)
+        src = f"trimmed 288 km/h cruise of variant {name!r} (build_fmus.py)"
+        trims[name] = dict(
+            controls=c, initial_state=x, controls_source=src, initial_state_source=src
+        )
+    controls, state = trims["default"]["controls"], trims["default"]["initial_state"]
+    write_ssp(fmu_dir, ssp_dir, ssp_file, controls, state, variant_trims=trims, log=log)
+    return controls
+
+
+def build_system(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, log=print) -> Path:
+    """The default system from the package's data: every FMU, the autopilot's parameter
+    set from the shipped gain schedule (if the repository's is not there), the trimmed
+    SSP with its closed-loop variants."""
+    from .autopilot.ssp import AUTOPILOT_SSV, write_autopilot_ssv
+    from .builder import build_fmus
+    from .core.autopilot import OuterLoops, default_schedule_text
+
+    build_fmus(fmu_dir, None, verbose=bool(log))
+    ap = Path(ssp_dir) / AUTOPILOT_SSV
+    if not ap.is_file() and default_schedule_text():
+        write_autopilot_ssv(ap, default_schedule_text(), OuterLoops())
+    trim_and_write(Path(fmu_dir), Path(ssp_dir), Path(ssp_file), log=log)
+    return Path(ssp_file)
