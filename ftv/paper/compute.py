@@ -72,7 +72,7 @@ def _seed_assumption(systems, r: Results):
     r.bank_lim = trims.bank_limit(s, r.ext["turn"], r.g)
     case_ext = trims.trim(s, "cruise", CASE_SPEED_M_S)
     trims.engine_extras(s, case_ext)
-    r.case_rows[TRIM_VARIANT] = trims.case_row(TRIM_VARIANT, case_ext, s)
+    r.case_rows[TRIM_VARIANT] = trims.case_row(TRIM_VARIANT, case_ext)
     r.auth = {TRIM_VARIANT: trims.authority(s, case_ext, 24)}
     r.pull_need = {p.inputs["V_m_s"]: trims.nozzle_moment(s, p) for p in r.ext["pullup"] if p.ok}
     r.mark(f"trims, {TRIM_VARIANT}", t0)
@@ -103,7 +103,7 @@ def _engine_bleed(systems, r: Results) -> None:
             trims.engine_extras(s, p)
     case_b = trims.trim(s, "cruise", CASE_SPEED_M_S)
     trims.engine_extras(s, case_b)
-    r.case_rows[BLEED_VARIANT] = trims.case_row(BLEED_VARIANT, case_b, s)
+    r.case_rows[BLEED_VARIANT] = trims.case_row(BLEED_VARIANT, case_b)
     r.auth[BLEED_VARIANT] = trims.authority(s, case_b, 24)
     r.mark(f"trims, {BLEED_VARIANT}", t0)
 
@@ -118,7 +118,7 @@ def _other_variants(systems, r: Results) -> None:
             s = systems.enter_context(CoSimSystem(r.ssp, variant))
             p = trims.trim(s, "cruise", CASE_SPEED_M_S)
             trims.engine_extras(s, p)
-            r.case_rows[variant] = trims.case_row(variant, p, s)
+            r.case_rows[variant] = trims.case_row(variant, p)
         except MasterError as exc:
             r.case_errors[variant] = str(exc)
             log(f"case study on {variant} failed: {exc}")

@@ -58,10 +58,6 @@ class Table:
         except PaperError as exc:
             raise PaperError(f"table {self.slug}: {exc}") from None
 
-    def column(self, key: str) -> list:
-        i = [c.key for c in self.cols].index(key)
-        return [r[i] for r in self.rows]
-
     def write_csv(self, path: Path) -> Path:
         with open(path, "w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)

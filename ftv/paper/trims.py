@@ -206,7 +206,8 @@ def deg_abs(x):
     return None if x is None else abs(x)
 
 
-def case_row(variant: str, p: Point, system) -> dict:
+def case_row(variant: str, p: Point) -> dict:
+    """The case-study row of one variant's 288 km/h cruise trim (the case table's keys)."""
     mp = p.get("primary_flow_kg_s", 0)
     return dict(
         variant=variant,
