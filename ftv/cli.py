@@ -103,16 +103,18 @@ def _note(msg: str) -> None:
     print(f"ftv: {msg}", file=sys.stderr, flush=True)
 
 
-def ssp_path(args) -> Path:
+def ssp_path(args, build: bool = True) -> Path:
+    """The run's SSP; with none given the default system (built on first use unless
+    ``build`` is false: then only its path, e.g. to refuse it as an output)."""
     pos = getattr(args, "ssp_pos", None)
     if pos is not None and args.ssp is not None and Path(pos) != Path(args.ssp):
         raise UsageError(f"two SSPs given ({pos} and --ssp {args.ssp}); give one")
-    return Path(pos or args.ssp or default_ssp(log=_note))
+    return Path(pos or args.ssp or default_ssp(build=build, log=_note))
 
 
 def inputs_of(args) -> list[Path]:
     """The files a run reads (refused as outputs)."""
-    out = [ssp_path(args)] if hasattr(args, "ssp") else []
+    out = [ssp_path(args, build=False)] if hasattr(args, "ssp") else []
     out += [Path(v) for v in _pairs(getattr(args, "swap", None), "--swap").values()]
     return out
 
