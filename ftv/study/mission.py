@@ -132,7 +132,8 @@ def build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> Stu
 
 def _mission(base: Path, msec: dict):
     """``[mission]``: the mission file (loaded), its SSP and the closed-loop variant."""
-    from ..mission.fly import DEFAULT_SSP, OPEN_LOOP
+    from ..default_system import default_ssp
+    from ..mission.fly import OPEN_LOOP
     from ..mission.spec import MissionError, load_mission
 
     if "file" not in msec:
@@ -144,7 +145,7 @@ def _mission(base: Path, msec: dict):
         mission = load_mission(mpath)
     except MissionError as exc:
         raise StudySpecError(f"[mission] file: {exc}") from None
-    ssp = Path(mission.ssp or DEFAULT_SSP)
+    ssp = Path(mission.ssp or default_ssp(env=False))
     if not ssp.exists():
         raise StudySpecError(f"{mpath}: SSP {ssp} not found (run 'python build_fmus.py')")
     variant = str(msec.get("variant", mission.variant))

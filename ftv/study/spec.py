@@ -70,6 +70,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
+from ..default_system import default_ssp
 from ..ssp.system import SYSTEM
 from ..trim.phases import CONDITIONS, REGISTRY
 from ..units import UNITS, UnitError, canonical, from_si, si_unit, to_si, user_unit
@@ -83,9 +84,6 @@ from .columns import (
     check_columns,
     linear_columns,
 )
-
-REPO_ROOT = Path(__file__).resolve().parent.parent.parent
-DEFAULT_SSP = REPO_ROOT / "ssp" / "CTAT.ssp"
 
 
 class StudySpecError(ValueError):
@@ -649,7 +647,8 @@ def _validate(path: Path, text: str, doc: dict, max_points: int) -> CaseSpec:
         raise StudySpecError(f"[study] seed = {seed!r} must be an integer")
     if not isinstance(study.get("common_samples", False), bool):
         raise StudySpecError("[study] common_samples must be true or false")
-    ssp_text = str(system.get("ssp", DEFAULT_SSP))
+
+    ssp_text = str(system["ssp"] if "ssp" in system else default_ssp(env=False))
     ssp = (base / ssp_text).resolve()
     if not ssp.exists():
         raise StudySpecError(
