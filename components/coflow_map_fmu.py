@@ -5,7 +5,7 @@ thrust-vector angles (seed Fig. 11). Two variants with identical connectors:
 
 import re
 
-from ftv.core.fmi.files import FileParameterError, resolve_file_parameter
+from ftv.core.fmi.files import FileParameterError, read_file_parameter
 from ftv.core.fmi.slave import Experiment, FtvSlave, Var
 from ftv.core.models.ctat import coflow_outputs
 from ftv.core.propulsion.coflow import CoflowTableError, QuadraticCoflowMap, TabulatedCoflowMap
@@ -121,9 +121,9 @@ class CoflowMapTabulated(_CoflowMapSlave):
         if self.table_file:
             # only inside the FMU's resources or the SSP, a bounded regular file; a table
             # that does not parse is reported by line, never by quoting its contents
-            path = resolve_file_parameter("table_file", self.table_file, self.resources)
+            path, data = read_file_parameter("table_file", self.table_file, self.resources)
             try:
-                return TabulatedCoflowMap.from_csv(path)
+                return TabulatedCoflowMap.from_text(data.decode("utf-8"), str(path))
             except (CoflowTableError, UnicodeDecodeError) as exc:
                 line = re.search(r"\bline (\d+)", str(exc))
                 where = f", line {line.group(1)}" if line else ""

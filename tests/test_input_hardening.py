@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from components.coflow_map_fmu import CoflowMapTabulated
-from ftv.core.fmi.files import MAX_FILE_BYTES, FileParameterError, resolve_file_parameter
+from ftv.core.fmi.files import MAX_FILE_BYTES, FileParameterError, read_file_parameter
 from ftv.core.vehicle import load_vehicle
 from ftv.master.system import CoSimSystem, MasterError, _read_model_description
 from ftv.ssp.archive import SSPArchiveError
@@ -89,9 +89,9 @@ def test_a_big_file_is_refused_and_a_bad_table_is_not_quoted(resources):
     assert SECRET not in str(e.value)
 
 
-def test_resolve_file_parameter_needs_resources_for_a_relative_path():
+def test_read_file_parameter_needs_resources_for_a_relative_path():
     with pytest.raises(FileParameterError, match="relative path needs"):
-        resolve_file_parameter("f", "x.csv", None)
+        read_file_parameter("f", "x.csv", None)
 
 
 # ------------------------------------------------------------------ DTDs
