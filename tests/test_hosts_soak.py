@@ -5,12 +5,20 @@ pythonfmu 0.7.0's binary corrupted the heap at process exit: its namespace-scope
 reset again by the library's ``__attribute__((destructor))``, which decremented a
 reference count inside the freed block (see ftv/fmi/shim/ftv_fmi2_shim.c, point 4a).
 Under glibc's allocator that write is silent or a "corrupted double-linked list" abort
-depending on the heap's state, so two kinds of test:
+depending on the heap's state. In a host that is not a Python process the interpreter was
+also finalized too late: from an exit handler registered when pythonfmu's binary was
+loaded, so after the exit handlers of every library Python loaded later (OpenSSL's
+OPENSSL_cleanup, numpy's and scipy's C++ static destructors) had torn those libraries
+down - a segfault in Py_Finalize's garbage collection in about one C-host run in five
+(point 4d of the shim). So these tests:
 
 * deterministic: every host runs under ``tests/fmi_fixtures/delete_guard.c`` (an
   LD_PRELOAD library that keeps deleted C++ blocks poisoned and checks them after the
   last library destructor): a write after delete is exit status 86, every time. The FMUs
   built before the fix fail this test, the FMUs built with it pass;
+* deterministic: the C host under ``tests/fmi_fixtures/exit_order.c`` (an LD_PRELOAD
+  library that reports the order in which exit handlers run): the shim's handler, which
+  finalizes the interpreter, must run first, before OpenSSL's and numpy's;
 * soak (marker ``soak``): many fresh processes of every host with the normal allocator -
   every FMU 50 times with ``fmpy.simulate_fmu`` in a venv holding only numpy, scipy and
   fmpy; 30 plain scripts that load the whole system, trim and exit normally; 30 runs of
@@ -117,6 +125,14 @@ def delete_guard(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
+def exit_order(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("exit_order") / "exit_order.so"
+    subprocess.run([_cc(), "-shared", "-fPIC", "-O1", FIXTURES / "exit_order.c", "-o", out,
+                    "-ldl"], check=True)  # fmt: skip
+    return out
+
+
+@pytest.fixture(scope="module")
 def c_host_exe(tmp_path_factory) -> Path:
     import fmpy
 
@@ -196,6 +212,26 @@ def test_no_host_writes_into_freed_memory_at_exit(
     assert _run_all(jobs) == []
 
 
+def test_c_host_finalizes_python_before_the_libraries_python_loaded(
+    c_host_exe, tabulated_dir, exit_order
+):
+    """The shim's exit handler (Py_Finalize) runs before every other exit handler, in
+    particular before OPENSSL_cleanup (hashlib's library, loaded by the FMU's digest
+    checks) and numpy's C++ static destructors: Python objects that use those libraries
+    are freed while the libraries still work, as in a Python host. Before the fix the
+    handler was registered when pythonfmu's binary was loaded and ran after them."""
+    argv, env = _c_host_job(c_host_exe, *tabulated_dir)
+    env = dict(env, LD_PRELOAD=str(exit_order))
+    p = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    order = [line.split()[2] for line in p.stderr.splitlines() if line.startswith("EXIT ")]
+    shim = tabulated_dir[1].coSimulation.modelIdentifier + ".so"
+    assert order and order[0] == shim, order[:8]
+    later = set(order[1:])
+    assert any(n.startswith("libcrypto") for n in later), order
+    assert any(n.startswith("_multiarray_umath") for n in later), order
+
+
 def test_c_host_output_of_the_tabulated_map(c_host_exe, tabulated_dir):
     """The C host's numbers are the physics core's (so the soak runs do real work)."""
     argv, env = _c_host_job(c_host_exe, *tabulated_dir)
@@ -228,12 +264,6 @@ def test_soak_plain_script_trims_the_system_and_exits(ssp_default, scripts):
 
 
 @pytest.mark.soak
-@pytest.mark.xfail(
-    strict=False,
-    reason="OPEN (issue 12 §1): the C host segfaults in Py_Finalize's garbage collection at "
-    "exit in about 1 run in 5 with the current FMUs (0 in 40 with the FMUs before this "
-    "branch; still with FTV_FMU_NO_STAGING=1 and with the old shim); not root-caused yet",
-)
 def test_soak_c_host(c_host_exe, tabulated_dir):
     jobs = [_c_host_job(c_host_exe, *tabulated_dir)] * _scale(30)
     assert _run_all(jobs) == []

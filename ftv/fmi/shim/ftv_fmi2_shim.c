@@ -16,7 +16,7 @@
  *      process has no Py_IsInitialized symbol, it dlopen()s libpython RTLD_GLOBAL from
  *      $FTV_FMU_LIBPYTHON, else from the candidates in resources/ftv_libpython.txt
  *      (written at build time), before loading pythonfmu's binary;
- *   4. works around three lifetime bugs of pythonfmu 0.7.0's binary (the upstream fix is
+ *   4. works around four lifetime bugs of pythonfmu 0.7.0's binary (the upstream fix is
  *      ftv/fmi/shim/pythonfmu-0.7.0-lifetime.patch):
  *      a. the heap corruption at process exit ("corrupted double-linked list", exit 134).
  *         PySlaveInstance.cpp keeps its Python-runtime holder in a namespace-scope
@@ -28,9 +28,10 @@
  *         128-byte block (make_shared's control block + PyState), which corrupts the
  *         malloc free-list pointer stored there when that chunk sits in a bin (or, if the
  *         stale count reads 1, deletes it twice). Whether that aborts depends on the
- *         heap's state at exit, hence the random crashes. Fix: after loading the binary
- *         the shim registers its own exit handler, which runs before the library's
- *         (exit handlers run in reverse order of registration) and calls the exported
+ *         heap's state at exit, hence the random crashes. Fix: once the binary is
+ *         loaded the shim registers its own exit handler (4d says when), which runs before
+ *         the library's (exit handlers run in reverse order of registration) and calls the
+ *         exported
  *         finalizePythonInterpreter() while the shared_ptr is alive; the C++ runtime then
  *         destroys an empty shared_ptr and the destructor's reset finds it empty. The
  *         shim pins itself (RTLD_NODELETE) so the handler runs at exit, not when the
@@ -42,6 +43,24 @@
  *         released the instance's Python objects without forgetting them; any later call
  *         (fmi2FreeInstance included) releases them again. The shim refuses every call
  *         on such an instance and frees only its own part;
+ *      d. in a host that is not a Python process, pythonfmu's binary started the
+ *         interpreter and finalizes it (Py_Finalize, from its PyState thread) when its
+ *         PyState holder is reset: from an exit handler (4a). Exit handlers run in the
+ *         reverse order of their registration, so every library loaded AFTER that
+ *         handler was registered - everything Python imported for the FMU: OpenSSL
+ *         (hashlib, registers OPENSSL_cleanup), numpy's and scipy's C++ extensions
+ *         (static std::unordered_map, std::string tables, pybind11 state) - had already
+ *         torn itself down when Py_Finalize freed the Python objects that still use it
+ *         (EVP_MD_free after OPENSSL_cleanup, ...): writes into freed memory, and a
+ *         segfault in Py_Finalize's garbage collection at exit in about one C-host run
+ *         in five (a Python host finalizes before any exit handler runs, so it never
+ *         saw this). Fix: after every call into pythonfmu the shim checks whether a
+ *         library was loaded since it last registered its exit handler (dlpi_adds of
+ *         dl_iterate_phdr) and, if so, registers it again; the handler finalizes once,
+ *         when the latest registration runs - before the exit handlers of every library
+ *         loaded up to the host's last FMI call, as in a Python host. The interpreter is
+ *         still finalized (Python's atexit functions run: the FMU's private code copy
+ *         is removed), and only by the code that started it;
  *   5. refuses an fmi2Instantiate whose GUID is not this FMU's: ftv.fmi.build writes the
  *      FMU's GUID into GUID_SLOT below once it has computed it (an unpatched slot, all
  *      '?', skips the check).
@@ -51,7 +70,9 @@
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <link.h>
 #include <pthread.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -116,6 +137,7 @@ static struct { API(DECLARE) } R;
 static void *R_handle = NULL;
 static pthread_mutex_t R_lock = PTHREAD_MUTEX_INITIALIZER;
 static void (*R_finalize)(void) = NULL; /* pythonfmu's finalizePythonInterpreter */
+static unsigned long long R_adds = 0;   /* dlpi_adds when the exit handler was registered */
 
 typedef struct {
     fmi2Component real;
@@ -252,10 +274,34 @@ static int load_python(const char *resources, char *err, size_t errsize)
 }
 
 /* 4a: reset pythonfmu's PyState holder while it is alive (before the C++ runtime
- * destroys it; see the header) */
+ * destroys it; see the header); 4d: once, from the latest registration */
 static void finalize_real_at_exit(void)
 {
-    if (R_finalize != NULL) R_finalize();
+    pthread_mutex_lock(&R_lock);
+    void (*finalize)(void) = R_finalize;
+    R_finalize = NULL; /* the earlier registrations find nothing left to do */
+    pthread_mutex_unlock(&R_lock);
+    if (finalize != NULL) finalize();
+}
+
+static int count_loads(struct dl_phdr_info *info, size_t size, void *data)
+{
+    if (size >= offsetof(struct dl_phdr_info, dlpi_adds) + sizeof info->dlpi_adds)
+        *(unsigned long long *)data = info->dlpi_adds;
+    return 1; /* the count is the same in every entry: the first is enough */
+}
+
+/* 4d: keep the exit handler behind (= run before) every library loaded so far */
+static void finalize_after_loaded_libraries(void)
+{
+    unsigned long long adds = 0;
+    dl_iterate_phdr(count_loads, &adds);
+    pthread_mutex_lock(&R_lock);
+    if (R_finalize != NULL && adds != R_adds) {
+        R_adds = adds;
+        atexit(finalize_real_at_exit);
+    }
+    pthread_mutex_unlock(&R_lock);
 }
 
 static void pin_self(void)
@@ -292,10 +338,7 @@ static int load_real(const char *resources, char *err, size_t errsize)
                     /* registered after the binary's static initialisers ran, so it runs
                      * before their exit handlers */
                     R_finalize = (void (*)(void))dlsym(h, "finalizePythonInterpreter");
-                    if (R_finalize != NULL) {
-                        pin_self();
-                        atexit(finalize_real_at_exit);
-                    }
+                    if (R_finalize != NULL) pin_self(); /* handler: see 4d */
                 }
             }
         }
@@ -342,6 +385,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     s->worst = fmi2OK;
     s->real = R.fmi2Instantiate(instanceName, fmuType, guid, resourceLocation, &s->inner,
                                 visible, fmi2True);
+    finalize_after_loaded_libraries(); /* 4d: the instance imported the FMU's code */
     if (s->real == NULL) {
         free(s->name);
         free(s);
@@ -366,6 +410,7 @@ void fmi2FreeInstance(fmi2Component c)
         fmi2Real none[1];
         R.fmi2GetReal(s->real, NULL, 0, none); /* 4b: flush pending log messages */
         R.fmi2FreeInstance(s->real);
+        finalize_after_loaded_libraries(); /* 4d */
     } /* 4c: else leak pythonfmu's part rather than release its objects twice */
     free_categories(s);
     free(s->name);
@@ -400,6 +445,7 @@ static fmi2Status refuse_after_fatal(Shim *s, const char *fn)
 
 static fmi2Status finish(Shim *s, fmi2Status st)
 {
+    finalize_after_loaded_libraries(); /* 4d: the call may have imported more */
     if (st == fmi2Fatal) s->fatal = 1;
     return st > s->worst ? st : s->worst;
 }
