@@ -30,7 +30,6 @@ from .default_system import default_ssp
 __all__ = ["System", "TrimPoint", "open_system", "paper", "run_study"]
 
 
-
 def _quantity(value, unit: str, what: str) -> float:
     """A trim condition in SI; a bare angle (or angular rate) is refused, as on the
     command line: 30 could be degrees or radians."""

@@ -104,9 +104,9 @@ def build_fmus(
     ctat = _is_ctat(vehicle_dir)
     vehicle = load_vehicle(None if ctat else vehicle_dir)
     warm(vehicle)  # the derived aerodynamic data travel inside the FMUs
-    from .core.propulsion import cycle, cycle_table
+    from .core.propulsion import cycle
 
-    cycle_table.warm(cycle.CycleDesign.from_vehicle(vehicle))  # so do the cycle tables
+    cycle.warm_tables(cycle.CycleDesign.from_vehicle(vehicle))  # so do the cycle tables
     texts = None if ctat else vehicle_texts(vehicle_dir)
     out = []
     saved = _vehicle_mod._EMBEDDED

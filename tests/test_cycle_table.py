@@ -85,10 +85,10 @@ def test_cache_round_trip_gives_identical_points(design, tmp_path, monkeypatch):
     """The stored tables (npz) load to the same splines as the in-process build: every
     output bit for bit, and the stored calibration is the exact one."""
     monkeypatch.setattr(cycle_table, "CACHE_DIR", tmp_path)
-    path = cycle_table.warm(design)
+    path = cycle_mod.warm_tables(design)
     assert path.parent == tmp_path and path.is_file()
     loaded = cycle_table.load(design)
-    built = cycle_table.to_tables(cycle_table.build(design))
+    built = cycle_table.to_tables(cycle_mod.tabulate(design))
     assert loaded[0] == built[0]
     assert loaded[0] == cycle_mod._calibrate_exact(design).__dict__
     c_load, c_built = TurbojetCycle(design), TurbojetCycle(design)

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from ftv.core.aero import AeroModel
+from ftv.core.aero.compare import comparison
 from ftv.core.aero.datcom import Geometry, helmbold_cla
-from ftv.core.aero.methods import COMPARED, SELECTABLE, comparison, method_choice
+from ftv.core.aero.methods import COMPARED, SELECTABLE, method_choice
 from ftv.core.aero.stall import post_stall, smoothstep
 from ftv.core.aero.vlm import Reference, Surface, VortexLattice, ctat_lattice
 from ftv.core.vehicle import VehicleDataError, load_vehicle

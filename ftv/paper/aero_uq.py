@@ -38,7 +38,7 @@ def _f(v, fmt=".4g") -> str:
 
 def aero_section(work: Path) -> str:
     """Two-method table (middle regime, alpha 0 and 5 deg) and the stall numbers."""
-    from ..core.aero.methods import comparison
+    from ..core.aero.compare import comparison
     from ..core.aero.model import AeroModel
     from ..core.vehicle import load_vehicle
 

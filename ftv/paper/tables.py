@@ -243,11 +243,7 @@ SIZING_NOTE = (
 
 
 def sizing(ext: dict, bleed: dict) -> Table:
-    pairs = [
-        pair
-        for phase in phases.PHASES
-        for pair in zip(ext[phase], bleed[phase], strict=True)
-    ]
+    pairs = [pair for phase in phases.PHASES for pair in zip(ext[phase], bleed[phase], strict=True)]
     title = "Secondary-air sizing at every trim point"
     return build("secondary_air_sizing", title, SIZING_COLS, pairs, [SIZING_NOTE])
 

@@ -20,7 +20,7 @@ fin (plane y = 0, from ``fin.z_root`` to ``fin.z_root + fin.span``):
   p b/2V, q cbar/2V, r b/2V, in stability axes (moments about the C.G.), at any alpha.
 
 What it leaves out (stated, and added from the DATCOM body and drag methods where the
-comparison needs them, see :mod:`ftv.core.aero.methods`): the centre body (its Munk moment
+comparison needs them, see :mod:`ftv.core.aero.compare`): the centre body (its Munk moment
 and side force, its lift carry-over), thickness, viscosity (profile drag in Cn_r),
 leading-edge vortex lift, and the time lag of the wake (alpha-dot, beta-dot terms).
 

@@ -79,6 +79,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 from types import SimpleNamespace
 from typing import NamedTuple
 
@@ -259,12 +260,71 @@ def _chain(xp, k, N, Tt4, T0, p0, V0, b):
             m_air, mb, mf, m4, Wc, PR, f, n)  # fmt: skip
 
 
+def tabulate(design) -> dict:
+    """Calibrate the cycle and tabulate the matching (about 0.5-1 s): the content of the
+    build-time cache (``cycle_table``)."""
+    N_GRID, M_GRID, B_GRID = cycle_table.N_GRID, cycle_table.M_GRID, cycle_table.B_GRID
+    cal = _calibrate_exact(design)
+    k = _constants(design, cal)
+    T0, p0 = design.T_ref_K, design.p_ref_Pa
+    n, M, b = np.meshgrid(N_GRID, M_GRID, B_GRID, indexing="ij")
+
+    def state(theta):
+        T = T0 * theta
+        V = M * math.sqrt(design.gamma_air * k[1] * T)
+        Tt2 = T + V * V / (2.0 * design.cp_air)
+        return T, V, Tt2, n * np.sqrt(Tt2 / design.T_ref_K)
+
+    T, V, Tt2, N = state(1.0)
+    tt4 = _solve_tt4(k, N, T, p0, V, b)
+    tau = tt4 / Tt2
+    if not np.all(np.isfinite(tau)):
+        bad = np.argwhere(~np.isfinite(tau))[0]
+        raise CycleOperatingError(
+            f"engine matching has no solution at corrected speed {N_GRID[bad[0]]:.3f}, "
+            f"Mach {M_GRID[bad[1]]:.2f}, bleed {B_GRID[bad[2]]:.3f}; the cycle data in "
+            "engine.toml do not give a working engine over the tabulated range"
+        )
+    if np.any(np.diff(tau, axis=0) <= 0.0):
+        raise CycleOperatingError(
+            "engine matching: the turbine entry temperature does not rise with spool speed "
+            "everywhere in the table; the constant-TIT bleed inverse needs it (check engine.toml)"
+        )
+    eps = 1e-4
+    dT3 = n * n * k[17] / k[7]
+    chain = _chain
+    with np.errstate(all="ignore"):
+        r_tp = chain(_NP, k, N, tt4 * (1 + eps), T, p0, V, b)[0]
+        r_tm = chain(_NP, k, N, tt4 * (1 - eps), T, p0, V, b)[0]
+        D = (r_tp - r_tm) / (2.0 * eps * tau)
+        Tp, Vp, Tt2p, Np = state(1.0 + eps)
+        Tm, Vm, Tt2m, Nm = state(1.0 - eps)
+        r_p = chain(_NP, k, Np, tau * Tt2p, Tp, p0, Vp, b)[0]
+        r_m = chain(_NP, k, Nm, tau * Tt2m, Tm, p0, Vm, b)[0]
+        f_p = _fuel_air(k, Tt2p, dT3, tau)
+        f_m = _fuel_air(k, Tt2m, dT3, tau)
+    S = (r_p - r_m) / (f_p - f_m) / D
+    out: dict = {f"cal_{f}": np.float64(getattr(cal, f)) for f in cycle_table.CAL_FIELDS}
+    for name, vals in (("tau", tau), ("S", S), ("D", D)):
+        out[f"{name}2_nodes"] = np.ascontiguousarray(vals[:, :, 0], dtype=float)
+        out[f"{name}3_nodes"] = np.ascontiguousarray(vals, dtype=float)
+    out["N_GRID"], out["M_GRID"], out["B_GRID"] = N_GRID, M_GRID, B_GRID
+    for ax, g in (("N", N_GRID), ("M", M_GRID), ("B", B_GRID)):
+        out[f"{ax}_map"] = cycle_table.spline_map(g)
+    return out
+
+
+def warm_tables(design) -> Path:
+    """Build and store the tables of ``design`` in the build-time cache."""
+    return cycle_table.store(design, tabulate(design))
+
+
 @lru_cache(maxsize=8)
 def _derived(d: CycleDesign) -> tuple[Calibration, dict]:
     """Calibration and matching tables of ``d``: from the build-time cache
     (``cycle_table``), else built in this process (and not stored)."""
     got = cycle_table.load(d)
-    cal, tabs = got if got is not None else cycle_table.to_tables(cycle_table.build(d))
+    cal, tabs = got if got is not None else cycle_table.to_tables(tabulate(d))
     return Calibration(**cal), tabs
 
 

@@ -55,7 +55,7 @@ N_GRID = np.linspace(N_CORR_MIN, N_CORR_MAX, 35)
 M_GRID = np.linspace(0.0, MACH_MAX, 13)
 B_GRID = np.linspace(0.0, BLEED_MAX, 13)
 _TABLES = ("tau2", "S2", "D2", "tau3", "S3", "D3")
-_CAL_FIELDS = (
+CAL_FIELDS = (
     "mdot_air_kg_s",
     "w_corr_kg_s",
     "eta_b",
@@ -207,60 +207,6 @@ def path_for(design) -> Path:
     return CACHE_DIR / f"cycle-{key(design)}.npz"
 
 
-def build(design) -> dict:
-    """Calibrate the cycle and tabulate the matching (about 0.5-1 s): the cache's content."""
-    from . import cycle
-
-    cal = cycle._calibrate_exact(design)
-    k = cycle._constants(design, cal)
-    T0, p0 = design.T_ref_K, design.p_ref_Pa
-    n, M, b = np.meshgrid(N_GRID, M_GRID, B_GRID, indexing="ij")
-
-    def state(theta):
-        T = T0 * theta
-        V = M * math.sqrt(design.gamma_air * k[1] * T)
-        Tt2 = T + V * V / (2.0 * design.cp_air)
-        return T, V, Tt2, n * np.sqrt(Tt2 / design.T_ref_K)
-
-    T, V, Tt2, N = state(1.0)
-    tt4 = cycle._solve_tt4(k, N, T, p0, V, b)
-    tau = tt4 / Tt2
-    if not np.all(np.isfinite(tau)):
-        bad = np.argwhere(~np.isfinite(tau))[0]
-        raise cycle.CycleOperatingError(
-            f"engine matching has no solution at corrected speed {N_GRID[bad[0]]:.3f}, "
-            f"Mach {M_GRID[bad[1]]:.2f}, bleed {B_GRID[bad[2]]:.3f}; the cycle data in "
-            "engine.toml do not give a working engine over the tabulated range"
-        )
-    if np.any(np.diff(tau, axis=0) <= 0.0):
-        raise cycle.CycleOperatingError(
-            "engine matching: the turbine entry temperature does not rise with spool speed "
-            "everywhere in the table; the constant-TIT bleed inverse needs it (check engine.toml)"
-        )
-    eps = 1e-4
-    dT3 = n * n * k[17] / k[7]
-    chain = cycle._chain
-    with np.errstate(all="ignore"):
-        r_tp = chain(cycle._NP, k, N, tt4 * (1 + eps), T, p0, V, b)[0]
-        r_tm = chain(cycle._NP, k, N, tt4 * (1 - eps), T, p0, V, b)[0]
-        D = (r_tp - r_tm) / (2.0 * eps * tau)
-        Tp, Vp, Tt2p, Np = state(1.0 + eps)
-        Tm, Vm, Tt2m, Nm = state(1.0 - eps)
-        r_p = chain(cycle._NP, k, Np, tau * Tt2p, Tp, p0, Vp, b)[0]
-        r_m = chain(cycle._NP, k, Nm, tau * Tt2m, Tm, p0, Vm, b)[0]
-        f_p = cycle._fuel_air(k, Tt2p, dT3, tau)
-        f_m = cycle._fuel_air(k, Tt2m, dT3, tau)
-    S = (r_p - r_m) / (f_p - f_m) / D
-    out: dict = {f"cal_{f}": np.float64(getattr(cal, f)) for f in _CAL_FIELDS}
-    for name, vals in (("tau", tau), ("S", S), ("D", D)):
-        out[f"{name}2_nodes"] = np.ascontiguousarray(vals[:, :, 0], dtype=float)
-        out[f"{name}3_nodes"] = np.ascontiguousarray(vals, dtype=float)
-    out["N_GRID"], out["M_GRID"], out["B_GRID"] = N_GRID, M_GRID, B_GRID
-    for ax, g in (("N", N_GRID), ("M", M_GRID), ("B", B_GRID)):
-        out[f"{ax}_map"] = spline_map(g)
-    return out
-
-
 def spline_map(x: np.ndarray) -> np.ndarray:
     """The linear map (shape ``(4, n-1, n)``) from node values on ``x`` to the cell
     coefficients of their not-a-knot cubic spline (scipy, build time)."""
@@ -276,7 +222,7 @@ def to_tables(data: dict) -> tuple[dict, dict]:
     ax3 = [*ax2, data["B_GRID"]]
     maps2 = [data["N_map"], data["M_map"]]
     maps3 = [*maps2, data["B_map"]]
-    cal = {f: float(data[f"cal_{f}"]) for f in _CAL_FIELDS}
+    cal = {f: float(data[f"cal_{f}"]) for f in CAL_FIELDS}
     tabs = {}
     for name in _TABLES:
         axes, maps = (ax2, maps2) if name.endswith("2") else (ax3, maps3)
@@ -296,9 +242,8 @@ def load(design) -> tuple[dict, dict] | None:
         return None
 
 
-def warm(design) -> Path:
-    """Build and store the tables of ``design`` (stale cycle entries are removed)."""
-    data = build(design)
+def store(design, data: dict) -> Path:
+    """Store the tables ``data`` of ``design`` (stale cycle entries are removed)."""
     CACHE_DIR.mkdir(parents=True, exist_ok=True)
     path = path_for(design)
     for old in CACHE_DIR.glob("cycle-*.npz"):
