@@ -106,17 +106,18 @@ def bench_process(ssp: Path, repeat: int) -> None:
 
 
 def bench_load(ssp: Path, variant: str | None) -> None:
+    from ftv.master import adapter as A
     from ftv.master import system as S
 
     times: list[tuple[str, float]] = []
-    orig = S.FMUComponent.instantiate
+    orig = A.FMUComponent.instantiate
 
     def timed(self):
         t = time.perf_counter()
         orig(self)
         times.append((self.name, time.perf_counter() - t))
 
-    S.FMUComponent.instantiate = timed
+    A.FMUComponent.instantiate = timed
     try:
         for label in ("first in the process", "again (imports done)"):
             times.clear()
@@ -128,7 +129,7 @@ def bench_load(ssp: Path, variant: str | None) -> None:
             print(f"  system load, {label:22s} {total:7.3f} s  (fmi2Instantiate ms: {each})")
             print(f"    ratio to the 0.3 s target: {total / 0.3:5.2f}x")
     finally:
-        S.FMUComponent.instantiate = orig
+        A.FMUComponent.instantiate = orig
 
 
 def _best_us(fn, number: int) -> float:
@@ -189,6 +190,7 @@ def _rhs_parts(m, x) -> dict[str, float]:
 
 
 def bench_cosim(ssp: Path, variant: str | None) -> None:
+    from ftv.master import adapter as A
     from ftv.master import system as S
     from ftv.trim import api
 
@@ -206,7 +208,7 @@ def bench_cosim(ssp: Path, variant: str | None) -> None:
         acc: dict[tuple[str, str], float] = {}
         saved = {}
         for meth in ("do_step", "set_inputs", "get_outputs", "get_state_outputs"):
-            orig = getattr(S.FMUComponent, meth)
+            orig = getattr(A.FMUComponent, meth)
             saved[meth] = orig
 
             def wrap(self, *a, _o=orig, _m=meth):
@@ -217,14 +219,14 @@ def bench_cosim(ssp: Path, variant: str | None) -> None:
                     k = (self.name, _m)
                     acc[k] = acc.get(k, 0.0) + time.perf_counter() - t
 
-            setattr(S.FMUComponent, meth, wrap)
+            setattr(A.FMUComponent, meth, wrap)
         try:
             t0 = time.perf_counter()
             api.check_flight(s, res, T, H)
             timed = time.perf_counter() - t0
         finally:
             for meth, orig in saved.items():
-                setattr(S.FMUComponent, meth, orig)
+                setattr(A.FMUComponent, meth, orig)
     print(f"  co-simulation 15 s @ 10 ms, all {n_out} outputs  {wall:7.3f} s   RTF {T / wall:6.1f}"
           f"   (target 40; {T / wall / 40:5.2f} of it)")  # fmt: skip
     steps = T / H

@@ -439,7 +439,7 @@ def _usage_types():
 
 def _exit_code(exc: BaseException) -> int:
     from . import runctl
-    from .master.system import StepTimeoutError
+    from .master.errors import StepTimeoutError
 
     if isinstance(exc, StepTimeoutError):
         return runctl.EXIT_HANG

@@ -154,7 +154,7 @@ class _Unit:
     """One FMU instance for the run (fmpy, via the master's FMUComponent)."""
 
     def __init__(self, path: Path, workdir: Path):
-        from .master.system import FMUComponent
+        from .master.adapter import FMUComponent
 
         self.comp = FMUComponent("check", path, workdir, logger=None)
         self.fmu = self.comp.fmu

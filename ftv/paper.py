@@ -37,7 +37,8 @@ from pathlib import Path
 
 from .calibration import CASE_ALTITUDE_M, CASE_ANGLE_DEG, CASE_SPEED_M_S
 from .core.vehicle import load_vehicle
-from .master.system import CoSimSystem, MasterError
+from .master.errors import MasterError
+from .master.system import CoSimSystem
 from .trim import api
 from .units import header_unit
 

@@ -351,7 +351,8 @@ def test_step_must_divide_the_run_and_rows_are_bounded(tmp_path, faulty_fmu):
 
 def test_the_api_refuses_a_step_that_does_not_divide(tmp_path, faulty_fmu):
     code = (
-        "import sys; from ftv.master.system import CoSimSystem, MasterError\n"
+        "import sys\nfrom ftv.master.errors import MasterError\n"
+        "from ftv.master.system import CoSimSystem\n"
         f"s = CoSimSystem({str(_system(tmp_path, faulty_fmu))!r})\n"
         "try:\n    s.simulate(1.0, 0.3, progress=False)\n"
         "except MasterError as e:\n    print(e); sys.exit(0)\n"

@@ -13,7 +13,9 @@ import pytest
 from components.coflow_map_fmu import CoflowMapTabulated
 from ftv.core.fmi.files import MAX_FILE_BYTES, FileParameterError, resolve_file_parameter
 from ftv.core.vehicle import load_vehicle
-from ftv.master.system import CoSimSystem, MasterError, _read_model_description
+from ftv.master.adapter import read_fmu_description
+from ftv.master.errors import MasterError
+from ftv.master.system import CoSimSystem
 from ftv.ssp.archive import SSPArchiveError
 from ftv.ssp.validate import SSPValidationError, validate_ssv
 
@@ -110,12 +112,12 @@ def test_a_model_description_with_a_dtd_after_5_kb_is_refused(built_fmus, tmp_pa
 
     d = Path(extract(built_fmus / "Controls.fmu", unzipdir=tmp_path / "c"))
     md = d / "modelDescription.xml"
-    _read_model_description("controls", built_fmus / "Controls.fmu", d)  # as built: fine
+    read_fmu_description("controls", built_fmus / "Controls.fmu", d)  # as built: fine
     text = md.read_bytes().replace(b'description="', b'description="&e; ', 1)
     md.write_bytes(_with_dtd(text, "fmiModelDescription"))
     assert md.read_bytes().index(b"<!DOCTYPE") > 5000
     with pytest.raises(MasterError, match="declares a DTD .*refusing to read it"):
-        _read_model_description("controls", built_fmus / "Controls.fmu", d)
+        read_fmu_description("controls", built_fmus / "Controls.fmu", d)
 
 
 def test_a_parameter_set_with_a_dtd_after_5_kb_is_refused(ssp_default, tmp_path):

@@ -15,8 +15,9 @@ from scipy.integrate import solve_ivp
 
 from ftv.core.models.ctat import CTATModel
 from ftv.core.models.rigid_body import STATE_NAMES
+from ftv.master.errors import MasterError
 from ftv.master.ssd import SSDError
-from ftv.master.system import CoSimSystem, MasterError
+from ftv.master.system import CoSimSystem
 from ftv.trim import api
 
 REC = [f"airframe.{n}" for n in STATE_NAMES]

@@ -36,16 +36,16 @@ from hypothesis import strategies as st
 from lxml import etree
 
 import ftv
-from ftv.master.ssd import SSDError
-from ftv.master.system import (
-    HANG_EXIT_STATUS,
+from ftv.master.errors import (
     AlgebraicLoopError,
-    CoSimSystem,
     FMUStatusError,
     FMUValueError,
     MasterError,
     StepTimeoutError,
 )
+from ftv.master.ssd import SSDError
+from ftv.master.system import CoSimSystem
+from ftv.master.watchdog import HANG_EXIT_STATUS
 from ftv.ssp.archive import SSPArchiveError, extract_ssp
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -363,16 +363,16 @@ s.initialize()
 
 # ----------------------------------------------------------------------- untrusted code
 def test_master_names_every_fmu_before_running_any(tmp_path, faulty_fmu, monkeypatch):
-    from ftv.master import system as master
+    from ftv.master.adapter import FMUComponent
 
     events = []
-    real = master.FMUComponent.instantiate
+    real = FMUComponent.instantiate
 
     def instantiate(self):
         events.append(("instantiate", self.name))
         real(self)
 
-    monkeypatch.setattr(master.FMUComponent, "instantiate", instantiate)
+    monkeypatch.setattr(FMUComponent, "instantiate", instantiate)
     d = write_system(tmp_path / "ssp", faulty_fmu)
     guid = read_model_description(str(faulty_fmu)).guid
     with CoSimSystem(d, log=lambda m: events.append(("log", m))) as s:

@@ -322,7 +322,7 @@ def test_nozzle_turns_the_jet_or_the_net_thrust_as_set_by_name(ssp_default, turn
 
 
 def test_thrust_turned_is_an_enumeration_set_by_name_only_to_its_items(ssp_default):
-    from ftv.master.system import MasterError
+    from ftv.master.errors import MasterError
 
     with pytest.raises(MasterError, match="not one of gross, net"):
         with CoSimSystem(ssp_default, parameters={"nozzle.thrust_turned": "sideways"}) as s:

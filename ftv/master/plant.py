@@ -13,7 +13,8 @@ import re
 
 from ..core.models.rigid_body import STATE_NAMES
 from ..trim.solver import CONTROL_NAMES, PlantError, PlantResult
-from .system import CoSimSystem, FMUStatusError, FMUValueError, MasterError
+from .errors import FMUStatusError, FMUValueError, MasterError
+from .system import CoSimSystem
 
 #: "name = value" in a component's error message (FtvSlave names the input or quantity)
 _NAMED_VALUE = re.compile(r"'?([A-Za-z_][\w.]*)'? = (-?(?:\d[\d.eE+-]*|nan|inf))")

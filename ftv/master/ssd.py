@@ -17,10 +17,12 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from functools import cache
 from pathlib import Path
 
 from lxml import etree
+
+from ..ssp.validate import _schema  # the SSP 1.0 XSDs fmpy ships, parsed once
+from .errors import one_line as _one_line
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -106,10 +108,6 @@ def _short(text: str) -> str:
     return text
 
 
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
-
-
 def _label(el) -> str:
     """``<ssd:Component name='x'>``: the element as a message names it."""
     tag = _short(f"{{{etree.QName(el).namespace}}}{etree.QName(el).localname}")
@@ -145,17 +143,6 @@ def _parse(path: Path):
             "allowed in an SSP file (entities are not expanded); remove it"
         )
     return tree
-
-
-def _schema_dir() -> Path:
-    import fmpy
-
-    return Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
-
-
-@cache
-def _schema(name: str) -> etree.XMLSchema:
-    return etree.XMLSchema(etree.parse(str(_schema_dir() / name)))
 
 
 def _schema_check(tree, path: Path, schema_name: str) -> None:
@@ -205,105 +192,125 @@ def read_ssd(path: str | Path, root: str | Path | None = None) -> SystemStructur
         raise SSDError(f"{path}: no <ssd:System> element")
     components: dict[str, Component] = {}
     for el in system.iterfind("ssd:Elements/*", NS):
-        tag = etree.QName(el).localname
-        if tag != "Component":
-            raise SSDError(
-                f"{path}:{el.sourceline}: <{tag}> is not supported: the master runs flat systems "
-                "of FMU components"
-            )
-        name, source = el.get("name"), el.get("source")
-        if not name or not source:
-            raise SSDError(f"{path}:{el.sourceline}: component without name or source")
-        if name in components:
-            raise SSDError(f"{path}:{el.sourceline}: component {name!r} defined twice")
-        if "." in name or any(ord(ch) < 32 for ch in name):
-            raise SSDError(
-                f"{path}:{el.sourceline}: {_label(el)}: a component name may not contain '.' "
-                "or control characters (the master addresses variables as component.variable)"
-            )
-        ctype = el.get("type", FMU_TYPE)
-        if ctype != FMU_TYPE:
-            raise SSDError(
-                f"{path}:{el.sourceline}: {_label(el)}: type {ctype!r} is not supported; the "
-                f"master runs FMUs ({FMU_TYPE})"
-            )
-        if len(components) >= MAX_COMPONENTS:
-            raise SSDError(
-                f"{path}:{el.sourceline}: more than {MAX_COMPONENTS} components; refusing"
-            )
-        comp = Component(name, source, line=el.sourceline)
-        for c in el.iterfind("ssd:Connectors/ssd:Connector", NS):
-            cname = c.get("name")
-            if cname in comp.connectors:
-                raise SSDError(
-                    f"{path}:{c.sourceline}: {_label(c)} of component {name!r} is defined twice"
-                )
-            ctype, unit, typed = "Real", None, False
-            for t in _TYPES:
-                te = c.find(f"ssc:{t}", NS)
-                if te is not None:
-                    ctype, unit, typed = t, te.get("unit"), True
-            con = Connector(cname, c.get("kind"), ctype, unit, c.sourceline, typed)
-            comp.connectors[cname] = con
-        for pb in el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-            src = pb.get("source")
-            if src is None:
-                raise SSDError(
-                    f"{path}:{pb.sourceline}: inline ParameterValues are not supported; "
-                    "reference an .ssv file with source="
-                )
-            if pb.get("prefix"):
-                raise SSDError(f"{path}:{pb.sourceline}: parameter binding prefixes unsupported")
-            if "://" in src or src.startswith(("file:", "/")) or "\\" in src or "\0" in src:
-                raise SSDError(
-                    f"{path}:{pb.sourceline}: <ssd:ParameterBinding source={src!r}>: give a "
-                    "path relative to the .ssd (the .ssv files are part of the SSP)"
-                )
-            base = path.parent if pb.get("sourceBase", "SSD") == "SSD" else root
-            comp.parameter_sets.append(Path(os.path.normpath(base.absolute() / src)))
-            comp.binding_lines.append(pb.sourceline)
-        components[name] = comp
-    connections = []
-    for c in system.iterfind("ssd:Connections/ssd:Connection", NS):
-        conn = Connection(
-            c.get("startElement"),
-            c.get("startConnector"),
-            c.get("endElement"),
-            c.get("endConnector"),
-            c.sourceline,
-        )
-        for elem, con in (
-            (conn.start_element, conn.start_connector),
-            (conn.end_element, conn.end_connector),
-        ):
-            if elem is None:
-                raise SSDError(
-                    f"{path}:{c.sourceline}: connections to the system's own connectors are not "
-                    "supported; connect component to component"
-                )
-            if elem not in components:
-                raise SSDError(
-                    f"{path}:{c.sourceline}: connection names component {elem!r}, which the "
-                    f"system does not have (components: {sorted(components)})"
-                )
-            if con not in components[elem].connectors:
-                raise SSDError(
-                    f"{path}:{c.sourceline}: connection names connector {elem}.{con}, which "
-                    f"does not exist (connectors of {elem}: {sorted(components[elem].connectors)})"
-                )
-        connections.append(conn)
-    start, stop = 0.0, None
-    de = doc.find("ssd:DefaultExperiment", NS)
-    if de is not None:
-        start = _float_attr(path, de, "startTime")
-        start = 0.0 if start is None else start
-        stop = _float_attr(path, de, "stopTime")
-        if stop is not None and not stop > start:
-            raise SSDError(
-                f"{path}:{de.sourceline}: <ssd:DefaultExperiment>: stopTime {stop!r} is not "
-                f"after startTime {start!r}"
-            )
+        comp = _component(path, root, el, components)
+        components[comp.name] = comp
+    connections = [
+        _connection(path, c, components)
+        for c in system.iterfind("ssd:Connections/ssd:Connection", NS)
+    ]
+    start, stop = _default_experiment(path, doc)
     return SystemStructure(doc.get("name", path.stem), path, components, connections, start, stop)
+
+
+def _component(path: Path, root: Path, el, components: dict[str, Component]) -> Component:
+    """One ``<ssd:Component>`` with its connectors and parameter bindings, checked."""
+    tag = etree.QName(el).localname
+    if tag != "Component":
+        raise SSDError(
+            f"{path}:{el.sourceline}: <{tag}> is not supported: the master runs flat systems "
+            "of FMU components"
+        )
+    name, source = el.get("name"), el.get("source")
+    if not name or not source:
+        raise SSDError(f"{path}:{el.sourceline}: component without name or source")
+    if name in components:
+        raise SSDError(f"{path}:{el.sourceline}: component {name!r} defined twice")
+    if "." in name or any(ord(ch) < 32 for ch in name):
+        raise SSDError(
+            f"{path}:{el.sourceline}: {_label(el)}: a component name may not contain '.' "
+            "or control characters (the master addresses variables as component.variable)"
+        )
+    ctype = el.get("type", FMU_TYPE)
+    if ctype != FMU_TYPE:
+        raise SSDError(
+            f"{path}:{el.sourceline}: {_label(el)}: type {ctype!r} is not supported; the "
+            f"master runs FMUs ({FMU_TYPE})"
+        )
+    if len(components) >= MAX_COMPONENTS:
+        raise SSDError(f"{path}:{el.sourceline}: more than {MAX_COMPONENTS} components; refusing")
+    comp = Component(name, source, line=el.sourceline)
+    for c in el.iterfind("ssd:Connectors/ssd:Connector", NS):
+        cname = c.get("name")
+        if cname in comp.connectors:
+            raise SSDError(
+                f"{path}:{c.sourceline}: {_label(c)} of component {name!r} is defined twice"
+            )
+        ctype, unit, typed = "Real", None, False
+        for t in _TYPES:
+            te = c.find(f"ssc:{t}", NS)
+            if te is not None:
+                ctype, unit, typed = t, te.get("unit"), True
+        comp.connectors[cname] = Connector(cname, c.get("kind"), ctype, unit, c.sourceline, typed)
+    for pb in el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+        comp.parameter_sets.append(_binding(path, root, pb))
+        comp.binding_lines.append(pb.sourceline)
+    return comp
+
+
+def _binding(path: Path, root: Path, pb) -> Path:
+    """The .ssv file a ``<ssd:ParameterBinding>`` references (a relative path)."""
+    src = pb.get("source")
+    if src is None:
+        raise SSDError(
+            f"{path}:{pb.sourceline}: inline ParameterValues are not supported; "
+            "reference an .ssv file with source="
+        )
+    if pb.get("prefix"):
+        raise SSDError(f"{path}:{pb.sourceline}: parameter binding prefixes unsupported")
+    if "://" in src or src.startswith(("file:", "/")) or "\\" in src or "\0" in src:
+        raise SSDError(
+            f"{path}:{pb.sourceline}: <ssd:ParameterBinding source={src!r}>: give a "
+            "path relative to the .ssd (the .ssv files are part of the SSP)"
+        )
+    base = path.parent if pb.get("sourceBase", "SSD") == "SSD" else root
+    return Path(os.path.normpath(base.absolute() / src))
+
+
+def _connection(path: Path, c, components: dict[str, Component]) -> Connection:
+    """One ``<ssd:Connection>`` between connectors of two of ``components``."""
+    conn = Connection(
+        c.get("startElement"),
+        c.get("startConnector"),
+        c.get("endElement"),
+        c.get("endConnector"),
+        c.sourceline,
+    )
+    for elem, con in (
+        (conn.start_element, conn.start_connector),
+        (conn.end_element, conn.end_connector),
+    ):
+        if elem is None:
+            raise SSDError(
+                f"{path}:{c.sourceline}: connections to the system's own connectors are not "
+                "supported; connect component to component"
+            )
+        if elem not in components:
+            raise SSDError(
+                f"{path}:{c.sourceline}: connection names component {elem!r}, which the "
+                f"system does not have (components: {sorted(components)})"
+            )
+        if con not in components[elem].connectors:
+            raise SSDError(
+                f"{path}:{c.sourceline}: connection names connector {elem}.{con}, which "
+                f"does not exist (connectors of {elem}: {sorted(components[elem].connectors)})"
+            )
+    return conn
+
+
+def _default_experiment(path: Path, doc) -> tuple[float, float | None]:
+    """(startTime, stopTime or None) of ``<ssd:DefaultExperiment>`` (SSP 1.0 default 0)."""
+    de = doc.find("ssd:DefaultExperiment", NS)
+    if de is None:
+        return 0.0, None
+    start = _float_attr(path, de, "startTime")
+    start = 0.0 if start is None else start
+    stop = _float_attr(path, de, "stopTime")
+    if stop is not None and not stop > start:
+        raise SSDError(
+            f"{path}:{de.sourceline}: <ssd:DefaultExperiment>: stopTime {stop!r} is not "
+            f"after startTime {start!r}"
+        )
+    return start, stop
 
 
 def read_ssv(path: str | Path) -> list[ParameterValue]:

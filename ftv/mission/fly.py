@@ -252,7 +252,8 @@ def fly(
     log=None,
 ) -> FlightResult:
     """Fly ``mission`` and write its results into ``out`` (a new or empty directory)."""
-    from ..master.system import CoSimSystem, MasterError
+    from ..master.errors import MasterError
+    from ..master.system import CoSimSystem
 
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     t_wall = time.perf_counter()

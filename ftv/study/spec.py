@@ -378,7 +378,8 @@ class _SystemInfo:
     variant's components and their variables (from the modelDescription)."""
 
     def __init__(self, ssp: Path, where: str):
-        from ..master.system import MasterError, resolve_ssd
+        from ..master.errors import MasterError
+        from ..master.sources import resolve_ssd
         from ..runctl import workdir_prefix
 
         self.ssp = ssp
@@ -437,14 +438,14 @@ class _SystemInfo:
         reference inside the SSP, a regular file) before anything reads it."""
         import stat
 
-        from ..master.system import _component_source
+        from ..master.sources import component_source
 
         st, path, root = self.structure(variant, where)
         if component in swaps:
             fmu = Path(swaps[component])
         else:
             try:
-                fmu = _component_source(st, st.components[component], path, root)
+                fmu = component_source(st, st.components[component], path, root)
             except (self._error, ValueError, OSError) as exc:
                 raise StudySpecError(f"{where}: {exc}") from None
         try:

@@ -1,0 +1,448 @@
+"""One FMU instance as the master sees it: fmpy's FMU2Slave plus what the co-simulation
+needs around it (connected-input and -output buffers, feed-through dependencies, the
+FMU's logged messages, the worst status it returned).
+
+fmpy's wrappers are used for everything but the hot path. The hot path (fmi2SetReal of
+the connected inputs, fmi2GetReal of the connected outputs, fmi2DoStep) calls the C entry
+points directly, on preallocated ctypes arrays: fmpy's wrappers add about 10 us a call
+(argument conversion, logging hooks), several times what a Python-backed FMU's step costs
+the master. The entry points come from the library fmpy loaded (``FMU2Slave.dll``, with
+the argument types fmpy gave them), and every direct call is in this module
+(:meth:`FMUComponent.write_reals`, :meth:`FMUComponent.read_reals`,
+:meth:`FMUComponent.do_step` and the connected-value methods), so a change of fmpy's
+binding shows here and nowhere else.
+
+Before each FMI call a method writes the component and the function into the shared
+:class:`~.watchdog.Calling` record, so the step timeout can say which call hung.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import math
+import re
+import sys
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from fmpy import read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    defaultCallbacks,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+
+from ..messages import clean_fmu_text
+from ..ssp.archive import MAX_BYTES, SSPArchiveError, extract_ssp
+from ..ssp.xmlsafe import DTDError, XMLSyntaxError, parse_without_dtd
+from .errors import FMUStatusError, FMUValueError, MasterError, fmt_t, one_line
+from .watchdog import Calling
+
+_LOG = logging.getLogger("ftv.master")
+
+_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+#: fmpy's typed setters and getters by FMI variable type (an Enumeration is an Integer)
+_SETTERS = {"Real": "setReal", "Integer": "setInteger", "Enumeration": "setInteger",
+            "Boolean": "setBoolean", "String": "setString"}  # fmt: skip
+_GETTERS = {k: "get" + v[3:] for k, v in _SETTERS.items()}
+
+
+def unit_of(var) -> str | None:
+    """A model variable's unit: its own, else its declared type's, else None."""
+    if var.unit:
+        return var.unit
+    if var.declaredType is not None and getattr(var.declaredType, "unit", None):
+        return var.declaredType.unit
+    return None
+
+
+@dataclass
+class Link:
+    """Where a connected input takes its value: ``out_val[src_slot]`` of component
+    ``src``, times ``factor`` plus ``offset`` (the unit conversion)."""
+
+    src: int  # index of the source component
+    src_slot: int  # index into the source's connected-output buffer
+    factor: float
+    offset: float
+
+
+def _dependencies(md) -> dict[str, dict[str, set[str]]]:
+    """Direct feed-through: output name -> names of the inputs it depends on, in step mode
+    (ModelStructure/Outputs) and in initialization mode (InitialUnknowns)."""
+    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+    by_mode: dict[str, dict[str, set[str]]] = {}
+    for mode, unknowns in (("step", md.outputs), ("init", md.initialUnknowns)):
+        deps_map: dict[str, set[str]] = {}
+        for unk in unknowns:
+            deps = unk.dependencies
+            if deps is None:  # not declared: depends on every input (FMI default)
+                deps_map[unk.variable.name] = set(inputs)
+            else:
+                deps_map[unk.variable.name] = {d.name for d in deps if d.name in inputs}
+        by_mode[mode] = deps_map
+    for oname, deps in by_mode["step"].items():  # outputs not listed initially
+        by_mode["init"].setdefault(oname, deps)
+    return by_mode
+
+
+class FMUComponent:
+    """One FMU instance in the system, with preallocated ctypes buffers.
+
+    The FMU is unpacked (safely) into ``workdir/<dirname>`` and its modelDescription.xml
+    read and validated; ``instantiate=False`` defers loading its binary (which runs the
+    FMU's code) to :meth:`instantiate`. ``logger(message)`` receives the FMU's warnings;
+    ``calling`` is the record of the call in progress (the system's, shared by its
+    components; by default one of its own).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        fmu_path: Path,
+        workdir: Path,
+        logger: Callable[[str], None] | None = None,
+        *,
+        instantiate: bool = True,
+        dirname: str | None = None,
+        unzipdir: Path | None = None,
+        max_bytes: int = MAX_BYTES,
+        calling: Calling | None = None,
+    ):
+        fmu_path = Path(fmu_path)
+        self.name = name
+        self.path = fmu_path
+        self.fmu: FMU2Slave | None = None
+        self.failed = 0  # worst status an FMI call returned (3: error, 4: fatal)
+        self.hung = False  # a call never returned: no call on this instance any more
+        self.logger = logger
+        self.calling = calling if calling is not None else Calling()
+        self._errors: deque[str] = deque(maxlen=8)
+        self._warnings = 0
+        if not fmu_path.is_file():
+            raise MasterError(
+                f"component {name!r}: FMU {fmu_path} not found; run 'python build_fmus.py' "
+                "or correct the component's source"
+            )
+        if unzipdir is None:
+            safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name)[:40]
+            unzipdir = Path(workdir) / (dirname or f"fmu_{safe}")
+            try:
+                extract_ssp(fmu_path, unzipdir, max_bytes=max_bytes, require_ssd=False)
+            except SSPArchiveError as exc:
+                raise MasterError(f"component {name!r}: {exc}") from None
+        self.unzipdir = Path(unzipdir)
+        self.md = read_fmu_description(name, fmu_path, self.unzipdir)
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.python_backed = (self.unzipdir / "resources" / "slavemodule.txt").is_file() or (
+            "pythonfmu" in (self.md.generationTool or "").lower()
+        )
+        self.depends_by_mode = _dependencies(self.md)
+        self.depends = self.depends_by_mode["step"]
+        self.in_names: list[str] = []
+        self.in_links: list[Link] = []
+        self.out_names: list[str] = []
+        if instantiate:
+            self.instantiate()
+
+    # ------------------------------------------------------------------ life cycle
+    def instantiate(self) -> None:
+        """Load the FMU's binary and call fmi2Instantiate (this runs the FMU's code)."""
+        name, md = self.name, self.md
+        ident = md.coSimulation.modelIdentifier
+        lib = self.unzipdir / "binaries" / "linux64" / f"{ident}.so"
+        if sys.platform.startswith("linux") and not lib.is_file():
+            raise MasterError(
+                f"component {name!r}: {self.path.name} has no binary for this platform "
+                f"(binaries/linux64/{ident}.so)"
+            )
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
+        self._callbacks.freeMemory = defaultCallbacks.freeMemory
+        self.calling.component, self.calling.function = self, "fmi2Instantiate"
+        try:
+            fmu = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=str(self.unzipdir),
+                modelIdentifier=ident,
+                instanceName=name,
+            )
+        except Exception as exc:  # noqa: BLE001 - OSError from dlopen, AttributeError, ...
+            raise MasterError(
+                f"component {name!r}: cannot load the binary of {self.path.name} "
+                f"(binaries/linux64/{ident}.so): {one_line(exc)}"
+            ) from None
+        try:
+            fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        except Exception:  # noqa: BLE001 - fmpy raises a bare Exception on NULL
+            detail = self.pop_error()
+            try:
+                fmu.freeLibrary()
+            except Exception:  # noqa: BLE001, S110
+                pass
+            raise MasterError(
+                f"component {name!r} ({self.path.name}): fmi2Instantiate failed for GUID "
+                f"{md.guid} of its modelDescription.xml: "
+                + (detail or "the FMU logged no reason (a GUID the binary does not accept?)")
+            ) from None
+        self.fmu = fmu
+        # the C entry points of the hot path (module docstring: why, and why only here)
+        self._c = fmu.component
+        self._raw_get = fmu.dll.fmi2GetReal
+        self._raw_set = fmu.dll.fmi2SetReal
+        self._raw_step = fmu.dll.fmi2DoStep
+
+    def _on_log(self, env, instance, status, category, message) -> None:
+        """fmi2CallbackLogger (a plain ctypes callback per instance; never raises)."""
+        try:
+            text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
+            _LOG.debug("component %r: %s", self.name, text)  # the full text (--log-file)
+            text = clean_fmu_text(text)  # no terminal escapes, cut to a sane length
+            if status >= 3:
+                self._errors.append(text)
+            elif status in (1, 2) and self.logger is not None:
+                self._warnings += 1
+                if self._warnings <= 20:
+                    self.logger(f"warning: component {self.name!r}: {text}")
+                elif self._warnings == 21:
+                    self.logger(f"warning: component {self.name!r}: further warnings not shown")
+        except BaseException:  # noqa: BLE001, S110 - a logger callback must never raise
+            pass
+
+    def pop_error(self) -> str | None:
+        """The last error message the FMU logged (and forget it), or None."""
+        if not self._errors:
+            return None
+        msg = self._errors[-1]
+        self._errors.clear()
+        return msg
+
+    def _fail(self, function: str, status: int) -> FMUStatusError:
+        if status > self.failed:
+            self.failed = status
+        return FMUStatusError(self, function, status)
+
+    def call(self, method: str, *args, t: float | None = None, **kwargs):
+        """fmpy's wrapper ``method`` (``"setupExperiment"``, ``"reset"``, ...); a failure
+        as one MasterError naming the component, the function and the time ``t``."""
+        if self.fmu is None:
+            raise MasterError(f"component {self.name!r} is not instantiated (system closed?)")
+        self.calling.component = self
+        self.calling.function = "fmi2" + method[:1].upper() + method[1:]
+        try:
+            return getattr(self.fmu, method)(*args, **kwargs)
+        except Exception as exc:  # fmpy raises FMICallException on fmi2Error/fmi2Fatal
+            self._note_failure(exc)
+            raise MasterError(
+                f"component {self.name!r} ({self.path.name}) failed in {method} at "
+                f"t = {fmt_t(t)} s: {self.pop_error() or one_line(exc)}"
+            ) from None
+
+    def _note_failure(self, exc: Exception) -> None:
+        status = getattr(exc, "status", 3)
+        self.failed = max(self.failed, status if isinstance(status, int) else 3)
+
+    def set_value(self, var, value, origin: str) -> None:
+        """Write one (already converted) value with fmpy's typed setter; a refusal as one
+        MasterError naming ``origin``, the variable and the FMU's message."""
+        setter = _SETTERS.get(var.type)
+        if setter is None:
+            raise MasterError(f"{origin}: {self.name}.{var.name} is a {var.type}; cannot set it")
+        self.dirty = True
+        self._last_in = None  # an input set by hand: the next propagation writes all again
+        self.calling.component, self.calling.function = self, "fmi2S" + setter[1:]
+        try:
+            getattr(self.fmu, setter)([var.valueReference], [value])
+        except Exception as exc:  # noqa: BLE001 - fmpy's FMICallException
+            self._note_failure(exc)
+            detail = self.pop_error() or one_line(exc)
+            raise MasterError(
+                f"{origin}: component {self.name!r} ({self.path.name}) refused "
+                f"{var.name} = {value!r}: {detail}"
+            ) from None
+
+    def get_values(self, vtype: str, vrs: list[int]) -> list | None:
+        """fmpy's typed getter of ``vtype`` for ``vrs`` (None: a type FMI cannot get);
+        exceptions are fmpy's."""
+        getter = _GETTERS.get(vtype)
+        if getter is None:
+            return None
+        self.calling.component, self.calling.function = self, "fmi2G" + getter[1:]
+        return getattr(self.fmu, getter)(vrs)
+
+    def finalize_buffers(self) -> None:
+        n_in, n_out = len(self.in_names), len(self.out_names)
+        self._in_vr = (ctypes.c_uint * n_in)(*[self.vr[n] for n in self.in_names])
+        self._in_val = (ctypes.c_double * n_in)()
+        self._last_in: list[float] | None = None
+        self.dirty = True
+        self.out_val = [0.0] * n_out
+        self._plans = {mode: self._split(deps) for mode, deps in self.depends_by_mode.items()}
+        self.use("step")
+
+    def _split(self, deps: dict[str, set[str]]):
+        """Connected outputs split into state-only (no input dependency) and feed-through."""
+        st = [i for i, n in enumerate(self.out_names) if not deps.get(n)]
+        ft = [i for i, n in enumerate(self.out_names) if deps.get(n)]
+
+        def arrays(idx):
+            vr = (ctypes.c_uint * len(idx))(*[self.vr[self.out_names[i]] for i in idx])
+            return idx, vr, (ctypes.c_double * len(idx))()
+
+        return arrays(st), arrays(ft)
+
+    def use(self, mode: str) -> None:
+        """Select the dependencies of 'init' (initialization mode) or 'step' mode."""
+        (self._st_idx, self._st_vr, self._st_val), (self._ft_idx, self._ft_vr, self._ft_val) = (
+            self._plans[mode]
+        )
+        self.depends = self.depends_by_mode[mode]
+        self.feedthrough = bool(self._ft_idx)
+
+    # ------------------------------------------------------------------ hot path
+    #: the instance changed behind the connections (a step, a parameter or state written,
+    #: a reset): its outputs must be read again even if its inputs are the same
+    dirty = True
+
+    def set_inputs(self, comps: list[FMUComponent]) -> bool:
+        """Write the connected inputs; False (and no FMI call) if they are the values the
+        FMU already holds, so a component whose inputs did not change is not recomputed."""
+        if not self.in_names:
+            return False
+        new = [
+            comps[link.src].out_val[link.src_slot] * link.factor + link.offset
+            for link in self.in_links
+        ]
+        if new == self._last_in:
+            return False
+        v = self._in_val
+        for i, x in enumerate(new):
+            v[i] = x
+        self._last_in = None  # unknown until the FMU accepted them
+        calling = self.calling
+        calling.component, calling.function = self, "fmi2SetReal"
+        status = self._raw_set(self._c, self._in_vr, len(v), v)
+        if status > 1:
+            raise self._fail("fmi2SetReal", status)
+        self._last_in = new
+        return True
+
+    def get_state_outputs(self) -> None:
+        """Read the connected outputs that depend on no input (valid in any order)."""
+        if self._st_idx:
+            self._read(self._st_idx, self._st_vr, self._st_val)
+
+    def get_outputs(self) -> None:
+        """Read the connected feed-through outputs (after the inputs were set)."""
+        if self._ft_idx:
+            self._read(self._ft_idx, self._ft_vr, self._ft_val)
+
+    def _read(self, idx, vrs, vals) -> None:
+        """fmi2GetReal of ``vrs`` into the connected-output slots ``idx``; NaN/inf fail."""
+        self.read_reals(vrs, vals)
+        ov = self.out_val
+        acc = 0.0
+        for k, i in enumerate(idx):
+            ov[i] = x = vals[k]
+            acc += x
+        if acc - acc != 0.0:  # a NaN or inf among them (or an overflow of the sum)
+            self._check_finite(idx)
+
+    def read_reals(self, vrs, vals) -> None:
+        """fmi2GetReal of the ctypes array ``vrs`` into the ctypes array ``vals``."""
+        calling = self.calling
+        calling.component, calling.function = self, "fmi2GetReal"
+        status = self._raw_get(self._c, vrs, len(vrs), vals)
+        if status > 1:
+            raise self._fail("fmi2GetReal", status)
+
+    def write_reals(self, vrs, vals) -> None:
+        """fmi2SetReal of the ctypes array ``vals`` to ``vrs`` (the instance is dirty)."""
+        self.dirty = True
+        calling = self.calling
+        calling.component, calling.function = self, "fmi2SetReal"
+        status = self._raw_set(self._c, vrs, len(vrs), vals)
+        if status > 1:
+            raise self._fail("fmi2SetReal", status)
+
+    def _check_finite(self, idx) -> None:
+        for i in idx:
+            v = self.out_val[i]
+            if not math.isfinite(v):
+                raise FMUValueError(self, self.out_names[i], v)
+
+    def do_step(self, t: float, h: float) -> None:
+        self.dirty = True
+        calling = self.calling
+        calling.component, calling.function = self, "fmi2DoStep"
+        status = self._raw_step(self._c, t, h, 1)
+        if status > 1:
+            raise self._fail("fmi2DoStep", status)
+
+    def terminate(self) -> None:
+        """fmi2Terminate and fmi2FreeInstance, as far as FMI allows after a failure: after
+        fmi2Error only fmi2FreeInstance, after fmi2Fatal or a hang nothing (pythonfmu
+        would crash the process on a call to an instance it already freed)."""
+        fmu, self.fmu = self.fmu, None
+        if fmu is None or self.hung or self.failed >= 4:
+            return
+        self.calling.component, self.calling.function = self, "fmi2Terminate"
+        if self.failed < 3:
+            try:
+                fmu.terminate()
+            except Exception:  # noqa: BLE001, S110 - best effort on the way out
+                pass
+        try:
+            fmu.freeInstance()
+        except Exception:  # noqa: BLE001, S110
+            pass
+
+
+def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
+    """The unpacked FMU's modelDescription.xml, validated (FMI 2.0 schema and fmpy's
+    checks); one-line MasterError naming the file and the problem."""
+    label = f"component {name!r}: {fmu_path.name}: modelDescription.xml"
+    md_file = unzipdir / "modelDescription.xml"
+    if not md_file.is_file():
+        raise MasterError(f"{label} is missing; not an FMU")
+    try:  # a DTD anywhere in the file (not only in its first bytes) is refused
+        parse_without_dtd(md_file)
+    except OSError as exc:
+        raise MasterError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    except XMLSyntaxError as exc:
+        raise MasterError(f"{label}: not well-formed XML: {one_line(exc.msg)}") from None
+    except DTDError as exc:
+        raise MasterError(
+            f"{label}: declares a DTD ({exc.dtd}), which FMI does not use; refusing to read it"
+        ) from None
+    try:
+        md = read_model_description(str(md_file), validate=True)
+    except Exception as exc:  # noqa: BLE001 - fmpy raises ValidationError, lxml errors, ...
+        problems = getattr(exc, "problems", None)
+        if problems:
+            more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
+            raise MasterError(
+                f"{label} does not validate (FMI 2.0): {one_line(problems[0])}{more}"
+            ) from None
+        raise MasterError(f"{label} cannot be read: {one_line(exc)}") from None
+    if md.fmiVersion != "2.0":
+        raise MasterError(f"{label}: fmiVersion {md.fmiVersion!r}; the master runs FMI 2.0 FMUs")
+    if md.coSimulation is None:
+        raise MasterError(
+            f"{label}: no <CoSimulation> element; {fmu_path.name} is not a co-simulation FMU"
+        )
+    ident = md.coSimulation.modelIdentifier or ""
+    if not _IDENT.match(ident):
+        raise MasterError(
+            f"{label}: <CoSimulation modelIdentifier={ident!r}> is not a C identifier "
+            "(it names the binary file; refusing a path)"
+        )
+    if not md.guid:
+        raise MasterError(f"{label}: <fmiModelDescription> has no guid")
+    return md

@@ -1,0 +1,89 @@
+"""What a result file records about its run: every FMU (name, GUID, generation tool,
+file and its SHA-256, the digest of the Python code it ran), the parameter sets, the
+overrides and every parameter as the FMUs hold it, and the versions of what computed it.
+JSON-ready and free of time stamps, so that the same run twice records the same."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .. import __version__ as FTV_VERSION
+from ..fmi.provenance import code_digest
+from .sources import rel, sha256
+
+
+def describe_fmu(comp, source: str, path: Path, shown: str, swapped: bool) -> dict:
+    """One FMU as the log names it before loading and the result file records it."""
+    md = comp.md
+    return {
+        "component": comp.name,
+        "model_name": md.modelName,
+        "guid": md.guid,
+        "generation_tool": md.generationTool,
+        "generation_date": md.generationDateAndTime,
+        "fmi_version": md.fmiVersion,
+        "source": source,
+        "file": shown,
+        "sha256": sha256(path),
+        "code_sha256": code_digest(path),  # the Python code the FMU verified and ran
+        "python_backed": comp.python_backed,
+        "swapped": swapped,
+    }
+
+
+def parameter_values(components) -> dict[str, object]:
+    """Every parameter of every FMU as the FMU holds it now: {"comp.var": value}."""
+    out: dict[str, object] = {}
+    for comp in components:
+        if comp.fmu is None:
+            continue
+        by_type: dict[str, list] = {}
+        for v in comp.md.modelVariables:
+            if v.causality == "parameter":
+                by_type.setdefault(v.type, []).append(v)
+        for vtype, vs in by_type.items():
+            try:
+                values = comp.get_values(vtype, [v.valueReference for v in vs])
+            except Exception:  # noqa: BLE001 - record what can be read
+                comp.pop_error()
+                values = [None] * len(vs)
+            if values is None:  # a type FMI 2.0 has no getter for
+                continue
+            for v, value in zip(vs, values, strict=True):
+                if vtype == "Boolean" and value is not None:
+                    value = bool(value)
+                out[f"{comp.name}.{v.name}"] = value
+    return out
+
+
+def provenance(system, **run) -> dict:
+    """The record of ``system`` (a CoSimSystem) and of the run ``run`` describes."""
+    import fmpy
+    import numpy
+    import scipy
+
+    ssp = Path(system.ssp)
+    return {
+        "producer": f"ftv {FTV_VERSION} (ftv.master)",
+        "ftv_version": FTV_VERSION,
+        "python": sys.version.split()[0],
+        "fmpy": fmpy.__version__,
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "ssp": str(system.ssp),
+        "ssp_sha256": sha256(ssp) if ssp.is_file() else None,
+        "ssd": rel(system.structure.path, system.root),
+        "variant": system.variant or "default",
+        "algorithm": system.algorithm,
+        "loop_tol": system.loop_tol,
+        "loop_max_iter": system.loop_max_iter,
+        **run,
+        "fmus": [dict(info) for info in system.loaded],
+        "parameter_sets": {
+            name: [rel(p, system.root) for p in decl.parameter_sets]
+            for name, decl in system.structure.components.items()
+        },
+        "overrides": dict(system.overrides),
+        "parameters": parameter_values(system.components),
+    }

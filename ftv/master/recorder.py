@@ -1,0 +1,151 @@
+"""Recording a run: the values at each communication point, the CSV they stream to
+(:class:`~.results.ResultWriter`), the progress bar, and what is kept when the run fails
+(the rows so far, ``NAME.partial`` and ``NAME.error.txt``; also when the step timeout ends
+the process).
+
+The recorded connected outputs are the values the propagation just read from the FMUs
+(bit for bit the FMUs' current values: nothing was set after they were read); the other
+recorded variables take one fmi2GetReal per FMU and point.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from .errors import FMUValueError, MasterError, fmt_t
+from .results import ResultWriter
+
+#: refuse a run of more communication steps than this (a typo in --step, not a study)
+MAX_STEPS = 100_000_000
+
+
+def count_steps(t0: float, stop_time, step) -> int:
+    """The number of communication steps from ``t0`` to ``stop_time``; the step must be
+    divide the span (to 1e-9 relative) and the count stay below MAX_STEPS (the types of
+    both were checked by :func:`check_step_args`)."""
+    if not (stop_time > t0):
+        raise MasterError(f"--stop-time {stop_time!r} must be after the start {t0}")
+    n_steps = int(round((stop_time - t0) / step))
+    span = stop_time - t0
+    if n_steps < 1 or abs(n_steps * step - span) > 1e-9 * max(1.0, abs(stop_time)):
+        k = max(1, math.ceil(span / step - 1e-9))
+        raise MasterError(
+            f"--step {step:g} s does not divide the run from {t0:g} s to "
+            f"{stop_time:g} s ({span / step:.6g} steps); give a step that does, "
+            f"e.g. {span / k:.6g} s ({k} steps)"
+        )
+    if n_steps > MAX_STEPS:
+        raise MasterError(
+            f"--stop-time {stop_time!r} with --step {step!r}: {n_steps} steps, more than "
+            f"the limit of {MAX_STEPS}; give a larger step or a shorter run"
+        )
+    return n_steps
+
+
+def check_step_args(stop_time, step, out) -> None:
+    """What can be refused before the system initializes (count_steps checks the rest)."""
+    ok = isinstance(step, int | float) and not isinstance(step, bool)
+    if not (ok and step > 0 and math.isfinite(step)):
+        raise MasterError(f"--step {step!r}: the communication step must be positive")
+    ok = isinstance(stop_time, int | float) and not isinstance(stop_time, bool)
+    if not (ok and math.isfinite(stop_time)):
+        raise MasterError(f"--stop-time {stop_time!r}: give a finite time in s")
+    if out is not None and Path(out).is_dir():
+        raise MasterError(f"--out {out}: is a directory; give a file name (results.csv)")
+
+
+def row_getter(system, keys: list[str]):
+    """A getter of ``keys`` at each communication point (module docstring). Falls back to
+    ``system.vr_getter`` while a component is dirty (written since it was read) and under
+    Jacobi coupling (inputs set after reads)."""
+    direct = system.vr_getter(keys)
+    if system.algorithm == "jacobi":
+        return direct
+    slots = {}
+    for comp in system.components:
+        for slot, n in enumerate(comp.out_names):
+            slots[f"{comp.name}.{n}"] = (comp, slot)
+    reused = [(i, *slots[k]) for i, k in enumerate(keys) if k in slots]
+    rest = [i for i, k in enumerate(keys) if k not in slots]
+    read_rest = system.vr_getter([keys[i] for i in rest]) if rest else None
+    comps = system.components
+    n = len(keys)
+
+    def getter():
+        for comp in comps:
+            if comp.dirty:
+                return direct()
+        out = [0.0] * n
+        for i, comp, slot in reused:
+            out[i] = comp.out_val[slot]
+        if read_rest is not None:
+            for i, x in zip(rest, read_rest(), strict=True):
+                out[i] = x
+        return out
+
+    return getter
+
+
+def open_results(out, names: list[str], units: dict[str, str], meta: dict) -> ResultWriter:
+    """The CSV writer of ``time`` and ``names`` (units from ``units``, "1" if unknown)."""
+    try:
+        return ResultWriter(
+            out, [("time", "s")] + [(n, units.get(n, "1")) for n in names], meta=meta
+        )
+    except OSError as exc:
+        raise MasterError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
+
+
+def _check_row(system, names: list[str], row: list[float]) -> None:
+    for key, v in zip(names, row, strict=True):
+        if not math.isfinite(v):
+            comp, vname = system.component(key)
+            raise FMUValueError(comp, vname, v, t=system.time)
+
+
+def record(system, names, getter, n_steps: int, step: float, writer, progress: bool) -> list:
+    """Step ``system`` ``n_steps`` times by ``step``, a row of ``getter()`` at the start and
+    after each step; rows go to ``writer`` (if any) as they come. On a failure the writer
+    keeps what it has and a MasterError says where."""
+    from ..progress import Progress  # tqdm on a terminal, plain lines otherwise
+
+    wd = system.watchdog
+    abandon = None
+    if writer is not None and wd is not None:
+
+        def abandon(msg, writer=writer):
+            writer.close(complete=False, error=msg)
+
+        wd.abandon.append(abandon)
+    bar = Progress(n_steps, "simulate", "steps", enabled=progress, delay=1.0)
+    rows: list = []
+    try:
+        t0 = system.time
+        for k in range(n_steps + 1):
+            if k:
+                system.step(step)
+                system.time = t0 + k * step  # no drift from repeated addition
+            row = getter()
+            s = sum(row)
+            if s - s != 0.0:  # a NaN or inf (or an overflow of the sum)
+                _check_row(system, names, row)
+            rows.append([system.time, *row])
+            if writer:
+                writer.write(rows[-1])
+            bar.n = k
+    except BaseException as exc:
+        bar.close()
+        if writer:
+            kept = writer.close(complete=False, error=str(exc))
+            if isinstance(exc, MasterError):
+                last = rows[-1][0] if rows else None
+                upto = f"t = {fmt_t(last)} s" if last is not None else "no row"
+                exc.args = (f"{exc} (results up to {upto} kept in {kept})",)
+                exc.results = kept
+        raise
+    finally:
+        if abandon is not None and abandon in wd.abandon:
+            wd.abandon.remove(abandon)
+    bar.close()
+    return rows

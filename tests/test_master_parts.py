@@ -1,0 +1,115 @@
+"""The master's parts on their own (no FMU): the propagation order against a second
+method, value conversion against hand calculation, and the watchdog reporting what the
+master told it it was calling."""
+
+from __future__ import annotations
+
+import itertools
+import random
+import time
+from types import SimpleNamespace
+
+import pytest
+from fmpy.model_description import ScalarVariable
+
+from ftv.master.errors import MasterError, StepTimeoutError
+from ftv.master.graph import strongly_connected
+from ftv.master.values import set_value
+from ftv.master.watchdog import Calling, Watchdog
+
+
+def _reach(succ):
+    """Transitive closure by Floyd-Warshall (a method independent of Tarjan's)."""
+    n = len(succ)
+    r = [[i == j or j in succ[i] for j in range(n)] for i in range(n)]
+    for k, i, j in itertools.product(range(n), repeat=3):
+        r[i][j] = r[i][j] or (r[i][k] and r[k][j])
+    return r
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_groups_are_the_mutual_reachability_classes_in_topological_order(seed):
+    rng = random.Random(seed)
+    n = rng.randint(1, 9)
+    succ = [{j for j in range(n) if rng.random() < 0.25} for _ in range(n)]
+    groups = strongly_connected(succ)
+    r = _reach(succ)
+    assert sorted(i for g in groups for i in g) == list(range(n))
+    for g in groups:  # same group <=> each reaches the other
+        for i in range(n):
+            assert (i in g) == (r[g[0]][i] and r[i][g[0]])
+    pos = {i: k for k, g in enumerate(groups) for i in g}
+    for i in range(n):  # every edge between groups goes forward
+        assert all(pos[j] >= pos[i] for j in succ[i])
+
+
+def _comp(var):
+    written = []
+    comp = SimpleNamespace(
+        name="airframe",
+        path=SimpleNamespace(name="Airframe.fmu"),
+        vars={var.name: var},
+        set_value=lambda v, value, origin: written.append(value),
+    )
+    return comp, written
+
+
+def test_real_values_convert_to_the_variables_unit_and_respect_its_range():
+    var = ScalarVariable(name="m", valueReference=1, type="Real", causality="parameter",
+                         unit="kg", min="0.5", max="100")  # fmt: skip
+    comp, written = _comp(var)
+    set_value(comp, "m", "2 lb", None, "--set")  # 2 lb = 2 * 0.45359237 kg (exact, NIST)
+    set_value(comp, "m", 5000.0, "g", "file.ssv:3")
+    assert written == [pytest.approx(0.90718474, rel=1e-15), pytest.approx(5.0, rel=1e-15)]
+    with pytest.raises(MasterError, match=r"outside the range \[0.5, 100.0\] kg"):
+        set_value(comp, "m", "101", None, "--set")
+    with pytest.raises(MasterError, match="not a finite number"):
+        set_value(comp, "m", float("nan"), None, "--set")
+
+
+def test_integer_and_boolean_values_are_refused_unless_exact():
+    ivar = ScalarVariable(name="n", valueReference=2, type="Integer", causality="parameter")
+    comp, written = _comp(ivar)
+    set_value(comp, "n", 3.0, None, "set")
+    set_value(comp, "n", " -7 ", None, "set")
+    assert written == [3, -7]
+    for bad in (2.5, True, 2**31):
+        with pytest.raises(MasterError):
+            set_value(comp, "n", bad, None, "set")
+    bvar = ScalarVariable(name="on", valueReference=3, type="Boolean", causality="input")
+    comp, written = _comp(bvar)
+    for text in ("yes", "off", 1):
+        set_value(comp, "on", text, None, "set")
+    assert written == [True, False, True]
+    with pytest.raises(MasterError, match="not a Boolean"):
+        set_value(comp, "on", "maybe", None, "set")
+
+
+def test_the_watchdog_names_the_call_the_master_told_it():
+    """A call overrunning the timeout is interrupted; the report names the component and
+    the FMI function written into the Calling record, not a guess from the stack."""
+    calling = Calling()
+    who = SimpleNamespace(name="engine_L", path=SimpleNamespace(name="Engine.fmu"), failed=0,
+                          pop_error=lambda: None)  # fmt: skip
+
+    def stuck():
+        calling.component, calling.function = who, "fmi2DoStep"
+        t_end = time.monotonic() + 10.0
+        while time.monotonic() < t_end:  # Python bytecode: the interruption is delivered
+            pass
+
+    wd = Watchdog(0.2, False, calling, lambda: 1.25, lambda: None)
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(StepTimeoutError) as err:
+            wd.run("the communication step", stuck)
+        assert time.monotonic() - t0 < 5.0
+    finally:
+        wd.close()
+    msg = str(err.value)
+    assert msg.startswith(
+        "component 'engine_L' (Engine.fmu) did not return from fmi2DoStep at t = 1.25 s "
+        "within the step timeout of 0.2 s, in test_master_parts.py:"
+    )
+    assert who.failed == 3
+    assert calling.function == "fmi2DoStep"  # the record is the master's, left as it was
