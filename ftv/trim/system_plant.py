@@ -12,7 +12,8 @@ from __future__ import annotations
 import re
 
 from ..core.models.rigid_body import STATE_NAMES
-from ..master.system import CoSimSystem, FMUStatusError, FMUValueError, MasterError
+from ..master.errors import FMUStatusError, FMUValueError, MasterError
+from ..master.system import CoSimSystem
 from .plant import CONTROL_NAMES, PlantError, PlantResult
 
 #: "name = value" in a component's error message (FtvSlave names the input or quantity)
