@@ -345,6 +345,6 @@ def run_study(spec_or_path, out: str | Path, **options) -> dict:
 def paper(out: str | Path, ssp: str | Path | None = None, quick: bool = False) -> Path:
     """Reproduce the seed's study on ``ssp`` (default the CTAT) and write ``out/report.md``
     with its figures and CSVs; returns the report's path. ``quick``: few points (tests)."""
-    from .paper import run_paper
+    from .paper import paper as _paper
 
-    return run_paper(Path(out), Path(ssp) if ssp is not None else default_ssp(env=False), quick)
+    return _paper(out, ssp, quick)

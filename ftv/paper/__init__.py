@@ -106,13 +106,19 @@ def _study(work: Path, ssp: Path, quick: bool, t_start: float) -> str:
     return report.render(r, tabs, modes_tabs, work, total_s) + extra
 
 
+def paper(out, ssp=None, quick: bool = False) -> Path:
+    """Reproduce the seed's study on ``ssp`` (default the CTAT) and write ``out/report.md``
+    with its figures and CSVs; returns the report's path. ``quick``: few points (tests)."""
+    from ..default_system import default_ssp
+
+    return run_paper(Path(out), Path(ssp) if ssp is not None else default_ssp(env=False), quick)
+
+
 class _CallablePaperModule(type(sys.modules[__name__])):
     """This package is also the public ``ftv.paper(out, ssp=None, quick=False)``."""
 
     def __call__(self, out, ssp=None, quick: bool = False):
-        from ..api import paper as _paper
-
-        return _paper(out, ssp, quick)
+        return paper(out, ssp, quick)
 
 
 sys.modules[__name__].__class__ = _CallablePaperModule
