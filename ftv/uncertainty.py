@@ -73,6 +73,11 @@ class Uncertain:
     description: str
 
 
+class UncertainInputError(ValueError):
+    """An uncertain input of a study spec that cannot be read (the study spec reports it
+    as a StudySpecError at the input)."""
+
+
 def uncertain_inputs(vehicle=None) -> dict[str, Uncertain]:
     """Every uncertain input of the vehicle data, by name (``uncertainty.<x>``); without
     ``vehicle``, those of the CTAT data (read once per process)."""
@@ -110,21 +115,20 @@ def _inputs_of(vehicle) -> dict[str, Uncertain]:
 def spec_input(name: str, raw: dict, where: str) -> dict:
     """The study-spec entry ``{ vehicle = "uncertainty.x" }`` as a uniform random input
     ``{ from, to, distribution = "uniform", unit }`` (ftv/study/spec.py)."""
-    from .study.spec import StudySpecError
 
     if set(raw) - {"vehicle"}:
-        raise StudySpecError(f"{where}: an input from the vehicle data takes only 'vehicle'")
+        raise UncertainInputError(f"{where}: an input from the vehicle data takes only 'vehicle'")
     key = str(raw["vehicle"])
     try:
         u = uncertain_inputs()[key]
     except KeyError:
         known = ", ".join(uncertain_inputs()) or "none"
-        raise StudySpecError(
+        raise UncertainInputError(
             f"{where}: vehicle = {key!r} is not an uncertain input of the vehicle data "
             f"(ftv/data/ctat/uncertainty.toml: {known})"
         ) from None
     if u.parameters[0] != name:
-        raise StudySpecError(
+        raise UncertainInputError(
             f"{where}: {key} sets the parameter {u.parameters[0]!r}; name the input so"
         )
     unit = "" if u.unit == "1" else f" {u.unit}"
@@ -178,9 +182,9 @@ def _num(text: str) -> float:
 def analyse(headers: list[str], rows: list[dict], inputs: list[str]) -> tuple[list, list]:
     """(uncertainty rows, sensitivity rows) of a study table: ``inputs`` = the headers of
     the uncertain-input columns (SI units)."""
-    from .study.spec import phase_catalog
+    from .trim.phases import CONDITIONS
 
-    flight = phase_catalog().flight
+    flight = {k: (c.unit, c.description) for k, c in CONDITIONS.items()}
     names = {split_header(h)[0]: h for h in headers}
     # the point columns: case and the flight inputs (display units)
     grid = [h for h in headers if split_header(h)[0] in flight]
@@ -290,11 +294,10 @@ def _random_input_names(spec) -> set[str]:
     return out
 
 
-def write_analysis(out_dir: str | Path, spec) -> dict[str, str]:
-    """Write uncertainty.csv and sensitivity.csv of a finished study (module doc)."""
-    from .study.store import read_table
-
-    headers, rows, _ = read_table(out_dir)
+def write_analysis(out_dir: str | Path, spec, table) -> dict[str, str]:
+    """Write uncertainty.csv and sensitivity.csv of a finished study (module doc) from its
+    results ``table`` (``ftv.study.store.read_table``: headers, rows, ...)."""
+    headers, rows = table[0], table[1]
     inputs = uncertain_headers(spec, headers)
     if not inputs:
         return {}

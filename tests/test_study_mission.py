@@ -99,7 +99,8 @@ def test_peak_secondary_flow_grows_with_the_bank(sweep):
     ],
 )  # fmt: skip
 def test_bad_sweep_is_refused_naming_the_valid_names(sweep_files, inputs, message):
-    from ftv.study.spec import StudySpecError, load_spec
+    from ftv.study.load import load_spec
+    from ftv.study.spec import StudySpecError
 
     spec = sweep_files / "studies" / "bad.toml"
     spec.write_text(f'[mission]\nfile = "../missions/short.toml"\n[inputs]\n{inputs}\n')

@@ -135,8 +135,8 @@ def _read(path: Path) -> tuple[list[str], list[dict]]:
 
 def _run(ssp: Path, work: Path, n: int, quick: bool):
     """The study with ``n`` samples; its tables are copied into ``work/data``."""
+    from ..study.load import load_spec
     from ..study.runner import run_study
-    from ..study.spec import load_spec
 
     tmp = work / "uq_tmp"
     tmp.mkdir()

@@ -11,7 +11,8 @@ point by point to a CSV journal with units, resumable, and plotted as envelope m
 - :mod:`.cli`: ``ftv study run`` and ``ftv study plot``
 """
 
-from .spec import StudySpec, StudySpecError, load_spec
+from .load import load_spec
+from .spec import StudySpec, StudySpecError
 
 __all__ = ["StudySpec", "StudySpecError", "load_spec", "run_study", "plot_study"]
 

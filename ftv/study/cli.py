@@ -129,8 +129,9 @@ def cmd_swap(args) -> int:
 
 def cmd_run(args) -> int:
     from ..outputs import OutputError, check_output
+    from .load import load_spec
     from .runner import format_summary, run_study
-    from .spec import MAX_POINTS, StudySpecError, load_spec
+    from .spec import MAX_POINTS, StudySpecError
 
     timeout = None
     if args.step_timeout is not None:

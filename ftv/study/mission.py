@@ -217,7 +217,7 @@ def run_point(group: dict, point: dict, analyses: dict) -> dict:
     """Fly the mission of one point; its row (column header -> value)."""
     from ..mission.fly import fly
     from ..mission.spec import parse_mission
-    from .worker import _capture, _error_text, _log_text
+    from .capture import capture, error_text, log_text
 
     t0, c0 = time.perf_counter(), time.thread_time()
     m = analyses["mission"]
@@ -225,7 +225,7 @@ def run_point(group: dict, point: dict, analyses: dict) -> dict:
     log = io.StringIO()
     try:
         mission = parse_mission(apply(m["raw"], point["overrides"]), Path(m["file"]))
-        with tempfile.TemporaryDirectory(prefix="ftv-mission-") as tmp, _capture(log):
+        with tempfile.TemporaryDirectory(prefix="ftv-mission-") as tmp, capture(log):
             res = fly(mission, Path(tmp) / "out", ssp=group["ssp"], variant=group["variant"],
                       swaps=group["swaps"] or None, progress=False)  # fmt: skip
         tot = res.sizing["total"]
@@ -242,8 +242,8 @@ def run_point(group: dict, point: dict, analyses: dict) -> dict:
             out["stopped"] = res.stopped["reason"]
     except Exception as exc:  # noqa: BLE001 - a failed point is a row with its reason
         out["status"] = "error"
-        out["error"] = _error_text(exc)
-    out["fmu_log"] = _log_text(log.getvalue())
+        out["error"] = error_text(exc)
+    out["fmu_log"] = log_text(log.getvalue())
     out["wall [s]"] = time.perf_counter() - t0
     out["cpu [s]"] = time.thread_time() - c0
     return out
@@ -252,7 +252,7 @@ def run_point(group: dict, point: dict, analyses: dict) -> dict:
 def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should_stop=None) -> dict:
     """The mission counterpart of ftv.study.worker.run_chunk (same arguments and result);
     each point flies on a system of its own (ftv.mission.fly opens and closes it)."""
-    from .worker import worker_name
+    from .capture import worker_name
 
     name, t0, rows = worker_name(), time.time(), {}
     for p in points:

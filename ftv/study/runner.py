@@ -28,8 +28,9 @@ import threading
 import time
 from pathlib import Path
 
-from .spec import Point, StudySpec, StudySpecError, load_spec
-from .store import Store
+from .load import load_spec
+from .spec import Point, StudySpec, StudySpecError
+from .store import Store, read_table
 
 
 class StudyRunError(RuntimeError):
@@ -570,7 +571,7 @@ def _run_locked(
     if final:  # random inputs: percentile bands and sensitivity indices (issue 11 sec. 7)
         from ..uncertainty import write_analysis
 
-        uq = write_analysis(store.dir, spec)
+        uq = write_analysis(store.dir, spec, read_table(store.dir))
     summary = {
         "study": spec.name,
         "out": str(Path(out)),

@@ -65,7 +65,6 @@ import os
 import re
 import shutil
 import tempfile
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
@@ -271,9 +270,12 @@ def _parse_input(name: str, raw, si: str | None, where: str) -> _Input:
                 f"{', '.join(_INPUT_KEYS)}"
             )
     if "vehicle" in raw:  # an uncertain input of the vehicle data (ftv/uncertainty.py)
-        from ..uncertainty import spec_input
+        from ..uncertainty import UncertainInputError, spec_input
 
-        raw = spec_input(name, raw, where)
+        try:
+            raw = spec_input(name, raw, where)
+        except UncertainInputError as exc:
+            raise StudySpecError(str(exc)) from None
     has = {k for k in ("value", "values", "from", "to", "num", "step") if k in raw}
     if not has:
         raise StudySpecError(
@@ -521,37 +523,6 @@ def _input_kind(name: str) -> str:
     )
 
 
-def load_spec(
-    path: str | Path, chunk_size: int | None = None, max_points: int = MAX_POINTS
-) -> StudySpec:
-    """Read and validate a spec file; expand its points. Raises StudySpecError.
-
-    ``max_points``: refuse a spec of more points (counted before any is built).
-
-    ``chunk_size`` overrides ``[run] chunk_size``. The points of a chunk run in order on
-    one system, each trim warm-started from the previous feasible one of the chunk, the
-    first from cold; so the chunks are part of the points' definition (their keys)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise StudySpecError(f"study spec {path}: cannot read it: {exc}") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudySpecError(f"study spec {path}: not valid TOML: {exc}") from None
-    if chunk_size is not None:
-        if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-            raise StudySpecError(f"chunk size {chunk_size!r} must be a positive integer")
-        doc.setdefault("run", {})["chunk_size"] = chunk_size
-    if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 1:
-        raise StudySpecError(f"max points {max_points!r} must be a positive integer")
-    try:
-        return _build(path, text, doc, max_points)
-    except StudySpecError as exc:
-        raise StudySpecError(f"study spec {path}: {exc}") from None
-
-
 @dataclass
 class CaseSpec:
     """The parsed, validated spec. :func:`_validate` fills it from the TOML document (no
@@ -596,12 +567,9 @@ def phase_catalog() -> PhaseCatalog:
     return PhaseCatalog(PHASE_INPUTS, PHASE_REQUIRED, FLIGHT_INPUTS, FLIGHT_DEFAULTS)
 
 
-def _build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> StudySpec:
-    """validate -> expand -> group -> chunk."""
-    if "mission" in doc:  # a mission sweep (issue 16): ftv/study/mission.py
-        from .mission import build
-
-        return build(path, text, doc, max_points)
+def build(path: Path, text: str, doc: dict, max_points: int = MAX_POINTS) -> StudySpec:
+    """validate -> expand -> group -> chunk (a plain study; a mission sweep is built by
+    ftv.study.mission, see ftv.study.load)."""
     cs = _validate(path, text, doc, max_points)
     info = _SystemInfo(cs.ssp, "[system] ssp")
     try:

@@ -13,17 +13,14 @@ test can interrupt a study or kill a worker in the middle of it.
 
 from __future__ import annotations
 
-import contextlib
 import io
 import math
 import os
-import socket
-import sys
 import threading
 import time
-import traceback
 from collections import OrderedDict
 
+from .capture import capture, error_text, log_text, worker_name
 from .columns import LIN_CONTROLS, LIN_STATES, report_outputs
 
 _LOCK = threading.Lock()
@@ -31,10 +28,6 @@ _IDLE: OrderedDict[str, list] = OrderedDict()  # group key -> idle systems (LRU 
 _LOADED: list = []  # every open system (closed at teardown)
 _PLUGIN = [False]  # the worker plugin is set up in this process
 MAX_IDLE = int(os.environ.get("FTV_STUDY_MAX_SYSTEMS", "4"))
-
-
-def worker_name() -> str:
-    return f"{socket.gethostname()}:{os.getpid()}"
 
 
 def _open(group: dict):
@@ -105,65 +98,11 @@ def cached_groups() -> list[str]:
         return list(_IDLE)
 
 
-class _ThreadStdout:
-    """sys.stdout that sends what one thread prints to that thread's buffer (fmpy prints
-    the FMU log messages; a Dask worker may run points in several threads at once)."""
-
-    def __init__(self, orig):
-        self._orig = orig
-        self._local = threading.local()
-
-    def write(self, text):
-        buf = getattr(self._local, "buf", None)
-        return (buf if buf is not None else self._orig).write(text)
-
-    def flush(self):
-        buf = getattr(self._local, "buf", None)
-        (buf if buf is not None else self._orig).flush()
-
-    def __getattr__(self, name):
-        return getattr(self._orig, name)
-
-
-@contextlib.contextmanager
-def _capture(buf: io.StringIO):
-    """Collect what the FMUs log (through fmpy's print) in ``buf``, in this thread."""
-    with _LOCK:
-        if not isinstance(sys.stdout, _ThreadStdout):
-            sys.stdout = _ThreadStdout(sys.stdout)
-        proxy = sys.stdout
-    proxy._local.buf = buf
-    try:
-        yield
-    finally:
-        proxy._local.buf = None
-
-
 class SystemInitError(RuntimeError):
     """The system of a group cannot be initialized (every point of the group fails)."""
 
 
 _BROKEN: dict[tuple, dict] = {}  # (group, file times) -> the row of its points
-
-
-def _error_text(exc: BaseException) -> str:
-    text = f"{type(exc).__name__}: {exc}"
-    if not isinstance(exc, ValueError | RuntimeError):
-        tb = traceback.extract_tb(exc.__traceback__)
-        if tb:
-            text += f" (at {os.path.basename(tb[-1].filename)}:{tb[-1].lineno})"
-    return text
-
-
-def _log_text(text: str, limit: int = 600) -> str:
-    """The distinct FMU log lines of a point (first ones first), shortened."""
-    seen: list[str] = []
-    for line in text.splitlines():
-        line = line.strip()
-        if line and line not in seen:
-            seen.append(line)
-    out = " | ".join(seen)
-    return out if len(out) <= limit else out[: limit - 3] + "..."
 
 
 def _thrust_margin(plant, res, rep) -> dict:
@@ -265,10 +204,10 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
     init_error = None
     try:
         try:
-            with _capture(log):
+            with capture(log):
                 plant = session.plant
         except Exception as exc:  # noqa: BLE001 - the system does not initialize
-            raise SystemInitError(f"the system does not initialize: {_error_text(exc)}") from None
+            raise SystemInitError(f"the system does not initialize: {error_text(exc)}") from None
         errors0 = session.plant_errors
         kw = {"V": point["speed"], "h": point.get("altitude", 0.0)}
         for name, arg in (("gamma", "gamma"), ("bank", "bank"), ("pitch_rate", "pitch_rate")):
@@ -276,13 +215,13 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
                 kw[arg] = point[name]
         if point.get("throttle") is not None:
             kw["throttle"] = point["throttle"]
-        with _capture(log):
+        with capture(log):
             res = api.trim_phase(session, point["phase"], **kw)
         rep = api.report(res)
         out.update(report_outputs(rep))
         out["status"] = "ok" if rep["feasible"] else "infeasible"
         if rep["feasible"]:
-            with _capture(log):
+            with capture(log):
                 if analyses.get("thrust_margin", True):
                     out.update(_thrust_margin(plant, res, rep))
                 if analyses.get("linearise") is not None:
@@ -296,9 +235,9 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
         dirty = True
     except Exception as exc:  # noqa: BLE001 - a failed point is a row with its reason
         out["status"] = "error"
-        out["error"] = _error_text(exc)
+        out["error"] = error_text(exc)
         dirty = True
-    out["fmu_log"] = _log_text(log.getvalue())
+    out["fmu_log"] = log_text(log.getvalue())
     if init_error is not None:  # the same row for every point of the group
         out = {"status": "error", "error": init_error, "fmu_log": out["fmu_log"]}
         out["init_error"] = True
@@ -368,7 +307,7 @@ def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should
                 except Exception as exc:  # noqa: BLE001 - every point of the group says so
                     load_error = (
                         f"loading the system (variant {group['variant']!r}) failed: "
-                        f"{_error_text(exc)}"
+                        f"{error_text(exc)}"
                     )
             if broken_key in _BROKEN:
                 out = {**_BROKEN[broken_key], "wall [s]": 0.0, "cpu [s]": 0.0}
