@@ -40,6 +40,7 @@ import numpy as np
 
 from .core.vehicle import VehicleDataError, load_vehicle
 from .study.columns import split_header
+from .study.errors import StudySpecError
 
 #: outputs whose bands and sensitivities are reported (result-table column names)
 OUTPUTS = (
@@ -71,11 +72,6 @@ class Uncertain:
     unit: str
     source: str
     description: str
-
-
-class UncertainInputError(ValueError):
-    """An uncertain input of a study spec that cannot be read (the study spec reports it
-    as a StudySpecError at the input)."""
 
 
 def uncertain_inputs(vehicle=None) -> dict[str, Uncertain]:
@@ -117,18 +113,18 @@ def spec_input(name: str, raw: dict, where: str) -> dict:
     ``{ from, to, distribution = "uniform", unit }`` (ftv/study/spec.py)."""
 
     if set(raw) - {"vehicle"}:
-        raise UncertainInputError(f"{where}: an input from the vehicle data takes only 'vehicle'")
+        raise StudySpecError(f"{where}: an input from the vehicle data takes only 'vehicle'")
     key = str(raw["vehicle"])
     try:
         u = uncertain_inputs()[key]
     except KeyError:
         known = ", ".join(uncertain_inputs()) or "none"
-        raise UncertainInputError(
+        raise StudySpecError(
             f"{where}: vehicle = {key!r} is not an uncertain input of the vehicle data "
             f"(ftv/data/ctat/uncertainty.toml: {known})"
         ) from None
     if u.parameters[0] != name:
-        raise UncertainInputError(
+        raise StudySpecError(
             f"{where}: {key} sets the parameter {u.parameters[0]!r}; name the input so"
         )
     unit = "" if u.unit == "1" else f" {u.unit}"

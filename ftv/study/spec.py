@@ -83,11 +83,7 @@ from .columns import (
     check_columns,
     linear_columns,
 )
-
-
-class StudySpecError(ValueError):
-    """A study spec that cannot run: the message names the file, the entry and the fix."""
-
+from .errors import StudySpecError
 
 #: the phase registry (ftv.trim.phases): flight inputs name -> (SI unit, description), the
 #: inputs each phase takes and needs, and the SI defaults of inputs a spec does not give
@@ -270,12 +266,9 @@ def _parse_input(name: str, raw, si: str | None, where: str) -> _Input:
                 f"{', '.join(_INPUT_KEYS)}"
             )
     if "vehicle" in raw:  # an uncertain input of the vehicle data (ftv/uncertainty.py)
-        from ..uncertainty import UncertainInputError, spec_input
+        from ..uncertainty import spec_input
 
-        try:
-            raw = spec_input(name, raw, where)
-        except UncertainInputError as exc:
-            raise StudySpecError(str(exc)) from None
+        raw = spec_input(name, raw, where)
     has = {k for k in ("value", "values", "from", "to", "num", "step") if k in raw}
     if not has:
         raise StudySpecError(
