@@ -49,6 +49,19 @@ def _closure(script: str, cls: str, params: dict | None = None) -> dict:
     return out
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _ctat_tables():
+    """The CTAT's build-time tables in the package's cache, as an FMU of the build carries
+    them (another vehicle's build, e.g. tests/test_build_vehicle.py, replaces them)."""
+    from ftv.core.aero.cache import warm
+    from ftv.core.propulsion.cycle import CycleDesign, warm_tables
+    from ftv.core.vehicle import load_vehicle
+
+    v = load_vehicle()
+    warm_tables(CycleDesign.from_vehicle(v))
+    warm(v)
+
+
 @pytest.mark.parametrize(("script", "cls"), FMUS, ids=[c for _, c in FMUS])
 def test_evaluating_component_does_not_import_scipy(script, cls):
     assert _closure(script, cls)["scipy"] == []
