@@ -476,46 +476,20 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) { FORWARD0(fmi2ExitInitia
 fmi2Status fmi2Terminate(fmi2Component c) { FORWARD0(fmi2Terminate) }
 fmi2Status fmi2Reset(fmi2Component c) { FORWARD0(fmi2Reset) }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[])
-{
-    FORWARD(fmi2GetReal, vr, nvr, value)
-}
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Integer value[])
-{
-    FORWARD(fmi2GetInteger, vr, nvr, value)
-}
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Boolean value[])
-{
-    FORWARD(fmi2GetBoolean, vr, nvr, value)
-}
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[])
-{
-    FORWARD(fmi2GetString, vr, nvr, value)
-}
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[])
-{
-    FORWARD(fmi2SetReal, vr, nvr, value)
-}
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[])
-{
-    FORWARD(fmi2SetInteger, vr, nvr, value)
-}
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[])
-{
-    FORWARD(fmi2SetBoolean, vr, nvr, value)
-}
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[])
-{
-    FORWARD(fmi2SetString, vr, nvr, value)
-}
+/* the eight value accessors differ only in name and element type (FMI 2.0 sec. 2.1.7) */
+#define FORWARD_VALUES(fn, T)                                                         \
+    fmi2Status fn(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, T value[]) \
+    {                                                                                 \
+        FORWARD(fn, vr, nvr, value)                                                   \
+    }
+FORWARD_VALUES(fmi2GetReal, fmi2Real)
+FORWARD_VALUES(fmi2GetInteger, fmi2Integer)
+FORWARD_VALUES(fmi2GetBoolean, fmi2Boolean)
+FORWARD_VALUES(fmi2GetString, fmi2String)
+FORWARD_VALUES(fmi2SetReal, const fmi2Real)
+FORWARD_VALUES(fmi2SetInteger, const fmi2Integer)
+FORWARD_VALUES(fmi2SetBoolean, const fmi2Boolean)
+FORWARD_VALUES(fmi2SetString, const fmi2String)
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
