@@ -248,6 +248,11 @@ class FMUComponent:
         status = getattr(exc, "status", 3)
         self.failed = max(self.failed, status if isinstance(status, int) else 3)
 
+    def forget_inputs(self) -> None:
+        """The inputs the FMU holds are no longer known (a reset, a restored state, another
+        point's trial): the next propagation writes every input again."""
+        self._last_in = None
+
     def set_value(self, var, value, origin: str) -> None:
         """Write one (already converted) value with fmpy's typed setter; a refusal as one
         MasterError naming ``origin``, the variable and the FMU's message."""

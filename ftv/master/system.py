@@ -444,7 +444,7 @@ class CoSimSystem:
         the system is back in initialization mode at the start time."""
         for comp in self.components:
             comp.call("reset", t=self.time)
-            comp._last_in = None  # fmi2Reset restores the start values of the inputs
+            comp.forget_inputs()  # fmi2Reset restores the start values of the inputs
             comp.dirty = True
             comp.failed = 0
         self.initialize()

@@ -156,7 +156,7 @@ class FMUPlant:
         for i, comp in enumerate(system.components):
             if self._good is not None:
                 comp.out_val[:] = self._good[i]
-            comp._last_in = None
+            comp.forget_inputs()
             if i in in_loop:
                 comp.dirty = False
 
@@ -167,7 +167,7 @@ class FMUPlant:
         system = self.system
         in_loop = {c for grp in system.loops for c in grp}
         for i, comp in enumerate(system.components):
-            comp._last_in = None  # every input is written again: the FMU computes again
+            comp.forget_inputs()  # every input is written again: the FMU computes again
             if i not in in_loop:  # (a loop starts from the values its members hold: a
                 comp.dirty = True  # member's held input may be the last point's)
         return self.evaluate(x, controls)
