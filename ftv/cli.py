@@ -442,12 +442,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 # --------------------------------------------------------------------------- running
 def _usage_types():
+    from .master.errors import InputFileError
+    from .mission.spec import MissionError
     from .outputs import OutputError
     from .study.spec import StudySpecError
     from .study.store import StudyStoreError
     from .units import UnitError
 
-    return (UsageError, UnitError, OutputError, StudySpecError, StudyStoreError)
+    return (UsageError, UnitError, OutputError, StudySpecError, StudyStoreError, InputFileError,
+            MissionError)  # fmt: skip
 
 
 def _exit_code(exc: BaseException) -> int:

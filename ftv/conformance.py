@@ -339,7 +339,9 @@ def check_component(fmu: str | Path, slot: str, run: bool = True) -> CheckReport
         raise ValueError(f"--slot {slot!r}: choose from {', '.join(CONTRACTS)}")
     fmu = Path(fmu)
     if not fmu.is_file():
-        raise ValueError(f"{fmu}: no such FMU file")
+        from .master.errors import InputFileError
+
+        raise InputFileError(f"{fmu}: no such FMU file")
     contract = CONTRACTS[slot]
     rep = CheckReport(str(fmu), slot)
     tmp = Path(tempfile.mkdtemp(prefix="ftv_check_"))

@@ -441,3 +441,20 @@ def test_errors_inside_an_archive_name_the_archive_member(tmp_path, faulty_fmu):
     p = ftv("simulate", arc, "--out", tmp_path / "r.csv")
     assert p.returncode != 0
     assert "Bad.ssp:SystemStructure.ssd:" in p.stderr and "ftv_master_" not in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "names"),
+    [
+        (("simulate", "{tmp}/nosuch.ssp", "--out", "{tmp}/x.csv"), "nosuch.ssp not found"),
+        (("trim", "cruise", "--ssp", "{tmp}/nosuch/CTAT.ssp"), "CTAT.ssp not found"),
+        (("fly", "{tmp}/nosuch.toml", "--out", "{tmp}/m"), "nosuch.toml does not exist"),
+    ],
+    ids=["simulate-ssp", "trim-ssp", "fly-mission"],
+)
+def test_a_missing_input_file_is_a_usage_error(tmp_path, args, names):
+    """README exit codes: 2 = an input is wrong, nothing ran (a missing file is one)."""
+    p = ftv(*(a.format(tmp=tmp_path) for a in args))
+    assert p.returncode == 2, p.stderr
+    assert names in p.stderr
+    assert not (tmp_path / "x.csv").exists() and not (tmp_path / "m").exists()

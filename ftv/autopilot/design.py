@@ -172,6 +172,19 @@ def design_point(system, V: float, loops: OuterLoops, r_dead: float) -> DesignPo
     return DesignPoint(V, alpha0, spool, c_trim, K, eig_inner, eig_outer, rho, notes)
 
 
+def _shown(ssp) -> str:
+    """The SSP a schedule was designed on, as the schedule records it: relative to the
+    checkout when inside it (so a tracked schedule does not carry a machine's path), else
+    only its file name."""
+    from ..resources import CHECKOUT
+
+    path = Path(ssp).resolve()
+    try:
+        return path.relative_to(CHECKOUT).as_posix()
+    except ValueError:
+        return path.name
+
+
 def design(
     ssp,
     variant: str | None = None,
@@ -206,7 +219,7 @@ def design(
         "throttle_limits": [0.0, 1.0],
         "design": {
             "method": "continuous LQR on the FMU system's linearisation (ftv.autopilot.design)",
-            "ssp": str(ssp),
+            "ssp": _shown(ssp),
             "variant": variant or "default",
             "weights_max_deviation_SI": dict(WEIGHTS),
             "altitude_m": 0.0,

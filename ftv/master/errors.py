@@ -30,6 +30,11 @@ class MasterError(RuntimeError):
     """A co-simulation that cannot be set up or cannot go on (message names the part)."""
 
 
+class InputFileError(MasterError, ValueError):
+    """A file the run was given (the SSP, a swapped-in FMU) is not there: a wrong input,
+    nothing ran (the command line exits 2)."""
+
+
 class AlgebraicLoopError(MasterError):
     pass
 

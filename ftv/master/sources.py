@@ -20,7 +20,7 @@ from pathlib import Path
 from ..ssp.archive import MAX_BYTES, SSPArchiveError, check_ssp_folder, extract_ssp
 from ..units import UnitError, compatible
 from .adapter import unit_of
-from .errors import MasterError
+from .errors import InputFileError, MasterError
 from .ssd import SSDError, SystemStructure, read_ssv
 
 #: the FMI causalities a connector of the same kind (SSP 1.0 Connector/@kind) may bind
@@ -83,7 +83,7 @@ def resolve_ssd(ssp: str | Path, variant: str | None, workdir: Path) -> tuple[Pa
         root = ssp
         check_ssp_folder(root)  # no symbolic link that leads out of the folder
     else:
-        raise MasterError(f"SSP {ssp} not found (give an .ssp archive or an SSP directory)")
+        raise InputFileError(f"SSP {ssp} not found (give an .ssp archive or an SSP directory)")
     if variant in (None, "", "default"):
         cands = [root / "SystemStructure.ssd"]
     else:
