@@ -236,9 +236,10 @@ SIZING_NOTE = (
     "External air (tank or electric compressor; the seed's trim assumption): the engine "
     "is unchanged and the supply needs the shaft power shown (isentropic compressor from "
     "free-stream total conditions to the primary nozzle's total pressure, "
-    "ftv.core.propulsion.bleed.ExternalAirSupply). Engine bleed (default variant): the same "
-    "point trimmed again with the secondary air bled at the compressor exit at constant "
-    "turbine entry temperature; the throttle rises to make up the thrust factor."
+    "ftv.core.propulsion.bleed.ExternalAirSupply). Engine bleed "
+    f"(variant {BLEED_VARIANT}, the seed's eq. 5 on the net thrust): the same point trimmed "
+    "again with the secondary air bled at the compressor exit at constant turbine entry "
+    "temperature; the throttle rises to make up the thrust factor."
 )
 
 
