@@ -102,39 +102,15 @@ def test_the_core_imports_nothing_outside_the_core():
 
 
 def test_no_import_cycles():
-    """Tarjan's strongly connected components over module imports; package __init__
-    modules that only document count like any other module."""
+    """Strongly connected components of the module import graph (the master's Tarjan
+    search, ftv.master.graph, over module indices): none may hold more than one module."""
+    from ftv.master.graph import strongly_connected
+
     g = _graph()
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on: set[str] = set()
-    cycles: list[list[str]] = []
-
-    def visit(v: str) -> None:
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on.add(v)
-        for w in g.get(v, ()):
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            comp = []
-            while True:
-                w = stack.pop()
-                on.discard(w)
-                comp.append(w)
-                if w == v:
-                    break
-            if len(comp) > 1:
-                cycles.append(sorted(comp))
-
-    for v in sorted(g):
-        if v not in index:
-            visit(v)
+    names = sorted(g)
+    index = {m: i for i, m in enumerate(names)}
+    succ = [{index[t] for t in g[m] if t in index} for m in names]
+    cycles = [[names[i] for i in c] for c in strongly_connected(succ) if len(c) > 1]
     assert not cycles, "\n".join(" <-> ".join(c) for c in cycles)
 
 
