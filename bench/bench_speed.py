@@ -331,7 +331,6 @@ def main() -> None:
             bench_trims(ssp, args.variant)
         print(f"  ({time.perf_counter() - t0:.0f} s)")
     sys.stdout.flush()
-    os._exit(0)  # no interpreter finalization after in-process FMUs (see ftv.cli.entry)
 
 
 if __name__ == "__main__":

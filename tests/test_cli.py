@@ -217,6 +217,58 @@ def test_signals_keep_rows_remove_the_work_folder_and_exit_128_plus_signal(
     assert not out.exists()
 
 
+@pytest.mark.parametrize("mode", [4, 6])
+def test_an_fmu_that_cannot_be_interrupted_exits_124_like_any_hang(tmp_path, faulty_fmu, mode):
+    """Mode 4 sleeps in native code, mode 6 swallows the interruption: the step is given
+    up, the command ends through its normal error path (one error line, the rows kept,
+    the work folder removed) with the hang status - not through an emergency exit."""
+    d = _system(tmp_path, faulty_fmu, mode=mode, t_fail=0.05)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    out = tmp_path / "r.csv"
+    p = ftv("simulate", d, "--stop-time", "0.2", "--step-timeout", "0.3 s", "--out", out,
+            env=_env(tmp), timeout=120)  # fmt: skip
+    assert p.returncode == 124, p.stderr
+    err = [x for x in p.stderr.splitlines() if x.startswith("ftv: error:")]
+    assert len(err) == 1 and "did not return from fmi2DoStep at t = 0.05 s" in err[0], p.stderr
+    assert "did not free it" in err[0] and "Traceback" not in p.stderr
+    rows = list(csv.reader((tmp_path / "r.csv.partial").open()))
+    assert [float(r[0]) for r in rows[1:]] == pytest.approx([k * 0.01 for k in range(6)])
+    assert not out.exists() and not list(tmp.glob("ftv_master_*"))
+
+
+def test_a_signal_during_a_guarded_native_hang_ends_the_run_as_interrupted(tmp_path, faulty_fmu):
+    """SIGTERM while a step under --step-timeout sleeps in native code (a long timeout, so
+    the signal comes first): the master tries to stop the call, gives it up and the
+    command exits 143 as for any SIGTERM, the rows kept."""
+    d = _system(tmp_path, faulty_fmu, mode=4, t_fail=0.05)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    partial = tmp_path / "r.csv.partial"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ftv.cli", "simulate", d, "--stop-time", "1",
+         "--step-timeout", "60 s", "--out", tmp_path / "r.csv"],
+        env=_env(tmp), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        t0 = time.monotonic()
+        while not (partial.is_file() and partial.read_text().count("\n") >= 6):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() - t0 < 120, "no rows flushed"
+            time.sleep(0.05)
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "interrupted (SIGTERM)" in err, err
+    assert not list(tmp.glob("ftv_master_*"))
+    rows = list(csv.reader(partial.open()))
+    assert [float(r[0]) for r in rows[1:]] == pytest.approx([k * 0.01 for k in range(6)])
+
+
 def test_stale_work_folders_of_dead_processes_are_removed(tmp_path):
     from ftv import runctl
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import random
+import threading
 import time
 from types import SimpleNamespace
 
@@ -98,7 +99,7 @@ def test_the_watchdog_names_the_call_the_master_told_it():
         while time.monotonic() < t_end:  # Python bytecode: the interruption is delivered
             pass
 
-    wd = Watchdog(0.2, False, calling, lambda: 1.25, lambda: None)
+    wd = Watchdog(0.2, calling, lambda: 1.25)
     try:
         t0 = time.monotonic()
         with pytest.raises(StepTimeoutError) as err:
@@ -113,3 +114,35 @@ def test_the_watchdog_names_the_call_the_master_told_it():
     )
     assert who.failed == 3
     assert calling.function == "fmi2DoStep"  # the record is the master's, left as it was
+
+
+def test_the_watchdog_runs_calls_off_the_caller_and_gives_up_a_native_hang():
+    """Guarded calls run on the worker thread (values and exceptions come back as they
+    are); a call blocked in native code is given up after the grace period, and from
+    then on the Calling record refuses every FMI call the master would start."""
+    calling = Calling()
+    wd = Watchdog(0.1, calling, lambda: 0.5)
+    try:
+        assert wd.run("a call", threading.get_ident) != threading.get_ident()
+        assert wd.run("a call", lambda a, b: a + b, 2, 3) == 5
+        with pytest.raises(KeyError, match="x"):
+            wd.run("a call", {}.__getitem__, "x")
+        who = SimpleNamespace(name="nozzle", path=SimpleNamespace(name="N.fmu"), failed=0,
+                              hung=False, pop_error=lambda: None)  # fmt: skip
+
+        def blocked():
+            calling.component, calling.function = who, "fmi2GetReal"
+            time.sleep(4.0)  # native: the interruption waits until the sleep ends
+
+        t0 = time.monotonic()
+        with pytest.raises(StepTimeoutError, match="did not free it") as err:
+            wd.run("the propagation", blocked)
+        assert 1.0 <= time.monotonic() - t0 < 3.0  # timeout 0.1 s + grace 1 s
+        assert "'nozzle' (N.fmu) did not return from fmi2GetReal at t = 0.5 s" in str(err.value)
+        assert who.hung and wd.busy
+        with pytest.raises(StepTimeoutError, match="no FMU call of this system can run"):
+            calling.component = who
+        with pytest.raises(StepTimeoutError, match="cannot run any more"):
+            wd.run("a call", int)
+    finally:
+        wd.close()

@@ -45,7 +45,6 @@ from ftv.master.errors import (
 )
 from ftv.master.ssd import SSDError
 from ftv.master.system import CoSimSystem
-from ftv.master.watchdog import HANG_EXIT_STATUS
 from ftv.ssp.archive import SSPArchiveError, extract_ssp
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -665,9 +664,11 @@ def test_fmu_hanging_in_python_is_stopped_by_the_step_timeout(tmp_path, faulty_f
 
 
 @pytest.mark.parametrize("mode, what", [(4, "native sleep"), (6, "swallows the exception")])
-def test_fmu_hanging_beyond_interruption_ends_the_process(tmp_path, faulty_fmu, mode, what):
+def test_fmu_hanging_beyond_interruption_is_given_up(tmp_path, faulty_fmu, mode, what):
     """An FMU blocked in native code, or one that ignores the interruption, cannot be
-    freed in-process: the master keeps the results, says why and exits (status 124)."""
+    freed: the master gives the call up, keeps the results and raises StepTimeoutError
+    in the user's script, which goes on and ends normally (exit 0, nothing on stderr
+    but the master's log line) although the call is still running in the process."""
     d = write_system(tmp_path / "ssp", faulty_fmu, faulty(mode))
     out = tmp_path / "out" / "results.csv"
     tmpdir = tmp_path / "tmp"
@@ -675,22 +676,41 @@ def test_fmu_hanging_beyond_interruption_ends_the_process(tmp_path, faulty_fmu, 
     script = f"""
 import sys
 sys.path.insert(0, {str(ROOT)!r})
+from ftv.master.errors import MasterError, StepTimeoutError
 from ftv.master.system import CoSimSystem
 with CoSimSystem({str(d)!r}, step_timeout=0.3) as s:
-    s.simulate(0.2, 0.01, out={str(out)!r}, progress=False)
-print("not reached")
+    try:
+        s.simulate(0.2, 0.01, out={str(out)!r}, progress=False)
+    except StepTimeoutError as exc:
+        print("ERROR", exc)
+    try:
+        s.step(0.01)
+    except StepTimeoutError as exc:
+        print("AGAIN", exc)
+    try:
+        s.get("src.y")
+    except MasterError as exc:  # get() names what it read, around the refusal
+        print("GET", exc)
+print("script ends")
 """
     env = dict(os.environ, TMPDIR=str(tmpdir), FTV_FMU_CACHE=str(tmp_path / "cache"))
     t0 = time.perf_counter()
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          timeout=120, env=env)  # fmt: skip
-    assert run.returncode == HANG_EXIT_STATUS, (what, run.stdout, run.stderr)
+    assert run.returncode == 0, (what, run.stdout, run.stderr)
     assert time.perf_counter() - t0 < 60
-    assert "not reached" not in run.stdout
-    err = [x for x in run.stderr.splitlines() if x.startswith("ftv: error:")]
-    assert len(err) == 1, run.stderr
+    lines = run.stdout.splitlines()
+    assert lines[-1] == "script ends", run.stdout
+    err = [x for x in lines if x.startswith("ERROR ")]
+    assert len(err) == 1, run.stdout
     assert "component 'src' (FtvFaulty.fmu) did not return from fmi2DoStep at t = 0.05 s" in err[0]
-    assert "faulty_slave.py:" in err[0] and "exit status 124" in err[0]
+    assert "faulty_slave.py:" in err[0] and "did not free it" in err[0]
+    assert "results up to t = 0.05 s kept in" in err[0]
+    # every later call of the system is refused, naming the call that was given up
+    for tag in ("AGAIN ", "GET "):
+        again = [x for x in lines if x.startswith(tag)]
+        assert len(again) == 1 and "did not return from fmi2DoStep" in again[0], run.stdout
+    assert "Traceback" not in run.stderr and "Fatal" not in run.stderr, run.stderr
     _check_kept(out, 0.05)
     assert not any(p.name.startswith("ftv_master_") for p in tmpdir.iterdir())
 

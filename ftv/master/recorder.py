@@ -110,14 +110,6 @@ def record(system, names, getter, n_steps: int, step: float, writer, progress: b
     keeps what it has and a MasterError says where."""
     from ..progress import Progress  # tqdm on a terminal, plain lines otherwise
 
-    wd = system.watchdog
-    abandon = None
-    if writer is not None and wd is not None:
-
-        def abandon(msg, writer=writer):
-            writer.close(complete=False, error=msg)
-
-        wd.abandon.append(abandon)
     bar = Progress(n_steps, "simulate", "steps", enabled=progress, delay=1.0)
     rows: list = []
     try:
@@ -144,8 +136,5 @@ def record(system, names, getter, n_steps: int, step: float, writer, progress: b
                 exc.args = (f"{exc} (results up to {upto} kept in {kept})",)
                 exc.results = kept
         raise
-    finally:
-        if abandon is not None and abandon in wd.abandon:
-            wd.abandon.remove(abandon)
     bar.close()
     return rows

@@ -31,12 +31,14 @@ Robustness (the files and FMUs come from other teams and tools):
   recorded output, stops the run with a message naming the component, the FMI function,
   the time and what it returned (with the FMU's own logged message); ``simulate`` keeps
   the rows up to that point (``NAME.partial``).
-* ``step_timeout``: a watchdog thread (:mod:`.watchdog`) bounds the wall-clock time of
-  each communication step (and of each propagation / initialization); the master tells
-  it what it is calling. An FMU that can be interrupted stops the run with
-  :class:`~.errors.StepTimeoutError`; one that cannot (blocked in native code) ends the
-  process with exit status 124 after the results so far are written (``exit_on_hang``;
-  False waits forever).
+* ``step_timeout``: each communication step (and each propagation / initialization)
+  runs on a worker thread (:mod:`.watchdog`) the master waits on at most that long; the
+  master tells it what it is calling. An FMU that overruns is interrupted and the run
+  stops with :class:`~.errors.StepTimeoutError`; one that cannot be interrupted (blocked
+  in native code) is given up ``max(1 s, step_timeout)`` later with the same error: it
+  is marked hung, no later FMU call of the system runs, and closing the system frees no
+  FMU while that call may still be inside one. The results so far are kept as for any
+  failure; the command line exits with status 124.
 """
 
 from __future__ import annotations
@@ -95,7 +97,7 @@ class CoSimSystem:
     ``log``: called with one line per FMU before it is loaded (component, model, GUID,
     generation tool, file) and with the FMUs' warnings; default: the ``ftv.master``
     logger (INFO for the FMUs, WARNING for warnings). ``step_timeout`` (s, None: no
-    limit) and ``exit_on_hang``: see the module docstring.
+    limit): see the module docstring.
     """
 
     def __init__(
@@ -110,7 +112,6 @@ class CoSimSystem:
         *,
         log: Callable[[str], None] | None = None,
         step_timeout: float | None = None,
-        exit_on_hang: bool = True,
     ):
         if algorithm not in ("gauss-seidel", "jacobi"):
             raise MasterError(f"algorithm {algorithm!r}: choose 'gauss-seidel' or 'jacobi'")
@@ -132,7 +133,6 @@ class CoSimSystem:
         self._tmp = Path(tempfile.mkdtemp(prefix=f"ftv_master_{os.getpid()}_"))
         # removes the work directory even if close() is never called (GC, interpreter exit)
         self._finalizer = weakref.finalize(self, shutil.rmtree, str(self._tmp), True)
-        self.exit_on_hang = exit_on_hang
         try:
             self.set_step_timeout(step_timeout)
             self._load(ssp, variant, parameters or {}, swaps or {})
@@ -171,9 +171,8 @@ class CoSimSystem:
                 system = ref()
                 return None if system is None else system.time
 
-            self.watchdog = Watchdog(
-                step_timeout, self.exit_on_hang, self.calling, clock, self._finalizer
-            )
+            self.watchdog = Watchdog(step_timeout, self.calling, clock)
+            weakref.finalize(self, self.watchdog.close)  # its worker ends with the system
 
     def _load(self, ssp, variant, parameters, swaps) -> None:
         """Read and check everything, then name the FMUs, then load their code."""
@@ -623,6 +622,10 @@ class CoSimSystem:
         }
 
     def close(self) -> None:
+        if self.calling.why:  # a call was given up and may still be inside an FMU:
+            for comp in self.components:  # freeing any instance could race with it
+                comp.hung = True
+            _LOG.warning("closing the system without freeing its FMUs: %s", self.calling.why)
         if self.watchdog is not None:
             self.watchdog.close()
             self.watchdog = None

@@ -1,43 +1,47 @@
-"""The step timeout: a thread that bounds the wall-clock time of the master's calls into
-the FMUs (``CoSimSystem(step_timeout=...)``; README "Robustness").
+"""The step timeout: the master's guarded FMU calls run on a worker thread that the
+calling thread waits on, at most ``step_timeout`` (``CoSimSystem(step_timeout=...)``;
+README "Robustness").
 
 The master tells it what it is doing: :meth:`Watchdog.run` names the activity (the
 communication step, the propagation, the initialization), and the component adapter
 writes each FMI call it starts (component and FMI function) into the shared
 :class:`Calling` record. A call that overruns gets :class:`~.errors.StepTimeout` raised
-asynchronously in the calling thread (``PyThreadState_SetAsyncExc``); a Python-backed FMU
+asynchronously in the worker thread (``PyThreadState_SetAsyncExc``); a Python-backed FMU
 (FtvSlave) turns it into fmi2Error and :meth:`Watchdog.run` into
-:class:`~.errors.StepTimeoutError`. The exception is delivered only when Python bytecode
-runs, so an FMU blocked in native code (a C FMU, ``time.sleep``, a blocking read) or one
-that swallows the exception cannot be interrupted; ``grace`` (at least 1 s) later the
-watchdog lets the owner write what it has (``abandon`` callbacks: partial results, error
-file) and ends the process with :data:`HANG_EXIT_STATUS` (``exit_on_hang``; False waits
-forever). A native loop that never releases the GIL cannot even be detected: run FMUs you
-do not trust in a separate process with an OS time limit.
+:class:`~.errors.StepTimeoutError` (the component is marked failed).
+
+The exception is delivered only when Python bytecode runs, so an FMU blocked in native
+code (a C FMU, ``time.sleep``, a blocking read) or one that swallows the exception cannot
+be interrupted. Since the call runs on the worker, the calling thread is not stuck with
+it: ``grace`` (at least 1 s) after the interruption it gives the call up - the component
+is marked hung, the :class:`Calling` record refuses every later FMI call of the system
+(on any thread, so the worker cannot go on with the step should the call ever return),
+and :class:`~.errors.StepTimeoutError` says what did not return. The caller's own error
+path then runs as for any failure (the recorder keeps the rows, the command line exits
+with status 124); closing the system frees no FMU while the given-up call may still be
+inside one. A native loop that never releases the GIL cannot even be detected: run FMUs
+you do not trust in a separate process with an OS time limit.
 """
 
 from __future__ import annotations
 
 import ctypes
 import logging
-import os
+import queue
 import sys
 import threading
-import time
 from collections.abc import Callable
 from pathlib import Path
 
-from ..runctl import EXIT_HANG
 from .errors import StepTimeout, StepTimeoutError, fmt_t
 
 _LOG = logging.getLogger("ftv.master")
 
-#: exit status of the process when an FMU hangs beyond interruption (as GNU timeout)
-HANG_EXIT_STATUS = EXIT_HANG
-
 _SetAsyncExc = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_ulong, ctypes.c_void_p)(
     ("PyThreadState_SetAsyncExc", ctypes.pythonapi)
 )
+#: how long (s) a call interrupted by a signal (Ctrl-C, SIGTERM) may take to return
+SIGNAL_GRACE = 1.0
 #: a stuck thread whose innermost frame is in the master's own files is in a native call
 _MASTER_DIR = Path(__file__).resolve().parent
 
@@ -46,112 +50,171 @@ class Calling:
     """What the master is calling now: the component (an FMUComponent, or None between
     FMU calls) and the FMI function, or the activity when no FMU call has started yet.
     Written by the master before each call (two attribute stores), read by the watchdog
-    when a call overruns."""
+    when a call overruns. After a call was given up, :meth:`refuse` makes every later
+    write, and so every later FMI call of the system, raise."""
 
-    __slots__ = ("component", "function")
+    __slots__ = ("component", "function", "why")
 
     def __init__(self) -> None:
         self.component = None
         self.function = "an FMU call"
+        self.why = ""
+
+    def refuse(self, why: str) -> None:
+        """From now on, starting any FMI call raises StepTimeoutError(``why``). The
+        adapter writes this record before every FMI call, so the store itself is the
+        check: no per-call test on the normal path."""
+        self.why = why
+        self.__class__ = _RefusingCalling
+
+
+class _RefusingCalling(Calling):
+    """A :class:`Calling` of a system whose call was given up (see Calling.refuse)."""
+
+    __slots__ = ()
+
+    def __setattr__(self, name, value):
+        raise StepTimeoutError(
+            f"{self.why}; no FMU call of this system can run any more (close it)"
+        )
 
 
 class Watchdog:
-    """Bounds the wall-clock time of guarded calls (see the module docstring).
+    """Runs guarded calls on its worker thread, each bounded by ``timeout`` seconds (see
+    the module docstring). ``calling``: the record the master writes; ``clock()``: the
+    master's time (s) for the report. A call costs two queue hand-overs and a lock."""
 
-    ``calling``: the record the master writes; ``clock()``: the master's time (s) for the
-    report; ``before_exit()``: clean-up that ``os._exit`` would skip (the work directory).
-    ``arm``/``disarm`` around a call cost a lock and a clock read, nothing else; the
-    thread polls every ``min(0.1, timeout / 20)`` s."""
-
-    def __init__(
-        self,
-        timeout: float,
-        exit_on_hang: bool,
-        calling: Calling,
-        clock: Callable[[], float | None],
-        before_exit: Callable[[], object],
-    ):
+    def __init__(self, timeout: float, calling: Calling, clock: Callable[[], float | None]):
         self.timeout = float(timeout)
         self.grace = max(1.0, self.timeout)
-        self.exit_on_hang = exit_on_hang
         self.calling = calling
-        self._clock, self._before_exit = clock, before_exit
+        self._clock = clock
         self._lock = threading.Lock()
-        self._armed = False
-        self._deadline = 0.0
-        self._fired_at = 0.0
+        self._busy = False  # the worker is inside a job (written under the lock)
         self._tid = 0
         self.fired: dict | None = None  # what was interrupted, once it was
-        self.abandon: list[Callable[[str], None]] = []  # called before the process ends
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="ftv-master-watchdog", daemon=True)
+        self.given_up: str | None = None  # why no call can run any more
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self._done: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._serve, name="ftv-master-fmi", daemon=True)
         self._thread.start()
 
-    def arm(self, activity: str = "an FMU call") -> None:
+    @property
+    def busy(self) -> bool:
+        """A guarded call is still running (after it was given up: it never returned)."""
         with self._lock:
-            self._tid = threading.get_ident()
-            self._deadline = time.monotonic() + self.timeout
-            self.fired = None
-            self.calling.component, self.calling.function = None, activity
-            self._armed = True
-
-    def disarm(self) -> None:
-        """End the guarded call; after it returns no StepTimeout is pending any more."""
-        with self._lock:
-            if self._armed:
-                self._armed = False
-                if self.fired is not None:
-                    _SetAsyncExc(self._tid, None)  # clear it, if not delivered yet
+            return self._busy
 
     def close(self) -> None:
-        self._stop.set()
+        """Let the worker end after its job (at once when idle)."""
+        self._jobs.put(None)
 
     def run(self, activity: str, fn, *args):
-        """``fn(*args)`` under the timeout, ``activity`` naming it; a hang becomes
-        StepTimeoutError (the interrupted component is marked failed)."""
-        self.arm(activity)
-        try:
-            try:
-                return fn(*args)
-            finally:
-                self.disarm()
-        except BaseException as exc:
-            try:
-                self.disarm()
-            except StepTimeout:  # delivered just now: it cannot come a second time
-                self.disarm()
-            if self.fired is None or isinstance(exc, KeyboardInterrupt | SystemExit):
-                raise
-            comp = self.fired.get("component")
-            if comp is not None:
-                comp.failed = max(comp.failed, 3)
-                comp.pop_error()
+        """``fn(*args)`` on the worker under the timeout, ``activity`` naming it; a hang
+        becomes StepTimeoutError (the interrupted component is marked failed, or hung)."""
+        if self.given_up is not None:
+            raise StepTimeoutError(f"{self.given_up}; the system cannot run any more (close it)")
+        self.fired = None
+        self.calling.component, self.calling.function = None, activity
+        self._jobs.put((fn, args))
+        ok, value = self._wait()
+        if self.fired is not None:
+            self._mark_failed()
             raise StepTimeoutError(
                 f"{self.describe()}; it was interrupted and the system stopped (the FMU is "
                 "left failed; close the system)"
             ) from None
+        if ok:
+            return value
+        raise value
 
-    def _run(self) -> None:
-        poll = min(0.1, max(0.002, self.timeout / 20))
-        while not self._stop.wait(poll):
-            give_up = False
-            with self._lock:
-                if not self._armed:
-                    continue
-                now = time.monotonic()
-                if self.fired is None:
-                    if now >= self._deadline:
-                        self.fired = self._what()
-                        self._fired_at = now
-                        _SetAsyncExc(self._tid, id(StepTimeout))
-                elif now >= self._fired_at + self.grace:
-                    give_up = True
-            if give_up:
-                self._give_up()
+    def _wait(self) -> tuple[bool, object]:
+        """The job's (ok, result or exception); interrupts it when it overruns, gives it up
+        ``grace`` later. A signal in the calling thread interrupts the job as well."""
+        try:
+            return self._done.get(timeout=self.timeout)
+        except queue.Empty:
+            self._interrupt()
+        except BaseException:  # Ctrl-C or a handled signal: stop the FMU call, then go
+            self._interrupt()
+            try:
+                self._wait_grace(SIGNAL_GRACE)
+                self._mark_failed()
+            except StepTimeoutError:  # given up: the signal is still what ends the run
+                pass
+            raise
+        return self._wait_grace(self.grace)
+
+    def _mark_failed(self) -> None:
+        """The interrupted component returned (fmi2Error, or too late): it is failed."""
+        comp = (self.fired or {}).get("component")
+        if comp is not None:
+            comp.failed = max(comp.failed, 3)
+            comp.pop_error()
+
+    def _interrupt(self) -> None:
+        with self._lock:
+            if self._busy and self.fired is None:
+                self.fired = self._what()
+                _SetAsyncExc(self._tid, id(StepTimeout))
+
+    def _wait_grace(self, grace: float) -> tuple[bool, object]:
+        try:
+            return self._done.get(timeout=grace)
+        except queue.Empty:
+            pass
+        except BaseException:
+            self._give_up(grace)
+            raise
+        raise StepTimeoutError(self._give_up(grace))
+
+    def _serve(self) -> None:
+        """The worker: one job at a time, (ok, result) handed back; an interruption that
+        arrives after the job returned still counts as one (the call overran)."""
+        self._tid = threading.get_ident()
+        while True:
+            job = self._jobs.get()
+            if job is None:
                 return
+            try:
+                with self._lock:
+                    self._busy = True
+                out = (True, job[0](*job[1]))
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller
+                out = (False, exc)
+            while True:
+                try:
+                    self._finish()
+                    break
+                except StepTimeout as exc:  # delivered after the call returned
+                    out = (False, exc)
+            self._done.put(out)
+
+    def _finish(self) -> None:
+        with self._lock:
+            self._busy = False
+            if self.fired is not None:
+                _SetAsyncExc(self._tid, None)  # clear it, if not delivered yet
+
+    def _give_up(self, grace: float) -> str:
+        """The call did not return after the interruption: leave it, refuse the rest."""
+        if self.fired is None:
+            self.fired = self._what()
+        msg = (
+            f"{self.describe()}; interrupting it did not free it (blocked in native code, "
+            f"or it ignores the interruption) for another {grace:g} s; the call is "
+            "left running and the FMU is not freed"
+        )
+        comp = self.fired.get("component")
+        if comp is not None:
+            comp.hung = True
+        self.given_up = msg
+        self.calling.refuse(msg)
+        _LOG.error("%s", msg)
+        return msg
 
     def _what(self) -> dict:
-        """What the master said it is calling, at what time, and where the thread is."""
+        """What the master said it is calling, at what time, and where the worker is."""
         return {
             "component": self.calling.component,
             "function": self.calling.function,
@@ -160,7 +223,7 @@ class Watchdog:
         }
 
     def _where(self) -> str:
-        """The stuck thread's innermost frame: the FMU's Python code (file:line), or the
+        """The worker's innermost frame: the FMU's Python code (file:line), or the
         master's own call into the FMU's native code."""
         frame = sys._current_frames().get(self._tid)
         if frame is None:
@@ -179,35 +242,3 @@ class Watchdog:
             f"{who} did not return from {info.get('function')} at t = {fmt_t(info.get('t'))} s "
             f"within the step timeout of {self.timeout:g} s{where}"
         )
-
-    def _give_up(self) -> None:
-        msg = (
-            f"{self.describe()}; interrupting it did not free it (blocked in native code, "
-            f"or it ignores the interruption) for another {self.grace:g} s"
-        )
-        comp = (self.fired or {}).get("component")
-        if comp is not None:
-            comp.hung = True
-        for cb in list(self.abandon):
-            try:
-                cb(msg)
-            except BaseException:  # noqa: BLE001, S110 - the process ends anyway
-                pass
-        if not self.exit_on_hang:
-            _LOG.error("%s; waiting for it (exit_on_hang=False)", msg)
-            return
-        try:
-            self._before_exit()  # os._exit skips the interpreter's clean-up
-        except BaseException:  # noqa: BLE001, S110
-            pass
-        try:
-            sys.stderr.write(
-                f"ftv: error: {msg}; ending the process (exit status {HANG_EXIT_STATUS})\n"
-            )
-            sys.stderr.flush()
-        finally:
-            # Not a shutdown work-around: the main thread is stuck inside an FMU's native
-            # call and cannot be interrupted, so no orderly exit (sys.exit ends only this
-            # watchdog thread) can happen. The results so far were written above; the
-            # process ends with the documented hang status 124 (README, `ftv --help`).
-            os._exit(HANG_EXIT_STATUS)
