@@ -25,6 +25,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 import timeit
@@ -92,7 +93,7 @@ def bench_process(ssp: Path, repeat: int) -> None:
     if _jsbsim() is None:
         print("  JSBSim: not installed (pip install -e '.[bench]'): no reference")
         return
-    js = [_run_process([sys.executable, "-c", JSBSIM_TRIM], ROOT, env) for _ in range(repeat)]
+    js = [_run_process([sys.executable, "-c", JSBSIM_TRIM], Path.cwd(), env) for _ in range(repeat)]
     jw = statistics.median(r[0] for r in js)
     jm = statistics.median(r[1] for r in js)
     print(f"  JSBSim c172x load + trim, process   {jw:7.3f} s  {jm:6.0f} MiB")
@@ -315,6 +316,10 @@ def main() -> None:
     ap.add_argument("--only", default="process,load,rhs,cosim,trims")
     args = ap.parse_args()
     ssp = Path(args.ssp).resolve()
+    # JSBSim's c172x opens its output file (JSBout172B.csv) in the working directory when it
+    # loads, before disable_output(): run from a scratch folder, not the user's
+    scratch = tempfile.TemporaryDirectory(prefix="ftv-bench-")
+    os.chdir(scratch.name)
     only = [s.strip() for s in args.only.split(",") if s.strip()]
     for sec in only:
         print(f"[{sec}] target {TARGETS[sec]}")
