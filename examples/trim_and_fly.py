@@ -50,6 +50,7 @@ def main(argv=None) -> dict:
         if unit == "rad" or unit == "rad/s":
             y, unit = y.map(math.degrees), unit.replace("rad", "deg")
         ax.plot(df.index, y)
+        ax.ticklabel_format(axis="y", useOffset=False)  # values as they are, no "+1e2" offset
         ax.set_ylabel(f"{name.split('.')[1]} [{unit}]")
         ax.grid(True)
     axes[-1].set_xlabel("time [s]")

@@ -32,6 +32,7 @@ def mission_figures(cols, labels, boundaries, out: Path, name: str, stopped=None
     for ax, (ylabel, series) in zip(axes, panels, strict=True):
         for key, f, lab in series:
             ax.plot(t, np.asarray(cols[key]) * f, label=lab, lw=1.2)
+        ax.ticklabel_format(axis="y", useOffset=False)  # values as they are, no offset
         for _seg, tb in boundaries:
             ax.axvline(tb, color="0.6", lw=0.8, ls="--")
         ax.set_ylabel(ylabel)
