@@ -242,3 +242,22 @@ def test_bound_tolerance_is_ulps_and_half_a_float32_ulp():
         assert bound_tolerance(b) >= 4 * math.ulp(b)
         assert bound_tolerance(b) < 1e-7 * b  # far below anything physical
     assert 0.0 < bound_tolerance(0.0) < 1e-40
+    # at a bound of 0 the ulps are those of the range's magnitude: cofmupy's fixed point
+    # gave ms_total_L = -1.8e-17 for the range [0, 0.29] kg/s (a difference of ~0.04 kg/s
+    # values); 4 ulps of 0.29 = 2.2e-16 take it as 0, a physical 1e-9 stays refused
+    assert 1.8e-17 <= bound_tolerance(0.0, 0.29) == 4 * math.ulp(0.29) < 1e-15
+    assert bound_tolerance(1.0, 1.0) == bound_tolerance(1.0)
+
+
+def test_a_rounding_below_a_bound_of_zero_is_zero(built_fmus, tmp_path):
+    b = Bare(built_fmus / "FTVNozzle.fmu", tmp_path / "noz")
+    try:
+        inputs = {"thrust_L": 150.0, "thrust_R": 150.0, "alpha_T_L": -0.2, "alpha_T_R": -0.2}
+        exact = b.run(inputs={**inputs, "ms_total_L": 0.0, "ms_total_R": 0.0})
+        rounded = b.run(inputs={**inputs, "ms_total_L": -1.8e-17, "ms_total_R": 0.0})
+        assert b.msgs == [] and rounded == exact
+        with pytest.raises(FMICallException):
+            b.run(inputs={**inputs, "ms_total_L": -1e-9})
+        assert any("'ms_total_L' = -1e-09" in m for m in b.msgs), b.msgs
+    finally:
+        b.close()

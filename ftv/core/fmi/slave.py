@@ -56,9 +56,9 @@ What the class guarantees to the host (see docs/FMU_HOSTS.md):
   NaN/inf and every input and tunable parameter with a declared ``range`` for its range:
   a bad value fails the call (fmi2Error) with a message naming the input, its value and
   the range; the state is left untouched, so the master may correct the input and retry.
-  A value within rounding of a bound (a few float64 ulps, or half a float32 ulp:
-  :func:`bound_tolerance`) is taken as the bound itself, so the declared ``min``/``max``
-  are exactly what the FMU accepts.
+  A value within rounding of a bound (a few float64 ulps of the range's magnitude, or
+  half a float32 ulp: :func:`bound_tolerance`) is taken as the bound itself, so the
+  declared ``min``/``max`` are exactly what the FMU accepts.
 * An exception inside ``step``/``initialize``/``outputs`` leaves the instance failed:
   fmi2DoStep keeps failing until the master restores a saved state (fmi2SetFMUstate) or
   resets the instance, as FMI 2.0 prescribes after fmi2Error. An exception in
@@ -908,25 +908,31 @@ class FtvSlave(Fmi2Slave):
         return model_description(type(self), model_options or {})
 
 
-def bound_tolerance(bound: float) -> float:
+def bound_tolerance(bound: float, scale: float = 0.0) -> float:
     """How far outside a declared bound a Real is still taken as the bound itself.
 
-    The larger of 4 ulps of the bound (float64 arithmetic in a master's coupling or
-    fixed-point iteration) and half a float32 ulp of it (a value that went through
-    single precision, e.g. ``float32(1.0)`` read back as 1.0000000149011612 in a master
-    that stores its connectors as float32). Symmetric on both sides of the bound.
+    The larger of 4 float64 ulps (a master's coupling or fixed-point iteration) and half a
+    float32 ulp of the bound (a value that went through single precision, e.g.
+    ``float32(1.0)`` read back as 1.0000000149011612 in a master that stores its
+    connectors as float32). The ulps are those of the larger of the bound and ``scale``,
+    the magnitude of the values near it (:func:`_snap_to_bound`: the range's larger
+    bound, 1 for a range that only has a bound of 0): a value near a bound of 0 is the
+    difference of values of that magnitude, so a fixed point converging on ``ms_total =
+    0`` of a range [0, 0.29] lands at -1.8e-17, 4 ulps of 0 (2e-323) would refuse it.
+    Symmetric on both sides of the bound.
     """
     b = abs(float(bound))
     _, e = math.frexp(b)  # b = m 2**e, 0.5 <= m < 1
     half_ulp32 = 2.0 ** (max(e, -125) - 25) if b > 0.0 else 2.0**-150
-    return max(4.0 * math.ulp(b), half_ulp32)
+    return max(4.0 * math.ulp(max(b, abs(float(scale)))), half_ulp32)
 
 
 def _snap_to_bound(v: float, lo: float | None, hi: float | None) -> float | None:
     """The bound ``v`` rounds to (see :func:`bound_tolerance`), or None if it is outside."""
-    if lo is not None and v < lo and lo - v <= bound_tolerance(lo):
+    scale = max(abs(lo or 0.0), abs(hi or 0.0)) or 1.0
+    if lo is not None and v < lo and lo - v <= bound_tolerance(lo, scale):
         return lo
-    if hi is not None and v > hi and v - hi <= bound_tolerance(hi):
+    if hi is not None and v > hi and v - hi <= bound_tolerance(hi, scale):
         return hi
     return None
 
