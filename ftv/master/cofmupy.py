@@ -1,0 +1,169 @@
+"""An SSP variant as a cofmupy configuration (cofmupy 1.0.0 reads no SSP).
+
+cofmupy (IRT Saint Exupery) runs FMUs from a JSON configuration: ``fmus`` (``id``,
+``path``, ``initialization``: values set before initialisation), ``connections`` (one
+``source`` output to a list of ``target`` inputs) and ``cosim_method``. This module writes
+that configuration from the SSP's .ssd of one variant, read and checked as our master
+reads it (:class:`~.system.CoSimSystem`): the FMUs (paths to the SSP's own files, an
+archive unpacked into the output folder), the connections, and as ``initialization``
+
+* every value of the parameter sets the variant binds (converted to the FMU's unit), and
+* with ``start_inputs`` (default) every input's value at the start point: the system
+  initialised as our master does it (parameter sets applied, the connected values
+  propagated at the start time, algebraic loops solved), i.e. the inputs our master
+  steps from. cofmupy reads no output before its first step: without these it starts
+  every input at 0.0 (``start_inputs=False`` gives that configuration).
+
+What cofmupy 1.0.0 cannot take is refused with :class:`CofmupyConfigError` naming it
+rather than written: it sets every ``initialization`` value and every input with
+``fmi2SetReal`` and reads every output with ``fmi2GetReal`` (so a Boolean, Integer or
+String value, input or output would fail there), and passes connected values unconverted
+(so the two ends of a connection must have one unit).
+
+Its master (``cofmupy.master.DefaultMaster``, non-iterative): the FMUs are stepped
+group by group in the topological order of the connection graph's strongly connected
+components; a group's inputs from earlier groups already hold this step's new outputs
+(Gauss-Seidel between groups), the FMUs inside a group step on each other's outputs of
+the previous step (Jacobi).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..ssp.archive import extract_ssp
+from ..units import UnitError, canonical, convert
+from .adapter import unit_of
+from .errors import MasterError
+from .sources import parameter_sets
+from .system import CoSimSystem
+
+#: the cofmupy release whose configuration format and FMI calls this module follows
+COFMUPY_VERSION = "1.0.0"
+
+
+class CofmupyConfigError(MasterError):
+    """The system uses something cofmupy 1.0.0 cannot run (the message names it)."""
+
+
+def _unit(var) -> str:
+    return canonical(unit_of(var) or "1")
+
+
+def _real_value(comp, name: str, value, unit: str | None, origin: str) -> float:
+    var = comp.vars.get(name)
+    if var is None:
+        raise CofmupyConfigError(f"{origin}: {comp.name} ({comp.path.name}) has no {name!r}")
+    if var.type != "Real" or isinstance(value, bool | str):
+        raise CofmupyConfigError(
+            f"{origin}: {comp.name}.{name} is a {var.type} ({type(value).__name__} value): "
+            f"cofmupy {COFMUPY_VERSION} sets every initialization value with fmi2SetReal; "
+            "leave it at the FMU's start value (drop it from the parameter set)"
+        )
+    if unit and canonical(unit) != _unit(var):
+        try:
+            return convert(float(value), unit, _unit(var))
+        except UnitError as exc:
+            raise CofmupyConfigError(f"{origin}: {comp.name}.{name}: {exc}") from None
+    return float(value)
+
+
+def _check_types(s: CoSimSystem) -> None:
+    """Every input and output Real (cofmupy sets and reads them all as Reals)."""
+    for comp in s.components:
+        for v in comp.md.modelVariables:
+            if v.causality in ("input", "output") and v.type != "Real":
+                raise CofmupyConfigError(
+                    f"{comp.name}.{v.name} ({comp.path.name}) is a {v.causality} of type "
+                    f"{v.type}: cofmupy {COFMUPY_VERSION} sets every input and reads every "
+                    "output with fmi2SetReal/fmi2GetReal"
+                )
+
+
+def _connections(s: CoSimSystem) -> list[dict]:
+    by_source: dict[tuple[str, str], list[dict]] = {}
+    for conn in s.structure.connections:
+        src = s.components[s.index[conn.start_element]]
+        dst = s.components[s.index[conn.end_element]]
+        su, du = _unit(src.vars[conn.start_connector]), _unit(dst.vars[conn.end_connector])
+        if su != du:
+            raise CofmupyConfigError(
+                f"{s.structure.path}:{conn.line}: {conn.start_element}.{conn.start_connector} "
+                f"[{su}] -> {conn.end_element}.{conn.end_connector} [{du}]: cofmupy passes "
+                "values unconverted; give both ends one unit"
+            )
+        key = (conn.start_element, conn.start_connector)
+        by_source.setdefault(key, []).append(
+            {"type": "fmu", "id": conn.end_element, "variable": conn.end_connector, "unit": du}
+        )
+    return [
+        {
+            "source": {
+                "type": "fmu",
+                "id": elem,
+                "variable": var,
+                "unit": _unit(s.components[s.index[elem]].vars[var]),
+            },
+            "target": targets,
+        }
+        for (elem, var), targets in by_source.items()
+    ]
+
+
+def configuration(
+    ssp: str | Path, variant: str | None = None, *, start_inputs: bool = True
+) -> dict:
+    """The cofmupy configuration (a dict, JSON-ready) of ``variant`` of the SSP folder
+    ``ssp`` (unpack an archive first, or use :func:`write_configuration`). FMU paths are
+    absolute: the configuration is valid while the folder is."""
+    ssp = Path(ssp).resolve()
+    if not ssp.is_dir():
+        raise MasterError(f"{ssp}: give the unpacked SSP folder (write_configuration unpacks)")
+    with CoSimSystem(ssp, variant, algorithm="jacobi") as s:
+        _check_types(s)
+        init: dict[str, dict[str, float]] = {c.name: {} for c in s.components}
+        for name, values in parameter_sets(s.structure, s.root).items():
+            comp = s.components[s.index[name]]
+            for p in values:
+                init[name][p.name] = _real_value(comp, p.name, p.value, p.unit, p.origin)
+        if start_inputs:
+            s.initialize()
+            s.exit_initialization()
+            for comp in s.components:
+                for v in comp.md.modelVariables:
+                    if v.causality == "input":
+                        init[comp.name][v.name] = s.get(f"{comp.name}.{v.name}")
+        fmus = [
+            {"id": c.name, "name": c.name, "path": str(c.path), "initialization": init[c.name]}
+            for c in s.components
+        ]
+        connections = _connections(s)
+    return {
+        "root": "",
+        "edge_sep": " -> ",
+        "cosim_method": "jacobi",
+        "iterative": False,
+        "fmus": fmus,
+        "connections": connections,
+        "data_storages": [],
+    }
+
+
+def write_configuration(
+    ssp: str | Path, out_dir: str | Path, variant: str | None = None, *, start_inputs: bool = True
+) -> Path:
+    """Write ``out_dir/<variant>.cofmupy.json`` (``default`` for None), the SSP archive
+    unpacked into ``out_dir/ssp`` first (an SSP folder is used where it is); returns the
+    file. Run it with ``cofmupy.Coordinator().start(path)``."""
+    ssp, out_dir = Path(ssp), Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if ssp.is_file():
+        root = out_dir / "ssp"
+        extract_ssp(ssp, root)
+    else:
+        root = ssp
+    cfg = configuration(root, variant, start_inputs=start_inputs)
+    path = out_dir / f"{variant or 'default'}.cofmupy.json"
+    path.write_text(json.dumps(cfg, indent=1) + "\n", encoding="utf-8")
+    return path
