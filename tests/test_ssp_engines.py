@@ -5,14 +5,18 @@ needs the Debian package libtbb12) and fmpy.ssp.simulate_ssp - flies the archive
 build writes it (the variants trimmed in cruise at 288 km/h) for 15 s at 10 ms, in a
 subprocess; libcosim and Ecos must agree with our master's Jacobi coupling, run at the
 same time on the same archive, to 1e-6 on every airframe output (fmpy.ssp starts from
-zero-valued connectors: see its test). Nothing is compared with stored numbers: the trim
-is computed when the test runs. Run with ``-s`` to see each engine's agreement figure.
+zero-valued connectors: see its test). cofmupy, which reads no SSP, runs the configuration
+``ftv.master.cofmupy`` generates from the archive, in a venv of its own
+(``ssp_fixtures/cofmupy_env.py``: it pins pythonfmu 0.6.3). Nothing is compared with
+stored numbers: the trim is computed when the test runs. Run with ``-s`` to see each
+engine's agreement figure.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 import warnings
@@ -81,9 +85,9 @@ def reference(trimmed):
     return res["final"]
 
 
-def _run(script: str, *args) -> dict:
+def _run(script: str, *args, python=sys.executable) -> dict:
     p = subprocess.run(
-        [sys.executable, str(FIXTURES / script), *map(str, args)],
+        [str(python), str(FIXTURES / script), *map(str, args)],
         capture_output=True,
         text=True,
         timeout=900,
@@ -144,6 +148,42 @@ def test_fmpy_ssp_flies_it_from_zero_connectors(trimmed, reference):
     assert all(math.isfinite(v) for v in out["values"].values())
     _report("fmpy.ssp", out["values"], reference)
     assert out["values"]["airframe.V"] == pytest.approx(reference["airframe.V"], rel=0.05)
+
+
+@pytest.fixture(scope="module")
+def cofmupy_python():
+    """The Python of the cofmupy venv (.venv-cofmupy/ in the checkout, made on first use
+    from ssp_fixtures/cofmupy-requirements.txt). Skipped only when pip itself reports
+    that it cannot reach the package index, and never with CI=true (CI reaches PyPI:
+    there a venv that cannot be made fails the test)."""
+    from tests.ssp_fixtures import cofmupy_env
+
+    try:
+        return cofmupy_env.python(log=print)
+    except cofmupy_env.NoNetwork as exc:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(f"CI: the cofmupy venv must be made here, but {exc}")
+        pytest.skip(f"cofmupy venv not made, no network to the package index: {exc}")
+
+
+@pytest.mark.slow
+def test_cofmupy_flies_it_like_our_master(trimmed, reference, cofmupy_python, tmp_path):
+    # cofmupy 1.0.0 reads no SSP: the configuration is generated from the archive's .ssd
+    # (FMUs, connections, the bound parameter sets, every input at the start point: it
+    # reads no output before its first step and would start every input at 0.0)
+    from ftv.master.cofmupy import write_configuration
+
+    config = write_configuration(trimmed["archive"], tmp_path)
+    out = _run("run_cofmupy.py", config, STEPS, H, *reference, python=cofmupy_python)
+    assert out["versions"]["cofmupy"] == "1.0.0"
+    assert out["time"] == pytest.approx(STOP)
+    # its master steps the graph's strongly connected components in topological order
+    # (Gauss-Seidel between them, Jacobi inside): controls, coflow_map, then the loop.
+    # The first two are constant in this flight, so the coupling is our Jacobi's
+    order = out["sequence_order"]
+    assert order[:2] == [["controls"], ["coflow_map"]]
+    assert sorted(order[2]) == ["airframe", "bleed_penalty", "engine", "nozzle"]
+    assert _report("cofmupy", out["values"], reference) <= REL
 
 
 # ------------------------------------------------------- each variant flies in trim
