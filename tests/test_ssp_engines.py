@@ -150,20 +150,68 @@ def test_fmpy_ssp_flies_it_from_zero_connectors(trimmed, reference):
     assert out["values"]["airframe.V"] == pytest.approx(reference["airframe.V"], rel=0.05)
 
 
-@pytest.fixture(scope="module")
-def cofmupy_python():
-    """The Python of the cofmupy venv (.venv-cofmupy/ in the checkout, made on first use
-    from ssp_fixtures/cofmupy-requirements.txt). Skipped only when pip itself reports
-    that it cannot reach the package index, and never with CI=true (CI reaches PyPI:
-    there a venv that cannot be made fails the test)."""
+def _cofmupy_python_or_skip(make) -> Path:
+    """``make()`` (the cofmupy venv's Python). Skipped only when pip itself reports that
+    it cannot reach the package index, and never with CI=true (CI reaches PyPI: there a
+    venv that cannot be made fails the test)."""
     from tests.ssp_fixtures import cofmupy_env
 
     try:
-        return cofmupy_env.python(log=print)
+        return make()
     except cofmupy_env.NoNetwork as exc:
         if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
             pytest.fail(f"CI: the cofmupy venv must be made here, but {exc}")
-        pytest.skip(f"cofmupy venv not made, no network to the package index: {exc}")
+        said = [ln for ln in str(exc).splitlines() if cofmupy_env._NO_NETWORK.search(ln)]
+        pytest.skip(f"cofmupy venv not made, no network to the package index: {said[:1]}")
+
+
+@pytest.fixture(scope="module")
+def cofmupy_python():
+    """The Python of the cofmupy venv: .venv-cofmupy/ in the checkout, made on first use
+    from ssp_fixtures/cofmupy-requirements.txt (minutes), reused while it matches."""
+    from tests.ssp_fixtures import cofmupy_env
+
+    return _cofmupy_python_or_skip(lambda: cofmupy_env.python(log=print))
+
+
+def test_cofmupy_venv_without_network_skips_but_never_under_ci(monkeypatch):
+    from tests.ssp_fixtures import cofmupy_env
+
+    def offline():
+        raise cofmupy_env.NoNetwork(
+            "pip cannot reach the package index:\nWARNING: Retrying "
+            "... Failed to establish a new connection"
+        )
+
+    monkeypatch.delenv("CI", raising=False)
+    with pytest.raises(pytest.skip.Exception, match="no network"):
+        _cofmupy_python_or_skip(offline)
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI: the cofmupy venv must be made"):
+        _cofmupy_python_or_skip(offline)
+    # and only pip's own network errors count as "no network"
+    refused = "ERROR: ... Failed to establish a new connection: [Errno 111] Connection refused"
+    assert cofmupy_env._NO_NETWORK.search(refused)
+    assert not cofmupy_env._NO_NETWORK.search(
+        "ERROR: No matching distribution found for cofmupy==1.0.0"
+    )
+
+
+def test_cofmupy_configuration_refuses_what_cofmupy_cannot_set(trimmed, tmp_path):
+    # cofmupy 1.0.0 sets every initialization value with fmi2SetReal (it stopped on the
+    # Controls' String schedule, issue 12): a parameter set binding a Boolean is refused,
+    # naming it, instead of written into a configuration that fails in cofmupy
+    import shutil
+
+    from ftv.master.cofmupy import CofmupyConfigError, configuration
+
+    ssp = shutil.copytree(trimmed["dir"], tmp_path / "ssp")
+    ssv = ssp / "resources" / "CTAT_engine.ssv"
+    text = ssv.read_text(encoding="utf-8")
+    boolean = '<ssv:Parameter name="start_steady"><ssv:Boolean value="true"/></ssv:Parameter>'
+    ssv.write_text(text.replace("<ssv:Parameters>", "<ssv:Parameters>" + boolean, 1))
+    with pytest.raises(CofmupyConfigError, match=r"engine\.start_steady is a Boolean"):
+        configuration(ssp)
 
 
 @pytest.mark.slow
