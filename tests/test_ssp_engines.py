@@ -215,13 +215,17 @@ def test_cofmupy_configuration_refuses_what_cofmupy_cannot_set(trimmed, tmp_path
 
 
 @pytest.mark.slow
-def test_cofmupy_flies_it_like_our_master(trimmed, reference, cofmupy_python, tmp_path):
+@pytest.mark.parametrize("variant", TRIMMED)
+def test_cofmupy_flies_it_like_our_master(trimmed, reference, cofmupy_python, tmp_path, variant):
     # cofmupy 1.0.0 reads no SSP: the configuration is generated from the archive's .ssd
-    # (FMUs, connections, the bound parameter sets, every input at the start point: it
-    # reads no output before its first step and would start every input at 0.0)
+    # of the variant (FMUs, connections, its parameter sets, every input at the start
+    # point: cofmupy reads no output before its first step, it would start them at 0.0)
     from ftv.master.cofmupy import write_configuration
 
-    config = write_configuration(trimmed["archive"], tmp_path)
+    if variant != "default":  # our master on that variant's .ssd (its own trim)
+        with CoSimSystem(trimmed["archive"], variant, algorithm="jacobi") as s:
+            reference = s.simulate(STOP, H, record=list(reference), progress=False)["final"]
+    config = write_configuration(trimmed["archive"], tmp_path, variant)
     out = _run("run_cofmupy.py", config, STEPS, H, *reference, python=cofmupy_python)
     assert out["versions"]["cofmupy"] == "1.0.0"
     assert out["time"] == pytest.approx(STOP)
@@ -231,7 +235,7 @@ def test_cofmupy_flies_it_like_our_master(trimmed, reference, cofmupy_python, tm
     order = out["sequence_order"]
     assert order[:2] == [["controls"], ["coflow_map"]]
     assert sorted(order[2]) == ["airframe", "bleed_penalty", "engine", "nozzle"]
-    assert _report("cofmupy", out["values"], reference) <= REL
+    assert _report(f"cofmupy ({variant})", out["values"], reference) <= REL
 
 
 # ------------------------------------------------------- each variant flies in trim
