@@ -7,8 +7,8 @@ in the host (they carry its Python files), so cofmupy gets a venv of its own:
 ``cofmupy-requirements.txt`` beside this file (cofmupy 1.0.0 and all it pulls in, about 90
 packages, 0.9 GiB). It is kept between runs: a later run reuses it while its stamp (the
 digest of the pinned list and the Python version) matches, else it is made again. A fresh
-clone (CI) makes it once: 4.3 min here with an empty pip cache, 5.9 min with a warm one on
-a loaded machine (2 shared cores).
+clone (CI) makes it once: 4.3 and 5.9 min in two installs here (no pip cache; 2 cores
+shared, the second under a load of 5).
 
 Run as a script to make it (or check it) without pytest::
 
@@ -17,6 +17,8 @@ Run as a script to make it (or check it) without pytest::
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import os
 import re
@@ -54,6 +56,15 @@ def python(venv_dir: Path = VENV, log=print) -> Path:
 
     Raises :class:`NoNetwork` when pip reports that it cannot reach the index, and
     RuntimeError (pip's output) for any other failure."""
+    # one maker at a time (two test runs in one checkout): the others wait, then reuse it
+    lock = venv_dir.with_name(venv_dir.name + ".lock")
+    with lock.open("a") as fh, contextlib.ExitStack() as stack:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        stack.callback(fcntl.flock, fh, fcntl.LOCK_UN)
+        return _make(venv_dir, log)
+
+
+def _make(venv_dir: Path, log) -> Path:
     py = venv_dir / "bin" / "python"
     stamp = venv_dir / STAMP
     if py.exists() and stamp.is_file() and stamp.read_text() == _stamp():
