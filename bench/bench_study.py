@@ -9,8 +9,11 @@ Each backend is warmed up first (its workers load the system), so the rates are 
 a running study: trims, result transfer, journal and final table; the load time of the
 system (once per worker) is reported apart. ``point`` is the mean wall time of a point
 on its worker, ``cpu`` its CPU time (on a shared machine the two differ by what other
-processes take), ``overhead`` what the study machinery adds to the wall time. Timings
-only, no assertions (bench/ convention).
+processes take), ``overhead`` what the study machinery adds to the wall time of the points,
+``per trim`` what everything but the trims themselves (the time inside
+``ftv.trim.api.trim_phase``, summed on every worker) adds to the trims: the study runner's
+per-point overhead as a fraction of the trim (issue 14: under 5 %). Timings only, no
+assertions (bench/ convention).
 
 ``--stub-trim MS`` replaces each trim by MS milliseconds of CPU work (after one real trim
 per phase, whose result it returns): the rate and the scaling of the study machinery at
@@ -91,11 +94,51 @@ def install_stub(ms: float) -> None:
     api.trim_phase = stub
 
 
-def measure(label, spec, out, warm_spec, workers, **kw) -> dict:
+def install_timer() -> None:
+    """In this process: sum the wall time spent inside ``api.trim_phase`` (the trims; kept
+    on the module, so that a function sent to a Dask worker finds it there)."""
+    from ftv.trim import api
+
+    if getattr(api, "_bench_trim_s", None) is not None:
+        return
+    inner = api.trim_phase
+    acc = api._bench_trim_s = [0.0]
+
+    def timed(*a, **kw):
+        t = time.perf_counter()
+        try:
+            return inner(*a, **kw)
+        finally:
+            acc[0] += time.perf_counter() - t
+
+    api.trim_phase = timed
+
+
+def trim_seconds(reset: bool = False) -> float:
+    from ftv.trim import api
+
+    acc = api._bench_trim_s
+    t = acc[0]
+    if reset:
+        acc[0] = 0.0
+    return t
+
+
+def measure(label, spec, out, warm_spec, workers, client=None, **kw) -> dict:
+    if client is not None:
+        kw["client"] = client
     run_study(warm_spec, out / f"{label}-warm", progress=False, **kw)
+    if client is None:
+        trim_seconds(reset=True)
+    else:
+        client.run(trim_seconds, True)
     t0 = time.perf_counter()
     s = run_study(spec, out / label, progress=False, **kw)
     wall = time.perf_counter() - t0
+    if client is None:
+        trim_s = trim_seconds()
+    else:
+        trim_s = sum(client.run(trim_seconds).values())
     n = s["computed"]
     point_s = s["busy_s"] / n
     rate = n / wall
@@ -109,6 +152,8 @@ def measure(label, spec, out, warm_spec, workers, **kw) -> dict:
         "point_ms": 1e3 * point_s,
         "point_cpu_ms": 1e3 * s["cpu_s"] / n,
         "overhead_pct": 100.0 * (wall * workers / s["busy_s"] - 1.0),
+        "trim_ms": 1e3 * trim_s / n,
+        "overhead_per_trim_pct": 100.0 * (wall * workers / trim_s - 1.0),
         "counts": s["counts"],
     }
 
@@ -140,6 +185,7 @@ def main() -> None:
     if "in-process" in backends:
         if args.stub_trim is not None:
             install_stub(args.stub_trim)
+        install_timer()
         kw = dict(in_process=True, keep_systems=True)
         results.append(measure("in-process", spec, tmp, warm, 1, **kw))
         worker.close_all()
@@ -156,16 +202,18 @@ def main() -> None:
         ):
             if args.stub_trim is not None:
                 client.run(install_stub, args.stub_trim)
+            client.run(install_timer)
             results.append(measure(f"dask {n} worker(s)", spec, tmp, warm, n, client=client))
     print(
         f"\n{'backend':20s} {'points':>6s} {'wall':>8s} {'trims/s':>8s} {'per worker':>10s} "
-        f"{'point':>9s} {'cpu':>9s} {'overhead':>8s}"
+        f"{'point':>9s} {'cpu':>9s} {'overhead':>8s} {'trim':>9s} {'per trim':>8s}"
     )
     for r in results:
         print(
             f"{r['backend']:20s} {r['points']:6d} {r['wall_s']:7.1f}s {r['trims_per_s']:8.1f} "
             f"{r['trims_per_s_per_worker']:10.1f} {r['point_ms']:7.2f}ms "
-            f"{r['point_cpu_ms']:7.2f}ms {r['overhead_pct']:7.1f}%"
+            f"{r['point_cpu_ms']:7.2f}ms {r['overhead_pct']:7.1f}% {r['trim_ms']:7.2f}ms "
+            f"{r['overhead_per_trim_pct']:7.1f}%"
         )
     by = {r["workers"]: r for r in results if r["backend"] != "in-process"}
     eff = None

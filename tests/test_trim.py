@@ -172,3 +172,41 @@ def test_not_enough_pitch_authority_with_engine_bleed(ssp_default):
         res = api.trim_phase(s, "pullup", V=80.0, pitch_rate=2 * DEG)
     assert not res.feasible and res.limiting in ("ms_pitch", "dq")
     assert "limit" in res.message or "cannot be brought below" in res.message
+
+
+def _same_trim(a, b, tol=1e-9):
+    assert a.feasible and b.feasible, (a.message, b.message)
+    assert max(a.max_residual, b.max_residual) <= 1e-10
+    for k in ("alpha", "beta", "chi_dot"):
+        assert getattr(a.condition, k) == pytest.approx(getattr(b.condition, k), abs=tol)
+    for k, v in b.controls.items():
+        assert a.controls[k] == pytest.approx(v, abs=tol), k
+    for k in ("thrust_L_N", "alpha_T_L_rad", "alpha_T_R_rad", "ms_total_L", "mdot_s_L_kg_s"):
+        assert a.outputs[k] == pytest.approx(b.outputs[k], rel=1e-8, abs=1e-12), k
+
+
+@pytest.mark.parametrize(("V", "bank_deg"), [(50.0, 0.0), (61.1, 0.0), (80.0, 0.0), (61.1, 5.0)])
+def test_zero_flow_resolve_from_the_full_jacobian_gives_the_fresh_jacobian_trim(V, bank_deg):
+    """A turn with engine bleed whose yaw channel needs no flow is solved again with it at
+    zero flow; started from the full trim's Jacobian (no new finite differences) it gives
+    the trim that fresh finite differences give (the full-Jacobian start), in fewer
+    evaluations; where no channel is idle the two paths are the same solve."""
+    plant = CTATPlant(CTATModel(bleed="engine"))
+    new = TrimSolver(plant).solve(phases.turn(V, bank_deg * DEG))
+    ref = TrimSolver(plant, reuse_jacobian=False).solve(phases.turn(V, bank_deg * DEG))
+    _same_trim(new, ref)
+    if bank_deg == 0.0:
+        assert new.controls["ms_yaw"] == 0.0 == ref.controls["ms_yaw"]  # the re-solve ran
+        assert new.evaluations < ref.evaluations
+    else:
+        assert new.z == ref.z and new.evaluations == ref.evaluations
+
+
+def test_zero_flow_resolve_on_the_fmu_system_gives_the_fresh_jacobian_trim(ssp_default):
+    with CoSimSystem(ssp_default, "default") as a, CoSimSystem(ssp_default, "default") as b:
+        from ftv.trim.system_plant import FMUPlant
+
+        new = TrimSolver(FMUPlant(a)).solve(phases.turn(60.0, 0.0))
+        ref = TrimSolver(FMUPlant(b), reuse_jacobian=False).solve(phases.turn(60.0, 0.0))
+        _same_trim(new, ref)
+        assert new.controls["ms_yaw"] == 0.0 and new.evaluations < ref.evaluations

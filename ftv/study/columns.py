@@ -10,6 +10,7 @@ one column catalog of the study tables (trim studies and mission sweeps) and, th
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 from ..core.fmi.units import DEFAULT_DISPLAY_UNIT, DISPLAY_UNITS
 
@@ -20,7 +21,7 @@ class Column:
     unit: str | None = None  # None: text or flag
     description: str = ""
 
-    @property
+    @cached_property  # once per column: every row of a study asks (cached in __dict__)
     def header(self) -> str:
         from ..units import header_unit  # one unit syntax pint parses: m/s**2, 1
 
@@ -203,16 +204,29 @@ MISSION_COLUMNS = [
 ]
 
 
+_REPORT_PLAN: list[tuple[str, int | None, str]] = []  # (report key, list index, header)
+
+
+def _report_plan() -> list[tuple[str, int | None, str]]:
+    """REPORT_COLUMNS as (report key, index in its list or None, column header), made once
+    (a study formats every row with it)."""
+    if not _REPORT_PLAN:
+        for key, col in REPORT_COLUMNS:
+            k, i = key if isinstance(key, tuple) else (key, None)
+            _REPORT_PLAN.append((k, i, col.header))
+    return _REPORT_PLAN
+
+
 def report_outputs(rep: dict) -> dict[str, object]:
     """The report's values keyed by column header."""
     out: dict[str, object] = {}
-    for key, col in REPORT_COLUMNS:
-        if isinstance(key, tuple):
-            seq = rep.get(key[0])
-            val = seq[key[1]] if seq is not None and len(seq) > key[1] else None
+    get = rep.get
+    for key, i, header in _report_plan():
+        if i is None:
+            out[header] = get(key)
         else:
-            val = rep.get(key)
-        out[col.header] = val
+            seq = get(key)
+            out[header] = seq[i] if seq is not None and len(seq) > i else None
     flows = [v for v in rep.get("secondary_flow_pct") or [] if v is not None]
     out["secondary_flow_max [%]"] = max(flows) if flows else None
     return out
@@ -220,6 +234,11 @@ def report_outputs(rep: dict) -> dict[str, object]:
 
 def fmt(value) -> str:
     """A value as CSV text: floats round-trip exactly (repr), None is empty."""
+    kind = type(value)  # the common kinds first (every cell of every row comes here)
+    if kind is float:
+        return repr(value)
+    if kind is str:
+        return value
     if value is None:
         return ""
     if isinstance(value, bool):

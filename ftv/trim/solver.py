@@ -111,10 +111,15 @@ def _is_ms(name: str) -> bool:
 class TrimSolver:
     """Solve a TrimSpec on a Plant."""
 
-    def __init__(self, plant: Plant, tol: float = 1e-10, max_iter: int = 40):
+    def __init__(
+        self, plant: Plant, tol: float = 1e-10, max_iter: int = 40, reuse_jacobian: bool = True
+    ):
         self.plant = plant
         self.tol = tol
         self.max_iter = max_iter
+        #: the zero-flow re-solve (``solve``) starts from the full trim's Jacobian; False:
+        #: from fresh finite differences (the full-Jacobian start the tests compare with)
+        self.reuse_jacobian = reuse_jacobian
 
     # -- mapping between unknown vector z and (condition, controls)
     def _bounds(self, spec: TrimSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -266,7 +271,14 @@ class TrimSolver:
             t = COMBINED.get(n, (n,))[0]
             guess[n] = res.controls[t] if t in CONTROL_NAMES else getattr(res.condition, t)
         reduced = replace(spec, controls=controls, free=[spec.free[i] for i in keep], guess=guess)
-        red = self._solve(reduced, None)
+        # started from the full trim's solution and its Jacobian's columns of the kept
+        # unknowns (the same partial derivatives at nearly the same point): no new finite
+        # differences before the first step
+        start = None
+        if self.reuse_jacobian and res.jacobian is not None:
+            jac = np.array(res.jacobian)[:, keep]
+            start = replace(res, z=[res.z[i] for i in keep], jacobian=jac)
+        red = self._solve(reduced, start)
         red.evaluations += res.evaluations
         red.iterations += res.iterations
         red.plant_errors += res.plant_errors
