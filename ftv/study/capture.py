@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import io
 import os
 import socket
@@ -38,18 +37,31 @@ class _ThreadStdout:
         return getattr(self._orig, name)
 
 
-@contextlib.contextmanager
-def capture(buf: io.StringIO):
-    """Collect what the FMUs log (through fmpy's print) in ``buf``, in this thread."""
-    with _LOCK:
-        if not isinstance(sys.stdout, _ThreadStdout):
-            sys.stdout = _ThreadStdout(sys.stdout)
+class capture:  # noqa: N801 - used as a function: ``with capture(buf): ...``
+    """Collect what the FMUs log (through fmpy's print) in ``buf``, in this thread.
+
+    A plain context manager class (no generator): a study enters it three times per
+    point."""
+
+    __slots__ = ("_buf", "_proxy")
+
+    def __init__(self, buf: io.StringIO):
+        self._buf = buf
+
+    def __enter__(self):
         proxy = sys.stdout
-    proxy._local.buf = buf
-    try:
-        yield
-    finally:
-        proxy._local.buf = None
+        if not isinstance(proxy, _ThreadStdout):
+            with _LOCK:
+                if not isinstance(sys.stdout, _ThreadStdout):
+                    sys.stdout = _ThreadStdout(sys.stdout)
+                proxy = sys.stdout
+        self._proxy = proxy
+        proxy._local.buf = self._buf
+        return None
+
+    def __exit__(self, *exc):
+        self._proxy._local.buf = None
+        return False
 
 
 def error_text(exc: BaseException) -> str:

@@ -380,9 +380,9 @@ class Store:
         for i, c in enumerate(cols):
             texts = [str(p.id) if i == self._point_i else r[i] for p, r in
                      zip(self.spec.points, rows, strict=True)]  # fmt: skip
-            kind = _kind_of(c, texts)
+            kind, floats = _kind_of(c, texts)
             if kind == "float":
-                arr = pa.array([float(t) if t != "" else None for t in texts], pa.float64())
+                arr = pa.array(floats, pa.float64())
             elif kind == "int":
                 arr = pa.array([int(t) if t != "" else None for t in texts], pa.int64())
             elif kind == "bool":
@@ -403,20 +403,19 @@ class Store:
         return final
 
 
-def _kind_of(col, texts: list[str]) -> str:
-    vals = [t for t in texts if t != ""]
+def _kind_of(col, texts: list[str]) -> tuple[str, list[float | None] | None]:
+    """The Parquet kind of a column's texts, and for "float" the values (parsed once)."""
     if col.name in ("point",):
-        return "int"
+        return "int", None
     if col.unit is None:
+        vals = [t for t in texts if t != ""]
         if vals and all(t in ("true", "false") for t in vals):
-            return "bool"
-        return "str"
+            return "bool", None
+        return "str", None
     try:
-        for t in vals:
-            float(t)
+        return "float", [float(t) if t != "" else None for t in texts]
     except ValueError:
-        return "str"
-    return "float"
+        return "str", None
 
 
 def read_parquet(path: str | Path) -> tuple[list[str], list[dict[str, str]]]:
