@@ -1,8 +1,8 @@
 """The code that runs is the code that was shipped (issue 12 §4, FMU side).
 
-Each FMU carries the SHA-256 of every file of its vendored Python code; it checks them
-before importing (in the extracted resources and again in its private copy), copies the
-code to a folder private to the process (0700, removed at exit) - there is no cache
+Each FMU carries the SHA-256 of every file of its vendored Python code (and bytecode); it
+checks them as it copies them (the bytes checked are the bytes written) to a folder
+private to the process (0700, removed at exit) - there is no cache
 shared between processes - and refuses an fmi2Instantiate with another FMU's GUID.
 Every test runs the FMU in a fresh interpreter (a module imports once per process).
 """
@@ -59,6 +59,7 @@ else:
     out["paths"] = [p for p in sys.path if "ftv-fmu-" in p]
     out["modes"] = [oct(os.stat(p).st_mode & 0o777) for p in out["paths"]]
     out["owners"] = [os.stat(p).st_uid == os.getuid() for p in out["paths"]]
+    out["compiled"] = [p for p in globals().get("COMPILED", []) if "_ftvcore_" in p]
     s.terminate()
     s.freeInstance()
     out["ok"] = True
@@ -76,6 +77,18 @@ def runner(tmp_path_factory) -> Path:
     p = tmp_path_factory.mktemp("runner") / "run.py"
     p.write_text(textwrap.dedent(RUN))
     return p
+
+
+#: put before RUN: records every module Python compiles from source (not from bytecode)
+COUNT_COMPILES = """
+import importlib._bootstrap_external as _be
+COMPILED = []
+_source_to_code = _be.SourceLoader.source_to_code
+def _counting(self, data, path, *, _optimize=-1):
+    COMPILED.append(str(path))
+    return _source_to_code(self, data, path, _optimize=_optimize)
+_be.SourceLoader.source_to_code = _counting
+"""
 
 
 def _run(runner: Path, fmu: Path, unzip: Path, tmp: Path, guid: str = "", **env) -> dict:
@@ -153,6 +166,33 @@ def test_a_changed_or_extra_file_in_the_resources_is_refused(lag_fmu, runner, tm
                for m in out["messages"]), out  # fmt: skip
 
 
+def test_the_shipped_bytecode_is_checked_and_used(lag_fmu, tmp_path):
+    """The build compiles the vendored core (hash-checked pycs, in the manifest): the FMU
+    imports it without compiling; a changed pyc is refused like a changed source, and a
+    pyc the FMU did not ship (Python's own, another version's) is neither copied nor used."""
+    runner = tmp_path / "count.py"
+    runner.write_text(textwrap.dedent(COUNT_COMPILES) + textwrap.dedent(RUN))
+    unzip = tmp_path / "x"
+    out = _run(runner, lag_fmu, unzip, tmp_path)
+    assert out["ok"] and out["compiled"] == [], out  # every vendored module from bytecode
+    pyc = sorted((_vendored(unzip) / "core" / "fmi" / "__pycache__").glob("slave.*.pyc"))
+    assert len(pyc) == 1
+    stray = pyc[0].with_name("slave.cpython-99.pyc")
+    stray.write_bytes(b"not shipped")
+    out = _run(runner, lag_fmu, unzip, tmp_path)
+    assert out["ok"] and out["compiled"] == [], out
+    stray.unlink()
+    original = pyc[0].read_bytes()
+    pyc[0].write_bytes(original[:-1] + bytes([original[-1] ^ 1]))
+    out = _run(runner, lag_fmu, unzip, tmp_path)
+    assert not out["ok"]
+    assert any(f"{pyc[0].name} does not have the SHA-256 this FMU carries" in m
+               for m in out["messages"]), out  # fmt: skip
+    pyc[0].unlink()
+    out = _run(runner, lag_fmu, unzip, tmp_path)
+    assert not out["ok"] and any("lacks core/fmi/__pycache__/" in m for m in out["messages"])
+
+
 def test_a_staging_folder_writable_by_others_is_refused(lag_fmu, runner, tmp_path):
     stage = tmp_path / "stage"
     stage.mkdir()
@@ -197,7 +237,8 @@ def test_built_fmus_carry_no_host_module(built_fmus):
                     if n.startswith("resources/_ftvcore_") and n.count("/") >= 2]  # fmt: skip
         assert core, fmu.name
         top = {n.split("/")[0] for n in core if "/" in n}
-        assert top <= {"core", "data"}, (fmu.name, sorted(top - {"core", "data"}))
+        allowed = {"core", "data", "__pycache__"}  # the top level's bytecode too
+        assert top <= allowed, (fmu.name, sorted(top - allowed))
         # at the top: the package's __init__ and the one component script
         assert len({n for n in core if "/" not in n} - {"__init__.py"}) == 1, fmu.name
         for host in ("master", "ssp", "trim", "study", "paper", "fmi", "mission", "autopilot"):

@@ -190,7 +190,13 @@ def test_built_fmus_validate_and_carry_what_they_need(fmus):
     vendored = [n for n in names if n.startswith(f"resources/{core[0]}/")]
     assert f"resources/{core[0]}/core/fmi/slave.py" in vendored
     assert f"resources/{core[0]}/lag_slave.py" in vendored  # the component script
-    assert not [n for n in vendored if "__pycache__" in n or "/tests/" in n]
+    assert not [n for n in vendored if "/tests/" in n]
+    # bytecode: the build's own compilation of each vendored module, one file per source
+    tag = sys.implementation.cache_tag
+    pycs = {n for n in vendored if "__pycache__" in n}
+    sources = [n for n in vendored if n.endswith(".py")]
+    assert pycs == {n.rsplit("/", 1)[0] + f"/__pycache__/{n.rsplit('/', 1)[1][:-3]}.{tag}.pyc"
+                    for n in sources}  # fmt: skip
     assert f"resources/{core[0]}/fmi/build.py" not in vendored
     component = zipfile.ZipFile(fmus["A"]).read(f"resources/{core[0]}/lag_slave.py").decode()
     assert f"from {core[0]}.core.fmi.slave import" in component and "from ftv" not in component

@@ -55,3 +55,67 @@ def test_recorder_rows_equal_direct_reads_bit_for_bit(ssp_default):
     assert len(a["rows"]) == 101
     assert a["rows"] == b["rows"]
     assert a["rows"][-1] != a["rows"][0]
+
+
+def test_parsed_vehicle_snapshot_equals_the_toml_and_is_used_only_for_its_text(
+    tmp_path, monkeypatch
+):
+    """An FMU reads its vehicle from the build's JSON snapshot of the parsed TOML: the
+    parameters (values, types, order) equal tomllib's; an edited TOML file is parsed again."""
+    import shutil
+    import tomllib
+
+    from ftv.core import vehicle as V
+
+    d = tmp_path / "ctat"
+    shutil.copytree(V.CTAT_DIR, d)
+    ref = V.load_vehicle(d)
+    assert V.write_parsed_snapshot(d) == d / V.PARSED_SNAPSHOT
+    calls = []
+    real_loads = tomllib.loads
+    monkeypatch.setattr(V.tomllib, "loads", lambda t: calls.append(t) or real_loads(t))
+    fast = V.load_vehicle(d)
+    assert calls == []  # every file from the snapshot
+    assert list(fast.params.items()) == list(ref.params.items()) and fast.name == ref.name
+    assert all(type(fast.value(k)) is type(ref.value(k)) for k in ref.params)
+    # an edit of one file after the build: that file is parsed from its text, the rest not
+    f = d / "engine.toml"
+    f.write_text(f.read_text().replace("tau_spool = { value = ", "tau_spool = { value = 9"))
+    edited = V.load_vehicle(d)
+    assert len(calls) == 1
+    assert edited["engine.tau_spool"].value != ref["engine.tau_spool"].value
+    parsed = real_loads(f.read_text())["engine"]["tau_spool"]["value"]
+    assert edited["engine.tau_spool"].value == parsed
+
+
+def test_slave_batched_read_equals_per_variable_reads_bit_for_bit():
+    """fmi2GetReal of an array of value references (one prepared getter per array) gives,
+    bit for bit, the values of the variables read one at a time, and a bad value
+    reference still fails that element only (NaN, an error logged)."""
+    import math
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "components"))
+    from twin_engine_fmu import TwinEngine
+
+    s = TwinEngine(instance_name="batched", resources=None)
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    table = [v for v in TwinEngine._ftv_table if v.type == "Real"]
+    vrs = [v.vr for v in table]
+    for k in range(3):
+        assert s.do_step(0.01 * k, 0.01)
+        s.set_real([TwinEngine._ftv_by_name["throttle_L"].vr], [0.5 + 0.1 * k])
+        batched = s.get_real(vrs)
+        assert batched == s.get_real(vrs)  # the prepared getter, reused
+        single = [s.get_real([vr])[0] for vr in vrs]
+        direct = [float(getattr(s, v.attr)) for v in table]
+        assert [x.hex() for x in batched] == [x.hex() for x in single]
+        assert [x.hex() for x in batched] == [x.hex() for x in direct]
+    assert len(TwinEngine._ftv_read_plans) > 1
+    n_err = sum(m.status >= 3 for m in s.log_queue)
+    mixed = s.get_real([vrs[0], 99999, vrs[1]])
+    assert mixed[0] == batched[0] and math.isnan(mixed[1]) and mixed[2] == batched[1]
+    assert sum(m.status >= 3 for m in s.log_queue) == n_err + 1

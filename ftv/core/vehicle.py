@@ -202,6 +202,65 @@ def _read_toml_text(text: str, fname: str, params: dict[str, Parameter]) -> None
     params.update(found)
 
 
+#: the parsed TOML files of a vehicle directory, written beside them when an FMU is built
+#: (:func:`write_parsed_snapshot`): an FMU's import reads JSON (C) instead of parsing TOML
+#: (pure Python, ~6 ms a file here); each entry carries the SHA-256 of the text it was
+#: parsed from and is used only for that exact text
+PARSED_SNAPSHOT = "_parsed_toml.json"
+
+
+def _read_snapshot(directory: Path) -> dict:
+    try:
+        text = (directory / PARSED_SNAPSHOT).read_text(encoding="utf-8")
+    except OSError:
+        return {}
+    import json
+
+    try:
+        snap = json.loads(text)
+    except ValueError:
+        return {}
+    return snap if isinstance(snap, dict) else {}
+
+
+def _parse_toml(path: Path, text: str, snapshot: dict) -> dict:
+    """``tomllib.loads(text)``, from the snapshot when it holds this file's exact text."""
+    entry = snapshot.get(path.name)
+    if isinstance(entry, dict) and "data" in entry:
+        import hashlib
+
+        if entry.get("sha256") == hashlib.sha256(text.encode("utf-8")).hexdigest():
+            return entry["data"]
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise VehicleDataError(f"{path}: not valid TOML: {exc}") from None
+
+
+def write_parsed_snapshot(directory: str | Path) -> Path | None:
+    """Write :data:`PARSED_SNAPSHOT` of ``directory``'s parameter files (build time); None
+    (and no file) if a file holds a value JSON cannot carry exactly (a TOML date)."""
+    import hashlib
+    import json
+
+    directory = Path(directory)
+    snap = {}
+    for path in sorted(p for p in directory.glob("*.toml") if p.name != SYSTEM_FILE):
+        text = path.read_text(encoding="utf-8")
+        data = tomllib.loads(text)
+        try:
+            exact = json.loads(json.dumps(data)) == data
+        except (TypeError, ValueError):
+            exact = False
+        if not exact:
+            return None
+        snap[path.name] = {"sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
+                           "data": data}  # fmt: skip
+    out = directory / PARSED_SNAPSHOT
+    out.write_text(json.dumps(snap, separators=(",", ":")), encoding="utf-8")
+    return out
+
+
 def load_vehicle(directory: str | Path | None = None) -> Vehicle:
     """Read every ``*.toml`` in ``directory`` (default: the CTAT data) into one Vehicle."""
     if directory is None and _EMBEDDED is not None:
@@ -214,11 +273,9 @@ def load_vehicle(directory: str | Path | None = None) -> Vehicle:
     files = sorted(p for p in directory.glob("*.toml") if p.name != SYSTEM_FILE)
     if not files:
         raise VehicleDataError(f"no .toml parameter files in {directory}")
+    snapshot = _read_snapshot(directory)
     for path in files:
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise VehicleDataError(f"{path}: not valid TOML: {exc}") from None
+        data = _parse_toml(path, path.read_text(encoding="utf-8"), snapshot)
         meta = data.get("meta", {})
         name = meta.get("vehicle", name)
         found: dict[str, Parameter] = {}

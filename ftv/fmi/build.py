@@ -131,10 +131,10 @@ def build_fmu(
     dest_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"ftv_fmu_{name}_") as tmp:
         tmp = Path(tmp)
-        raw = _pythonfmu_build(slave_script, cls.__name__, name, extras, tmp, label)
+        raw, bytecode = _pythonfmu_build(slave_script, cls.__name__, name, extras, tmp, label)
         final_tmp = dest_dir / f".{name}.part.fmu"
         try:
-            _postprocess(raw, final_tmp, name, shim_bytes, label)
+            _postprocess(raw, final_tmp, name, shim_bytes, label, bytecode)
             if validate:
                 _validate(final_tmp, label)
             target = dest_dir / f"{name}.fmu"
@@ -381,9 +381,9 @@ resources folder. The physics core is vendored beside it as the package {pkg!r},
 this module carries the SHA-256 of every one of its files (_FTV_MANIFEST), and of
 pythonfmu's Python files in the resources (_FTV_PYTHONFMU_MANIFEST). Before the
 package is imported, every file is checked against those digests (a missing, changed or
-extra file refuses the import, naming the file), then the package is copied to a folder
-private to this process (tempfile.mkdtemp: unpredictable name, mode 0700, removed at
-exit), checked again there, and imported from there: the code and data keep existing when
+extra file refuses the import, naming the file) as it is copied (the bytes checked are the
+bytes written) to a folder private to this process (tempfile.mkdtemp: unpredictable name,
+mode 0700, removed at exit), and imported from there: the code and data keep existing when
 the host deletes the folder it extracted the FMU to while the process still runs
 (fmpy.simulate_fmu does), and there is no cache shared between processes that another
 program could write. FTV_FMU_STAGING_DIR=<dir> puts the private folder in <dir> (which
@@ -414,19 +414,22 @@ def _ftv_keep_module_dict():
 _ftv_keep_module_dict()
 
 
-def _ftv_verify(root, manifest=_FTV_MANIFEST):
-    """Refuse (ImportError) unless root holds exactly the manifest's files and digests."""
+def _ftv_verify(root, manifest=_FTV_MANIFEST, dest=None):
+    """Refuse (ImportError) unless root holds exactly the manifest's files and digests;
+    with ``dest``, write each file's checked bytes there (one read of every file)."""
     import hashlib
     import os
 
     found = set()
     for base, dirs, files in os.walk(root):
-        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        dirs.sort()
         for name in files:
             path = os.path.join(base, name)
             rel = os.path.relpath(path, root).replace(os.sep, "/")
-            found.add(rel)
             want = manifest.get(rel)
+            if want is None and os.path.basename(base) == "__pycache__":
+                continue  # bytecode this FMU did not ship is never copied nor imported
+            found.add(rel)
             if want is None:
                 raise ImportError(
                     "FMU {model}: " + path + " is not part of the code this FMU shipped; "
@@ -435,13 +438,19 @@ def _ftv_verify(root, manifest=_FTV_MANIFEST):
             if os.path.islink(path) or not os.path.isfile(path):
                 raise ImportError("FMU {model}: " + path + " is not a regular file")
             with open(path, "rb") as f:
-                got = hashlib.sha256(f.read()).hexdigest()
+                data = f.read()
+            got = hashlib.sha256(data).hexdigest()
             if got != want:
                 raise ImportError(
                     "FMU {model}: " + path + " does not have the SHA-256 this FMU carries "
                     "(" + got[:16] + "... instead of " + want[:16] + "...); it was changed "
                     "after the build; refusing to import it"
                 )
+            if dest is not None:
+                target = os.path.join(dest, *rel.split("/"))
+                os.makedirs(os.path.dirname(target), exist_ok=True)
+                with open(target, "xb") as f:
+                    f.write(data)
     missing = sorted(set(manifest) - found)
     if missing:
         raise ImportError("FMU {model}: " + str(root) + " lacks " + ", ".join(missing[:5]))
@@ -458,16 +467,17 @@ def _ftv_stage():
     if pkg in sys.modules:  # imported (checked) by an earlier instance in this process
         return
     here = os.path.dirname(os.path.abspath(__file__))
-    _ftv_verify(os.path.join(here, pkg))
-    shipped = [pkg]
+    shipped = [(pkg, _FTV_MANIFEST)]
     if _FTV_PYTHONFMU_MANIFEST or os.path.exists(os.path.join(here, "pythonfmu")):
         # (neither: the build itself imports this file, before pythonfmu is added)
         if not _FTV_PYTHONFMU_MANIFEST:
             raise ImportError("FMU {model}: no digests of pythonfmu's files; rebuild the FMU")
-        _ftv_verify(os.path.join(here, "pythonfmu"), _FTV_PYTHONFMU_MANIFEST)
-        shipped.append("pythonfmu")
+        shipped.append(("pythonfmu", _FTV_PYTHONFMU_MANIFEST))
     root = here
-    if not os.environ.get("FTV_FMU_NO_STAGING"):
+    if os.environ.get("FTV_FMU_NO_STAGING"):
+        for name, manifest in shipped:
+            _ftv_verify(os.path.join(here, name), manifest)
+    else:
         parent = os.environ.get("FTV_FMU_STAGING_DIR") or None
         if parent is not None:
             st = os.stat(parent)
@@ -478,11 +488,8 @@ def _ftv_stage():
                 )
         root = tempfile.mkdtemp(prefix="ftv-fmu-{model}-", dir=parent)  # 0700, this process
         atexit.register(shutil.rmtree, root, True)
-        skip = shutil.ignore_patterns("__pycache__")  # bytecode is not what was shipped
-        for name in shipped:
-            manifest = _FTV_MANIFEST if name == pkg else _FTV_PYTHONFMU_MANIFEST
-            shutil.copytree(os.path.join(here, name), os.path.join(root, name), ignore=skip)
-            _ftv_verify(os.path.join(root, name), manifest)
+        for name, manifest in shipped:  # the bytes checked are the bytes written
+            _ftv_verify(os.path.join(here, name), manifest, os.path.join(root, name))
     sys.path.insert(0, root)
 
 
@@ -497,6 +504,36 @@ class {model}(_FtvComponent):
     model_name = {model!r}
     code_sha256 = _FTV_CODE_SHA256
 '''
+
+
+def compile_bytecode(core: Path) -> list[Path]:
+    """Compile every module of the vendored package into ``__pycache__`` at build time.
+
+    Each FMU imports its code from a fresh private copy (see the entry module), so the
+    bytecode Python would write there never outlives the process: without these files
+    every process compiles the vendored modules again (0.2-0.4 s per system load). The
+    files are hash-checked pycs (PEP 552): Python uses one only if the SipHash of the
+    source beside it matches, and they are in the FMU's manifest, so they are SHA-256
+    checked like the sources. Another Python version ignores them and compiles."""
+    import py_compile
+
+    tag = sys.implementation.cache_tag
+    out = []
+    if tag is None:  # pragma: no cover - an implementation without bytecode caching
+        return out
+    for src in sorted(core.rglob("*.py")):
+        if "__pycache__" in src.parts:
+            continue
+        pyc = src.parent / "__pycache__" / f"{src.stem}.{tag}.pyc"
+        py_compile.compile(
+            str(src),
+            cfile=str(pyc),
+            dfile=src.relative_to(core.parent).as_posix(),
+            doraise=True,
+            invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH,
+        )
+        out.append(pyc)
+    return out
 
 
 def code_manifest(core: Path) -> tuple[dict[str, str], str]:
@@ -528,15 +565,22 @@ def _source_digest(script: Path, cls_name: str, model: str, core: Path, extras) 
     return h.hexdigest()[:10]
 
 
-def _write_entry(script: Path, cls_name: str, model: str, core: Path, entry: Path, label: str):
-    """The component script (its ftv imports pointed at the vendored core) and the
-    bootstrap module pythonfmu loads."""
+def _write_entry(
+    script: Path, cls_name: str, model: str, core: Path, entry: Path, label: str
+) -> dict[str, bytes]:
+    """The component script (its ftv imports pointed at the vendored core), its bytecode
+    and the bootstrap module pythonfmu loads; returns the bytecode files by their name in
+    the FMU (pythonfmu's builder leaves every ``__pycache__`` out: _postprocess adds them)."""
     pkg = core.name
     component = rewrite_ftv_imports(script.read_text(encoding="utf-8"), pkg, label=label)
     stem = script.stem
     if not stem.isidentifier() or (core / stem).exists() or (core / f"{stem}.py").exists():
         stem = "_component"
     (core / f"{stem}.py").write_text(component, encoding="utf-8")
+    bytecode = {
+        f"resources/{pkg}/{p.relative_to(core).as_posix()}": p.read_bytes()
+        for p in compile_bytecode(core)
+    }
     manifest, code_sha256 = code_manifest(core)
     bootstrap = _BOOTSTRAP.format(
         model=model,
@@ -548,6 +592,7 @@ def _write_entry(script: Path, cls_name: str, model: str, core: Path, entry: Pat
         ftv_version=FTV_VERSION,
     )
     entry.write_text(bootstrap, encoding="utf-8")
+    return bytecode
 
 
 def _write_libpython_list(path: Path) -> None:
@@ -566,8 +611,9 @@ def _write_libpython_list(path: Path) -> None:
 
 def _pythonfmu_build(
     script: Path, cls_name: str, model: str, extras: list[Path], tmp: Path, label: str
-) -> Path:
-    """Stage the vendored sources, run pythonfmu's builder; return the raw FMU path."""
+) -> tuple[Path, dict[str, bytes]]:
+    """Stage the vendored sources, run pythonfmu's builder; return the raw FMU path and
+    the core's bytecode files (by name in the FMU)."""
     from pythonfmu import FmuBuilder
 
     stage = tmp / "stage"
@@ -577,12 +623,16 @@ def _pythonfmu_build(
         dest = core_tmp / f.relative_to(FTV_DIR)
         dest.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(f, dest)
+    from ..core.vehicle import write_parsed_snapshot
+
+    for d in sorted({p.parent for p in (core_tmp / "data").rglob("*.toml")}):
+        write_parsed_snapshot(d)  # the FMU's import reads the parsed data, not the TOML
     digest = _source_digest(script, cls_name, model, core_tmp, extras)
     pkg = f"_ftvcore_{model}_{digest}"
     core = stage / pkg
     core_tmp.rename(core)
     entry = stage / f"_ftvslave_{model}_{digest}.py"
-    _write_entry(script, cls_name, model, core, entry, label)
+    bytecode = _write_entry(script, cls_name, model, core, entry, label)
     lp = stage / "ftv_libpython.txt"
     _write_libpython_list(lp)
 
@@ -610,7 +660,7 @@ def _pythonfmu_build(
                 f"{label}: pythonfmu's builder failed: {type(exc).__name__}: {exc}\n"
                 + log.getvalue()
             ) from exc
-    return Path(raw)
+    return Path(raw), bytecode
 
 
 # ------------------------------------------------------------------ step 4: the shim
@@ -675,12 +725,15 @@ def _compiled_shim() -> bytes:
 
 
 # ------------------------------------------------------------------ step 5: post-process
-def _postprocess(raw: Path, out: Path, model: str, shim: bytes | None, label: str) -> None:
+def _postprocess(
+    raw: Path, out: Path, model: str, shim: bytes | None, label: str, bytecode: dict[str, bytes]
+) -> None:
     from lxml import etree
 
     with zipfile.ZipFile(raw) as z:
         entries = {i.filename: z.read(i.filename) for i in z.infolist() if not i.is_dir()}
     _fill_pythonfmu_manifest(entries, label)
+    entries.update(bytecode)  # the vendored core's, in its manifest
     md = entries.pop("modelDescription.xml", None)
     if md is None:
         raise FmuBuildError(f"{label}: pythonfmu produced no modelDescription.xml")
@@ -747,7 +800,7 @@ def _fill_pythonfmu_manifest(entries: dict[str, bytes], label: str) -> None:
     if not manifest or len(slaves) != 1 or entries[slaves[0]].count(_PYFMU_PLACEHOLDER) != 1:
         raise FmuBuildError(f"{label}: cannot record the digests of pythonfmu's files")
     for n in [n for n in entries if "__pycache__" in n]:
-        del entries[n]  # no bytecode in an FMU: it would not be checked
+        del entries[n]  # no bytecode but the core's (in its manifest: _postprocess adds it)
     line = f"_FTV_PYTHONFMU_MANIFEST = {manifest!r}  # filled in by ftv.fmi.build".encode()
     entries[slaves[0]] = entries[slaves[0]].replace(_PYFMU_PLACEHOLDER, line)
 

@@ -184,13 +184,14 @@ def extract_ssp(
             raise SSPArchiveError(f"{path}: cannot create {dest}: {exc.strerror or exc}") from None
         root = dest.resolve()
         created: list[Path] = list(reversed(made))  # outermost first, as they were made
+        dirs: dict[tuple[str, ...], Path] = {(): root}  # the folders this call made or checked
         try:
             written = 0
             for info, rel in plan:
                 if info.is_dir():
-                    _safe_mkdir(root, rel.parts, created)
+                    _safe_mkdir(root, rel.parts, created, dirs)
                     continue
-                parent = _safe_mkdir(root, rel.parts[:-1], created)
+                parent = _safe_mkdir(root, rel.parts[:-1], created, dirs)
                 written = _write_entry(
                     path, zf, info, parent / rel.parts[-1], created, written, (total, max_bytes)
                 )
@@ -297,11 +298,18 @@ def _undo(created: list[Path]) -> None:
             p.unlink(missing_ok=True)
 
 
-def _safe_mkdir(root: Path, parts: tuple[str, ...], created: list[Path]) -> Path:
-    """``mkdir -p root/parts`` that refuses to pass through any symbolic link."""
+def _safe_mkdir(
+    root: Path, parts: tuple[str, ...], created: list[Path], dirs: dict | None = None
+) -> Path:
+    """``mkdir -p root/parts`` that refuses to pass through any symbolic link. ``dirs``:
+    the folders (by parts) this unpacking already made or checked, not checked again."""
+    parts = tuple(p for p in parts if p not in ("", "."))
+    if dirs is not None and parts in dirs:
+        return dirs[parts]
     cur = root
-    for part in parts:
-        if part in ("", "."):
+    for k, part in enumerate(parts):
+        if dirs is not None and parts[: k + 1] in dirs:
+            cur = dirs[parts[: k + 1]]
             continue
         cur = cur / part
         if cur.is_symlink():
@@ -314,4 +322,6 @@ def _safe_mkdir(root: Path, parts: tuple[str, ...], created: list[Path]) -> Path
             created.append(cur)
         elif not cur.is_dir():
             raise SSPArchiveError(f"{cur} exists and is not a directory")
+        if dirs is not None:
+            dirs[parts[: k + 1]] = cur
     return cur

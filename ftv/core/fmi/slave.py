@@ -85,6 +85,7 @@ import sys
 import traceback
 from dataclasses import KW_ONLY, dataclass
 from functools import partial
+from operator import attrgetter
 from pathlib import Path
 from typing import Any, ClassVar, NoReturn
 from xml.etree.ElementTree import Element, SubElement
@@ -516,6 +517,9 @@ class FtvSlave(Fmi2Slave):
             put[s.type][s.vr] = (s.attr, kind)
         cls._ftv_get = get
         cls._ftv_put = put
+        #: (type, *value references) -> a getter of their attributes (False: a vr not of
+        #: that type): a host reads the same few vr arrays every step
+        cls._ftv_read_plans = {}
         cls._ftv_computed = frozenset(s.vr for s in table if s.computed)
         cls._ftv_real_inputs = tuple(
             (s.attr, s.name, s.lo, s.hi, s)
@@ -780,6 +784,19 @@ class FtvSlave(Fmi2Slave):
                     except BaseException as exc:
                         fresh = False
                         self._ftv_report(where, exc)
+        if fresh:
+            plans = self._ftv_read_plans
+            key = (type_name, *vrs)
+            plan = plans.get(key)
+            if plan is None:
+                plan = _read_plan([getters.get(vr) for vr in vrs])
+                if len(plans) < 256:
+                    plans[key] = plan
+            if plan:
+                try:
+                    return [conv(x) for x in plan(self)]
+                except BaseException:  # noqa: S110 - the loop below names the bad value
+                    pass
         out = []
         for vr in vrs:
             attr = getters.get(vr)
@@ -906,6 +923,17 @@ class FtvSlave(Fmi2Slave):
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
         """The modelDescription.xml tree (ftv.fmi.build post-processes it)."""
         return model_description(type(self), model_options or {})
+
+
+def _read_plan(attrs: list[str | None]):
+    """A getter of the attributes ``attrs`` as a tuple, or False if one is None (no such
+    variable of the type read: the per-variable path reports it)."""
+    if not attrs or None in attrs:
+        return False
+    if len(attrs) == 1:
+        (attr,) = attrs
+        return lambda obj: (getattr(obj, attr),)
+    return attrgetter(*attrs)
 
 
 def bound_tolerance(bound: float) -> float:
