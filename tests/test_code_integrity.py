@@ -59,7 +59,7 @@ else:
     out["paths"] = [p for p in sys.path if "ftv-fmu-" in p]
     out["modes"] = [oct(os.stat(p).st_mode & 0o777) for p in out["paths"]]
     out["owners"] = [os.stat(p).st_uid == os.getuid() for p in out["paths"]]
-    out["compiled"] = [p for p in globals().get("COMPILED", []) if "_ftvcore_" in p]
+    out["compiled"] = [p for p in globals().get("COMPILED", []) if "ftv-fmu-" in p]
     s.terminate()
     s.freeInstance()
     out["ok"] = True
@@ -174,7 +174,8 @@ def test_the_shipped_bytecode_is_checked_and_used(lag_fmu, tmp_path):
     runner.write_text(textwrap.dedent(COUNT_COMPILES) + textwrap.dedent(RUN))
     unzip = tmp_path / "x"
     out = _run(runner, lag_fmu, unzip, tmp_path)
-    assert out["ok"] and out["compiled"] == [], out  # every vendored module from bytecode
+    assert out["ok"] and out["compiled"] == [], out  # every module it ships from bytecode
+    assert (unzip / "resources" / "pythonfmu" / "__pycache__").is_dir()  # pythonfmu's too
     pyc = sorted((_vendored(unzip) / "core" / "fmi" / "__pycache__").glob("slave.*.pyc"))
     assert len(pyc) == 1
     stray = pyc[0].with_name("slave.cpython-99.pyc")

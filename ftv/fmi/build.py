@@ -780,7 +780,9 @@ def _postprocess(
         z.writestr(info, md_out)
         for name in sorted(entries):
             info = zipfile.ZipInfo(name, stamp)
-            info.compress_type = zipfile.ZIP_DEFLATED
+            # stored: a master unpacks every FMU it loads (zipfile's inflate of ~90 small
+            # entries cost ~0.15 s CPU of a 6-FMU system load); 1.8 MB instead of 0.75 MB
+            info.compress_type = zipfile.ZIP_STORED
             info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
             z.writestr(info, entries[name])
 
@@ -789,18 +791,28 @@ _PYFMU_PLACEHOLDER = b"_FTV_PYTHONFMU_MANIFEST = {}  # filled in by ftv.fmi.buil
 
 
 def _fill_pythonfmu_manifest(entries: dict[str, bytes], label: str) -> None:
-    """Write the SHA-256 of pythonfmu's files in the resources into the entry module."""
+    """Write the SHA-256 of pythonfmu's files in the resources (and of their bytecode,
+    compiled here, as the core's: :func:`compile_bytecode`) into the entry module."""
     prefix = "resources/pythonfmu/"
+    for n in [n for n in entries if "__pycache__" in n]:
+        del entries[n]  # no bytecode but the build's (the core's: _postprocess adds it)
+    sources = {n: b for n, b in entries.items() if n.startswith(prefix) and n.endswith(".py")}
+    with tempfile.TemporaryDirectory(prefix="ftv_pyfmu_") as tmp:
+        pkg = Path(tmp) / "pythonfmu"
+        for n, b in sources.items():
+            f = pkg / n[len(prefix) :]
+            f.parent.mkdir(parents=True, exist_ok=True)
+            f.write_bytes(b)
+        for pyc in compile_bytecode(pkg):
+            entries[prefix + pyc.relative_to(pkg).as_posix()] = pyc.read_bytes()
     manifest = {
         n[len(prefix) :]: hashlib.sha256(b).hexdigest()
         for n, b in sorted(entries.items())
-        if n.startswith(prefix) and "__pycache__" not in n
+        if n.startswith(prefix)
     }
     slaves = [n for n in entries if n.startswith("resources/_ftvslave_") and n.endswith(".py")]
     if not manifest or len(slaves) != 1 or entries[slaves[0]].count(_PYFMU_PLACEHOLDER) != 1:
         raise FmuBuildError(f"{label}: cannot record the digests of pythonfmu's files")
-    for n in [n for n in entries if "__pycache__" in n]:
-        del entries[n]  # no bytecode but the core's (in its manifest: _postprocess adds it)
     line = f"_FTV_PYTHONFMU_MANIFEST = {manifest!r}  # filled in by ftv.fmi.build".encode()
     entries[slaves[0]] = entries[slaves[0]].replace(_PYFMU_PLACEHOLDER, line)
 

@@ -517,9 +517,9 @@ class FtvSlave(Fmi2Slave):
             put[s.type][s.vr] = (s.attr, kind)
         cls._ftv_get = get
         cls._ftv_put = put
-        #: (type, *value references) -> a getter of their attributes (False: a vr not of
+        #: per type, value references -> a getter of their attributes (False: a vr not of
         #: that type): a host reads the same few vr arrays every step
-        cls._ftv_read_plans = {}
+        cls._ftv_read_plans = {t: {} for t in _PY_TYPE}
         cls._ftv_computed = frozenset(s.vr for s in table if s.computed)
         cls._ftv_real_inputs = tuple(
             (s.attr, s.name, s.lo, s.hi, s)
@@ -784,9 +784,9 @@ class FtvSlave(Fmi2Slave):
                     except BaseException as exc:
                         fresh = False
                         self._ftv_report(where, exc)
-        if fresh:
-            plans = self._ftv_read_plans
-            key = (type_name, *vrs)
+        if fresh and len(vrs) > 1:
+            plans = self._ftv_read_plans[type_name]
+            key = tuple(vrs)
             plan = plans.get(key)
             if plan is None:
                 plan = _read_plan([getters.get(vr) for vr in vrs])
@@ -794,7 +794,7 @@ class FtvSlave(Fmi2Slave):
                     plans[key] = plan
             if plan:
                 try:
-                    return [conv(x) for x in plan(self)]
+                    return list(map(conv, plan(self)))
                 except BaseException:  # noqa: S110 - the loop below names the bad value
                     pass
         out = []
@@ -926,13 +926,10 @@ class FtvSlave(Fmi2Slave):
 
 
 def _read_plan(attrs: list[str | None]):
-    """A getter of the attributes ``attrs`` as a tuple, or False if one is None (no such
-    variable of the type read: the per-variable path reports it)."""
-    if not attrs or None in attrs:
+    """A getter of two or more attributes ``attrs`` as a tuple, or False if one is None
+    (no such variable of the type read: the per-variable path reports it)."""
+    if len(attrs) < 2 or None in attrs:
         return False
-    if len(attrs) == 1:
-        (attr,) = attrs
-        return lambda obj: (getattr(obj, attr),)
     return attrgetter(*attrs)
 
 
