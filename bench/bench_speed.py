@@ -121,12 +121,13 @@ def bench_load(ssp: Path, variant: str | None) -> None:
     try:
         for label in ("first in the process", "again (imports done)"):
             times.clear()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             s = S.CoSimSystem(ssp, variant)
-            total = time.perf_counter() - t0
+            total, cpu = time.perf_counter() - t0, time.process_time() - c0
             s.close()
             each = ", ".join(f"{n} {1e3 * t:.0f}" for n, t in times)
             print(f"  system load, {label:22s} {total:7.3f} s  (fmi2Instantiate ms: {each})")
+            print(f"    CPU time of the process {cpu:7.3f} s (steadier than wall when shared)")
             print(f"    ratio to the 0.3 s target: {total / 0.3:5.2f}x")
     finally:
         A.FMUComponent.instantiate = orig

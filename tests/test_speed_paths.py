@@ -119,3 +119,27 @@ def test_slave_batched_read_equals_per_variable_reads_bit_for_bit():
     mixed = s.get_real([vrs[0], 99999, vrs[1]])
     assert mixed[0] == batched[0] and math.isnan(mixed[1]) and mixed[2] == batched[1]
     assert sum(m.status >= 3 for m in s.log_queue) == n_err + 1
+
+
+def test_batched_propagation_equals_per_variable_fmi_calls_bit_for_bit(ssp_default):
+    """The master writes each FMU's connected inputs with one fmi2SetReal of prepared
+    arrays and reads its outputs with one fmi2GetReal: after steps, every connected input
+    the FMUs hold (read one variable at a time through fmpy) equals its source output
+    (read so too) times the unit factor plus offset, bit for bit."""
+    from ftv.master.system import CoSimSystem
+    from ftv.trim import api
+
+    with CoSimSystem(ssp_default) as s:
+        res = api.trim_phase(s, "cruise", V=80.0)
+        api.plant_for(s).evaluate(list(res.state), res.controls)
+        s.simulate(s.time + 0.05, 0.01, progress=False, initialized=True)
+        checked = 0
+        for dst in s.components:
+            for name, link in zip(dst.in_names, dst.in_links, strict=True):
+                src = s.components[link.src]
+                out = src.fmu.getReal([src.vr[src.out_names[link.src_slot]]])[0]
+                held = dst.fmu.getReal([dst.vr[name]])[0]
+                assert (out * link.factor + link.offset).hex() == held.hex(), (dst.name, name)
+                assert src.out_val[link.src_slot].hex() == out.hex()
+                checked += 1
+        assert checked > 30

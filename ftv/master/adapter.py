@@ -286,6 +286,7 @@ class FMUComponent:
         self._in_vr = (ctypes.c_uint * n_in)(*[self.vr[n] for n in self.in_names])
         self._in_val = (ctypes.c_double * n_in)()
         self._last_in: list[float] | None = None
+        self._sources = None  # (source's out_val, slot, factor, offset) per input: set_inputs
         self.dirty = True
         self.out_val = [0.0] * n_out
         self._plans = {mode: self._split(deps) for mode, deps in self.depends_by_mode.items()}
@@ -320,15 +321,16 @@ class FMUComponent:
         FMU already holds, so a component whose inputs did not change is not recomputed."""
         if not self.in_names:
             return False
-        new = [
-            comps[link.src].out_val[link.src_slot] * link.factor + link.offset
-            for link in self.in_links
-        ]
+        sources = self._sources
+        if sources is None:  # once per connection (every out_val is made by _connect)
+            sources = self._sources = tuple(
+                (comps[k.src].out_val, k.src_slot, k.factor, k.offset) for k in self.in_links
+            )
+        new = [ov[slot] * factor + offset for ov, slot, factor, offset in sources]
         if new == self._last_in:
             return False
         v = self._in_val
-        for i, x in enumerate(new):
-            v[i] = x
+        v[:] = new
         self._last_in = None  # unknown until the FMU accepted them
         calling = self.calling
         calling.component, calling.function = self, "fmi2SetReal"
