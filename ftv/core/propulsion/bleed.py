@@ -32,6 +32,9 @@ from typing import NamedTuple
 
 from .cycle import BLEED_MAX, CycleDesign, TurbojetCycle, cycle_for
 
+#: Newton steps of ``EngineBleedPenalty.bleed_for_ratio`` (each one bled cycle point)
+NEWTON_BLEED = 2
+
 
 class BleedInputError(ValueError):
     """A bleed fraction, secondary mass flow or endurance outside its range (or NaN)."""
@@ -117,12 +120,53 @@ class EngineBleedPenalty(BleedPenalty):
         b = self._check_bleed(bleed_fraction)
         return self.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s, b).mdot_bleed_kg_s
 
-    def bleed_for_ratio(self, r, T0_K, p0_Pa, V_m_s, spool_frac) -> float:
-        """Bleed fraction whose bled air is ``r`` times the (bled engine's) primary flow."""
+    def bleed_for_ratio(self, r, T0_K, p0_Pa, V_m_s, spool_frac, solve=False) -> float:
+        """Bleed fraction whose bled air is ``r`` times the (bled engine's) primary flow.
+
+        The bookkeeping ``mb = b m_air``, ``mp = (1 - b) m_air (1 + f)`` makes the ratio
+        ``mb/mp = b/((1 - b)(1 + f(b)))`` exactly, with ``f(b)`` the bled engine's fuel-air
+        ratio (it rises a little as the spool slows at constant TIT). So ``b = F(f(b))``
+        with ``F(f) = q/(1 + q)``, ``q = r (1 + f)``: from the unbled ``f``, two Newton
+        steps on ``g(b) = b - F(f(b))`` with the secant slope of ``f`` (``NEWTON_BLEED``;
+        three bled cycle points, the last one the point the factors use). Within 1e-9
+        relative of the root-found solve (``solve=True``: brentq on the same residual,
+        ~10 cycle points) over the engine envelope (tested), and smooth in every input (a
+        fixed number of steps). Outside the fast path's reach (a point not sustainable,
+        b beyond the tables) it falls back to the solve, which names the limit."""
         if not _finite(r) or r < 0.0:
             raise BleedInputError(f"{self.name}: secondary-flow ratio {r!r} must be >= 0")
         if r == 0.0:
             return 0.0
+        if not solve:
+            try:
+                b = self._bleed_newton(r, T0_K, p0_Pa, V_m_s, spool_frac)
+            except ValueError:
+                b = None
+            if b is not None:
+                return b
+        return self._bleed_solve(r, T0_K, p0_Pa, V_m_s, spool_frac)
+
+    def _bleed_newton(self, r, T0_K, p0_Pa, V_m_s, N) -> float | None:
+        """``bleed_for_ratio``'s Newton steps (None where they leave the tables)."""
+        point = self.cycle.point
+        f_prev = point(N, T0_K, p0_Pa, V_m_s).fuel_air_ratio
+        q = r * (1.0 + f_prev)
+        b_prev, b = 0.0, q / (1.0 + q)  # the fixed point at the unbled fuel-air ratio
+        slope = 0.0
+        for _ in range(NEWTON_BLEED):
+            if not 0.0 < b <= BLEED_MAX:
+                return None
+            f = point(N, T0_K, p0_Pa, V_m_s, b).fuel_air_ratio
+            if b != b_prev:
+                slope = (f - f_prev) / (b - b_prev)  # secant slope df/db
+            q = r * (1.0 + f)
+            F = q / (1.0 + q)
+            b_prev, f_prev = b, f
+            b -= (b - F) / (1.0 - r / ((1.0 + q) * (1.0 + q)) * slope)  # dF/df = r/(1+q)^2
+        return b if 0.0 < b <= BLEED_MAX else None
+
+    def _bleed_solve(self, r, T0_K, p0_Pa, V_m_s, spool_frac) -> float:
+        """``bleed_for_ratio`` by a root finder on ``mb/mp - r`` (the full path)."""
 
         def ratio(b):
             p = self.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s, b)
