@@ -80,3 +80,51 @@ def test_bleed_for_ratio_errors(engine_bleed):
     with pytest.raises(BleedInputError, match=">= 0"):
         engine_bleed.bleed_for_ratio(-0.1, a.T_K, a.p_Pa, 80.0, 0.5)
     assert engine_bleed.bleed_for_ratio(0.0, a.T_K, a.p_Pa, 80.0, 0.5) == 0.0
+
+
+def _states(n, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        x = [rng.uniform(30, 120), rng.uniform(-3, 3), rng.uniform(-5, 12),
+             *rng.uniform(-0.3, 0.3, 3), rng.uniform(-0.5, 0.5), rng.uniform(-0.3, 0.5),
+             rng.uniform(-1, 1), 0.0, 0.0, rng.uniform(0, 1400)]  # fmt: skip
+        c = dict(throttle_L=rng.uniform(0, 1), throttle_R=rng.uniform(0, 1),
+                 ms_pitch_L=rng.uniform(-0.2, 0.2), ms_pitch_R=rng.uniform(-0.2, 0.2),
+                 ms_yaw=rng.uniform(-0.05, 0.05))  # fmt: skip
+        yield [float(v) for v in x], (rng.uniform(0.6, 1.0), rng.uniform(0.6, 1.0)), c
+
+
+@pytest.mark.parametrize("bleed", ["external", "engine"])
+def test_rhs_is_evaluate_full_bit_for_bit(vehicle, bleed):
+    """The RHS's lean path (no outputs dictionary) gives evaluate_full's derivatives."""
+    from ftv.core.models.ctat import CTATModel
+
+    m = CTATModel(vehicle, bleed=bleed)
+    for x, N, c in _states(25, 3):
+        o = m.evaluate_full(x, N, c)
+        assert m.rhs(c)(0.0, [*x, *N]) == [*o.xdot, *o.Ndot]
+
+
+def test_airframe_loads_against_numpy_rotation(vehicle):
+    """The unrolled airframe against an independent computation: the aerodynamic loads
+    of seed eqs. (2)-(4) with numpy's C_B^W at the airframe's alpha_dot, beta_dot, and
+    those rates the kinematic ones of the derivatives it returns."""
+    from ftv.core.models.airframe import Airframe
+    from ftv.core.models.rigid_body import derivatives, wind_to_body
+
+    af = Airframe.from_vehicle(vehicle)
+    fp, mp = (30.0, 2.0, -15.0), (0.5, 4.0, -0.3)
+    for x, _, _ in _states(25, 4):
+        o = af.evaluate(x, fp, mp)
+        u, v, w = x[:3]
+        c = af.aero.coefficients(o.alpha, o.beta, o.mach, o.V, *x[3:6], o.alpha_dot, o.beta_dot)
+        C = wind_to_body(o.alpha, o.beta)
+        qS = o.qbar * af.S
+        f = qS * C @ np.array([-c[1], c[2], -c[0]])
+        m = C @ (qS * np.array([af.b * c[3], af.cbar * c[4], af.b * c[5]]))
+        np.testing.assert_allclose(o.force_aero_b, f, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(o.moment_aero_b, m, rtol=1e-12, atol=1e-9)
+        xd = derivatives(x, f + np.array(fp), m + np.array(mp), af.mass, af.g)
+        np.testing.assert_allclose(o.xdot, xd, rtol=1e-12, atol=1e-12)
+        ad = (u * xd[2] - w * xd[0]) / (u * u + w * w)
+        assert o.alpha_dot == pytest.approx(ad, rel=1e-10, abs=1e-12)

@@ -98,7 +98,7 @@ class Airframe:
             fa, ma, xdot, ad, bd = self._with_aero(x, fp, mp_, terms, alpha, beta, qbar, Vsq)
         gamma = math.asin(max(-1.0, min(1.0, xdot[11] / V))) if V >= self.V_MIN else 0.0
         wg = self.mass.m * self.g
-        ftot = [fa[i] + fp[i] for i in range(3)]
+        ftot = (fa[0] + fp[0], fa[1] + fp[1], fa[2] + fp[2])
         return AirframeOutputs(
             xdot=xdot,
             alpha=alpha,
@@ -139,29 +139,20 @@ class Airframe:
         c0, cA, cB = terms
         ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
         # C_B^W of seed eq. (3), row by row (plain floats: faster than numpy at 3x3)
-        C = ((ca * cb, -ca * sb, -sa), (sb, cb, 0.0), (sa * cb, -sa * sb, ca))
+        C = (ca * cb, -ca * sb, -sa, sb, cb, 0.0, sa * cb, -sa * sb, ca)
         qS = qbar * self.S
         ref = (qS * self.b, qS * self.cbar, qS * self.b)
-        loads = []
-        for c in (c0.tolist(), cA.tolist(), cB.tolist()):
-            fw0, fw1, fw2 = -c[1], c[2], -c[0]  # seed eq. (4): C_B^W [-CD, CY, -CL]
-            f = [qS * (Ci[0] * fw0 + Ci[1] * fw1 + Ci[2] * fw2) for Ci in C]
-            # seed eq. (2): m_a = C_B^W qbar S [b Cl, c Cm, b Cn]_W - the dimensional
-            # moments are rotated (each coefficient scaled by its own reference length
-            # in wind axes first; scaling after the rotation would give the Cm-into-roll
-            # term at beta != 0 the span instead of the chord)
-            mw0, mw1, mw2 = ref[0] * c[3], ref[1] * c[4], ref[2] * c[5]
-            m_ = [Ci[0] * mw0 + Ci[1] * mw1 + Ci[2] * mw2 for Ci in C]
-            loads.append((f, m_))
+        f0, m0 = _wind_loads(C, qS, ref, c0.tolist())
+        dfA, dmA = _wind_loads(C, qS, ref, cA.tolist())
+        dfB, dmB = _wind_loads(C, qS, ref, cB.tolist())
         u, v, w = x[0], x[1], x[2]
         uw2 = u * u + w * w
         m = self.mass.m
-        (f0, m0), (dfA, dmA), (dfB, dmB) = loads
         # accelerations at alpha_dot = beta_dot = 0 (the derivatives are affine in the loads)
         x0 = derivatives(
             x,
-            [f0[i] + fp[i] for i in range(3)],
-            [m0[i] + mp_[i] for i in range(3)],
+            (f0[0] + fp[0], f0[1] + fp[1], f0[2] + fp[2]),
+            (m0[0] + mp_[0], m0[1] + mp_[1], m0[2] + mp_[2]),
             self.mass,
             self.g,
         )
@@ -178,10 +169,10 @@ class Airframe:
         det = a11 * a22 - a12 * a21
         ad = (b1 * a22 - a12 * b2) / det
         bd = (a11 * b2 - a21 * b1) / det
-        dF = [dfA[i] * ad + dfB[i] * bd for i in range(3)]
-        dM = [dmA[i] * ad + dmB[i] * bd for i in range(3)]
-        fa = tuple(f0[i] + dF[i] for i in range(3))
-        ma = tuple(m0[i] + dM[i] for i in range(3))
+        dF = (dfA[0] * ad + dfB[0] * bd, dfA[1] * ad + dfB[1] * bd, dfA[2] * ad + dfB[2] * bd)
+        dM = (dmA[0] * ad + dmB[0] * bd, dmA[1] * ad + dmB[1] * bd, dmA[2] * ad + dmB[2] * bd)
+        fa = (f0[0] + dF[0], f0[1] + dF[1], f0[2] + dF[2])
+        ma = (m0[0] + dM[0], m0[1] + dM[1], m0[2] + dM[2])
         # patch the six dynamic derivatives (seed eqs. 1, 4 are linear in the loads)
         mass = self.mass
         dL, dMy, dN = dM
@@ -189,7 +180,32 @@ class Airframe:
         xdot[0] += dF[0] / m
         xdot[1] += dF[1] / m
         xdot[2] += dF[2] / m
-        xdot[3] += (mass.Izz * dL + mass.Ixz * dN) / mass.det_xz
+        det_xz = mass.det_xz
+        xdot[3] += (mass.Izz * dL + mass.Ixz * dN) / det_xz
         xdot[4] += dMy / mass.Iyy
-        xdot[5] += (mass.Ixz * dL + mass.Ixx * dN) / mass.det_xz
+        xdot[5] += (mass.Ixz * dL + mass.Ixx * dN) / det_xz
         return fa, ma, xdot, ad, bd
+
+
+def _wind_loads(C, qS, ref, c):
+    """Body-axis force and moment (N, N m) of wind-axis coefficients ``c`` = [CL, CD, CY,
+    Cl, Cm, Cn] with ``C`` = C_B^W row-major (9 floats): seed eq. (4) ``f = qS C [-CD, CY,
+    -CL]`` and seed eq. (2) ``m = C qbar S [b Cl, cbar Cm, b Cn]`` - the dimensional
+    moments rotated (each coefficient scaled by its own reference length ``ref`` in wind
+    axes first; scaling after the rotation would give the Cm-into-roll term at beta != 0
+    the span instead of the chord). Plain floats, unrolled (hot path)."""
+    fw0, fw1, fw2 = -c[1], c[2], -c[0]
+    mw0, mw1, mw2 = ref[0] * c[3], ref[1] * c[4], ref[2] * c[5]
+    C0, C1, C2, C3, C4, C5, C6, C7, C8 = C
+    return (
+        (
+            qS * (C0 * fw0 + C1 * fw1 + C2 * fw2),
+            qS * (C3 * fw0 + C4 * fw1 + C5 * fw2),
+            qS * (C6 * fw0 + C7 * fw1 + C8 * fw2),
+        ),
+        (
+            C0 * mw0 + C1 * mw1 + C2 * mw2,
+            C3 * mw0 + C4 * mw1 + C5 * mw2,
+            C6 * mw0 + C7 * mw1 + C8 * mw2,
+        ),
+    )

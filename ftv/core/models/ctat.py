@@ -106,58 +106,71 @@ class CTATModel:
 
     def evaluate_full(self, x, N, controls) -> CTATOutputs:
         """Everything at state x (airframe, 12) and spool speeds N = (N_L, N_R)."""
-        h, V = x[11], (x[0] ** 2 + x[1] ** 2 + x[2] ** 2) ** 0.5
-        atm = isa(h)
-        aL, aR, bT, trL, trR, msL, msR = coflow_outputs(
-            self.coflow, controls["ms_pitch_L"], controls["ms_pitch_R"], controls["ms_yaw"]
-        )
         out: dict[str, float] = {}
-        thrust, mdot_p, fuel, ram = [], [], 0.0, []
-        for i, (s, ms) in enumerate((("L", msL), ("R", msR))):
-            mp = self.jet.outputs(N[i], atm.T_K, atm.p_Pa, V).mdot_p_kg_s
-            tf, ff, b, pw = bleed_outputs(self.bleed, ms, mp, atm.T_K, atm.p_Pa, V, N[i])
-            eo = self.jet.outputs(N[i], atm.T_K, atm.p_Pa, V, tf, ff, b)
-            out[f"mdot_c_{s}_kg_s"] = eo.mdot_air_kg_s
-            out[f"fuel_flow_{s}_kg_s"] = eo.mdot_fuel_kg_s
-            out[f"bleed_fraction_{s}"] = b
-            thrust.append(eo.thrust_N)
-            ram.append(eo.mdot_air_kg_s * V)
-            out[f"ram_drag_{s}_N"] = ram[-1]
-            mdot_p.append(eo.mdot_p_kg_s)
-            fuel += eo.mdot_fuel_kg_s
-            out[f"thrust_{s}_N"] = eo.thrust_N
-            out[f"mdot_p_{s}_kg_s"] = eo.mdot_p_kg_s
-            out[f"mdot_s_{s}_kg_s"] = ms * eo.mdot_p_kg_s
-            out[f"thrust_factor_{s}"] = tf
-            out[f"fuel_factor_{s}"] = ff
-            out[f"ms_total_{s}"] = ms
-            out[f"EGT_{s}_K"] = eo.EGT_K
-            out["supply_power_W"] = out.get("supply_power_W", 0.0) + pw
-        out["fuel_flow_kg_s"] = fuel
-        out["alpha_T_L_rad"], out["alpha_T_R_rad"], out["beta_T_rad"] = aL, aR, bT
-        u, v, w = x[0], x[1], x[2]
-        alpha = math.atan2(w, u) if V > 0.0 else 0.0
-        beta = math.asin(max(-1.0, min(1.0, v / V))) if V > 0.0 else 0.0
-        force, moment = twin_nozzle_loads(
-            self.points, thrust[0], thrust[1], aL, aR, bT, turned=self.thrust_turned,
-            ram_drag_L_N=ram[0], ram_drag_R_N=ram[1], alpha=alpha, beta=beta,
-            thrust_ratio_L=trL, thrust_ratio_R=trR,
-        )  # fmt: skip
+        force, moment = self._propulsive_loads(x, N, controls, out)
         af = self.airframe.evaluate(x, force, moment)
         out.update(
             alpha_rad=af.alpha, beta_rad=af.beta, Mach=af.mach, qbar_Pa=af.qbar, gamma_rad=af.gamma
         )
-        Ndot = (
+        return CTATOutputs(af.xdot, self._spool_rates(N, controls), (af.n_x, af.n_y, af.n_z), out)
+
+    def _spool_rates(self, N, controls) -> tuple[float, float]:
+        return (
             self.jet.spool_derivative(N[0], controls["throttle_L"]),
             self.jet.spool_derivative(N[1], controls["throttle_R"]),
         )
-        return CTATOutputs(af.xdot, Ndot, (af.n_x, af.n_y, af.n_z), out)
+
+    def _propulsive_loads(self, x, N, controls, out: dict | None):
+        """Body force and moment of both nozzles (N, N m) at state x and spool speeds N;
+        every engine-side output into ``out`` (None: only the loads, the RHS's path)."""
+        h, V = x[11], (x[0] ** 2 + x[1] ** 2 + x[2] ** 2) ** 0.5
+        atm = isa(h)
+        T, p = atm.T_K, atm.p_Pa
+        aL, aR, bT, trL, trR, msL, msR = coflow_outputs(
+            self.coflow, controls["ms_pitch_L"], controls["ms_pitch_R"], controls["ms_yaw"]
+        )
+        jet, thrust, ram = self.jet, [0.0, 0.0], [0.0, 0.0]
+        fuel = power = 0.0
+        for i, (s, ms) in enumerate((("L", msL), ("R", msR))):
+            mp = jet.outputs(N[i], T, p, V).mdot_p_kg_s
+            tf, ff, b, pw = bleed_outputs(self.bleed, ms, mp, T, p, V, N[i])
+            eo = jet.outputs(N[i], T, p, V, tf, ff, b)
+            thrust[i] = eo.thrust_N
+            ram[i] = eo.mdot_air_kg_s * V
+            fuel += eo.mdot_fuel_kg_s
+            power += pw
+            if out is not None:
+                out[f"mdot_c_{s}_kg_s"] = eo.mdot_air_kg_s
+                out[f"fuel_flow_{s}_kg_s"] = eo.mdot_fuel_kg_s
+                out[f"bleed_fraction_{s}"] = b
+                out[f"ram_drag_{s}_N"] = ram[i]
+                out[f"thrust_{s}_N"] = eo.thrust_N
+                out[f"mdot_p_{s}_kg_s"] = eo.mdot_p_kg_s
+                out[f"mdot_s_{s}_kg_s"] = ms * eo.mdot_p_kg_s
+                out[f"thrust_factor_{s}"] = tf
+                out[f"fuel_factor_{s}"] = ff
+                out[f"ms_total_{s}"] = ms
+                out[f"EGT_{s}_K"] = eo.EGT_K
+                out["supply_power_W"] = power
+        if out is not None:
+            out["fuel_flow_kg_s"] = fuel
+            out["alpha_T_L_rad"], out["alpha_T_R_rad"], out["beta_T_rad"] = aL, aR, bT
+        u, v, w = x[0], x[1], x[2]
+        alpha = math.atan2(w, u) if V > 0.0 else 0.0
+        beta = math.asin(max(-1.0, min(1.0, v / V))) if V > 0.0 else 0.0
+        return twin_nozzle_loads(
+            self.points, thrust[0], thrust[1], aL, aR, bT, turned=self.thrust_turned,
+            ram_drag_L_N=ram[0], ram_drag_R_N=ram[1], alpha=alpha, beta=beta,
+            thrust_ratio_L=trL, thrust_ratio_R=trR,
+        )  # fmt: skip
 
     def rhs(self, controls):
-        """f(t, y) for solve_ivp with y = [x (12), N_L, N_R] and constant controls."""
+        """f(t, y) for solve_ivp with y = [x (12), N_L, N_R] and constant controls (the
+        numbers of ``evaluate_full``, without its outputs dictionary)."""
 
         def f(t, y):
-            o = self.evaluate_full(y[:12], (y[12], y[13]), controls)
-            return [*o.xdot, *o.Ndot]
+            x, N = y[:12], (y[12], y[13])
+            af = self.airframe.evaluate(x, *self._propulsive_loads(x, N, controls, None))
+            return [*af.xdot, *self._spool_rates(N, controls)]
 
         return f

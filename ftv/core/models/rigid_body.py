@@ -86,6 +86,12 @@ def check_state(x) -> None:
     """Raise StateError for a state of the wrong length, NaN/inf, or at theta = +-90 deg."""
     if len(x) != 12:
         raise StateError(f"state vector has {len(x)} elements, expected 12 {STATE_NAMES}")
+    try:  # one test for the common case: 0 * sum is 0 unless an element is NaN/inf (an
+        # overflowing sum of finite elements is inf too: then the loop looks at each)
+        if 0.0 * sum(x) == 0.0 and abs(math.cos(x[7])) >= THETA_SINGULAR_MARGIN_RAD:
+            return
+    except TypeError:
+        pass
     for i, val in enumerate(x):
         if not math.isfinite(val):
             raise StateError(
