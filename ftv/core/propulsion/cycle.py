@@ -416,6 +416,10 @@ def _calibrate_exact(d: CycleDesign) -> Calibration:
     return Calibration(**{**base.__dict__, "flow_exponent": a})
 
 
+_new_tuple = tuple.__new__
+_horner2 = cycle_table.horner2
+
+
 class CycleResult(NamedTuple):
     """One steady operating point of one engine (SI units).
 
@@ -603,14 +607,15 @@ class TurbojetCycle:
                 raise CycleOperatingError(self._no_match_msg(N_frac, mach))
         elif bleed_fraction > 0.0:  # the unbled engine's TIT, held: its (memoised) point's
             tt4 = self.point(N_frac, T0_K, p0_Pa, V_m_s).TIT_K
-        else:
-            tau = self._tau2(n, mach)
+        else:  # the three 2-D tables share their axes: one cell look-up
+            cell, dx, dy = self._tau2.cell2(n, mach)
+            tau = _horner2(self._tau2._row(cell), dx, dy)
             if T0_K != self._Tref:  # first-order fuel-air-ratio correction (cycle_table)
                 Tt2r = Tt2 * self._Tref / T0_K
                 dT3 = n * n * self._dT3c
                 df = _fuel_air(k, Tt2, dT3, tau) - _fuel_air(k, Tt2r, dT3, tau)
-                tau -= self._S2(n, mach) * df
-            d_tau = self._D2(n, mach)  # dR/dtau
+                tau -= _horner2(self._S2._row(cell), dx, dy) * df
+            d_tau = _horner2(self._D2._row(cell), dx, dy)  # dR/dtau
             for _ in range(NEWTON_STEPS):  # Newton on the closed-form matching residual
                 R = _chain(_MATH, k, N_frac, tau * Tt2, T0_K, p0_Pa, V_m_s, 0.0)[0]
                 if not math.isfinite(R):
@@ -623,9 +628,15 @@ class TurbojetCycle:
             if exact:
                 n_b = self._bleed_speed_exact(tt4, mach, b, N_frac, T0_K, p0_Pa, V_m_s, Tt2)
             else:
-                n_b, dtau_dn = self._bleed_speed(tt4 / Tt2, mach, b, N_frac, T0_K, Tt2)
-                # Newton in the spool speed at the held TIT: dR/dn = -dR/dtau dtau*/dn
-                dR_dn = -self._D3(n_b, mach, b) * dtau_dn
+                n_b, dtau_dn, j, dy, kc, dz = self._bleed_speed(
+                    tt4 / Tt2, mach, b, N_frac, T0_K, Tt2
+                )
+                # Newton in the spool speed at the held TIT: dR/dn = -dR/dtau dtau*/dn (D3
+                # at (n_b, mach, b): the 3-D tables share their axes, so the (mach, b) cell
+                # of the bleed solve is D3's)
+                i, dx = self._D3._cell(0, n_b)
+                a0, a1, a2, a3 = self._D3.cubic0(i, j, dy, kc, dz)
+                dR_dn = -(((a0 * dx + a1) * dx + a2) * dx + a3) * dtau_dn
                 for _ in range(NEWTON_STEPS):
                     R = _chain(_MATH, k, n_b * sth, tt4, T0_K, p0_Pa, V_m_s, b)[0]
                     if not math.isfinite(R) or not dR_dn > 0.0:
@@ -725,7 +736,7 @@ class TurbojetCycle:
     def _bleed_speed(self, tau, mach, b, N_ref, T0, Tt2) -> float:
         """Corrected speed of the bled engine at the unbled engine's TIT (constant TIT):
         the root of tau3(n, M, b) = tau on the cubic line in n, then the T0 correction;
-        returns (n, dtau3/dn there)."""
+        returns (n, dtau3/dn there, and the (mach, b) cell: j, dy, k, dz)."""
         t3 = self._tau3
         j, dy = t3._cell(1, mach)
         k, dz = t3._cell(2, b)
@@ -755,7 +766,7 @@ class TurbojetCycle:
             i, x = self._line_root(t3, i, j, dy, k, dz, target, N_ref, mach, b, Tt2, cache)
         c0, c1, c2, _ = cache[i]
         t = x - xs[i]
-        return x, (3.0 * c0 * t + 2.0 * c1) * t + c2
+        return x, (3.0 * c0 * t + 2.0 * c1) * t + c2, j, dy, k, dz
 
     def _line_root(self, t3, i, j, dy, k, dz, target, N_ref, mach, b, Tt2, cache):
         xs = t3.axes[0]
@@ -793,11 +804,11 @@ class TurbojetCycle:
     def _build(self, c, N, Tt4, T0, p0, V, b, mach) -> CycleResult:
         (R, F, Tt0, pt0, Tt2, pt2, Tt3, pt3, pt4, Tt5, pt5, Te, pe, Ve, Ae, m_air, mb, mf, m4,
          Wc, PR, f, n) = c  # fmt: skip
-        return CycleResult(
+        return _new_tuple(CycleResult, (  # CycleResult(...) without its Python-level __new__
             F, m_air, m4, mb, mf, Tt5, Tt4, N * self._nmax, N, b, PR, f, mach, V, T0, p0, Tt2,
             pt0, pt2, Tt3, pt3, pt4, pt5, Te, pe, Ve, Ae, Wc, m4 * self._k[3] * (Tt4 - Tt5),
             pe > p0, R, n,
-        )  # fmt: skip
+        ))  # fmt: skip
 
 
 @lru_cache(maxsize=8)

@@ -131,15 +131,17 @@ class TensorCubic:
         i, dx = self._cell(0, x)
         j, dy = self._cell(1, y)
         if z is None:
-            c = self._row(i * self._shape[1] + j)
-            r0 = ((c[0] * dy + c[1]) * dy + c[2]) * dy + c[3]
-            r1 = ((c[4] * dy + c[5]) * dy + c[6]) * dy + c[7]
-            r2 = ((c[8] * dy + c[9]) * dy + c[10]) * dy + c[11]
-            r3 = ((c[12] * dy + c[13]) * dy + c[14]) * dy + c[15]
-            return ((r0 * dx + r1) * dx + r2) * dx + r3
+            return horner2(self._row(i * self._shape[1] + j), dx, dy)
         k, dz = self._cell(2, z)
         a0, a1, a2, a3 = self.cubic0(i, j, dy, k, dz)
         return ((a0 * dx + a1) * dx + a2) * dx + a3
+
+    def cell2(self, x: float, y: float) -> tuple[int, float, float]:
+        """2-D: (cell index, dx, dy) of (x, y): ``horner2(t._row(index), dx, dy)`` is
+        ``t(x, y)`` for every table ``t`` on the same axes (one look-up for several)."""
+        i, dx = self._cell(0, x)
+        j, dy = self._cell(1, y)
+        return i * self._shape[1] + j, dx, dy
 
     def cubic0(self, i: int, j: int, dy: float, k: int, dz: float) -> tuple:
         """3-D: the cubic in the first variable of cell (i, j, k) at offsets dy, dz."""
@@ -190,6 +192,15 @@ class TensorCubic:
         return (1.0 - u) * ((1.0 - v) * nj[k] + v * nj[k + 1]) + u * (
             (1.0 - v) * nj1[k] + v * nj1[k + 1]
         )
+
+
+def horner2(c: list, dx: float, dy: float) -> float:
+    """The bicubic of a 2-D cell's 16 coefficients ``c`` at offsets (dx, dy) (nested Horner)."""
+    r0 = ((c[0] * dy + c[1]) * dy + c[2]) * dy + c[3]
+    r1 = ((c[4] * dy + c[5]) * dy + c[6]) * dy + c[7]
+    r2 = ((c[8] * dy + c[9]) * dy + c[10]) * dy + c[11]
+    r3 = ((c[12] * dy + c[13]) * dy + c[14]) * dy + c[15]
+    return ((r0 * dx + r1) * dx + r2) * dx + r3
 
 
 def key(design) -> str:

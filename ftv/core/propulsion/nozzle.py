@@ -96,19 +96,24 @@ def twin_nozzle_loads(
     ``"gross"`` turns the jet ``thrust_ratio * (T + D)`` and adds the ram drag ``D`` along
     the flight path given by the airframe's ``alpha``, ``beta`` (rad).
     """
-    for name, val in (
-        ("thrust_L", thrust_L_N),
-        ("thrust_R", thrust_R_N),
-        ("alpha_T_L", alpha_T_L),
-        ("alpha_T_R", alpha_T_R),
-        ("beta_T", beta_T),
-        ("ram_drag_L", ram_drag_L_N),
-        ("ram_drag_R", ram_drag_R_N),
-        ("alpha", alpha),
-        ("beta", beta),
-    ):
-        if not math.isfinite(val):
-            raise NozzleInputError(f"nozzle input {name} = {val!r} is not a finite number")
+    if not math.isfinite(  # one test in the common case (a sum of finite values that
+        # overflows is inf too: then each is looked at)
+        thrust_L_N + thrust_R_N + alpha_T_L + alpha_T_R + beta_T + ram_drag_L_N + ram_drag_R_N
+        + alpha + beta
+    ):  # fmt: skip
+        for name, val in (
+            ("thrust_L", thrust_L_N),
+            ("thrust_R", thrust_R_N),
+            ("alpha_T_L", alpha_T_L),
+            ("alpha_T_R", alpha_T_R),
+            ("beta_T", beta_T),
+            ("ram_drag_L", ram_drag_L_N),
+            ("ram_drag_R", ram_drag_R_N),
+            ("alpha", alpha),
+            ("beta", beta),
+        ):
+            if not math.isfinite(val):
+                raise NozzleInputError(f"nozzle input {name} = {val!r} is not a finite number")
     if turned == "net":
         fL = thrust_vector(thrust_L_N * thrust_ratio_L, alpha_T_L, beta_T)
         fR = thrust_vector(thrust_R_N * thrust_ratio_R, alpha_T_R, beta_T)
@@ -117,8 +122,16 @@ def twin_nozzle_loads(
         wind = (ca * cb, sb, sa * cb)  # unit vector along the velocity, body axes
         jL = thrust_vector((thrust_L_N + ram_drag_L_N) * thrust_ratio_L, alpha_T_L, beta_T)
         jR = thrust_vector((thrust_R_N + ram_drag_R_N) * thrust_ratio_R, alpha_T_R, beta_T)
-        fL = tuple(jL[i] - ram_drag_L_N * wind[i] for i in range(3))
-        fR = tuple(jR[i] - ram_drag_R_N * wind[i] for i in range(3))
+        fL = (
+            jL[0] - ram_drag_L_N * wind[0],
+            jL[1] - ram_drag_L_N * wind[1],
+            jL[2] - ram_drag_L_N * wind[2],
+        )
+        fR = (
+            jR[0] - ram_drag_R_N * wind[0],
+            jR[1] - ram_drag_R_N * wind[1],
+            jR[2] - ram_drag_R_N * wind[2],
+        )
     else:
         raise NozzleInputError(f"thrust_turned {turned!r}: choose from {THRUST_TURNED}")
     mL = _cross(pts.r_left, fL)
