@@ -128,3 +128,30 @@ def test_airframe_loads_against_numpy_rotation(vehicle):
         np.testing.assert_allclose(o.xdot, xd, rtol=1e-12, atol=1e-12)
         ad = (u * xd[2] - w * xd[0]) / (u * u + w * w)
         assert o.alpha_dot == pytest.approx(ad, rel=1e-10, abs=1e-12)
+
+
+def test_aero_float_terms_equal_numpy_terms(vehicle):
+    """The plain-float aerodynamic terms against the numpy ones (54 polynomials and the
+    (6, 9) products) to round-off over the envelope, every Mach regime and blend zone,
+    with rates, sideslip and control; above the fit range and with increments they are
+    the numpy ones."""
+    from ftv.core.aero.model import AeroModel
+
+    aero = AeroModel.from_vehicle(vehicle)
+    rng = np.random.default_rng(5)
+    for i in range(400):
+        alpha = rng.uniform(aero.alpha_min, aero.alpha_max if i % 4 == 0 else aero.alpha_stall)
+        args = (alpha, rng.uniform(-1, 1) * aero.beta_max, rng.uniform(0, aero.mach_max),
+                rng.uniform(5, 200), *rng.uniform(-1, 1, 3), rng.uniform(-0.2, 0.2))  # fmt: skip
+        ref = [c.tolist() for c in aero.coefficient_terms(*args)]
+        got = aero.coefficient_terms_floats(*args)
+        for r, g in zip(ref, got, strict=True):
+            assert type(g) is list and len(g) == 6
+            np.testing.assert_allclose(g, r, rtol=1e-13, atol=1e-15)
+    aero.set_increments(dCL0=0.01, dSM=0.02)
+    try:
+        args = (0.05, 0.0, 0.2, 70.0, 0.0, 0.1, 0.0, 0.0)
+        ref = [c.tolist() for c in aero.coefficient_terms(*args)]
+        assert list(aero.coefficient_terms_floats(*args)) == ref
+    finally:
+        aero.set_increments()

@@ -226,19 +226,8 @@ class AeroModel:
         """(c0, dc/d alpha_dot, dc/d beta_dot): the coefficients at alpha_dot = beta_dot = 0
         and their (exact, the model being affine) derivatives in alpha_dot and beta_dot
         (per rad/s), from one polynomial evaluation. Same checks as ``coefficients``."""
-        if not (
-            self.alpha_min <= alpha <= self.alpha_max
-            and -self.beta_max <= beta <= self.beta_max
-            and 0.0 <= mach <= self.mach_max
-            and V >= 0.0
-            and math.isfinite(p + q + r + delta + V)
-        ):
-            self._fail(alpha, beta, mach, V, p, q, r, 0.0, 0.0, delta)
-        if V > V_RATE_MIN:
-            kb = 0.5 * self.b / V
-            kc = 0.5 * self.cbar / V
-        else:
-            kb = kc = 0.0
+        self._check(alpha, beta, mach, V, p, q, r, delta)
+        kb, kc = self._rate_scales(V)
         k, t = self._regime(mach)
         x = np.array((1.0, mach * mach, beta, p * kb, q * kc, r * kb, 0.0, 0.0, delta))
         if self._inc is not None:
@@ -251,16 +240,65 @@ class AeroModel:
             return c0, ca, cb
         return self._terms(alpha, k, t, x, kb, kc)
 
-    def _terms(self, alpha, k, t, x, kb, kc):
-        if alpha > self._a_smooth:  # past the fit range or the stall angle
-            return self._high_alpha(alpha, k, t, x, kb, kc)
+    def coefficient_terms_floats(self, alpha: float, beta: float, mach: float, V: float,
+                                 p: float, q: float, r: float, delta: float = 0.0
+                                 ) -> tuple[list, list, list]:  # fmt: skip
+        """``coefficient_terms`` as three lists of plain floats (the airframe's hot path):
+        the 54 alpha polynomials by one matrix-vector product, then the few nonzero
+        entries of each row (``_LAYOUT``) in plain floats instead of small numpy products.
+        Equal to ``coefficient_terms`` to round-off (the sums' order differs; tested)."""
+        if self._inc is not None or not alpha <= self._a_smooth:
+            return tuple(c.tolist() for c in self.coefficient_terms(alpha, beta, mach, V, p,
+                                                                    q, r, delta))  # fmt: skip
+        self._check(alpha, beta, mach, V, p, q, r, delta)
+        kb, kc = self._rate_scales(V)
+        k, t = self._regime(mach)
+        g = self._g(alpha, k, t).tolist()
+        M2, ph, qh, rh = mach * mach, p * kb, q * kc, r * kb
+        # rows of _LAYOUT: CL, CD, Cm in (1, Ma^2, q^, delta), CY, Cl, Cn in (1, beta, p^,
+        # r^, delta); column 6 (alpha_dot^) and 7 (beta_dot^) are the rate terms
+        c0 = [
+            g[0] + g[1] * M2 + g[4] * qh + g[8] * delta,
+            g[9] + g[10] * M2 + g[13] * qh + g[17] * delta,
+            g[18] + g[20] * beta + g[21] * ph + g[23] * rh + g[26] * delta,
+            g[27] + g[29] * beta + g[30] * ph + g[32] * rh + g[35] * delta,
+            g[36] + g[37] * M2 + g[40] * qh + g[44] * delta,
+            g[45] + g[47] * beta + g[48] * ph + g[50] * rh + g[53] * delta,
+        ]
+        cA = [g[6] * kc, g[15] * kc, g[24] * kc, g[33] * kc, g[42] * kc, g[51] * kc]
+        cB = [g[7] * kb, g[16] * kb, g[25] * kb, g[34] * kb, g[43] * kb, g[52] * kb]
+        return c0, cA, cB
+
+    def _check(self, alpha, beta, mach, V, p, q, r, delta) -> None:
+        if not (
+            self.alpha_min <= alpha <= self.alpha_max
+            and -self.beta_max <= beta <= self.beta_max
+            and 0.0 <= mach <= self.mach_max
+            and V >= 0.0
+            and math.isfinite(p + q + r + delta + V)
+        ):
+            self._fail(alpha, beta, mach, V, p, q, r, 0.0, 0.0, delta)
+
+    def _rate_scales(self, V) -> tuple[float, float]:
+        """(b/2V, cbar/2V): the rate normalisations (0 below V_RATE_MIN)."""
+        if V > V_RATE_MIN:
+            return 0.5 * self.b / V, 0.5 * self.cbar / V
+        return 0.0, 0.0
+
+    def _g(self, alpha, k, t) -> np.ndarray:
+        """The 54 derivative polynomials at alpha (flat (6, 9) rows), blended in Mach."""
         a2 = alpha * alpha
         a3 = a2 * alpha
         pw = np.array((1.0, alpha, a2, a3, a2 * a2, a2 * a3, a3 * a3))
         g = self._mats[k] @ pw
         if t > 0.0:
             g += t * (self._diffs[k] @ pw)
-        G = g.reshape(6, _NCOL)
+        return g
+
+    def _terms(self, alpha, k, t, x, kb, kc):
+        if alpha > self._a_smooth:  # past the fit range or the stall angle
+            return self._high_alpha(alpha, k, t, x, kb, kc)
+        G = self._g(alpha, k, t).reshape(6, _NCOL)
         return G @ x, G[:, 6] * kc, G[:, 7] * kb
 
     def _G(self, a: float, k: int, t: float, deriv: bool = False) -> np.ndarray:

@@ -43,7 +43,8 @@ class Airframe:
     ``aero`` is an object with ``coefficient_terms(alpha, beta, mach, V, p, q, r, delta)
     -> (c0, dc/d alpha_dot, dc/d beta_dot)`` of [CL, CD, CY, Cl, Cm, Cn] (wind axes), the
     model being affine in alpha_dot/beta_dot (``ftv.core.aero.model.AeroModel``), or None for
-    an airframe without aerodynamics (vacuum tests).
+    an airframe without aerodynamics (vacuum tests); its ``coefficient_terms_floats`` (the
+    same as lists of floats) is used when it has one.
     """
 
     #: below this airspeed (m/s) alpha, beta and their rates are set to 0
@@ -94,7 +95,12 @@ class Airframe:
         else:
             alpha = math.atan2(w, u)
             beta = math.asin(max(-1.0, min(1.0, v / V)))
-            terms = self.aero.coefficient_terms(alpha, beta, mach, V, x[3], x[4], x[5], delta)
+            fast = getattr(self.aero, "coefficient_terms_floats", None)
+            if fast is not None:  # plain-float lists (AeroModel)
+                terms = fast(alpha, beta, mach, V, x[3], x[4], x[5], delta)
+            else:
+                terms = self.aero.coefficient_terms(alpha, beta, mach, V, x[3], x[4], x[5], delta)
+                terms = [c.tolist() for c in terms]
             fa, ma, xdot, ad, bd = self._with_aero(x, fp, mp_, terms, alpha, beta, qbar, Vsq)
         gamma = math.asin(max(-1.0, min(1.0, xdot[11] / V))) if V >= self.V_MIN else 0.0
         wg = self.mass.m * self.g
@@ -133,18 +139,18 @@ class Airframe:
     def _with_aero(self, x, fp, mp_, terms, alpha, beta, qbar, Vsq):
         """Aerodynamic loads (body axes, N and N m) and state derivatives, with the
         alpha-dot and beta-dot terms: ``terms`` = (c0, dc/d alpha_dot, dc/d beta_dot) of
-        [CL, CD, CY, Cl, Cm, Cn] (wind axes); the loads are affine in (alpha_dot, beta_dot)
-        and these are linear in the accelerations, so a 2x2 linear system gives them
-        exactly (module docstring)."""
+        [CL, CD, CY, Cl, Cm, Cn] (wind axes, lists of floats); the loads are affine in
+        (alpha_dot, beta_dot) and these are linear in the accelerations, so a 2x2 linear
+        system gives them exactly (module docstring)."""
         c0, cA, cB = terms
         ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
         # C_B^W of seed eq. (3), row by row (plain floats: faster than numpy at 3x3)
         C = (ca * cb, -ca * sb, -sa, sb, cb, 0.0, sa * cb, -sa * sb, ca)
         qS = qbar * self.S
         ref = (qS * self.b, qS * self.cbar, qS * self.b)
-        f0, m0 = _wind_loads(C, qS, ref, c0.tolist())
-        dfA, dmA = _wind_loads(C, qS, ref, cA.tolist())
-        dfB, dmB = _wind_loads(C, qS, ref, cB.tolist())
+        f0, m0 = _wind_loads(C, qS, ref, c0)
+        dfA, dmA = _wind_loads(C, qS, ref, cA)
+        dfB, dmB = _wind_loads(C, qS, ref, cB)
         u, v, w = x[0], x[1], x[2]
         uw2 = u * u + w * w
         m = self.mass.m
