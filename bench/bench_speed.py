@@ -166,6 +166,7 @@ def _rhs_parts(m, x) -> dict[str, float]:
     """us per call of each component of the monolithic RHS (new engine state each call)."""
     from ftv.core.environment.atmosphere import isa
     from ftv.core.models.ctat import bleed_outputs, coflow_outputs
+    from ftv.core.models.integrators import rk4_step
     from ftv.core.propulsion.nozzle import twin_nozzle_loads
 
     atm = isa(10.0)
@@ -184,6 +185,12 @@ def _rhs_parts(m, x) -> dict[str, float]:
         ),
         "aero coefficients": lambda: m.airframe.aero.coefficient_terms(
             0.0037, 0.0, 0.235, 80.0, 0.0, 0.0, 0.0
+        ),
+        "aero coefficients (plain floats)": lambda: m.airframe.aero.coefficient_terms_floats(
+            0.0037, 0.0, 0.235, 80.0, 0.0, 0.0, 0.0
+        ),
+        "airframe RK4 step (4 evaluations)": lambda: rk4_step(
+            lambda y: m.airframe.evaluate(y, (100.0, 0.0, -20.0), (0.0, 5.0, 0.0)).xdot, x, 0.01
         ),
     }
     return {name: _best_us(fn, 2000) for name, fn in parts.items()}
