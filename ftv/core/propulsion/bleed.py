@@ -17,7 +17,9 @@ Variants:
   factors are exactly 1 and ``thrust_factor * thrust(unbled) == thrust(bled cycle)``.
   The CTAT micro-jet loses about 3 % of thrust per 1 % bled at SLS max RPM (a low-pressure-
   ratio, low-efficiency engine has little turbine margin; the seed calls it "severe"),
-  against ~2 %/% often quoted for larger engines.
+  against ~2 %/% often quoted for larger engines. ``bleed_for_ratio`` (the bleed fraction
+  for a co-flow ratio ms/mp) takes two Newton steps on the exact bookkeeping over the
+  tabulated cycle (three bled cycle points; within 1e-9 of the root-found solve, tested).
 - ``ExternalAirSupply``: a compressed-air tank or an electric compressor; no engine penalty
   (factors 1). Reports the isentropic compressor power to raise ``ms`` from free-stream
   total conditions to the co-flow slot pressure (the primary nozzle's total pressure times
