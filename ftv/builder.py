@@ -29,7 +29,6 @@ from pathlib import Path
 
 from .core import vehicle as _vehicle_mod
 from .core.vehicle import CTAT_DIR, SYSTEM_FILE, load_vehicle
-from .fmi.build import FmuBuildError, build_fmu
 from .resources import source_path
 from .ssp.system import SYSTEM
 
@@ -94,6 +93,7 @@ def build_fmus(
 ) -> list[Path]:
     """Build the system's FMUs (or the models in ``only``) for a vehicle into ``dest``."""
     from .core.aero.cache import warm
+    from .fmi.build import build_fmu  # here: the other commands never load the FMU builder
 
     dest = Path(dest)
     known = [cls for _, cls in FMUS]
@@ -263,6 +263,7 @@ def build_component(
     """
     from .conformance import check_component
     from .core import slots
+    from .fmi.build import build_fmu
 
     if slot not in slots.CONTRACTS:
         raise BuildError(f"--slot {slot!r}: choose from {', '.join(slots.CONTRACTS)}")
@@ -357,6 +358,8 @@ def register(subparsers) -> None:
 
 
 def cmd_build(args) -> int:
+    from .fmi.build import FmuBuildError
+
     try:
         build(args.out, args.vehicle, args.only, trim=not args.no_trim)
     except FmuBuildError as exc:
@@ -366,6 +369,8 @@ def cmd_build(args) -> int:
 
 
 def cmd_build_component(args) -> int:
+    from .fmi.build import FmuBuildError
+
     try:
         report = build_component(args.spec, args.slot, args.out, args.model_name, args.force)
     except FmuBuildError as exc:

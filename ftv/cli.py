@@ -161,11 +161,13 @@ def check_out(path, args, folder: bool = False) -> Path:
 
 
 def _open_system(args, **kw):
-    from .conformance import check_swaps
     from .master.system import CoSimSystem
 
-    check_swaps(_pairs(args.swap, "--swap"))  # a swapped-in FMU must fit its slot
-    return CoSimSystem(
+    if args.swap:
+        from .conformance import check_swaps
+
+        check_swaps(_pairs(args.swap, "--swap"))  # a swapped-in FMU must fit its slot
+    system = CoSimSystem(
         ssp_path(args),
         args.variant,
         parameters=_pairs(args.set, "--set"),
@@ -173,6 +175,8 @@ def _open_system(args, **kw):
         step_timeout=step_timeout(args),
         **kw,
     )
+    _long_lived()  # the FMUs' code and tables: loaded once, kept until the process ends
+    return system
 
 
 # --------------------------------------------------------------------------- simulate
@@ -441,6 +445,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # --------------------------------------------------------------------------- running
+#: True in the ``ftv`` process (:func:`entry`), False when :func:`main` is called from Python
+_PROCESS = False
+
+
+def _long_lived() -> None:
+    """In the ``ftv`` process: what is alive now (the imported modules, a loaded system's
+    FMU code and tables) lives until the process ends, so it is moved out of the cycle
+    collector's walks (``gc.freeze``); later collections, and the interpreter's final ones
+    at exit, scan only what the command made since. Measured on ``ftv trim cruise``: ~0.2-0.4
+    s of CPU less, most of it the collections at exit (bench/bench_speed.py, process)."""
+    if _PROCESS:
+        import gc
+
+        gc.freeze()
+
+
 def _usage_types():
     from .master.errors import InputFileError
     from .mission.spec import MissionError
@@ -501,6 +521,7 @@ def main(argv: list[str] | None = None) -> int:
         return runctl.EXIT_USAGE
     runctl.install()
     runctl.remove_stale_workdirs()
+    _long_lived()  # the modules imported so far
     ssp = getattr(args, "ssp", None) or getattr(args, "ssp_pos", None)
     try:
         _log_to(getattr(args, "log_file", None))
@@ -543,7 +564,10 @@ def _signame(sig: int) -> str:
 
 def entry() -> None:
     """Console-script entry: run and exit with the command's status."""
+    global _PROCESS
+    _PROCESS = True
     code = main()
+    _long_lived()  # the interpreter still finalizes (atexit, modules), without walking these
     sys.exit(code if isinstance(code, int) else 0)
 
 

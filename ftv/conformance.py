@@ -29,12 +29,17 @@ import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from .core.slots import CONTRACTS, SlotContract
+if TYPE_CHECKING:  # the slots load the physics core: imported where a check needs them
+    from .core.slots import SlotContract
 
 __all__ = ["CheckReport", "check_component", "check_swaps"]
 
 _TOL = 1e-9
+#: the slots' names for ``--help`` (the keys of :data:`ftv.core.slots.CONTRACTS`, tested), so
+#: that building the command line does not load the physics core
+SLOTS_HELP = "coflow_map, bleed_penalty, engine"
 
 
 @dataclass
@@ -137,6 +142,8 @@ def _interface(md, contract: SlotContract, rep: CheckReport) -> bool:
         else:
             rep.add(True, f"{c.name}: {c.causality} [{u}]")
     if not ok_all:
+        from .core.slots import CONTRACTS
+
         names = set(byname)
         score = {
             s: sum(x.name in names for x in k.connectors) / len(k.connectors)
@@ -333,6 +340,7 @@ def check_component(fmu: str | Path, slot: str, run: bool = True) -> CheckReport
     misfit (the report says what does not fit), raises ValueError on a bad slot or file."""
     from fmpy import read_model_description
 
+    from .core.slots import CONTRACTS
     from .ssp.archive import SSPArchiveError, extract_ssp
 
     if slot not in CONTRACTS:
@@ -377,7 +385,11 @@ def check_component(fmu: str | Path, slot: str, run: bool = True) -> CheckReport
 def check_swaps(swaps: dict[str, str | Path] | None) -> None:
     """Check every swap ``{component: fmu}`` whose component is a slot; raise ValueError
     naming what does not fit (other components are left to the master's connector check)."""
-    for comp, fmu in (swaps or {}).items():
+    if not swaps:
+        return
+    from .core.slots import CONTRACTS
+
+    for comp, fmu in swaps.items():
         if comp in CONTRACTS:
             rep = check_component(fmu, comp)
             if not rep.fits:
@@ -392,7 +404,7 @@ def register(subparsers) -> None:
     """Add ``check-component`` to the ``ftv`` command's subparsers."""
     p = subparsers.add_parser("check-component", help="does an FMU fit a slot of the system?")
     p.add_argument("fmu", metavar="FILE.fmu", help="the FMU to check (.fmu archive)")
-    p.add_argument("--slot", required=True, help=", ".join(CONTRACTS))
+    p.add_argument("--slot", required=True, help=SLOTS_HELP)
     p.add_argument("--no-run", action="store_true",
                    help="check the interface only (do not load the FMU's code)")  # fmt: skip
     p.set_defaults(handler=cmd_check_component)

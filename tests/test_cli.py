@@ -392,6 +392,29 @@ def test_every_option_has_help_and_debug_goes_anywhere():
     assert parser.parse_args(["simulate", "--ssp", "x.ssp"]).ssp == "x.ssp"
 
 
+def test_building_the_command_line_loads_no_heavy_module():
+    """Every subcommand's parser is built (``ftv --help``, ``ftv trim ...``) without loading
+    the physics core, the FMU builder, the study spec, the master or scipy/pint/pandas/
+    matplotlib/dask: each command imports what it runs (issue 14: startup time, memory)."""
+    code = "import sys; from ftv.cli import build_parser; build_parser(); print(*sys.modules)"
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=_env(), timeout=120)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    loaded = set(p.stdout.split())
+    assert "ftv.trim.phases" in loaded  # what the trim's choices come from (the test sees)
+    heavy = {"ftv.core.slots", "ftv.core.fmi.slave", "ftv.fmi.build", "ftv.study.spec",
+             "ftv.study.load", "ftv.master.system", "scipy", "pint",
+             "pandas", "matplotlib", "dask"}  # fmt: skip
+    assert not heavy & loaded, sorted(heavy & loaded)
+
+
+def test_check_component_help_names_every_slot():
+    from ftv.conformance import SLOTS_HELP
+    from ftv.core.slots import CONTRACTS
+
+    assert SLOTS_HELP.split(", ") == list(CONTRACTS)
+
+
 def test_unknown_variant_lists_default(tmp_path, faulty_fmu):
     d = _system(tmp_path, faulty_fmu)
     p = ftv("simulate", d, "--variant", "nope", "--out", tmp_path / "r.csv")

@@ -11,8 +11,18 @@ point by point to a CSV journal with units, resumable, and plotted as envelope m
 - :mod:`.cli`: ``ftv study run`` and ``ftv study plot``
 """
 
-from .load import load_spec
-from .spec import StudySpec, StudySpecError
+import importlib
+
+#: public name -> the submodule that defines it, imported on first use (``import ftv.study``,
+#: e.g. for ``ftv study --help`` or ``ftv.study.cli``, loads neither the spec nor its checks)
+_WHERE = {"StudySpec": "spec", "StudySpecError": "spec", "load_spec": "load"}
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+
 
 __all__ = ["StudySpec", "StudySpecError", "load_spec", "run_study", "plot_study"]
 
