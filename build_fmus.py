@@ -50,6 +50,17 @@ def write_ssp(controls=None, initial_state=None, variant_trims=None) -> Path:
     return write(FMU_DIR, SSP_DIR, SSP_FILE, controls, initial_state, variant_trims)
 
 
+def compile_host_code() -> None:
+    """Write the bytecode of the host package ``ftv/`` at build time, as an installed package
+    has it: a process started with PYTHONDONTWRITEBYTECODE (or from a read-only checkout)
+    then does not compile the ~45 modules a command imports at every start (~0.2-0.3 s of
+    CPU of ``ftv trim cruise``, measured). Python checks each file's time stamp: an edited
+    module is compiled again, never run stale. The FMUs never carry it (ftv.fmi.build)."""
+    import compileall
+
+    compileall.compile_dir(ROOT / "ftv", quiet=1)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fmus-only", action="store_true", help="build the FMUs, not the SSP")
@@ -74,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     except FmuBuildError as exc:
         print(f"build_fmus: FAILED: {exc}", file=sys.stderr)
         return 1
+    compile_host_code()
     print(f"done in {time.perf_counter() - t0:.1f} s")
     return 0
 
