@@ -10,6 +10,7 @@ every subcommand; errors, signals and exit codes are handled here for all of the
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -167,16 +168,15 @@ def _open_system(args, **kw):
         from .conformance import check_swaps
 
         check_swaps(_pairs(args.swap, "--swap"))  # a swapped-in FMU must fit its slot
-    system = CoSimSystem(
-        ssp_path(args),
-        args.variant,
-        parameters=_pairs(args.set, "--set"),
-        swaps=_pairs(args.swap, "--swap"),
-        step_timeout=step_timeout(args),
-        **kw,
-    )
-    _long_lived()  # the FMUs' code and tables: loaded once, kept until the process ends
-    return system
+    with _long_lived():  # the FMUs' code and tables: loaded once, kept to the end
+        return CoSimSystem(
+            ssp_path(args),
+            args.variant,
+            parameters=_pairs(args.set, "--set"),
+            swaps=_pairs(args.swap, "--swap"),
+            step_timeout=step_timeout(args),
+            **kw,
+        )
 
 
 # --------------------------------------------------------------------------- simulate
@@ -449,16 +449,24 @@ def build_parser() -> argparse.ArgumentParser:
 _PROCESS = False
 
 
-def _long_lived() -> None:
-    """In the ``ftv`` process: what is alive now (the imported modules, a loaded system's
-    FMU code and tables) lives until the process ends, so it is moved out of the cycle
-    collector's walks (``gc.freeze``); later collections, and the interpreter's final ones
-    at exit, scan only what the command made since. Measured on ``ftv trim cruise``: ~0.2-0.4
-    s of CPU less, most of it the collections at exit (bench/bench_speed.py, process)."""
-    if _PROCESS:
-        import gc
+@contextlib.contextmanager
+def _long_lived():
+    """In the ``ftv`` process: what is made inside (imported modules, a loaded system's FMU
+    code and tables) lives until the process ends, so no cycle collection runs while it is
+    made, and it is then moved out of the collector's walks (``gc.freeze``); later
+    collections, and the interpreter's final ones at exit, scan only what the command made
+    since. ``ftv trim cruise``: ~0.3-0.5 s of CPU less, most of it at exit (measured)."""
+    if not _PROCESS:
+        yield
+        return
+    import gc
 
+    gc.disable()
+    try:
+        yield
+    finally:
         gc.freeze()
+        gc.enable()
 
 
 def _usage_types():
@@ -508,7 +516,8 @@ def _log_to(path: str | None) -> None:
 def main(argv: list[str] | None = None) -> int:
     from . import runctl
 
-    parser = build_parser()
+    with _long_lived():  # the modules the parser imports
+        parser = build_parser()
     args = parser.parse_args(argv)
     handler = getattr(args, "handler", None)
     if handler is None:
@@ -521,7 +530,6 @@ def main(argv: list[str] | None = None) -> int:
         return runctl.EXIT_USAGE
     runctl.install()
     runctl.remove_stale_workdirs()
-    _long_lived()  # the modules imported so far
     ssp = getattr(args, "ssp", None) or getattr(args, "ssp_pos", None)
     try:
         _log_to(getattr(args, "log_file", None))
@@ -567,7 +575,9 @@ def entry() -> None:
     global _PROCESS
     _PROCESS = True
     code = main()
-    _long_lived()  # the interpreter still finalizes (atexit, modules), without walking these
+    import gc
+
+    gc.freeze()  # the interpreter still finalizes (atexit, modules), without walking these
     sys.exit(code if isinstance(code, int) else 0)
 
 
