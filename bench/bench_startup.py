@@ -143,12 +143,15 @@ def processes(trees: list[Path], repeat: int) -> None:
     if importlib.util.find_spec("jsbsim") is not None:  # not imported here: a child's peak
         # memory would count this process's pages (fork)
         runs["JSBSim c172x load + trim"] = ([py, "-c", JSBSIM_TRIM], ROOT)
-    for argv, cwd in runs.values():
-        _run(argv, cwd)  # once first: file caches
     got: dict[str, list] = {name: [] for name in runs}
-    for _ in range(repeat):
-        for name, (argv, cwd) in runs.items():
-            got[name].append(_run(argv, cwd)[:3])
+    with tempfile.TemporaryDirectory(prefix="bench_jsbsim_") as scratch:  # JSBout*.csv
+        if "JSBSim c172x load + trim" in runs:
+            runs["JSBSim c172x load + trim"] = ([py, "-c", JSBSIM_TRIM], Path(scratch))
+        for argv, cwd in runs.values():
+            _run(argv, cwd)  # once first: file caches
+        for _ in range(repeat):
+            for name, (argv, cwd) in runs.items():
+                got[name].append(_run(argv, cwd)[:3])
     med = {n: [statistics.median(r[i] for r in rs) for i in range(3)] for n, rs in got.items()}
     ref = med.get("JSBSim c172x load + trim")
     print(f"  {'process':40s} {'wall s':>7s} {'CPU s':>7s} {'MiB':>6s}   ratio to JSBSim")
