@@ -13,6 +13,7 @@ import argparse
 import contextlib
 import json
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -400,7 +401,17 @@ def cmd_paper(args) -> int:
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # usage errors: exit 2 with the usage line
         self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {message}{_quote_hint(message)}\n")
+
+
+def _quote_hint(message: str) -> str:
+    """A unit left over as an argument (``--speed -5 m/s`` unquoted): say to quote it."""
+    head = "unrecognized arguments: "
+    if message.startswith(head) and any(
+        re.fullmatch(r"[A-Za-z][\w/*.^-]*", tok) for tok in message[len(head) :].split()
+    ):
+        return " (a quantity with its unit is one argument: quote it, e.g. --speed '288 km/h')"
+    return ""
 
 
 def _common(p: argparse.ArgumentParser, top: bool = False) -> None:

@@ -212,6 +212,15 @@ _QTY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$"
 
 
 _EXAMPLE = {"rad": "30deg or 0.52rad", "rad/s": "2deg/s or 0.035rad/s", "rad/s2": "5deg/s**2"}
+#: examples of a unit, by the SI unit a quantity must convert to (for the refusals)
+_UNIT_EXAMPLES = {
+    **_EXAMPLE,
+    "m/s": "'288 km/h', '150 kn' or '80 m/s'",
+    "m": "'1000 m' or '3000 ft'",
+    "s": "'2 s' or '500 ms'",
+    "N": "'50 N' or '10 lbf'",
+    "kg": "'46 kg' or '100 lb'",
+}
 
 
 def parse_quantity(
@@ -244,7 +253,11 @@ def parse_quantity(
         u = user_unit(unit)
         si = si_unit(u)
         if expect is not None and si != expect:
-            raise UnitError(f"{text!r} is not in a unit of {expect} (got {si})")
+            example = _UNIT_EXAMPLES.get(expect)
+            raise UnitError(
+                f"{text!r} is in {si}, not in a unit of {expect}"
+                + (f": write e.g. {example}" if example else "")
+            )
         val = to_si(float(m.group(1)), u)
     if not math.isfinite(val):
         raise UnitError(f"quantity {text!r} is not finite")

@@ -347,6 +347,10 @@ def test_user_quantities_in_field_units():
         parse_quantity("2", "rad/s", bare_angles=False)
     with pytest.raises(UnitError, match="not in a unit of m/s"):
         parse_quantity("30 lbf", "m/s")
+    # a length given for a speed: the refusal says what it is and shows speeds
+    with pytest.raises(UnitError, match=r"'80 furlongs' is in m, not in a unit of m/s: write "
+                       r"e\.g\. '288 km/h', '150 kn' or '80 m/s'"):  # fmt: skip
+        parse_quantity("80 furlongs", "m/s")
     with pytest.raises(UnitError, match="unknown unit"):
         parse_quantity("3 blorbs", "m")
     with pytest.raises(UnitError, match="not finite"):
@@ -533,3 +537,13 @@ def test_a_missing_input_file_is_a_usage_error(tmp_path, args, names):
     assert p.returncode == 2, p.stderr
     assert names in p.stderr
     assert not (tmp_path / "x.csv").exists() and not (tmp_path / "m").exists()
+
+
+def test_an_unquoted_quantity_gets_a_hint_to_quote_it():
+    p = ftv("trim", "cruise", "--speed", "-5", "m/s")
+    assert p.returncode == 2
+    assert "unrecognized arguments: m/s (a quantity with its unit is one argument: quote it" in (
+        p.stderr
+    ), p.stderr
+    p = ftv("trim", "cruise", "--bogus")  # not a unit: argparse's message alone
+    assert p.returncode == 2 and p.stderr.rstrip().endswith("unrecognized arguments: --bogus")
