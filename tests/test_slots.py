@@ -224,3 +224,17 @@ def test_bleed_base_class_matches_the_shipped_component(built_fmus, tmp_path):
                 assert getattr(mine, name) == pytest.approx(u.get(name), rel=1e-12, abs=1e-15)
     finally:
         u.close()
+
+
+@pytest.mark.parametrize("fmu", ["BleedPenaltyEngine.fmu", "BleedPenaltyExternal.fmu"])
+def test_every_spool_an_engine_may_report_is_accepted_by_the_bleed_penalty(built_fmus, fmu):
+    """The engine slot's spool bound (what any engine may output) lies inside the range
+    each shipped bleed penalty declares for its spool inputs (it was 1.1 vs 1.05)."""
+    from fmpy import read_model_description
+
+    lo, hi = slots.CONTRACTS["engine"].by_name()["spool_L"].bounds
+    md = read_model_description(str(built_fmus / fmu))
+    for v in md.modelVariables:
+        if v.name in ("spool_L", "spool_R"):
+            assert v.causality == "input"
+            assert float(v.min) <= lo and hi <= float(v.max), (fmu, v.name, v.min, v.max, hi)

@@ -200,6 +200,10 @@ MS_TOTAL_MAX = 0.29
 #: the bleed fraction (of the compressor air) an engine slot must accept: 0.3, where the
 #: engine cycle's bleed tables end
 BLEED_FRACTION_MAX = BLEED_MAX
+#: the largest spool speed N/Nmax an engine slot may report and a bleed-penalty slot
+#: must declare (the bleed penalty reads the engine's spool; one number, so the engine's
+#: bound and the bleed penalty's range cannot disagree)
+SPOOL_MAX = 1.05
 _BLEED_SIDE = ("ms_total_{s}", "h", "V", "spool_{s}", "mdot_p_{s}")
 _BLEED_IN_ALL = ("ms_total_L", "ms_total_R", "h", "V", "spool_L", "spool_R", "mdot_p_L",
                  "mdot_p_R")  # fmt: skip
@@ -214,7 +218,7 @@ _BLEED = SlotContract(
               description="{s} secondary/primary mass-flow ratio of all slots"),
         _conn("h", "input", "m", accepts=ENVELOPE_H_M, start=0.0, description="altitude"),
         _conn("V", "input", "m/s", accepts=ENVELOPE_V_M_S, start=0.0, description="flight speed"),
-        _conn("spool_{s}", "input", accepts=(0.0, 1.0), range=(0.0, 1.05), start=0.8,
+        _conn("spool_{s}", "input", accepts=(0.0, 1.0), range=(0.0, SPOOL_MAX), start=0.8,
               description="{s} engine spool speed N/Nmax (the engine cycle needs a running "
                           "engine, N/Nmax >= ~0.26, only while secondary air flows)"),
         _conn("mdot_p_{s}", "input", "kg/s", accepts=(0.0, None), start=0.31,
@@ -279,7 +283,7 @@ _ENGINE = SlotContract(
               description="fuel flow of both engines"),
         _conn("EGT_{s}", "output", "K", bounds=(0.0, None), depends_on=_BLED,
               description="{s} exhaust (turbine exit) temperature"),
-        _conn("spool_{s}", "output", bounds=(0.0, 1.1), depends_on=(),
+        _conn("spool_{s}", "output", bounds=(0.0, SPOOL_MAX), depends_on=(),
               description="{s} spool speed N/Nmax (state)"),
     ),
     assumptions=(
