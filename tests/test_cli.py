@@ -547,3 +547,12 @@ def test_an_unquoted_quantity_gets_a_hint_to_quote_it():
     ), p.stderr
     p = ftv("trim", "cruise", "--bogus")  # not a unit: argparse's message alone
     assert p.returncode == 2 and p.stderr.rstrip().endswith("unrecognized arguments: --bogus")
+
+
+def test_a_trim_whose_calls_overrun_the_step_timeout_exits_124_not_infeasible():
+    """A timed-out evaluation is no verdict on the trim point: the run stops as a hang
+    (it was reported "NOT TRIMMABLE", exit 3), and a timeout shorter than the master's
+    hand-over to its worker still fires (it ran to the end, exit 0)."""
+    p = ftv("trim", "cruise", "--speed", "288 km/h", "--step-timeout", "1e-9 s")
+    assert p.returncode == 124, (p.stdout, p.stderr)
+    assert "within the step timeout of 1e-09 s" in p.stderr and "TRIMMABLE" not in p.stdout

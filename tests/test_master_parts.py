@@ -146,3 +146,20 @@ def test_the_watchdog_runs_calls_off_the_caller_and_gives_up_a_native_hang():
             wd.run("a call", int)
     finally:
         wd.close()
+
+
+def test_a_timeout_shorter_than_the_hand_over_still_fires():
+    """A call that takes longer than the timeout fails even when the worker only started
+    it after the deadline (the new-user trial's --step-timeout 1e-9s ran to the end)."""
+    calling = Calling()
+    wd = Watchdog(1e-9, calling, lambda: 0.0)
+    try:
+        with pytest.raises(StepTimeoutError, match="within the step timeout of 1e-09 s"):
+            wd.run("the communication step", time.sleep, 0.01)
+    finally:
+        wd.close()
+    wd = Watchdog(5.0, calling, lambda: 0.0)  # a generous timeout: the same call passes
+    try:
+        assert wd.run("the communication step", time.sleep, 0.01) is None
+    finally:
+        wd.close()

@@ -30,6 +30,7 @@ import logging
 import queue
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -119,10 +120,13 @@ class Watchdog:
         self._jobs.put((fn, args))
         ok, value = self._wait()
         if self.fired is not None:
-            self._mark_failed()
-            raise StepTimeoutError(
-                f"{self.describe()}; it was interrupted and the system stopped (the FMU is "
-                "left failed; close the system)"
+            if self._mark_failed():
+                raise StepTimeoutError(
+                    f"{self.describe()}; it was interrupted and the system stopped (the FMU "
+                    "is left failed; close the system)"
+                ) from None
+            raise StepTimeoutError(  # it started after the deadline, or returned just at it
+                f"{self.describe()}; it returned later, and the system stopped"
             ) from None
         if ok:
             return value
@@ -131,12 +135,17 @@ class Watchdog:
     def _wait(self) -> tuple[bool, object]:
         """The job's (ok, result or exception); interrupts it when it overruns, gives it up
         ``grace`` later. A signal in the calling thread interrupts the job as well."""
+        deadline = time.monotonic() + self.timeout
         try:
-            return self._done.get(timeout=self.timeout)
+            out = self._done.get(timeout=self.timeout)
+            if time.monotonic() <= deadline:
+                return out
+            self._overran()  # it came, but after the deadline (a timeout below the GIL's
+            return out  # switch interval): the same verdict as a call interrupted at it
         except queue.Empty:
-            self._interrupt()
+            self._overran()
         except BaseException:  # Ctrl-C or a handled signal: stop the FMU call, then go
-            self._interrupt()
+            self._overran()
             try:
                 self._wait_grace(SIGNAL_GRACE)
                 self._mark_failed()
@@ -145,27 +154,39 @@ class Watchdog:
             raise
         return self._wait_grace(self.grace)
 
-    def _mark_failed(self) -> None:
-        """The interrupted component returned (fmi2Error, or too late): it is failed."""
-        comp = (self.fired or {}).get("component")
-        if comp is not None:
+    def _mark_failed(self) -> bool:
+        """An interrupted component returned (fmi2Error, or too late): it is failed.
+        False if nothing was interrupted (the call had not started at the deadline)."""
+        info = self.fired or {}
+        comp = info.get("component")
+        if info.get("interrupted") and comp is not None:
             comp.failed = max(comp.failed, 3)
             comp.pop_error()
+        return bool(info.get("interrupted"))
 
-    def _interrupt(self) -> None:
+    def _overran(self) -> None:
+        """The deadline passed: note what was running and interrupt it - now, or as soon as
+        the worker has started the call (a timeout shorter than the hand-over)."""
         with self._lock:
-            if self._busy and self.fired is None:
+            if self.fired is None:
                 self.fired = self._what()
+                self.fired["interrupted"] = False
+            if self._busy and not self.fired["interrupted"]:
+                if self.fired["component"] is None:  # the call started after the deadline
+                    self.fired.update(self._what(), interrupted=False)
+                self.fired["interrupted"] = True
                 _SetAsyncExc(self._tid, id(StepTimeout))
 
     def _wait_grace(self, grace: float) -> tuple[bool, object]:
-        try:
-            return self._done.get(timeout=grace)
-        except queue.Empty:
-            pass
-        except BaseException:
-            self._give_up(grace)
-            raise
+        end = time.monotonic() + grace
+        while (left := end - time.monotonic()) > 0.0:
+            try:
+                return self._done.get(timeout=min(left, 0.05))
+            except queue.Empty:
+                self._overran()  # a call that started late is interrupted too
+            except BaseException:
+                self._give_up(grace)
+                raise
         raise StepTimeoutError(self._give_up(grace))
 
     def _serve(self) -> None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 
 from ..core.models.rigid_body import STATE_NAMES
-from ..master.errors import FMUStatusError, FMUValueError, MasterError
+from ..master.errors import FMUStatusError, FMUValueError, MasterError, StepTimeoutError
 from ..master.system import CoSimSystem
 from .plant import CONTROL_NAMES, PlantError, PlantResult
 
@@ -133,6 +133,8 @@ class FMUPlant:
             self._set_controls([controls[n] for n in CONTROL_NAMES])
             self.system.propagate()
             vals = self._get()
+        except StepTimeoutError:  # not a verdict on the point: the system stopped
+            raise
         except MasterError as exc:
             self._recover()
             self.errors += 1
