@@ -56,6 +56,29 @@ def test_report_links_only_existing_files(quick_report):
     assert not list(root.glob(".paper-tmp-*")), "the work directory was left behind"
 
 
+def _cells(line: str) -> int:
+    """Cells of a Markdown table row: unescaped pipes, less the two at the ends."""
+    return len(re.findall(r"(?<!\\)\|", line)) - 1
+
+
+def test_every_markdown_table_has_as_many_cells_in_each_row(quick_report):
+    """A table renders only if its header, delimiter and rows have the same number of
+    cells (the case-study header's unescaped |αT| gave 21 against 17)."""
+    lines = quick_report.read_text(encoding="utf-8").splitlines()
+    tables, k = 0, 0
+    while k < len(lines):
+        if lines[k].startswith("|") and k + 1 < len(lines) and lines[k + 1].startswith("|-"):
+            n = _cells(lines[k])
+            j = k
+            while j < len(lines) and lines[j].startswith("|"):
+                assert _cells(lines[j]) == n, (k + 1, j + 1, lines[k], lines[j])
+                j += 1
+            tables, k = tables + 1, j
+        else:
+            k += 1
+    assert tables >= 5
+
+
 def test_every_csv_has_units_in_its_header(quick_report):
     csvs = sorted((quick_report.parent / "data").glob("*.csv"))
     assert len(csvs) >= 8

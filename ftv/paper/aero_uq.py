@@ -201,6 +201,13 @@ def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _point_value(header: str, text: str) -> str:
+    """``speed 144 km/h``, ``bank 15 deg``: a point's coordinate with its unit, printed
+    to 6 significant digits (the study's 14.999999999999998 deg is a 15 deg grid point)."""
+    name, unit = split_header(header)
+    return f"{name} {float(text):.6g}" + (f" {unit}" if unit and unit != "1" else "")
+
+
 def _bands(uh: list[str], unc: list[dict]) -> list[str]:
     """p05 / p50 / p95 of the trims' headline outputs at every point."""
     keys = [
@@ -213,11 +220,7 @@ def _bands(uh: list[str], unc: list[dict]) -> list[str]:
     for r in unc:
         if r["case"].startswith("sizing"):
             continue
-        label = (
-            r["case"]
-            + " "
-            + " ".join(f"{split_header(h)[0]} {r[h]}" for h in point_cols if r.get(h))
-        )
+        label = " ".join([r["case"], *(_point_value(h, r[h]) for h in point_cols if r.get(h))])
         cells = []
         for k, u in keys:
             vals = [r.get(f"{k}_p{p:02d} [{u}]", "") for p in (5, 50, 95)]

@@ -70,7 +70,7 @@ class Table:
         return path
 
     def markdown(self) -> list[str]:
-        head = "| " + " | ".join(f"{c.label} [{c.unit}]" for c in self.cols) + " |"
+        head = "| " + " | ".join(md_text(f"{c.label} [{c.unit}]") for c in self.cols) + " |"
         sep = "|" + "|".join("---" for _ in self.cols) + "|"
         lines = [head, sep]
         for row in self.rows:
@@ -96,4 +96,9 @@ def md_cell(v, fmt: str) -> str:
         if isinstance(v, float) and not math.isfinite(v):
             return str(v)
         return format(v, fmt)
-    return str(v).replace("|", "\\|").replace("\n", " ")
+    return md_text(str(v))
+
+
+def md_text(text: str) -> str:
+    """``text`` as one Markdown table cell: a ``|`` (as in ``|αT|``) escaped, one line."""
+    return text.replace("|", "\\|").replace("\n", " ")
