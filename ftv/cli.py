@@ -73,6 +73,15 @@ def ssp_option(p: argparse.ArgumentParser, positional: bool = False) -> None:
     )
 
 
+def _variant_name(text: str) -> str:
+    """A --variant value: an empty one is refused (it read as the default variant)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(
+            "an empty variant name; leave --variant out for the default variant"
+        )
+    return text
+
+
 def system_options(p: argparse.ArgumentParser, positional: bool = False) -> None:
     """The options of every subcommand that loads a system: --ssp, --variant, --set,
     --swap, --step-timeout."""
@@ -80,6 +89,7 @@ def system_options(p: argparse.ArgumentParser, positional: bool = False) -> None
     p.add_argument(
         "--variant",
         default=None,
+        type=_variant_name,
         help="SSP variant: " + ", ".join([*VARIANTS, *CLOSED_LOOP.open_loop]),
     )
     p.add_argument(
@@ -287,7 +297,10 @@ def cmd_simulate(args) -> int:
             retrim=args.retrim,
             warn=lambda m: print(f"ftv: warning: {m}", file=sys.stderr),
         )
+        units = dict(system.output_names())
     summary = {k: res[k] for k in ("final", "steps", "wall_s", "csv", "meta") if k in res}
+    # the unit of each final value (as the CSV's headers: "1" for a dimensionless one)
+    summary["units"] = {k: units.get(k, "1") for k in summary.get("final", {})}
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
@@ -401,16 +414,19 @@ def cmd_paper(args) -> int:
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # usage errors: exit 2 with the usage line
         self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {message}{_quote_hint(message)}\n")
+        self.exit(2, f"{self.prog}: error: {message}{_usage_hint(message)}\n")
 
 
-def _quote_hint(message: str) -> str:
-    """A unit left over as an argument (``--speed -5 m/s`` unquoted): say to quote it."""
+def _usage_hint(message: str) -> str:
+    """What argparse's message leaves out: a unit left over as an argument (``--speed -5
+    m/s`` unquoted): quote it; a value starting with ``-`` taken for an option: use ``=``."""
     head = "unrecognized arguments: "
     if message.startswith(head) and any(
         re.fullmatch(r"[A-Za-z][\w/*.^-]*", tok) for tok in message[len(head) :].split()
     ):
         return " (a quantity with its unit is one argument: quote it, e.g. --speed '288 km/h')"
+    if message.endswith("expected one argument"):
+        return " (a value that starts with '-' goes after '=', e.g. --speed=-5m/s)"
     return ""
 
 

@@ -393,7 +393,12 @@ def test_step_must_divide_the_run_and_rows_are_bounded(tmp_path, faulty_fmu):
         assert not out.exists()
     p = ftv("simulate", d, "--stop-time", "0.15 s", "--step", "50 ms", "--json", "--out", out)
     assert p.returncode == 0, p.stderr
-    assert json.loads(p.stdout)["steps"] == 3
+    summary = json.loads(p.stdout)
+    assert summary["steps"] == 3
+    # every final value carries its unit, the one of its CSV column's header
+    header = next(csv.reader(out.open()))
+    assert set(summary["units"]) == set(summary["final"])
+    assert {f"{k} [{u}]" for k, u in summary["units"].items()} <= set(header), header
     assert [r[0] for r in csv.reader(out.open())][1:] == [
         "0.0",
         "0.05",
@@ -545,6 +550,10 @@ def test_an_unquoted_quantity_gets_a_hint_to_quote_it():
     assert "unrecognized arguments: m/s (a quantity with its unit is one argument: quote it" in (
         p.stderr
     ), p.stderr
+    p = ftv("trim", "cruise", "--step-timeout", "-1s")  # taken for an option by argparse
+    assert p.returncode == 2 and "goes after '='" in p.stderr, p.stderr
+    p = ftv("trim", "cruise", "--variant", "")  # it read as the default variant
+    assert p.returncode == 2 and "an empty variant name" in p.stderr, p.stderr
     p = ftv("trim", "cruise", "--bogus")  # not a unit: argparse's message alone
     assert p.returncode == 2 and p.stderr.rstrip().endswith("unrecognized arguments: --bogus")
 
