@@ -106,7 +106,11 @@ def mission_section(ssp: Path, work: Path, quick: bool, log=print) -> str:
         f"{a['battery_specific_power_W_kg']['value']:.0f} W/kg (sized by the larger need), "
         f"motor {a['motor_efficiency']['value']:.2f}; sources in the sizing JSON "
         "(data/mission_*_sizing.json). The engine-bleed extra fuel is a first-order estimate "
-        "(the unbled thrust-specific fuel consumption at the spool speed flown).\n"
+        "(the unbled thrust-specific fuel consumption at the spool speed flown): for an "
+        "engine-bleed flight, what its bleeding cost; for an external-supply flight, what "
+        "engine bleed would have cost at the spool speeds flown there - lower than with "
+        "bleed, so the same flow is a larger bleed fraction, and the figure is an upper "
+        "estimate (the engines are not re-trimmed for it).\n"
     )
     for label, f in figs:
         lines.append(f"![{label}](figures/{f})")
