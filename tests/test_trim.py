@@ -4,6 +4,7 @@ monolithic model (a second method) and the limits the components declare."""
 from __future__ import annotations
 
 import math
+import re
 import shutil
 
 import pytest
@@ -172,6 +173,16 @@ def test_not_enough_pitch_authority_with_engine_bleed(ssp_default):
         res = api.trim_phase(s, "pullup", V=80.0, pitch_rate=2 * DEG)
     assert not res.feasible and res.limiting in ("ms_pitch", "dq")
     assert "limit" in res.message or "cannot be brought below" in res.message
+    # the residual's value is printed with its unit
+    assert re.search(r"(largest residual \w+ = |below )[-+.\de]+ (m|rad)/s(\*\*2)?", res.message), (
+        res.message
+    )
+
+
+def test_every_trim_residual_has_a_unit():
+    from ftv.trim.solver import RESIDUAL_NAMES, RESIDUAL_UNITS
+
+    assert set(RESIDUAL_UNITS) == set(RESIDUAL_NAMES)
 
 
 def _same_trim(a, b, tol=1e-9):

@@ -31,6 +31,11 @@ COMBINED = {"throttle": ("throttle_L", "throttle_R"), "ms_pitch": ("ms_pitch_L",
 CONDITION_NAMES = tuple(f.name for f in fields(FlightCondition))
 STATE_RESIDUALS = {"du": 0, "dv": 1, "dw": 2, "dp": 3, "dq": 4, "dr": 5}
 RESIDUAL_NAMES = (*STATE_RESIDUALS, "alpha_dot", "fy_wind", "dh")
+#: the unit of each residual (the body-axis accelerations, the angle-of-attack rate, the
+#: side specific force in wind axes in g, the climb rate) - printed with its value
+RESIDUAL_UNITS = {"du": "m/s**2", "dv": "m/s**2", "dw": "m/s**2", "dp": "rad/s**2",
+                  "dq": "rad/s**2", "dr": "rad/s**2", "alpha_dot": "rad/s", "fy_wind": "g",
+                  "dh": "m/s"}  # fmt: skip
 
 
 class TrimSpecError(ValueError):
@@ -445,6 +450,7 @@ class TrimSolver:
         (with a linear estimate of the value the trim would need), a non-zero minimum of
         the residual inside the limits, or no convergence."""
         at_bound = [i for i in range(len(z)) if z[i] <= lo[i] + 1e-12 or z[i] >= hi[i] - 1e-12]
+        worst = spec.residuals[int(np.argmax(np.abs(r)))]
         if at_bound and J is not None:
             want = z - np.linalg.lstsq(J, r, rcond=1e-12)[0]
             i = max(at_bound, key=lambda k: abs(want[k] - z[k]))
@@ -457,10 +463,10 @@ class TrimSolver:
             limiting = "stall" if name == "alpha" and lim_val == hi[i] else name
             message = (
                 f"{name} is at its limit {have_v:.6g}; trimming would need about "
-                f"{need:.6g} (linear estimate); largest residual {max_res:.3g}"
+                f"{need:.6g} (linear estimate); largest residual {worst} = {max_res:.3g} "
+                f"{RESIDUAL_UNITS[worst]}"
             )
             return limiting, message
-        worst = spec.residuals[int(np.argmax(np.abs(r)))]
         Jd, n = self._jacobian(spec, z, r, lo, hi)  # a fresh one to judge by
         self._nev += n
         grad = Jd.T @ r
@@ -473,13 +479,14 @@ class TrimSolver:
             # falls short of what the trim needs
             message = (
                 f"no trim within the limits: residual {worst} cannot be brought "
-                f"below {abs(r[spec.residuals.index(worst)]):.4g} (a minimum of "
+                f"below {abs(r[spec.residuals.index(worst)]):.4g} {RESIDUAL_UNITS[worst]} "
+                "(a minimum of "
                 "what the components can give; e.g. not enough control authority)"
             )
             return worst, message
         message = (
             f"no convergence in {self.max_iter} iterations "
-            f"(largest residual {worst} = {max_res:.3g})"
+            f"(largest residual {worst} = {max_res:.3g} {RESIDUAL_UNITS[worst]})"
         )
         return "convergence", message
 
