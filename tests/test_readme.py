@@ -104,3 +104,20 @@ def test_every_readme_command_runs(repo_like):
         if p.returncode != 0 or "Traceback" in p.stderr:
             failures.append(f"ftv {shlex.join(run)}: exit {p.returncode}\n{p.stderr[-1500:]}")
     assert not failures, "\n\n".join(failures)
+
+    # the README's `ftv autopilot design` reproduces the tracked schedule byte for byte (a
+    # new user's run must leave the checkout unchanged; after a physics change, run it
+    # and commit what it writes). Only the SSP's path it records differs here (the test
+    # designs on its own copy, outside the checkout)
+    def same_but_ssp_path(text: str) -> str:
+        text = re.sub(r'("ssp":")[^"]*(")', r"\1\2", text)
+        return re.sub(r"(&quot;ssp&quot;:&quot;).*?(&quot;)", r"\1\2", text)
+
+    for tracked in ("ssp/resources/CTAT_autopilot.ssv", "ftv/data/ctat/autopilot_schedule.json"):
+        written = repo_like / tracked
+        assert written.is_file(), f"the README's design command wrote no {tracked}"
+        mine = same_but_ssp_path(written.read_text(encoding="utf-8"))
+        assert mine == same_but_ssp_path((ROOT / tracked).read_text(encoding="utf-8")), (
+            f"{tracked}: the README's `ftv autopilot design` writes another schedule than "
+            "the tracked one; run the command in the checkout and commit its output"
+        )
