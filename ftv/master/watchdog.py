@@ -94,7 +94,6 @@ class Watchdog:
         self._busy = False  # the worker is inside a job (written under the lock)
         self._tid = 0
         self.fired: dict | None = None  # what was interrupted, once it was
-        self.given_up: str | None = None  # why no call can run any more
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
         self._done: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._serve, name="ftv-master-fmi", daemon=True)
@@ -113,8 +112,8 @@ class Watchdog:
     def run(self, activity: str, fn, *args):
         """``fn(*args)`` on the worker under the timeout, ``activity`` naming it; a hang
         becomes StepTimeoutError (the interrupted component is marked failed, or hung)."""
-        if self.given_up is not None:
-            raise StepTimeoutError(f"{self.given_up}; the system cannot run any more (close it)")
+        if self.calling.why:  # a call was given up (Calling.refuse)
+            raise StepTimeoutError(f"{self.calling.why}; the system cannot run any more (close it)")
         self.fired = None
         self.calling.component, self.calling.function = None, activity
         self._jobs.put((fn, args))
@@ -173,7 +172,7 @@ class Watchdog:
                 self.fired["interrupted"] = False
             if self._busy and not self.fired["interrupted"]:
                 if self.fired["component"] is None:  # the call started after the deadline
-                    self.fired.update(self._what(), interrupted=False)
+                    self.fired.update(self._what())
                 self.fired["interrupted"] = True
                 _SetAsyncExc(self._tid, id(StepTimeout))
 
@@ -229,7 +228,6 @@ class Watchdog:
         comp = self.fired.get("component")
         if comp is not None:
             comp.hung = True
-        self.given_up = msg
         self.calling.refuse(msg)
         _LOG.error("%s", msg)
         return msg
