@@ -124,6 +124,12 @@ class Airframe(FtvSlave):
         self.n_x, self.n_y, self.n_z = out.n_x, out.n_y, out.n_z
         self.alpha_dot, self.beta_dot = out.alpha_dot, out.beta_dot
 
+    def state_outputs(self, t: float) -> None:
+        """The state and air data alone (what a master reads before it sets the loads)."""
+        for n, val in zip(STATE_NAMES, self.x, strict=True):
+            setattr(self, n, val)
+        self.alpha, self.beta, self.V, self.Mach, self.qbar, self.gamma = self.core.air_data(self.x)
+
     def step(self, t: float, dt: float) -> None:
         forces, moments = self._forces()
         n = max(1, math.ceil(dt / self.max_substep - 1e-9))

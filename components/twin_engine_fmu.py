@@ -82,6 +82,10 @@ class TwinEngine(FtvSlave):
             total += out.mdot_fuel_kg_s
         self.fuel_flow = total
 
+    def state_outputs(self, t: float) -> None:
+        """The spool speeds alone (a state: what a master reads before it sets the inputs)."""
+        self.spool_L, self.spool_R = self.N
+
     def step(self, t: float, dt: float) -> None:
         # exact first-order response to the throttle held over the step
         decay = math.exp(-dt / self.jet.tau_spool_s)

@@ -329,10 +329,18 @@ def test_python_exception_gives_fmi2error_and_a_log_message(fmus, host):
     h.fmu.setFMUstate(saved)
     h.fmu.doStep(0.1, 0.1)
     assert h.get("n_steps") == 2
-    # an exception while computing outputs (after the step)
+    # an exception while computing outputs: they are computed when first read after the
+    # step (from the inputs set then), so the read fails with it - fmi2Error, the message,
+    # no value - and, outputs changing no state, the instance does not: the next read
+    # computes them again
     h.set(fail_mode=2)
-    assert status_of(lambda: h.fmu.doStep(0.2, 0.1)) == FMI2_ERROR
+    assert status_of(lambda: h.fmu.doStep(0.2, 0.1)) == 0  # fmi2OK
+    y_vr = h.var["y"].valueReference
+    assert status_of(lambda: h.fmu.getReal([y_vr])) == FMI2_ERROR
     assert "RuntimeError: fail_mode 2" in h.errors()[-1]
+    assert "fmi2GetReal" in h.errors()[-1]
+    h.set(fail_mode=0)
+    assert h.get("n_steps") == 3 and math.isfinite(h.get("y"))
     h.fmu.freeFMUstate(saved)
     # an exception in initialize
     h = host(fmus["A"], "x", instance="init")

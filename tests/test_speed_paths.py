@@ -1,6 +1,8 @@
 """Fast paths give the same numbers as the full ones (issue 14): the scipy-free PCHIP of
 the tabulated co-flow map against scipy's PchipInterpolator, bit for bit."""
 
+import math
+
 import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
@@ -143,3 +145,148 @@ def test_batched_propagation_equals_per_variable_fmi_calls_bit_for_bit(ssp_defau
                 assert src.out_val[link.src_slot].hex() == out.hex()
                 checked += 1
         assert checked > 30
+
+
+def _components_on_path():
+    import sys
+    from pathlib import Path
+
+    path = str(Path(__file__).resolve().parent.parent / "components")
+    if path not in sys.path:
+        sys.path.insert(0, path)
+
+
+def _started(cls, name):
+    s = cls(instance_name=name, resources=None)
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    return s
+
+
+def test_state_outputs_are_what_outputs_gives_bit_for_bit():
+    """The outputs that depend on no input, computed alone (``state_outputs``: what a
+    Gauss-Seidel master reads before it sets the inputs) are bit for bit the values the
+    full ``outputs`` gives them: the airframe over random states in its aerodynamic
+    envelope (and a hover below the air-data speed), the engines' spools; and they are
+    exactly the outputs the FMU declares free of inputs (step mode: ``depends_on=()``;
+    initialization: an ``initial_depends_on`` naming no input - the engines' spools there
+    follow the throttle)."""
+    import random
+
+    _components_on_path()
+    from airframe_fmu import Airframe
+    from twin_engine_fmu import TwinEngine
+
+    from ftv.core.models.rigid_body import STATE_NAMES
+
+    air_data = {"alpha", "beta", "V", "Mach", "qbar", "gamma"}
+    names = {
+        mode: {Airframe._ftv_by_vr[vr].name for vr in vrs}
+        for mode, vrs in Airframe._ftv_state_only.items()
+    }
+    assert list(names.values()) == [set(STATE_NAMES) | air_data] * 2
+    eng = {
+        m: {TwinEngine._ftv_by_vr[vr].name for vr in v}
+        for m, v in TwinEngine._ftv_state_only.items()
+    }
+    assert sorted(map(sorted, eng.values())) == [[], ["spool_L", "spool_R"]]
+
+    rng = random.Random(14)
+    a = _started(Airframe, "state-only")
+    cases = [
+        [u := rng.uniform(20, 150), rng.uniform(-0.15, 0.15) * u, rng.uniform(-0.15, 0.5) * u,
+         *(rng.uniform(-1, 1) for _ in range(3)), rng.uniform(-1.5, 1.5),
+         rng.uniform(-1.4, 1.4), rng.uniform(-3, 3), rng.uniform(-1e3, 1e3),
+         rng.uniform(-1e3, 1e3), rng.uniform(0, 3000)]
+        for _ in range(40)
+    ]  # fmt: skip
+    cases += [[1e-4, 0, 0, 0, 0, 0, 0, 0.1, 0, 0, 0, 10.0], [40.0, 6.0, -5.0, *[0.0] * 9]]
+    state_names = sorted(names["step mode"])
+    for x in cases:
+        a.x = [float(v) for v in x]
+        a.F_x, a.F_z, a.M_y = rng.uniform(-60, 60), rng.uniform(-60, 60), rng.uniform(-5, 5)
+        a.state_outputs(0.0)
+        alone = [getattr(a, n).hex() for n in state_names]
+        a.outputs(0.0)
+        assert alone == [getattr(a, n).hex() for n in state_names], x
+    e = _started(TwinEngine, "spools")
+    e.N = [0.61, 0.97]
+    e.state_outputs(0.0)
+    assert (e.spool_L, e.spool_R) == (0.61, 0.97)
+
+
+def test_a_host_reading_the_state_outputs_first_is_charged_for_them_alone():
+    """Through the FMI calls: after fmi2DoStep (step mode) or a state written in
+    initialization mode (a trim), reading only the input-free outputs runs no ``outputs``
+    (no aerodynamics); the loads set then and every output read give, bit for bit, what a
+    second instance gives that read every output right after the step and again after the
+    loads (the eager order). The outputs after a step are computed when first read."""
+    _components_on_path()
+    from airframe_fmu import Airframe
+
+    table = [v for v in Airframe._ftv_table if v.type == "Real" and v.causality == "output"]
+    every = [v.vr for v in table]
+    state = sorted(Airframe._ftv_state_only["step mode"])
+    loads = [Airframe._ftv_by_name[n].vr for n in ("F_x", "F_z", "M_y")]
+    lazy, eager = _started(Airframe, "lazy"), _started(Airframe, "eager")
+    calls = []
+    lazy.outputs = lambda t, full=lazy.outputs: (calls.append(t), full(t))[1]
+    for k in range(4):
+        values = [30.0 + k, -12.0 * k, 0.4 - 0.1 * k]
+        for s in (lazy, eager):
+            assert s.do_step(0.01 * k, 0.01)
+        first = eager.get_real(every)  # the outputs at the new state with the old loads
+        del calls[:]
+        assert lazy.get_real(state) == [first[every.index(vr)] for vr in state]
+        assert calls == []  # the state and air data alone
+        for s in (lazy, eager):
+            s.set_real(loads, values)
+        got = lazy.get_real(every)
+        assert len(calls) == 1
+        assert [x.hex() for x in got] == [x.hex() for x in eager.get_real(every)]
+        assert got != first  # the loads changed the feed-through outputs
+    # initialization mode, as a trim writes it: the state, then the loads
+    x0 = [Airframe._ftv_by_name[f"{n}_0"].vr for n in ("u", "w", "theta", "h")]
+    lazy = Airframe(instance_name="lazy-init", resources=None)
+    eager = Airframe(instance_name="eager-init", resources=None)
+    calls = []
+    lazy.outputs = lambda t, full=lazy.outputs: (calls.append(t), full(t))[1]
+    for s in (lazy, eager):
+        s.setup_experiment(0.0)
+        s.enter_initialization_mode()
+        s.set_real(x0, [70.0, 4.0, 0.05, 500.0])
+    alpha = lazy.get_real([Airframe._ftv_by_name["alpha"].vr])[0]
+    assert calls == [] and alpha == math.atan2(4.0, 70.0)  # the angle of attack, by hand
+    for s in (lazy, eager):
+        s.set_real(loads, [25.0, -3.0, 0.2])
+    assert [x.hex() for x in lazy.get_real(every)] == [x.hex() for x in eager.get_real(every)]
+    assert len(calls) == 1
+
+
+def test_the_loop_starts_from_the_same_values_without_reading_its_first_member(ssp_default):
+    """The master no longer reads an algebraic loop's first member before setting its
+    inputs (nobody would read those values): a master that does (the way it did) flies the
+    same trajectory and trims the same point, bit for bit."""
+    from ftv.master.system import CoSimSystem
+    from ftv.trim import api
+
+    class ReadsFirstMemberFirst(CoSimSystem):
+        def _solve_loop(self, grp):
+            first = self.components[grp[0]]
+            if first.dirty:
+                first.get_outputs()
+            super()._solve_loop(grp)
+
+    runs = []
+    for cls in (CoSimSystem, ReadsFirstMemberFirst):
+        with cls(ssp_default) as s:
+            assert s.loops  # the engine / bleed-penalty loop
+            res = api.trim_phase(s, "turn", V=60.0, bank=0.5)
+            x0 = list(res.state)
+            x0[0] += 2.0
+            api.plant_for(s).evaluate(x0, res.controls)
+            out = s.simulate(s.time + 0.5, 0.01, progress=False, initialized=True)
+            runs.append((res.z, out["rows"]))
+    (z_a, rows_a), (z_b, rows_b) = runs
+    assert z_a == z_b and rows_a == rows_b and len(rows_a) == 51

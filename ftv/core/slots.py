@@ -502,6 +502,10 @@ class EngineSlot(_SlotBase):
             total += fuel
         self.fuel_flow = total
 
+    def state_outputs(self, t: float) -> None:
+        """The spool speeds alone (a state: what a master reads before it sets the inputs)."""
+        self.spool_L, self.spool_R = self.N
+
     def step(self, t: float, dt: float) -> None:
         decay = math.exp(-dt / self.tau_spool)
         for i, thr in enumerate((self.throttle_L, self.throttle_R)):

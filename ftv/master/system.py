@@ -496,7 +496,13 @@ class CoSimSystem:
     def _solve_loop(self, grp: list[int]) -> None:
         comps = self.components
         prev = None
-        for c in grp:  # start the iteration from the values the FMUs hold now
+        # start the iteration from the values the FMUs hold now: the later members' outputs
+        # are the first member's inputs. (The first member's own would be read for nobody:
+        # it is read in the first sweep, after its inputs are set - the same values when
+        # they did not change, and one computation fewer for an FMU that computes lazily.)
+        first = comps[grp[0]]
+        first_dirty = first.dirty
+        for c in grp[1:]:
             if comps[c].dirty:
                 comps[c].get_outputs()
         for _ in range(self.loop_max_iter):
@@ -505,6 +511,9 @@ class CoSimSystem:
                 if comps[c].set_inputs(comps):
                     changed = True
                     comps[c].get_outputs()
+                elif first_dirty and c == grp[0]:
+                    comps[c].get_outputs()
+            first_dirty = False
             if not changed:  # every input already holds its value: an exact fixed point
                 return
             cur = [v for c in grp for v in comps[c].out_val]  # copies of the values

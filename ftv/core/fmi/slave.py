@@ -36,8 +36,15 @@ Every variable is an attribute of the instance (``self.u``). Hooks, all optional
     mode): set the internal state from the parameters (and inputs). Must be repeatable.
 ``outputs(t)``
     compute every output (and local) from state, inputs and parameters, without changing
-    the state. Called after each step, and again when an input that an output declares in
-    ``depends_on`` (direct feed-through) or a tunable parameter was set.
+    the state. Called when an output is first read after a step, or after an input that
+    an output declares in ``depends_on`` (direct feed-through) or a tunable parameter was
+    set (a Gauss-Seidel master sets new inputs after each step before it reads: computing
+    the outputs in the step itself would be wasted). An exception there fails that read
+    (fmi2Error), not the instance: the next read computes them again.
+``state_outputs(t)``
+    optional: compute only the outputs that depend on no input, to exactly the values
+    ``outputs`` gives them; a read of only those then costs no more (the airframe's
+    state and air data without its aerodynamics).
 ``step(t, dt)``
     advance the internal state from ``t`` to ``t + dt`` with the current inputs.
 ``parameters_changed()``
@@ -521,6 +528,17 @@ class FtvSlave(Fmi2Slave):
         #: that type): a host reads the same few vr arrays every step
         cls._ftv_read_plans = {t: {} for t in _PY_TYPE}
         cls._ftv_computed = frozenset(s.vr for s in table if s.computed)
+        inputs = {s.name for s in table if s.causality == "input"}
+        outs = [s for s in table if s.causality == "output"]
+        #: per phase, the outputs ``state_outputs`` computes (none without the hook)
+        cls._ftv_state_only = {
+            _PHASE_STEP: frozenset(s.vr for s in outs if not s.depends_on),
+            _PHASE_INIT: frozenset(
+                s.vr
+                for s in outs
+                if s.initial_depends_on is not None and inputs.isdisjoint(s.initial_depends_on)
+            ),
+        } if cls.state_outputs is not None else {}  # fmt: skip
         cls._ftv_real_inputs = tuple(
             (s.attr, s.name, s.lo, s.hi, s)
             for s in table
@@ -552,6 +570,8 @@ class FtvSlave(Fmi2Slave):
         self._ftv_phase = _PHASE_INSTANTIATED
         self._ftv_failed: str | None = None
         self._ftv_stale = True
+        #: the outputs that depend on no input are up to date (``state_outputs``)
+        self._ftv_state_fresh = False
         self._ftv_need_init = True
         self._ftv_params_changed = False
         try:
@@ -570,6 +590,13 @@ class FtvSlave(Fmi2Slave):
 
     def outputs(self, t: float) -> None:
         """Compute the outputs (and locals) at ``t`` from state, inputs, parameters."""
+
+    #: optional hook ``state_outputs(self, t)``: compute only the outputs that depend on no
+    #: input (``depends_on=()``; at initialization, an ``initial_depends_on`` naming no
+    #: input), to exactly the values ``outputs`` gives them. A host that reads only those
+    #: (a Gauss-Seidel master reads them before it sets the inputs) is then not charged
+    #: the whole ``outputs``; without it ``outputs`` serves every read
+    state_outputs = None
 
     def step(self, t: float, dt: float) -> None:
         """Advance the internal state from ``t`` to ``t + dt``."""
@@ -626,6 +653,7 @@ class FtvSlave(Fmi2Slave):
             self._ftv_phase = _PHASE_INIT
             self._ftv_need_init = True
             self._ftv_stale = True
+            self._ftv_state_fresh = False
         except BaseException as exc:
             self._ftv_report("fmi2EnterInitializationMode", exc)
 
@@ -639,6 +667,7 @@ class FtvSlave(Fmi2Slave):
             self._ftv_check_inputs()
             self.outputs(self.time)
             self._ftv_stale = False
+            self._ftv_state_fresh = True
             self._ftv_phase = _PHASE_STEP
         except FmuUsageError as exc:
             self._ftv_report(where, exc)
@@ -673,8 +702,11 @@ class FtvSlave(Fmi2Slave):
             self.time = float(current_time)
             self.step(self.time, float(step_size))
             self.time = float(current_time) + float(step_size)
-            self.outputs(self.time)
-            self._ftv_stale = False
+            # the outputs are computed when first read (at the new instant, from the
+            # inputs the host sets then): a Gauss-Seidel master sets new inputs before it
+            # reads the feed-through outputs, so computing them here would be wasted
+            self._ftv_stale = True
+            self._ftv_state_fresh = False
             return True
         except BaseException as exc:
             self._ftv_failed = f"{where} from t={current_time!r} s failed: {_describe(exc)}"
@@ -693,6 +725,7 @@ class FtvSlave(Fmi2Slave):
         self._ftv_need_init = False
         self._ftv_params_changed = False
         self._ftv_stale = True
+        self._ftv_state_fresh = False
 
     def _ftv_apply_parameters(self) -> None:
         self._ftv_check_parameters([s for s in self._ftv_params if s.variability == "tunable"])
@@ -749,6 +782,18 @@ class FtvSlave(Fmi2Slave):
         self._ftv_check_inputs()
         self.outputs(self.time)
         self._ftv_stale = False
+        self._ftv_state_fresh = True
+
+    def _ftv_refresh_state(self) -> None:
+        """Bring the outputs that depend on no input up to date (raises); the others stay
+        stale (``state_outputs``)."""
+        if self._ftv_phase == _PHASE_INIT:
+            if self._ftv_need_init:
+                self._ftv_initialize()
+        elif self._ftv_params_changed:
+            self._ftv_apply_parameters()
+        self.state_outputs(self.time)
+        self._ftv_state_fresh = True
 
     # ------------------------------------------------------------------ get / set
     def _ftv_bad_vr(self, vr: int, type_name: str, setting: bool) -> str:
@@ -780,7 +825,12 @@ class FtvSlave(Fmi2Slave):
                     )
                 else:
                     try:
-                        self._ftv_refresh()
+                        state = self._ftv_state_only.get(self._ftv_phase)
+                        if state and state.issuperset(self._ftv_computed.intersection(vrs)):
+                            if not self._ftv_state_fresh:
+                                self._ftv_refresh_state()
+                        else:
+                            self._ftv_refresh()
                     except BaseException as exc:
                         fresh = False
                         self._ftv_report(where, exc)
@@ -835,11 +885,13 @@ class FtvSlave(Fmi2Slave):
                 if phase != _PHASE_STEP:
                     self._ftv_need_init = True
                     self._ftv_stale = True
-                elif kind == _SET_INPUT_FT:
+                    self._ftv_state_fresh = False
+                elif kind == _SET_INPUT_FT:  # the state-only outputs stay up to date
                     self._ftv_stale = True
                 elif kind == _SET_TUNABLE:
                     self._ftv_params_changed = True
                     self._ftv_stale = True
+                    self._ftv_state_fresh = False
         except BaseException as exc:
             self._ftv_report(where, exc)
 

@@ -123,6 +123,26 @@ class Airframe:
             moment_aero_b=ma,
         )
 
+    def air_data(self, x) -> tuple[float, float, float, float, float, float]:
+        """(alpha, beta, V, mach, qbar, gamma) of state ``x``: the outputs of ``evaluate``
+        that depend on the state alone, by the same expressions (no aerodynamics: what a
+        host reads before it sets the loads costs ~1/10 of ``evaluate``)."""
+        check_state(x)
+        u, v, w = x[0], x[1], x[2]
+        atm = isa(x[11])
+        Vsq = u * u + v * v + w * w
+        V = math.sqrt(Vsq)
+        if V < self.V_MIN:
+            alpha = beta = gamma = 0.0
+        else:
+            alpha = math.atan2(w, u)
+            beta = math.asin(max(-1.0, min(1.0, v / V)))
+            phi, theta = x[6], x[7]
+            cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+            dh = u * st - v * sf * ct - w * cf * ct  # seed eq. (7), as in ``derivatives``
+            gamma = math.asin(max(-1.0, min(1.0, dh / V)))
+        return alpha, beta, V, V / atm.a_m_s, 0.5 * atm.rho_kg_m3 * Vsq, gamma
+
     def _without_aero(self, x, fp, mp_, V, Vsq, uw2):
         """No aerodynamic loads (no model, or too slow for air data): the propulsive loads
         alone; alpha, beta and their rates where the airspeed defines them."""
