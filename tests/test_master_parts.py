@@ -14,7 +14,7 @@ import pytest
 from fmpy.model_description import ScalarVariable
 
 from ftv.master.errors import MasterError, StepTimeoutError
-from ftv.master.graph import strongly_connected
+from ftv.master.graph import loop_entry_order, propagation_order, strongly_connected
 from ftv.master.values import set_value
 from ftv.master.watchdog import Calling, Watchdog
 
@@ -42,6 +42,65 @@ def test_groups_are_the_mutual_reachability_classes_in_topological_order(seed):
     pos = {i: k for k, g in enumerate(groups) for i in g}
     for i in range(n):  # every edge between groups goes forward
         assert all(pos[j] >= pos[i] for j in succ[i])
+
+
+def _member(outs, deps, links):
+    """A stand-in component: its connected outputs, their step-mode dependencies and its
+    input links ((source component, source slot), ...)."""
+    depends = {n: set(deps.get(n, ())) for n in outs}
+    return SimpleNamespace(
+        out_names=list(outs),
+        depends=depends,
+        depends_by_mode={"step": depends, "init": {n: {"x"} for n in outs}},
+        in_links=[SimpleNamespace(src=a, src_slot=k) for a, k in links],
+    )
+
+
+def test_a_loop_is_entered_at_the_member_whose_loop_outputs_depend_least_on_its_inputs():
+    # the CTAT's loop written out: 0 a bleed penalty (every loop output feed-through),
+    # 1 an engine (its spool a state, its jet flow feed-through), 2 a component outside
+    bleed = _member(["tf", "b"], {"tf": {"spool", "mdot"}, "b": {"spool", "mdot"}},
+                    [(1, 0), (1, 1)])  # fmt: skip
+    engine = _member(["spool", "mdot", "thrust"], {"mdot": {"b"}, "thrust": {"tf"}},
+                     [(0, 0), (0, 1)])  # fmt: skip
+    nozzle = _member(["F"], {"F": {"thrust"}}, [(1, 2)])
+    comps = [bleed, engine, nozzle]
+    assert loop_entry_order([0, 1], comps) == [1, 0]  # 1 of the engine's 2 loop outputs
+    groups, loops = propagation_order(comps)
+    assert groups == [[1, 0], [2]] and loops == [[1, 0]]
+    # equal shares: by index; a member without outputs into the loop goes last
+    twin = _member(["y"], {"y": {"u"}}, [(0, 0)])
+    assert loop_entry_order([0, 1], [_member(["y"], {"y": {"u"}}, [(1, 0)]), twin]) == [0, 1]
+    sink = _member([], {}, [(1, 0)])  # reads the loop, feeds none of it back
+    assert loop_entry_order([0, 1], [sink, _member(["y"], {"y": {"u"}}, [])]) == [0, 1]
+    assert loop_entry_order([0, 1], [sink, _member(["y"], {}, [])]) == [1, 0]
+
+
+def test_the_loop_entry_order_leaves_every_trim_bit_for_bit(ssp_default):
+    """The engine / bleed-penalty loop entered at the engine (its order now) or at the bleed
+    penalty (index order, as before): every trim the same to the last bit (the loop stops
+    at an exact fixed point), in as many plant evaluations."""
+    from ftv.master.system import CoSimSystem
+    from ftv.trim import api
+
+    results = []
+    for by_index in (False, True):
+        with CoSimSystem(ssp_default) as s:
+            names = [[s.components[c].name for c in g] for g in s.loops]
+            assert names == [["engine", "bleed_penalty"]]
+            if by_index:
+                for groups, _loops in s._orders.values():
+                    for g in groups:
+                        g.sort()
+                assert [[s.components[c].name for c in g] for g in s.loops] == [
+                    ["bleed_penalty", "engine"]
+                ]
+            rows = []
+            for phase, kw in (("cruise", {"V": 80.0}), ("turn", {"V": 60.0, "bank": 0.5})):
+                r = api.trim_phase(s, phase, warm=False, **kw)
+                rows.append((r.z, r.evaluations, sorted(r.outputs.items())))
+            results.append(rows)
+    assert results[0] == results[1]
 
 
 def _comp(var):

@@ -5,8 +5,10 @@ An edge ``a -> b`` means a connected output of ``a`` that depends on ``a``'s inp
 (ModelStructure) feeds an input of ``b``: ``b`` must be read after ``a`` is set. The
 strongly connected components, in topological order, are the propagation groups; a group
 of more than one component (or one feeding itself) is an algebraic loop, iterated by the
-master. Tarjan's algorithm (R. Tarjan, SIAM J. Comput. 1(2), 1972), iterative so that a
-long chain does not hit Python's recursion limit.
+master (Gauss-Seidel, ``CoSimSystem._solve_loop``), entered at the member whose outputs
+into the loop depend least on their inputs (``loop_entry_order``). Tarjan's algorithm
+(R. Tarjan, SIAM J. Comput. 1(2), 1972), iterative so that a long chain does not hit
+Python's recursion limit.
 """
 
 from __future__ import annotations
@@ -69,9 +71,40 @@ def strongly_connected(succ: list[set[int]]) -> list[list[int]]:
     return sccs
 
 
+def loop_entry_order(grp: list[int], components) -> list[int]:
+    """The members of the loop ``grp`` in the order a Gauss-Seidel sweep evaluates them:
+    first the member whose outputs into the loop are least direct feed-through (by the
+    step-mode dependencies, a component's own structure: a state output such as an
+    engine's spool speed does not depend on the inputs at all), ties by index. The first
+    member is evaluated from the others' values of the last instant or trial point: the
+    less its outputs depend on those, the closer its first evaluation is to the answer.
+    (The CTAT's engine / bleed-penalty loop: the engine, 2 of its 4 loop outputs
+    feed-through, before the bleed penalty, 6 of 6: one bleed-penalty evaluation fewer
+    per trim evaluation, bench/bench_trim.py.)"""
+    members = set(grp)
+    feeds: dict[int, set[int]] = {m: set() for m in grp}  # member -> its slots into the loop
+    for m in grp:
+        for link in components[m].in_links:
+            if link.src in members and link.src != m:
+                feeds[link.src].add(link.src_slot)
+
+    def share(m: int) -> float:
+        comp = components[m]
+        deps = comp.depends_by_mode["step"]
+        slots = feeds[m]
+        ft = sum(1 for k in slots if deps.get(comp.out_names[k]))
+        return ft / len(slots) if slots else 1.0
+
+    return sorted(grp, key=lambda m: (share(m), m))
+
+
 def propagation_order(components) -> tuple[list[list[int]], list[list[int]]]:
-    """(groups in propagation order, the groups that are algebraic loops)."""
+    """(groups in propagation order, the groups that are algebraic loops; each loop's
+    members in ``loop_entry_order``)."""
     succ = feedthrough_successors(components)
     groups = strongly_connected(succ)
+    for i, g in enumerate(groups):
+        if len(g) > 1:
+            groups[i] = loop_entry_order(g, components)
     loops = [g for g in groups if len(g) > 1 or g[0] in succ[g[0]]]
     return groups, loops

@@ -17,6 +17,7 @@ r = sign(s) (r_dead + |s|), so the co-flow map's dead zone (no deflection for
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass, field, fields, replace
@@ -113,6 +114,12 @@ def _is_ms(name: str) -> bool:
     return name.startswith("ms_")
 
 
+def _unmoved(zn, z) -> bool:
+    """No unknown moved by more than 1e-15 (``np.allclose(zn, z, rtol=0, atol=1e-15)``,
+    NaN counting as moved, in a tenth of its time)."""
+    return bool(np.max(np.abs(zn - z)) <= 1e-15)
+
+
 class TrimSolver:
     """Solve a TrimSpec on a Plant."""
 
@@ -141,8 +148,8 @@ class TrimSolver:
         return np.array(lo), np.array(hi)
 
     def _apply(self, spec: TrimSpec, z) -> tuple[FlightCondition, dict[str, float]]:
-        fc = replace(spec.condition)
-        controls = {n: 0.0 for n in CONTROL_NAMES}
+        fc = copy.copy(spec.condition)  # (a plain dataclass of floats: no __post_init__)
+        controls = dict.fromkeys(CONTROL_NAMES, 0.0)
         controls.update(spec.controls)
         for name, val in zip(spec.free, z, strict=True):
             val = float(val)
@@ -230,7 +237,7 @@ class TrimSolver:
             except np.linalg.LinAlgError:
                 continue
             zn = np.clip(z + dz, lo, hi)
-            if np.allclose(zn, z, rtol=0, atol=1e-15):
+            if _unmoved(zn, z):
                 continue
             try:
                 out = self._residual(spec, zn)
@@ -397,7 +404,7 @@ class TrimSolver:
             dz = -np.linalg.lstsq(J, r, rcond=1e-12)[0]
             norm0 = np.linalg.norm(r)
             zn, ptn = self._line_search(spec, z, dz, lo, hi, norm0)
-            if ptn is None or np.allclose(zn, z, rtol=0, atol=1e-15):
+            if ptn is None or _unmoved(zn, z):
                 if not fresh:  # a stale (Broyden) Jacobian: recompute before giving up
                     self._stalled = True
                     continue
