@@ -20,6 +20,7 @@ by side. Nothing is asserted (bench/ convention).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import statistics
@@ -66,6 +67,24 @@ def _jsbsim():
     except ImportError:
         return None
     return jsbsim
+
+
+@contextlib.contextmanager
+def _quiet_fds():
+    """JSBSim's own messages (C++ streams on fds 1 and 2) to /dev/null meanwhile."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
 
 
 def _run_process(argv: list[str], cwd: Path, env: dict) -> tuple[float, float]:
@@ -302,15 +321,16 @@ def bench_trims(ssp: Path, variant: str | None, chunk: int = 64) -> None:
     fdm["ic/h-sl-ft"] = 1000.0
     fdm["propulsion/set-running"] = -1
     ts = []
-    for kts in range(80, 121, 4):
-        fdm["ic/vc-kts"] = float(kts)
-        fdm.run_ic()
-        t0 = time.perf_counter()
-        try:
-            fdm.do_trim(1)
-        except Exception:  # noqa: BLE001, S112 - a point JSBSim cannot trim: not timed
-            continue
-        ts.append(time.perf_counter() - t0)
+    with _quiet_fds():  # each run_ic after a trim prints "unable to open JSBout172B.csv"
+        for kts in range(80, 121, 4):
+            fdm["ic/vc-kts"] = float(kts)
+            fdm.run_ic()
+            t0 = time.perf_counter()
+            try:
+                fdm.do_trim(1)
+            except Exception:  # noqa: BLE001, S112 - a point JSBSim cannot trim: not timed
+                continue
+            ts.append(time.perf_counter() - t0)
     jr = 1.0 / statistics.median(ts)
     print(f"  JSBSim c172x full trim              {1e3 / jr:7.2f} ms   {jr:7.1f} trims/s   "
           f"ratio ftv / JSBSim rate {rate / jr:5.2f}x")  # fmt: skip
