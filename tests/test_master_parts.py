@@ -44,57 +44,75 @@ def test_groups_are_the_mutual_reachability_classes_in_topological_order(seed):
         assert all(pos[j] >= pos[i] for j in succ[i])
 
 
-def _member(outs, deps, links):
-    """A stand-in component: its connected outputs, their step-mode dependencies and its
-    input links ((source component, source slot), ...)."""
+def _member(outs, deps, links, step_deps=None):
+    """A stand-in component: its connected outputs, their dependencies in the current mode
+    (and in step mode, if other), its input links ((source component, source slot), ...)."""
     depends = {n: set(deps.get(n, ())) for n in outs}
+    step = depends if step_deps is None else {n: set(step_deps.get(n, ())) for n in outs}
     return SimpleNamespace(
         out_names=list(outs),
         depends=depends,
-        depends_by_mode={"step": depends, "init": {n: {"x"} for n in outs}},
+        depends_by_mode={"step": step},
         in_links=[SimpleNamespace(src=a, src_slot=k) for a, k in links],
     )
 
 
-def test_a_loop_is_entered_at_the_member_whose_loop_outputs_depend_least_on_its_inputs():
-    # the CTAT's loop written out: 0 a bleed penalty (every loop output feed-through),
-    # 1 an engine (its spool a state, its jet flow feed-through), 2 a component outside
+def _ctat_loop(init: bool):
+    """The CTAT's loop written out: 0 a bleed penalty (every loop output feed-through),
+    1 an engine (spool a state in step mode, every output feed-through at initialization),
+    2 a component outside the loop."""
     bleed = _member(["tf", "b"], {"tf": {"spool", "mdot"}, "b": {"spool", "mdot"}},
                     [(1, 0), (1, 1)])  # fmt: skip
-    engine = _member(["spool", "mdot", "thrust"], {"mdot": {"b"}, "thrust": {"tf"}},
-                     [(0, 0), (0, 1)])  # fmt: skip
+    step = {"mdot": {"b"}, "thrust": {"tf"}}
+    now = {n: {"b", "tf", "throttle"} for n in ("spool", "mdot", "thrust")} if init else step
+    engine = _member(["spool", "mdot", "thrust"], now, [(0, 0), (0, 1)], step_deps=step)
     nozzle = _member(["F"], {"F": {"thrust"}}, [(1, 2)])
-    comps = [bleed, engine, nozzle]
-    assert loop_entry_order([0, 1], comps) == [1, 0]  # 1 of the engine's 2 loop outputs
-    groups, loops = propagation_order(comps)
-    assert groups == [[1, 0], [2]] and loops == [[1, 0]]
-    # equal shares: by index; a member without outputs into the loop goes last
+    return [bleed, engine, nozzle]
+
+
+def test_a_loop_is_entered_where_its_inputs_are_most_up_to_date():
+    # after a step: the bleed penalty's spool input is the engine's state (1 of 2 stale),
+    # every engine input from the loop is a feed-through output (2 of 2)
+    comps = _ctat_loop(init=False)
+    assert loop_entry_order([0, 1], comps) == [0, 1]
+    assert propagation_order(comps) == ([[0, 1], [2]], [[0, 1]])
+    # at initialization every loop input is stale: the engine (a state output, 1 of its 2
+    # loop outputs feed-through by its step-mode dependencies) before the bleed penalty
+    comps = _ctat_loop(init=True)
+    assert loop_entry_order([0, 1], comps) == [1, 0]
+    assert propagation_order(comps) == ([[1, 0], [2]], [[1, 0]])
+    # equal on both counts: by index; a member without inputs from the loop counts as stale
     twin = _member(["y"], {"y": {"u"}}, [(0, 0)])
     assert loop_entry_order([0, 1], [_member(["y"], {"y": {"u"}}, [(1, 0)]), twin]) == [0, 1]
     sink = _member([], {}, [(1, 0)])  # reads the loop, feeds none of it back
     assert loop_entry_order([0, 1], [sink, _member(["y"], {"y": {"u"}}, [])]) == [0, 1]
-    assert loop_entry_order([0, 1], [sink, _member(["y"], {}, [])]) == [1, 0]
+    assert loop_entry_order([0, 1], [sink, _member(["y"], {}, [])]) == [0, 1]  # by (1)
+    # 1 reads a state output of 0, 0 a feed-through output of 1: 1 first, by (1)
+    a, b = _member(["x"], {}, [(1, 0)]), _member(["y"], {"y": {"x"}}, [(0, 0)])
+    assert loop_entry_order([0, 1], [a, b]) == [1, 0]
 
 
 def test_the_loop_entry_order_leaves_every_trim_bit_for_bit(ssp_default):
-    """The engine / bleed-penalty loop entered at the engine (its order now) or at the bleed
-    penalty (index order, as before): every trim the same to the last bit (the loop stops
-    at an exact fixed point), in as many plant evaluations."""
+    """The engine / bleed-penalty loop in its orders (initialization: the engine first,
+    step mode: the bleed penalty) or in index order: every trim the same to the last bit
+    (the loop stops at an exact fixed point), in as many plant evaluations."""
     from ftv.master.system import CoSimSystem
     from ftv.trim import api
 
     results = []
     for by_index in (False, True):
         with CoSimSystem(ssp_default) as s:
-            names = [[s.components[c].name for c in g] for g in s.loops]
-            assert names == [["engine", "bleed_penalty"]]
+            names = {
+                m: [[s.components[c].name for c in g] for g in o[1]] for m, o in s._orders.items()
+            }
+            assert names == {
+                "init": [["engine", "bleed_penalty"]],
+                "step": [["bleed_penalty", "engine"]],
+            }
             if by_index:
                 for groups, _loops in s._orders.values():
                     for g in groups:
                         g.sort()
-                assert [[s.components[c].name for c in g] for g in s.loops] == [
-                    ["bleed_penalty", "engine"]
-                ]
             rows = []
             for phase, kw in (("cruise", {"V": 80.0}), ("turn", {"V": 60.0, "bank": 0.5})):
                 r = api.trim_phase(s, phase, warm=False, **kw)

@@ -264,29 +264,34 @@ def test_a_host_reading_the_state_outputs_first_is_charged_for_them_alone():
     assert len(calls) == 1
 
 
-def test_the_loop_starts_from_the_same_values_without_reading_its_first_member(ssp_default):
-    """The master no longer reads an algebraic loop's first member before setting its
-    inputs (nobody would read those values): a master that does (the way it did) flies the
-    same trajectory and trims the same point, bit for bit."""
+@pytest.mark.parametrize("variant", ["default", "external-air"])
+def test_the_loop_entry_and_start_fly_and_trim_as_the_plain_gauss_seidel_did(ssp_default, variant):
+    """The master enters an algebraic loop by ``loop_entry_order`` and starts it from the
+    values it holds (reading only members it never read in the mode). The plain
+    Gauss-Seidel it replaced - index order, every member that stepped read first - flies
+    the start point and a perturbed turn and trims the turn to the same bits, in as many
+    evaluations: the loop stops at an exact fixed point wherever it starts."""
     from ftv.master.system import CoSimSystem
     from ftv.trim import api
 
-    class ReadsFirstMemberFirst(CoSimSystem):
+    class PlainGaussSeidel(CoSimSystem):
         def _solve_loop(self, grp):
-            first = self.components[grp[0]]
-            if first.dirty:
-                first.get_outputs()
+            grp = sorted(grp)
+            for c in grp:
+                if self.components[c].dirty:
+                    self.components[c].get_outputs()
             super()._solve_loop(grp)
 
     runs = []
-    for cls in (CoSimSystem, ReadsFirstMemberFirst):
-        with cls(ssp_default) as s:
-            assert s.loops  # the engine / bleed-penalty loop
+    for cls in (CoSimSystem, PlainGaussSeidel):
+        with cls(ssp_default, variant) as s:
+            start = s.simulate(1.0, 0.01, progress=False)["rows"]
             res = api.trim_phase(s, "turn", V=60.0, bank=0.5)
             x0 = list(res.state)
             x0[0] += 2.0
+            x0[4] += 0.05
             api.plant_for(s).evaluate(x0, res.controls)
-            out = s.simulate(s.time + 0.5, 0.01, progress=False, initialized=True)
-            runs.append((res.z, out["rows"]))
-    (z_a, rows_a), (z_b, rows_b) = runs
-    assert z_a == z_b and rows_a == rows_b and len(rows_a) == 51
+            out = s.simulate(s.time + 1.0, 0.01, progress=False, initialized=True)
+            runs.append((start, res.z, res.evaluations, out["rows"]))
+    assert runs[0] == runs[1]
+    assert len(runs[0][0]) == len(runs[0][3]) == 101 and runs[0][3][-1] != runs[0][3][0]

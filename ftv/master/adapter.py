@@ -289,6 +289,9 @@ class FMUComponent:
         self._sources = None  # (source's out_val, slot, factor, offset) per input: set_inputs
         self.dirty = True
         self.out_val = [0.0] * n_out
+        #: ``out_val`` holds feed-through outputs read from the FMU in the current mode (not
+        #: the zeros they start as): an algebraic loop may start from them
+        self.held = False
         self._plans = {mode: self._split(deps) for mode, deps in self.depends_by_mode.items()}
         self.use("step")
 
@@ -349,6 +352,7 @@ class FMUComponent:
         """Read the connected feed-through outputs (after the inputs were set)."""
         if self._ft_idx:
             self._read(self._ft_idx, self._ft_vr, self._ft_val)
+        self.held = True
 
     def _read(self, idx, vrs, vals) -> None:
         """fmi2GetReal of ``vrs`` into the connected-output slots ``idx``; NaN/inf fail."""

@@ -72,15 +72,21 @@ def strongly_connected(succ: list[set[int]]) -> list[list[int]]:
 
 
 def loop_entry_order(grp: list[int], components) -> list[int]:
-    """The members of the loop ``grp`` in the order a Gauss-Seidel sweep evaluates them:
-    first the member whose outputs into the loop are least direct feed-through (by the
-    step-mode dependencies, a component's own structure: a state output such as an
-    engine's spool speed does not depend on the inputs at all), ties by index. The first
-    member is evaluated from the others' values of the last instant or trial point: the
-    less its outputs depend on those, the closer its first evaluation is to the answer.
-    (The CTAT's engine / bleed-penalty loop: the engine, 2 of its 4 loop outputs
-    feed-through, before the bleed penalty, 6 of 6: one bleed-penalty evaluation fewer
-    per trim evaluation, bench/bench_trim.py.)"""
+    """The members of the loop ``grp`` in the order a Gauss-Seidel sweep evaluates them.
+
+    The first member is evaluated from the other members' values of the last instant (or
+    trial point); the later ones each from values of this sweep. So the sweep starts at
+    the member (1) with the smallest share of inputs from the loop that are feed-through
+    outputs in the current mode (a state output, such as an engine's spool speed after a
+    step, is already up to date before the loop); then (2) whose own outputs into the
+    loop are the smallest share of feed-through, by the step-mode dependencies (the less
+    they depend on its inputs, the closer its first evaluation is to the answer); then by
+    index. The CTAT's engine / bleed-penalty loop: after a step the bleed penalty first
+    (its spool input is the engine's state: 2 of its 4 loop inputs stale, the engine's 6
+    of 6); at initialization (a trim) the engine first (both have every loop input
+    stale; the engine's spool is a state, 2 of its 4 loop outputs feed-through, the bleed
+    penalty's 6 of 6). Each is one evaluation of the other member fewer per propagation
+    than the other order (bench/bench_instructions.py)."""
     members = set(grp)
     feeds: dict[int, set[int]] = {m: set() for m in grp}  # member -> its slots into the loop
     for m in grp:
@@ -88,14 +94,22 @@ def loop_entry_order(grp: list[int], components) -> list[int]:
             if link.src in members and link.src != m:
                 feeds[link.src].add(link.src_slot)
 
-    def share(m: int) -> float:
+    def stale_inputs(m: int) -> float:
+        links = [k for k in components[m].in_links if k.src in members and k.src != m]
+        stale = 0
+        for k in links:
+            src = components[k.src]
+            stale += bool(src.depends.get(src.out_names[k.src_slot]))
+        return stale / len(links) if links else 1.0
+
+    def feedthrough_outputs(m: int) -> float:
         comp = components[m]
         deps = comp.depends_by_mode["step"]
         slots = feeds[m]
         ft = sum(1 for k in slots if deps.get(comp.out_names[k]))
         return ft / len(slots) if slots else 1.0
 
-    return sorted(grp, key=lambda m: (share(m), m))
+    return sorted(grp, key=lambda m: (stale_inputs(m), feedthrough_outputs(m), m))
 
 
 def propagation_order(components) -> tuple[list[list[int]], list[list[int]]]:

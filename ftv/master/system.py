@@ -294,6 +294,7 @@ class CoSimSystem:
         for comp in self.components:
             comp.use(mode)
             comp.dirty = True  # a mode change (or a reset) may change any output
+            comp.held = False  # (and the values held are of another mode's outputs)
         self.groups, self.loops = self._orders[mode]
 
     # ------------------------------------------------------------------ values
@@ -496,14 +497,16 @@ class CoSimSystem:
     def _solve_loop(self, grp: list[int]) -> None:
         comps = self.components
         prev = None
-        # start the iteration from the values the FMUs hold now: the later members' outputs
-        # are the first member's inputs. (The first member's own would be read for nobody:
-        # it is read in the first sweep, after its inputs are set - the same values when
-        # they did not change, and one computation fewer for an FMU that computes lazily.)
+        # the first sweep starts from the values the master holds of the later members'
+        # outputs (their last instant's, or trial point's: a good start, and what a member
+        # that stepped would give only after the first sweep anyway); a member whose
+        # outputs were never read in this mode is read first. (The first member's own
+        # values are read for nobody: it is read in the first sweep, after its inputs
+        # are set - the same values when they did not change.)
         first = comps[grp[0]]
         first_dirty = first.dirty
         for c in grp[1:]:
-            if comps[c].dirty:
+            if comps[c].dirty and not comps[c].held:
                 comps[c].get_outputs()
         for _ in range(self.loop_max_iter):
             changed = False
