@@ -155,3 +155,58 @@ def test_aero_float_terms_equal_numpy_terms(vehicle):
         assert list(aero.coefficient_terms_floats(*args)) == ref
     finally:
         aero.set_increments()
+
+
+def _r(axis: int, a: float) -> np.ndarray:
+    """The elementary frame rotation about ``axis`` (0, 1, 2) by ``a`` (a passive DCM)."""
+    c, s = math.cos(a), math.sin(a)
+    m = np.eye(3)
+    i, j = [(1, 2), (0, 2), (0, 1)][axis]
+    m[i, i] = m[j, j] = c
+    m[i, j], m[j, i] = (s, -s) if axis != 1 else (-s, s)
+    return m
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_state_from_condition_equals_numpy_rotation_matrices(seed):
+    """The trim's kinematics in plain floats against the module docstring's equations in
+    numpy: C_B^N = C_B^W(alpha, beta) R1(mu) R2(gamma) R3(chi), the velocity along wind x,
+    omega_B = C_B^N (0, 0, chi_dot) + C_B^W (0, q, 0), 3-2-1 Euler angles of C_B^N; and the
+    wind-axis specific force C_W^B n. To 2e-15 (velocities relative to V)."""
+    from ftv.core.models.kinematics import (
+        FlightCondition,
+        state_from_condition,
+        wind_specific_force,
+    )
+
+    rng = np.random.default_rng(seed)
+    for _ in range(300):
+        V, al, be, ga, mu, chi, cd, q, h = rng.uniform(
+            [10, -0.3, -0.3, -1.0, -1.2, -3.0, -0.5, -0.3, 0],
+            [150, 0.6, 0.3, 1.0, 1.2, 3.0, 0.5, 0.3, 3000],
+        )
+        fc = FlightCondition(V=V, alpha=al, beta=be, gamma=ga, mu=mu, chi=chi, chi_dot=cd,
+                             pitch_rate=q, h=h)  # fmt: skip
+        ca, sa, cb, sb = math.cos(al), math.sin(al), math.cos(be), math.sin(be)
+        cbw = np.array([[ca * cb, -ca * sb, -sa], [sb, cb, 0.0], [sa * cb, -sa * sb, ca]])
+        c = cbw @ _r(0, mu) @ _r(1, ga) @ _r(2, chi)
+        omega = c @ [0.0, 0.0, cd] + cbw @ [0.0, q, 0.0]
+        euler = [math.atan2(c[1, 2], c[2, 2]), -math.asin(c[0, 2]), math.atan2(c[0, 1], c[0, 0])]
+        want = [*(V * cbw[:, 0] / V), *omega, *euler]
+        x = state_from_condition(fc)
+        got = [*(v / V for v in x[:3]), *x[3:9]]
+        assert np.max(np.abs(np.array(got) - want)) < 2e-15
+        assert x[9:] == [0.0, 0.0, h]
+        n = rng.uniform(-2, 2, 3)
+        f = cbw.T @ [n[0], n[1], -n[2]]
+        assert np.max(np.abs(np.array(wind_specific_force(fc, n)) - f)) < 2e-15
+    # a level coordinated turn, wings and wind axes aligned: the Euler bank is mu, and the
+    # body rates are chi_dot (-sin theta, sin phi cos theta, cos phi cos theta) (seed eq. 6)
+    fc = FlightCondition(V=60.0, alpha=0.0, mu=0.5, chi_dot=0.12)
+    x = state_from_condition(fc)
+    assert x[6] == pytest.approx(0.5, abs=1e-15) and x[7] == pytest.approx(0.0, abs=1e-15)
+    assert x[3:6] == pytest.approx([0.0, 0.12 * math.sin(0.5), 0.12 * math.cos(0.5)], abs=1e-16)
+    assert state_from_condition(FlightCondition(V=80.0))[3:6] == [0.0, 0.0, 0.0]
+    assert all(
+        math.copysign(1.0, r) == 1.0 for r in state_from_condition(FlightCondition(V=80.0))[3:6]
+    )
