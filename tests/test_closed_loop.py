@@ -365,3 +365,22 @@ def test_autopilot_fmu_alone_returns_the_trim_at_a_design_point(built_fmus, sche
         math.copysign(schedule.r_dead + abs(s), s), abs=1e-9
     )
     assert r["saturated"][-1] == 0.0
+
+
+def test_the_closed_loop_flies_as_the_plain_gauss_seidel_did(ssp_cl):
+    """The closed-loop variant (at initialization one loop of four: engine, autopilot,
+    co-flow map, bleed penalty) from its start point: the rows of the plain Gauss-Seidel
+    (index order, every member that stepped read first) to 1e-10. Not bit for bit: this
+    loop stops at its tolerance (1e-12 relative), not at an exact fixed point, so the two
+    orders stop at different iterates (measured: 2.2e-12 relative over the second)."""
+    from ftv.master.system import CoSimSystem
+    from tests.ssp_fixtures.plain_gauss_seidel import PlainGaussSeidel
+
+    runs = []
+    for cls in (CoSimSystem, PlainGaussSeidel):
+        with cls(ssp_cl, "closed-loop") as s:
+            assert any(len(g) == 4 for g in s._orders["init"][1])
+            runs.append(s.simulate(1.0, 0.01, progress=False)["rows"])
+    a, b = (np.array(r) for r in runs)
+    assert a.shape == b.shape == (101, a.shape[1])
+    assert np.max(np.abs(a - b) / np.maximum(np.abs(b), 1.0)) < 1e-10

@@ -273,14 +273,7 @@ def test_the_loop_entry_and_start_fly_and_trim_as_the_plain_gauss_seidel_did(ssp
     evaluations: the loop stops at an exact fixed point wherever it starts."""
     from ftv.master.system import CoSimSystem
     from ftv.trim import api
-
-    class PlainGaussSeidel(CoSimSystem):
-        def _solve_loop(self, grp):
-            grp = sorted(grp)
-            for c in grp:
-                if self.components[c].dirty:
-                    self.components[c].get_outputs()
-            super()._solve_loop(grp)
+    from tests.ssp_fixtures.plain_gauss_seidel import PlainGaussSeidel
 
     runs = []
     for cls in (CoSimSystem, PlainGaussSeidel):

@@ -498,25 +498,32 @@ class CoSimSystem:
         comps = self.components
         prev = None
         # the first sweep starts from the values the master holds of the later members'
-        # outputs (their last instant's, or trial point's: a good start, and what a member
-        # that stepped would give only after the first sweep anyway); a member whose
-        # outputs were never read in this mode is read first. (The first member's own
-        # values are read for nobody: it is read in the first sweep, after its inputs
-        # are set - the same values when they did not change.)
-        first = comps[grp[0]]
-        first_dirty = first.dirty
-        for c in grp[1:]:
-            if comps[c].dirty and not comps[c].held:
-                comps[c].get_outputs()
+        # outputs (their last instant's, or trial point's: a good start); a member whose
+        # outputs were never read in this mode is read first. Every member that changed
+        # behind the connections (stepped, a parameter or state written) is read in the
+        # first sweep even if its inputs did not change; when a later one's values moved,
+        # the members before it read stale ones: another sweep. (The first member's values
+        # are not read before the sweep: nobody would read them.)
+        unread = set()
+        for c in grp:
+            comp = comps[c]
+            if comp.dirty:
+                if comp.held or c == grp[0]:
+                    unread.add(c)
+                else:
+                    comp.get_outputs()
         for _ in range(self.loop_max_iter):
             changed = False
             for c in grp:
-                if comps[c].set_inputs(comps):
+                comp = comps[c]
+                if comp.set_inputs(comps):
                     changed = True
-                    comps[c].get_outputs()
-                elif first_dirty and c == grp[0]:
-                    comps[c].get_outputs()
-            first_dirty = False
+                    comp.get_outputs()
+                elif c in unread:
+                    held = list(comp.out_val)
+                    comp.get_outputs()
+                    changed = changed or (c != grp[0] and comp.out_val != held)
+            unread = ()
             if not changed:  # every input already holds its value: an exact fixed point
                 return
             cur = [v for c in grp for v in comps[c].out_val]  # copies of the values
