@@ -24,6 +24,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import textwrap
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -79,11 +80,13 @@ WORKLOAD = textwrap.dedent(
 
 def count(what: str, n: int, ssp: Path) -> int:
     """Instructions callgrind counts for one process running ``what`` ``n`` times."""
-    out = subprocess.run(
-        ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable,
-         "-c", WORKLOAD, what, str(n), str(ssp), str(ROOT)],
-        capture_output=True, text=True, env={**os.environ, "PYTHONHASHSEED": "0"},
-    )  # fmt: skip
+    with tempfile.TemporaryDirectory(prefix="ftv-bench-") as scratch:  # JSBSim's c172x
+        out = subprocess.run(  # writes JSBout172B.csv where it runs: not the user's folder
+            ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable,
+             "-c", WORKLOAD, what, str(n), str(ssp), str(ROOT)],
+            capture_output=True, text=True, env={**os.environ, "PYTHONHASHSEED": "0"},
+            cwd=scratch,
+        )  # fmt: skip
     m = re.search(r"Collected : (\d+)", out.stderr)
     if out.returncode != 0 or m is None:
         raise SystemExit(f"{what} {n}: valgrind failed:\n{out.stderr[-2000:]}")
@@ -114,7 +117,7 @@ def main() -> None:
     }  # fmt: skip
     print(f"counting {len(jobs)} processes under callgrind (a few minutes) ...", flush=True)
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        futures = {k: pool.submit(count, w, n, a.ssp) for k, (w, n) in jobs.items()}
+        futures = {k: pool.submit(count, w, n, a.ssp.resolve()) for k, (w, n) in jobs.items()}
         c = {k: f.result() for k, f in futures.items()}
     # the first cruise trim of the ftv-trims process (the warm-up) is in "ftv load" too
     ftv_trim = (c["ftv trims"] - c["ftv load"]) / a.trims
