@@ -221,3 +221,30 @@ def test_zero_flow_resolve_on_the_fmu_system_gives_the_fresh_jacobian_trim(ssp_d
         ref = TrimSolver(FMUPlant(b), reuse_jacobian=False).solve(phases.turn(60.0, 0.0))
         _same_trim(new, ref)
         assert new.controls["ms_yaw"] == 0.0 and new.evaluations < ref.evaluations
+
+
+def test_a_trim_reports_the_outputs_of_its_answer_read_once(ssp_default):
+    """Trial points are evaluated without the reported outputs (one fmi2GetReal of the
+    airframe, not one per component); the answer carries the outputs of its own point:
+    a converged trim those of its verification, a trim that did not converge those of its
+    last point - each equal to the outputs a second system gives at the result's state and
+    controls."""
+    from ftv.trim.system_plant import FMUPlant
+
+    with (
+        CoSimSystem(ssp_default, "external-air") as s,
+        CoSimSystem(ssp_default, "external-air") as ref,
+    ):
+        plant = api.plant_for(s)
+        full = []
+        real = FMUPlant.evaluate
+        plant.evaluate = lambda x, c: (full.append(1), real(plant, x, c))[1]
+        ok = api.trim_phase(s, "cruise", V=80.0, warm=False)
+        assert ok.feasible and len(full) == 1 < ok.evaluations  # the verification only
+        no = api.trim_phase(s, "turn", V=60.0, bank=60 * DEG, warm=False)
+        assert not no.feasible and len(full) == 2  # and the last point of this one
+        other = api.plant_for(ref)
+        for res in (ok, no):
+            want = other.evaluate(list(res.state), res.controls).outputs
+            assert set(res.outputs) == set(want) and len(want) == 32
+            assert res.outputs == pytest.approx(want, rel=1e-12, abs=1e-12)

@@ -174,11 +174,14 @@ class TrimSolver:
         return value
 
     def _residual(self, spec: TrimSpec, z, fresh: bool = False):
+        """(residuals, condition, controls, state, PlantResult) at ``z``. A trial point's
+        PlantResult may lack the reported outputs (a plant's ``evaluate_residuals``); the
+        point ``fresh`` evaluates from scratch (the verification) has them."""
         fc, controls = self._apply(spec, z)
         x = state_from_condition(fc)
-        evaluate = self.plant.evaluate
+        evaluate = getattr(self.plant, "evaluate_residuals", self.plant.evaluate)
         if fresh:  # every component computes again from its inputs (no cached outputs)
-            evaluate = getattr(self.plant, "evaluate_fresh", evaluate)
+            evaluate = getattr(self.plant, "evaluate_fresh", self.plant.evaluate)
         try:
             res = evaluate(x, controls)
         except PlantError:
@@ -324,6 +327,8 @@ class TrimSolver:
             converged = converged and verified
             if not converged and limiting is None:
                 limiting, message = self._diagnose(spec, z, pt[0], J, lo, hi, max_res, stuck)
+            if not converged and not pt[4].outputs and math.isfinite(max_res):
+                pt = self._with_outputs(pt)
         except PlantError as exc:
             return self._refused(spec, z, exc, t0)
         r, fc, controls, x, res = pt
@@ -428,6 +433,19 @@ class TrimSolver:
             fresh = False
             z, pt = zn, ptn
         return z, pt, J, it, False
+
+    def _with_outputs(self, pt):
+        """A trial point's residual tuple with the plant's reported outputs (one more
+        evaluation of the same state and controls): the answer of a trim that did not
+        converge reports what the components give at its last point."""
+        r, fc, controls, x, res = pt
+        self._nev += 1
+        try:
+            full = self.plant.evaluate(x, controls)
+        except PlantError:  # (it gave residuals there a moment ago; nothing to add)
+            self._plant_errors += 1
+            return pt
+        return r, fc, controls, x, PlantResult(res.xdot, res.n_body, dict(full.outputs))
 
     def _verify(self, spec: TrimSpec, z, pt):
         """The converged point evaluated again from scratch: fresh inputs through every

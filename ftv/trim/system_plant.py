@@ -91,8 +91,8 @@ class FMUPlant:
             raise MasterError("the trim plant needs the system in initialization mode")
         self._set_state = system.vr_setter(STATE_PARAMS)
         self._set_controls = system.vr_setter(CONTROL_PARAMS)
-        keys = DERIVATIVES + LOADS + list(REPORTED)
-        self._get = system.vr_getter(keys)
+        self._get = system.vr_getter(DERIVATIVES + LOADS)
+        self._get_reported = system.vr_getter(list(REPORTED))
         self._limits = self._read_limits()
         r_dead = system.get("coflow_map.r_dead")
         self._dead = {"ms_pitch_L": r_dead, "ms_pitch_R": r_dead, "ms_yaw": r_dead}
@@ -127,12 +127,21 @@ class FMUPlant:
         return self._dead.get(control, 0.0)
 
     def evaluate(self, x, controls) -> PlantResult:
+        return self._evaluate(x, controls, True)
+
+    def evaluate_residuals(self, x, controls) -> PlantResult:
+        """``evaluate`` without the reported outputs (``outputs`` empty): what a trim's
+        trial points need, one fmi2GetReal of the airframe instead of one per component."""
+        return self._evaluate(x, controls, False)
+
+    def _evaluate(self, x, controls, report: bool) -> PlantResult:
         self.evaluations += 1
         try:
             self._set_state(x)
             self._set_controls([controls[n] for n in CONTROL_NAMES])
             self.system.propagate()
             vals = self._get()
+            reported = self._get_reported() if report else None
         except StepTimeoutError:  # not a verdict on the point: the system stopped
             raise
         except MasterError as exc:
@@ -142,7 +151,7 @@ class FMUPlant:
         self._good = [list(c.out_val) for c in self.system.components]
         xdot = vals[:12]
         n_body = (vals[12], vals[13], vals[14])
-        outputs = dict(zip(REPORTED.values(), vals[15:], strict=True))
+        outputs = {} if reported is None else dict(zip(REPORTED.values(), reported, strict=True))
         return PlantResult(xdot, n_body, outputs)
 
     _good: list[list[float]] | None = None
