@@ -66,12 +66,12 @@ What the class guarantees to the host (see docs/FMU_HOSTS.md):
   A value within rounding of a bound (a few float64 ulps of the range's magnitude, or
   half a float32 ulp: :func:`bound_tolerance`) is taken as the bound itself, so the
   declared ``min``/``max`` are exactly what the FMU accepts.
-* An exception inside ``step``/``initialize``/``outputs`` leaves the instance failed:
-  fmi2DoStep keeps failing until the master restores a saved state (fmi2SetFMUstate) or
-  resets the instance, as FMI 2.0 prescribes after fmi2Error. An exception in
-  ``outputs`` recomputed by fmi2GetReal (feed-through, or initialization mode) fails that
-  call only: ``outputs`` changes no state, so the next fmi2GetReal computes again from the
-  inputs then set. Outputs not computed from the current inputs are never returned (a
+* An exception inside ``step``/``initialize`` leaves the instance failed: fmi2DoStep
+  keeps failing until the master restores a saved state (fmi2SetFMUstate) or resets the
+  instance, as FMI 2.0 prescribes after fmi2Error. An exception in ``outputs`` (computed
+  by the first fmi2GetReal after a step or an input change) fails that call only:
+  ``outputs`` changes no state, so the next fmi2GetReal computes again from the inputs
+  then set. Outputs not computed from the current inputs are never returned (a
   failed instance's fmi2GetReal of them is fmi2Error).
 * fmi2GetFMUstate/fmi2SetFMUstate save and restore ALL instance state: every attribute
   that is not FMU infrastructure (variables, core objects, counters, the time, the
@@ -772,27 +772,21 @@ class FtvSlave(Fmi2Slave):
                     f"input {s.name!r} = {v!r} is outside its range {s.range_text()}"
                 )
 
-    def _ftv_refresh(self) -> None:
-        """Bring the outputs up to date with the inputs/parameters set since (raises)."""
+    def _ftv_refresh(self, state_only: bool = False) -> None:
+        """Bring the outputs up to date with the inputs/parameters set since (raises);
+        ``state_only``: only those that depend on no input (``state_outputs``), the others
+        stay stale."""
         if self._ftv_phase == _PHASE_INIT:
             if self._ftv_need_init:
                 self._ftv_initialize()
         elif self._ftv_params_changed:
             self._ftv_apply_parameters()
-        self._ftv_check_inputs()
-        self.outputs(self.time)
-        self._ftv_stale = False
-        self._ftv_state_fresh = True
-
-    def _ftv_refresh_state(self) -> None:
-        """Bring the outputs that depend on no input up to date (raises); the others stay
-        stale (``state_outputs``)."""
-        if self._ftv_phase == _PHASE_INIT:
-            if self._ftv_need_init:
-                self._ftv_initialize()
-        elif self._ftv_params_changed:
-            self._ftv_apply_parameters()
-        self.state_outputs(self.time)
+        if state_only:
+            self.state_outputs(self.time)
+        else:
+            self._ftv_check_inputs()
+            self.outputs(self.time)
+            self._ftv_stale = False
         self._ftv_state_fresh = True
 
     # ------------------------------------------------------------------ get / set
@@ -828,7 +822,7 @@ class FtvSlave(Fmi2Slave):
                         state = self._ftv_state_only.get(self._ftv_phase)
                         if state and state.issuperset(self._ftv_computed.intersection(vrs)):
                             if not self._ftv_state_fresh:
-                                self._ftv_refresh_state()
+                                self._ftv_refresh(state_only=True)
                         else:
                             self._ftv_refresh()
                     except BaseException as exc:
