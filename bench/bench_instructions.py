@@ -37,7 +37,7 @@ JSB_LONGER = 20
 #: the workload of one counted process: "<what> <n>" (n = 0: load only)
 WORKLOAD = textwrap.dedent(
     """
-    import math, sys
+    import sys
     what, n, ssp = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     if what.startswith("ftv"):
         sys.path.insert(0, sys.argv[4])
@@ -45,9 +45,9 @@ WORKLOAD = textwrap.dedent(
         from ftv.trim import api
         s = CoSimSystem(ssp)
         if what == "ftv-trims":
-            pts = [("cruise", dict(V=v / 3.6)) for v in range(150, 421, 9)]
-            pts += [("turn", dict(V=v / 3.6, bank=math.radians(b)))
-                    for v in range(180, 401, 20) for b in range(0, 46, 5)]
+            sys.path.insert(0, sys.argv[4] + "/bench")
+            from bench_speed import study_points
+            pts = study_points()
             api.trim_phase(s, "cruise", V=80.0)
             api.clear_warm_start(s)
             for phase, kw in pts[:n]:

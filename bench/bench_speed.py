@@ -287,13 +287,20 @@ def bench_cosim(ssp: Path, variant: str | None) -> None:
           f"ratio ftv / JSBSim wall {wall / jw:6.1f}x")  # fmt: skip
 
 
+def study_points() -> list[tuple[str, dict]]:
+    """The study the trim benchmarks run (bench_speed, bench_trim, bench_instructions):
+    cruise 150-420 km/h every 9 km/h, turns 180-400 km/h x bank 0-45 deg (SI)."""
+    pts = [("cruise", dict(V=v / 3.6)) for v in range(150, 421, 9)]
+    pts += [("turn", dict(V=v / 3.6, bank=math.radians(b)))
+            for v in range(180, 401, 20) for b in range(0, 46, 5)]  # fmt: skip
+    return pts
+
+
 def bench_trims(ssp: Path, variant: str | None, chunk: int = 64) -> None:
     from ftv.master.system import CoSimSystem
     from ftv.trim import api
 
-    pts = [("cruise", dict(V=v / 3.6)) for v in range(150, 421, 9)]
-    pts += [("turn", dict(V=v / 3.6, bank=math.radians(b)))
-            for v in range(180, 401, 20) for b in range(0, 46, 5)]  # fmt: skip
+    pts = study_points()
     with CoSimSystem(ssp, variant) as s:
         api.trim_phase(s, "cruise", V=80.0)
         n = ok = ev = 0

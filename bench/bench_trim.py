@@ -11,7 +11,6 @@ scratch), and the solver's own time (everything outside the plant).
 
 from __future__ import annotations
 
-import math
 import statistics
 import sys
 import time
@@ -20,6 +19,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from bench_speed import study_points  # noqa: E402 - this folder (sys.path[0])
 
 from ftv.core.models.ctat import CTATModel  # noqa: E402
 from ftv.master.system import CoSimSystem  # noqa: E402
@@ -120,9 +121,7 @@ def _instrument(stats: dict) -> None:
 
 
 def breakdown(ssp: Path, chunk: int = 64) -> None:
-    pts = [("cruise", dict(V=v / 3.6)) for v in range(150, 421, 9)]
-    pts += [("turn", dict(V=v / 3.6, bank=math.radians(b)))
-            for v in range(180, 401, 20) for b in range(0, 46, 5)]  # fmt: skip
+    pts = study_points()
     stats: dict[str, list] = defaultdict(lambda: [0, 0.0])
     with CoSimSystem(ssp, "default") as s:
         api.trim_phase(s, "cruise", V=80.0)
