@@ -10,7 +10,7 @@ one column catalog of the study tables (trim studies and mission sweeps) and, th
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cache, cached_property
 
 from ..core.fmi.units import DEFAULT_DISPLAY_UNIT, DISPLAY_UNITS
 
@@ -204,17 +204,14 @@ MISSION_COLUMNS = [
 ]
 
 
-_REPORT_PLAN: list[tuple[str, int | None, str]] = []  # (report key, list index, header)
-
-
-def _report_plan() -> list[tuple[str, int | None, str]]:
+@cache
+def _report_plan() -> tuple[tuple[str, int | None, str], ...]:
     """REPORT_COLUMNS as (report key, index in its list or None, column header), made once
     (a study formats every row with it)."""
-    if not _REPORT_PLAN:
-        for key, col in REPORT_COLUMNS:
-            k, i = key if isinstance(key, tuple) else (key, None)
-            _REPORT_PLAN.append((k, i, col.header))
-    return _REPORT_PLAN
+    return tuple(
+        (*(key if isinstance(key, tuple) else (key, None)), col.header)
+        for key, col in REPORT_COLUMNS
+    )
 
 
 def report_outputs(rep: dict) -> dict[str, object]:
