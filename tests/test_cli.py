@@ -174,6 +174,16 @@ def test_failed_run_keeps_the_previous_result(tmp_path, faulty_fmu):
 
 
 # ======================================================================== §2 signals
+def _wait_for_rows(proc, partial, lines: int) -> None:
+    """Until the running command has flushed ``lines`` lines to ``partial`` (it must still
+    run, and do so within 120 s)."""
+    t0 = time.monotonic()
+    while not (partial.is_file() and partial.read_text().count("\n") >= lines):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < 120, "no rows flushed"
+        time.sleep(0.05)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
 def test_signals_keep_rows_remove_the_work_folder_and_exit_128_plus_signal(
     tmp_path, faulty_fmu, sig
@@ -195,10 +205,7 @@ def test_signals_keep_rows_remove_the_work_folder_and_exit_128_plus_signal(
     )
     try:
         t0 = time.monotonic()
-        while not (partial.is_file() and partial.read_text().count("\n") >= 52):
-            assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() - t0 < 120, "no rows flushed"
-            time.sleep(0.05)
+        _wait_for_rows(proc, partial, 52)
         seen = time.monotonic()
         time.sleep(0.3)
         assert list(tmp.glob("ftv_master_*")), "the work folder exists while it runs"
@@ -251,11 +258,7 @@ def test_a_signal_during_a_guarded_native_hang_ends_the_run_as_interrupted(tmp_p
         env=_env(tmp), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
-        t0 = time.monotonic()
-        while not (partial.is_file() and partial.read_text().count("\n") >= 6):
-            assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() - t0 < 120, "no rows flushed"
-            time.sleep(0.05)
+        _wait_for_rows(proc, partial, 6)
         time.sleep(0.3)
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
