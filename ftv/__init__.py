@@ -3,8 +3,8 @@
 The physics core, ``ftv.core`` (environment, models, aero, propulsion, the vehicle data,
 the FMU-side variable tables and units), is plain Python on numpy (scipy only where a
 component solves at run time) and imports nothing of the host side. Every import inside
-this package is relative so that the core can be vendored, under a unique name, inside
-each FMU (see ``ftv.fmi.build``).
+this package is relative so that the core can be vendored inside each FMU under a name of
+its own, the digest of its content (see ``ftv.fmi.build``).
 
 Public API (stable): :func:`open_system` -> :class:`System` (get, set, step, simulate,
 fly, trim -> :class:`TrimPoint`), :func:`run_study`, :func:`paper`; the slot base classes

@@ -107,6 +107,81 @@ def _vendored(unzip: Path) -> Path:
     return core
 
 
+#: two FMUs in one process, the second loaded after the first ran: what each staged
+RUN_TWO = """
+import json, os, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+out = {}
+for key, fmu in (("a", sys.argv[1]), ("b", sys.argv[2])):
+    md = read_model_description(fmu)
+    before = [p for p in sys.path if "ftv-fmu-" in p]
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, unzipdir=sys.argv[3] + key),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=key)
+    s.instantiate()
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([vr["u"]], [2.0 if key == "a" else 3.0])
+    s.exitInitializationMode()
+    s.doStep(0.0, 0.1)
+    staged = [p for p in sys.path if "ftv-fmu-" in p and p not in before]
+    out[key] = {"y": s.getReal([vr["y"]])[0],
+                "staged": [sorted(os.listdir(p)) for p in staged]}
+cores = sorted({m.split(".")[0] for m in sys.modules if m.startswith("_ftvcore_")})
+out["cores"] = cores
+out["slave_files"] = sorted({sys.modules[m].__file__ for m in sys.modules
+                             if m.endswith(".core.fmi.slave")})
+print(json.dumps(out))
+"""
+
+
+def test_fmus_of_one_core_share_it_in_a_process(lag_fmu, tmp_path):
+    """The core is named by its content: a second FMU built from the same ftv/core finds
+    it imported (checked by the first) and stages only its own component package."""
+    other = build_fmu(FIXTURES / "lag_slave.py", tmp_path / "two", model_name="FtvTestLagTwo")
+    script = tmp_path / "run_two.py"
+    script.write_text(textwrap.dedent(RUN_TWO))
+    e = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "FTV_"))}
+    p = subprocess.run([sys.executable, str(script), str(lag_fmu), str(other), str(tmp_path / "x")],
+                       capture_output=True, text=True, env=e, timeout=300)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    import json
+
+    out = json.loads(p.stdout.splitlines()[-1])
+    lag = 1.0 - 2.718281828459045 ** (-0.1 / 0.5)  # first-order lag, tau 0.5 s, k 1
+    assert out["a"]["y"] == pytest.approx(2.0 * lag, rel=1e-12)
+    assert out["b"]["y"] == pytest.approx(3.0 * lag, rel=1e-12)
+    ((first,),) = [out["a"]["staged"]]
+    assert {n[:9] for n in first} == {"_ftvcore_", "_ftvcomp_", "pythonfmu"}
+    ((second,),) = [out["b"]["staged"]]
+    assert len(second) == 1 and second[0].startswith("_ftvcomp_FtvTestLagTwo_")
+    assert len(out["cores"]) == 1 and len(out["slave_files"]) == 1
+
+
+def test_the_core_name_is_the_digest_of_its_content(tmp_path):
+    """A changed core (one byte of one data file) is another package: two versions of the
+    core live side by side in one process."""
+    import shutil
+
+    from ftv.fmi.build import FTV_DIR, _core_digest
+
+    a = tmp_path / "a"
+    for sub in ("core", "data"):
+        shutil.copytree(FTV_DIR / sub, a / sub, ignore=shutil.ignore_patterns("__pycache__"))
+    b = tmp_path / "b"
+    shutil.copytree(a, b)
+    assert _core_digest(a) == _core_digest(b)
+    toml = b / "data" / "ctat" / "engine.toml"
+    toml.write_bytes(toml.read_bytes() + b"\n")
+    assert _core_digest(a) != _core_digest(b)
+    (b / "data" / "ctat" / "engine.toml").write_bytes(
+        (a / "data" / "ctat" / "engine.toml").read_bytes()
+    )
+    (b / "core" / "extra.py").write_text("")
+    assert _core_digest(a) != _core_digest(b)
+
+
 def test_runs_from_a_private_0700_copy_that_is_removed_at_exit(lag_fmu, runner, tmp_path):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
@@ -215,43 +290,55 @@ def test_a_wrong_guid_is_refused(lag_fmu, runner, tmp_path):
 
 
 def test_provenance_digest_is_the_digest_of_the_shipped_files(lag_fmu):
-    """code_digest (recorded in the .meta.json sidecar) recomputed from the archive."""
+    """code_digest (recorded in the .meta.json sidecar) recomputed from the archive: the
+    files of the core package and of the component package, by package and path."""
     with zipfile.ZipFile(lag_fmu) as z:
-        names = [n for n in z.namelist() if n.startswith("resources/_ftvcore_")]
-        prefix = names[0].split("/")[1] + "/"
         rows = sorted(
-            (n.split(prefix, 1)[1], hashlib.sha256(z.read(n)).hexdigest())
-            for n in names
-            if not n.endswith("/")
+            f"{n.split('/', 1)[1]}\0{hashlib.sha256(z.read(n)).hexdigest()}\n"
+            for n in z.namelist()
+            if n.startswith(("resources/_ftvcore_", "resources/_ftvcomp_")) and not n.endswith("/")
         )
-    expected = hashlib.sha256("".join(f"{k}\0{v}\n" for k, v in rows).encode()).hexdigest()
+    assert {r.split("/", 1)[0][:9] for r in rows} == {"_ftvcore_", "_ftvcomp_"}
+    expected = hashlib.sha256("".join(rows).encode()).hexdigest()
     assert code_digest(lag_fmu) == expected
 
 
 def test_built_fmus_carry_no_host_module(built_fmus):
-    """Only the component's import closure in the physics core is vendored: no master,
-    SSP, trim, study, paper, CLI, FMU builder."""
-
+    """The physics core (all of ftv/core and ftv/data, one package every FMU of a build
+    shares) and the component script in a package of its own; no master, SSP, trim,
+    study, paper, CLI, FMU builder."""
+    here = Path(__file__).resolve().parents[1] / "ftv"
+    whole = {p.relative_to(here).as_posix() for p in (here / "core").rglob("*.py")}
+    cores = set()
     for fmu in sorted(built_fmus.glob("*.fmu")):
         with zipfile.ZipFile(fmu) as z:
-            core = [n.split("/", 2)[2] for n in z.namelist()
-                    if n.startswith("resources/_ftvcore_") and n.count("/") >= 2]  # fmt: skip
-        assert core, fmu.name
+            names = z.namelist()
+        (pkg,) = {n.split("/")[1] for n in names if n.startswith("resources/_ftvcore_")}
+        cores.add(pkg)
+        core = [n.split("/", 2)[2] for n in names
+                if n.startswith(f"resources/{pkg}/") and n.count("/") >= 2]  # fmt: skip
         top = {n.split("/")[0] for n in core if "/" in n}
         allowed = {"core", "data", "__pycache__"}  # the top level's bytecode too
         assert top <= allowed, (fmu.name, sorted(top - allowed))
-        # at the top: the package's __init__ and the one component script
-        assert len({n for n in core if "/" not in n} - {"__init__.py"}) == 1, fmu.name
+        assert {n for n in core if "/" not in n} == {"__init__.py"}, fmu.name
         for host in ("master", "ssp", "trim", "study", "paper", "fmi", "mission", "autopilot"):
             assert not any(n.startswith(host + "/") for n in core), (fmu.name, host)
-        assert "core/fmi/slave.py" in core and "__init__.py" in core
-        # a few thousand lines of Python (issue 13): the closure, not the package
+        assert whole == {n for n in core if n.startswith("core/") and n.endswith(".py")}
+        # the component package: its __init__ and the one component script
+        (comp,) = {n.split("/")[1] for n in names if n.startswith("resources/_ftvcomp_")}
+        own = {n.split("/", 2)[2] for n in names
+               if n.startswith(f"resources/{comp}/") and n.endswith(".py")}  # fmt: skip
+        assert comp.startswith(f"_ftvcomp_{fmu.stem}_") and len(own - {"__init__.py"}) == 1
+        # a few thousand lines of Python (issue 13): the core, not the package
         lines = 0
         with zipfile.ZipFile(fmu) as z:
-            for n in z.namelist():
-                if n.startswith("resources/_ftvcore_") and n.endswith(".py"):
+            for n in names:
+                if n.startswith(("resources/_ftvcore_", "resources/_ftvcomp_")) and n.endswith(
+                    ".py"
+                ):
                     lines += z.read(n).count(b"\n")
         assert lines < 9000, (fmu.name, lines)
+    assert len(cores) == 1, cores  # one build, one core: shared in a process
 
 
 def test_import_closure_follows_relative_and_lazy_imports(tmp_path):

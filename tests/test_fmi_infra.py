@@ -184,12 +184,19 @@ def test_built_fmus_validate_and_carry_what_they_need(fmus):
     assert "binaries/linux64/libpythonfmu-export.so" in names  # pythonfmu's binary
     assert "resources/pythonfmu/fmi2slave.py" in names  # pythonfmu's runtime, carried
     core = sorted({n.split("/")[1] for n in names if n.startswith("resources/_ftvcore_")})
-    assert len(core) == 1 and core[0].startswith("_ftvcore_FtvTestLag_")
+    comp = sorted({n.split("/")[1] for n in names if n.startswith("resources/_ftvcomp_")})
+    assert len(core) == 1 and len(comp) == 1 and comp[0].startswith("_ftvcomp_FtvTestLag_")
     slave = zipfile.ZipFile(fmus["A"]).read("resources/slavemodule.txt").decode().strip()
     assert slave.startswith("_ftvslave_FtvTestLag_") and f"resources/{slave}.py" in names
-    vendored = [n for n in names if n.startswith(f"resources/{core[0]}/")]
+    vendored = [
+        n for n in names if n.startswith((f"resources/{core[0]}/", f"resources/{comp[0]}/"))
+    ]
     assert f"resources/{core[0]}/core/fmi/slave.py" in vendored
-    assert f"resources/{core[0]}/lag_slave.py" in vendored  # the component script
+    assert f"resources/{comp[0]}/lag_slave.py" in vendored  # the component script
+    # the core is the whole of ftv/core (shared by every FMU of the same core, issue 14)
+    shipped = {n.split("/", 2)[2] for n in vendored if n.startswith(f"resources/{core[0]}/")}
+    here = Path(__file__).resolve().parents[1] / "ftv"
+    assert {p.relative_to(here).as_posix() for p in (here / "core").rglob("*.py")} <= shipped
     assert not [n for n in vendored if "/tests/" in n]
     # bytecode: the build's own compilation of each vendored module, one file per source
     tag = sys.implementation.cache_tag
@@ -198,7 +205,7 @@ def test_built_fmus_validate_and_carry_what_they_need(fmus):
     assert pycs == {n.rsplit("/", 1)[0] + f"/__pycache__/{n.rsplit('/', 1)[1][:-3]}.{tag}.pyc"
                     for n in sources}  # fmt: skip
     assert f"resources/{core[0]}/fmi/build.py" not in vendored
-    component = zipfile.ZipFile(fmus["A"]).read(f"resources/{core[0]}/lag_slave.py").decode()
+    component = zipfile.ZipFile(fmus["A"]).read(f"resources/{comp[0]}/lag_slave.py").decode()
     assert f"from {core[0]}.core.fmi.slave import" in component and "from ftv" not in component
     assert "resources/extra_resource.txt" in zipfile.ZipFile(fmus["B"]).namelist()
     # the no-shim FMU runs pythonfmu's binary directly
@@ -476,9 +483,11 @@ def test_two_different_fmus_load_in_one_process(fmus, host):
         a.fmu.doStep(i * 0.1, 0.1)
     b.fmu.doStep(0.0, 0.1)
     assert (a.get("n_steps"), b.get("n_steps")) == (3, 1)
-    cores = {m.split(".")[0] for m in sys.modules if m.startswith("_ftvcore_FtvTestLag")}
-    assert any(c.startswith("_ftvcore_FtvTestLag_") for c in cores)
-    assert any(c.startswith("_ftvcore_FtvTestLagB_") for c in cores)
+    comps = {m.split(".")[0] for m in sys.modules if m.startswith("_ftvcomp_FtvTestLag")}
+    assert any(c.startswith("_ftvcomp_FtvTestLag_") for c in comps)
+    assert any(c.startswith("_ftvcomp_FtvTestLagB_") for c in comps)
+    # one core for both: built from the same ftv/core, named by its content
+    assert _core_name(fmus["A"]) == _core_name(fmus["B"]) in sys.modules
 
 
 def test_many_instantiations_in_one_process(fmus, tmp_path):

@@ -6,18 +6,21 @@
    ``from ftv.<...> import ...``) and finds its one FtvSlave class; the class's variable
    table is checked when the class is defined, and its declared direct feed-through is
    checked by perturbing each input (``ftv.core.fmi.slave.probe_dependencies``);
-2. vendors, of the ``ftv`` package, the modules the slave script imports (its import
-   closure, computed statically: :func:`import_closure`; it must stay inside
-   ``ftv.core``, the build refuses a component that reaches the host side - master, ssp,
-   trim, study, paper, cli) and the data files into the FMU's resources under a unique
-   name, ``_ftvcore_<Model>_<digest>``, with the SHA-256 of every file in the entry
-   module (checked before any import, see the entry module's docstring), copies the
-   slave script into it (under its own file name, so tracebacks name it; else as
-   ``_component.py``) with its ``ftv`` imports rewritten to that name, and writes the
-   entry module pythonfmu loads, ``_ftvslave_<Model>_<digest>.py`` (unique too:
-   pythonfmu issue #228, two FMUs whose slave modules share a name cannot load in one
-   process). ``<digest>`` is a hash of everything vendored, so two versions of one FMU
-   can also live in one process;
+2. vendors, of the ``ftv`` package, the FMU side whole - the physics core ``ftv.core``
+   and the vehicle data, once the script's import closure (computed statically:
+   :func:`import_closure`) is known to stay inside it (the build refuses a component that
+   reaches the host side - master, ssp, trim, study, paper, cli) - into the FMU's
+   resources as ``_ftvcore_<digest>``, named by the digest of its content: the FMUs of
+   one build carry the same core and share one copy of it in a process. The slave script
+   goes into a package of its own, ``_ftvcomp_<Model>_<digest>`` (under its own file
+   name, so tracebacks name it; else as ``_component.py``), with its ``ftv`` imports
+   rewritten to the core's name; the entry module pythonfmu loads,
+   ``_ftvslave_<Model>_<digest>.py``, carries the SHA-256 of every file of both packages
+   (checked before any import, see the entry module's docstring). The entry module and
+   the component package are unique (pythonfmu issue #228: two FMUs whose slave modules
+   share a name cannot load in one process): ``<digest>`` is a hash of everything the
+   FMU's code is made of, so two FMUs, or two versions of one FMU, live in one process;
+   a changed core is another ``_ftvcore_`` package beside the first;
 3. runs pythonfmu's builder (``FmuBuilder.build_FMU``, state get/set and serialization
    on, no external tool), which also copies pythonfmu's own Python files into the
    resources (pythonfmu's binary imports them);
@@ -157,7 +160,7 @@ def _isolated_imports() -> Iterator[None]:
     finally:
         sys.path[:] = path
         for mod in set(sys.modules) - before:
-            if mod.split(".")[0].startswith(("_ftvslave_", "_ftvcore_", "_ftvbuild_")):
+            if mod.split(".")[0].startswith(("_ftvslave_", "_ftvcore_", "_ftvcomp_", "_ftvbuild_")):
                 del sys.modules[mod]
         if env is None:
             os.environ.pop("FTV_FMU_NO_STAGING", None)
@@ -287,24 +290,29 @@ def import_closure(script: Path, root: Path = FTV_DIR) -> set[Path]:
 
 
 def _vendor_files(script: Path, root: Path = FTV_DIR) -> list[Path]:
-    """What an FMU of ``script`` carries of ``root``: its import closure (which must stay
-    inside the physics core) and the data files (everything that is not Python) of the
-    FMU side."""
+    """What an FMU of ``script`` carries of ``root``: the FMU side whole (the package's
+    ``__init__.py``, every module of the physics core, the vehicle data), once the
+    script's import closure is known to stay inside it.
+
+    The whole core, not just the closure: every FMU of one build then carries the same
+    core, named by its content (``_ftvcore_<digest>``), and the FMUs of a system share one
+    copy of it in a process - checked, staged and imported by the first FMU that loads
+    (a six-FMU system load imported six closures of up to 70 files before)."""
     code = import_closure(script, root)
-    files = set(code)
-    for p in root.rglob("*"):
-        rel = p.relative_to(root)
-        if not p.is_file() or p.suffix in (".py", *_EXCLUDE_SUFFIX):
-            continue
-        if any(part in _EXCLUDE_DIRS for part in rel.parts) or not _is_fmu_side(rel):
-            continue
-        files.add(p)
     host = sorted(str(f.relative_to(root)) for f in code if not _is_fmu_side(f.relative_to(root)))
     if host:
         raise FmuBuildError(
             f"FMU build of {script.name}: its imports reach host-side modules of ftv, which "
             f"an FMU must not carry: {', '.join(host)}"
         )
+    files = set()
+    for p in root.rglob("*"):
+        rel = p.relative_to(root)
+        if not p.is_file() or p.suffix in _EXCLUDE_SUFFIX:
+            continue
+        if any(part in _EXCLUDE_DIRS for part in rel.parts) or not _is_fmu_side(rel):
+            continue
+        files.add(p)
     return sorted(files)
 
 
@@ -377,23 +385,26 @@ _BOOTSTRAP = '''\
 """Entry module of the FMU {model} (generated by ftv.fmi.build {ftv_version}; do not edit).
 
 pythonfmu's binary imports this module (named in slavemodule.txt) from the FMU's
-resources folder. The physics core is vendored beside it as the package {pkg!r}, and
-this module carries the SHA-256 of every one of its files (_FTV_MANIFEST), and of
-pythonfmu's Python files in the resources (_FTV_PYTHONFMU_MANIFEST). Before the
-package is imported, every file is checked against those digests (a missing, changed or
-extra file refuses the import, naming the file) as it is copied (the bytes checked are the
-bytes written) to a folder private to this process (tempfile.mkdtemp: unpredictable name,
-mode 0700, removed at exit), and imported from there: the code and data keep existing when
-the host deletes the folder it extracted the FMU to while the process still runs
-(fmpy.simulate_fmu does), and there is no cache shared between processes that another
-program could write. FTV_FMU_STAGING_DIR=<dir> puts the private folder in <dir> (which
-must be the user's own and writable by no one else) instead of the system's temporary
-folder; FTV_FMU_NO_STAGING=1 imports straight from the resources folder (still checked;
-then keep that folder for the process's lifetime).
+resources folder. Beside it are two vendored packages: the physics core, {pkg!r}, named
+by the digest of its content (every FMU built from the same core carries the same one),
+and the component script, {comp!r}. This module carries the SHA-256 of every one of their
+files (_FTV_PACKAGES), and of pythonfmu's Python files in the resources
+(_FTV_PYTHONFMU_MANIFEST). Before a package is imported, every file is checked against
+those digests (a missing, changed or extra file refuses the import, naming the file) as it
+is copied (the bytes checked are the bytes written) to a folder private to this process
+(tempfile.mkdtemp: unpredictable name, mode 0700, removed at exit), and imported from
+there: the code and data keep existing when the host deletes the folder it extracted the
+FMU to while the process still runs (fmpy.simulate_fmu does), and there is no cache shared
+between processes that another program could write. A package already imported in this
+process (checked by the FMU that imported it: the core of the other FMUs of a system, whose
+name is its content's digest) is used as it is, not staged again. FTV_FMU_STAGING_DIR=<dir>
+puts the private folder in <dir> (which must be the user's own and writable by no one else)
+instead of the system's temporary folder; FTV_FMU_NO_STAGING=1 imports straight from the
+resources folder (still checked; then keep that folder for the process's lifetime).
 """
 
 _FTV_CODE_SHA256 = {code_sha256!r}
-_FTV_MANIFEST = {manifest!r}
+_FTV_PACKAGES = {packages!r}
 _FTV_PYTHONFMU_MANIFEST = {{}}  # filled in by ftv.fmi.build once pythonfmu's builder ran
 
 
@@ -414,7 +425,7 @@ def _ftv_keep_module_dict():
 _ftv_keep_module_dict()
 
 
-def _ftv_verify(root, manifest=_FTV_MANIFEST, dest=None):
+def _ftv_verify(root, manifest, dest=None):
     """Refuse (ImportError) unless root holds exactly the manifest's files and digests;
     with ``dest``, write each file's checked bytes there (one read of every file)."""
     import hashlib
@@ -463,16 +474,18 @@ def _ftv_stage():
     import sys
     import tempfile
 
-    pkg = {pkg!r}
-    if pkg in sys.modules:  # imported (checked) by an earlier instance in this process
-        return
     here = os.path.dirname(os.path.abspath(__file__))
-    shipped = [(pkg, _FTV_MANIFEST)]
-    if _FTV_PYTHONFMU_MANIFEST or os.path.exists(os.path.join(here, "pythonfmu")):
-        # (neither: the build itself imports this file, before pythonfmu is added)
+    # a package imported (checked) by an earlier instance, or by another FMU of the same
+    # core, is not staged again
+    shipped = [(name, m) for name, m in _FTV_PACKAGES.items() if name not in sys.modules]
+    if "pythonfmu" not in sys.modules and (
+        _FTV_PYTHONFMU_MANIFEST or os.path.exists(os.path.join(here, "pythonfmu"))
+    ):  # (neither: the build itself imports this file, before pythonfmu is added)
         if not _FTV_PYTHONFMU_MANIFEST:
             raise ImportError("FMU {model}: no digests of pythonfmu's files; rebuild the FMU")
         shipped.append(("pythonfmu", _FTV_PYTHONFMU_MANIFEST))
+    if not shipped:
+        return
     root = here
     if os.environ.get("FTV_FMU_NO_STAGING"):
         for name, manifest in shipped:
@@ -495,7 +508,7 @@ def _ftv_stage():
 
 _ftv_stage()
 
-from {pkg}.{component} import {cls} as _FtvComponent  # noqa: E402
+from {comp}.{component} import {cls} as _FtvComponent  # noqa: E402
 
 
 class {model}(_FtvComponent):
@@ -536,25 +549,33 @@ def compile_bytecode(core: Path) -> list[Path]:
     return out
 
 
-def code_manifest(core: Path) -> tuple[dict[str, str], str]:
-    """SHA-256 of every file of a vendored package, and one digest over all of them."""
-    manifest = {
-        p.relative_to(core).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(core.rglob("*"))
+def code_manifest(package: Path) -> dict[str, str]:
+    """SHA-256 of every file of a vendored package (by its path in the package)."""
+    return {
+        p.relative_to(package).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(package.rglob("*"))
         if p.is_file()
     }
-    text = "".join(f"{k}\0{v}\n" for k, v in sorted(manifest.items()))
-    return manifest, hashlib.sha256(text.encode()).hexdigest()
+
+
+def _core_digest(core: Path) -> str:
+    """16 hex digits of the vendored core's sources and data (and of the bytecode format
+    its .pyc files will have): the core's package name. Every FMU built from the same
+    ``ftv/core`` + ``ftv/data`` gets the same name, so the FMUs of a system share one copy
+    in a process; a changed core is another package beside it."""
+    h = hashlib.sha256(f"ftv-core\0{sys.implementation.cache_tag}\0".encode())
+    _tree_digest(h, core)
+    return h.hexdigest()[:16]
 
 
 def _source_digest(script: Path, cls_name: str, model: str, core: Path, extras) -> str:
     """10 hex digits of everything the FMU's code is made of: the unique name of its
-    vendored core (two FMUs of different code never share one in a process)."""
+    component package and entry module (two FMUs of different code never share one in
+    a process)."""
     from pythonfmu import __version__ as pythonfmu_version
 
     h = hashlib.sha256()
-    h.update(f"{model}\0{cls_name}\0{pythonfmu_version}\0".encode())
-    _tree_digest(h, core)
+    h.update(f"{model}\0{cls_name}\0{pythonfmu_version}\0{core.name}\0".encode())
     h.update(script.read_bytes())
     for p in extras:
         h.update(p.name.encode())
@@ -566,33 +587,45 @@ def _source_digest(script: Path, cls_name: str, model: str, core: Path, extras) 
 
 
 def _write_entry(
-    script: Path, cls_name: str, model: str, core: Path, entry: Path, label: str
+    script: Path, cls_name: str, model: str, core: Path, comp: Path, entry: Path, label: str
 ) -> dict[str, bytes]:
-    """The component script (its ftv imports pointed at the vendored core), its bytecode
-    and the bootstrap module pythonfmu loads; returns the bytecode files by their name in
-    the FMU (pythonfmu's builder leaves every ``__pycache__`` out: _postprocess adds them)."""
+    """The component package (the script, its ftv imports pointed at the vendored core),
+    the bytecode of both packages and the bootstrap module pythonfmu loads; returns the
+    bytecode files by their name in the FMU (pythonfmu's builder leaves every
+    ``__pycache__`` out: _postprocess adds them)."""
     pkg = core.name
     component = rewrite_ftv_imports(script.read_text(encoding="utf-8"), pkg, label=label)
-    stem = script.stem
-    if not stem.isidentifier() or (core / stem).exists() or (core / f"{stem}.py").exists():
-        stem = "_component"
-    (core / f"{stem}.py").write_text(component, encoding="utf-8")
+    stem = script.stem if script.stem.isidentifier() and script.stem != "__init__" else "_component"
+    comp.mkdir()
+    (comp / "__init__.py").write_text(
+        f'"""The component script of the FMU {model} (its core: {pkg})."""\n', encoding="utf-8"
+    )
+    (comp / f"{stem}.py").write_text(component, encoding="utf-8")
     bytecode = {
-        f"resources/{pkg}/{p.relative_to(core).as_posix()}": p.read_bytes()
-        for p in compile_bytecode(core)
+        f"resources/{d.name}/{p.relative_to(d).as_posix()}": p.read_bytes()
+        for d in (core, comp)
+        for p in compile_bytecode(d)
     }
-    manifest, code_sha256 = code_manifest(core)
+    packages = {d.name: code_manifest(d) for d in (core, comp)}
     bootstrap = _BOOTSTRAP.format(
         model=model,
         pkg=pkg,
+        comp=comp.name,
         component=stem,
         cls=cls_name,
-        manifest=manifest,
-        code_sha256=code_sha256,
+        packages=packages,
+        code_sha256=packages_digest(packages),
         ftv_version=FTV_VERSION,
     )
     entry.write_text(bootstrap, encoding="utf-8")
     return bytecode
+
+
+def packages_digest(packages: dict[str, dict[str, str]]) -> str:
+    """One SHA-256 over the files of an FMU's vendored packages (package -> file ->
+    SHA-256): ``_FTV_CODE_SHA256``, the ``code_sha256`` of a result's provenance."""
+    rows = sorted(f"{pkg}/{rel}\0{sha}\n" for pkg, m in packages.items() for rel, sha in m.items())
+    return hashlib.sha256("".join(rows).encode()).hexdigest()
 
 
 def _write_libpython_list(path: Path) -> None:
@@ -619,7 +652,7 @@ def _pythonfmu_build(
     stage = tmp / "stage"
     stage.mkdir()
     core_tmp = stage / "_core"
-    for f in _vendor_files(script):  # the import closure and the data, nothing host-side
+    for f in _vendor_files(script):  # the physics core and the data, nothing host-side
         dest = core_tmp / f.relative_to(FTV_DIR)
         dest.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(f, dest)
@@ -627,18 +660,19 @@ def _pythonfmu_build(
 
     for d in sorted({p.parent for p in (core_tmp / "data").rglob("*.toml")}):
         write_parsed_snapshot(d)  # the FMU's import reads the parsed data, not the TOML
-    digest = _source_digest(script, cls_name, model, core_tmp, extras)
-    pkg = f"_ftvcore_{model}_{digest}"
+    pkg = f"_ftvcore_{_core_digest(core_tmp)}"
     core = stage / pkg
     core_tmp.rename(core)
+    digest = _source_digest(script, cls_name, model, core, extras)
+    comp = stage / f"_ftvcomp_{model}_{digest}"
     entry = stage / f"_ftvslave_{model}_{digest}.py"
-    bytecode = _write_entry(script, cls_name, model, core, entry, label)
+    bytecode = _write_entry(script, cls_name, model, core, comp, entry, label)
     lp = stage / "ftv_libpython.txt"
     _write_libpython_list(lp)
 
-    project = [core, lp]
+    project = [core, comp, lp]
     for p in extras:
-        if p.name in {pkg, entry.name, "pythonfmu", "slavemodule.txt"}:
+        if p.name in {pkg, comp.name, entry.name, "pythonfmu", "slavemodule.txt"}:
             raise FmuBuildError(f"{label}: extra resource {p} clashes with a built-in name")
         project.append(p)
 
