@@ -761,10 +761,22 @@ def test_same_run_twice_is_bit_identical_and_records_what_produced_it(ssp_defaul
     assert meta["columns"] == rows[0]
     assert meta["ssp"] == str(ssp) and len(meta["ssp_sha256"]) == 64
     assert {i["component"] for i in meta["fmus"]} == set(s.index)
+    import hashlib
+    import zipfile
+
     for info in meta["fmus"]:
         md = read_model_description(str(ssp_default / info["source"]))
         assert info["guid"] == md.guid and info["generation_tool"] == md.generationTool
-        assert info["file"] == f"{ssp}:{info['source']}" and len(info["sha256"]) == 64
+        assert info["file"] == f"{ssp}:{info['source']}"
+        # the digest of the FMU as the archive holds it (taken when the record asked)
+        with zipfile.ZipFile(ssp) as z:
+            assert info["sha256"] == hashlib.sha256(z.read(info["source"])).hexdigest()
+    # the master's own unpacked copies are gone once the system is closed: a record asked
+    # for then is refused, naming the fix (never a record without the digests)
+    s = CoSimSystem(ssp, "external-air")
+    s.close()
+    with pytest.raises(MasterError, match="take the provenance before close"):
+        s.provenance()
     assert meta["parameters"]["controls.throttle_L_cmd"] == 0.7
     assert meta["overrides"] == {"controls.throttle_L_cmd": "0.7"}
     assert isinstance(meta["parameters"]["airframe.m"], float)

@@ -10,11 +10,20 @@ from pathlib import Path
 
 from .. import __version__ as FTV_VERSION
 from ..fmi.provenance import code_digest
+from .errors import MasterError
 from .sources import rel, sha256
 
 
-def describe_fmu(comp, source: str, path: Path, shown: str, swapped: bool) -> dict:
-    """One FMU as the log names it before loading and the result file records it."""
+def describe_fmu(
+    comp, source: str, path: Path, shown: str, swapped: bool, *, private: bool = False
+) -> dict:
+    """One FMU as the log names it before loading and the result file records it.
+
+    ``private``: ``path`` is the master's own copy, unpacked from the SSP archive into its
+    work directory (0700, nothing else writes it): its SHA-256 is taken when a record
+    first asks for it (:func:`fmu_records`), not at every load (about 11 ms per FMU on a
+    2-core test machine; most loads - trims, studies - write no record). A file of the
+    user's (an SSP folder, a swapped-in FMU) is hashed now, as it was loaded."""
     md = comp.md
     return {
         "component": comp.name,
@@ -25,11 +34,28 @@ def describe_fmu(comp, source: str, path: Path, shown: str, swapped: bool) -> di
         "fmi_version": md.fmiVersion,
         "source": source,
         "file": shown,
-        "sha256": sha256(path),
+        "sha256": None if private else sha256(path),
         "code_sha256": code_digest(path),  # the Python code the FMU verified and ran
         "python_backed": comp.python_backed,
         "swapped": swapped,
     }
+
+
+def fmu_records(loaded: list[dict], files: dict[str, Path]) -> list[dict]:
+    """The FMU records of a result file: ``loaded`` (describe_fmu's), each with its
+    SHA-256 (taken now, from ``files``, for the master's own copies not yet hashed)."""
+    out = []
+    for info in loaded:
+        if info["sha256"] is None:
+            path = files[info["component"]]
+            if not path.is_file():
+                raise MasterError(
+                    f"the record of FMU {info['component']!r}: its unpacked copy {path} is "
+                    "gone (the system was closed); take the provenance before close()"
+                )
+            info["sha256"] = sha256(path)
+        out.append(dict(info))
+    return out
 
 
 def parameter_values(components) -> dict[str, object]:
@@ -79,7 +105,7 @@ def provenance(system, **run) -> dict:
         "loop_tol": system.loop_tol,
         "loop_max_iter": system.loop_max_iter,
         **run,
-        "fmus": [dict(info) for info in system.loaded],
+        "fmus": fmu_records(system.loaded, system.fmu_files),
         "parameter_sets": {
             name: [rel(p, system.root) for p in decl.parameter_sets]
             for name, decl in system.structure.components.items()

@@ -125,6 +125,7 @@ class CoSimSystem:
         self._log = log
         self.components: list[FMUComponent] = []
         self.loaded: list[dict] = []  # provenance of every FMU (see ``provenance``)
+        self.fmu_files: dict[str, Path] = {}  # component -> the FMU file it was loaded from
         self.calling = Calling()  # what the master calls now (the watchdog reads it)
         self.watchdog: Watchdog | None = None
         self.time = 0.0
@@ -202,8 +203,10 @@ class CoSimSystem:
             self.components.append(comp)
             # an FMU unpacked from an .ssp archive is recorded as archive:member, so that
             # the record does not depend on the (random) work directory
-            shown = f"{ssp}:{rel(path, root)}" if inside(path, self._tmp) else str(path)
-            self.loaded.append(describe_fmu(comp, source, path, shown, swapped))
+            private = inside(path, self._tmp)
+            shown = f"{ssp}:{rel(path, root)}" if private else str(path)
+            self.loaded.append(describe_fmu(comp, source, path, shown, swapped, private=private))
+            self.fmu_files[name] = path
         self._connect()
         self._orders = {}
         for mode in ("init", "step"):
