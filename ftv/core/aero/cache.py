@@ -18,15 +18,17 @@ from pathlib import Path
 import numpy as np
 
 from ..vehicle import DATA_DIR
-from . import datcom
+from .data import AeroData
 
 CACHE_DIR = DATA_DIR / "_derived"
-#: hash of the estimating code, taken at import (an FMU's files may be gone later)
+_HERE = Path(__file__).resolve().parent
+#: hash of the estimating code and of the data set's form, taken at import (an FMU's
+#: files may be gone later)
 _CODE_HASH = hashlib.sha256(
     b"".join(
-        (Path(datcom.__file__).parent / f).read_bytes()
-        for f in ("datcom.py", "vlm.py", "methods.py", "stall.py")
-        if (Path(datcom.__file__).parent / f).is_file()
+        (_HERE / f).read_bytes()
+        for f in ("datcom.py", "vlm.py", "methods.py", "stall.py", "data.py")
+        if (_HERE / f).is_file()
     )
 ).hexdigest()
 
@@ -44,7 +46,7 @@ def _path(vehicle) -> Path:
     return CACHE_DIR / f"aero-{key(vehicle)}.json"
 
 
-def _to_json(d: datcom.AeroData) -> dict:
+def _to_json(d: AeroData) -> dict:
     return {
         "coeffs": {k: np.asarray(v).tolist() for k, v in d.coeffs.items()},
         "mach_bounds": list(d.mach_bounds),
@@ -61,8 +63,8 @@ def _to_json(d: datcom.AeroData) -> dict:
     }
 
 
-def _from_json(j: dict) -> datcom.AeroData:
-    return datcom.AeroData(
+def _from_json(j: dict) -> AeroData:
+    return AeroData(
         coeffs={k: np.array(v, dtype=float) for k, v in j["coeffs"].items()},
         mach_bounds=tuple(j["mach_bounds"]),
         mach_rep=tuple(j["mach_rep"]),
@@ -78,7 +80,7 @@ def _from_json(j: dict) -> datcom.AeroData:
     )
 
 
-def derive_cached(vehicle) -> datcom.AeroData:
+def derive_cached(vehicle) -> AeroData:
     """``datcom.derive(vehicle)``, from the cache when it holds this vehicle and code."""
     path = _path(vehicle)
     if path.is_file():
@@ -86,11 +88,15 @@ def derive_cached(vehicle) -> datcom.AeroData:
             return _from_json(json.loads(path.read_text(encoding="utf-8")))
         except (OSError, ValueError, KeyError, TypeError):
             pass  # a damaged cache file: derive again
+    from . import datcom  # the estimation, only on a miss
+
     return datcom.derive(vehicle)
 
 
 def warm(vehicle) -> Path:
     """Derive and store the data of ``vehicle`` (stale entries are removed)."""
+    from . import datcom
+
     data = datcom.derive(vehicle)
     CACHE_DIR.mkdir(parents=True, exist_ok=True)
     path = _path(vehicle)

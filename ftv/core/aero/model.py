@@ -45,7 +45,7 @@ import math
 
 import numpy as np
 
-from .datcom import POLY_DEGREE, AeroData
+from .data import POLY_DEGREE, AeroData
 
 #: below this airspeed (m/s) the rate terms are set to zero
 V_RATE_MIN = 1e-3
