@@ -8,8 +8,10 @@ of instructions a process executes does not (callgrind counts them, whatever els
 machine does: the same count twice to ~0.2 %). Each workload runs in its own process
 under callgrind; what one trim (or one simulated second) costs is the count of the
 process that did the work less the count of the same process that only loaded, divided by
-the work. The trims are bench_speed's study points (engine bleed, one cold chunk), the
-co-simulation the default system at 10 ms with every output recorded; JSBSim trims
+the work; the command-line trim (the issue's first row) is the whole process of
+``ftv trim cruise --speed "288 km/h" --json`` (the default system) against JSBSim loading
+c172x and trimming once. The trims are bench_speed's study points (engine bleed, one cold
+chunk), the co-simulation the default system at 10 ms with every output recorded; JSBSim trims
 ``c172x`` (``do_trim(1)``) and flies it at 120 Hz. Instructions are not seconds (an
 interpreter and a compiled C++ program differ in instructions per cycle), but a change
 of ours moves the first ratio exactly. Needs valgrind (Debian package ``valgrind``) and
@@ -78,12 +80,22 @@ WORKLOAD = textwrap.dedent(
 )
 
 
+#: the issue's first row: the whole command-line trim (the default system), as a user runs it
+TRIM_COMMAND = ("-m", "ftv.cli", "trim", "cruise", "--speed", "288 km/h", "--json")
+
+
 def count(what: str, n: int, ssp: Path) -> int:
-    """Instructions callgrind counts for one process running ``what`` ``n`` times."""
+    """Instructions callgrind counts for one process running ``what`` ``n`` times
+    (``what`` = "ftv-command": the process of :data:`TRIM_COMMAND`)."""
+    args = (
+        TRIM_COMMAND
+        if what == "ftv-command"
+        else ("-c", WORKLOAD, what, str(n), str(ssp), str(ROOT))
+    )
     with tempfile.TemporaryDirectory(prefix="ftv-bench-") as scratch:  # JSBSim's c172x
         out = subprocess.run(  # writes JSBout172B.csv where it runs: not the user's folder
             ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable,
-             "-c", WORKLOAD, what, str(n), str(ssp), str(ROOT)],
+             *args],
             capture_output=True, text=True, env={**os.environ, "PYTHONHASHSEED": "0"},
             cwd=scratch,
         )  # fmt: skip
@@ -114,6 +126,7 @@ def main() -> None:
         "ftv steps": ("ftv-steps", a.steps), "ftv steps 0": ("ftv-steps", 0),
         "jsb load": ("jsb-trims", 0), "jsb trims": ("jsb-trims", a.trims),
         "jsb steps": ("jsb-steps", round(sim_s * 120 * JSB_LONGER)),
+        "ftv command": ("ftv-command", 0), "jsb command": ("jsb-trims", 1),
     }  # fmt: skip
     print(f"counting {len(jobs)} processes under callgrind (a few minutes) ...", flush=True)
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
@@ -124,6 +137,11 @@ def main() -> None:
     jsb_trim = (c["jsb trims"] - c["jsb load"]) / a.trims
     ftv_sec = (c["ftv steps"] - c["ftv steps 0"]) / sim_s
     jsb_sec = (c["jsb steps"] - c["jsb load"]) / (sim_s * JSB_LONGER)
+    print(
+        f"  `ftv {' '.join(TRIM_COMMAND[2:])}` process   ftv {c['ftv command'] / 1e9:7.3f} G   "
+        f"JSBSim load + one trim {c['jsb command'] / 1e9:7.3f} G   "
+        f"ratio {c['ftv command'] / c['jsb command']:6.1f}x (target 1.5x, in seconds)"
+    )
     print(
         f"  load (process, no work)   ftv {c['ftv steps 0'] / 1e9:7.3f} G   "
         f"JSBSim {c['jsb load'] / 1e9:7.3f} G   ratio {c['ftv steps 0'] / c['jsb load']:6.1f}x"
