@@ -501,7 +501,20 @@ class FtvSlave(Fmi2Slave):
                 "(letters, digits, _), since it is the FMU's modelIdentifier"
             )
         cls._ftv_model_name = name
-        cls._ftv_table = _compile_table(cls) if cls.variables else ()
+        base = cls.__mro__[1]
+        if "variables" not in cls.__dict__ and base.__dict__.get("_ftv_table"):
+            # a subclass that declares no variables of its own (the FMU's entry class, made
+            # again at every instantiation by pythonfmu): the base's checked table, once
+            # its own attributes are known not to shadow a variable's
+            clash = sorted({s.attr for s in base._ftv_table} & set(cls.__dict__))
+            if clash:
+                raise FmuDeclarationError(
+                    f"FMU class {cls.__qualname__} ({name}): attribute(s) {clash} of the class "
+                    "shadow variables of its base class's table"
+                )
+            cls._ftv_table = base._ftv_table
+        else:
+            cls._ftv_table = _compile_table(cls) if cls.variables else ()
         cls._ftv_index()
 
     @classmethod
