@@ -692,6 +692,33 @@ def test_declaration_errors_are_raised_when_the_class_is_defined():
             variables = (Var("u", "input", start=0.0, unit="1", description="x"),)
 
 
+def test_a_subclass_without_variables_shares_its_base_table_once_checked():
+    """The FMU's entry class (made again at every instantiation) takes the base's checked
+    table instead of checking it again; an attribute of its own that shadows a variable is
+    still refused."""
+
+    class Base(FtvSlave):
+        variables = (
+            Var("u", "input", start=0.0, unit="1", description="x"),
+            Var("y", "output", unit="m", description="y", attr="y_m", depends_on=("u",)),
+        )
+
+    class Entry(Base):
+        model_name = "Entry"
+
+    assert Entry._ftv_table is Base._ftv_table
+    assert Entry._ftv_model_name == "Entry" and Entry._ftv_by_name["y"].attr == "y_m"
+    with pytest.raises(FmuDeclarationError, match=r"\['y_m'\] of the class shadow variables"):
+
+        class Shadowing(Base):
+            y_m = 1.0
+
+    class Own(Base):  # a table of its own is checked as any
+        variables = (Var("v", "input", start=0.0, unit="1", description="v"),)
+
+    assert [s.name for s in Own._ftv_table] == ["v"]
+
+
 def test_import_rewrite():
     src = textwrap.dedent(
         """\
