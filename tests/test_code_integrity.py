@@ -159,6 +159,64 @@ def test_fmus_of_one_core_share_it_in_a_process(lag_fmu, tmp_path):
     assert len(out["cores"]) == 1 and len(out["slave_files"]) == 1
 
 
+RUN_CLASH = """
+import json, sys
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+messages, ok = [], {}
+def log(env, name, status, category, message):
+    messages.append(message.decode().replace("%%", "%"))
+cb = fmi2CallbackFunctions()
+cb.logger = fmi2CallbackLoggerTYPE(log)
+cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+for key, fmu in (("a", sys.argv[1]), ("b", sys.argv[2])):
+    md = read_model_description(fmu)
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, unzipdir=sys.argv[3] + key),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=key)
+    try:
+        s.instantiate(callbacks=cb)
+        ok[key] = True
+    except Exception:
+        ok[key] = False
+print(json.dumps({"ok": ok, "messages": messages}))
+"""
+
+
+def test_a_core_of_the_same_name_but_other_files_is_not_shared(lag_fmu, tmp_path):
+    """Sharing is checked: an FMU whose core has the name of one already imported in the
+    process but other digests (here: its bootstrap edited) refuses to instantiate,
+    naming the package, instead of running code that is not its own."""
+    import re
+
+    other = build_fmu(FIXTURES / "lag_slave.py", tmp_path / "two", model_name="FtvTestLagTwo")
+    edited = tmp_path / "FtvTestLagTwo.fmu"
+    edits = 0
+    with zipfile.ZipFile(other) as src, zipfile.ZipFile(edited, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if re.match(r"resources/_ftvboot_.*\.py$", info.filename):
+                data = re.sub(rb"(_FTV_PACKAGE_SHA256 = \{'_ftvcore_[0-9a-f]+': ')[0-9a-f]",
+                              rb"\1x", data)  # fmt: skip
+                assert b"': 'x" in data
+                edits = 1
+            dst.writestr(info, data)
+    assert edits == 1
+    script = tmp_path / "run_clash.py"
+    script.write_text(textwrap.dedent(RUN_CLASH))
+    e = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "FTV_"))}
+    argv = [sys.executable, str(script), str(lag_fmu), str(edited), str(tmp_path / "x")]
+    p = subprocess.run(argv, capture_output=True, text=True, env=e, timeout=300)
+    assert p.returncode == 0, p.stderr
+    import json
+
+    out = json.loads(p.stdout.splitlines()[-1])
+    assert out["ok"] == {"a": True, "b": False}, out
+    assert any("already imported a package _ftvcore_" in m and "refusing to use it" in m
+               for m in out["messages"]), out  # fmt: skip
+
+
 def test_the_core_name_is_the_digest_of_its_content(tmp_path):
     """A changed core (one byte of one data file) is another package: two versions of the
     core live side by side in one process."""

@@ -434,6 +434,9 @@ resources folder (still checked; then keep that folder for the process's lifetim
 """
 
 _FTV_PACKAGES = {packages!r}
+#: one SHA-256 per package, of its manifest (packages_digest): a package of the same name
+#: that another FMU imported in this process is used only if it has the same
+_FTV_PACKAGE_SHA256 = {package_sha256!r}
 _FTV_PYTHONFMU_MANIFEST = {{}}  # filled in by ftv.fmi.build once pythonfmu's builder ran
 
 
@@ -505,7 +508,17 @@ def _ftv_stage():
 
     here = os.path.dirname(os.path.abspath(__file__))
     # a package imported (checked) by an earlier instance, or by another FMU of the same
-    # core, is not staged again
+    # core, is not staged again - if it was checked against the same digests
+    for name, digest in _FTV_PACKAGE_SHA256.items():
+        module = sys.modules.get(name)
+        had = None if module is None else vars(module).get("_ftv_manifest_sha256")
+        if module is not None and had != digest:
+            raise ImportError(
+                "FMU {model}: this process already imported a package " + name + " whose "
+                "files are not the ones this FMU carries (SHA-256 of their digests "
+                + str(had)[:16] + "... instead of " + digest[:16] + "...); refusing to "
+                "use it (load this FMU in another process)"
+            )
     shipped = [(name, m) for name, m in _FTV_PACKAGES.items() if name not in sys.modules]
     if "pythonfmu" not in sys.modules and (
         _FTV_PYTHONFMU_MANIFEST or os.path.exists(os.path.join(here, "pythonfmu"))
@@ -538,6 +551,16 @@ def _ftv_stage():
 _ftv_stage()
 
 from {comp}.{component} import {cls} as FtvComponent  # noqa: E402
+
+
+def _ftv_mark():
+    import sys
+
+    for name, digest in _FTV_PACKAGE_SHA256.items():  # what the next FMU compares
+        vars(sys.modules[name]).setdefault("_ftv_manifest_sha256", digest)
+
+
+_ftv_mark()
 '''
 
 
@@ -645,6 +668,7 @@ def _write_entry(
         cls=cls_name,
         packages=packages,
         code_sha256=packages_digest(packages),
+        package_sha256={k: packages_digest({k: m}) for k, m in packages.items()},
         ftv_version=FTV_VERSION,
         entry=entry.stem,
         boot=boot.stem,
