@@ -25,15 +25,12 @@ from ftv.fmi.provenance import code_digest
 
 FIXTURES = Path(__file__).parent / "fmi_fixtures"
 
-RUN = """
+#: the start of a host script: imports and FMI callbacks that collect the FMU's messages
+HOST = """
 import json, os, sys
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-fmu, unzip, guid = sys.argv[1], sys.argv[2], sys.argv[3]
-md = read_model_description(fmu)
-if not os.path.isdir(unzip):
-    extract(fmu, unzipdir=unzip)
 messages = []
 def log(env, name, status, category, message):
     messages.append(message.decode().replace("%%", "%"))
@@ -41,6 +38,15 @@ cb = fmi2CallbackFunctions()
 cb.logger = fmi2CallbackLoggerTYPE(log)
 cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
 cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+"""
+
+RUN = (
+    HOST
+    + """
+fmu, unzip, guid = sys.argv[1], sys.argv[2], sys.argv[3]
+md = read_model_description(fmu)
+if not os.path.isdir(unzip):
+    extract(fmu, unzipdir=unzip)
 s = FMU2Slave(guid=guid or md.guid, unzipDirectory=unzip,
               modelIdentifier=md.coSimulation.modelIdentifier, instanceName="i")
 out = {"ok": False, "messages": messages}
@@ -65,6 +71,7 @@ else:
     out["ok"] = True
 print(json.dumps(out))
 """
+)
 
 
 @pytest.fixture(scope="module")
@@ -159,18 +166,10 @@ def test_fmus_of_one_core_share_it_in_a_process(lag_fmu, tmp_path):
     assert len(out["cores"]) == 1 and len(out["slave_files"]) == 1
 
 
-RUN_CLASH = """
-import json, sys
-from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-messages, ok = [], {}
-def log(env, name, status, category, message):
-    messages.append(message.decode().replace("%%", "%"))
-cb = fmi2CallbackFunctions()
-cb.logger = fmi2CallbackLoggerTYPE(log)
-cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+RUN_CLASH = (
+    HOST
+    + """
+ok = {}
 for key, fmu in (("a", sys.argv[1]), ("b", sys.argv[2])):
     md = read_model_description(fmu)
     s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, unzipdir=sys.argv[3] + key),
@@ -182,6 +181,7 @@ for key, fmu in (("a", sys.argv[1]), ("b", sys.argv[2])):
         ok[key] = False
 print(json.dumps({"ok": ok, "messages": messages}))
 """
+)
 
 
 def test_a_core_of_the_same_name_but_other_files_is_not_shared(lag_fmu, tmp_path):
