@@ -217,6 +217,26 @@ def test_a_core_of_the_same_name_but_other_files_is_not_shared(lag_fmu, tmp_path
                for m in out["messages"]), out  # fmt: skip
 
 
+def test_a_core_checked_by_an_fmu_whose_component_then_failed_is_still_shared(lag_fmu, tmp_path):
+    """The core is marked as checked when it is staged, not once the component imported:
+    the first FMU's component fails at import (after its core was imported), and the
+    second FMU of the same core still uses that core."""
+    other = build_fmu(FIXTURES / "lag_slave.py", tmp_path / "two", model_name="FtvTestLagTwo")
+    script = tmp_path / "run_clash.py"
+    script.write_text(textwrap.dedent(RUN_CLASH))
+    e = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "FTV_"))}
+    e["FTV_TEST_LAG_IMPORT_FAILS"] = "_ftvcomp_FtvTestLag_"  # the first FMU's, not the other's
+    argv = [sys.executable, str(script), str(lag_fmu), str(other), str(tmp_path / "x")]
+    p = subprocess.run(argv, capture_output=True, text=True, env=e, timeout=300)
+    assert p.returncode == 0, p.stderr
+    import json
+
+    out = json.loads(p.stdout.splitlines()[-1])
+    assert out["ok"] == {"a": False, "b": True}, out
+    assert any("fails at import (a test)" in m for m in out["messages"]), out
+    assert not any("already imported a package" in m for m in out["messages"]), out
+
+
 def test_the_core_name_is_the_digest_of_its_content(tmp_path):
     """A changed core (one byte of one data file) is another package: two versions of the
     core live side by side in one process."""

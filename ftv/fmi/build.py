@@ -510,9 +510,10 @@ def _ftv_stage():
     # a package imported (checked) by an earlier instance, or by another FMU of the same
     # core, is not staged again - if it was checked against the same digests
     for name, digest in _FTV_PACKAGE_SHA256.items():
-        module = sys.modules.get(name)
-        had = None if module is None else vars(module).get("_ftv_manifest_sha256")
-        if module is not None and had != digest:
+        if name not in sys.modules:
+            continue
+        had = vars(sys.modules[name]).get("_ftv_manifest_sha256")
+        if had != digest:
             raise ImportError(
                 "FMU {model}: this process already imported a package " + name + " whose "
                 "files are not the ones this FMU carries (SHA-256 of their digests "
@@ -546,21 +547,17 @@ def _ftv_stage():
         for name, manifest in shipped:  # the bytes checked are the bytes written
             _ftv_verify(os.path.join(here, name), manifest, os.path.join(root, name))
     sys.path.insert(0, root)
+    import importlib
+
+    for name, _manifest in shipped:  # each package of ours, as soon as it is checked:
+        digest = _FTV_PACKAGE_SHA256.get(name)  # what the next FMU compares (even when
+        if digest is not None:  # importing the component fails later)
+            vars(importlib.import_module(name))["_ftv_manifest_sha256"] = digest
 
 
 _ftv_stage()
 
 from {comp}.{component} import {cls} as FtvComponent  # noqa: E402
-
-
-def _ftv_mark():
-    import sys
-
-    for name, digest in _FTV_PACKAGE_SHA256.items():  # what the next FMU compares
-        vars(sys.modules[name]).setdefault("_ftv_manifest_sha256", digest)
-
-
-_ftv_mark()
 '''
 
 

@@ -11,7 +11,9 @@ closed form ``k u + (y0 - k u) exp(-t / tau)`` to rounding.
 
 ``fail_mode`` makes the component raise on purpose (1: in step, 2: in outputs, 3: in
 initialize), to test that the FMU turns a Python exception into fmi2Error; with the
-environment variable FTV_TEST_LAG_SETUP_FAILS set, ``setup`` (instantiation) raises. An
+environment variable FTV_TEST_LAG_SETUP_FAILS set, ``setup`` (instantiation) raises; the
+module itself raises when imported under a name that contains the value of
+FTV_TEST_LAG_IMPORT_FAILS (a model's component package, ``_ftvcomp_<Model>_``). An
 input above 50 m/s logs a warning.
 """
 
@@ -19,6 +21,9 @@ import math
 import os
 
 from ftv.core.fmi.slave import Experiment, FtvSlave, Var
+
+if os.environ.get("FTV_TEST_LAG_IMPORT_FAILS", "\0") in __name__:
+    raise RuntimeError(f"FTV_TEST_LAG_IMPORT_FAILS: {__name__} fails at import (a test)")
 
 
 class LagCore:
