@@ -881,19 +881,13 @@ _PYFMU_PLACEHOLDER = b"_FTV_PYTHONFMU_MANIFEST = {}  # filled in by ftv.fmi.buil
 
 def _fill_pythonfmu_manifest(entries: dict[str, bytes], label: str) -> None:
     """Write the SHA-256 of pythonfmu's files in the resources (and of their bytecode,
-    compiled here, as the core's: :func:`compile_bytecode`) into the entry module."""
+    compiled here, as the core's: :func:`compile_bytecode`) into the bootstrap module,
+    then compile the bootstrap's own bytecode."""
     prefix = "resources/pythonfmu/"
     for n in [n for n in entries if "__pycache__" in n]:
         del entries[n]  # no bytecode but the build's (the core's: _postprocess adds it)
-    sources = {n: b for n, b in entries.items() if n.startswith(prefix) and n.endswith(".py")}
-    with tempfile.TemporaryDirectory(prefix="ftv_pyfmu_") as tmp:
-        pkg = Path(tmp) / "pythonfmu"
-        for n, b in sources.items():
-            f = pkg / n[len(prefix) :]
-            f.parent.mkdir(parents=True, exist_ok=True)
-            f.write_bytes(b)
-        for pyc in compile_bytecode(pkg):
-            entries[prefix + pyc.relative_to(pkg).as_posix()] = pyc.read_bytes()
+    sources = [n for n in entries if n.startswith(prefix) and n.endswith(".py")]
+    _add_bytecode(entries, prefix, sources)
     manifest = {
         n[len(prefix) :]: hashlib.sha256(b).hexdigest()
         for n, b in sorted(entries.items())
@@ -906,13 +900,21 @@ def _fill_pythonfmu_manifest(entries: dict[str, bytes], label: str) -> None:
     entries[boots[0]] = entries[boots[0]].replace(_PYFMU_PLACEHOLDER, line)
     # the bootstrap's bytecode, of its final source: every process imports it (the entry
     # module, which pythonfmu executes from source, is kept small)
-    with tempfile.TemporaryDirectory(prefix="ftv_boot_") as tmp:
-        d = Path(tmp) / "resources"
-        name = boots[0].split("/", 1)[1]
-        (d / name).parent.mkdir(parents=True)
-        (d / name).write_bytes(entries[boots[0]])
-        for pyc in compile_bytecode(d):
-            entries["resources/" + pyc.relative_to(d).as_posix()] = pyc.read_bytes()
+    _add_bytecode(entries, "resources/", boots)
+
+
+def _add_bytecode(entries: dict[str, bytes], folder: str, names: list[str]) -> None:
+    """Add to ``entries`` the bytecode of its Python sources ``names``, all below
+    ``folder`` of the FMU (``resources/pythonfmu/``), compiled as :func:`compile_bytecode`
+    does (the folder's name is the top of the file names the bytecode records)."""
+    with tempfile.TemporaryDirectory(prefix="ftv_pyc_") as tmp:
+        top = Path(tmp) / folder.rstrip("/").rsplit("/", 1)[-1]
+        for n in names:
+            f = top / n[len(folder) :]
+            f.parent.mkdir(parents=True, exist_ok=True)
+            f.write_bytes(entries[n])
+        for pyc in compile_bytecode(top):
+            entries[folder + pyc.relative_to(top).as_posix()] = pyc.read_bytes()
 
 
 GUID_TAG = b"ftv-guid-slot:"  # the shim's GUID slot: this tag, then 49 bytes
