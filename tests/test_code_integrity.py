@@ -10,6 +10,7 @@ Every test runs the FMU in a fresh interpreter (a module imports once per proces
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import subprocess
 import sys
@@ -98,15 +99,36 @@ _be.SourceLoader.source_to_code = _counting
 """
 
 
-def _run(runner: Path, fmu: Path, unzip: Path, tmp: Path, guid: str = "", **env) -> dict:
-    import json
-
+def _host_env(**env) -> dict:
+    """The environment of a host process: none of the caller's PYTHON*/FTV_* settings."""
     e = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "FTV_"))}
-    e.update(TMPDIR=str(tmp), **env)
+    e.update(env)
+    return e
+
+
+def _run(runner: Path, fmu: Path, unzip: Path, tmp: Path, guid: str = "", **env) -> dict:
     p = subprocess.run([sys.executable, str(runner), str(fmu), str(unzip), guid],
-                       capture_output=True, text=True, env=e, timeout=300)  # fmt: skip
+                       capture_output=True, text=True, env=_host_env(TMPDIR=str(tmp), **env),
+                       timeout=300)  # fmt: skip
     assert p.returncode == 0, p.stderr
     return json.loads(p.stdout.splitlines()[-1])
+
+
+def _run_two(script: str, first: Path, second: Path, tmp: Path, **env) -> dict:
+    """The host ``script`` (RUN_TWO, RUN_CLASH) on two FMUs in one process: its JSON line."""
+    path = tmp / "host_two.py"
+    path.write_text(textwrap.dedent(script))
+    argv = [sys.executable, str(path), str(first), str(second), str(tmp / "x")]
+    p = subprocess.run(argv, capture_output=True, text=True, env=_host_env(**env), timeout=300)
+    assert p.returncode == 0, p.stderr
+    return json.loads(p.stdout.splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def lag_two_fmu(tmp_path_factory) -> Path:
+    """The lag script built under a second model name: another FMU of the same core."""
+    out = tmp_path_factory.mktemp("lag_two")
+    return build_fmu(FIXTURES / "lag_slave.py", out, model_name="FtvTestLagTwo")
 
 
 def _vendored(unzip: Path) -> Path:
@@ -143,19 +165,10 @@ print(json.dumps(out))
 """
 
 
-def test_fmus_of_one_core_share_it_in_a_process(lag_fmu, tmp_path):
+def test_fmus_of_one_core_share_it_in_a_process(lag_fmu, lag_two_fmu, tmp_path):
     """The core is named by its content: a second FMU built from the same ftv/core finds
     it imported (checked by the first) and stages only its own component package."""
-    other = build_fmu(FIXTURES / "lag_slave.py", tmp_path / "two", model_name="FtvTestLagTwo")
-    script = tmp_path / "run_two.py"
-    script.write_text(textwrap.dedent(RUN_TWO))
-    e = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "FTV_"))}
-    p = subprocess.run([sys.executable, str(script), str(lag_fmu), str(other), str(tmp_path / "x")],
-                       capture_output=True, text=True, env=e, timeout=300)  # fmt: skip
-    assert p.returncode == 0, p.stderr
-    import json
-
-    out = json.loads(p.stdout.splitlines()[-1])
+    out = _run_two(RUN_TWO, lag_fmu, lag_two_fmu, tmp_path)
     lag = 1.0 - 2.718281828459045 ** (-0.1 / 0.5)  # first-order lag, tau 0.5 s, k 1
     assert out["a"]["y"] == pytest.approx(2.0 * lag, rel=1e-12)
     assert out["b"]["y"] == pytest.approx(3.0 * lag, rel=1e-12)
@@ -184,16 +197,15 @@ print(json.dumps({"ok": ok, "messages": messages}))
 )
 
 
-def test_a_core_of_the_same_name_but_other_files_is_not_shared(lag_fmu, tmp_path):
+def test_a_core_of_the_same_name_but_other_files_is_not_shared(lag_fmu, lag_two_fmu, tmp_path):
     """Sharing is checked: an FMU whose core has the name of one already imported in the
     process but other digests (here: its bootstrap edited) refuses to instantiate,
     naming the package, instead of running code that is not its own."""
     import re
 
-    other = build_fmu(FIXTURES / "lag_slave.py", tmp_path / "two", model_name="FtvTestLagTwo")
     edited = tmp_path / "FtvTestLagTwo.fmu"
     edits = 0
-    with zipfile.ZipFile(other) as src, zipfile.ZipFile(edited, "w") as dst:
+    with zipfile.ZipFile(lag_two_fmu) as src, zipfile.ZipFile(edited, "w") as dst:
         for info in src.infolist():
             data = src.read(info)
             if re.match(r"resources/_ftvboot_.*\.py$", info.filename):
@@ -203,35 +215,21 @@ def test_a_core_of_the_same_name_but_other_files_is_not_shared(lag_fmu, tmp_path
                 edits = 1
             dst.writestr(info, data)
     assert edits == 1
-    script = tmp_path / "run_clash.py"
-    script.write_text(textwrap.dedent(RUN_CLASH))
-    e = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "FTV_"))}
-    argv = [sys.executable, str(script), str(lag_fmu), str(edited), str(tmp_path / "x")]
-    p = subprocess.run(argv, capture_output=True, text=True, env=e, timeout=300)
-    assert p.returncode == 0, p.stderr
-    import json
-
-    out = json.loads(p.stdout.splitlines()[-1])
+    out = _run_two(RUN_CLASH, lag_fmu, edited, tmp_path)
     assert out["ok"] == {"a": True, "b": False}, out
     assert any("already imported a package _ftvcore_" in m and "refusing to use it" in m
                for m in out["messages"]), out  # fmt: skip
 
 
-def test_a_core_checked_by_an_fmu_whose_component_then_failed_is_still_shared(lag_fmu, tmp_path):
+def test_a_core_checked_by_an_fmu_whose_component_then_failed_is_still_shared(
+    lag_fmu, lag_two_fmu, tmp_path
+):
     """The core is marked as checked when it is staged, not once the component imported:
     the first FMU's component fails at import (after its core was imported), and the
     second FMU of the same core still uses that core."""
-    other = build_fmu(FIXTURES / "lag_slave.py", tmp_path / "two", model_name="FtvTestLagTwo")
-    script = tmp_path / "run_clash.py"
-    script.write_text(textwrap.dedent(RUN_CLASH))
-    e = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "FTV_"))}
-    e["FTV_TEST_LAG_IMPORT_FAILS"] = "_ftvcomp_FtvTestLag_"  # the first FMU's, not the other's
-    argv = [sys.executable, str(script), str(lag_fmu), str(other), str(tmp_path / "x")]
-    p = subprocess.run(argv, capture_output=True, text=True, env=e, timeout=300)
-    assert p.returncode == 0, p.stderr
-    import json
-
-    out = json.loads(p.stdout.splitlines()[-1])
+    # the first FMU's component package, not the other's (_ftvcomp_FtvTestLagTwo_)
+    fails = "_ftvcomp_FtvTestLag_"
+    out = _run_two(RUN_CLASH, lag_fmu, lag_two_fmu, tmp_path, FTV_TEST_LAG_IMPORT_FAILS=fails)
     assert out["ok"] == {"a": False, "b": True}, out
     assert any("fails at import (a test)" in m for m in out["messages"]), out
     assert not any("already imported a package" in m for m in out["messages"]), out
