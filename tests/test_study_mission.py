@@ -57,6 +57,8 @@ def test_each_row_is_the_sizing_of_the_mission_flown_directly(sweep, sweep_files
     banks = [float(r["turn.bank [deg]"]) for r in rows]
     assert banks == [20.0, 30.0, 40.0]
     assert all(r["status"] == "ok" and r["complete"] == "true" for r in rows)
+    # each point flies on a system of its own: three loads, each timed (no "0 loads, 0 s")
+    assert summary["system_loads"] == 3 and summary["load_s"] > 0.0
     side = json.loads((out / "study.json").read_text())
     units = {c["header"]: c.get("unit") for c in side["columns"]}
     assert "secondary_air [kg]" in units and "tank_volume [L]" in units

@@ -58,6 +58,8 @@ class FlightResult:
     rows: int
     wall_s: float
     files: list[Path] = field(default_factory=list)
+    #: seconds the system took to load (CoSimSystem: unpack, instantiate), within wall_s
+    load_s: float = 0.0
 
 
 def _prepare_out(out: Path) -> None:
@@ -268,7 +270,10 @@ def fly(
         )
     stopped = None
     flight = None
-    with CoSimSystem(ssp, variant, swaps=swaps) as system:
+    t_load = time.perf_counter()
+    opened = CoSimSystem(ssp, variant, swaps=swaps)
+    load_s = time.perf_counter() - t_load
+    with opened as system:
         if "autopilot" not in system.index:
             raise MissionError(f"{ssp} variant {variant!r} has no autopilot component")
         system.initialize()
@@ -303,6 +308,7 @@ def fly(
         )
     res = write_results(flight, mission, out, variant, stopped, ssp, swaps)
     res.wall_s = time.perf_counter() - t_wall
+    res.load_s = load_s
     if progress:
         tot = res.sizing["total"]
         log(

@@ -213,8 +213,9 @@ def _points(mission, mpath: Path, mtext: str, raw: dict, inputs, in_cols, system
     return points
 
 
-def run_point(group: dict, point: dict, analyses: dict) -> dict:
-    """Fly the mission of one point; its row (column header -> value)."""
+def run_point(group: dict, point: dict, analyses: dict) -> tuple[dict, float | None]:
+    """Fly the mission of one point: its row (column header -> value) and the seconds
+    its system took to load (None if the flight raised)."""
     from ..mission.fly import fly
     from ..mission.spec import parse_mission
     from .capture import capture, error_text, log_text
@@ -222,12 +223,14 @@ def run_point(group: dict, point: dict, analyses: dict) -> dict:
     t0, c0 = time.perf_counter(), time.thread_time()
     m = analyses["mission"]
     out: dict[str, object] = {"status": "error", "error": ""}
+    load_s = None
     log = io.StringIO()
     try:
         mission = parse_mission(apply(m["raw"], point["overrides"]), Path(m["file"]))
         with tempfile.TemporaryDirectory(prefix="ftv-mission-") as tmp, capture(log):
             res = fly(mission, Path(tmp) / "out", ssp=group["ssp"], variant=group["variant"],
                       swaps=group["swaps"] or None, progress=False)  # fmt: skip
+        load_s = res.load_s
         tot = res.sizing["total"]
         for k, col in MISSION_SIZING_COLUMNS:
             out[col.header] = tot[k]
@@ -246,21 +249,24 @@ def run_point(group: dict, point: dict, analyses: dict) -> dict:
     out["fmu_log"] = log_text(log.getvalue())
     out["wall [s]"] = time.perf_counter() - t0
     out["cpu [s]"] = time.thread_time() - c0
-    return out
+    return out, load_s
 
 
 def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should_stop=None) -> dict:
     """The mission counterpart of ftv.study.worker.run_chunk (same arguments and result);
-    each point flies on a system of its own (ftv.mission.fly opens and closes it)."""
+    each point flies on a system of its own (ftv.mission.fly opens and closes it): one
+    system load per point."""
     from .capture import worker_name
 
-    name, t0, rows = worker_name(), time.time(), {}
+    name, t0, rows, loads = worker_name(), time.time(), {}, []
     for p in points:
         if should_stop is not None and should_stop():
             break
-        out = run_point(group, p, analyses)
+        out, load_s = run_point(group, p, analyses)
+        if load_s is not None:
+            loads.append(load_s)
         out["worker"] = name
         rows[p["id"]] = out
         if emit is not None:
             emit(p["id"], out)
-    return {"rows": rows, "worker": name, "load_s": 0.0, "t0": t0, "t1": time.time()}
+    return {"rows": rows, "worker": name, "loads": loads, "t0": t0, "t1": time.time()}

@@ -215,8 +215,7 @@ class _Recorder:
             self.by_worker[w] = self.by_worker.get(w, 0) + 1
             self.busy_s += float(out.get("wall [s]") or 0.0)
             self.cpu_s += float(out.get("cpu [s]") or 0.0)
-        if result.get("load_s"):
-            self.loads.append(result["load_s"])
+        self.loads += result.get("loads", ())
         self.computed += len(points)
         self.progress.update(len(points), failed, **kind)
 
@@ -260,8 +259,7 @@ def _run_in_process(
                 emit=emit,
                 should_stop=lambda: intr.flag,
             )
-            if res["load_s"]:
-                rec.loads.append(res["load_s"])
+            rec.loads += res["loads"]
             if intr.flag:
                 return "interrupted"
     except KeyboardInterrupt:
@@ -674,9 +672,8 @@ def format_summary(s: dict) -> str:
         f"{s['busy_s']:.1f} s in points",
     ]
     if s["by_worker"] and len(s["by_worker"]) > 1:
-        lines.append(
-            "  per worker: " + ", ".join(f"{w} {n}" for w, n in sorted(s["by_worker"].items()))
-        )
+        per = ", ".join(f"{w} {n}" for w, n in sorted(s["by_worker"].items()))
+        lines.append(f"  points per worker: {per}")
     if s["results"]:
         lines.append(f"  results: {s['results']} (units and columns: study.json)")
     else:

@@ -46,11 +46,12 @@ def _open(group: dict):
 
 
 def _checkout(key: str, group: dict):
+    """A system of ``group`` and the seconds its load took (None: taken from the cache)."""
     with _LOCK:
         idle = _IDLE.get(key)
         if idle:
             _IDLE.move_to_end(key)
-            return idle.pop(), 0.0
+            return idle.pop(), None
     t0 = time.perf_counter()
     system = _open(group)
     return system, time.perf_counter() - t0
@@ -275,7 +276,8 @@ def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should
 
     ``emit(point id, outputs)``: called as each point finishes (in-process streaming);
     ``should_stop()``: stop before the next point. Returns {"rows": {point id: outputs},
-    "worker", "load_s", "t0", "t1"}."""
+    "worker", "loads", "t0", "t1"}: ``loads``, the seconds of each system load the chunk
+    made (none when it took a loaded system from this worker's cache)."""
     import json
 
     if points and points[0].get("phase") == "mission":  # a mission sweep: ftv/study/mission.py
@@ -287,7 +289,7 @@ def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should
     name = worker_name()
     t0 = time.time()
     rows: dict[int, dict] = {}
-    load_s = 0.0
+    loads: list[float] = []
     system = None
     load_error = None
     try:
@@ -302,7 +304,8 @@ def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should
             if system is None and load_error is None and broken_key not in _BROKEN:
                 try:
                     system, dt = _checkout(key, group)
-                    load_s += dt
+                    if dt is not None:
+                        loads.append(dt)
                     _forget_warm_start(system)
                 except Exception as exc:  # noqa: BLE001 - every point of the group says so
                     load_error = (
@@ -333,7 +336,7 @@ def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should
         raise
     if system is not None:
         _checkin(key, system)
-    return {"rows": rows, "worker": name, "load_s": load_s, "t0": t0, "t1": time.time()}
+    return {"rows": rows, "worker": name, "loads": loads, "t0": t0, "t1": time.time()}
 
 
 def preload() -> None:
