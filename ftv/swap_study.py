@@ -84,7 +84,9 @@ def write(rows: list[dict], out_dir: Path) -> dict[str, Path]:
             w.writerow([_cell(r[n]) for n, _ in COLUMNS])
     tmp.replace(paths["csv"])
 
-    def fmt(v):
+    def fmt(v):  # as the report's tables write their cells (ftv.paper.table.md_cell)
+        if isinstance(v, bool):
+            return "yes" if v else "**no**"
         if isinstance(v, float):
             return "-" if math.isnan(v) else f"{v:.4g}"
         return str(v)

@@ -98,10 +98,10 @@ def _study(work: Path, ssp: Path, quick: bool, t_start: float) -> str:
     r.mark("tables and figures", t0)
     t0 = time.perf_counter()  # the swap study (co-flow map x air supply) and the mission
     extra = swap_section(ssp, work, quick) + mission_section(ssp, work, quick, log=log)
-    r.mark("swap study", t0)
+    r.mark("swap study and mission sweep", t0)
     t0 = time.perf_counter()  # issue 11 sec. 6-7: two-method aerodynamics, uncertainty bands
     extra += aero_uq.sections(ssp, work, quick)
-    r.mark("aerodynamics by two methods, uncertainty study", t0)
+    r.mark("aerodynamics by two methods and uncertainty study", t0)
     total_s = time.perf_counter() - t_start
     return report.render(r, tabs, modes_tabs, work, total_s) + extra
 

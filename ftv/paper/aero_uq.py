@@ -166,6 +166,11 @@ def _run(ssp: Path, work: Path, n: int, quick: bool):
     return wall, uh, unc, sh, sens
 
 
+def _took(wall_s: float) -> str:
+    """A run time as a reader takes it: seconds below two minutes, else minutes."""
+    return f"{wall_s:.0f} s" if wall_s < 120.0 else f"about {wall_s / 60:.0f} min"
+
+
 def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
     """Run the uncertainty study with the report's sample count; bands and sensitivities."""
     n = QUICK_SAMPLES if quick else REPORT_SAMPLES
@@ -176,8 +181,8 @@ def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
         f"range and source) propagated on the FMU system (variant external-air, the seed's "
         f"trim assumption) "
         f"through the study runner (`studies/uncertainty.toml`: Latin hypercube, the same "
-        f"samples in every case). **This report runs {n} samples** (about "
-        f"{wall / 60:.0f} min here); the study file has 256: `ftv study run "
+        f"samples in every case). **This report runs {n} samples** ({_took(wall)} here); "
+        f"the study file has 256: `ftv study run "
         f"studies/uncertainty.toml --out study-uncertainty`. Percentiles over the feasible "
         f"samples of each point; 'feasible' counts them. Data: "
         "[uncertainty_uncertainty.csv](data/uncertainty_uncertainty.csv), "

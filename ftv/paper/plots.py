@@ -101,16 +101,20 @@ def trim_curves_figure(path: Path, panels: Sequence[dict], title: str = "") -> P
     fig = Figure(figsize=(4.6 * ncol, 3.6 * nrow))
     for k, p in enumerate(panels):
         ax = fig.add_subplot(nrow, ncol, k + 1)
-        marked = False
+        marked = 0  # series with infeasible points so far
         for label, x, y in p["series"]:
             yy = [float("nan") if v is None else v for v in y]
             line = ax.plot(x, yy, "o-", ms=3.5, lw=1.4, label=label)[0]
             bad = [xv for xv, v in zip(x, y, strict=True) if v is None]
-            if bad:  # infeasible points are marked on the axis, not dropped
-                ax.plot(bad, [0.03] * len(bad), "x", ms=6, mew=1.5, color=line.get_color(),
-                        transform=ax.get_xaxis_transform(), clip_on=False,
-                        label=None if marked else "x: not trimmable")  # fmt: skip
-                marked = True
+            if bad:  # infeasible points are marked on the axis, not dropped; each
+                # series on its own row, so that no series' mark hides another's
+                y_mark = 0.03 + 0.04 * marked
+                ax.plot(bad, [y_mark] * len(bad), "x", ms=6, mew=1.5, color=line.get_color(),
+                        transform=ax.get_xaxis_transform(), clip_on=False)  # fmt: skip
+                marked += 1
+        if marked:  # one legend entry for the marks of every series (their colour is theirs)
+            ax.plot([], [], "x", ms=6, mew=1.5, color="k",
+                    label="x on the axis: not trimmable there")  # fmt: skip
         ax.set_title(p["title"], fontsize=9)
         ax.set_xlabel(p["xlabel"])
         ax.set_ylabel(p["ylabel"])
