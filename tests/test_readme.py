@@ -41,6 +41,27 @@ def readme_commands(text: str) -> list[list[str]]:
     return out
 
 
+def test_readme_outputs_leave_the_checkout_clean():
+    """Every ``--out`` of a README command, run in the checkout, is git-ignored or a
+    tracked file the command rewrites (the autopilot design's schedule): a user who tries
+    the README's examples sees no stray files in ``git status``."""
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    outs = []
+    for args in readme_commands(README.read_text(encoding="utf-8")):
+        outs += [args[i + 1] for i, a in enumerate(args[:-1]) if a == "--out"]
+    assert len(outs) >= 10, outs
+
+    def git_ok(*args: str) -> bool:
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True).returncode == 0
+
+    for out in outs + ["cruise.csv.meta.json"]:  # (and a simulate --out's sidecar)
+        tracked = git_ok("ls-files", "--error-unmatch", out)
+        # (a folder output: its pattern ends in "/", which needs the "/" to match)
+        ignored = any(git_ok("check-ignore", "-q", "--no-index", o) for o in (out, out + "/"))
+        assert tracked or ignored, f"README output {out!r}: add it to .gitignore"
+
+
 def test_readme_commands_are_found():
     cmds = readme_commands(README.read_text(encoding="utf-8"))
     names = [c[0] for c in cmds]
