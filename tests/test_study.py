@@ -522,10 +522,13 @@ def test_ctrl_c_then_resume(reference, spec_file, tmp_path):
     try:
         _wait(lambda: len(_journal_rows(out)) >= 2, 120, "two finished points", proc)
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        printed, err = proc.communicate(timeout=120)
     finally:
         _stop(proc)
     assert proc.returncode == 130, err
+    assert "(Ctrl-C again to stop at once)" in err, err
+    # the resume hint is the command that ran, with --resume (not "SPEC --out DIR")
+    assert f"'ftv study run {spec_file} --out {out} --resume'" in printed, printed
     done = _journal_rows(out)
     assert 2 <= len(done) < N_POINTS
     assert json.loads((out / "study.json").read_text())["state"] == "interrupted"

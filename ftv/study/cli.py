@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 
 
@@ -172,7 +173,8 @@ def cmd_run(args) -> int:
         step_timeout=timeout,
         dashboard=args.dashboard,
     )
-    print(json.dumps(summary, indent=1) if args.json else format_summary(summary))
+    rerun = f"ftv study run {shlex.quote(str(args.spec))} --out {shlex.quote(str(args.out))}"
+    print(json.dumps(summary, indent=1) if args.json else format_summary(summary, rerun))
     if summary["interrupted"]:
         return 128 + (summary.get("signal") or 2)
     c = summary["counts"]

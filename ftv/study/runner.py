@@ -116,9 +116,10 @@ class _Interrupt:
                 self.signum = signum
                 runctl.note(signum)
                 name = signal.Signals(signum).name
+                again = "Ctrl-C again" if signum == signal.SIGINT else f"{name} again"
                 print(
                     f"\nftv study: interrupted ({name}); stopping after the current point "
-                    "(Ctrl-C again to stop at once)",
+                    f"({again} to stop at once)",
                     file=sys.stderr,
                 )
 
@@ -655,7 +656,9 @@ def _close(client, cluster) -> None:
             pass
 
 
-def format_summary(s: dict) -> str:
+def format_summary(s: dict, rerun: str = "ftv study run SPEC --out DIR") -> str:
+    """The summary as the command line prints it; ``rerun``: the command that ran the
+    study (the resume hint of an incomplete run adds ``--resume`` to it)."""
     c = s["counts"]
     lim = ", ".join(f"{k} {v}" for k, v in sorted(s["limiting"].items(), key=lambda kv: -kv[1]))
     lines = [
@@ -679,6 +682,6 @@ def format_summary(s: dict) -> str:
     else:
         lines.append(
             f"  INCOMPLETE ({s['state']}): finished points are in {s['journal']}; "
-            "compute the rest with 'ftv study run SPEC --out DIR --resume'"
+            f"compute the rest with '{rerun} --resume'"
         )
     return "\n".join(lines)
