@@ -19,7 +19,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..core.environment.atmosphere import H_MAX_M, H_MIN_M
+from ..core.environment.atmosphere import G0, H_MAX_M, H_MIN_M
 from ..core.models.kinematics import FlightCondition
 from .solver import TrimSpec
 
@@ -61,7 +61,6 @@ def pullup(V: float, throttle: float, pitch_rate: float, h: float = 0.0) -> Trim
 
 def turn(V: float, mu: float, h: float = 0.0) -> TrimSpec:
     """Level coordinated turn at airspeed V and wind-axis bank mu (rad, right positive)."""
-    g = 9.80665
     return TrimSpec(
         "turn",
         FlightCondition(V=V, gamma=0.0, mu=mu, h=h),
@@ -73,7 +72,7 @@ def turn(V: float, mu: float, h: float = 0.0) -> TrimSpec:
             "ms_pitch_L": -0.06,
             "ms_pitch_R": -0.06,
             "ms_yaw": 0.0,
-            "chi_dot": g * math.tan(mu) / V,
+            "chi_dot": G0 * math.tan(mu) / V,  # the first guess: g tan(mu) / V
         },
     )
 
