@@ -571,6 +571,37 @@ def test_extract_unpacks_any_zip_such_as_an_fmu(fmu_dir, tmp_path):
         extract_ssp(fmu_dir / "Controls.fmu", tmp_path / "again", require_ssd=True)
 
 
+def test_extract_writes_every_entry_as_zipfile_reads_it(fmu_dir, tmp_path):
+    """Stored entries are written straight from the mapped archive, the others through
+    zipfile: every file's bytes are zipfile's own reading of the entry (a second reader)."""
+    fmu = fmu_dir / "TwinEngine.fmu"
+    out = extract_ssp(fmu, tmp_path / "fmu")
+    with zipfile.ZipFile(fmu) as zf:
+        infos = [i for i in zf.infolist() if not i.is_dir()]
+        kinds = {i.compress_type for i in infos}
+        assert zipfile.ZIP_STORED in kinds  # (both paths are taken by an FMU)
+        for i in infos:
+            assert (out / i.filename).read_bytes() == zf.read(i), i.filename
+    # an SSP archive whose stored entries are not what their headers say is refused,
+    # and nothing it wrote is left
+    member = b"resources/a.ssv"
+    good = tmp_path / "good.ssp"
+    with zipfile.ZipFile(good, "w", zipfile.ZIP_STORED) as zf:
+        zf.writestr("SystemStructure.ssd", b"<x/>")
+        zf.writestr(member.decode(), b"parameter values " * 100)
+    raw = good.read_bytes()
+    body = raw.index(b"parameter values")
+    flipped = raw[:body] + b"P" + raw[body + 1 :]  # one byte of the data: CRC-32 differs
+    renamed = raw.replace(member, b"resources/b.ssv", 1)  # local header != central dir
+    for name, data, match in (("crc", flipped, "Bad CRC-32"),
+                              ("name", renamed, "local header does not match")):  # fmt: skip
+        bad = tmp_path / f"{name}.ssp"
+        bad.write_bytes(data)
+        with pytest.raises(SSPArchiveError, match=match):
+            extract_ssp(bad, tmp_path / name / "dest")
+        assert not (tmp_path / name).exists()
+
+
 # --------------------------------------------------------------------- libcosim
 
 

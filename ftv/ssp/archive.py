@@ -18,8 +18,10 @@ never a zipfile/zlib exception.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import stat
+import struct
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
@@ -34,6 +36,12 @@ MAX_BYTES = 2 * 1024**3
 PREFIXES = ("resources/", "documentation/", "extra/")
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 _CHUNK = 1 << 20
+#: archives up to this size are read into memory whole and their stored entries written
+#: from there (an FMU is ~2 MB, the CTAT's SSP ~20 MB); larger ones are streamed by zipfile
+_IN_MEMORY_MAX = 256 * 1024**2
+#: a ZIP local file header's signature and the lengths of the name and the extra field
+#: (APPNOTE 4.3.7: 30 bytes; zipfile.structFileHeader, only the fields read here)
+_LOCAL_HEADER = struct.Struct("<4s22xHH")
 
 
 class SSPArchiveError(ValueError):
@@ -144,17 +152,19 @@ def check_ssp_folder(root: str | Path, *, max_files: int = MAX_FILES) -> None:
                 )
 
 
-def _check_name(name: str) -> PurePosixPath:
+def _check_name(name: str) -> tuple[str, ...]:
+    """The parts of an entry's name (as ``PurePosixPath(name).parts``: no empty or "."
+    parts), refused if it could land outside the destination."""
     if not name or "\x00" in name:
         raise SSPArchiveError(f"entry {name!r}: empty name or NUL byte")
     if "\\" in name:
         raise SSPArchiveError(f"entry {name!r}: backslash in the name (a Windows path escape)")
-    p = PurePosixPath(name)
-    if p.is_absolute() or name.startswith("/") or (len(name) > 1 and name[1] == ":"):
+    if name.startswith("/") or (len(name) > 1 and name[1] == ":"):
         raise SSPArchiveError(f"entry {name!r}: absolute path, would be written outside dest")
-    if any(part == ".." for part in p.parts):
+    parts = tuple(part for part in name.split("/") if part not in ("", "."))
+    if ".." in parts:
         raise SSPArchiveError(f"entry {name!r}: '..' in the path, would be written outside dest")
-    return p
+    return parts
 
 
 def extract_ssp(
@@ -175,25 +185,32 @@ def extract_ssp(
     path, dest = Path(path), Path(dest)
     if require_ssd is None:
         require_ssd = path.suffix.lower() == ".ssp"
-    with _open_zip(path, max_bytes) as zf:
+    with _open_zip(path, max_bytes) as zf, _in_memory(path) as data:
         plan, total = _plan(path, zf, max_files, max_bytes, require_ssd)
         made = [p for p in (dest, *dest.parents) if not p.exists() and not p.is_symlink()]
         try:
             dest.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise SSPArchiveError(f"{path}: cannot create {dest}: {exc.strerror or exc}") from None
-        root = dest.resolve()
-        created: list[Path] = list(reversed(made))  # outermost first, as they were made
-        dirs: dict[tuple[str, ...], Path] = {(): root}  # the folders this call made or checked
+        root = str(dest.resolve())
+        created: list = list(reversed(made))  # outermost first, as they were made
+        dirs: dict[tuple[str, ...], str] = {(): root}  # the folders this call made or checked
         try:
             written = 0
-            for info, rel in plan:
+            for info, parts in plan:
                 if info.is_dir():
-                    _safe_mkdir(root, rel.parts, created, dirs)
+                    _safe_mkdir(root, parts, created, dirs)
                     continue
-                parent = _safe_mkdir(root, rel.parts[:-1], created, dirs)
+                parent = _safe_mkdir(root, parts[:-1], created, dirs)
                 written = _write_entry(
-                    path, zf, info, parent / rel.parts[-1], created, written, (total, max_bytes)
+                    path,
+                    zf,
+                    info,
+                    f"{parent}/{parts[-1]}",
+                    created,
+                    written,
+                    (total, max_bytes),
+                    data,
                 )
         except BaseException:
             _undo(created)  # leave dest as it was
@@ -237,7 +254,7 @@ def _plan(path: Path, zf: zipfile.ZipFile, max_files: int, max_bytes: int, requi
     plan = []
     for info in infos:
         try:
-            rel = _check_name(info.filename)
+            parts = _check_name(info.filename)
         except SSPArchiveError as exc:
             raise SSPArchiveError(f"{path}: {exc}") from None
         mode = info.external_attr >> 16
@@ -245,27 +262,92 @@ def _plan(path: Path, zf: zipfile.ZipFile, max_files: int, max_bytes: int, requi
             raise SSPArchiveError(f"{path}: entry {info.filename!r} is a symbolic link")
         if info.flag_bits & 0x1:
             raise SSPArchiveError(f"{path}: entry {info.filename!r} is encrypted")
-        key = rel.as_posix().rstrip("/")
+        key = "/".join(parts)
         if key in seen:
             raise SSPArchiveError(f"{path}: entry {info.filename!r} appears twice")
         seen.add(key)
-        plan.append((info, rel))
+        plan.append((info, parts))
     if require_ssd and "SystemStructure.ssd" not in seen:
         raise SSPArchiveError(f"{path}: no SystemStructure.ssd at the root; not an SSP")
     return plan, total
 
 
-def _write_entry(path: Path, zf, info, target: Path, created: list[Path], written: int,
-                 limits: tuple[int, int]) -> int:  # fmt: skip
-    """Unpack one entry into ``target`` (never through a link); returns the bytes written
-    so far, refusing more than ``limits`` = (bytes the headers said, max_bytes)."""
-    total, max_bytes = limits
-    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0)
+@contextlib.contextmanager
+def _in_memory(path: Path):
+    """The archive's bytes read whole, as a view (None above :data:`_IN_MEMORY_MAX` or if
+    it cannot be read: the entries are then read through zipfile alone). Read, not
+    memory-mapped: a map of a file that another program truncates meanwhile would end the
+    process with SIGBUS instead of an error."""
     try:
-        fd = os.open(target, flags, 0o644)
-    except OSError as exc:
-        raise SSPArchiveError(f"{path}: cannot write {target}: {exc}") from None
-    created.append(target)
+        if path.stat().st_size > _IN_MEMORY_MAX:
+            yield None
+            return
+        raw = path.read_bytes()
+    except OSError:
+        yield None
+        return
+    with memoryview(raw) as view:
+        yield view
+
+
+def _stored_bytes(path: Path, info, data) -> memoryview | None:
+    """A stored (uncompressed) entry's bytes straight from the archive in memory, its local
+    header and CRC-32 checked as zipfile checks them; None for any other entry."""
+    if data is None or info.compress_type != zipfile.ZIP_STORED or info.flag_bits & 0x1:
+        return None
+    start = info.header_offset
+    head = bytes(data[start : start + _LOCAL_HEADER.size])
+    if len(head) != _LOCAL_HEADER.size:
+        raise SSPArchiveError(f"{path}: entry {info.filename!r}: truncated local header")
+    sig, n_name, n_extra = _LOCAL_HEADER.unpack(head)
+    name = bytes(data[start + _LOCAL_HEADER.size : start + _LOCAL_HEADER.size + n_name])
+    if sig != zipfile.stringFileHeader or name != info.orig_filename.encode(
+        "utf-8" if info.flag_bits & 0x800 else "cp437"
+    ):
+        raise SSPArchiveError(
+            f"{path}: entry {info.filename!r} cannot be unpacked: its local header does not "
+            "match the central directory"
+        )
+    begin = start + _LOCAL_HEADER.size + n_name + n_extra
+    body = data[begin : begin + info.compress_size]
+    if len(body) != info.compress_size or info.file_size != info.compress_size:
+        fault = "truncated"
+    elif zlib.crc32(body) != info.CRC:
+        fault = "Bad CRC-32"
+    else:
+        return body
+    body.release()
+    raise SSPArchiveError(f"{path}: entry {info.filename!r} cannot be unpacked: {fault}")
+
+
+def _write_entry(path: Path, zf, info, target: str, created: list, written: int,
+                 limits: tuple[int, int], data=None) -> int:  # fmt: skip
+    """Unpack one entry into ``target`` (never through a link); returns the bytes written
+    so far, refusing more than ``limits`` = (bytes the headers said, max_bytes). ``data``:
+    the archive in memory (a stored entry is then written from it in one call, the way most
+    of an FMU is: no zipfile reader, no buffered file object)."""
+    total, max_bytes = limits
+    body = _stored_bytes(path, info, data)
+    if body is not None:
+        with body:
+            if written + len(body) > max_bytes:
+                raise SSPArchiveError(
+                    f"{path}: unpacks to more than {max_bytes} bytes (the headers said "
+                    f"{total}); stopped"
+                )
+            fd = _create(path, target, created)
+            try:
+                done = 0
+                while done < len(body):
+                    done += os.write(fd, body[done:])
+            except OSError as exc:
+                raise SSPArchiveError(
+                    f"{path}: writing {target} failed: {exc.strerror or exc}"
+                ) from None
+            finally:
+                os.close(fd)
+        return written + done
+    fd = _create(path, target, created)
     try:
         with os.fdopen(fd, "wb") as out, zf.open(info) as src:
             while chunk := src.read(_CHUNK):
@@ -286,42 +368,53 @@ def _write_entry(path: Path, zf, info, target: Path, created: list[Path], writte
     return written
 
 
-def _undo(created: list[Path]) -> None:
-    """Remove what an unpacking created, innermost first."""
+def _create(path: Path, target: str, created: list) -> int:
+    """A new file ``target`` for writing (never through a link), recorded in ``created``."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(target, flags, 0o644)
+    except OSError as exc:
+        raise SSPArchiveError(f"{path}: cannot write {target}: {exc}") from None
+    created.append(target)
+    return fd
+
+
+def _undo(created: list) -> None:
+    """Remove what an unpacking created (paths, as Path or str), innermost first."""
     for p in reversed(created):
-        if p.is_dir() and not p.is_symlink():
+        p = os.fspath(p)
+        if os.path.isdir(p) and not os.path.islink(p):
             try:
-                p.rmdir()
+                os.rmdir(p)
             except OSError:
                 pass
         else:
-            p.unlink(missing_ok=True)
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(p)
 
 
-def _safe_mkdir(
-    root: Path, parts: tuple[str, ...], created: list[Path], dirs: dict | None = None
-) -> Path:
+def _safe_mkdir(root: str, parts: tuple[str, ...], created: list, dirs: dict) -> str:
     """``mkdir -p root/parts`` that refuses to pass through any symbolic link. ``dirs``:
     the folders (by parts) this unpacking already made or checked, not checked again."""
-    parts = tuple(p for p in parts if p not in ("", "."))
-    if dirs is not None and parts in dirs:
-        return dirs[parts]
+    got = dirs.get(parts)
+    if got is not None:
+        return got
     cur = root
     for k, part in enumerate(parts):
-        if dirs is not None and parts[: k + 1] in dirs:
-            cur = dirs[parts[: k + 1]]
+        known = dirs.get(parts[: k + 1])
+        if known is not None:
+            cur = known
             continue
-        cur = cur / part
-        if cur.is_symlink():
+        cur = f"{cur}/{part}"
+        if os.path.islink(cur):
             raise SSPArchiveError(f"{cur} is a symbolic link; refusing to unpack through it")
-        if not cur.exists():
+        if not os.path.lexists(cur):
             try:
-                cur.mkdir()
+                os.mkdir(cur)
             except OSError as exc:
                 raise SSPArchiveError(f"cannot create {cur}: {exc.strerror or exc}") from None
             created.append(cur)
-        elif not cur.is_dir():
+        elif not os.path.isdir(cur):
             raise SSPArchiveError(f"{cur} exists and is not a directory")
-        if dirs is not None:
-            dirs[parts[: k + 1]] = cur
+        dirs[parts[: k + 1]] = cur
     return cur
