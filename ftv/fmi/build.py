@@ -459,11 +459,15 @@ _ftv_refs = []
 
 def _ftv_verify(root, manifest, dest=None):
     """Refuse (ImportError) unless root holds exactly the manifest's files and digests;
-    with ``dest``, write each file's checked bytes there (one read of every file)."""
+    with ``dest``, write each file's checked bytes there (one read of every file; plain
+    os calls: this runs over ~110 files when the first FMU of a process loads)."""
     import hashlib
     import os
+    import stat
 
     found = set()
+    made = set()
+    nofollow = getattr(os, "O_NOFOLLOW", 0)
     for base, dirs, files in os.walk(root):
         dirs.sort()
         for name in files:
@@ -478,10 +482,20 @@ def _ftv_verify(root, manifest, dest=None):
                     "FMU {model}: " + path + " is not part of the code this FMU shipped; "
                     "refusing to import it"
                 )
-            if os.path.islink(path) or not os.path.isfile(path):
-                raise ImportError("FMU {model}: " + path + " is not a regular file")
-            with open(path, "rb") as f:
-                data = f.read()
+            try:  # (O_NOFOLLOW: a symbolic link fails to open; fstat: a regular file)
+                fd = os.open(path, os.O_RDONLY | nofollow)
+            except OSError:
+                raise ImportError("FMU {model}: " + path + " is not a regular file") from None
+            try:
+                size = os.fstat(fd)
+                if not stat.S_ISREG(size.st_mode):
+                    raise ImportError("FMU {model}: " + path + " is not a regular file")
+                chunks = []
+                while chunk := os.read(fd, max(size.st_size, 1 << 16)):
+                    chunks.append(chunk)
+            finally:
+                os.close(fd)
+            data = b"".join(chunks)
             got = hashlib.sha256(data).hexdigest()
             if got != want:
                 raise ImportError(
@@ -491,9 +505,17 @@ def _ftv_verify(root, manifest, dest=None):
                 )
             if dest is not None:
                 target = os.path.join(dest, *rel.split("/"))
-                os.makedirs(os.path.dirname(target), exist_ok=True)
-                with open(target, "xb") as f:
-                    f.write(data)
+                folder = os.path.dirname(target)
+                if folder not in made:
+                    os.makedirs(folder, exist_ok=True)
+                    made.add(folder)
+                out = os.open(target, os.O_WRONLY | os.O_CREAT | os.O_EXCL | nofollow, 0o644)
+                try:
+                    view = memoryview(data)
+                    while view:
+                        view = view[os.write(out, view):]
+                finally:
+                    os.close(out)
     missing = sorted(set(manifest) - found)
     if missing:
         raise ImportError("FMU {model}: " + str(root) + " lacks " + ", ".join(missing[:5]))

@@ -35,7 +35,9 @@ def describe_fmu(
         "source": source,
         "file": shown,
         "sha256": None if private else sha256(path),
-        "code_sha256": code_digest(path),  # the Python code the FMU verified and ran
+        # the Python code the FMU verified and ran: read from the folder it was unpacked
+        # to (the FMU's own bytes; another open of the archive costs ~3 ms per FMU)
+        "code_sha256": code_digest(comp.unzipdir),
         "python_backed": comp.python_backed,
         "swapped": swapped,
     }
