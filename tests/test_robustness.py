@@ -325,6 +325,35 @@ def test_zip_bombs_are_refused_with_the_limit_stated(tmp_path, workdirs):
     assert not any(workdirs.iterdir())
 
 
+def test_an_archive_unpacks_the_fmus_of_its_variant_only(ssp_default, tmp_path, monkeypatch):
+    """An .ssp archive's FMUs are unpacked when a component of the variant loaded needs
+    them (the default variant uses 6 of the 10); the same archive changed between its
+    other files and its FMUs is refused, not loaded half old, half new."""
+    from ftv.master import sources
+    from ftv.ssp.archive import pack_ssp
+
+    arc = pack_ssp(ssp_default, tmp_path / "CTAT.ssp")
+    with zipfile.ZipFile(arc) as zf:
+        in_archive = {n for n in zf.namelist() if n.endswith(".fmu")}
+    with CoSimSystem(arc) as s:
+        unpacked = {p.relative_to(s.root).as_posix() for p in s.root.rglob("*.fmu")}
+        used = {s.fmu_files[c.name].relative_to(s.root).as_posix() for c in s.components}
+        s.initialize()  # (and the system runs from them)
+    assert unpacked == used and len(used) == 6 < len(in_archive), (unpacked, in_archive)
+    with CoSimSystem(arc, "external-air") as s:  # another variant: its own FMUs
+        names = {p.name for p in s.root.rglob("*.fmu")}
+    assert "BleedPenaltyExternal.fmu" in names and "BleedPenaltyEngine.fmu" not in names
+    unpack = sources.ArchivedFMUs.unpack
+
+    def changed_meanwhile(self, paths):
+        os.utime(arc, ns=(time.time_ns(), time.time_ns() + 10**9))
+        return unpack(self, paths)
+
+    monkeypatch.setattr(sources.ArchivedFMUs, "unpack", changed_meanwhile)
+    with pytest.raises(MasterError, match="changed while it was being loaded; load it again"):
+        CoSimSystem(arc)
+
+
 def test_work_directory_is_removed_on_every_exit_path(tmp_path, workdirs, faulty_fmu):
     d = write_system(tmp_path / "ok", faulty_fmu)
     with CoSimSystem(d) as s:  # normal close

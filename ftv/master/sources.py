@@ -17,7 +17,13 @@ import os
 import urllib.parse
 from pathlib import Path
 
-from ..ssp.archive import MAX_BYTES, SSPArchiveError, check_ssp_folder, extract_ssp
+from ..ssp.archive import (
+    MAX_BYTES,
+    SSPArchiveError,
+    archive_files,
+    check_ssp_folder,
+    extract_ssp,
+)
 from ..units import UnitError, compatible
 from .adapter import unit_of
 from .errors import InputFileError, MasterError
@@ -71,14 +77,64 @@ def _check_variant_name(variant: str) -> None:
         )
 
 
+def _stamp(path: Path) -> tuple:
+    st = path.stat()
+    return st.st_size, st.st_mtime_ns, st.st_ino, st.st_dev
+
+
+class ArchivedFMUs:
+    """The FMU files of an .ssp archive that :func:`open_ssp` left packed: each is
+    unpacked into the archive's folder when a component of the chosen variant needs it
+    (a variant uses some of the FMUs an SSP carries: the CTAT's default uses 6 of 10)."""
+
+    def __init__(self, ssp: Path, root: Path, files: list[str], stamp: tuple):
+        self.ssp, self.root, self.stamp = ssp, root, stamp
+        self.pending = {n for n in files if _is_fmu(n)}
+
+    def holds(self, path: Path) -> bool:
+        """``path`` is an FMU of the archive not unpacked yet."""
+        return inside(path, self.root) and rel(path, self.root) in self.pending
+
+    def unpack(self, paths) -> None:
+        """Unpack those of ``paths`` that are still packed (one pass over the archive),
+        refused if the archive changed since its other files were unpacked."""
+        wanted = {rel(p, self.root) for p in paths if self.holds(p)}
+        if not wanted:
+            return
+        if _stamp(self.ssp) != self.stamp:
+            raise InputFileError(f"SSP {self.ssp} changed while it was being loaded; load it again")
+        extract_ssp(self.ssp, self.root, select=wanted.__contains__)
+        self.pending -= wanted
+
+
+def _is_fmu(name: str) -> bool:
+    return name.lower().endswith(".fmu")
+
+
 def resolve_ssd(ssp: str | Path, variant: str | None, workdir: Path) -> tuple[Path, Path]:
-    """(ssd file, archive root) for an .ssp archive or an unpacked directory."""
+    """(ssd file, archive root) for an .ssp archive (unpacked whole) or an unpacked
+    directory."""
+    return open_ssp(ssp, variant, workdir, defer_fmus=False)[:2]
+
+
+def open_ssp(
+    ssp: str | Path, variant: str | None, workdir: Path, defer_fmus: bool = True
+) -> tuple[Path, Path, ArchivedFMUs | None]:
+    """(ssd file, archive root, the archive's FMUs left packed) for an .ssp archive or an
+    unpacked directory (then None). ``defer_fmus``: unpack an archive's FMUs only when
+    asked (:class:`ArchivedFMUs`), its other files now."""
     ssp = Path(ssp)
     if variant not in (None, "", "default"):
         _check_variant_name(variant)
+    archived = None
     if ssp.is_file():
         root = Path(workdir) / "ssp"
-        extract_ssp(ssp, root)
+        if defer_fmus:
+            stamp = _stamp(ssp)
+            extract_ssp(ssp, root, select=lambda name: not _is_fmu(name))
+            archived = ArchivedFMUs(ssp, root, archive_files(ssp), stamp)
+        else:
+            extract_ssp(ssp, root)
     elif ssp.is_dir():
         root = ssp
         check_ssp_folder(root)  # no symbolic link that leads out of the folder
@@ -90,15 +146,18 @@ def resolve_ssd(ssp: str | Path, variant: str | None, workdir: Path) -> tuple[Pa
         cands = [root / f"{variant}.ssd", root / "variants" / f"{variant}.ssd"]
     for c in cands:
         if c.is_file():
-            return c, root
+            return c, root, archived
     found = sorted(
         "default" if p.stem == "SystemStructure" else p.stem for p in root.glob("*.ssd")
     ) + sorted(p.stem for p in root.glob("variants/*.ssd"))
     raise MasterError(f"variant {variant or 'default'!r} not in {ssp}; variants there: {found}")
 
 
-def component_source(structure: SystemStructure, decl, ssd_path: Path, root: Path) -> Path:
-    """The FMU file of a component: a relative reference inside the SSP."""
+def component_source(
+    structure: SystemStructure, decl, ssd_path: Path, root: Path, packed=None
+) -> Path:
+    """The FMU file of a component: a relative reference inside the SSP. ``packed``: an
+    :class:`ArchivedFMUs` whose FMUs count as present (they are unpacked on demand)."""
     where = f"{structure.path}:{decl.line}: <ssd:Component name={decl.name!r}>"
     src = decl.source
     parsed = urllib.parse.urlparse(src)
@@ -121,15 +180,16 @@ def component_source(structure: SystemStructure, decl, ssd_path: Path, root: Pat
             "FMUs (resources/...)"
         )
     for c in within:
-        if c.is_file():
+        if c.is_file() or (packed is not None and packed.holds(c)):
             return Path(os.path.normpath(c))
     return Path(os.path.normpath(within[0]))
 
 
 def fmu_sources(
-    structure: SystemStructure, ssd_path: Path, root: Path, swaps: dict
+    structure: SystemStructure, ssd_path: Path, root: Path, swaps: dict, packed=None
 ) -> dict[str, tuple[Path, str, bool]]:
-    """component -> (FMU file, source as recorded, swapped?), swaps checked."""
+    """component -> (FMU file, source as recorded, swapped?), swaps checked; the FMUs
+    the system uses of an archive's ``packed`` ones (:class:`ArchivedFMUs`) unpacked."""
     for name in swaps:
         if name not in structure.components:
             raise MasterError(
@@ -144,7 +204,10 @@ def fmu_sources(
                 raise MasterError(f"--swap {name}={path}: file not found")
             out[name] = (path, str(path), True)
         else:
-            out[name] = (component_source(structure, decl, ssd_path, root), decl.source, False)
+            src = component_source(structure, decl, ssd_path, root, packed)
+            out[name] = (src, decl.source, False)
+    if packed is not None:
+        packed.unpack(path for path, _, swapped in out.values() if not swapped)
     return out
 
 

@@ -76,9 +76,9 @@ from .sources import (
     drop_unused_parameters,
     fmu_sources,
     inside,
+    open_ssp,
     parameter_sets,
     rel,
-    resolve_ssd,
 )
 from .ssd import SSDError, SystemStructure, read_ssd
 from .values import set_value, split_key
@@ -178,10 +178,10 @@ class CoSimSystem:
     def _load(self, ssp, variant, parameters, swaps) -> None:
         """Read and check everything, then name the FMUs, then load their code."""
         self._swapped = set(swaps)
-        ssd_path, root = resolve_ssd(ssp, variant, self._tmp)
+        ssd_path, root, packed = open_ssp(ssp, variant, self._tmp)
         self.root = root
         self.structure: SystemStructure = read_ssd(ssd_path, root)
-        sources = fmu_sources(self.structure, ssd_path, root, swaps)
+        sources = fmu_sources(self.structure, ssd_path, root, swaps, packed)
         unpacker = Unpacker(self._tmp)
         self.index: dict[str, int] = {}
         for k, (name, decl) in enumerate(self.structure.components.items()):

@@ -24,6 +24,7 @@ import stat
 import struct
 import zipfile
 import zlib
+from collections.abc import Callable
 from pathlib import Path, PurePosixPath
 
 from ..messages import one_line
@@ -174,13 +175,16 @@ def extract_ssp(
     max_files: int = MAX_FILES,
     max_bytes: int = MAX_BYTES,
     require_ssd: bool | None = None,
+    select: Callable[[str], bool] | None = None,
 ) -> Path:
     """Unpack the SSP archive ``path`` into ``dest`` safely (see the module docstring).
 
     Any ZIP can be unpacked so (an FMU too); ``require_ssd`` (default: if ``path`` ends
     in ``.ssp``) also refuses an archive without SystemStructure.ssd at its root. Every
     entry is checked before anything is written; on a refused archive nothing is
-    written. Raises :class:`SSPArchiveError`. Returns ``dest``.
+    written. ``select(name)``: write only the files whose name (as
+    :func:`archive_files` gives it) it accepts (all entries are checked all the same).
+    Raises :class:`SSPArchiveError`. Returns ``dest``.
     """
     path, dest = Path(path), Path(dest)
     if require_ssd is None:
@@ -198,6 +202,8 @@ def extract_ssp(
         try:
             written = 0
             for info, parts in plan:
+                if select is not None and (info.is_dir() or not select("/".join(parts))):
+                    continue  # (the folders of the selected files are made for them)
                 if info.is_dir():
                     _safe_mkdir(root, parts, created, dirs)
                     continue
@@ -216,6 +222,15 @@ def extract_ssp(
             _undo(created)  # leave dest as it was
             raise
     return dest
+
+
+def archive_files(path: str | Path) -> list[str]:
+    """The names of the files an archive holds, checked as :func:`extract_ssp` checks
+    them (no folders; "/"-separated, relative)."""
+    path = Path(path)
+    with _open_zip(path, MAX_BYTES) as zf:
+        plan, _ = _plan(path, zf, MAX_FILES, MAX_BYTES, False)
+    return ["/".join(parts) for info, parts in plan if not info.is_dir()]
 
 
 def _open_zip(path: Path, max_bytes: int) -> zipfile.ZipFile:
