@@ -19,8 +19,10 @@ Before each FMI call a method writes the component and the function into the sha
 from __future__ import annotations
 
 import ctypes
+import functools
 import logging
 import math
+import os
 import re
 import sys
 from collections import deque
@@ -28,6 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import fmpy.model_description
 from fmpy import read_model_description
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -35,12 +38,17 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
+from fmpy.model_description import ValidationError
+from fmpy.validation import validate_model_description
 
 from ..messages import clean_fmu_text, one_line
 from ..ssp.archive import MAX_BYTES, SSPArchiveError, extract_ssp
 from ..ssp.xmlsafe import DTDError, XMLSyntaxError, parse_without_dtd
 from .errors import FMUStatusError, FMUValueError, MasterError, fmt_t
 from .watchdog import Calling
+
+#: fmpy's copies of the FMI schemas (what its read_model_description validates against)
+_FMPY_SCHEMAS = os.path.join(os.path.dirname(fmpy.model_description.__file__), "schema")
 
 _LOG = logging.getLogger("ftv.master")
 
@@ -415,6 +423,14 @@ class FMUComponent:
             pass
 
 
+@functools.lru_cache(maxsize=1)
+def _fmi2_schema():
+    """fmpy's FMI 2.0 modelDescription schema (the one read_model_description checks)."""
+    from lxml import etree
+
+    return etree.XMLSchema(file=os.path.join(_FMPY_SCHEMAS, "fmi2", "fmi2ModelDescription.xsd"))
+
+
 def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
     """The unpacked FMU's modelDescription.xml, validated (FMI 2.0 schema and fmpy's
     checks); one-line MasterError naming the file and the problem."""
@@ -423,7 +439,7 @@ def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
     if not md_file.is_file():
         raise MasterError(f"{label} is missing; not an FMU")
     try:  # a DTD anywhere in the file (not only in its first bytes) is refused
-        parse_without_dtd(md_file)
+        tree = parse_without_dtd(md_file)
     except OSError as exc:
         raise MasterError(f"{label}: cannot read: {exc.strerror or exc}") from None
     except XMLSyntaxError as exc:
@@ -432,8 +448,19 @@ def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
         raise MasterError(
             f"{label}: declares a DTD ({exc.dtd}), which FMI does not use; refusing to read it"
         ) from None
-    try:
-        md = read_model_description(str(md_file), validate=True)
+    try:  # fmpy's two checks of validate=True: the FMI schema (parsed once per process,
+        # where fmpy parses it at every call: ~3 ms), then its own rules of the content
+        if tree.getroot().get("fmiVersion") == "2.0":
+            schema = _fmi2_schema()
+            if not schema.validate(tree):
+                raise ValidationError([
+                    f"{e.level_name} (line {e.line}, column {e.column}): {e.message}"
+                    for e in schema.error_log
+                ])  # fmt: skip
+        md = read_model_description(str(md_file), validate=False)
+        problems = validate_model_description(md)
+        if problems:
+            raise ValidationError(problems)
     except Exception as exc:  # noqa: BLE001 - fmpy raises ValidationError, lxml errors, ...
         problems = getattr(exc, "problems", None)
         if problems:
