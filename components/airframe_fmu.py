@@ -109,6 +109,7 @@ class Airframe(FtvSlave):
         self.core.mass = MassProperties(self.m, self.Ixx, self.Iyy, self.Izz, self.Ixz)
         self.core.aero.set_increments(self.dCL0, self.dCD0, self.dCm0, self.dSM)
         self.x = [getattr(self, f"{n}_0") for n in STATE_NAMES]
+        self._xdot_at = None  # (state, force, moment, xdot) of the last ``outputs``
 
     def _forces(self):
         return (self.F_x, self.F_y, self.F_z), (self.M_x, self.M_y, self.M_z)
@@ -116,6 +117,7 @@ class Airframe(FtvSlave):
     def outputs(self, t: float) -> None:
         f, m = self._forces()
         out = self.core.evaluate(self.x, f, m)
+        self._xdot_at = (tuple(self.x), f, m, out.xdot)
         for n, val, d in zip(STATE_NAMES, self.x, out.xdot, strict=True):
             setattr(self, n, val)
             setattr(self, f"der_{n}", d)
@@ -135,8 +137,16 @@ class Airframe(FtvSlave):
         n = max(1, math.ceil(dt / self.max_substep - 1e-9))
         h = dt / n
         ev = self.core.evaluate
+        # the derivative at the communication point is the one ``outputs`` computed for
+        # the master (same state, same loads): RK4's first stage takes it, bit for bit
+        at = self._xdot_at
+        first = at is not None and at[1] == forces and at[2] == moments and at[0] == tuple(self.x)
 
         def f(x):
+            nonlocal first
+            if first:
+                first = False
+                return at[3]
             return ev(x, forces, moments).xdot
 
         x = self.x

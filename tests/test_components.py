@@ -325,6 +325,52 @@ def test_airframe_integrates_its_own_derivatives(built_fmus):
         assert abs(gap) <= 5e-7 * np.max(np.abs(dx)), (n, gap)
 
 
+def test_airframe_step_is_rk4_of_its_derivatives_whether_or_not_the_host_reads_them(
+    built_fmus, tmp_path, vehicle
+):
+    """The FMU's step takes RK4's first stage from the derivatives it computed for the
+    host's read at the communication point: a host that reads every output before each
+    step and one that reads nothing get bit-identical states, and both are RK4 of the
+    airframe model written out here (a second integrator loop over the same model)."""
+    from ftv.core.models.airframe import Airframe
+
+    loads = {"F_x": 110.0, "F_z": -25.0, "M_y": 18.0, "M_z": 0.5}
+    fmu = built_fmus / "Airframe.fmu"
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    runs = []
+    for k, reads in enumerate((True, False)):
+        d = extract(str(fmu), unzipdir=str(tmp_path / f"a{k}"))
+        s = FMU2Slave(guid=md.guid, unzipDirectory=d, instanceName=f"a{k}",
+                      modelIdentifier=md.coSimulation.modelIdentifier)  # fmt: skip
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.setReal([vr[f"{n}_0"] for n in _STATE], X0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        s.setReal([vr[n] for n in loads], list(loads.values()))
+        for i in range(20):
+            if reads:
+                s.getReal(outs)
+            s.doStep(0.01 * i, 0.01)
+        runs.append(s.getReal([vr[n] for n in _STATE]))
+        s.terminate()
+        s.freeInstance()
+    assert runs[0] == runs[1]
+    core = Airframe.from_vehicle(vehicle)
+    f, m = (loads["F_x"], 0.0, loads["F_z"]), (0.0, loads["M_y"], loads["M_z"])
+    x, h = list(X0), 0.01
+    for _ in range(20):
+        k1 = core.evaluate(x, f, m).xdot
+        k2 = core.evaluate([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)], f, m).xdot
+        k3 = core.evaluate([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)], f, m).xdot
+        k4 = core.evaluate([a + h * b for a, b in zip(x, k3, strict=True)], f, m).xdot
+        x = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
+             for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]  # fmt: skip
+    assert runs[0] == x
+
+
 def test_controls_time_table(built_fmus):
     r = simulate_fmu(str(built_fmus / "Controls.fmu"), stop_time=2.0, output_interval=0.5,
                      start_values={"throttle_L_cmd": 0.7,
