@@ -116,7 +116,8 @@ def test_slave_batched_read_equals_per_variable_reads_bit_for_bit():
         direct = [float(getattr(s, v.attr)) for v in table]
         assert [x.hex() for x in batched] == [x.hex() for x in single]
         assert [x.hex() for x in batched] == [x.hex() for x in direct]
-    assert len(TwinEngine._ftv_read_plans["Real"]) == 1
+    # one prepared getter for the array read every step (the single reads have theirs)
+    assert [k for k in TwinEngine._ftv_read_plans["Real"] if len(k) > 1] == [tuple(vrs)]
     n_err = sum(m.status >= 3 for m in s.log_queue)
     mixed = s.get_real([vrs[0], 99999, vrs[1]])
     assert mixed[0] == batched[0] and math.isnan(mixed[1]) and mixed[2] == batched[1]

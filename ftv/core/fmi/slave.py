@@ -813,47 +813,57 @@ class FtvSlave(Fmi2Slave):
             return f"variable {s.name!r} is an {s.causality}; it cannot be set"
         return f"valueReference {vr} cannot be read"  # pragma: no cover
 
+    def _ftv_read_plan(self, type_name: str, key: tuple):
+        """What a read of the value references ``key`` needs, worked out once per array
+        a host reads (it reads the same few every step): (does it read a computed output,
+        the phases in which ``state_outputs`` alone computes every one it reads, a getter
+        of all of them or False)."""
+        plans = self._ftv_read_plans[type_name]
+        info = plans.get(key)
+        if info is None:
+            computed = self._ftv_computed.intersection(key)
+            state_ok = frozenset(
+                phase for phase, state in self._ftv_state_only.items()
+                if state and state.issuperset(computed)
+            )  # fmt: skip
+            getters = self._ftv_get[type_name]
+            info = (bool(computed), state_ok, _read_plan([getters.get(vr) for vr in key]))
+            if len(plans) < 256:
+                plans[key] = info
+        return info
+
     def _ftv_read(self, vrs, type_name: str, where: str, conv, bad):
         getters = self._ftv_get[type_name]
+        reads_computed, state_ok, plan = self._ftv_read_plan(type_name, tuple(vrs))
         fresh = True
-        if self._ftv_stale and self._ftv_phase in (_PHASE_INIT, _PHASE_STEP):
-            if not self._ftv_computed.isdisjoint(vrs):
-                # never hand out outputs that were not computed from the current inputs:
-                # a failed instance, or a failed computation, gives an error (and NaN).
-                # ``outputs`` changes no state, so a failure there does not fail the
-                # instance: the outputs stay stale and the next read computes them again
-                # (a trim may step back to inputs the component accepts)
-                if self._ftv_failed:
-                    fresh = False
-                    self._ftv_report(
-                        where,
-                        f"the instance failed earlier ({self._ftv_failed}); its outputs are "
-                        "not up to date",
-                    )
-                else:
-                    try:
-                        state = self._ftv_state_only.get(self._ftv_phase)
-                        if state and state.issuperset(self._ftv_computed.intersection(vrs)):
-                            if not self._ftv_state_fresh:
-                                self._ftv_refresh(state_only=True)
-                        else:
-                            self._ftv_refresh()
-                    except BaseException as exc:
-                        fresh = False
-                        self._ftv_report(where, exc)
-        if fresh and len(vrs) > 1:
-            plans = self._ftv_read_plans[type_name]
-            key = tuple(vrs)
-            plan = plans.get(key)
-            if plan is None:
-                plan = _read_plan([getters.get(vr) for vr in vrs])
-                if len(plans) < 256:
-                    plans[key] = plan
-            if plan:
+        if reads_computed and self._ftv_stale and self._ftv_phase in (_PHASE_INIT, _PHASE_STEP):
+            # never hand out outputs that were not computed from the current inputs:
+            # a failed instance, or a failed computation, gives an error (and NaN).
+            # ``outputs`` changes no state, so a failure there does not fail the
+            # instance: the outputs stay stale and the next read computes them again
+            # (a trim may step back to inputs the component accepts)
+            if self._ftv_failed:
+                fresh = False
+                self._ftv_report(
+                    where,
+                    f"the instance failed earlier ({self._ftv_failed}); its outputs are "
+                    "not up to date",
+                )
+            else:
                 try:
-                    return list(map(conv, plan(self)))
-                except BaseException:  # noqa: S110 - the loop below names the bad value
-                    pass
+                    if self._ftv_phase in state_ok:
+                        if not self._ftv_state_fresh:
+                            self._ftv_refresh(state_only=True)
+                    else:
+                        self._ftv_refresh()
+                except BaseException as exc:
+                    fresh = False
+                    self._ftv_report(where, exc)
+        if fresh and plan:
+            try:
+                return list(map(conv, plan(self)))
+            except BaseException:  # noqa: S110 - the loop below names the bad value
+                pass
         out = []
         for vr in vrs:
             attr = getters.get(vr)
