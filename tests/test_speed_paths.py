@@ -124,6 +124,41 @@ def test_slave_batched_read_equals_per_variable_reads_bit_for_bit():
     assert sum(m.status >= 3 for m in s.log_queue) == n_err + 1
 
 
+def test_slave_batched_write_sets_what_per_variable_writes_set():
+    """fmi2SetReal of an array (its prepared plan) sets what the value-by-value path sets,
+    raises the same flags (the outputs computed again), and a fixed parameter in the array
+    is refused after initialization even once the plan is prepared."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "components"))
+    from twin_engine_fmu import TwinEngine
+
+    by = TwinEngine._ftv_by_name
+    ins = [by[n].vr for n in ("throttle_L", "throttle_R", "V", "h")]
+    thr = [by["thrust_L"].vr, by["thrust_R"].vr]
+    fixed = [by["tau_spool"].vr, by["throttle_L"].vr]
+    a = TwinEngine(instance_name="batched", resources=None)
+    b = TwinEngine(instance_name="each", resources=None)
+    for s in (a, b):
+        s.setup_experiment(0.0)
+        s.enter_initialization_mode()
+        s.set_real(fixed, [0.7, 0.6])  # in initialization mode: allowed
+        s.exit_initialization_mode()
+    for k in range(3):
+        vals = [0.5 + 0.1 * k, 0.55, 60.0 + k, 100.0]
+        a.set_real(ins, vals)  # the prepared plan (after the first)
+        for vr, v in zip(ins, vals, strict=True):
+            b.set_real([vr], [v])
+        assert a.get_real(thr) == b.get_real(thr)
+        assert a.do_step(0.01 * k, 0.01) and b.do_step(0.01 * k, 0.01)
+    n_err = sum(m.status >= 3 for m in a.log_queue)
+    a.set_real(fixed, [0.9, 0.5])  # the same array once the FMU steps: refused, named
+    assert a.tau_spool == 0.7
+    assert sum(m.status >= 3 for m in a.log_queue) == n_err + 1
+    assert "tau_spool" in a.log_queue[-1].msg
+
+
 def test_batched_propagation_equals_per_variable_fmi_calls_bit_for_bit(ssp_default):
     """The master writes each FMU's connected inputs with one fmi2SetReal of prepared
     arrays and reads its outputs with one fmi2GetReal: after steps, every connected input

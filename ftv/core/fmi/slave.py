@@ -540,6 +540,7 @@ class FtvSlave(Fmi2Slave):
         #: per type, value references -> a getter of their attributes (False: a vr not of
         #: that type): a host reads the same few vr arrays every step
         cls._ftv_read_plans = {t: {} for t in _PY_TYPE}
+        cls._ftv_write_plans = {t: {} for t in _PY_TYPE}  # (attributes, kinds) or False
         cls._ftv_computed = frozenset(s.vr for s in table if s.computed)
         inputs = {s.name for s in table if s.causality == "input"}
         outs = [s for s in table if s.causality == "output"]
@@ -884,6 +885,46 @@ class FtvSlave(Fmi2Slave):
         return out
 
     def _ftv_write(self, vrs, values, type_name: str, where: str, conv) -> None:
+        """fmi2Set*: a value-reference array written before takes its prepared plan (its
+        attributes, and what kinds of variable it sets: the flags are raised once); a new
+        or refused one, or a value that does not convert, goes value by value
+        (``_ftv_write_each``, which names what is wrong)."""
+        key = tuple(vrs)
+        plans = self._ftv_write_plans[type_name]
+        plan = plans.get(key)
+        if plan is None:
+            put = self._ftv_put[type_name]
+            entries = [put.get(vr) for vr in key]
+            plan = False
+            if None not in entries:
+                plan = (tuple(a for a, _ in entries), frozenset(k for _, k in entries))
+            if len(plans) < 256:
+                plans[key] = plan
+        phase = self._ftv_phase
+        if not plan or len(values) != len(key):
+            return self._ftv_write_each(vrs, values, type_name, where, conv)
+        attrs, kinds = plan
+        if _SET_FIXED in kinds and phase in (_PHASE_STEP, _PHASE_TERMINATED):
+            return self._ftv_write_each(vrs, values, type_name, where, conv)
+        try:
+            converted = [conv(v) for v in values]
+        except BaseException:
+            return self._ftv_write_each(vrs, values, type_name, where, conv)
+        for attr, value in zip(attrs, converted):
+            setattr(self, attr, value)
+        if phase != _PHASE_STEP:
+            self._ftv_need_init = True
+            self._ftv_stale = True
+            self._ftv_state_fresh = False
+        else:
+            if _SET_INPUT_FT in kinds:  # the state-only outputs stay up to date
+                self._ftv_stale = True
+            if _SET_TUNABLE in kinds:
+                self._ftv_params_changed = True
+                self._ftv_stale = True
+                self._ftv_state_fresh = False
+
+    def _ftv_write_each(self, vrs, values, type_name: str, where: str, conv) -> None:
         try:
             setters = self._ftv_put[type_name]
             phase = self._ftv_phase
