@@ -96,8 +96,9 @@ def count(what: str, n: int, ssp: Path) -> int:
         out = subprocess.run(  # writes JSBout172B.csv where it runs: not the user's folder
             ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable,
              *args],
-            capture_output=True, text=True, env={**os.environ, "PYTHONHASHSEED": "0"},
-            cwd=scratch,
+            # PYTHONPATH: ``-m ftv.cli`` runs this tree's ftv, not whichever is installed
+            capture_output=True, text=True, cwd=scratch,
+            env={**os.environ, "PYTHONHASHSEED": "0", "PYTHONPATH": str(ROOT)},
         )  # fmt: skip
     m = re.search(r"Collected : (\d+)", out.stderr)
     if out.returncode != 0 or m is None:
