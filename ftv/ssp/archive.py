@@ -37,9 +37,6 @@ MAX_BYTES = 2 * 1024**3
 PREFIXES = ("resources/", "documentation/", "extra/")
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 _CHUNK = 1 << 20
-#: archives up to this size are read into memory whole and their stored entries written
-#: from there (an FMU is ~2 MB, the CTAT's SSP ~20 MB); larger ones are streamed by zipfile
-_IN_MEMORY_MAX = 256 * 1024**2
 #: a ZIP local file header's signature and the lengths of the name and the extra field
 #: (APPNOTE 4.3.7: 30 bytes; zipfile.structFileHeader, only the fields read here)
 _LOCAL_HEADER = struct.Struct("<4s22xHH")
@@ -189,7 +186,7 @@ def extract_ssp(
     path, dest = Path(path), Path(dest)
     if require_ssd is None:
         require_ssd = path.suffix.lower() == ".ssp"
-    with _open_zip(path, max_bytes) as zf, _in_memory(path) as data:
+    with _open_zip(path, max_bytes) as zf, _entry_reader(path) as data:
         plan, total = _plan(path, zf, max_files, max_bytes, require_ssd)
         made = [p for p in (dest, *dest.parents) if not p.exists() and not p.is_symlink()]
         try:
@@ -288,44 +285,51 @@ def _plan(path: Path, zf: zipfile.ZipFile, max_files: int, max_bytes: int, requi
 
 
 @contextlib.contextmanager
-def _in_memory(path: Path):
-    """The archive's bytes read whole, as a view (None above :data:`_IN_MEMORY_MAX` or if
-    it cannot be read: the entries are then read through zipfile alone). Read, not
-    memory-mapped: a map of a file that another program truncates meanwhile would end the
-    process with SIGBUS instead of an error."""
+def _entry_reader(path: Path):
+    """A descriptor of the archive for reading entries in place (os.pread), or None if it
+    cannot be opened (then zipfile reads every entry). Read piecewise, neither mapped (a
+    map of a file that another program truncates meanwhile would end the process with
+    SIGBUS instead of an error) nor read whole (an SSP's FMUs are megabytes each)."""
     try:
-        if path.stat().st_size > _IN_MEMORY_MAX:
-            yield None
-            return
-        raw = path.read_bytes()
+        fd = os.open(path, os.O_RDONLY)
     except OSError:
         yield None
         return
-    with memoryview(raw) as view:
-        yield view
+    try:
+        yield fd
+    finally:
+        os.close(fd)
 
 
-def _stored_bytes(path: Path, info, data) -> memoryview | None:
-    """A stored (uncompressed) entry's bytes straight from the archive in memory, its local
+def _stored_bytes(path: Path, info, fd) -> memoryview | None:
+    """A stored (uncompressed) entry's bytes read in place from the archive, its local
     header and CRC-32 checked as zipfile checks them; None for any other entry."""
-    if data is None or info.compress_type != zipfile.ZIP_STORED or info.flag_bits & 0x1:
+    if (
+        fd is None
+        or info.compress_type != zipfile.ZIP_STORED
+        or info.flag_bits & 0x1
+        or info.file_size != info.compress_size  # (headers that disagree: zipfile says how)
+    ):
         return None
     start = info.header_offset
-    head = bytes(data[start : start + _LOCAL_HEADER.size])
+    if start + _LOCAL_HEADER.size + info.compress_size > os.fstat(fd).st_size:
+        # (checked before reading: a header may claim more bytes than the file holds)
+        raise SSPArchiveError(f"{path}: entry {info.filename!r} cannot be unpacked: truncated")
+    head = os.pread(fd, _LOCAL_HEADER.size, start)
     if len(head) != _LOCAL_HEADER.size:
         raise SSPArchiveError(f"{path}: entry {info.filename!r}: truncated local header")
     sig, n_name, n_extra = _LOCAL_HEADER.unpack(head)
-    name = bytes(data[start + _LOCAL_HEADER.size : start + _LOCAL_HEADER.size + n_name])
-    if sig != zipfile.stringFileHeader or name != info.orig_filename.encode(
+    skip = n_name + n_extra
+    raw = os.pread(fd, skip + info.compress_size, start + _LOCAL_HEADER.size)
+    if sig != zipfile.stringFileHeader or raw[:n_name] != info.orig_filename.encode(
         "utf-8" if info.flag_bits & 0x800 else "cp437"
     ):
         raise SSPArchiveError(
             f"{path}: entry {info.filename!r} cannot be unpacked: its local header does not "
             "match the central directory"
         )
-    begin = start + _LOCAL_HEADER.size + n_name + n_extra
-    body = data[begin : begin + info.compress_size]
-    if len(body) != info.compress_size or info.file_size != info.compress_size:
+    body = memoryview(raw)[skip:]
+    if len(body) != info.compress_size:
         fault = "truncated"
     elif zlib.crc32(body) != info.CRC:
         fault = "Bad CRC-32"
@@ -339,7 +343,7 @@ def _write_entry(path: Path, zf, info, target: str, created: list, written: int,
                  limits: tuple[int, int], data=None) -> int:  # fmt: skip
     """Unpack one entry into ``target`` (never through a link); returns the bytes written
     so far, refusing more than ``limits`` = (bytes the headers said, max_bytes). ``data``:
-    the archive in memory (a stored entry is then written from it in one call, the way most
+    the archive's descriptor (a stored entry is then written from it in one call, the way most
     of an FMU is: no zipfile reader, no buffered file object)."""
     total, max_bytes = limits
     body = _stored_bytes(path, info, data)
