@@ -514,6 +514,32 @@ def test_killed_worker_loses_no_finished_point(reference, spec_file, cluster, tm
     _same(_table(out), reference["table"])
 
 
+def test_an_interrupt_keeps_what_the_running_chunk_computed(spec_file, tmp_path):
+    """One chunk of 8 points (1 s each) on one worker: Ctrl-C while it runs. The worker
+    finishes its current point and sends back the points its chunk computed; they are in
+    the journal, none is marked lost (a resume computes the rest). The staging folder of
+    the worker's FMU code appears once its chunk started (past its first stop check)."""
+    pytest.importorskip("distributed")
+    out = tmp_path / "one-chunk"
+    stage = tmp_path / "stage"
+    stage.mkdir(mode=0o700)
+    env = _env(FTV_STUDY_POINT_DELAY_S="1.0", FTV_FMU_STAGING_DIR=str(stage))
+    proc = _cli("run", spec_file, "--out", out, "--workers", "1", "--chunk-size", "12", env=env)
+    try:
+        _wait(lambda: any(stage.iterdir()), 180, "the worker loading its system", proc)
+        time.sleep(2.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        _stop(proc)
+    assert proc.returncode == 130, err
+    done = _journal_rows(out)
+    assert 1 <= len(done) < N_POINTS, err
+    side = json.loads((out / "study.json").read_text())
+    assert side["state"] == "interrupted"
+    assert side["counts"]["lost"] == 0 and side["counts"]["missing"] == N_POINTS - len(done)
+
+
 def test_ctrl_c_then_resume(reference, spec_file, tmp_path):
     pytest.importorskip("distributed")
     out = tmp_path / "intr"

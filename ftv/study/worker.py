@@ -270,16 +270,45 @@ def _reset(system) -> None:
     session_for(system).reset()
 
 
-def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should_stop=None) -> dict:
+def stop_event_check(name: str, every_s: float = 0.25):
+    """``should_stop()`` of a chunk on a Dask worker: whether the Dask Event ``name`` (the
+    runner's "stop after the current point") is set, asked of the scheduler at most every
+    ``every_s`` seconds (a point costs tens of ms; a round trip ~1 ms)."""
+    from distributed import Event
+
+    event = Event(name)
+    last, seen = -math.inf, False
+
+    def should_stop() -> bool:
+        nonlocal last, seen
+        now = time.monotonic()
+        if not seen and now - last >= every_s:
+            last = now
+            try:
+                seen = event.is_set()
+            except Exception:  # noqa: BLE001 - scheduler unreachable: the points go on
+                seen = False
+        return seen
+
+    return should_stop
+
+
+def run_chunk(
+    group: dict, points: list[dict], analyses: dict, emit=None, should_stop=None, stop_event=None
+) -> dict:
     """Run the points of one chunk, in order, on this worker's system of their group
     (loaded if needed); the first trim cold, each next one warm-started by the trim.
 
     ``emit(point id, outputs)``: called as each point finishes (in-process streaming);
-    ``should_stop()``: stop before the next point. Returns {"rows": {point id: outputs},
-    "worker", "loads", "t0", "t1"}: ``loads``, the seconds of each system load the chunk
-    made (none when it took a loaded system from this worker's cache)."""
+    ``should_stop()``: stop before the next point; ``stop_event``: the name of a Dask
+    Event that does the same on a worker. Returns {"rows": {point id: outputs}, "worker",
+    "loads", "t0", "t1", "stopped"}: ``loads``, the seconds of each system load the chunk
+    made (none when it took a loaded system from this worker's cache); ``stopped``: it
+    stopped before its last point (the rows are those it computed)."""
     import json
 
+    if stop_event is not None and should_stop is None:
+        should_stop = stop_event_check(stop_event)
     if points and points[0].get("phase") == "mission":  # a mission sweep: ftv/study/mission.py
         from .mission import run_chunk as run_mission_chunk
 
@@ -336,7 +365,8 @@ def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should
         raise
     if system is not None:
         _checkin(key, system)
-    return {"rows": rows, "worker": name, "loads": loads, "t0": t0, "t1": time.time()}
+    return {"rows": rows, "worker": name, "loads": loads, "t0": t0, "t1": time.time(),
+            "stopped": len(rows) < len(points)}  # fmt: skip
 
 
 def preload() -> None:
