@@ -260,6 +260,7 @@ def cmd_simulate(args) -> int:
     check_out(args.out, args)
     from .master.results import ResultWriter
     from .outputs import OutputError, check_outputs
+    from .units import header_unit
 
     try:  # the sidecars too
         check_outputs(ResultWriter.files(args.out)[1:], inputs=inputs_of(args), what="sidecar")
@@ -299,8 +300,9 @@ def cmd_simulate(args) -> int:
         )
         units = dict(system.output_names())
     summary = {k: res[k] for k in ("final", "steps", "wall_s", "csv", "meta") if k in res}
-    # the unit of each final value (as the CSV's headers: "1" for a dimensionless one)
-    summary["units"] = {k: units.get(k, "1") for k in summary.get("final", {})}
+    # the unit of each final value, written as the CSV's headers write it (one syntax
+    # pint parses: "N*m", "m/s**2"; "1" for a dimensionless one)
+    summary["units"] = {k: header_unit(units.get(k)) for k in summary.get("final", {})}
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
