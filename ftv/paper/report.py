@@ -91,7 +91,7 @@ def render(r, tables: dict[str, Table], modes_tables: list[Table], work: Path, t
         flights=_block(flights(r, tables["flights"])),
         modes=_block(modes(r.modes_status, modes_tables)),
         files=files([*tables.values(), *modes_tables], r.flights, work),
-        timings=", ".join(f"{n} {s:.1f} s" for n, s in r.timings),
+        timings="; ".join(f"{n} {s:.1f} s" for n, s in r.timings),  # (names hold commas)
     )
     return text.format_map(fields).replace(_EMPTY + "\n", "")
 
