@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 
@@ -173,7 +174,12 @@ def cmd_run(args) -> int:
         step_timeout=timeout,
         dashboard=args.dashboard,
     )
-    rerun = f"ftv study run {shlex.quote(str(args.spec))} --out {shlex.quote(str(args.out))}"
+    # the hint as the user typed the command (e.g. .venv/bin/ftv), else "ftv"
+    ftv = sys.argv[0] if os.path.basename(sys.argv[0]) == "ftv" else "ftv"
+    rerun = (
+        f"{shlex.quote(ftv)} study run {shlex.quote(str(args.spec))} "
+        f"--out {shlex.quote(str(args.out))}"
+    )
     print(json.dumps(summary, indent=1) if args.json else format_summary(summary, rerun))
     if summary["interrupted"]:
         return 128 + (summary.get("signal") or 2)
