@@ -537,10 +537,11 @@ class FtvSlave(Fmi2Slave):
             put[s.type][s.vr] = (s.attr, kind)
         cls._ftv_get = get
         cls._ftv_put = put
-        #: per type, value references -> a getter of their attributes (False: a vr not of
-        #: that type): a host reads the same few vr arrays every step
+        #: per type, value-reference arrays -> what reading them needs (_ftv_read_plan)
+        #: and what writing them does ((attributes, kinds) or False): a host reads and
+        #: writes the same few arrays every step
         cls._ftv_read_plans = {t: {} for t in _PY_TYPE}
-        cls._ftv_write_plans = {t: {} for t in _PY_TYPE}  # (attributes, kinds) or False
+        cls._ftv_write_plans = {t: {} for t in _PY_TYPE}
         cls._ftv_computed = frozenset(s.vr for s in table if s.computed)
         inputs = {s.name for s in table if s.causality == "input"}
         outs = [s for s in table if s.causality == "output"]
@@ -819,8 +820,7 @@ class FtvSlave(Fmi2Slave):
         a host reads (it reads the same few every step): (does it read a computed output,
         the phases in which ``state_outputs`` alone computes every one it reads, a getter
         of all of them or False)."""
-        plans = self._ftv_read_plans[type_name]
-        info = plans.get(key)
+        info = self._ftv_read_plans[type_name].get(key)
         if info is None:
             computed = self._ftv_computed.intersection(key)
             state_ok = frozenset(
@@ -829,8 +829,7 @@ class FtvSlave(Fmi2Slave):
             )  # fmt: skip
             getters = self._ftv_get[type_name]
             info = (bool(computed), state_ok, _read_plan([getters.get(vr) for vr in key]))
-            if len(plans) < 256:
-                plans[key] = info
+            _keep_plan(self._ftv_read_plans[type_name], key, info)
         return info
 
     def _ftv_read(self, vrs, type_name: str, where: str, conv, bad):
@@ -890,16 +889,14 @@ class FtvSlave(Fmi2Slave):
         or refused one, or a value that does not convert, goes value by value
         (``_ftv_write_each``, which names what is wrong)."""
         key = tuple(vrs)
-        plans = self._ftv_write_plans[type_name]
-        plan = plans.get(key)
+        plan = self._ftv_write_plans[type_name].get(key)
         if plan is None:
             put = self._ftv_put[type_name]
             entries = [put.get(vr) for vr in key]
             plan = False
             if None not in entries:
                 plan = (tuple(a for a, _ in entries), frozenset(k for _, k in entries))
-            if len(plans) < 256:
-                plans[key] = plan
+            _keep_plan(self._ftv_write_plans[type_name], key, plan)
         phase = self._ftv_phase
         if not plan or len(values) != len(key):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
@@ -912,6 +909,10 @@ class FtvSlave(Fmi2Slave):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
         for attr, value in zip(attrs, converted):
             setattr(self, attr, value)
+        self._ftv_written(kinds, phase)
+
+    def _ftv_written(self, kinds, phase: str) -> None:
+        """What a write of variables of ``kinds`` (_SET_*) in ``phase`` makes stale."""
         if phase != _PHASE_STEP:
             self._ftv_need_init = True
             self._ftv_stale = True
@@ -940,16 +941,7 @@ class FtvSlave(Fmi2Slave):
                         f"fmi2ExitInitializationMode (the instance is in {phase})"
                     )
                 setattr(self, attr, conv(value))
-                if phase != _PHASE_STEP:
-                    self._ftv_need_init = True
-                    self._ftv_stale = True
-                    self._ftv_state_fresh = False
-                elif kind == _SET_INPUT_FT:  # the state-only outputs stay up to date
-                    self._ftv_stale = True
-                elif kind == _SET_TUNABLE:
-                    self._ftv_params_changed = True
-                    self._ftv_stale = True
-                    self._ftv_state_fresh = False
+                self._ftv_written((kind,), phase)
         except BaseException as exc:
             self._ftv_report(where, exc)
 
@@ -1033,6 +1025,13 @@ class FtvSlave(Fmi2Slave):
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
         """The modelDescription.xml tree (ftv.fmi.build post-processes it)."""
         return model_description(type(self), model_options or {})
+
+
+def _keep_plan(plans: dict, key: tuple, plan) -> None:
+    """Keep a read/write plan of a value-reference array, for the first 256 arrays (a host
+    uses a few, every step; one that sends ever new ones has them worked out each time)."""
+    if len(plans) < 256:
+        plans[key] = plan
 
 
 def _read_plan(attrs: list[str | None]):
