@@ -17,13 +17,7 @@ import os
 import urllib.parse
 from pathlib import Path
 
-from ..ssp.archive import (
-    MAX_BYTES,
-    SSPArchiveError,
-    archive_files,
-    check_ssp_folder,
-    extract_ssp,
-)
+from ..ssp.archive import MAX_BYTES, SSPArchiveError, check_ssp_folder, extract_ssp
 from ..units import UnitError, compatible
 from .adapter import unit_of
 from .errors import InputFileError, MasterError
@@ -87,9 +81,9 @@ class ArchivedFMUs:
     unpacked into the archive's folder when a component of the chosen variant needs it
     (a variant uses some of the FMUs an SSP carries: the CTAT's default uses 6 of 10)."""
 
-    def __init__(self, ssp: Path, root: Path, files: list[str], stamp: tuple):
+    def __init__(self, ssp: Path, root: Path, fmus: set[str], stamp: tuple):
         self.ssp, self.root, self.stamp = ssp, root, stamp
-        self.pending = {n for n in files if _is_fmu(n)}
+        self.pending = fmus  #: the archive's FMUs (names as extract_ssp's select sees them)
 
     def holds(self, path: Path) -> bool:
         """``path`` is an FMU of the archive not unpacked yet."""
@@ -130,9 +124,16 @@ def open_ssp(
     if ssp.is_file():
         root = Path(workdir) / "ssp"
         if defer_fmus:
-            stamp = _stamp(ssp)
-            extract_ssp(ssp, root, select=lambda name: not _is_fmu(name))
-            archived = ArchivedFMUs(ssp, root, archive_files(ssp), stamp)
+            stamp, fmus = _stamp(ssp), set()
+
+            def now(name: str) -> bool:  # the FMUs are noted, the other files unpacked
+                if _is_fmu(name):
+                    fmus.add(name)
+                    return False
+                return True
+
+            extract_ssp(ssp, root, select=now)
+            archived = ArchivedFMUs(ssp, root, fmus, stamp)
         else:
             extract_ssp(ssp, root)
     elif ssp.is_dir():

@@ -179,8 +179,8 @@ def extract_ssp(
     Any ZIP can be unpacked so (an FMU too); ``require_ssd`` (default: if ``path`` ends
     in ``.ssp``) also refuses an archive without SystemStructure.ssd at its root. Every
     entry is checked before anything is written; on a refused archive nothing is
-    written. ``select(name)``: write only the files whose name (as
-    :func:`archive_files` gives it) it accepts (all entries are checked all the same).
+    written. ``select(name)``: write only the files whose name (relative, "/"-separated,
+    as checked) it accepts (all entries are checked all the same).
     Raises :class:`SSPArchiveError`. Returns ``dest``.
     """
     path, dest = Path(path), Path(dest)
@@ -219,15 +219,6 @@ def extract_ssp(
             _undo(created)  # leave dest as it was
             raise
     return dest
-
-
-def archive_files(path: str | Path) -> list[str]:
-    """The names of the files an archive holds, checked as :func:`extract_ssp` checks
-    them (no folders; "/"-separated, relative)."""
-    path = Path(path)
-    with _open_zip(path, MAX_BYTES) as zf:
-        plan, _ = _plan(path, zf, MAX_FILES, MAX_BYTES, False)
-    return ["/".join(parts) for info, parts in plan if not info.is_dir()]
 
 
 def _open_zip(path: Path, max_bytes: int) -> zipfile.ZipFile:
@@ -350,10 +341,7 @@ def _write_entry(path: Path, zf, info, target: str, created: list, written: int,
     if body is not None:
         with body:
             if written + len(body) > max_bytes:
-                raise SSPArchiveError(
-                    f"{path}: unpacks to more than {max_bytes} bytes (the headers said "
-                    f"{total}); stopped"
-                )
+                raise _too_big(path, max_bytes, total)
             fd = _create(path, target, created)
             try:
                 done = 0
@@ -372,10 +360,7 @@ def _write_entry(path: Path, zf, info, target: str, created: list, written: int,
             while chunk := src.read(_CHUNK):
                 written += len(chunk)
                 if written > max_bytes:
-                    raise SSPArchiveError(
-                        f"{path}: unpacks to more than {max_bytes} bytes (the "
-                        f"headers said {total}); stopped"
-                    )
+                    raise _too_big(path, max_bytes, total)
                 out.write(chunk)
     except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError,
             RuntimeError, ValueError) as exc:  # fmt: skip
@@ -385,6 +370,13 @@ def _write_entry(path: Path, zf, info, target: str, created: list, written: int,
     except OSError as exc:
         raise SSPArchiveError(f"{path}: writing {target} failed: {exc.strerror or exc}") from None
     return written
+
+
+def _too_big(path: Path, max_bytes: int, total: int) -> SSPArchiveError:
+    """The refusal of an archive whose entries unpack to more than their headers said."""
+    return SSPArchiveError(
+        f"{path}: unpacks to more than {max_bytes} bytes (the headers said {total}); stopped"
+    )
 
 
 def _create(path: Path, target: str, created: list) -> int:
