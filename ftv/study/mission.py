@@ -269,5 +269,4 @@ def run_chunk(group: dict, points: list[dict], analyses: dict, emit=None, should
         rows[p["id"]] = out
         if emit is not None:
             emit(p["id"], out)
-    return {"rows": rows, "worker": name, "loads": loads, "t0": t0, "t1": time.time(),
-            "stopped": len(rows) < len(points)}  # fmt: skip
+    return {"rows": rows, "worker": name, "loads": loads, "t0": t0, "t1": time.time()}

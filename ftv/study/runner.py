@@ -338,13 +338,23 @@ def _preflight(client, spec: StudySpec, timeout: float) -> int:
 class _Tasks:
     """The chunks submitted to Dask and not yet back: submit, take a result in, cancel."""
 
-    def __init__(self, client, spec: StudySpec, want: set[int], stop_event: str | None = None):
+    def __init__(self, client, spec: StudySpec, want: set[int]):
+        import uuid
+
+        from distributed import Event
+
         self.client = client
         self.spec = spec
         self.want = want  # ids of the points this run computes
         self.pending: dict = {}  # future -> (group, points)
-        #: the Dask Event that asks every chunk to stop after its current point
-        self.stop_event = stop_event
+        #: the Dask Event that asks every chunk to stop after its current point (stop())
+        self._stop = Event(f"ftv-study-stop-{uuid.uuid4().hex}", client=client)
+        self.stopping = False
+
+    def stop(self) -> None:
+        """Every chunk stops after its current point and sends back what it computed."""
+        self.stopping = True
+        self._stop.set()
 
     def submit(self, g: int, pts: list[Point], prio: int, where: str | None = None):
         from . import worker
@@ -358,7 +368,7 @@ class _Tasks:
             priority=prio,
             workers=None if where is None else [where],
             allow_other_workers=where is not None,
-            stop_event=self.stop_event,
+            stop_event=self._stop.name,
         )
         self.pending[fut] = (g, pts)
         return fut
@@ -370,9 +380,9 @@ class _Tasks:
 
         g, pts = self.pending.pop(fut)
         if not isinstance(res, BaseException):
-            # a chunk stopped by an interruption: its computed points; the others stay
-            # to compute (a resume does), they are not lost
-            write = self.want & set(res["rows"]) if res.get("stopped") else self.want
+            # once stopped, a chunk's computed points; the others stay to compute (a
+            # resume does), they are not lost
+            write = self.want & set(res["rows"]) if self.stopping else self.want
             rec.chunk(pts, res, write)
         elif isinstance(res, KilledWorker) and len(pts) > 1:
             for p in pts:  # isolate the point that kills its worker (cold)
@@ -439,13 +449,10 @@ def _run_dask(
     n_workers: int,
     worker_timeout: float,
 ) -> str:
-    import uuid
-
-    from distributed import Event, as_completed
+    from distributed import as_completed
 
     chunks = make_chunks(spec, todo)
-    stop = Event(f"ftv-study-stop-{uuid.uuid4().hex}", client=client)
-    tasks = _Tasks(client, spec, {p.id for p in todo}, stop.name)
+    tasks = _Tasks(client, spec, {p.id for p in todo})
     try:
         addrs = sorted(client.nthreads())
     except Exception:  # noqa: BLE001
@@ -457,11 +464,11 @@ def _run_dask(
     state = "done"
     try:
         while tasks.pending:
-            if intr.flag and state != "interrupted":
+            if intr.flag and not tasks.stopping:
                 # every worker finishes its current point and sends back what its chunk
                 # computed (nothing computed is lost); a second signal stops at once
                 state = "interrupted"
-                stop.set()
+                tasks.stop()
             batch = ac.next_batch(block=False) if ac.has_ready() else []
             if not batch:
                 time.sleep(0.02)

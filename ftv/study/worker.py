@@ -302,9 +302,8 @@ def run_chunk(
     ``emit(point id, outputs)``: called as each point finishes (in-process streaming);
     ``should_stop()``: stop before the next point; ``stop_event``: the name of a Dask
     Event that does the same on a worker. Returns {"rows": {point id: outputs}, "worker",
-    "loads", "t0", "t1", "stopped"}: ``loads``, the seconds of each system load the chunk
-    made (none when it took a loaded system from this worker's cache); ``stopped``: it
-    stopped before its last point (the rows are those it computed)."""
+    "loads", "t0", "t1"}: ``loads``, the seconds of each system load the chunk made (none
+    when it took a loaded system from this worker's cache)."""
     import json
 
     if stop_event is not None and should_stop is None:
@@ -365,8 +364,7 @@ def run_chunk(
         raise
     if system is not None:
         _checkin(key, system)
-    return {"rows": rows, "worker": name, "loads": loads, "t0": t0, "t1": time.time(),
-            "stopped": len(rows) < len(points)}  # fmt: skip
+    return {"rows": rows, "worker": name, "loads": loads, "t0": t0, "t1": time.time()}
 
 
 def preload() -> None:
