@@ -393,7 +393,19 @@ def cmd_trim(args) -> int:
         print(json.dumps(rep, indent=1))
     else:
         print(api.format_report(rep))
+    if not rep["feasible"] and _bare(args.speed) and ".V = " in str(rep["limiting"]):
+        print(f"ftv: --speed {args.speed} is read as {args.speed} m/s (a number without a unit "
+              f"is SI); for km/h write --speed '{args.speed} km/h'", file=sys.stderr)  # fmt: skip
     return 0 if rep["feasible"] else 3
+
+
+def _bare(text: str) -> bool:
+    """Is ``text`` a number without a unit?"""
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 # --------------------------------------------------------------------------- paper

@@ -568,3 +568,17 @@ def test_a_trim_whose_calls_overrun_the_step_timeout_exits_124_not_infeasible():
     p = ftv("trim", "cruise", "--speed", "288 km/h", "--step-timeout", "1e-9 s")
     assert p.returncode == 124, (p.stdout, p.stderr)
     assert "within the step timeout of 1e-09 s" in p.stderr and "TRIMMABLE" not in p.stdout
+
+
+def test_a_bare_speed_outside_the_engines_range_names_the_unit_it_was_read_in():
+    """``--speed 288`` is 288 m/s (SI), beyond the engine's declared 195 m/s: not trimmable
+    (exit 3), the limiting range named once, and a note that the number was read in m/s
+    with the spelling for km/h (the usual intent); with its unit the same text trims."""
+    p = ftv("trim", "cruise", "--speed", "288")
+    assert p.returncode == 3, (p.stdout, p.stderr)
+    assert "limiting: engine.V = 288.0" in p.stdout
+    assert "is outside its range [0.0, 195.0] m/s" in p.stdout
+    assert p.stdout.count("instance 'engine'") == 0  # the FMU's prefix is not repeated
+    assert "--speed 288 is read as 288 m/s" in p.stderr and "'288 km/h'" in p.stderr
+    p = ftv("trim", "cruise", "--speed", "288 km/h")
+    assert p.returncode == 0 and "read as" not in p.stderr, p.stderr

@@ -649,11 +649,24 @@ def test_fmu_returning_fmi2error(tmp_path, faulty_fmu):
     msg, out, _ = _run_faulty(tmp_path, faulty_fmu, 1)
     assert msg.startswith(
         "component 'src' (FtvFaulty.fmu) returned fmi2Error from fmi2DoStep at t = 0.05 s "
-        "(h = 0.01 s): FtvFaulty instance 'src', fmi2DoStep at t=0.05 s: RuntimeError: "
-        "mode 1: the step from t=0.05 s fails on purpose"
-    ), msg
+        "(h = 0.01 s): RuntimeError: mode 1: the step from t=0.05 s fails on purpose"
+    ), msg  # the FMU's own "FtvFaulty instance 'src', fmi2DoStep at t=0.05 s: " is not repeated
     assert "results up to t = 0.05 s kept in" in msg and "results.csv.partial" in msg
     _check_kept(out, 0.05)
+
+
+def test_an_fmu_message_keeps_what_the_masters_line_does_not_already_say():
+    """The master drops an ftv FMU's own prefix only where it repeats the master's line
+    (the same instance, function and time); another instance's, function's or time's
+    prefix, and a message of another tool's FMU, are kept whole."""
+    from ftv.master.errors import _own_words
+
+    msg = "Lag instance 'a', fmi2DoStep at t=0.05 s: RuntimeError: boom"
+    assert _own_words(msg, "a", "fmi2DoStep", 0.05) == "RuntimeError: boom"
+    for name, fn, t in (("b", "fmi2DoStep", 0.05), ("a", "fmi2GetReal", 0.05),
+                        ("a", "fmi2DoStep", 0.06), ("a", "fmi2DoStep", None)):  # fmt: skip
+        assert _own_words(msg, name, fn, t) == msg
+    assert _own_words("[ERROR] step failed", "a", "fmi2DoStep", 0.05) == "[ERROR] step failed"
 
 
 def test_fmu_returning_fmi2discard(tmp_path, faulty_fmu):

@@ -10,6 +10,8 @@ thread; it is a BaseException so that no ``except Exception`` on the way swallow
 
 from __future__ import annotations
 
+import re
+
 #: FMI 2.0 fmi2Status values by number (FMI 2.0 sec. 2.1.3), as messages name them
 FMI2_STATUS = {
     0: "fmi2OK",
@@ -74,7 +76,7 @@ class FMUStatusError(MasterError):
         if t is not None:
             msg += f" at t = {fmt_t(t)} s" + (f" (h = {h:g} s)" if h is not None else "")
         if detail:
-            msg += f": {detail}"
+            msg += f": {_own_words(detail, comp.name, function, t)}"
         elif t is not None and status == 2:
             msg += ": the FMU did not complete the step and logged no reason"
         super().__init__(msg)
@@ -85,6 +87,25 @@ class FMUStatusError(MasterError):
         return FMUStatusError(
             comp, self.function, self.status, t=t, h=h, detail=self.detail or comp.pop_error()
         )
+
+
+#: how an ftv FMU begins its error messages (ftv.core.fmi.slave FtvSlave._ftv_prefix):
+#: "<model> instance '<name>', <function> at t=<time> s: "
+_FTV_PREFIX = re.compile(r"\S+ instance '(?P<name>[^']*)', (?P<fn>fmi2\w+) at t=(?P<t>\S+) s: ")
+
+
+def _own_words(detail: str, name: str, function: str, t: float | None) -> str:
+    """The FMU's message without its own prefix where that prefix repeats what the master's
+    message already says (this instance, this function, this time); any other message
+    (another instance's, another time's, another tool's FMU) is kept whole."""
+    m = _FTV_PREFIX.match(detail)
+    if m is None or t is None or m["name"] != name or m["fn"] != function:
+        return detail
+    try:
+        same_time = float(m["t"]) == t
+    except ValueError:
+        return detail
+    return detail[m.end() :] if same_time else detail
 
 
 class FMUValueError(MasterError):
