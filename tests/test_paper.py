@@ -94,6 +94,60 @@ def test_every_csv_has_units_in_its_header(quick_report):
         assert rows, f"{path.name} has no rows"
 
 
+def test_the_sensitivity_table_names_the_inputs_of_the_inputs_table(quick_report):
+    """The sensitivity indices' columns are the uncertain inputs by the names the inputs
+    table above them gives (static_margin, not the study column airframe_dSM)."""
+    lines = quick_report.read_text(encoding="utf-8").splitlines()
+    k = lines.index("| inputs | range | source |")
+    listed = []
+    for line in lines[k + 2 :]:
+        if not line.startswith("|"):
+            break
+        listed.append(line.split("|")[1].split("(")[0].strip())
+    head = next(x for x in lines if x.startswith("| case | output | "))
+    columns = [c.strip() for c in head.strip("|").split("|")[2:]]
+    assert len(listed) == 8 and sorted(columns) == sorted(listed), (listed, columns)
+
+
+def test_the_medians_stand_beside_the_nominal_and_the_centre_of_the_ranges(
+    quick_report, ssp_default
+):
+    """The nominal and 'centre' columns are the 288 km/h cruise trimmed on the study's
+    variant with the FMUs' own values, and with each input the study file sets at the
+    middle of the range the vehicle data give it (both read here from the TOML files)."""
+    import tomllib
+
+    from ftv.master.system import CoSimSystem
+    from ftv.resources import source_path
+    from ftv.trim import api
+
+    study = tomllib.loads(source_path("studies/uncertainty.toml").read_text(encoding="utf-8"))
+    import ftv
+
+    data_file = Path(ftv.__file__).parent / "data" / "ctat" / "uncertainty.toml"
+    data = tomllib.loads(data_file.read_text(encoding="utf-8"))["uncertainty"]
+    centre = {}
+    for param, ref in study["inputs"].items():
+        if isinstance(ref, dict):
+            lo, hi = data[ref["vehicle"].split(".", 1)[1]]["range"]["value"]
+            centre[param] = (lo + hi) / 2
+    assert len(centre) == 8
+    got = []
+    for params in (None, centre):
+        with CoSimSystem(ssp_default, study["system"]["variant"], params) as s:
+            rep = api.report(api.trim_phase(s, "cruise", V=80.0, h=0.0))
+        got.append((rep["tv_pitch_left_deg"], rep["secondary_flow_pct"][0]))
+    row = next(
+        x
+        for x in quick_report.read_text(encoding="utf-8").splitlines()
+        if x.startswith("| cruise speed 288 km/h |") and x.count(" / ") == 4
+    )
+    tv, ms = ([float(v) for v in c.split("/")] for c in row.strip("|").split("|")[1:])
+    for k, (tv_k, ms_k) in enumerate(got):
+        assert tv[k] == float(f"{tv_k:.3g}") and ms[k] == float(f"{ms_k:.3g}"), (row, got)
+    assert tv[0] != tv[1]  # the study's ranges are not centred on the nominal
+
+
 def test_turn_radius_is_the_closed_form(quick_report):
     """Table 4: a level coordinated turn has R = V^2/(g tan mu) (mu: the lift vector's bank)."""
     _, rows = _read_csv(quick_report.parent / "data" / "turn_table4.csv")

@@ -16,6 +16,7 @@ import math
 import re
 import shutil
 import time
+import tomllib
 from pathlib import Path
 
 from ..resources import source_path
@@ -156,6 +157,7 @@ def _run(ssp: Path, work: Path, n: int, quick: bool):
     t0 = time.perf_counter()
     summary = run_study(spec, tmp / "run", workers=0, progress=False)
     wall = time.perf_counter() - t0
+    doc = tomllib.loads(spec_path.read_text(encoding="utf-8"))
     for name in ("uncertainty.csv", "sensitivity.csv"):
         shutil.copy(tmp / "run" / name, work / "data" / f"uncertainty_{name}")
     uh, unc = _read(tmp / "run" / "uncertainty.csv")
@@ -163,7 +165,8 @@ def _run(ssp: Path, work: Path, n: int, quick: bool):
     _figure(unc, work / "figures" / "uncertainty_bands.png")
     shutil.rmtree(tmp, ignore_errors=True)
     del summary
-    return wall, uh, unc, sh, sens
+    refs = _references(ssp, doc, uh, unc)
+    return wall, uh, unc, sh, sens, refs
 
 
 def _took(wall_s: float) -> str:
@@ -174,7 +177,7 @@ def _took(wall_s: float) -> str:
 def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
     """Run the uncertainty study with the report's sample count; bands and sensitivities."""
     n = QUICK_SAMPLES if quick else REPORT_SAMPLES
-    wall, uh, unc, sh, sens = _run(ssp, work, n, quick)
+    wall, uh, unc, sh, sens, refs = _run(ssp, work, n, quick)
     lines = [
         "\n## Uncertainty of the headline answers\n",
         f"The uncertain inputs of `ftv/data/ctat/uncertainty.toml` (uniform, each with its "
@@ -198,7 +201,8 @@ def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
             f"| {u.name.split('.', 1)[1]} ({', '.join(u.parameters)}) "
             f"| [{u.low:g}, {u.high:g}] {u.unit} | {u.source} |"
         )
-    lines += _bands(uh, unc) + _sizing(unc) + _sensitivity(sh, sens, n)
+    lines += _bands(uh, unc) + _against_nominal(uh, unc, refs, n)
+    lines += _sizing(unc) + _sensitivity(sh, sens, n)
     lines.append(
         "\n![uncertainty bands](figures/uncertainty_bands.png)\n\n"
         "(figure also as [SVG](figures/uncertainty_bands.svg))\n"
@@ -213,19 +217,114 @@ def _point_value(header: str, text: str) -> str:
     return f"{name} {float(text):.6g}" + (f" {unit}" if unit and unit != "1" else "")
 
 
+#: the outputs set beside their nominal and centre-of-range trims: (column, unit, key of
+#: the trim report ``ftv.trim.api.report``, index in it or None)
+_REFERENCED = (("tv_pitch_L", "deg", "tv_pitch_left_deg", None),
+               ("secondary_flow_L", "%", "secondary_flow_pct", 0))  # fmt: skip
+
+
+def _point_label(uh: list[str], r: dict) -> str:
+    point_cols = [h for h in uh if split_header(h)[0] in ("speed", "bank", "pitch_rate")]
+    return " ".join([r["case"], *(_point_value(h, r[h]) for h in point_cols if r.get(h))])
+
+
+def _references(ssp: Path, doc: dict, uh: list[str], unc: list[dict]) -> tuple[dict, list]:
+    """Each band point trimmed on the study's FMU system (``doc``: the study file) at the
+    nominal inputs (the system's own values) and with every uncertain input the study sets
+    at the middle of its range: ({point label: {"nominal": report or message, "centre":
+    ...}}, [(input, nominal value, middle of its range, unit) where the two differ])."""
+    from ..master.system import CoSimSystem
+    from ..trim import api
+    from ..uncertainty import uncertain_inputs
+    from ..units import to_si
+
+    ranges = uncertain_inputs()
+    centre, of = {}, {}
+    for param, value in doc["inputs"].items():
+        if isinstance(value, dict) and value.get("vehicle") in ranges:
+            of[param] = u = ranges[value["vehicle"]]
+            centre[param] = 0.5 * (u.low + u.high)
+    phases = {c["name"]: c["phase"] for c in doc["case"]}
+    out: dict = {}
+    shifted = []
+    for which, params in (("nominal", None), ("centre", centre)):
+        with CoSimSystem(ssp, doc["system"]["variant"], params) as s:
+            for r in unc:
+                if r["case"].startswith("sizing") or r["case"] not in phases:
+                    continue
+                kw = {}
+                for h in uh:
+                    name, unit = split_header(h)
+                    if name in ("speed", "bank", "pitch_rate", "altitude") and r.get(h):
+                        kw[name] = to_si(float(r[h]), unit)
+                res = api.trim_phase(
+                    s, phases[r["case"]], V=kw.pop("speed"), h=kw.pop("altitude", 0.0), **kw
+                )
+                rep = api.report(res)
+                out.setdefault(_point_label(uh, r), {})[which] = (
+                    rep if rep["feasible"] else f"not trimmable: {rep['limiting']}"
+                )
+            if params is None:  # the values the nominal trims had (after initialization)
+                for param, mid in centre.items():
+                    nominal = s.get(param)
+                    if not math.isclose(nominal, mid, rel_tol=1e-9, abs_tol=1e-12):
+                        u = of[param]
+                        shifted.append((u.name.split(".", 1)[1], nominal, mid, u.unit))
+    return out, shifted
+
+
+def _against_nominal(uh: list[str], unc: list[dict], refs: tuple, n: int) -> list[str]:
+    """The median beside the nominal trim and the trim at the centre of the ranges."""
+    trims, shifted = refs
+    off = "; ".join(
+        f"{name} {nominal:.4g} -> {mid:.4g}" + (f" {unit}" if unit != "1" else "")
+        for name, nominal, mid, unit in shifted
+    )
+    lines = [
+        "",
+        "The medians are not the nominal trims, and need not be: the ranges of some inputs "
+        f"are not centred on their nominal values ({off or 'none here'}: nominal -> middle of "
+        "the range). 'centre' trims the same FMU system with every input at the middle of "
+        "its range; the rest of the distance to p50 is the outputs' non-linearity in the "
+        f"inputs and the sampling error of a median of {n} samples.\n",
+        "| point | "
+        + " | ".join(f"{k} nominal / centre / p50 [{u}]" for k, u, _, _ in _REFERENCED)
+        + " |",
+        "|---|" + "---|" * len(_REFERENCED),
+    ]
+    for r in unc:
+        label = _point_label(uh, r)
+        if label not in trims:
+            continue
+        cells = []
+        for k, u, key, idx in _REFERENCED:
+            vals = []
+            for which in ("nominal", "centre"):
+                rep = trims[label].get(which)
+                if isinstance(rep, dict):
+                    v = rep[key] if idx is None else rep[key][idx]
+                    vals.append(_f(v, ".3g"))
+                else:
+                    vals.append(f"n/a ({rep})")
+            p50 = r.get(f"{k}_p50 [{u}]", "")
+            vals.append(_f(float(p50), ".3g") if p50 else "n/a")
+            cells.append(" / ".join(vals))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def _bands(uh: list[str], unc: list[dict]) -> list[str]:
     """p05 / p50 / p95 of the trims' headline outputs at every point."""
     keys = [
         ("alpha", "deg"), ("throttle_L", "1"), ("tv_pitch_L", "deg"),
         ("secondary_flow_L", "%"), ("secondary_flow_R", "%"),
     ]  # fmt: skip
-    point_cols = [h for h in uh if split_header(h)[0] in ("speed", "bank", "pitch_rate")]
     head = "| point | feasible | " + " | ".join(f"{k} p05 / p50 / p95 [{u}]" for k, u in keys)
     lines = ["", head + " |", "|" + "---|" * (2 + len(keys))]
     for r in unc:
         if r["case"].startswith("sizing"):
             continue
-        label = " ".join([r["case"], *(_point_value(h, r[h]) for h in point_cols if r.get(h))])
+        label = _point_label(uh, r)
         cells = []
         for k, u in keys:
             vals = [r.get(f"{k}_p{p:02d} [{u}]", "") for p in (5, 50, 95)]
@@ -261,7 +360,9 @@ def _sensitivity(sh: list[str], sens: list[dict], n: int) -> list[str]:
         f"**First-order sensitivity indices** (given-data estimator, `ftv/uncertainty.py`; "
         f"sampling error about +-{1.5 / math.sqrt(max(n, 1)):.2f} at {n} samples), mean "
         "over the points of each case:\n",
-        "| case | output | " + " | ".join(split_header(h)[0][3:] for h in s_cols) + " |",
+        "| case | output | "
+        + " | ".join(_input_name(split_header(h)[0][3:]) for h in s_cols)
+        + " |",
         "|---|---|" + "---|" * len(s_cols),
     ]
     agg: dict[tuple[str, str], list[list[float]]] = {}
@@ -275,6 +376,17 @@ def _sensitivity(sh: list[str], sens: list[dict], n: int) -> list[str]:
         mean = [sum(c) / len(c) for c in zip(*vals, strict=True)]
         lines.append(f"| {case} | {out} | " + " | ".join(_f(m, ".2f") for m in mean) + " |")
     return lines
+
+
+def _input_name(column: str) -> str:
+    """The uncertain input (its name in the inputs table) that a sensitivity column's study
+    input sets: ``airframe_dSM`` -> ``static_margin``; a column of no uncertain input as is."""
+    from ..uncertainty import uncertain_inputs
+
+    for u in uncertain_inputs().values():
+        if any(p.replace(".", "_") == column for p in u.parameters):
+            return u.name.split(".", 1)[1]
+    return column
 
 
 def _triple(r: dict, key: str, unit: str, fmt: str) -> str:

@@ -105,12 +105,17 @@ def mission_section(ssp: Path, work: Path, quick: bool, log=print) -> str:
         f"{a['battery_specific_energy_J_kg']['value'] / 3600:.0f} Wh/kg and "
         f"{a['battery_specific_power_W_kg']['value']:.0f} W/kg (sized by the larger need), "
         f"motor {a['motor_efficiency']['value']:.2f}; sources in the sizing JSON "
-        "(data/mission_*_sizing.json). The engine-bleed extra fuel is a first-order estimate "
-        "(the unbled thrust-specific fuel consumption at the spool speed flown): for an "
-        "engine-bleed flight, what its bleeding cost; for an external-supply flight, what "
-        "engine bleed would have cost at the spool speeds flown there - lower than with "
-        "bleed, so the same flow is a larger bleed fraction, and the figure is an upper "
-        "estimate (the engines are not re-trimmed for it).\n"
+        "(data/mission_*_sizing.json). The compressor, tank and battery columns size an "
+        "external supply (ExternalAirSupply: ram-fed compressor to the primary nozzle's "
+        "total pressure) for the flow each flight used, at that flight's spool speeds: "
+        "for an engine-bleed flight they are what replacing its bleed would take, not a "
+        "power it drew (its engines paid in thrust and fuel). The engine-bleed extra fuel "
+        "is a first-order estimate (the unbled thrust-specific fuel consumption at the "
+        "spool speed flown): for an engine-bleed flight, what its bleeding cost; for an "
+        "external-supply flight, what engine bleed would have cost at the spool speeds "
+        "flown there - lower than with bleed, so the same flow is a larger bleed "
+        "fraction, and the figure is an upper estimate (the engines are not re-trimmed "
+        "for it).\n"
     )
     for label, f in figs:
         lines.append(f"![{label}](figures/{f})")
