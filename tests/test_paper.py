@@ -272,3 +272,20 @@ def test_missing_ssp_is_named(tmp_path):
     with pytest.raises(paper.PaperError, match="typo.ssp not found"):
         paper.run_paper(tmp_path / "out", tmp_path / "typo.ssp", quick=True)
     assert not (tmp_path / "out").exists()
+
+
+def test_modes_tables_label_columns_in_words_and_print_shares_to_three_decimals():
+    """A modes key's unit suffix goes to the unit cell (``eigenvalue_real_1_s`` ->
+    ``eigenvalue real [1/s]``) while the CSV keeps the key; a participation share of a
+    decoupled mode (1e-32: round-off of zero) prints as 0.000."""
+    from ftv.paper.modes import modes_table
+
+    rows = [
+        {"mode": "roll", "eigenvalue_real_1_s": -1.91, "longitudinal_share": 2.5e-32},
+        {"mode": "short period", "eigenvalue_real_1_s": -3.87, "longitudinal_share": 1.0},
+    ]
+    t = modes_table("cruise", rows, "modes_x")
+    head, _, roll, short = t.markdown()[:4]
+    assert head == "| mode [-] | eigenvalue real [1/s] | longitudinal share [1] |", head
+    assert roll.endswith("| 0.000 |") and short.endswith("| 1.000 |"), (roll, short)
+    assert [c.key for c in t.cols] == ["mode", "eigenvalue_real_1_s", "longitudinal_share"]

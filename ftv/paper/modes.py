@@ -53,7 +53,9 @@ def modes_table(label: str, rows: list[dict], slug: str) -> Table:
         if unit == "-" and numeric:
             unit = "1"
         fmt = ".4g" if numeric else "s"
-        cols.append(Col(k, k, unit, fmt))
+        if k.endswith("_share"):  # a participation in [0, 1]: 1e-32 is a decoupled mode's 0
+            fmt = ".3f"
+        cols.append(Col(k, label_from_key(k), unit, fmt))
     t = Table(slug, f"Modes at {label}", cols)
     for r in rows:
         t.add({k: plain(r.get(k)) for k in keys})
@@ -83,8 +85,20 @@ UNIT_SUFFIX = {
 }
 
 
-def unit_from_key(key: str) -> str:
-    for suf, unit in sorted(UNIT_SUFFIX.items(), key=lambda kv: -len(kv[0])):
+def _suffix(key: str) -> str | None:
+    for suf in sorted(UNIT_SUFFIX, key=len, reverse=True):
         if key.endswith(suf):
-            return unit
-    return "-"
+            return suf
+    return None
+
+
+def unit_from_key(key: str) -> str:
+    suf = _suffix(key)
+    return "-" if suf is None else UNIT_SUFFIX[suf]
+
+
+def label_from_key(key: str) -> str:
+    """The report's column label of a modes key: its unit suffix (in the unit cell
+    already) dropped, words spaced (``eigenvalue_real_1_s`` -> ``eigenvalue real``)."""
+    suf = _suffix(key)
+    return (key[: -len(suf)] if suf else key).replace("_", " ")
