@@ -227,9 +227,10 @@ class _Flight:
             self.labels.append(seg.name)
             if self.progress and s.time >= next_report:
                 next_report += 10.0
+                psi_deg = round(math.degrees(psi), 1) + 0.0  # -0.0 (a hair west) reads 0.0
                 self.log(
                     f"    t = {s.time:7.1f} s  V = {self.val(y, 'airframe.V'):6.2f} m/s  "
-                    f"h = {h:7.1f} m  psi = {math.degrees(psi):7.1f} deg"
+                    f"h = {h:7.1f} m  psi = {psi_deg:7.1f} deg"
                 )
         if seg.kind in ("climb", "descent"):
             self.h_hold = seg.altitude
