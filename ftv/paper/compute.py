@@ -62,19 +62,31 @@ def compute(work: Path, ssp: Path, g: Grids, quick: bool) -> Results:
     return r
 
 
+def _said(what: str, t0: float) -> float:
+    """Log that ``what`` took since ``t0``; the time now (the next stage's start)."""
+    now = time.perf_counter()
+    log(f"{what} in {now - t0:.1f} s")
+    return now
+
+
 def _seed_assumption(systems, r: Results):
     """1. the seed's assumption: external air; every table's trims, the case study."""
     t0 = time.perf_counter()
     s = systems.enter_context(CoSimSystem(r.ssp, TRIM_VARIANT))
     log(f"loaded {r.ssp} variant {TRIM_VARIANT} ({time.perf_counter() - t0:.1f} s)")
     r.ext = trims.trim_phases(s, r.g, TRIM_VARIANT)
+    t1 = time.perf_counter()
     r.climb = trims.climb_limits(s, r.g)
+    t1 = _said(f"{TRIM_VARIANT}: climb limits (bisection in gamma) at "
+               f"{len(r.g.climb_limit_V_m_s)} speeds", t1)  # fmt: skip
     r.bank_lim = trims.bank_limit(s, r.ext["turn"], r.g)
+    t1 = _said(f"{TRIM_VARIANT}: bank limit (bisection in bank)", t1)
     case_ext = trims.trim(s, "cruise", CASE_SPEED_M_S)
     trims.engine_extras(s, case_ext)
     r.case_rows[TRIM_VARIANT] = trims.case_row(TRIM_VARIANT, case_ext)
     r.auth = {TRIM_VARIANT: trims.authority(s, case_ext, 24)}
     r.pull_need = {p.inputs["V_m_s"]: trims.nozzle_moment(s, p) for p in r.ext["pullup"] if p.ok}
+    _said(f"{TRIM_VARIANT}: case study, thrust-vector authority, pull-up nozzle moments", t1)
     r.mark(f"trims, {TRIM_VARIANT}", t0)
     r.flights = [Flight(*plan) for plan in flight_plan(r.ext, case_ext, r.g)]
     return s
