@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import sys
 
 from scipy.optimize import brentq
 
@@ -38,35 +39,68 @@ CASE_ANGLE_DEG = 13.81  #: seed section VI
 CASE_ALTITUDE_M = 0.0  #: the seed gives none (< 1500 m): ISA sea level
 
 
-def case_angle_deg(vehicle, offset: float, thrust_turned: str = "net") -> float:
-    """|alpha_T| (deg) of the 288 km/h cruise trim with Cm0 offset ``offset``."""
+#: the angle a trial counts as when the trim runs out of secondary flow (``ms`` limit): more
+#: than any angle sought, so the root finder moves away from it
+OUT_OF_FLOW_DEG = 30.0
+
+
+def _case_trim(vehicle, offset: float, thrust_turned: str):
     model = CTATModel(vehicle.set(KEY, offset), bleed="external", thrust_turned=thrust_turned)
-    res = TrimSolver(CTATPlant(model)).solve(phases.cruise(CASE_SPEED_M_S, CASE_ALTITUDE_M))
+    return TrimSolver(CTATPlant(model)).solve(phases.cruise(CASE_SPEED_M_S, CASE_ALTITUDE_M))
+
+
+def _angle(res) -> float:
     if not res.feasible:
-        return 30.0 if res.limiting and res.limiting.startswith("ms") else math.nan
+        out_of_flow = res.limiting and res.limiting.startswith("ms")
+        return OUT_OF_FLOW_DEG if out_of_flow else math.nan
     return abs(math.degrees(res.outputs["alpha_T_L_rad"]))
 
 
-def calibrate_cm0(vehicle=None, thrust_turned: str = "net") -> float:
-    """The Cm0 offset that makes the case-study cruise need CASE_ANGLE_DEG."""
+def case_angle_deg(vehicle, offset: float, thrust_turned: str = "net") -> float:
+    """|alpha_T| (deg) of the 288 km/h cruise trim with Cm0 offset ``offset``
+    (``OUT_OF_FLOW_DEG`` where it runs out of secondary flow, NaN if it fails otherwise)."""
+    return _angle(_case_trim(vehicle, offset, thrust_turned))
+
+
+def calibrate_cm0(vehicle=None, thrust_turned: str = "net", log=None) -> float:
+    """The Cm0 offset that makes the case-study cruise need CASE_ANGLE_DEG (``log``: told
+    each offset tried and the angle it gives)."""
     v = vehicle if vehicle is not None else load_vehicle()
-    return brentq(
-        lambda o: case_angle_deg(v, o, thrust_turned) - CASE_ANGLE_DEG, -0.004, 0.008, xtol=1e-9
-    )
+
+    def miss(offset: float) -> float:
+        res = _case_trim(v, offset, thrust_turned)
+        angle = _angle(res)
+        if log is not None:
+            got = (
+                f"{angle:.6f} deg"
+                if res.feasible
+                else f"not trimmable ({res.limiting}), counted as {angle:g} deg"
+            )
+            log(f"  thrust_turned = {thrust_turned}: Cm0_offset {offset:.9g} -> {got}")
+        return angle - CASE_ANGLE_DEG
+
+    return brentq(miss, -0.004, 0.008, xtol=1e-9)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help="store the offset in aero.toml")
     args = ap.parse_args(argv)
-    off = calibrate_cm0()
+
+    def say(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    say(f"calibrating Cm0_offset: the {CASE_SPEED_M_S * 3.6:g} km/h cruise trim of the "
+        f"monolithic model against {CASE_ANGLE_DEG} deg (Brent's method; each trial "
+        "rebuilds the aerodynamics, a few seconds)")  # fmt: skip
+    off = calibrate_cm0(log=say)
     v = load_vehicle()
     stored = v.si(KEY)
     print(
         f"thrust_turned = net (seed eq. 5, stored): Cm0_offset = {off:.6g} (case-study angle "
         f"{case_angle_deg(v, off):.4f} deg)"
     )
-    off_g = calibrate_cm0(thrust_turned="gross")
+    off_g = calibrate_cm0(thrust_turned="gross", log=say)
     print(
         f"thrust_turned = gross (the jet): Cm0_offset = {off_g:.6g} would give "
         f"{case_angle_deg(v, off_g, 'gross'):.4f} deg; with the stored {stored:.6g} the case "
