@@ -16,7 +16,7 @@ import time
 
 class Progress:
     """``total`` items (steps, points); ``counts``: named counters shown beside the bar
-    (``feasible``, ``infeasible``, ``error``); ``stage``: what happens now (``loading``)."""
+    (``ok``, ``infeasible``, ``error``); ``stage``: what happens now (``loading``)."""
 
     def __init__(
         self,

@@ -48,7 +48,8 @@ def default_workers() -> int:
 class Progress:
     """The study's progress on stderr (:class:`ftv.progress.Progress`: tqdm on a terminal,
     a plain line every few seconds otherwise): points done of the total, counted
-    separately as ``feasible``, ``infeasible`` and ``error``, and the stage (loading the
+    separately as ``ok``, ``infeasible`` and ``error`` (as the summary and the results'
+    status column say), and the stage (loading the
     system, waiting for a worker)."""
 
     def __init__(self, total: int, done_before: int, enabled: bool = True, stream=None):
@@ -65,7 +66,7 @@ class Progress:
             initial=done_before,
             enabled=enabled and total > 0,
             stream=stream,
-            counts=("feasible", "infeasible", "error"),
+            counts=("ok", "infeasible", "error"),  # the status column's words
         )
 
     @property
@@ -201,7 +202,7 @@ class _Recorder:
         """Write the rows of a chunk's points (those in ``write``, default all)."""
         rows = result["rows"]
         failed = 0
-        kind = {"feasible": 0, "infeasible": 0, "error": 0}
+        kind = {"ok": 0, "infeasible": 0, "error": 0}
         points = [p for p in points if write is None or p.id in write]
         for p in points:
             out = rows.get(p.id)
@@ -211,7 +212,7 @@ class _Recorder:
             st = out.get("status", "error")
             self.status[st] = self.status.get(st, 0) + 1
             failed += st != "ok"
-            kind[{"ok": "feasible", "infeasible": "infeasible"}.get(st, "error")] += 1
+            kind[st if st in ("ok", "infeasible") else "error"] += 1
             w = out.get("worker") or result.get("worker") or "?"
             self.by_worker[w] = self.by_worker.get(w, 0) + 1
             self.busy_s += float(out.get("wall [s]") or 0.0)
