@@ -695,7 +695,7 @@ def format_summary(s: dict, rerun: str = "ftv study run SPEC --out DIR") -> str:
     ]
     if s["by_worker"] and len(s["by_worker"]) > 1:
         per = ", ".join(f"{w} {n}" for w, n in sorted(s["by_worker"].items()))
-        lines.append(f"  points per worker: {per}")
+        lines.append(f"  points per worker (host:process id): {per}")
     if s["results"]:
         lines.append(f"  results: {s['results']} (units and columns: study.json)")
     else:
