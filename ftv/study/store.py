@@ -11,7 +11,8 @@
   booleans), with each column's unit and description in the Parquet schema metadata
   (field metadata ``unit``, ``description``; table metadata ``ftv``: the sidecar).
 - ``.lock``: held (``flock``) by the run writing into the directory; a second run into
-  the same directory is refused while the first one runs.
+  the same directory is refused while the first one runs. The empty file stays when the
+  run ends (removing it would let two later runs lock two different files of one name).
 
 A resume is refused when the spec, the system (the ``.ssp`` archive or the files of an SSP
 folder) or a swapped FMU differs from what the directory was computed from (their SHA-256
