@@ -115,3 +115,23 @@ def test_memoised_point_is_the_computed_point(cycle):
     first = cycle.point(*args)
     assert cycle.point(*args) is first  # second call: from the memo
     assert cycle._point(*args, False) == first
+
+
+def test_bled_fuel_air_is_the_operating_points_own_float(cycle):
+    """``bled_fuel_air`` (the bleed iterations' short cut) gives bit for bit the fuel-air
+    ratio of the full tabulated point over the operating range, and refuses what the
+    point refuses, with the same message."""
+    n = 0
+    for N, T0, p0, V, b in _operating_points(300, 3):
+        try:
+            want = cycle._point(N, T0, p0, V, b, False).fuel_air_ratio
+        except ValueError as exc:
+            with pytest.raises(type(exc)) as got:
+                cycle.bled_fuel_air(N, T0, p0, V, b)
+            assert str(got.value) == str(exc)
+            continue
+        assert cycle.bled_fuel_air(N, T0, p0, V, b) == want
+        n += 1
+    assert n > 250
+    with pytest.raises(cycle_mod.CycleRangeError, match="bleed fraction 0.5 is outside"):
+        cycle.bled_fuel_air(0.9, 288.15, 101325.0, 50.0, 0.5)

@@ -150,15 +150,15 @@ class EngineBleedPenalty(BleedPenalty):
 
     def _bleed_newton(self, r, T0_K, p0_Pa, V_m_s, N) -> float | None:
         """``bleed_for_ratio``'s Newton steps (None where they leave the tables)."""
-        point = self.cycle.point
-        f_prev = point(N, T0_K, p0_Pa, V_m_s).fuel_air_ratio
+        f_prev = self.cycle.point(N, T0_K, p0_Pa, V_m_s).fuel_air_ratio
+        fuel_air = self.cycle.bled_fuel_air  # (the iterates need nothing else of a point)
         q = r * (1.0 + f_prev)
         b_prev, b = 0.0, q / (1.0 + q)  # the fixed point at the unbled fuel-air ratio
         slope = 0.0
         for _ in range(NEWTON_BLEED):
             if not 0.0 < b <= BLEED_MAX:
                 return None
-            f = point(N, T0_K, p0_Pa, V_m_s, b).fuel_air_ratio
+            f = fuel_air(N, T0_K, p0_Pa, V_m_s, b)
             if b != b_prev:
                 slope = (f - f_prev) / (b - b_prev)  # secant slope df/db
             q = r * (1.0 + f)

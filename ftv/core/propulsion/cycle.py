@@ -625,25 +625,56 @@ class TurbojetCycle:
         N = N_frac
         b = bleed_fraction
         if b > 0.0:
-            if exact:
-                n_b = self._bleed_speed_exact(tt4, mach, b, N_frac, T0_K, p0_Pa, V_m_s, Tt2)
-            else:
-                n_b, dtau_dn, j, dy, kc, dz = self._bleed_speed(
-                    tt4 / Tt2, mach, b, N_frac, T0_K, Tt2
-                )
-                # Newton in the spool speed at the held TIT: dR/dn = -dR/dtau dtau*/dn (D3
-                # at (n_b, mach, b): the 3-D tables share their axes, so the (mach, b) cell
-                # of the bleed solve is D3's)
-                i, dx = self._D3._cell(0, n_b)
-                a0, a1, a2, a3 = self._D3.cubic0(i, j, dy, kc, dz)
-                dR_dn = -(((a0 * dx + a1) * dx + a2) * dx + a3) * dtau_dn
-                for _ in range(NEWTON_STEPS):
-                    R = _chain(_MATH, k, n_b * sth, tt4, T0_K, p0_Pa, V_m_s, b)[0]
-                    if not math.isfinite(R) or not dR_dn > 0.0:
-                        break
-                    n_b -= R / dR_dn
-            N = n_b * sth
+            N = self._bled_spool(N_frac, T0_K, p0_Pa, V_m_s, b, mach, Tt2, sth, tt4, exact)
         return self._finish(N, tt4, T0_K, p0_Pa, V_m_s, b, mach)
+
+    def _bled_spool(self, N_frac, T0_K, p0_Pa, V_m_s, b, mach, Tt2, sth, tt4, exact) -> float:
+        """Spool speed N/Nmax of the engine bled ``b`` at the held TIT ``tt4`` (K)."""
+        if exact:
+            n_b = self._bleed_speed_exact(tt4, mach, b, N_frac, T0_K, p0_Pa, V_m_s, Tt2)
+        else:
+            n_b, dtau_dn, j, dy, kc, dz = self._bleed_speed(tt4 / Tt2, mach, b, N_frac, T0_K, Tt2)
+            # Newton in the spool speed at the held TIT: dR/dn = -dR/dtau dtau*/dn (D3 at
+            # (n_b, mach, b): the 3-D tables share their axes, so the (mach, b) cell of the
+            # bleed solve is D3's)
+            i, dx = self._D3._cell(0, n_b)
+            a0, a1, a2, a3 = self._D3.cubic0(i, j, dy, kc, dz)
+            dR_dn = -(((a0 * dx + a1) * dx + a2) * dx + a3) * dtau_dn
+            for _ in range(NEWTON_STEPS):
+                R = _chain(_MATH, self._k, n_b * sth, tt4, T0_K, p0_Pa, V_m_s, b)[0]
+                if not math.isfinite(R) or not dR_dn > 0.0:
+                    break
+                n_b -= R / dR_dn
+        return n_b * sth
+
+    def bled_fuel_air(self, N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction) -> float:
+        """``point(N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction).fuel_air_ratio`` (the same
+        float) without the rest of the operating point: the bled spool speed at the held
+        TIT, then the combustor balance of the station chain in closed form (``_chain``'s
+        operations, in its order). For iterations on the bleed fraction that need only it
+        (``bleed.EngineBleedPenalty``); the same errors as ``point``."""
+        mach, Tt2 = self._check(N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction)
+        sth = math.sqrt(Tt2 / self._Tref)
+        n = N_frac / sth
+        if not N_CORR_MIN <= n <= N_CORR_MAX:
+            raise CycleRangeError(self._n_range_msg(n, N_frac, Tt2))
+        b = bleed_fraction
+        tt4 = self.point(N_frac, T0_K, p0_Pa, V_m_s).TIT_K
+        if b > 0.0:
+            N = self._bled_spool(N_frac, T0_K, p0_Pa, V_m_s, b, mach, Tt2, sth, tt4, False)
+        else:
+            N = N_frac
+        (cpa, _, _, cpg, _, _, _, etac, _, _, _, _, LHV, TL, etab, _, _, PRk1, Tref, _, _,
+         _) = self._k  # fmt: skip
+        Tt0 = T0_K + V_m_s * V_m_s / (2.0 * cpa)
+        n = N / math.sqrt(Tt0 / Tref)
+        dT3 = n * n * PRk1 / etac
+        Tt3 = Tt0 * (1.0 + dT3)
+        hg4 = cpg * (tt4 - TL)
+        f = (hg4 - cpa * (Tt3 - TL)) / (etab * LHV - hg4)
+        if not f > 0.0:
+            self._finish(N, tt4, T0_K, p0_Pa, V_m_s, b, mach)  # raises: the engine windmills
+        return f
 
     def chain(
         self,
