@@ -267,6 +267,7 @@ def bench_cosim(ssp: Path, variant: str | None) -> None:
         print(f"    {name:14s} {1e6 * v / steps:6.0f} us  ({kinds})")
     master = timed - sum(by_comp.values())
     print(f"    {'master+record':14s} {1e6 * master / steps:6.0f} us")
+    _fmi_floor(ssp, variant, res, T, H)
     jsb = _jsbsim()
     if jsb is None:
         return
@@ -285,6 +286,50 @@ def bench_cosim(ssp: Path, variant: str | None) -> None:
     jw = time.perf_counter() - t0
     print(f"  JSBSim c172x 15 s @ 120 Hz          {jw:7.3f} s   RTF {T / jw:6.0f}   "
           f"ratio ftv / JSBSim wall {wall / jw:6.1f}x")  # fmt: skip
+
+
+def _fmi_floor(ssp: Path, variant: str | None, res, T: float, H: float) -> None:
+    """What the FMI calls alone cost a step: the calls the master makes per step (counted
+    at the ctypes functions), times the cost of the cheapest call there is (fmi2GetReal of
+    one output the FMU holds: no computing); the RTF a step of nothing but those calls
+    would reach, against the issue's 40."""
+    import ctypes
+
+    from ftv.master import system as S
+    from ftv.trim import api
+
+    with S.CoSimSystem(ssp, variant) as s:
+        calls = {"fmi2GetReal": 0, "fmi2SetReal": 0, "fmi2DoStep": 0}
+        raw_get = {}
+        for comp in s.components:
+            raw_get[comp.name] = comp._raw_get
+            for attr, fn in (("_raw_get", "fmi2GetReal"), ("_raw_set", "fmi2SetReal"),
+                             ("_raw_step", "fmi2DoStep")):  # fmt: skip
+                raw = getattr(comp, attr)
+
+                def counted(*a, _raw=raw, _fn=fn):
+                    calls[_fn] += 1
+                    return _raw(*a)
+
+                setattr(comp, attr, counted)
+        res = api.trim_phase(s, "cruise", V=80.0)
+        api.check_flight(s, res, 0.1, H)  # once before: the flight's own set-up calls
+        before = dict(calls)
+        api.check_flight(s, res, 0.1 + T, H)  # the benchmark's flight, every output recorded
+        n = T / H
+        for k in calls:
+            calls[k] -= before[k]
+        per_step = sum(calls.values()) / n
+        comp = next(c for c in s.components if c.name == "airframe")
+        raw = raw_get[comp.name]  # the ctypes function itself
+        vr, val = (ctypes.c_uint * 1)(comp._st_vr[0]), (ctypes.c_double * 1)()
+        raw(comp._c, vr, 1, val)
+        floor_us = _best_us(lambda: raw(comp._c, vr, 1, val), 5000)
+    kinds = ", ".join(f"{k} {v / n:.1f}" for k, v in calls.items())
+    bound = H / (per_step * floor_us * 1e-6)
+    print(f"    FMI calls per step {per_step:.1f} ({kinds}); the cheapest call (fmi2GetReal "
+          f"of one held output) {floor_us:.1f} us: a step of nothing but the calls "
+          f"{per_step * floor_us:.0f} us, RTF bound {bound:.0f} (target 40)")  # fmt: skip
 
 
 def study_points() -> list[tuple[str, dict]]:
