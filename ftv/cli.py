@@ -262,8 +262,9 @@ def cmd_simulate(args) -> int:
     from .outputs import OutputError, check_outputs
     from .units import header_unit
 
-    try:  # the sidecars too
+    try:  # the sidecars too; a file at --out only if it is an earlier result
         check_outputs(ResultWriter.files(args.out)[1:], inputs=inputs_of(args), what="sidecar")
+        ResultWriter.check_replaceable(args.out)
     except OutputError as exc:
         raise UsageError(str(exc)) from None
     with _open_system(args) as system:

@@ -173,6 +173,28 @@ def test_failed_run_keeps_the_previous_result(tmp_path, faulty_fmu):
     assert not (tmp_path / "r.csv.error.txt").exists()
 
 
+def test_a_file_ftv_did_not_write_is_not_replaced(tmp_path, faulty_fmu):
+    """``--out`` over a file of the user's (no ftv sidecar naming it, or a sidecar of
+    something else) is refused before the run (exit 2), the file as it was; an earlier
+    complete result of ftv is replaced (previous test)."""
+    d = _system(tmp_path, faulty_fmu, mode=0)
+    mine = tmp_path / "mine.csv"
+    mine.write_text("my own data\n")
+    p = ftv("simulate", d, "--stop-time", "0.1", "--out", mine)
+    assert p.returncode == 2 and "is not an earlier result of ftv" in p.stderr, p.stderr
+    assert "mine.csv.meta.json" in p.stderr and mine.read_text() == "my own data\n"
+    assert not (tmp_path / "mine.csv.partial").exists()
+    (tmp_path / "mine.csv.meta.json").write_text('{"producer": "ftv 0.1.0", "data_file": "x.csv"}')
+    p = ftv("simulate", d, "--stop-time", "0.1", "--out", mine)  # a sidecar, of another file
+    assert p.returncode == 2 and mine.read_text() == "my own data\n", p.stderr
+    from ftv.master.results import ResultWriter
+    from ftv.outputs import OutputError
+
+    with pytest.raises(OutputError, match="not an earlier result"):  # the Python API too
+        ResultWriter(mine, [("time", "s")], meta={})
+    assert mine.read_text() == "my own data\n"
+
+
 # ======================================================================== §2 signals
 def _wait_for_rows(proc, partial, lines: int) -> None:
     """Until the running command has flushed ``lines`` lines to ``partial`` (it must still

@@ -31,7 +31,7 @@ import os
 import threading
 from pathlib import Path
 
-from ..outputs import atomic_write_text, check_output
+from ..outputs import OutputError, atomic_write_text, check_output
 from ..units import header_unit
 
 
@@ -73,6 +73,7 @@ class ResultWriter:
         self.columns = [f"{n} [{header_unit(u)}]" for n, u in columns]
         for f in self.files(self.path):
             check_output(f, what="--out" if f == self.path else "result sidecar")
+        self.check_replaceable(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # the leftovers of an earlier failed run (never the previous complete result)
         for stale in (self.partial, self.error_file, self.meta_path(self.partial)):
@@ -104,6 +105,31 @@ class ResultWriter:
                     except (OSError, ValueError):  # (a full disk shows at close)
                         return
                     self._dirty = False
+
+    @classmethod
+    def check_replaceable(cls, path: str | Path) -> None:
+        """A file already at ``path`` is replaced only if it is an earlier complete result
+        of this writer (its sidecar ``NAME.meta.json`` says ftv wrote it, for this name);
+        any other file there is the user's and is refused (OutputError names the fix)."""
+        p = Path(path)
+        if not p.is_file():
+            return  # a new path (what else may stand there, check_output names)
+        meta = cls.meta_path(p)
+        try:
+            d = json.loads(meta.read_text(encoding="utf-8"))
+            ours = (
+                str(d.get("producer", "")).startswith("ftv ")
+                and d.get("data_file") == p.name
+                and d.get("complete") is True
+            )
+        except (OSError, ValueError, AttributeError):
+            ours = False
+        if not ours:
+            raise OutputError(
+                f"--out {p}: the file exists and is not an earlier result of ftv (no "
+                f"{meta.name} beside it that names it); refusing to replace it: give another "
+                "--out, or remove the file"
+            )
 
     @staticmethod
     def meta_path(data_file: Path) -> Path:
