@@ -283,6 +283,28 @@ def test_sizing_json_keys_and_totals(step_flight):
         assert (out / f).is_file(), f
 
 
+def test_trajectory_units_are_read_by_a_plain_pint_registry(step_flight):
+    """Every unit of the trajectory (CSV header and Parquet metadata) parses in pint's
+    default registry, as the README promises of every result file (m/s**2, not the
+    FMUs' m/s2); each is the connector's unit (an acceleration is m/s**2)."""
+    import pint
+    import pyarrow.parquet as pq
+
+    ureg = pint.UnitRegistry()
+    _, out = step_flight
+    with open(out / "trajectory.csv", encoding="utf-8") as fh:
+        header = fh.readline().strip().split(",")
+    units = {h.split(" [")[0]: h[h.index("[") + 1 : -1] for h in header if "[" in h}
+    meta = pq.read_schema(out / "trajectory.parquet").metadata
+    for k, v in meta.items():
+        if k.startswith(b"unit:"):
+            assert units[k[5:].decode()] == v.decode()
+    for unit in units.values():
+        ureg.Unit(unit)  # raises UndefinedUnitError for m/s2
+    acc = ureg.Quantity(1.0, units["airframe.der_u"])
+    assert acc.check("[length] / [time] ** 2"), units["airframe.der_u"]
+
+
 @pytest.mark.parametrize("case", ["tabulated-map", "external-air"])
 def test_same_mission_with_the_tabulated_map_and_an_external_supply(case, ssp_cl, tmp_path):
     """A short mission with the tabulated co-flow map (closed-loop-tabulated-map) and with

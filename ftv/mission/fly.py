@@ -35,6 +35,7 @@ import numpy as np
 from ..core.autopilot import wrap
 from ..default_system import default_ssp
 from ..ssp.system import CLOSED_LOOP, VARIANTS
+from ..units import header_unit
 from .spec import Mission, MissionError, Segment, load_mission, thrust_to_weight
 
 #: closed-loop variant -> the open-loop variant whose trim gives the launch state
@@ -384,7 +385,9 @@ def write_results(flight, mission, out: Path, variant, stopped, ssp, swaps) -> F
 
 def _write_trajectory(flight: _Flight, cols, labels, out: Path) -> list[Path]:
     names = ["time", *flight.names]
-    head = ["time [s]", "segment", *(f"{n} [{flight.units.get(n, '1')}]" for n in flight.names)]
+    # units as every result file writes them (pint reads m/s**2, not the FMUs' m/s2)
+    unit = {n: header_unit(flight.units.get(n, "1")) for n in flight.names}
+    head = ["time [s]", "segment", *(f"{n} [{unit[n]}]" for n in flight.names)]
     path = out / "trajectory.csv"
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -398,7 +401,7 @@ def _write_trajectory(flight: _Flight, cols, labels, out: Path) -> list[Path]:
     except ImportError:  # pragma: no cover - pyarrow is a dependency
         return files
     table = pa.table({"segment": pa.array(list(labels)), **{n: pa.array(cols[n]) for n in names}})
-    meta = {f"unit:{n}": flight.units.get(n, "1") for n in flight.names}
+    meta = {f"unit:{n}": unit[n] for n in flight.names}
     table = table.replace_schema_metadata({**meta, "unit:time": "s"})
     pq.write_table(table, out / "trajectory.parquet")
     files.append(out / "trajectory.parquet")
