@@ -36,10 +36,11 @@ MARGIN_1_S = 0.05
 
 SIZING_SEGMENT_KEYS = {"name", "duration_s", "secondary_air_kg", "peak_secondary_flow_kg_s",
                        "mean_supply_power_W", "peak_supply_power_W", "extra_fuel_kg",
-                       "saturated_s"}  # fmt: skip
+                       "bleed_out_of_reach_s", "saturated_s"}  # fmt: skip
 SIZING_TOTAL_KEYS = {"secondary_air_kg", "peak_secondary_flow_kg_s", "peak_supply_power_W",
                      "tank_air_mass_kg", "tank_volume_L", "tank_loaded_mass_kg",
-                     "compressor_battery_mass_kg", "bleed_extra_fuel_kg"}  # fmt: skip
+                     "compressor_battery_mass_kg", "bleed_extra_fuel_kg",
+                     "bleed_out_of_reach_s"}  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -337,6 +338,43 @@ def test_same_mission_with_the_tabulated_map_and_an_external_supply(case, ssp_cl
         fmu_peak = d["bleed_penalty.supply_power"].iloc[:-1].max()
         assert doc["total"]["peak_supply_power_W"] == pytest.approx(fmu_peak, rel=1e-9)
         assert d["bleed_penalty.thrust_factor_L"].eq(1.0).all()
+
+
+def test_the_supply_comparison_agrees_with_flying_the_other_supply(ssp_cl, tmp_path):
+    """The same 12 s level hold flown with engine bleed and with an external supply: what
+    the engine-bleed flight's sizing says an external supply would take (compressor peak
+    power, battery) and what its bleed cost in fuel agree with the other flight's own
+    numbers - its FMU-reported compressor power, and the difference of the fuel the two
+    flights burnt (a second method: two closed-loop flights through the FMUs). (The
+    earlier estimate at constant TSFC gave 2.6x the fuel difference on the example.)"""
+    docs, fuel = {}, {}
+    for variant in ("closed-loop", "closed-loop-external-air"):
+        mission = {
+            "mission": {"name": variant, "min_altitude": "-20 m"},
+            "system": {"ssp": str(ssp_cl), "variant": variant, "step": "0.05 s"},
+            "launch": {"speed": "80 m/s", "gamma": "0 deg", "altitude": "0 m"},
+            "segment": [{"name": "hold", "kind": "cruise", "speed": "80 m/s",
+                         "altitude": "0 m", "duration": "12 s"}],
+        }  # fmt: skip
+        out = tmp_path / variant
+        assert _fly(mission, out).complete
+        docs[variant] = json.loads((out / "sizing.json").read_text())["total"]
+        d = _traj(out)
+        fuel[variant] = d["engine.fuel_flow"].iloc[:-1].sum() * 0.05  # kg, as the sizing sums
+        if variant.endswith("external-air"):
+            fmu_peak = d["bleed_penalty.supply_power"].iloc[:-1].max()
+    bled, ext = docs["closed-loop"], docs["closed-loop-external-air"]
+    burnt_more = fuel["closed-loop"] - fuel["closed-loop-external-air"]
+    assert burnt_more > 0.0
+    assert bled["bleed_extra_fuel_kg"] == pytest.approx(burnt_more, rel=0.05)
+    assert ext["bleed_extra_fuel_kg"] == pytest.approx(burnt_more, rel=0.05)
+    # (measured: fuel 0.2 % and 1.5 % apart; power and battery 4.7 %: the two flights'
+    # launch transients differ, the comparison holds the engine-bleed flight's path)
+    assert bled["peak_supply_power_W"] == pytest.approx(fmu_peak, rel=0.08)
+    assert bled["compressor_battery_mass_kg"] == pytest.approx(
+        ext["compressor_battery_mass_kg"], rel=0.08
+    )
+    assert bled["bleed_out_of_reach_s"] == 0.0 and ext["bleed_out_of_reach_s"] == 0.0
 
 
 def test_a_segment_that_cannot_be_flown_stops_the_mission(ssp_cl, tmp_path):

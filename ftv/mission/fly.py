@@ -312,13 +312,15 @@ def fly(
     res.wall_s = time.perf_counter() - t_wall
     res.load_s = load_s
     if progress:
+        from .sizing import extra_fuel_text
+
         tot = res.sizing["total"]
         log(
             f"  {'complete' if res.complete else 'INCOMPLETE'}: secondary air "
             f"{tot['secondary_air_kg']:.3f} kg, tank {tot['tank_volume_L']:.2f} L "
             f"({tot['tank_loaded_mass_kg']:.2f} kg loaded), battery "
             f"{tot['compressor_battery_mass_kg']:.2f} kg, bleed extra fuel "
-            f"{tot['bleed_extra_fuel_kg']:.3f} kg; {res.wall_s:.1f} s wall; results in {out}"
+            f"{extra_fuel_text(tot)}; {res.wall_s:.1f} s wall; results in {out}"
         )
     return res
 

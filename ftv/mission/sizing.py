@@ -9,16 +9,19 @@ each step's values at its start - the values the FMUs held over the step):
 - supply power: the electric compressor's shaft power for that flow at each instant
   (``ExternalAirSupply.supply_power_W``, the model of the BleedPenaltyExternal FMU, ram-fed
   compressor delivering at the primary nozzle's total pressure; ftv/data/ctat/coflow.toml);
-  computed for every variant, so the supplies compare on the same flight;
-- extra fuel of engine bleed: the fuel the bleed costs for the thrust flown, at the
-  unbled engine's thrust-specific fuel consumption at the same spool speed (a first-order
-  estimate: TSFC taken as constant over the spool-speed change the bleed's thrust loss
-  needs). With the engine-bleed supply flown (thrust factor ``tf``, fuel factor ``ff``
-  of the BleedPenaltyEngine FMU): ``fuel_flow (1 - tf/ff)``; with an external supply
-  flown, the bleed model's factors for the same secondary flow (``EngineBleedPenalty``):
-  ``fuel_flow (ff/tf - 1)``. Bleeding at constant turbine entry temperature lowers the
-  fuel flow at a given spool speed (ff < 1: less air is heated) but lowers the thrust
-  more (seed Fig. 12), so the extra fuel is positive;
+  computed for every variant, so the supplies compare on the same flight - for an
+  engine-bleed flight at the spool speed the unbled engine would run at for the same
+  thrust (its nozzle pressure is the supply pressure);
+- extra fuel of engine bleed: the fuel the bleed costs for the thrust flown - each row's
+  fuel flow against that of the other supply at the same flight condition, net thrust of
+  each engine and secondary flow (steady engines, ``per_row``). With engine bleed flown:
+  the fuel flown less the unbled engine's at the (lower) spool speed that gives the same
+  thrust; with an external supply flown: the fuel of the engine bleeding the same ratio
+  ms/mp (``EngineBleedPenalty``) at the (higher) spool speed that gives the same thrust,
+  less the fuel flown. (Taking the unbled thrust-specific fuel consumption at the spool
+  speed flown instead, ``fuel (1 - tf/ff)``, overstated it about 2.6x for the example
+  mission: a micro-jet's TSFC falls steeply with spool speed.) None (and
+  ``bleed_out_of_reach_s``) where bleeding could not give the thrust at any spool speed;
 - tank: isothermal blow-down (``ExternalAirSupply.tank``): the tank holds the mission's air
   above the regulator's minimum inlet pressure (tank_min_pressure_factor x the highest
   supply pressure of the mission); volume ``m R T / (p_tank - p_min)``, shell mass
@@ -29,6 +32,7 @@ each step's values at its start - the values the FMUs held over the step):
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 
@@ -58,49 +62,87 @@ class SupplyModels:
         v = load_vehicle()
         self.external = ExternalAirSupply.from_vehicle(v)
         self.bleed = EngineBleedPenalty.from_vehicle(v)
+        self.cycle = self.bleed.cycle
+        self.idle = self.cycle.design.idle_fraction
         self.vehicle = v
 
-    def row(self, ms_kg_s, h, V, spool, with_bleed: bool) -> tuple[float, float, float]:
-        """(compressor shaft power W, supply pressure Pa, bleed fuel ratio ff/tf) of one
-        engine (the ratio only if ``with_bleed``, else 1)."""
-        atm = isa(h)
-        ps = self.external.supply_pressure_Pa(atm.T_K, atm.p_Pa, V, spool)
-        if ms_kg_s <= 0.0:
-            return 0.0, ps, 1.0
-        P = self.external.supply_power_W(ms_kg_s, atm.T_K, atm.p_Pa, V, spool)
-        ratio = 1.0
-        if with_bleed:
-            pt = self.bleed.cycle.point(spool, atm.T_K, atm.p_Pa, V)
-            tf, ff = self.bleed.factors(ms_kg_s / pt.mdot_air_kg_s, atm.T_K, atm.p_Pa, V, spool)
-            ratio = ff / tf
-        return P, ps, ratio
+    def unbled_for_thrust(self, F_N, T0_K, p0_Pa, V_m_s, N_hi) -> tuple[float, float]:
+        """(spool fraction, fuel flow kg/s) of the unbled engine giving net thrust ``F_N``:
+        the root of F0(N) = F on [idle, N_hi] (the steady thrust rises with the spool
+        speed); at idle if idle already gives it."""
+        from scipy.optimize import brentq
+
+        cyc = self.cycle
+
+        def excess(N):
+            return cyc.point(N, T0_K, p0_Pa, V_m_s).thrust_N - F_N
+
+        N = self.idle
+        if excess(N) < 0.0:
+            N = brentq(excess, N, N_hi, xtol=1e-12, rtol=1e-12) if excess(N_hi) > 0.0 else N_hi
+        return N, cyc.point(N, T0_K, p0_Pa, V_m_s).mdot_fuel_kg_s
+
+    def bled_for_thrust(self, F_N, ratio, T0_K, p0_Pa, V_m_s, N_lo) -> tuple[float, float] | None:
+        """(spool fraction, fuel flow kg/s) of the engine bleeding the secondary flow
+        ``ratio`` x its primary flow (the co-flow map's ms/mp, as the BleedPenaltyEngine
+        FMU takes it) while giving net thrust ``F_N``: the root of tf F0(N) = F on
+        [N_lo, 1]; None where no spool speed up to the maximum gives it."""
+        from scipy.optimize import brentq
+
+        cyc, pen = self.cycle, self.bleed
+
+        def excess(N):
+            try:
+                _, tf, _ = pen.for_ratio(ratio, T0_K, p0_Pa, V_m_s, N)
+            except ValueError:  # not sustainable so slow: the thrust is out of reach there
+                return -F_N
+            return tf * cyc.point(N, T0_K, p0_Pa, V_m_s).thrust_N - F_N
+
+        if excess(1.0) < 0.0:
+            return None
+        N = N_lo if excess(N_lo) >= 0.0 else brentq(excess, N_lo, 1.0, xtol=1e-12, rtol=1e-12)
+        try:
+            _, _, ff = pen.for_ratio(ratio, T0_K, p0_Pa, V_m_s, N)
+        except ValueError:
+            return None
+        return N, ff * cyc.point(N, T0_K, p0_Pa, V_m_s).mdot_fuel_kg_s
 
 
 def per_row(cols: dict[str, np.ndarray], engine_bleed: bool, models: SupplyModels) -> dict:
-    """Per-row air flow, compressor power, supply pressure and bleed extra fuel flow."""
+    """Per-row air flow, compressor power, supply pressure and bleed extra fuel flow.
+
+    Each row compares the supply flown with the other one at the same flight condition,
+    the same net thrust of each engine and the same secondary flow (steady engines):
+    flown with engine bleed, the unbled engine that gives the thrust runs slower (its
+    spool speed sets the compressor's supply pressure and power) and burns less - the
+    extra fuel is the difference; flown with an external supply, the engine that would
+    bleed the flow runs faster and burns more. A row where bleeding could not give the
+    thrust at any spool speed has no extra fuel (NaN: ``rows_without_bleed``)."""
     n = len(cols["time"])
     flow = cols["nozzle.mdot_s_L"] + cols["nozzle.mdot_s_R"]
     power = np.zeros(n)
     p_supply = np.zeros(n)
     extra_fuel = np.zeros(n)
+    ext = models.external
     for i in range(n):
+        atm = isa(cols["airframe.h"][i])
+        T0, p0, V = atm.T_K, atm.p_Pa, cols["airframe.V"][i]
         for s in ("L", "R"):
-            P, ps, ratio = models.row(
-                cols[f"nozzle.mdot_s_{s}"][i],
-                cols["airframe.h"][i],
-                cols["airframe.V"][i],
-                cols[f"engine.spool_{s}"][i],
-                with_bleed=not engine_bleed,
-            )
-            power[i] += P
-            p_supply[i] = max(p_supply[i], ps)
+            ms = cols[f"nozzle.mdot_s_{s}"][i]
+            N = cols[f"engine.spool_{s}"][i]
+            F = cols[f"engine.thrust_{s}"][i]
             fuel = cols[f"engine.fuel_flow_{s}"][i]
-            if engine_bleed:  # the factors the BleedPenaltyEngine FMU applied
-                tf = cols[f"bleed_penalty.thrust_factor_{s}"][i]
-                ff = cols[f"bleed_penalty.fuel_factor_{s}"][i]
-                extra_fuel[i] += fuel * (1.0 - tf / ff)
+            if engine_bleed:  # the external supply runs on the unbled engine's spool
+                N_ext, fuel_unbled = models.unbled_for_thrust(F, T0, p0, V, N)
+                extra_fuel[i] += fuel - fuel_unbled
             else:
-                extra_fuel[i] += fuel * (ratio - 1.0)
+                N_ext = N
+                r = cols[f"coflow_map.ms_total_{s}"][i]
+                bled = models.bled_for_thrust(F, r, T0, p0, V, N) if r > 0.0 else (N, fuel)
+                extra_fuel[i] += math.nan if bled is None else bled[1] - fuel
+            p_supply[i] = max(p_supply[i], ext.supply_pressure_Pa(T0, p0, V, N_ext))
+            if ms > 0.0:
+                power[i] += ext.supply_power_W(ms, T0, p0, V, N_ext)
     return {"flow": flow, "power": power, "p_supply": p_supply, "extra_fuel": extra_fuel}
 
 
@@ -114,7 +156,9 @@ def segment_sizing(name: str, dt: float, rows: dict, sat: np.ndarray, sl: slice)
         "peak_secondary_flow_kg_s": float(np.max(f)) if n else 0.0,
         "mean_supply_power_W": float(np.mean(P)) if n else 0.0,
         "peak_supply_power_W": float(np.max(P)) if n else 0.0,
-        "extra_fuel_kg": float(np.sum(x) * dt),
+        # None where bleeding could not give the thrust flown for part of the segment
+        "extra_fuel_kg": None if np.any(np.isnan(x)) else float(np.sum(x) * dt),
+        "bleed_out_of_reach_s": float(np.sum(np.isnan(x)) * dt),
         "saturated_s": float(np.sum(sat[sl] > 0.5) * dt),
     }
 
@@ -143,7 +187,12 @@ def totals(segments: list[dict], rows: dict, dt: float, models: SupplyModels) ->
         "tank_volume_L": vol * 1000.0,
         "tank_loaded_mass_kg": shell + charge,
         "compressor_battery_mass_kg": m_bat,
-        "bleed_extra_fuel_kg": sum(s["extra_fuel_kg"] for s in segments),
+        "bleed_extra_fuel_kg": (
+            None
+            if any(s["extra_fuel_kg"] is None for s in segments)
+            else sum(s["extra_fuel_kg"] for s in segments)
+        ),
+        "bleed_out_of_reach_s": sum(s["bleed_out_of_reach_s"] for s in segments),
     }  # fmt: skip
     v = models.vehicle
     assumptions = {
@@ -170,3 +219,15 @@ def totals(segments: list[dict], rows: dict, dt: float, models: SupplyModels) ->
         "battery_energy_J": {"value": E, "source": "sum of compressor power dt / motor efficiency"},
     }  # fmt: skip
     return total, assumptions
+
+
+def extra_fuel_text(total: dict) -> str:
+    """The bleed extra fuel of a sizing total as the command line and the report print
+    it: kg, or why there is none."""
+    x = total["bleed_extra_fuel_kg"]
+    if x is None:
+        return (
+            f"n/a (bleeding could not give the thrust flown for "
+            f"{total['bleed_out_of_reach_s']:.1f} s)"
+        )
+    return f"{x:.3f} kg"

@@ -7,6 +7,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+from ..mission.sizing import extra_fuel_text
 from ..mission.spec import load_mission, parse_mission
 from ..resources import source_path
 
@@ -96,7 +97,8 @@ def mission_section(ssp: Path, work: Path, quick: bool, log=print) -> str:
             f"| {label} | {done} | {dur:.1f} | {t['secondary_air_kg']:.3f} | "
             f"{t['peak_secondary_flow_kg_s']:.4f} | {t['peak_supply_power_W'] / 1e3:.2f} | "
             f"{t['tank_volume_L']:.1f} / {t['tank_loaded_mass_kg']:.1f} | "
-            f"{t['compressor_battery_mass_kg']:.2f} | {t['bleed_extra_fuel_kg']:.3f} | {sat:.1f} |"
+            f"{t['compressor_battery_mass_kg']:.2f} | {extra_fuel_text(t).removesuffix(' kg')} "
+            f"| {sat:.1f} |"
         )
     a = rows[0][1].sizing["assumptions"]
     lines.append(
@@ -105,17 +107,19 @@ def mission_section(ssp: Path, work: Path, quick: bool, log=print) -> str:
         f"{a['battery_specific_energy_J_kg']['value'] / 3600:.0f} Wh/kg and "
         f"{a['battery_specific_power_W_kg']['value']:.0f} W/kg (sized by the larger need), "
         f"motor {a['motor_efficiency']['value']:.2f}; sources in the sizing JSON "
-        "(data/mission_*_sizing.json). The compressor, tank and battery columns size an "
+        "(data/mission_*_sizing.json). Each row compares the supply flown with the other "
+        "one at every instant of the flight: the same flight condition, the same net "
+        "thrust of each engine and the same secondary flow, with steady engines "
+        "(ftv/mission/sizing.py). The compressor, tank and battery columns size an "
         "external supply (ExternalAirSupply: ram-fed compressor to the primary nozzle's "
-        "total pressure) for the flow each flight used, at that flight's spool speeds: "
-        "for an engine-bleed flight they are what replacing its bleed would take, not a "
-        "power it drew (its engines paid in thrust and fuel). The engine-bleed extra fuel "
-        "is a first-order estimate (the unbled thrust-specific fuel consumption at the "
-        "spool speed flown): for an engine-bleed flight, what its bleeding cost; for an "
-        "external-supply flight, what engine bleed would have cost at the spool speeds "
-        "flown there - lower than with bleed, so the same flow is a larger bleed "
-        "fraction, and the figure is an upper estimate (the engines are not re-trimmed "
-        "for it).\n"
+        "total pressure) for that flow; for an engine-bleed flight at the spool speed the "
+        "unbled engines would need for its thrust - what replacing its bleed would take, "
+        "not a power it drew. The bleed extra fuel is, for an engine-bleed flight, the "
+        "fuel it burnt less the unbled engines' for the same thrust; for an "
+        "external-supply flight, the fuel of engines bleeding the same ms/mp for the same "
+        "thrust (at a higher spool speed) less the fuel it burnt. Flying the other supply "
+        "checks both (tests/test_closed_loop.py: a 12 s hold, fuel within 0.2 and 1.5 %, "
+        "compressor power within 5 %).\n"
     )
     for label, f in figs:
         lines.append(f"![{label}](figures/{f})")

@@ -192,7 +192,8 @@ MISSION_SIZING_COLUMNS = [
     ("compressor_battery_mass_kg",
      Column("compressor_battery_mass", "kg", "battery of an electric compressor supply")),
     ("bleed_extra_fuel_kg",
-     Column("bleed_extra_fuel", "kg", "extra fuel burnt to supply the air by engine bleed")),
+     Column("bleed_extra_fuel", "kg", "extra fuel burnt to supply the air by engine bleed "
+            "(empty where bleeding could not give the thrust flown)")),
 ]  # fmt: skip
 #: a mission sweep: how the flight ended
 MISSION_COLUMNS = [
