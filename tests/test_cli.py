@@ -598,7 +598,7 @@ def test_a_bare_speed_outside_the_engines_range_names_the_unit_it_was_read_in():
     with the spelling for km/h (the usual intent); with its unit the same text trims."""
     p = ftv("trim", "cruise", "--speed", "288")
     assert p.returncode == 3, (p.stdout, p.stderr)
-    assert "limiting: engine.V = 288.0" in p.stdout
+    assert "limiting: engine.V = 288:" in p.stdout
     assert "is outside its range [0.0, 195.0] m/s" in p.stdout
     assert p.stdout.count("instance 'engine'") == 0  # the FMU's prefix is not repeated
     assert "--speed 288 is read as 288 m/s" in p.stderr and "'288 km/h'" in p.stderr

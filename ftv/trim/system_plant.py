@@ -36,7 +36,13 @@ def limiting_of(exc: MasterError) -> str:
     if isinstance(exc, FMUStatusError):
         detail = detail.split(": ", 1)[-1]  # after the FMU's "<model> instance ...: " prefix
     m = _NAMED_VALUE.search(detail)
-    return f"{comp}.{m.group(1)} = {m.group(2)}" if m else str(comp)
+    if m is None:
+        return str(comp)
+    try:  # to 10 digits: 249.99999999999997 (the airframe's V of a 250 m/s state) is 250
+        value = f"{float(m.group(2)):.10g}"
+    except ValueError:
+        value = m.group(2)
+    return f"{comp}.{m.group(1)} = {value}"
 
 
 STATE_PARAMS = [f"airframe.{n}_0" for n in STATE_NAMES]
