@@ -148,6 +148,18 @@ def test_the_medians_stand_beside_the_nominal_and_the_centre_of_the_ranges(
     assert tv[0] != tv[1]  # the study's ranges are not centred on the nominal
 
 
+def test_the_uncertainty_study_runs_on_the_headline_tables_variant():
+    """The uncertainty of the headline answers is taken on the variant of the headline
+    trim tables and the case study (the seed's trim assumptions), not another one."""
+    import tomllib
+
+    from ftv.paper.plan import TRIM_VARIANT
+    from ftv.resources import source_path
+
+    study = tomllib.loads(source_path("studies/uncertainty.toml").read_text(encoding="utf-8"))
+    assert study["system"]["variant"] == TRIM_VARIANT
+
+
 def test_turn_radius_is_the_closed_form(quick_report):
     """Table 4: a level coordinated turn has R = V^2/(g tan mu) (mu: the lift vector's bank)."""
     _, rows = _read_csv(quick_report.parent / "data" / "turn_table4.csv")

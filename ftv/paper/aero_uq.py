@@ -166,7 +166,7 @@ def _run(ssp: Path, work: Path, n: int, quick: bool):
     shutil.rmtree(tmp, ignore_errors=True)
     del summary
     refs = _references(ssp, doc, uh, unc)
-    return wall, uh, unc, sh, sens, refs
+    return wall, uh, unc, sh, sens, refs, doc["system"]["variant"]
 
 
 def _took(wall_s: float) -> str:
@@ -177,12 +177,12 @@ def _took(wall_s: float) -> str:
 def uncertainty_section(ssp: Path, work: Path, quick: bool) -> str:
     """Run the uncertainty study with the report's sample count; bands and sensitivities."""
     n = QUICK_SAMPLES if quick else REPORT_SAMPLES
-    wall, uh, unc, sh, sens, refs = _run(ssp, work, n, quick)
+    wall, uh, unc, sh, sens, refs, variant = _run(ssp, work, n, quick)
     lines = [
         "\n## Uncertainty of the headline answers\n",
         f"The uncertain inputs of `ftv/data/ctat/uncertainty.toml` (uniform, each with its "
-        f"range and source) propagated on the FMU system (variant external-air, the seed's "
-        f"trim assumption) "
+        f"range and source) propagated on the FMU system (variant {variant}: the "
+        f"seed's trim assumptions, as the trim tables and the case study) "
         f"through the study runner (`studies/uncertainty.toml`: Latin hypercube, the same "
         f"samples in every case). **This report runs {n} samples** ({_took(wall)} here); "
         f"the study file has 256: `ftv study run "
@@ -355,11 +355,13 @@ def _sizing(unc: list[dict]) -> list[str]:
 def _sensitivity(sh: list[str], sens: list[dict], n: int) -> list[str]:
     """For each output of interest, the first-order indices averaged over the points."""
     s_cols = [h for h in sh if h.startswith("S1_")]
+    err = 1.5 / math.sqrt(max(n, 1))
     lines = [
         "",
         f"**First-order sensitivity indices** (given-data estimator, `ftv/uncertainty.py`; "
-        f"sampling error about +-{1.5 / math.sqrt(max(n, 1)):.2f} at {n} samples), mean "
-        "over the points of each case:\n",
+        f"sampling error about +-{err:.2f} at {n} samples), mean over the points of each "
+        f"case; a mean below the sampling error is shown as < {err:.2f}: at this sample "
+        "size it is not told apart from no effect (the CSV has every estimate):\n",
         "| case | output | "
         + " | ".join(_input_name(split_header(h)[0][3:]) for h in s_cols)
         + " |",
@@ -374,7 +376,8 @@ def _sensitivity(sh: list[str], sens: list[dict], n: int) -> list[str]:
         )
     for (case, out), vals in agg.items():
         mean = [sum(c) / len(c) for c in zip(*vals, strict=True)]
-        lines.append(f"| {case} | {out} | " + " | ".join(_f(m, ".2f") for m in mean) + " |")
+        cells = (_f(m, ".2f") if not abs(m) < err else f"< {err:.2f}" for m in mean)
+        lines.append(f"| {case} | {out} | " + " | ".join(cells) + " |")
     return lines
 
 
