@@ -173,6 +173,16 @@ def gaps(r) -> list[str]:
             f"engine: {', '.join(only_b)} (the seed calls the bleed's thrust loss 'severe' "
             "but trims without it)."
         )
+    infeas_b = {p.label for pts in bleed.values() for p in pts if not p.ok}
+    bleed_labels = {p.label for pts in bleed.values() for p in pts}
+    only_e = [p for p in all_ext if not p.ok and p.label in bleed_labels - infeas_b]
+    if only_e:
+        out.append(
+            "Engine bleed trims where external air does not: "
+            + "; ".join(f"{p.label} (external air: {p.rep['limiting']})" for p in only_e)
+            + " - the two variants' trims are different operating points (the bleeding "
+            "engines run at a higher throttle); the sizing table gives both."
+        )
     if cb and cb.get("EGT") is not None:
         out.append(
             f"EGT with bleed at constant TIT: {cb['EGT']:.1f} K at the case study (limit "
