@@ -76,9 +76,9 @@ def mission_section(ssp: Path, work: Path, quick: bool, log=print) -> str:
         "mission starts from a launch, not a vertical take-off. Each flight records every "
         "connector; the supply sizing integrates the secondary flow, the electric compressor's "
         "power and the engine-bleed fuel over the flight (`ftv fly`, ftv/mission/sizing.py).\n",
-        "| flight | complete | duration [s] | secondary air [kg] | peak flow [kg/s] | "
-        "peak compressor power [kW] | tank [L] / loaded [kg] | battery [kg] | "
-        "bleed extra fuel [kg] | saturated [s] |",
+        "| flight | complete | duration [s] | secondary air [kg] | "
+        "peak flow, both engines [kg/s] | peak compressor power [kW] | "
+        "tank [L] / loaded [kg] | battery [kg] | bleed extra fuel [kg] | saturated [s] |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for label, res in rows:

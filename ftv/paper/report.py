@@ -48,7 +48,8 @@ def _block(lines: list[str]) -> str:
 
 def table_md(t: Table, level: str = "###") -> list[str]:
     on = TABLE_VARIANT.get(t.slug) or (TRIM_VARIANT if t.slug.startswith("modes") else "")
-    L = [f"{level} {t.title}" + (f" (SSP variant `{on}`)" if on else ""), ""]
+    on = on if "`" in on else f"`{on}`" if on else ""
+    L = [f"{level} {t.title}" + (f" (SSP variant {on})" if on else ""), ""]
     L += t.markdown()
     L.append("")
     for n in t.notes:
@@ -292,7 +293,11 @@ def files(tables: list[Table], fl, work: Path) -> str:
     L = [f"| [data/{t.slug}.csv](data/{t.slug}.csv) | {t.title} |" for t in tables]
     L += [f"| [data/flight_{f.slug}.csv](data/flight_{f.slug}.csv) | {f.title} |"
           for f in fl if f.t]  # fmt: skip
-    L += [f"| [figures/{p.name}](figures/{p.name}) | figure |"
+    listed = {f"{t.slug}.csv" for t in tables} | {f"flight_{f.slug}.csv" for f in fl if f.t}
+    L += [f"| [data/{p.name}](data/{p.name}) | data of the section below that links it |"
+          for p in sorted((work / "data").iterdir())
+          if p.suffix in (".csv", ".json") and p.name not in listed]  # fmt: skip
+    L += [f"| [figures/{p.name}](figures/{p.name}) | figure (SVG beside it) |"
           for p in sorted((work / "figures").glob("*.png"))]  # fmt: skip
     return "\n".join(L)
 
