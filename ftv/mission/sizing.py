@@ -82,11 +82,16 @@ class SupplyModels:
             N = brentq(excess, N, N_hi, xtol=1e-12, rtol=1e-12) if excess(N_hi) > 0.0 else N_hi
         return N, cyc.point(N, T0_K, p0_Pa, V_m_s).mdot_fuel_kg_s
 
-    def bled_for_thrust(self, F_N, ratio, T0_K, p0_Pa, V_m_s, N_lo) -> tuple[float, float] | None:
+    def bled_for_thrust(
+        self, F_N, ratio, T0_K, p0_Pa, V_m_s, N_lo, guess=None
+    ) -> tuple[float, float] | None:
         """(spool fraction, fuel flow kg/s) of the engine bleeding the secondary flow
         ``ratio`` x its primary flow (the co-flow map's ms/mp, as the BleedPenaltyEngine
         FMU takes it) while giving net thrust ``F_N``: the root of tf F0(N) = F on
-        [N_lo, 1]; None where no spool speed up to the maximum gives it."""
+        [N_lo, 1]; None where no spool speed up to the maximum gives it. ``guess`` (the
+        previous row's root): secant steps from it first (a row later the root has moved
+        by ~1e-4: three or four evaluations), the bracketed solve where they do not end
+        inside [N_lo, 1] within 1e-12."""
         from scipy.optimize import brentq
 
         cyc, pen = self.cycle, self.bleed
@@ -98,14 +103,35 @@ class SupplyModels:
                 return -F_N
             return tf * cyc.point(N, T0_K, p0_Pa, V_m_s).thrust_N - F_N
 
-        if excess(1.0) < 0.0:
-            return None
-        N = N_lo if excess(N_lo) >= 0.0 else brentq(excess, N_lo, 1.0, xtol=1e-12, rtol=1e-12)
+        N = None if guess is None else _secant(excess, guess, N_lo, 1.0)
+        if N is None:
+            if excess(1.0) < 0.0:
+                return None
+            N = N_lo if excess(N_lo) >= 0.0 else brentq(excess, N_lo, 1.0, xtol=1e-12, rtol=1e-12)
         try:
             _, _, ff = pen.for_ratio(ratio, T0_K, p0_Pa, V_m_s, N)
         except ValueError:
             return None
         return N, ff * cyc.point(N, T0_K, p0_Pa, V_m_s).mdot_fuel_kg_s
+
+
+def _secant(f, x0: float, lo: float, hi: float, tol: float = 1e-12, steps: int = 12):
+    """A root of ``f`` by secant steps from ``x0`` (and ``x0 + 1e-6``), or None if they
+    leave [lo, hi] or do not reach a step below ``tol`` within ``steps``."""
+    if not lo <= x0 <= hi:
+        return None
+    x1 = x0 + 1e-6 if x0 + 1e-6 <= hi else x0 - 1e-6
+    f0, f1 = f(x0), f(x1)
+    for _ in range(steps):
+        if f1 == f0:
+            return x1 if f1 == 0.0 else None
+        x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
+        if not lo <= x2 <= hi:
+            return None
+        if abs(x2 - x1) <= tol:
+            return x2
+        x0, f0, x1, f1 = x1, f1, x2, f(x2)
+    return None
 
 
 def per_row(cols: dict[str, np.ndarray], engine_bleed: bool, models: SupplyModels) -> dict:
@@ -124,6 +150,7 @@ def per_row(cols: dict[str, np.ndarray], engine_bleed: bool, models: SupplyModel
     p_supply = np.zeros(n)
     extra_fuel = np.zeros(n)
     ext = models.external
+    last: dict[str, float | None] = {}  # each engine's root of the row before: the next guess
     for i in range(n):
         atm = isa(cols["airframe.h"][i])
         T0, p0, V = atm.T_K, atm.p_Pa, cols["airframe.V"][i]
@@ -138,7 +165,12 @@ def per_row(cols: dict[str, np.ndarray], engine_bleed: bool, models: SupplyModel
             else:
                 N_ext = N
                 r = cols[f"coflow_map.ms_total_{s}"][i]
-                bled = models.bled_for_thrust(F, r, T0, p0, V, N) if r > 0.0 else (N, fuel)
+                bled = (
+                    models.bled_for_thrust(F, r, T0, p0, V, N, last.get(s))
+                    if r > 0.0
+                    else (N, fuel)
+                )
+                last[s] = None if bled is None else bled[0]
                 extra_fuel[i] += math.nan if bled is None else bled[1] - fuel
             p_supply[i] = max(p_supply[i], ext.supply_pressure_Pa(T0, p0, V, N_ext))
             if ms > 0.0:
