@@ -580,14 +580,20 @@ class TurbojetCycle:
         """Steady operating point (class docstring). Raises CycleRangeError or
         CycleOperatingError (both ValueError) outside the model or without an operating point.
         """
-        key = (N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction, exact)
+        return self._memoised(
+            (N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction, exact),
+            self._point, N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction, exact,
+        )  # fmt: skip
+
+    def _memoised(self, key, compute, *args):
+        """``compute(*args)``, or what it gave for ``key`` among the last few (<= 32)."""
         memo = self._memo
         try:
             r = memo.get(key)
         except TypeError:  # an unhashable input: the checks name it
             r, key = None, None
         if r is None:
-            r = self._point(N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction, exact)
+            r = compute(*args)
             if key is not None:
                 if len(memo) >= 32:
                     memo.clear()
@@ -652,7 +658,14 @@ class TurbojetCycle:
         float) without the rest of the operating point: the bled spool speed at the held
         TIT, then the combustor balance of the station chain in closed form (``_chain``'s
         operations, in its order). For iterations on the bleed fraction that need only it
-        (``bleed.EngineBleedPenalty``); the same errors as ``point``."""
+        (``bleed.EngineBleedPenalty``); the same errors as ``point``. Memoised with the
+        points (the second engine of a symmetric flight asks for the same ones)."""
+        return self._memoised(
+            ("fuel_air", N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction),
+            self._bled_fuel_air, N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction,
+        )  # fmt: skip
+
+    def _bled_fuel_air(self, N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction) -> float:
         mach, Tt2 = self._check(N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction)
         sth = math.sqrt(Tt2 / self._Tref)
         n = N_frac / sth
