@@ -8,7 +8,8 @@ process against JSBSim loading ``c172x`` and trimming, wall time and peak memory
 ``load`` (the 8-FMU system: total, and each FMU's fmi2Instantiate), ``rhs`` (one call of
 the monolithic right-hand side against the plain-float 6-DOF ``rigid_body.derivatives``,
 and its components), ``cosim`` (15 s at 10 ms with every output recorded, real-time
-factor, against JSBSim flying 15 s at 120 Hz; time per FMU call kind), ``trims`` (cruise
+factor, against JSBSim flying 15 s at 120 Hz; time per FMU call kind; the FMI calls per
+step times the cheapest FMI call, i.e. the RTF a step of calls alone allows), ``trims`` (cruise
 and turn points in cold chunks of 64 on one system, trims/s, against JSBSim's full trim).
 JSBSim comes from the ``jsbsim`` package (``pip install -e '.[bench]'``); libcosim's figure
 is in ``bench/bench_cosim.py``, the study runner's overhead in ``bench/bench_study.py``.
