@@ -380,6 +380,8 @@ def cmd_trim(args) -> int:
     if not args.json:
         print(f"ftv: loading the system ({ssp_path(args)}) and trimming ...", file=sys.stderr)
     with _open_system(args) as system:
+        _within_declared_ranges(system, (("--speed", args.speed, "V", kw["V"]),
+                                         ("--altitude", args.altitude, "h", kw["h"])))  # fmt: skip
         if args.phase == "custom":
             res = api.trim_custom(
                 system, kw["V"], kw["h"], args.free.split(","), args.residuals.split(","), fixed
@@ -394,10 +396,42 @@ def cmd_trim(args) -> int:
         print(json.dumps(rep, indent=1))
     else:
         print(api.format_report(rep))
-    if not rep["feasible"] and _bare(args.speed) and ".V = " in str(rep["limiting"]):
-        print(f"ftv: --speed {args.speed} is read as {args.speed} m/s (a number without a unit "
-              f"is SI); for km/h write --speed '{args.speed} km/h'", file=sys.stderr)  # fmt: skip
     return 0 if rep["feasible"] else 3
+
+
+#: the airframe's outputs that carry a trim's flight condition to the other components
+_CONDITION_SOURCE = "airframe"
+
+
+def _within_declared_ranges(system, conditions) -> None:
+    """Refuse (exit 2, before any trim) a requested airspeed or altitude outside the range
+    a component declares for the input the airframe's ``V`` or ``h`` feeds (every trim
+    there would be refused by it): ``conditions`` = (option, text, connector, SI value)."""
+    from .units import UnitError, convert
+
+    for option, text, connector, value in conditions:
+        for conn in system.structure.connections:
+            if (conn.start_element, conn.start_connector) != (_CONDITION_SOURCE, connector):
+                continue
+            comp, name = system.component(f"{conn.end_element}.{conn.end_connector}")
+            var = comp.vars[name]
+            unit = var.unit or (var.declaredType.unit if var.declaredType else None)
+            try:
+                v = convert(value, "m/s" if connector == "V" else "m", unit) if unit else value
+            except (UnitError, KeyError):
+                continue  # a unit outside the table: the component judges it itself
+            lo = -math.inf if var.min is None else float(var.min)
+            hi = math.inf if var.max is None else float(var.max)
+            if lo <= v <= hi:
+                continue
+            read = ""
+            if connector == "V" and _bare(text):
+                read = f" (a number without a unit is m/s; for km/h write {option} '{text} km/h')"
+            raise UsageError(
+                f"{option} {text}: {v:.6g} {unit or ''} is outside [{lo:g}, {hi:g}] "
+                f"{unit or ''}, the range component {conn.end_element!r} ({comp.path.name}) "
+                f"declares for its input {conn.end_connector}: no trim exists there{read}"
+            )
 
 
 def _bare(text: str) -> bool:

@@ -592,15 +592,33 @@ def test_a_trim_whose_calls_overrun_the_step_timeout_exits_124_not_infeasible():
     assert "within the step timeout of 1e-09 s" in p.stderr and "TRIMMABLE" not in p.stdout
 
 
-def test_a_bare_speed_outside_the_engines_range_names_the_unit_it_was_read_in():
-    """``--speed 288`` is 288 m/s (SI), beyond the engine's declared 195 m/s: not trimmable
-    (exit 3), the limiting range named once, and a note that the number was read in m/s
-    with the spelling for km/h (the usual intent); with its unit the same text trims."""
+def test_a_condition_outside_a_components_declared_range_is_refused_before_the_trim():
+    """``--speed 288`` is 288 m/s (SI), beyond the 195 m/s the engine FMU declares for its
+    input V: refused as a usage error (exit 2) before any trim, naming the component, the
+    input and its range, with how to write km/h; an altitude beyond the engine's 3000 m
+    likewise; with its unit the same speed trims."""
     p = ftv("trim", "cruise", "--speed", "288")
-    assert p.returncode == 3, (p.stdout, p.stderr)
-    assert "limiting: engine.V = 288:" in p.stdout
-    assert "is outside its range [0.0, 195.0] m/s" in p.stdout
-    assert p.stdout.count("instance 'engine'") == 0  # the FMU's prefix is not repeated
-    assert "--speed 288 is read as 288 m/s" in p.stderr and "'288 km/h'" in p.stderr
+    assert p.returncode == 2, (p.stdout, p.stderr)
+    assert "--speed 288: 288 m/s is outside [0, 195] m/s" in p.stderr
+    assert "'engine' (TwinEngine.fmu) declares for its input V" in p.stderr
+    assert "write --speed '288 km/h'" in p.stderr and "TRIMMABLE" not in p.stdout
+    p = ftv("trim", "cruise", "--altitude", "30000 ft")
+    assert p.returncode == 2 and "9144 m is outside [-500, 3000] m" in p.stderr, p.stderr
+    assert "km/h" not in p.stderr
     p = ftv("trim", "cruise", "--speed", "288 km/h")
-    assert p.returncode == 0 and "read as" not in p.stderr, p.stderr
+    assert p.returncode == 0 and "outside" not in p.stderr, p.stderr
+
+
+def test_an_fmus_range_refusal_in_a_trim_is_not_repeated_and_names_the_value(ssp_default):
+    """Where a component refuses a trial point (a Python API trim at 250 m/s: no CLI
+    check), the trim is not trimmable, its limiting names the value to 10 digits (250, not
+    the airframe's 249.99999999999997) and the master's line does not repeat the FMU's
+    own prefix."""
+    from ftv.master.system import CoSimSystem
+    from ftv.trim import api
+
+    with CoSimSystem(ssp_default) as s:
+        rep = api.report(api.trim_phase(s, "cruise", V=250.0))
+    assert not rep["feasible"] and rep["limiting"] == "engine.V = 250", rep["limiting"]
+    assert rep["message"].count("instance 'engine'") == 0, rep["message"]
+    assert "is outside its range [0.0, 195.0] m/s" in rep["message"]
