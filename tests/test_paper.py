@@ -301,3 +301,27 @@ def test_modes_tables_label_columns_in_words_and_print_shares_to_three_decimals(
     assert head == "| mode [-] | eigenvalue real [1/s] | longitudinal share [1] |", head
     assert roll.endswith("| 0.000 |") and short.endswith("| 1.000 |"), (roll, short)
     assert [c.key for c in t.cols] == ["mode", "eigenvalue_real_1_s", "longitudinal_share"]
+
+
+def test_the_gaps_list_tells_a_limit_from_a_trim_that_did_not_converge():
+    """Points that trim with external air but not with engine bleed are listed as limits
+    only where a limit was reached; a trim that did not converge is named as such (the
+    solver's verdict, not the vehicle's); points only engine bleed trims are named with
+    the external trim's limit."""
+    from ftv.paper.report import bleed_gaps
+    from ftv.paper.trims import Point
+
+    def pt(label, ok, limiting=None):
+        return Point("cruise", label, {}, None, {"feasible": ok, "limiting": limiting})
+
+    ext = [pt("a", True), pt("b", True), pt("c", False, "ms_pitch_L"), pt("d", True)]
+    bled = [pt("a", False, "throttle"), pt("b", False, "convergence"), pt("c", True),
+            pt("d", True)]  # fmt: skip
+    lines = bleed_gaps(ext, bled)
+    assert len(lines) == 3, lines
+    assert "not with the air bled from the engine: a (a control or a component" in lines[0]
+    assert "did not converge" in lines[1] and lines[1].rstrip(".").endswith(": b")
+    assert lines[2].startswith(
+        "Engine bleed trims where external air does not: c (external air: ms_pitch_L)"
+    )
+    assert bleed_gaps([pt("a", True)], [pt("a", True)]) == []

@@ -165,25 +165,7 @@ def gaps(r) -> list[str]:
             f"{f['delta_max'].value:g} deg (an assumption), which limits the steep turns and "
             "the slowest flight."
         )
-    infeas_e = {p.label for p in all_ext if not p.ok}
-    only_b = [p.label for pts in bleed.values() for p in pts
-              if not p.ok and p.label not in infeas_e]  # fmt: skip
-    if only_b:
-        out.append(
-            "Engine bleed: trimmable with external air but not with the air bled from the "
-            f"engine: {', '.join(only_b)} (the seed calls the bleed's thrust loss 'severe' "
-            "but trims without it)."
-        )
-    infeas_b = {p.label for pts in bleed.values() for p in pts if not p.ok}
-    bleed_labels = {p.label for pts in bleed.values() for p in pts}
-    only_e = [p for p in all_ext if not p.ok and p.label in bleed_labels - infeas_b]
-    if only_e:
-        out.append(
-            "Engine bleed trims where external air does not: "
-            + "; ".join(f"{p.label} (external air: {p.rep['limiting']})" for p in only_e)
-            + " - the two variants' trims are different operating points (the bleeding "
-            "engines run at a higher throttle); the sizing table gives both."
-        )
+    out += bleed_gaps(all_ext, [p for pts in bleed.values() for p in pts])
     if cb and cb.get("EGT") is not None:
         out.append(
             f"EGT with bleed at constant TIT: {cb['EGT']:.1f} K at the case study (limit "
@@ -193,6 +175,39 @@ def gaps(r) -> list[str]:
                "rebuilt from its stated form (second order, dead zone, the case-study point), "
                "Fig. 12 from our cycle model (no seed curve to compare).")  # fmt: skip
     return [f"- {x}" for x in out] + [""]
+
+
+def bleed_gaps(ext: list, bled: list) -> list[str]:
+    """Gap lines comparing the trims with external air (``ext``) and with engine bleed
+    (``bled``) at the same points: where only one of them trims, and why the other does
+    not (a limit reached, or no convergence - the solver's verdict, not the vehicle's)."""
+    out: list[str] = []
+    infeas_e = {p.label for p in ext if not p.ok}
+    only_b = [p for p in bled if not p.ok and p.label not in infeas_e]
+    # a trim that found no point (the solver's verdict) is not a limit of the vehicle
+    limited = [p.label for p in only_b if p.rep["limiting"] != "convergence"]
+    unsolved = [p.label for p in only_b if p.rep["limiting"] == "convergence"]
+    if limited:
+        out.append(
+            "Engine bleed: trimmable with external air but not with the air bled from the "
+            f"engine: {', '.join(limited)} (a control or a component at its limit; the seed "
+            "calls the bleed's thrust loss 'severe' but trims without it)."
+        )
+    if unsolved:
+        out.append(
+            "Engine bleed: the trim did not converge (no limit reached, no answer either; "
+            f"the sizing table gives the residual left): {', '.join(unsolved)}."
+        )
+    infeas_b = {p.label for p in bled if not p.ok}
+    only_e = [p for p in ext if not p.ok and p.label in {p.label for p in bled} - infeas_b]
+    if only_e:
+        out.append(
+            "Engine bleed trims where external air does not: "
+            + "; ".join(f"{p.label} (external air: {p.rep['limiting']})" for p in only_e)
+            + " - the two variants' trims are different operating points (the bleeding "
+            "engines run at a higher throttle); the sizing table gives both."
+        )
+    return out
 
 
 def bank_limit(bl: dict | None) -> list[str]:
