@@ -601,11 +601,7 @@ class TurbojetCycle:
         return r
 
     def _point(self, N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction, exact) -> CycleResult:
-        mach, Tt2 = self._check(N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction)
-        sth = math.sqrt(Tt2 / self._Tref)
-        n = N_frac / sth
-        if not N_CORR_MIN <= n <= N_CORR_MAX:
-            raise CycleRangeError(self._n_range_msg(n, N_frac, Tt2))
+        mach, Tt2, sth, n = self._corrected(N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction)
         k = self._k
         if exact:
             tt4 = float(_solve_tt4(k, N_frac, T0_K, p0_Pa, V_m_s, 0.0))
@@ -666,11 +662,7 @@ class TurbojetCycle:
         )  # fmt: skip
 
     def _bled_fuel_air(self, N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction) -> float:
-        mach, Tt2 = self._check(N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction)
-        sth = math.sqrt(Tt2 / self._Tref)
-        n = N_frac / sth
-        if not N_CORR_MIN <= n <= N_CORR_MAX:
-            raise CycleRangeError(self._n_range_msg(n, N_frac, Tt2))
+        mach, Tt2, sth, _ = self._corrected(N_frac, T0_K, p0_Pa, V_m_s, bleed_fraction)
         b = bleed_fraction
         tt4 = self.point(N_frac, T0_K, p0_Pa, V_m_s).TIT_K
         if b > 0.0:
@@ -704,6 +696,16 @@ class TurbojetCycle:
         return self._build(c, N_frac, TIT_K, T0_K, p0_Pa, V_m_s, bleed_fraction, mach)
 
     # -- internals ------------------------------------------------------------------------
+    def _corrected(self, N, T0, p0, V, b) -> tuple[float, float, float, float]:
+        """The inputs checked (``_check``), and (mach, Tt2, sqrt(Tt2/T_ref), corrected
+        speed n), n inside the tables' range (else CycleRangeError)."""
+        mach, Tt2 = self._check(N, T0, p0, V, b)
+        sth = math.sqrt(Tt2 / self._Tref)
+        n = N / sth
+        if not N_CORR_MIN <= n <= N_CORR_MAX:
+            raise CycleRangeError(self._n_range_msg(n, N, Tt2))
+        return mach, Tt2, sth, n
+
     def _check(self, N, T0, p0, V, b):
         try:
             finite = (
