@@ -380,8 +380,7 @@ def cmd_trim(args) -> int:
     if not args.json:
         print(f"ftv: loading the system ({ssp_path(args)}) and trimming ...", file=sys.stderr)
     with _open_system(args) as system:
-        _within_declared_ranges(system, (("--speed", args.speed, "V", kw["V"]),
-                                         ("--altitude", args.altitude, "h", kw["h"])))  # fmt: skip
+        _within_declared_ranges(system, args, kw)
         if args.phase == "custom":
             res = api.trim_custom(
                 system, kw["V"], kw["h"], args.free.split(","), args.residuals.split(","), fixed
@@ -399,25 +398,31 @@ def cmd_trim(args) -> int:
     return 0 if rep["feasible"] else 3
 
 
-#: the airframe's outputs that carry a trim's flight condition to the other components
+#: the airframe's outputs that carry a trim's flight condition to the other components:
+#: (condition of the phase registry, its option, the airframe's output connector)
 _CONDITION_SOURCE = "airframe"
+_CONDITION_OUTPUTS = (("speed", "--speed", "V"), ("altitude", "--altitude", "h"))
 
 
-def _within_declared_ranges(system, conditions) -> None:
-    """Refuse (exit 2, before any trim) a requested airspeed or altitude outside the range
-    a component declares for the input the airframe's ``V`` or ``h`` feeds (every trim
-    there would be refused by it): ``conditions`` = (option, text, connector, SI value)."""
+def _within_declared_ranges(system, args, kw: dict) -> None:
+    """Refuse (exit 2, before any trim) a requested airspeed or altitude (``kw``: the
+    trim's SI arguments) outside the range a component declares for the input the
+    airframe's ``V`` or ``h`` feeds (every trim there would be refused by it)."""
+    from .master.adapter import unit_of
+    from .trim.phases import CONDITIONS
     from .units import UnitError, convert
 
-    for option, text, connector, value in conditions:
+    for cond, option, connector in _CONDITION_OUTPUTS:
+        c = CONDITIONS[cond]
+        text, value = getattr(args, option[2:]), kw[c.argument]
         for conn in system.structure.connections:
             if (conn.start_element, conn.start_connector) != (_CONDITION_SOURCE, connector):
                 continue
             comp, name = system.component(f"{conn.end_element}.{conn.end_connector}")
             var = comp.vars[name]
-            unit = var.unit or (var.declaredType.unit if var.declaredType else None)
+            unit = unit_of(var)
             try:
-                v = convert(value, "m/s" if connector == "V" else "m", unit) if unit else value
+                v = convert(value, c.unit, unit) if unit else value
             except (UnitError, KeyError):
                 continue  # a unit outside the table: the component judges it itself
             lo = -math.inf if var.min is None else float(var.min)
@@ -425,8 +430,10 @@ def _within_declared_ranges(system, conditions) -> None:
             if lo <= v <= hi:
                 continue
             read = ""
-            if connector == "V" and _bare(text):
-                read = f" (a number without a unit is m/s; for km/h write {option} '{text} km/h')"
+            if cond == "speed" and _bare(text):
+                read = (
+                    f" (a number without a unit is {c.unit}; for km/h write {option} '{text} km/h')"
+                )
             raise UsageError(
                 f"{option} {text}: {v:.6g} {unit or ''} is outside [{lo:g}, {hi:g}] "
                 f"{unit or ''}, the range component {conn.end_element!r} ({comp.path.name}) "
