@@ -44,16 +44,16 @@ SEED_FIG_AXES = {
     "pullup_432": "Fig. 7 (15 s, 432 km/h): Xe 0 to 1600 m, height 0 to 600 m (printed -600..0)",
     "turn_first": "Fig. 8 (15 s): axes 0 to 100, 0 to 6 and -100 to 50 (m)",
 }
-#: the SSP variant each table of the report is computed on (named in its title, a variant
-#: name as code); tables over several variants have a variant column or say which
-#: column is which
+#: the SSP variant each table of the report is computed on, as its title names it
+#: (Markdown: variant names as code); tables over several variants have a variant column
+#: or say which column is which
 TABLE_VARIANT = {
-    "transition": TRIM_VARIANT,
-    "climb_limits": TRIM_VARIANT,
-    "cruise": TRIM_VARIANT,
-    "pullup": TRIM_VARIANT,
-    "turn_table4": TRIM_VARIANT,
-    "check_flights": TRIM_VARIANT,
+    "transition": f"`{TRIM_VARIANT}`",
+    "climb_limits": f"`{TRIM_VARIANT}`",
+    "cruise": f"`{TRIM_VARIANT}`",
+    "pullup": f"`{TRIM_VARIANT}`",
+    "turn_table4": f"`{TRIM_VARIANT}`",
+    "check_flights": f"`{TRIM_VARIANT}`",
     "secondary_air_sizing": f"`{TRIM_VARIANT}`, and `{BLEED_VARIANT}` in the bleed columns",
     "pitch_authority": f"`{TRIM_VARIANT}` and `{BLEED_VARIANT}`, one column each",
 }

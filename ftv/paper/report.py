@@ -47,8 +47,7 @@ def _block(lines: list[str]) -> str:
 
 
 def table_md(t: Table, level: str = "###") -> list[str]:
-    on = TABLE_VARIANT.get(t.slug) or (TRIM_VARIANT if t.slug.startswith("modes") else "")
-    on = on if "`" in on else f"`{on}`" if on else ""
+    on = TABLE_VARIANT.get(t.slug) or (f"`{TRIM_VARIANT}`" if t.slug.startswith("modes") else "")
     L = [f"{level} {t.title}" + (f" (SSP variant {on})" if on else ""), ""]
     L += t.markdown()
     L.append("")
@@ -198,8 +197,8 @@ def bleed_gaps(ext: list, bled: list) -> list[str]:
             "Engine bleed: the trim did not converge (no limit reached, no answer either; "
             f"the sizing table gives the residual left): {', '.join(unsolved)}."
         )
-    infeas_b = {p.label for p in bled if not p.ok}
-    only_e = [p for p in ext if not p.ok and p.label in {p.label for p in bled} - infeas_b]
+    bled_ok = {p.label for p in bled if p.ok}
+    only_e = [p for p in ext if not p.ok and p.label in bled_ok]
     if only_e:
         out.append(
             "Engine bleed trims where external air does not: "
