@@ -143,7 +143,8 @@ def per_row(cols: dict[str, np.ndarray], engine_bleed: bool, models: SupplyModel
     spool speed sets the compressor's supply pressure and power) and burns less - the
     extra fuel is the difference; flown with an external supply, the engine that would
     bleed the flow runs faster and burns more. A row where bleeding could not give the
-    thrust at any spool speed has no extra fuel (NaN: ``rows_without_bleed``)."""
+    thrust at any spool speed has no extra fuel (NaN; ``segment_sizing`` counts its
+    seconds as ``bleed_out_of_reach_s``)."""
     n = len(cols["time"])
     flow = cols["nozzle.mdot_s_L"] + cols["nozzle.mdot_s_R"]
     power = np.zeros(n)

@@ -223,8 +223,12 @@ _REFERENCED = (("tv_pitch_L", "deg", "tv_pitch_left_deg", None),
                ("secondary_flow_L", "%", "secondary_flow_pct", 0))  # fmt: skip
 
 
+#: the study's point coordinates that label a point (the altitude is common to every point)
+_LABEL_COORDS = ("speed", "bank", "pitch_rate")
+
+
 def _point_label(uh: list[str], r: dict) -> str:
-    point_cols = [h for h in uh if split_header(h)[0] in ("speed", "bank", "pitch_rate")]
+    point_cols = [h for h in uh if split_header(h)[0] in _LABEL_COORDS]
     return " ".join([r["case"], *(_point_value(h, r[h]) for h in point_cols if r.get(h))])
 
 
@@ -255,7 +259,7 @@ def _references(ssp: Path, doc: dict, uh: list[str], unc: list[dict]) -> tuple[d
                 kw = {}
                 for h in uh:
                     name, unit = split_header(h)
-                    if name in ("speed", "bank", "pitch_rate", "altitude") and r.get(h):
+                    if name in (*_LABEL_COORDS, "altitude") and r.get(h):
                         kw[name] = to_si(float(r[h]), unit)
                 res = api.trim_phase(
                     s, phases[r["case"]], V=kw.pop("speed"), h=kw.pop("altitude", 0.0), **kw
