@@ -32,6 +32,7 @@ import math
 from abc import ABC, abstractmethod
 from typing import NamedTuple
 
+from .bleed_table import BleedTable
 from .cycle import BLEED_MAX, CycleDesign, TurbojetCycle, cycle_for
 
 #: Newton steps of ``EngineBleedPenalty.bleed_for_ratio`` (each one bled cycle point)
@@ -99,12 +100,14 @@ class EngineBleedPenalty(BleedPenalty):
         "no external power, the engine pays in thrust (and fuel) - seed Fig. 12"
     )
 
-    def __init__(self, cycle: TurbojetCycle):
+    def __init__(self, cycle: TurbojetCycle, table: bool = True):
         self.cycle = cycle
+        #: ``for_ratio`` from the table (bleed_table.py), or None: always the Newton path
+        self.table = BleedTable(self) if table else None
 
     @classmethod
-    def from_vehicle(cls, vehicle) -> EngineBleedPenalty:
-        return cls(cycle_for(CycleDesign.from_vehicle(vehicle)))
+    def from_vehicle(cls, vehicle, table: bool = True) -> EngineBleedPenalty:
+        return cls(cycle_for(CycleDesign.from_vehicle(vehicle)), table)
 
     def factors(self, bleed_fraction, T0_K, p0_Pa, V_m_s, spool_frac):
         """(thrust factor, fuel factor) = the bled cycle's net thrust and fuel flow over the
@@ -272,7 +275,21 @@ class EngineBleedPenalty(BleedPenalty):
         """(bleed fraction, thrust factor, fuel factor) for a secondary flow ``r`` times
         the bled engine's own primary jet flow (the co-flow map's ms/mp). The bookkeeping
         from the compressor to the jet: compressor flow = primary jet flow - fuel flow +
-        bled flow, bled flow = r x primary jet flow = bleed fraction x compressor flow."""
+        bled flow, bled flow = r x primary jet flow = bleed fraction x compressor flow.
+
+        From the table (``bleed_table.BleedTable``, within its ``TABLE_TOLERANCE`` of the
+        Newton path, ~10x fewer instructions) where it answers, else (the feasibility
+        edge, outside the table, ``table=False``) ``for_ratio_newton``, which also gives
+        every refusal."""
+        if self.table is not None:
+            got = self.table.lookup(r, T0_K, p0_Pa, V_m_s, spool_frac)
+            if got is not None:
+                return got
+        return self.for_ratio_newton(r, T0_K, p0_Pa, V_m_s, spool_frac)
+
+    def for_ratio_newton(self, r, T0_K, p0_Pa, V_m_s, spool_frac) -> tuple[float, float, float]:
+        """``for_ratio`` by ``bleed_for_ratio`` and ``factors`` (the Newton path: three
+        bled cycle points; the reference of the table)."""
         b = self.bleed_for_ratio(r, T0_K, p0_Pa, V_m_s, spool_frac)
         tf, ff = self.factors(b, T0_K, p0_Pa, V_m_s, spool_frac)
         return b, tf, ff

@@ -1,0 +1,198 @@
+"""The engine bleed penalty as a table: ``EngineBleedPenalty.for_ratio`` without the solve.
+
+``EngineBleedPenalty.for_ratio(r, T0, p0, V, N)`` (bleed.py, "the Newton path") finds the
+bleed fraction ``b`` whose bled air is ``r`` times the bled engine's primary jet flow and the
+bled cycle's thrust and fuel-flow factors: three to four matched cycle points, ~600 k
+instructions per engine. ``BleedTable`` gives the same numbers from a 4-D table over
+
+- the secondary-flow ratio ``r = ms/mp`` (the FMU's input ``ms_total``), 0-0.29;
+- the corrected spool speed ``n = (N/Nmax)/sqrt(Tt2/T_ref)``, 0.30-1.10;
+- the flight Mach number, 0-0.6;
+- the free-stream static temperature ``T0``, 260-300 K (ISA: 291.4 K at -500 m, 268.7 K at
+  3000 m);
+
+over which the cycle is similar: at fixed ``(n, Mach, T0)`` every thrust scales with
+``p0`` and the factors do not depend on it (``cycle.py``: the matching is exact in ``p0``).
+
+What it stores (per node, from the Newton path at ``p0 = p_ref``), all smooth and none a
+ratio through zero:
+
+- ``f_eff = b/((1 - b) r) - 1``, the bled engine's fuel-air ratio that the bookkeeping
+  ``mb/mp = b/((1 - b)(1 + f))`` gives (at ``r = 0`` the unbled engine's): the table returns
+  ``b = q/(1 + q)`` with ``q = r (1 + f_eff)``, exact bookkeeping around a ~0.02 quantity;
+- ``dF = F_unbled (1 - thrust_factor)``, the corrected net-thrust loss (N at ``p_ref``),
+  and ``F_unbled``: the thrust factor is ``1 - dF/F_unbled`` (the thrust factor itself
+  interpolates badly: at a low spool speed in flight ``F_unbled`` passes through zero);
+- ``dff = 1 - fuel_factor``, the relative fuel-flow saving.
+
+At ``r = 0`` every ``dF`` and ``dff`` node is exactly 0, so zero bleed gives the factors
+exactly 1 (and ``b = 0``). Interpolation: multilinear in all four (a cell's 16 nodes, as the
+coefficients of its multilinear polynomial, nested Horner: ~50 multiply-adds).
+``TABLE_TOLERANCE`` says what that gives against the Newton path (tested in
+``tests/test_bleed_table.py`` on a dense random sample of the envelope); cubic
+interpolation in ``(r, n, Mach)`` on a grid twice as coarse measured 2.5x less error in
+thrust but leaves 2.5x as many feasible points to the Newton path (its wider stencil
+reaches the edge sooner), so the finer multilinear grid is used.
+
+The feasibility edge: a table cell is used only when every node it reads has an operating
+point with both net thrusts at least ``F_MARGIN_N`` (corrected) and a thrust loss > 0;
+anywhere else (a cell touching the edge, an input outside the table, NaN, a non-number)
+``lookup`` returns None and the caller takes the Newton path, which gives the refusal
+(``BleedThrustError``, ``BleedInputError``, the cycle's errors) with its message.
+
+Where the nodes come from: computed from the Newton path the first time a cell is read
+(up to 16 nodes of ~50 us each, ~1 ms a new cell) and kept in the table object for the life
+of the process: deterministic (a node is the Newton path's value at the node, whatever
+asked first), nothing on disk, so nothing can be stale or damaged.
+"""
+
+from __future__ import annotations
+
+import math
+
+#: the table's axes: (first node, spacing, number of cells) of r, n, Mach, T0 (K)
+R_AXIS = (0.0, 0.01, 29)
+N_AXIS = (0.30, 0.01, 80)
+M_AXIS = (0.0, 0.0125, 48)
+T_AXIS = (260.0, 10.0, 4)
+#: (r, n, Mach, T0), in the order of a node's indices
+AXES = (R_AXIS, N_AXIS, M_AXIS, T_AXIS)
+#: the static pressures (Pa) the table answers for (the factors do not depend on p0; the
+#: envelope's ISA range is 70.1-107.5 kPa): outside, the Newton path and its checks
+P_RANGE = (5.0e4, 1.2e5)
+#: a cell is used only if every node it reads has both net thrusts >= this (N at p_ref)
+F_MARGIN_N = 1.0
+#: the accuracy the table is tested to against the Newton path over the envelope
+#: (tests/test_bleed_table.py; measured: 4.9e-7, 0.024 N, 0.040 N, 6e-4)
+TABLE_TOLERANCE = {
+    "bleed_fraction_abs": 1e-6,
+    "thrust_N_p99": 0.03,
+    "thrust_N_max": 0.06,
+    "fuel_factor_abs": 1e-3,
+}
+
+
+class BleedTable:
+    """Lazily filled table of one ``EngineBleedPenalty`` (module docstring)."""
+
+    def __init__(self, penalty):
+        self.penalty = penalty
+        d = penalty.cycle.design
+        self._a_fac = d.gamma_air * d.cp_air * (d.gamma_air - 1.0) / d.gamma_air
+        self._cpa2 = 2.0 * d.cp_air
+        self._Tref = d.T_ref_K
+        self._pref = d.p_ref_Pa
+        self._nodes: dict = {}
+        self._cells: dict = {}
+
+    def node(self, i: int, j: int, k: int, m: int):
+        """(f_eff, dF, dff, F_unbled) at node (i, j, k, m) of (r, n, Mach, T0), from the
+        Newton path at ``p_ref``, or None off the feasible set (module docstring)."""
+        key = (i, j, k, m)
+        try:
+            return self._nodes[key]
+        except KeyError:
+            pass
+        r, n, mach, T0 = (ax[0] + q * ax[1] for ax, q in zip(AXES, key, strict=True))
+        V = mach * math.sqrt(self._a_fac * T0)
+        N = n * math.sqrt((T0 + V * V / self._cpa2) / self._Tref)
+        pen, p0 = self.penalty, self._pref
+        val = None
+        try:
+            p = pen.cycle.point(N, T0, p0, V)
+            F0 = p.thrust_N
+            if r == 0.0:
+                val = (p.fuel_air_ratio, 0.0, 0.0, F0)
+            else:
+                b, tf, ff = pen.for_ratio_newton(r, T0, p0, V, N)
+                dF = F0 * (1.0 - tf)
+                if dF > 0.0 and F0 - dF >= F_MARGIN_N:
+                    val = (b / ((1.0 - b) * r) - 1.0, dF, 1.0 - ff, F0)
+            if F0 < F_MARGIN_N:
+                val = None
+        except ValueError:  # no operating point, or a refusal: the edge
+            val = None
+        self._nodes[key] = val
+        return val
+
+    def _cell(self, i: int, j: int, k: int, m: int):
+        """The multilinear coefficients of cell (i, j, k, m) (``_horner4``'s order) of
+        f_eff, dF, dff and (over its r = r_i face) F_unbled, or False where a node is off
+        the feasible set."""
+        ys = []
+        for a in (0, 1):
+            for b in (0, 1):
+                for c in (0, 1):
+                    for d in (0, 1):
+                        v = self.node(i + a, j + b, k + c, m + d)
+                        if v is None:
+                            return False
+                        ys.append(v)
+        out = []
+        for q in range(4):
+            y = [v[q] for v in ys]
+            for stride in (1, 2, 4, 8):  # forward differences along T0, Mach, n, r
+                for base in range(16):
+                    if base & stride:
+                        y[base] -= y[base - stride]
+            out.append(y)
+        return out[0], out[1], out[2], out[3][:8]
+
+    def lookup(self, r, T0_K, p0_Pa, V_m_s, spool_frac):
+        """(bleed fraction, thrust factor, fuel factor) as ``for_ratio``, or None where the
+        table does not answer (the caller takes the Newton path)."""
+        try:
+            if not (P_RANGE[0] <= p0_Pa <= P_RANGE[1] and V_m_s >= 0.0 and T0_K > 0.0):
+                return None
+            mach = V_m_s / math.sqrt(self._a_fac * T0_K)
+            n = spool_frac / math.sqrt((T0_K + V_m_s * V_m_s / self._cpa2) / self._Tref)
+            i, u = _locate(R_AXIS, r)
+            j, v = _locate(N_AXIS, n)
+            k, w = _locate(M_AXIS, mach)
+            m, s = _locate(T_AXIS, T0_K)
+        except (TypeError, ValueError):  # not a number: the Newton path's checks name it
+            return None
+        if i < 0 or j < 0 or k < 0 or m < 0:
+            return None
+        key = ((i * 128 + j) * 64 + k) * 8 + m
+        cell = self._cells.get(key)
+        if cell is None:
+            cell = self._cells[key] = self._cell(i, j, k, m)
+        if cell is False:
+            return None
+        if r == 0.0:
+            return 0.0, 1.0, 1.0
+        cf, cF, cm, c0 = cell
+        q = r * (1.0 + _horner4(cf, u, v, w, s))
+        F0 = ((c0[0] + s * c0[1]) + w * (c0[2] + s * c0[3])) + v * (
+            (c0[4] + s * c0[5]) + w * (c0[6] + s * c0[7])
+        )
+        return (
+            q / (1.0 + q),
+            1.0 - _horner4(cF, u, v, w, s) / F0,
+            1.0 - _horner4(cm, u, v, w, s),
+        )
+
+
+def _horner4(c: list, u: float, v: float, w: float, s: float) -> float:
+    """The multilinear polynomial of coefficients ``c`` (index 8 a + 4 b + 2 c + d for the
+    term u^a v^b w^c s^d) at (u, v, w, s)."""
+    return (
+        ((c[0] + s * c[1]) + w * (c[2] + s * c[3]))
+        + v * ((c[4] + s * c[5]) + w * (c[6] + s * c[7]))
+    ) + u * (
+        ((c[8] + s * c[9]) + w * (c[10] + s * c[11]))
+        + v * ((c[12] + s * c[13]) + w * (c[14] + s * c[15]))
+    )
+
+
+def _locate(axis: tuple, x: float) -> tuple[int, float]:
+    """(cell index, offset in [0, 1]) of x on a uniform axis; index -1 outside it (or NaN)."""
+    x0, h, cells = axis
+    t = (x - x0) / h
+    if not 0.0 <= t <= cells:
+        return -1, 0.0
+    i = int(t)
+    if i == cells:
+        i -= 1
+    return i, t - i
