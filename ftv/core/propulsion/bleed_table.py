@@ -144,16 +144,26 @@ class BleedTable:
         try:
             if not (P_RANGE[0] <= p0_Pa <= P_RANGE[1] and V_m_s >= 0.0 and T0_K > 0.0):
                 return None
-            mach = V_m_s / math.sqrt(self._a_fac * T0_K)
-            n = spool_frac / math.sqrt((T0_K + V_m_s * V_m_s / self._cpa2) / self._Tref)
-            i, u = _locate(R_AXIS, r)
-            j, v = _locate(N_AXIS, n)
-            k, w = _locate(M_AXIS, mach)
-            m, s = _locate(T_AXIS, T0_K)
+            # the four coordinates in cells of their axes (AXES)
+            u = (r - R_AXIS[0]) / R_AXIS[1]
+            v = spool_frac / math.sqrt((T0_K + V_m_s * V_m_s / self._cpa2) / self._Tref)
+            v = (v - N_AXIS[0]) / N_AXIS[1]
+            w = (V_m_s / math.sqrt(self._a_fac * T0_K) - M_AXIS[0]) / M_AXIS[1]
+            s = (T0_K - T_AXIS[0]) / T_AXIS[1]
         except (TypeError, ValueError):  # not a number: the Newton path's checks name it
             return None
-        if i < 0 or j < 0 or k < 0 or m < 0:
-            return None
+        if not (
+            0.0 <= u <= R_AXIS[2]
+            and 0.0 <= v <= N_AXIS[2]
+            and 0.0 <= w <= M_AXIS[2]
+            and 0.0 <= s <= T_AXIS[2]
+        ):
+            return None  # outside the table, or NaN
+        i, j, k, m = int(u), int(v), int(w), int(s)
+        i -= i == R_AXIS[2]  # the last node: the last cell's far side
+        j -= j == N_AXIS[2]
+        k -= k == M_AXIS[2]
+        m -= m == T_AXIS[2]
         key = ((i * 128 + j) * 64 + k) * 8 + m
         cell = self._cells.get(key)
         if cell is None:
@@ -162,6 +172,10 @@ class BleedTable:
             return None
         if r == 0.0:
             return 0.0, 1.0, 1.0
+        u -= i
+        v -= j
+        w -= k
+        s -= m
         cf, cF, cm, c0 = cell
         q = r * (1.0 + _horner4(cf, u, v, w, s))
         F0 = ((c0[0] + s * c0[1]) + w * (c0[2] + s * c0[3])) + v * (
@@ -184,15 +198,3 @@ def _horner4(c: list, u: float, v: float, w: float, s: float) -> float:
         ((c[8] + s * c[9]) + w * (c[10] + s * c[11]))
         + v * ((c[12] + s * c[13]) + w * (c[14] + s * c[15]))
     )
-
-
-def _locate(axis: tuple, x: float) -> tuple[int, float]:
-    """(cell index, offset in [0, 1]) of x on a uniform axis; index -1 outside it (or NaN)."""
-    x0, h, cells = axis
-    t = (x - x0) / h
-    if not 0.0 <= t <= cells:
-        return -1, 0.0
-    i = int(t)
-    if i == cells:
-        i -= 1
-    return i, t - i
