@@ -50,11 +50,14 @@ from __future__ import annotations
 
 import math
 
+from .cycle_table import MACH_MAX, N_CORR_MAX
+
 #: the table's axes: (first node, spacing, number of cells) of r, n, Mach, T0 (K)
 R_AXIS = (0.0, 0.01, 29)
 N_AXIS = (0.30, 0.01, 80)
 M_AXIS = (0.0, 0.0125, 48)
 T_AXIS = (260.0, 10.0, 4)
+_INSIDE = 1.0 - 1e-12
 #: (r, n, Mach, T0), in the order of a node's indices
 AXES = (R_AXIS, N_AXIS, M_AXIS, T_AXIS)
 #: the static pressures (Pa) the table answers for (the factors do not depend on p0; the
@@ -94,6 +97,9 @@ class BleedTable:
         except KeyError:
             pass
         r, n, mach, T0 = (ax[0] + q * ax[1] for ax, q in zip(AXES, key, strict=True))
+        # the last nodes lie on the cycle tables' ends: 1e-12 inside (or round-off in the
+        # grid and in V -> Mach puts them out, and the cells at the end would be lost)
+        n, mach = min(n, N_CORR_MAX * _INSIDE), min(mach, MACH_MAX * _INSIDE)
         V = mach * math.sqrt(self._a_fac * T0)
         N = n * math.sqrt((T0 + V * V / self._cpa2) / self._Tref)
         pen, p0 = self.penalty, self._pref
