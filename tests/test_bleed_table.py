@@ -1,0 +1,167 @@
+"""The engine bleed penalty's table (ftv.core.propulsion.bleed_table) against the Newton
+path it replaces (EngineBleedPenalty.for_ratio_newton: the bleed fraction by Newton steps
+on the cycle's bookkeeping, the factors from the bled cycle point): over the whole
+operating envelope within TABLE_TOLERANCE, the same refusals, the Newton path at the
+feasibility edge and outside the table, factors exactly 1 at zero bleed."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+from ftv.core.environment.atmosphere import isa
+from ftv.core.propulsion import bleed_table as BT
+from ftv.core.propulsion.bleed import BleedInputError, BleedThrustError, EngineBleedPenalty
+from ftv.core.vehicle import load_vehicle
+
+#: the envelope of the engine-side FMUs: h (m), V (m/s), N/Nmax, ms/mp (ftv.core.slots)
+ENVELOPE = ((-500.0, 3000.0), (0.0, 195.0), (1.0 / 3.0, 1.05), (0.0, 0.29))
+
+
+@pytest.fixture(scope="module")
+def pen():
+    return EngineBleedPenalty.from_vehicle(load_vehicle())
+
+
+def _outcome(fn, *args):
+    """fn(*args), or (exception type, message) where it refuses."""
+    try:
+        return fn(*args)
+    except ValueError as exc:
+        return type(exc), str(exc)
+
+
+@pytest.fixture(scope="module")
+def sample(pen):
+    """1500 points of the envelope (fixed seed): (args, Newton path's outcome, table's
+    answer or None, for_ratio's outcome)."""
+    rng = random.Random(20261224)
+    out = []
+    for _ in range(1500):
+        (h0, h1), (v0, v1), (n0, n1), (r0, r1) = ENVELOPE
+        a = isa(rng.uniform(h0, h1))
+        args = (rng.uniform(r0, r1), a.T_K, a.p_Pa, rng.uniform(v0, v1), rng.uniform(n0, n1))
+        newton = _outcome(pen.for_ratio_newton, *args)
+        out.append((args, newton, pen.table.lookup(*args), _outcome(pen.for_ratio, *args)))
+    return out
+
+
+def test_table_within_its_tolerance_of_the_newton_path_over_the_envelope(pen, sample):
+    tol = BT.TABLE_TOLERANCE
+    db, dthrust, dff = [], [], []
+    for (r, T0, p0, V, N), newton, got, _ in sample:
+        if got is None:
+            continue
+        assert isinstance(newton, tuple) and not isinstance(newton[0], type), (r, T0, V, N)
+        F0 = pen.cycle.point(N, T0, p0, V).thrust_N  # the unbled engine's net thrust (N)
+        db.append(abs(got[0] - newton[0]))
+        dthrust.append(abs(got[1] - newton[1]) * F0)  # error of the engine's thrust (N)
+        dff.append(abs(got[2] - newton[2]))
+    feasible = sum(not isinstance(s[1][0], type) for s in sample)
+    assert len(db) >= 0.9 * feasible  # the table answers (the edge is a thin layer)
+    assert max(db) <= tol["bleed_fraction_abs"]
+    assert np.percentile(dthrust, 99) <= tol["thrust_N_p99"]
+    assert max(dthrust) <= tol["thrust_N_max"]
+    assert max(dff) <= tol["fuel_factor_abs"]
+
+
+def test_refusals_are_the_newton_paths(sample):
+    refused = 0
+    for args, newton, got, answer in sample:
+        if isinstance(newton[0], type):  # the Newton path refuses: so does for_ratio, alike
+            refused += 1
+            assert got is None, args
+            assert answer == newton
+        else:
+            assert answer == (got if got is not None else newton)
+    assert refused > 100  # the sample reaches the edge (low spool, high bleed)
+
+
+def test_the_edge_falls_back_with_the_newton_message(pen):
+    # issue 27's case: sea level, 80 m/s, ms/mp 0.14 at N/Nmax 0.40 (ram drag ~ gross thrust)
+    a = isa(0.0)
+    args = (0.14, a.T_K, a.p_Pa, 80.0, 0.40)
+    assert pen.table.lookup(*args) is None
+    with pytest.raises(BleedThrustError) as err:
+        pen.for_ratio(*args)
+    assert _outcome(pen.for_ratio_newton, *args) == (BleedThrustError, str(err.value))
+    # just inside the feasible set, where a cell touches the edge: the Newton path's numbers
+    for N in np.linspace(0.45, 0.60, 31):
+        args = (0.14, a.T_K, a.p_Pa, 80.0, float(N))
+        if pen.table.lookup(*args) is None:
+            assert _outcome(pen.for_ratio, *args) == _outcome(pen.for_ratio_newton, *args)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        (0.14, 250.0, 101325.0, 80.0, 0.9),  # T0 below the table (the Newton path answers)
+        (0.14, 288.15, 40000.0, 80.0, 0.9),  # p0 outside P_RANGE
+        (0.295, 288.15, 101325.0, 80.0, 0.95),  # r above the table
+        (0.14, 288.15, 101325.0, 210.0, 0.9),  # Mach 0.62: the cycle refuses
+        (0.14, 288.15, 101325.0, 80.0, 0.2),  # n below the tables: refused
+        (float("nan"), 288.15, 101325.0, 80.0, 0.9),
+        (-0.01, 288.15, 101325.0, 80.0, 0.9),
+        ("0.14", 288.15, 101325.0, 80.0, 0.9),
+        (0.14, 288.15, 101325.0, float("inf"), 0.9),
+    ],
+)
+def test_outside_the_table_is_the_newton_path(pen, args):
+    assert pen.table.lookup(*args) is None
+    assert _outcome(pen.for_ratio, *args) == _outcome(pen.for_ratio_newton, *args)
+
+
+def test_zero_bleed_gives_factors_exactly_one(pen):
+    a = isa(3000.0)  # at the edge (no bleed possible with positive thrust): Newton, alike
+    assert pen.table.lookup(0.0, a.T_K, a.p_Pa, 195.0, 0.6) is None
+    assert pen.for_ratio(0.0, a.T_K, a.p_Pa, 195.0, 0.6) == (0.0, 1.0, 1.0)
+    for h, V, N in ((0.0, 0.0, 1.0), (1500.0, 80.0, 0.87), (3000.0, 195.0, 0.8)):
+        a = isa(h)
+        assert pen.table.lookup(0.0, a.T_K, a.p_Pa, V, N) == (0.0, 1.0, 1.0)
+        assert pen.for_ratio(0.0, a.T_K, a.p_Pa, V, N) == (0.0, 1.0, 1.0)
+        # and continuously so: the losses are O(r) (about 3 % thrust per 1 % bled)
+        b, tf, ff = pen.for_ratio(1e-7, a.T_K, a.p_Pa, V, N)
+        assert 0.0 < b < 2e-7 and 1.0 - 1e-5 < tf < 1.0 and 1.0 - 1e-5 < ff < 1.0
+
+
+def test_the_factors_do_not_depend_on_p0(pen):
+    # the premise of a table without a pressure axis: at fixed (n, Mach, T0) the cycle is
+    # similar in p0 (cycle.py), so the Newton path's factors agree to its own residual
+    for r, V, N in ((0.1386, 80.0, 0.9), (0.2, 150.0, 1.0), (0.05, 20.0, 0.6)):
+        lo = pen.for_ratio_newton(r, 275.0, 70000.0, V, N)
+        hi = pen.for_ratio_newton(r, 275.0, 108000.0, V, N)
+        np.testing.assert_allclose(lo, hi, rtol=1e-9)
+        assert pen.table.lookup(r, 275.0, 70000.0, V, N) == pen.table.lookup(
+            r, 275.0, 108000.0, V, N
+        )
+
+
+def test_nodes_are_the_newton_path_and_deterministic(pen):
+    # a node of the table is the Newton path at the node (T0 = 270 K, Mach 0.25, n 0.90,
+    # r 0.12), whichever order the cells were filled in
+    i, j, k, m = 12, 60, 20, 1
+    r, n, mach, T0 = (ax[0] + q * ax[1] for ax, q in zip(BT.AXES, (i, j, k, m), strict=True))
+    d = pen.cycle.design
+    V = mach * math.sqrt(d.gamma_air * d.cp_air * (d.gamma_air - 1.0) / d.gamma_air * T0)
+    N = n * math.sqrt((T0 + V * V / (2.0 * d.cp_air)) / d.T_ref_K)
+    newton = pen.for_ratio_newton(r, T0, 90000.0, V, N)
+    fresh = EngineBleedPenalty.from_vehicle(load_vehicle())
+    got = fresh.table.lookup(r, T0, 90000.0, V, N)
+    np.testing.assert_allclose(got, newton, rtol=1e-12)
+    other = EngineBleedPenalty.from_vehicle(load_vehicle())
+    for dn in (0.003, -0.004, 0.011):  # other cells first
+        other.table.lookup(r + 0.004, T0 + 3.0, 90000.0, V * 1.01, N + dn)
+    assert other.table.lookup(r, T0, 90000.0, V, N) == got
+
+
+def test_table_false_is_the_newton_path(pen):
+    exact = EngineBleedPenalty.from_vehicle(load_vehicle(), table=False)
+    assert exact.table is None
+    a = isa(10.0)
+    args = (0.1386, a.T_K, a.p_Pa, 80.0, 0.9)
+    assert exact.for_ratio(*args) == pen.for_ratio_newton(*args)
+    with pytest.raises(BleedInputError, match="secondary-flow ratio"):
+        exact.for_ratio(-0.1, *args[1:])
