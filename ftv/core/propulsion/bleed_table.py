@@ -26,13 +26,17 @@ ratio through zero:
 - ``dff = 1 - fuel_factor``, the relative fuel-flow saving.
 
 At ``r = 0`` every ``dF`` and ``dff`` node is exactly 0, so zero bleed gives the factors
-exactly 1 (and ``b = 0``). Interpolation: multilinear in all four (a cell's 16 nodes, as the
-coefficients of its multilinear polynomial, nested Horner: ~50 multiply-adds).
-``TABLE_TOLERANCE`` says what that gives against the Newton path (tested in
-``tests/test_bleed_table.py`` on a dense random sample of the envelope); cubic
-interpolation in ``(r, n, Mach)`` on a grid twice as coarse measured 2.5x less error in
-thrust but leaves 2.5x as many feasible points to the Newton path (its wider stencil
-reaches the edge sooner), so the finer multilinear grid is used.
+exactly 1 (and ``b = 0``). Interpolation: multilinear in ``(n, Mach, T0)`` and cubic in
+``r`` (the cubic through four r nodes, i-1..i+2, shifted inwards at the ends; a cell keeps
+the power-basis coefficients, nested Horner: ~100 multiply-adds). Cubic in ``r`` because
+the two engines of a turn differ only in ``r`` (same spool, same flight condition): a
+multilinear table's slope error in ``r`` moved the yaw trim's ms_yaw of a 5 deg turn at
+61.1 m/s by 3.6e-3 relative (the engines' thrust difference by 0.008 N), the cubic by
+5e-5. ``TABLE_TOLERANCE`` says what the table gives against the Newton path (tested in
+``tests/test_bleed_table.py`` on a dense random sample of the envelope); cubic in
+``(r, n, Mach)`` on a grid twice as coarse measured 1.5x less error in thrust but leaves
+~4x as many feasible points to the Newton path (its wider stencil reaches the edge
+sooner), so the finer grid multilinear in ``(n, Mach, T0)`` is used.
 
 The feasibility edge: a table cell is used only when every node it reads has an operating
 point with both net thrusts at least ``F_MARGIN_N`` (corrected) and a thrust loss > 0;
@@ -41,9 +45,10 @@ anywhere else (a cell touching the edge, an input outside the table, NaN, a non-
 (``BleedThrustError``, ``BleedInputError``, the cycle's errors) with its message.
 
 Where the nodes come from: computed from the Newton path the first time a cell is read
-(up to 16 nodes of ~50 us each, ~1 ms a new cell) and kept in the table object for the life
-of the process: deterministic (a node is the Newton path's value at the node, whatever
-asked first), nothing on disk, so nothing can be stale or damaged.
+(up to 32 nodes of ~50 us each, ~1.5 ms a new cell, less where it shares nodes with cells
+already read) and kept in the table object for the life of the process: deterministic (a
+node is the Newton path's value at the node, whatever asked first), nothing on disk, so
+nothing can be stale or damaged.
 """
 
 from __future__ import annotations
@@ -66,11 +71,11 @@ P_RANGE = (5.0e4, 1.2e5)
 #: a cell is used only if every node it reads has both net thrusts >= this (N at p_ref)
 F_MARGIN_N = 1.0
 #: the accuracy the table is tested to against the Newton path over the envelope
-#: (tests/test_bleed_table.py; measured: 4.9e-7, 0.024 N, 0.040 N, 6e-4)
+#: (tests/test_bleed_table.py; measured on 3000 points: 4.7e-7, 0.015 N, 0.029 N, 4e-4)
 TABLE_TOLERANCE = {
     "bleed_fraction_abs": 1e-6,
-    "thrust_N_p99": 0.03,
-    "thrust_N_max": 0.06,
+    "thrust_N_p99": 0.02,
+    "thrust_N_max": 0.04,
     "fuel_factor_abs": 1e-3,
 }
 
@@ -122,26 +127,33 @@ class BleedTable:
         return val
 
     def _cell(self, i: int, j: int, k: int, m: int):
-        """The multilinear coefficients of cell (i, j, k, m) (``_horner4``'s order) of
-        f_eff, dF, dff and (over its r = r_i face) F_unbled, or False where a node is off
-        the feasible set."""
+        """The coefficients of cell (i, j, k, m) (``_poly``'s layout) of f_eff, dF, dff and
+        (over the first r node) F_unbled, or False where a node is off the feasible set.
+
+        The r nodes are i0..i0+3 (i0 = i - 1 inside, shifted inwards at the ends); per r
+        node the trilinear coefficients in (n, Mach, T0) by forward differences, then the
+        cubic in r through the four as powers of the cell's own offset u."""
+        i0 = min(max(i - 1, 0), R_AXIS[2] - 3)
         ys = []
-        for a in (0, 1):
+        for a in range(4):
             for b in (0, 1):
                 for c in (0, 1):
                     for d in (0, 1):
-                        v = self.node(i + a, j + b, k + c, m + d)
+                        v = self.node(i0 + a, j + b, k + c, m + d)
                         if v is None:
                             return False
                         ys.append(v)
+        W = _TO_POWERS[i - i0]
         out = []
         for q in range(4):
             y = [v[q] for v in ys]
-            for stride in (1, 2, 4, 8):  # forward differences along T0, Mach, n, r
-                for base in range(16):
-                    if base & stride:
-                        y[base] -= y[base - stride]
-            out.append(y)
+            for base in range(0, 32, 8):  # trilinear coefficients of each r node
+                for stride in (1, 2, 4):  # forward differences along T0, Mach, n
+                    for t in range(8):
+                        if t & stride:
+                            y[base + t] -= y[base + t - stride]
+            out.append([sum(W[p][a] * y[8 * a + t] for a in range(4))
+                        for p in range(4) for t in range(8)])  # fmt: skip
         return out[0], out[1], out[2], out[3][:8]
 
     def lookup(self, r, T0_K, p0_Pa, V_m_s, spool_frac):
@@ -183,24 +195,39 @@ class BleedTable:
         w -= k
         s -= m
         cf, cF, cm, c0 = cell
-        q = r * (1.0 + _horner4(cf, u, v, w, s))
+        q = r * (1.0 + _poly(cf, u, v, w, s))
         F0 = ((c0[0] + s * c0[1]) + w * (c0[2] + s * c0[3])) + v * (
             (c0[4] + s * c0[5]) + w * (c0[6] + s * c0[7])
         )
-        return (
-            q / (1.0 + q),
-            1.0 - _horner4(cF, u, v, w, s) / F0,
-            1.0 - _horner4(cm, u, v, w, s),
-        )
+        return q / (1.0 + q), 1.0 - _poly(cF, u, v, w, s) / F0, 1.0 - _poly(cm, u, v, w, s)
 
 
-def _horner4(c: list, u: float, v: float, w: float, s: float) -> float:
-    """The multilinear polynomial of coefficients ``c`` (index 8 a + 4 b + 2 c + d for the
-    term u^a v^b w^c s^d) at (u, v, w, s)."""
-    return (
-        ((c[0] + s * c[1]) + w * (c[2] + s * c[3]))
-        + v * ((c[4] + s * c[5]) + w * (c[6] + s * c[7]))
-    ) + u * (
-        ((c[8] + s * c[9]) + w * (c[10] + s * c[11]))
-        + v * ((c[12] + s * c[13]) + w * (c[14] + s * c[15]))
+def _powers(o: int) -> list[list[float]]:
+    """W with ``W[p][a]`` the weight of r node a (at offset a - o from the cell's lower
+    node) in the coefficient of u**p of the cubic through the four nodes."""
+    import numpy as np
+
+    V = np.array([[float(a - o) ** p for p in range(4)] for a in range(4)])
+    return np.linalg.inv(V).tolist()
+
+
+#: ``_powers`` for the cell's lower node at stencil position 0, 1, 2
+_TO_POWERS = [_powers(o) for o in range(3)]
+
+
+def _poly(c: list, u: float, v: float, w: float, s: float) -> float:
+    """The cubic in u of trilinear polynomials in (v, w, s): ``c[8 p + t]`` is the
+    coefficient of u^p v^b w^c s^d, t = 4 b + 2 c + d (nested Horner)."""
+    a3 = ((c[24] + s * c[25]) + w * (c[26] + s * c[27])) + v * (
+        (c[28] + s * c[29]) + w * (c[30] + s * c[31])
     )
+    a2 = ((c[16] + s * c[17]) + w * (c[18] + s * c[19])) + v * (
+        (c[20] + s * c[21]) + w * (c[22] + s * c[23])
+    )
+    a1 = ((c[8] + s * c[9]) + w * (c[10] + s * c[11])) + v * (
+        (c[12] + s * c[13]) + w * (c[14] + s * c[15])
+    )
+    a0 = ((c[0] + s * c[1]) + w * (c[2] + s * c[3])) + v * (
+        (c[4] + s * c[5]) + w * (c[6] + s * c[7])
+    )
+    return ((a3 * u + a2) * u + a1) * u + a0
