@@ -23,7 +23,7 @@ ENVELOPE = ((-500.0, 3000.0), (0.0, 195.0), (1.0 / 3.0, 1.05), (0.0, 0.29))
 
 @pytest.fixture(scope="module")
 def pen():
-    return EngineBleedPenalty.from_vehicle(load_vehicle())
+    return EngineBleedPenalty.from_vehicle(load_vehicle(), table=True)
 
 
 def _outcome(fn, *args):
@@ -148,17 +148,17 @@ def test_nodes_are_the_newton_path_and_deterministic(pen):
     V = mach * math.sqrt(d.gamma_air * d.cp_air * (d.gamma_air - 1.0) / d.gamma_air * T0)
     N = n * math.sqrt((T0 + V * V / (2.0 * d.cp_air)) / d.T_ref_K)
     newton = pen.for_ratio_newton(r, T0, 90000.0, V, N)
-    fresh = EngineBleedPenalty.from_vehicle(load_vehicle())
+    fresh = EngineBleedPenalty.from_vehicle(load_vehicle(), table=True)
     got = fresh.table.lookup(r, T0, 90000.0, V, N)
     np.testing.assert_allclose(got, newton, rtol=1e-12)
-    other = EngineBleedPenalty.from_vehicle(load_vehicle())
+    other = EngineBleedPenalty.from_vehicle(load_vehicle(), table=True)
     for dn in (0.003, -0.004, 0.011):  # other cells first
         other.table.lookup(r + 0.004, T0 + 3.0, 90000.0, V * 1.01, N + dn)
     assert other.table.lookup(r, T0, 90000.0, V, N) == got
 
 
-def test_table_false_is_the_newton_path(pen):
-    exact = EngineBleedPenalty.from_vehicle(load_vehicle(), table=False)
+def test_the_default_is_the_newton_path(pen):
+    exact = EngineBleedPenalty.from_vehicle(load_vehicle())
     assert exact.table is None
     a = isa(10.0)
     args = (0.1386, a.T_K, a.p_Pa, 80.0, 0.9)

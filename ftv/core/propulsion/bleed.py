@@ -100,13 +100,18 @@ class EngineBleedPenalty(BleedPenalty):
         "no external power, the engine pays in thrust (and fuel) - seed Fig. 12"
     )
 
-    def __init__(self, cycle: TurbojetCycle, table: bool = True):
+    def __init__(self, cycle: TurbojetCycle, table: bool = False):
         self.cycle = cycle
-        #: ``for_ratio`` from the table (bleed_table.py), or None: always the Newton path
+        #: ``for_ratio`` from the table (bleed_table.py), or None: the Newton path. Not the
+        #: default: the table is continuous but not smooth across its cells in (n, Mach,
+        #: T0), and with it the FMU system's level turn at 0 deg bank (tests/test_trust.py)
+        #: no longer converged to the trim tolerance (dq stuck at 7.9e-9 rad/s**2 in 40
+        #: iterations; 32 evaluations with the Newton path), the autopilot's LQR gains moved
+        #: by up to 3.7 %, the shipped cruise trims by 2-3e-5 (throttle)
         self.table = BleedTable(self) if table else None
 
     @classmethod
-    def from_vehicle(cls, vehicle, table: bool = True) -> EngineBleedPenalty:
+    def from_vehicle(cls, vehicle, table: bool = False) -> EngineBleedPenalty:
         return cls(cycle_for(CycleDesign.from_vehicle(vehicle)), table)
 
     def factors(self, bleed_fraction, T0_K, p0_Pa, V_m_s, spool_frac):
@@ -277,10 +282,10 @@ class EngineBleedPenalty(BleedPenalty):
         from the compressor to the jet: compressor flow = primary jet flow - fuel flow +
         bled flow, bled flow = r x primary jet flow = bleed fraction x compressor flow.
 
-        From the table (``bleed_table.BleedTable``, within its ``TABLE_TOLERANCE`` of the
-        Newton path, ~10x fewer instructions) where it answers, else (the feasibility
-        edge, outside the table, ``table=False``) ``for_ratio_newton``, which also gives
-        every refusal."""
+        With ``table=True``: from the table (``bleed_table.BleedTable``, within its
+        ``TABLE_TOLERANCE`` of the Newton path, bench/bench_bleed.py for the speed) where
+        it answers, else (the feasibility edge, outside the table) ``for_ratio_newton``,
+        which also gives every refusal; by default (``table=False``) the Newton path."""
         if self.table is not None:
             got = self.table.lookup(r, T0_K, p0_Pa, V_m_s, spool_frac)
             if got is not None:

@@ -11,7 +11,8 @@ instructions per engine. ``BleedTable`` gives the same numbers from a 4-D table 
 - the free-stream static temperature ``T0``, 260-300 K (ISA: 291.4 K at -500 m, 268.7 K at
   3000 m);
 
-over which the cycle is similar: at fixed ``(n, Mach, T0)`` every thrust scales with
+(opt-in: ``EngineBleedPenalty(cycle, table=True)``; bleed.py says why the Newton path is
+the default) over which the cycle is similar: at fixed ``(n, Mach, T0)`` every thrust scales with
 ``p0`` and the factors do not depend on it (``cycle.py``: the matching is exact in ``p0``).
 
 What it stores (per node, from the Newton path at ``p0 = p_ref``), all smooth and none a
