@@ -11,9 +11,10 @@ instructions per engine. ``BleedTable`` gives the same numbers from a 4-D table 
 - the free-stream static temperature ``T0``, 260-300 K (ISA: 291.4 K at -500 m, 268.7 K at
   3000 m);
 
-(opt-in: ``EngineBleedPenalty(cycle, table=True)``; bleed.py says why the Newton path is
-the default) over which the cycle is similar: at fixed ``(n, Mach, T0)`` every thrust scales with
-``p0`` and the factors do not depend on it (``cycle.py``: the matching is exact in ``p0``).
+over which the cycle is similar: at fixed ``(n, Mach, T0)`` every thrust scales with ``p0``
+and the factors do not depend on it (``cycle.py``: the matching is exact in ``p0``). It is
+opt-in (``EngineBleedPenalty(cycle, table=True)``; bleed.py says why the Newton path is the
+default).
 
 What it stores (per node, from the Newton path at ``p0 = p_ref``), all smooth and none a
 ratio through zero:
@@ -46,8 +47,8 @@ anywhere else (a cell touching the edge, an input outside the table, NaN, a non-
 (``BleedThrustError``, ``BleedInputError``, the cycle's errors) with its message.
 
 Where the nodes come from: computed from the Newton path the first time a cell is read
-(up to 32 nodes of ~50 us each, ~1.5 ms a new cell, less where it shares nodes with cells
-already read) and kept in the table object for the life of the process: deterministic (a
+(up to 32 nodes of ~50-100 us each: 2-4 ms a new cell, less where it shares nodes with
+cells already read) and kept in the table object for the life of the process: deterministic (a
 node is the Newton path's value at the node, whatever asked first), nothing on disk, so
 nothing can be stale or damaged.
 """
@@ -72,7 +73,7 @@ P_RANGE = (5.0e4, 1.2e5)
 #: a cell is used only if every node it reads has both net thrusts >= this (N at p_ref)
 F_MARGIN_N = 1.0
 #: the accuracy the table is tested to against the Newton path over the envelope
-#: (tests/test_bleed_table.py; measured on 3000 points: 4.7e-7, 0.015 N, 0.029 N, 4e-4)
+#: (tests/test_bleed_table.py; measured on 3000 points: 4.9e-7, 0.014 N, 0.028 N, 4.8e-4)
 TABLE_TOLERANCE = {
     "bleed_fraction_abs": 1e-6,
     "thrust_N_p99": 0.02,
