@@ -29,6 +29,7 @@ SUBCOMMANDS: list[str] = [
     "ftv.builder.conformance",  # check-component (issue 17)
     "ftv.mission.cli",  # fly, autopilot design (issue 16)
     "ftv.inference.cli",  # calibrate (issue 28)
+    "ftv.serve.cli",  # serve: the resident trim worker (issue 30)
 ]
 
 EPILOG = """\
@@ -203,6 +204,9 @@ def _open_system(args, **kw):
             step_timeout=step_timeout(args),
             **kw,
         )
+
+
+open_system = _open_system  # public: ftv.serve loads its system as ftv trim does
 
 
 # --------------------------------------------------------------------------- simulate
@@ -418,6 +422,13 @@ def register_trim(sub) -> None:
         "optimised, every slot on/off combination tried; ftv/trim/min_air.py)",
     )
     t.add_argument("--json", action="store_true", help="print JSON on stdout")
+    t.add_argument(
+        "--server",
+        default=None,
+        metavar="PATH",
+        help="trim on the system of the 'ftv serve --socket PATH' listening there (same "
+        "output and exit code; the system's options are the server's)",
+    )
 
 
 def _refuse_closed_loop_trim(variant: str | None, what: str) -> None:
@@ -431,7 +442,8 @@ def _refuse_closed_loop_trim(variant: str | None, what: str) -> None:
         )  # (it failed as exit 1: "the system has no variable 'controls.throttle_L_cmd'")
 
 
-def cmd_trim(args) -> int:
+def cmd_trim(args, system=None) -> int:
+    """``ftv trim``; ``system``: an open system to trim on (ftv.serve), not closed here."""
     from .trim import api
 
     _refuse_closed_loop_trim(args.variant, "ftv trim")
@@ -467,9 +479,9 @@ def cmd_trim(args) -> int:
             check_objective(args.minimize, args.phase)
         except MinAirError as exc:
             raise UsageError(f"--minimize {exc}") from None  # "--minimize fuel: unknown ..."
-    if not args.json:
+    if not args.json and system is None:
         print(f"ftv: loading the system ({ssp_path(args)}) and trimming ...", file=sys.stderr)
-    with _open_system(args) as system:
+    with _open_system(args) if system is None else contextlib.nullcontext(system) as system:
         _within_declared_ranges(system, args, kw)
         if args.minimize:
             m = api.trim_min_air(system, args.phase, kw.pop("V"), args.minimize, gamma=gamma,
@@ -673,6 +685,9 @@ def _exit_code(exc: BaseException) -> int:
     return runctl.EXIT_FAILED
 
 
+exit_code = _exit_code  # public: ftv.serve answers a request's error as this process would
+
+
 def _log_to(path: str | None) -> None:
     if not path:
         return
@@ -696,6 +711,10 @@ def main(argv: list[str] | None = None) -> int:
     with _long_lived():  # the modules the parser imports
         parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "server", None) is not None:  # ftv trim ... --server PATH
+        from .client import forward
+
+        return forward(sys.argv[1:] if argv is None else list(argv))
     handler = getattr(args, "handler", None)
     if handler is None:
         parser.print_usage(sys.stderr)

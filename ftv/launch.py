@@ -19,6 +19,12 @@ def entry() -> None:
 
     try:
         runctl.install()
+        from . import client  # the standard library only
+
+        if client.wants_server(sys.argv[1:]):  # ftv trim ... --server PATH: nothing heavy
+            code = client.forward(sys.argv[1:])
+            runctl.ending()
+            sys.exit(code)
         from . import cli
     except KeyboardInterrupt as exc:  # a signal while the command line was imported
         sig = getattr(exc, "signum", None) or runctl.received() or 2
