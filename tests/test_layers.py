@@ -28,6 +28,7 @@ LAYERS = {
     "inputs": 1,  # reading a user's text input files (FIFOs, devices, bad UTF-8 refused)
     "interrupts": 1,  # where a signal may be raised (never inside an FMU or a callback)
     "resources": 1,  # where the package's files and a checkout are
+    "client": 1,  # ftv trim --server: the resident worker's client (standard library only)
     "ssp": 2, "fmi": 2,  # SSP writer/reader, FMU build
     "master": 3,  # the fmpy co-simulation master
     "trim": 4,  # trim, linearisation, plants, the Cm0 calibration
@@ -40,6 +41,7 @@ LAYERS = {
     "paper": 10,  # the report
     "api": 11, "_apidoc": 11,  # the public Python API and its reference page
     "cli": 12, "launch": 13,
+    "serve": 13,  # ftv serve: runs requests through the command line's ftv trim
 }  # fmt: skip
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import socket
 import sys
 import time
 
@@ -114,10 +115,24 @@ def _answer_one(conn, worker, timeout: float, path: str) -> None:
     _reply(conn, code, out, err, timeout)
 
 
+#: what the server reads (and drops) of a request it refused unread, after its answer, bytes:
+#: closing a Unix socket with unread bytes resets it, and the client lost the answer
+DRAIN_BYTES = 1024 * 1024
+
+
 def _reply(conn, code: int, out: str, err: str, timeout: float) -> None:
-    """Send one answer; a client that has gone is noted on stderr, not an error."""
+    """Send one answer, then read what the client still sends (at most
+    :data:`DRAIN_BYTES`, for at most 1 s) until it closes; a client that has gone is noted
+    on stderr, not an error."""
     try:
         conn.settimeout(timeout)
         conn.sendall(encode({"code": code, "stdout": out, "stderr": err}))
+        conn.shutdown(socket.SHUT_WR)
+        conn.settimeout(1.0)
+        left = DRAIN_BYTES
+        while left > 0 and (chunk := conn.recv(min(65536, left))):
+            left -= len(chunk)
+    except TimeoutError:
+        pass
     except OSError as exc:
         print(f"ftv serve: a client left before its answer ({exc})", file=sys.stderr, flush=True)
