@@ -36,12 +36,14 @@ from ftv.serve import listen
 ROOT = Path(__file__).resolve().parent.parent
 SSP = ROOT / "ssp" / "CTAT.ssp"
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
-#: the requests whose answers are compared, in the order they are sent (a turn and a
-#: cruise at another point between two identical cruises: no warm start may carry over)
+#: the requests whose answers are compared, in the order they are sent: a turn, a cruise
+#: at another point and a refused request (after which the FMUs are reset) between two
+#: identical cruises, so that neither a warm start nor a reset may move a number
 REQUESTS = [
     ["cruise", "--speed", "288 km/h", "--json"],
     ["turn", "--speed", "216 km/h", "--bank", "30deg", "--json"],
     ["cruise", "--speed", "150 km/h", "--altitude", "500 m", "--json"],
+    ["cruise", "--speed", "288", "--json"],  # outside the engine's range: exit 2
     ["cruise", "--speed", "288 km/h", "--json"],
 ]
 
@@ -119,9 +121,9 @@ def test_served_trims_carry_the_in_process_trims_numbers(server):
     served = []
     for argv in REQUESTS:
         p = _client(sock, *argv)
-        assert p.returncode == 0, p.stderr
-        served.append(json.loads(p.stdout))
-    _same_numbers(served[0], served[3], "the same request twice")
+        assert p.returncode == (2 if "288" in argv else 0), p.stderr
+        served.append(json.loads(p.stdout) if p.returncode == 0 else None)
+    _same_numbers(served[0], served[4], "the same request twice")
     for argv, got in zip(REQUESTS[:3], served, strict=False):
         code, out, _ = _in_process(*argv)
         assert code == 0
