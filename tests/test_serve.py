@@ -18,6 +18,7 @@ import io
 import json
 import math
 import os
+import shlex
 import signal
 import socket
 import stat
@@ -302,3 +303,41 @@ def test_a_signal_stops_the_server_cleanly(tmp_path):
     p = _start(sock)
     code, err = _stop(p, signal.SIGINT)
     assert code == 130 and not sock.exists(), err
+
+
+def _readme_example() -> list[list[str]]:
+    """The commands of the README's ``ftv serve`` example (its bash block), as argv lists
+    without the program; ``&`` and comments left out."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text[text.index("### Many trims from one loaded system") :]
+    block = section[
+        section.index("```bash\n") + 8 : section.index("```", section.index("```bash") + 7)
+    ]
+    cmds = []
+    for line in block.splitlines():
+        words = shlex.split(line.split("#", 1)[0].replace("&", " "))
+        if words and Path(words[0]).name == "ftv":
+            cmds.append(words[1:])
+    return cmds
+
+
+def test_the_readme_example_runs_as_written(tmp_path):
+    """The README's example, in a fresh folder: the server line, the client line (its
+    report has the in-process trim's numbers on the same variant), then SIGTERM: 143."""
+    serve, trim = _readme_example()
+    assert serve[0] == "serve" and trim[0] == "trim" and "--server" in trim
+    env = {**ENV, "FTV_SSP": str(SSP)}
+    p = subprocess.Popen([sys.executable, "-m", "ftv.launch", *serve], cwd=tmp_path, env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    assert "ftv serve: serving" in p.stderr.readline()
+    got = subprocess.run([sys.executable, "-m", "ftv.launch", *trim], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    code, err = _stop(p)
+    assert got.returncode == 0 and code == 143, (got.stderr, err)
+    variant = serve[serve.index("--variant") + 1]
+    i = trim.index("--server")
+    ref = _in_process(*trim[1:i], *trim[i + 2 :], "--variant", variant)
+    assert ref[0] == 0
+    _same_numbers(json.loads(got.stdout), json.loads(ref[1]))
+    assert json.loads(got.stdout)["variant"]["name"] == variant
+    assert list(tmp_path.iterdir()) == []  # the socket removed, nothing left behind
