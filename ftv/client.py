@@ -6,7 +6,8 @@ code: the same JSON, text and error messages as ``ftv trim`` without ``--server`
 server's system (the SSP, variant, ``--set`` and ``--swap`` given to ``ftv serve``). From
 Python: ``TrimClient(PATH).trim("cruise", speed="288 km/h")`` returns the report as a dict.
 
-This module is the standard library only (no numpy, fmpy, pint or ``ftv.master``): the
+This module is the standard library only (no numpy, fmpy, pint or ``ftv.master``; the
+socket module's C part, ``_socket``, without the enums ``socket`` builds): the
 ``ftv`` command (:mod:`ftv.launch`) dispatches here before it imports anything heavy, so a
 client call costs an interpreter start and one round trip.
 
@@ -24,9 +25,12 @@ that path could answer numbers of its own).
 
 from __future__ import annotations
 
+# _socket, the C module under socket: ``import socket`` makes its enums (AddressFamily,
+# SocketKind, ...) at import, 21 M of the client process's 144 M instructions (callgrind)
+import _socket as socket
+import contextlib
 import json
 import os
-import socket
 import struct
 import sys
 import time
@@ -146,7 +150,8 @@ class TrimClient:
 
     def run(self, argv: list[str]) -> tuple[int, str, str]:
         """``ftv trim ARGV`` on the server: (exit code, stdout, stderr)."""
-        with self._connect() as sock:
+        sock = self._connect()
+        with contextlib.closing(sock):
             try:
                 sock.sendall(encode({"argv": [str(a) for a in argv]}))
                 sock.shutdown(socket.SHUT_WR)

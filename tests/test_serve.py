@@ -272,7 +272,7 @@ def test_the_client_process_imports_nothing_heavy(tmp_path):
         capture_output=True, text=True, env=ENV, timeout=120,
     )  # fmt: skip
     mods = [ln.split("|")[-1].strip() for ln in p.stderr.splitlines() if "import time:" in ln]
-    assert "ftv.client" in mods and "socket" in mods, mods  # the list is read right
+    assert "ftv.client" in mods and "json" in mods, mods  # the list is read right
     heavy = ("numpy", "fmpy", "pint", "scipy", "ftv.master", "ftv.trim", "ftv.cli", "ftv.serve")
     assert not [m for m in mods if any(m == h or m.startswith(h + ".") for h in heavy)]
     assert p.returncode == 1

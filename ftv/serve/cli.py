@@ -79,6 +79,7 @@ def cmd_serve(args) -> int:
         stack.enter_context(listener)
         worker = stack.enter_context(TrimWorker(args))
         stack.callback(listener.close)  # on the way out: the socket first, then the FMUs
+        worker.warm_up()
         print(
             f"ftv serve: serving {worker.ssp} (variant {worker.system.variant or 'default'}) "
             f"on {listener.path} (pid {os.getpid()}); stop with SIGTERM or Ctrl-C",

@@ -45,6 +45,12 @@ class TrimWorker:
         self.session = session_for(self.system)
         self.ssp = cli.ssp_path(args, build=False)
 
+    def warm_up(self) -> None:
+        """A first trim, its answer dropped (a cruise at ``ftv trim``'s default speed): the
+        first evaluations' one-time costs (the FMUs' first initialization, tables made on
+        first use) are paid here, not by the first request (0.28 s against 0.09 s)."""
+        self.answer(["cruise", "--json"])
+
     def close(self) -> None:
         self.system.close()
 
