@@ -341,3 +341,41 @@ def test_the_readme_example_runs_as_written(tmp_path):
     _same_numbers(json.loads(got.stdout), json.loads(ref[1]))
     assert json.loads(got.stdout)["variant"]["name"] == variant
     assert list(tmp_path.iterdir()) == []  # the socket removed, nothing left behind
+
+
+LISTEN_AS_NOBODY = """
+import os, socket, sys
+s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+s.bind(sys.argv[1])
+s.listen()
+print("listening", flush=True)
+c, _ = s.accept()
+c.sendall(b'{"ftv": 1, "code": 0, "stdout": "{}", "stderr": ""}\\n')
+c.recv(10)
+"""
+
+
+@pytest.mark.skipif(os.getuid() != 0, reason="running a process as another user needs root")
+def test_a_client_refuses_a_server_of_another_user():
+    """A real process of user 65534 (nobody) listening at the path, ready to answer: the
+    client refuses it (SO_PEERCRED) before it reads any answer."""
+    # a python that nobody may run (the venv's may lie in a folder closed to it)
+    python = next((p for p in ("/usr/bin/python3", "/usr/local/bin/python3") if os.path.exists(p)),
+                  None)  # fmt: skip
+    if python is None:
+        pytest.skip("no system python3 for user nobody")
+    folder = Path(tempfile.mkdtemp(prefix="ftv-serve-other-"))
+    folder.chmod(0o777)  # nobody may make its socket here (a shared folder)
+    sock = folder / "other.sock"
+    p = subprocess.Popen([python, "-c", LISTEN_AS_NOBODY, str(sock)], stdout=subprocess.PIPE,
+                         text=True, user=65534, cwd="/")  # fmt: skip
+    try:
+        assert p.stdout.readline().strip() == "listening"
+        assert os.lstat(sock).st_uid == 65534
+        with pytest.raises(ServeError, match="the server there runs as user id 65534, not"):
+            TrimClient(sock).trim("cruise", speed="288 km/h")
+    finally:
+        p.kill()
+        p.wait()
+        sock.unlink(missing_ok=True)
+        folder.rmdir()
