@@ -136,15 +136,21 @@ def count_server(scratch: Path, requests: int) -> int:
     return n // requests
 
 
-def instructions(sock: Path, scratch: Path, requests: int) -> None:
+def instructions(sock: Path, scratch: Path, requests: int, process: bool) -> None:
     client = count_process([*FTV, *TRIM, "--server", str(sock)], scratch)
+    bare = count_process([sys.executable, "-c", "pass"], scratch)
     jsb = count_process([sys.executable, "-c", JSBSIM_TRIM], scratch)
     per = count_server(scratch, requests)
     print(f"[instructions, callgrind; the server's per request over {requests} requests]")
-    print(f"  client process                 {client / 1e6:8.1f} M")
+    print(f"  client process                 {client / 1e6:8.1f} M   (the interpreter "
+          f"alone, python -c pass: {bare / 1e6:.1f} M)")  # fmt: skip
     print(f"  server, per request            {per / 1e6:8.1f} M")
     print(f"  client + server                {(client + per) / 1e6:8.1f} M   "
           f"{(client + per) / jsb:5.2f}x JSBSim's process")  # fmt: skip
+    if process:
+        alone = count_process([*FTV, *TRIM], scratch)
+        print(f"  ftv trim, no server (process)  {alone / 1e6:8.1f} M   "
+              f"{alone / jsb:5.2f}x JSBSim's process")  # fmt: skip
     print(f"  JSBSim c172x load + trim       {jsb / 1e6:8.1f} M")
 
 
@@ -166,7 +172,7 @@ def main() -> None:
         with server(scratch / "trim.sock"):
             walls(scratch / "trim.sock", scratch, a.repeat, not a.no_process)
             if not a.no_callgrind and shutil.which("valgrind"):
-                instructions(scratch / "trim.sock", scratch, a.requests)
+                instructions(scratch / "trim.sock", scratch, a.requests, not a.no_process)
             elif not a.no_callgrind:
                 print("valgrind is not installed (Debian: apt-get install valgrind)")
 
