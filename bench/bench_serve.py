@@ -9,9 +9,13 @@ command-line trim without a server, interleaved (A, B, C, A, B, C, ...), medians
 ``/proc/loadavg`` before and after. Instructions (callgrind, unless ``--no-callgrind``):
 the client process counted whole, plus the server's own work per request (a server run
 under callgrind, its counters zeroed when it serves and dumped after ``--requests``
-requests: ``callgrind_control``), against JSBSim's process counted whole. Instructions are
-not seconds (an interpreter and a C++ program differ in instructions per cycle), but
-they do not move with the machine's load. Nothing is asserted (bench/ convention).
+requests: ``callgrind_control``), against JSBSim's process counted whole, and the same
+trim without a server (the whole ``ftv trim`` process, unless ``--no-process``). The
+tree's bytecode should be current (``python build_fmus.py`` writes it; with
+``PYTHONDONTWRITEBYTECODE`` set a changed module is compiled in every process, and
+counted). Instructions are not seconds (an interpreter and a C++ program differ in
+instructions per cycle), but they do not move with the machine's load. Nothing is
+asserted (bench/ convention).
 """
 
 from __future__ import annotations
