@@ -131,6 +131,11 @@ def test_served_trims_carry_the_in_process_trims_numbers(server):
         ref = json.loads(out)
         assert ref["feasible"] and ref["evaluations"] > 5, ref  # a real trim, not a stub
         _same_numbers(got, ref, " ".join(argv))
+    # through ftv.cli's parser (python -m ftv.cli, where the README's commands run): the same
+    argv = [sys.executable, "-m", "ftv.cli", "trim", *REQUESTS[0], "--server", str(sock)]
+    p = subprocess.run(argv, capture_output=True, text=True, env=ENV, timeout=300)
+    assert p.returncode == 0, p.stderr
+    _same_numbers(json.loads(p.stdout), served[0])
     # and from Python: the same report as the served command line's
     _same_numbers(TrimClient(sock).trim("turn", speed="216 km/h", bank="30deg"), served[1])
 
