@@ -210,6 +210,10 @@ def test_malformed_and_hostile_requests_are_refused_and_the_server_keeps_serving
     ans = _raw(sock, b"", close_write=False)
     assert ans["code"] == 2 and "--request-timeout" in ans["stderr"]
     assert 0.9 < time.monotonic() - t0 < 30.0
+    # a client that leaves before its answer
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+        s.connect(str(sock))
+        s.sendall(json.dumps({"ftv": 1, "argv": ["cruise", "--json"]}).encode() + b"\n")
     assert p.poll() is None
     ok = _client(sock, "cruise", "--speed", "288 km/h", "--json")
     assert ok.returncode == 0 and json.loads(ok.stdout)["feasible"], ok.stderr
@@ -241,6 +245,12 @@ def test_the_socket_is_private_and_a_users_files_are_never_taken(tmp_path, serve
     with pytest.raises(listen.SocketError, match="a file is there, not a socket of yours"):
         listen.bind(mine)
     assert mine.read_text() == "mine"
+    # a symbolic link to the live socket: refused, left as it was
+    link = tmp_path / "link.sock"
+    link.symlink_to(sock)
+    with pytest.raises(listen.SocketError, match="a symbolic link is there"):
+        listen.bind(link)
+    assert link.is_symlink()
     # a folder anyone may write to (no sticky bit): refused
     shared = tmp_path / "shared"
     shared.mkdir()
