@@ -210,14 +210,17 @@ def split_server(argv: list[str]) -> tuple[str | None, list[str]]:
 
 
 def forward(argv: list[str]) -> int:
-    """``ftv trim ... --server PATH`` (``argv`` from ``trim`` on): the server's output
-    printed here, its exit code returned; a call that fails prints one line and returns 1."""
+    """``ftv [OPTIONS] trim ... --server PATH`` (``argv``: the command line after ``ftv``):
+    the server's output printed here, its exit code returned; a call that fails prints one
+    line and returns 1. Options before ``trim`` (``--debug``, ``--log-file``) go to the
+    server after the trim's, which refuses them as ``ftv trim``'s own."""
     path, rest = split_server(argv)
-    if path is None or not rest or rest[0] != "trim":
+    if path is None or "trim" not in rest:
         print("ftv: error: --server PATH goes with 'ftv trim PHASE ...'", file=sys.stderr)
         return 2
+    i = rest.index("trim")
     try:
-        code, out, err = TrimClient(path).run(rest[1:])
+        code, out, err = TrimClient(path).run(rest[i + 1 :] + rest[:i])
     except ServeError as exc:
         print(f"ftv: error: {exc}", file=sys.stderr)
         return exc.code
