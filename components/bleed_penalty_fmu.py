@@ -13,6 +13,18 @@ _V = load_vehicle()
 _CONTRACT = CONTRACTS["bleed_penalty"]
 #: the contract's ms_total range (MS_TOTAL_MAX) is the engine bleed's own: its tables' end
 _TABLE_END = f" (at most {MS_TOTAL_MAX:g}: the bleed tables end at 30 % of the compressor air)"
+_FACTORS = ("thrust_factor", "fuel_factor", "bleed_fraction")
+
+
+def _factors_depend_on(*inputs: str) -> dict:
+    """The declared direct feed-through of each side's factors (a ``vars`` override): on
+    that side's ``inputs`` ("{s}" the side) and h, V; none of them on ``mdot_p``, which
+    the contract allows (so the master has no engine / bleed-penalty loop, issue 30)."""
+    return {
+        f"{f}_{s}": dict(depends_on=(*(i.format(s=s) for i in inputs), "h", "V") if inputs else ())
+        for f in _FACTORS
+        for s in ("L", "R")
+    }
 
 
 class BleedPenaltyEngine(BleedPenaltySlot):
@@ -22,7 +34,12 @@ class BleedPenaltyEngine(BleedPenaltySlot):
         "temperature (AIAA 2006-4980 Fig. 12): thrust and fuel-flow factors from the cycle"
     )
     variables = (
-        *_CONTRACT.vars(override={"ms_total_?": dict(description="{}" + _TABLE_END)}),
+        *_CONTRACT.vars(override={
+            "ms_total_?": dict(description="{}" + _TABLE_END),
+            # the bled cycle at the engine's spool; the supply power is 0 (no inputs)
+            **_factors_depend_on("ms_total_{s}", "spool_{s}"),
+            "supply_power": dict(depends_on=()),
+        }),
         *(Var(n, "parameter", start=_V.si(f"cycle.{n}"), unit="1", range=ETA_RANGES[n],
               description=f"{_V[f'cycle.{n}'].description} (as the engine's: the uncertainty "
                           "study sets both)")
@@ -46,7 +63,10 @@ class BleedPenaltyExternal(BleedPenaltySlot):
         "reports the compressor power the supply needs"
     )
     # a tank or compressor supplies any ratio the co-flow maps ask for (the contract asks 0.29)
-    variables = _CONTRACT.vars(override={"ms_total_?": dict(range=(0.0, 1.0))})
+    # factors 1 and no bleed whatever the inputs; the supply power depends on all of them
+    variables = _CONTRACT.vars(
+        override={"ms_total_?": dict(range=(0.0, 1.0)), **_factors_depend_on()}
+    )
 
     def make_penalty(self):
         return ExternalAirSupply.from_vehicle(_V)

@@ -44,9 +44,10 @@ def test_groups_are_the_mutual_reachability_classes_in_topological_order(seed):
         assert all(pos[j] >= pos[i] for j in succ[i])
 
 
-def _member(outs, deps, links, step_deps=None):
+def _member(outs, deps, links, step_deps=None, ins=None):
     """A stand-in component: its connected outputs, their dependencies in the current mode
-    (and in step mode, if other), its input links ((source component, source slot), ...)."""
+    (and in step mode, if other), its input links ((source component, source slot), ...)
+    and the names of those inputs (``ins``)."""
     depends = {n: set(deps.get(n, ())) for n in outs}
     step = depends if step_deps is None else {n: set(step_deps.get(n, ())) for n in outs}
     return SimpleNamespace(
@@ -54,6 +55,7 @@ def _member(outs, deps, links, step_deps=None):
         depends=depends,
         depends_by_mode={"step": step},
         in_links=[SimpleNamespace(src=a, src_slot=k) for a, k in links],
+        in_names=list(ins or ()),
     )
 
 
@@ -62,11 +64,12 @@ def _ctat_loop(init: bool):
     1 an engine (spool a state in step mode, every output feed-through at initialization),
     2 a component outside the loop."""
     bleed = _member(["tf", "b"], {"tf": {"spool", "mdot"}, "b": {"spool", "mdot"}},
-                    [(1, 0), (1, 1)])  # fmt: skip
+                    [(1, 0), (1, 1)], ins=["spool", "mdot"])  # fmt: skip
     step = {"mdot": {"b"}, "thrust": {"tf"}}
     now = {n: {"b", "tf", "throttle"} for n in ("spool", "mdot", "thrust")} if init else step
-    engine = _member(["spool", "mdot", "thrust"], now, [(0, 0), (0, 1)], step_deps=step)
-    nozzle = _member(["F"], {"F": {"thrust"}}, [(1, 2)])
+    engine = _member(["spool", "mdot", "thrust"], now, [(0, 0), (0, 1)], step_deps=step,
+                     ins=["tf", "b"])  # fmt: skip
+    nozzle = _member(["F"], {"F": {"thrust"}}, [(1, 2)], ins=["thrust"])
     return [bleed, engine, nozzle]
 
 
@@ -93,8 +96,8 @@ def test_a_loop_is_entered_where_its_inputs_are_most_up_to_date():
 
 
 def test_the_loop_entry_order_leaves_every_trim_bit_for_bit(ssp_default):
-    """The engine / bleed-penalty loop in its orders (initialization: the engine first,
-    step mode: the bleed penalty) or in index order: every trim the same to the last bit
+    """The engine / bleed-penalty loop at initialization in its order (the engine first)
+    or in index order: every trim the same to the last bit
     (the loop stops at an exact fixed point), in as many plant evaluations."""
     from ftv.master.system import CoSimSystem
     from ftv.trim import api
@@ -105,14 +108,14 @@ def test_the_loop_entry_order_leaves_every_trim_bit_for_bit(ssp_default):
             names = {
                 m: [[s.components[c].name for c in g] for g in o[1]] for m, o in s._orders.items()
             }
-            assert names == {
-                "init": [["engine", "bleed_penalty"]],
-                "step": [["bleed_penalty", "engine"]],
-            }
+            # (after a step no loop since issue 30: the bleed factors do not depend on the
+            # engine's primary flow, tests/test_dependencies.py)
+            assert names == {"init": [["engine", "bleed_penalty"]], "step": []}
             if by_index:
                 for groups, _loops in s._orders.values():
                     for g in groups:
-                        g.sort()
+                        if isinstance(g, list):
+                            g.sort()
             rows = []
             for phase, kw in (("cruise", {"V": 80.0}), ("turn", {"V": 60.0, "bank": 0.5})):
                 r = api.trim_phase(s, phase, warm=False, **kw)

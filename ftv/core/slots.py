@@ -406,7 +406,7 @@ class BleedPenaltySlot(_SlotBase):
     """
 
     slot = "bleed_penalty"
-    state_exclude = ("penalty",)
+    state_exclude = ("penalty", "_factors_of")
     variables = _BLEED.vars()
 
     def make_penalty(self):
@@ -416,28 +416,40 @@ class BleedPenaltySlot(_SlotBase):
     def setup(self) -> None:
         self.penalty = self.make_penalty()
 
+    #: per side, the penalty and (ms_total, h, V, spool) of the last evaluation and its
+    #: (thrust factor, fuel factor, bleed fraction): the factors do not depend on
+    #: ``mdot_p``, which a master writes after the engine's outputs (issue 30); the
+    #: outputs are then computed again for the supply power alone
+    _factors_of: dict | None = None
+
     def outputs(self, t: float) -> None:
         atm = isa(self.h)
         power = 0.0
+        if self._factors_of is None:
+            self._factors_of = {}
+        memo = self._factors_of
         for s in _SIDES:
             ms = getattr(self, f"ms_total_{s}")
-            if ms * getattr(self, f"mdot_p_{s}") == 0.0:
+            mdot_p = getattr(self, f"mdot_p_{s}")
+            if ms == 0.0:
                 # no secondary air drawn: no penalty and no supply power, exactly, whatever
                 # the engine's state (a stopped engine, or a master's zero start values)
                 setattr(self, f"thrust_factor_{s}", 1.0)
                 setattr(self, f"fuel_factor_{s}", 1.0)
                 setattr(self, f"bleed_fraction_{s}", 0.0)
                 continue
+            spool = getattr(self, f"spool_{s}")
+            key = (ms, self.h, self.V, spool)
+            held = memo.get(s)
             try:
-                tf, ff, b, pw = bleed_outputs(
-                    self.penalty,
-                    ms,
-                    getattr(self, f"mdot_p_{s}"),
-                    atm.T_K,
-                    atm.p_Pa,
-                    self.V,
-                    getattr(self, f"spool_{s}"),
-                )
+                if held is not None and held[0] is self.penalty and held[1] == key:
+                    tf, ff, b = held[2]  # the same inputs: the same factors, bit for bit
+                    pw = self.penalty.supply_power_W(ms * mdot_p, atm.T_K, atm.p_Pa, self.V,
+                                                     spool)  # fmt: skip
+                else:
+                    tf, ff, b, pw = bleed_outputs(self.penalty, ms, mdot_p, atm.T_K, atm.p_Pa,
+                                                  self.V, spool)  # fmt: skip
+                    memo[s] = (self.penalty, key, (tf, ff, b))
             except ValueError as exc:  # name the input that asks too much
                 raise type(exc)(f"ms_total_{s} = {ms!r}: {exc}") from None
             setattr(self, f"thrust_factor_{s}", tf)

@@ -69,6 +69,7 @@ from .errors import (
     MasterError,
     fmt_t,
 )
+from .graph import WriteOnly
 from .load import load
 from .loops import LoopStats, newton, rel_change, tear_slots
 from .provenance import provenance
@@ -386,13 +387,16 @@ class CoSimSystem:
             for comp in comps:
                 if comp.dirty:
                     comp.get_state_outputs()
-            for grp in self.groups:
-                if grp in self.loops:
+            for grp in self.groups:  # (the steps of :func:`.graph.propagation_order`)
+                if isinstance(grp, WriteOnly):
+                    comps[grp[0]].set_inputs(comps)
+                elif grp in self.loops:
                     self._solve_loop(grp)
                 else:
                     comp = comps[grp[0]]
                     if comp.set_inputs(comps) or comp.dirty:
                         comp.get_outputs()
+                        comp.dirty = False  # a later visit reads it again only if changed
             for comp in comps:
                 comp.dirty = False
 
