@@ -22,7 +22,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from ftv.master.adapter import _dependencies
-from ftv.master.graph import WriteOnly, propagation_order
+from ftv.master.graph import WriteOnly, mode_orders, propagation_order
+from tests.test_closed_loop import ssp_cl  # noqa: F401 (the SSP with the closed-loop variants)
 
 #: (variant, parameter overrides): flights whose inputs are the operating points; the
 #: co-flow commands are not 0, so that the bleed penalty's factors are not constant
@@ -40,31 +41,26 @@ _DELTA = 1e-6
 
 def _orders(system, by: str) -> None:
     """The system's propagation orders from the graph ``by`` (as loading builds them)."""
-    orders = {}
-    for mode in ("init", "step"):
-        for comp in system.components:
-            comp.use(mode)
-        orders[mode] = propagation_order(system.components, by=by)
-    system._orders = orders
+    system._orders = mode_orders(system.components, by=by)
     system._use("step")
 
 
 @pytest.fixture(scope="module")
-def operating_points(ssp_default):
+def operating_points(ssp_cl):  # noqa: F811
     """FMU file name -> the connected inputs of its component at t = 0 and t = 0.5 s of
     each flight of ``_POINTS``."""
     from ftv.master.system import CoSimSystem
 
     points: dict[str, list[dict[str, float]]] = {}
     for variant, pars in _POINTS:
-        with CoSimSystem(ssp_default, variant, parameters=pars) as s:
+        with CoSimSystem(ssp_cl, variant, parameters=pars) as s:
             s.initialize(stop_time=0.5)
             s.exit_initialization()
             for t in (0.0, 0.5):
                 if t:
                     s.simulate(t, 0.01, progress=False, initialized=True, estimate=False)
                 for comp in s.components:
-                    inputs = dict(zip(comp.in_names, comp._last_in, strict=True))
+                    inputs = dict(zip(comp.in_names, comp._last_in or (), strict=True))
                     points.setdefault(comp.path.name, []).append(inputs)
     return points
 
@@ -260,12 +256,12 @@ def test_the_ctat_engine_and_bleed_penalty_are_no_loop_in_step_mode():
 
 # ------------------------------------------------------------------ the shipped systems
 @pytest.mark.parametrize("variant", ["default", "external-air", "closed-loop"])
-def test_no_loop_is_left_in_step_mode(ssp_default, variant):
+def test_no_loop_is_left_in_step_mode(ssp_cl, variant):  # noqa: F811
     """The engine / bleed-penalty loop was the only one after a step; at initialization
     the loops stay (the FMUs declare no InitialUnknowns dependencies: every input)."""
     from ftv.master.system import CoSimSystem
 
-    with CoSimSystem(ssp_default, variant) as s:
+    with CoSimSystem(ssp_cl, variant) as s:
         names = {m: [[s.components[c].name for c in g] for g in o[1]] for m, o in s._orders.items()}
         assert names["step"] == []
         assert names["init"] and all("engine" in g and "bleed_penalty" in g for g in names["init"])
@@ -275,7 +271,7 @@ def test_no_loop_is_left_in_step_mode(ssp_default, variant):
 
 
 @pytest.mark.parametrize("variant", ["default", "external-air", "closed-loop"])
-def test_the_variable_graph_flies_and_trims_as_the_component_graph(ssp_default, variant):
+def test_the_variable_graph_flies_and_trims_as_the_component_graph(ssp_cl, variant):  # noqa: F811
     """The start point flown 0.5 s (every output, the coupling-error estimate on), a
     pitch-rate kick flown 0.5 s, and a cruise trim: the rows and the trim with the graph
     per variable (no loop after a step) equal those with the graph per component (the
@@ -287,12 +283,12 @@ def test_the_variable_graph_flies_and_trims_as_the_component_graph(ssp_default, 
     for by in ("variable", "component"):
         got = []
         for pars in ({}, {"airframe.q_0": 0.0349}):
-            with CoSimSystem(ssp_default, variant, parameters=pars) as s:
+            with CoSimSystem(ssp_cl, variant, parameters=pars) as s:
                 _orders(s, by)
                 res = s.simulate(0.5, 0.01, progress=False)
                 got.append((res["rows"], res["max_error_estimate"]))
                 got.append(res["loops"]["solves"])
-        with CoSimSystem(ssp_default, variant) as s:
+        with CoSimSystem(ssp_cl, variant) as s:
             _orders(s, by)
             r = api.trim_phase(s, "cruise", V=80.0, warm=False)
             got.append((r.z, r.evaluations, sorted(r.outputs.items())))

@@ -480,9 +480,14 @@ def test_steps_at_min_step_over_the_tolerance_are_kept_counted_and_told(pair):
 
 def test_rollback_on_the_composed_system_is_bit_for_bit(ssp_default):
     """The CTAT (six Python-backed FMUs, an algebraic loop) kicked in pitch rate: a
-    controlled run with rejections equals a fresh run of its accepted steps."""
+    controlled run with rejections equals a fresh run of its accepted steps. (Ordered by
+    the graph per component: since issue 30 the graph per variable has no loop after a
+    step.)"""
+    from ftv.master.graph import mode_orders
 
     def start(s):
+        s._orders = mode_orders(s.components, by="component")
+        s._use("step")
         s.initialize()
         s.set("airframe.q_0", 0.05)
 

@@ -312,3 +312,16 @@ def propagation_order(components, by: str = "variable") -> tuple[list, list[list
     nodes, succ = variable_successors(components)
     units, loops, after = _units(nodes, succ)
     return _schedule(components, nodes, units, loops, after)
+
+
+def mode_orders(components, by: str = "variable") -> dict[str, tuple]:
+    """Mode ("init", "step") -> :func:`propagation_order` of ``components`` in it (left
+    in step mode): what loading gives a system (``CoSimSystem._orders``)."""
+    orders = {}
+    for mode in ("init", "step"):
+        for comp in components:
+            comp.use(mode)
+        orders[mode] = propagation_order(components, by=by)
+    for comp in components:
+        comp.use("step")
+    return orders

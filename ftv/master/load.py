@@ -25,7 +25,7 @@ from pathlib import Path
 from .adapter import FMUComponent, Link
 from .checks import check_connections, check_fmus, check_overrides
 from .fmus import ArchivedFMUs, FMUFile, read_fmus
-from .graph import propagation_order
+from .graph import mode_orders
 from .paths import inside, rel
 from .provenance import describe_fmu
 from .sources import fmu_sources
@@ -104,17 +104,6 @@ def _connect(components: list[FMUComponent], links: list[tuple]) -> None:
         comp.finalize_buffers()
 
 
-def _orders(components: list[FMUComponent]) -> dict[str, tuple]:
-    orders = {}
-    for mode in ("init", "step"):
-        for comp in components:
-            comp.use(mode)
-        orders[mode] = propagation_order(components)
-    for comp in components:
-        comp.use("step")
-    return orders
-
-
 def _announce(say: Callable[[str], None], loaded: list[dict]) -> None:
     for info in loaded:
         backed = "; Python-backed: its code runs in this process"
@@ -142,7 +131,7 @@ def instantiate(ssp, fmus: list[FMUFile], links: list[tuple], workdir: Path, roo
         info = describe_fmu(comp, fmu.source, fmu.path, shown, fmu.swapped, private=private)
         loaded.append(info)
     _connect(components, links)
-    orders = _orders(components)
+    orders = mode_orders(components)
     _announce(say, loaded)  # every check passed: name the FMUs, then load their code
     for comp in components:
         comp.instantiate()
