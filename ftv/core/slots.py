@@ -432,8 +432,10 @@ class BleedPenaltySlot(_SlotBase):
             ms = getattr(self, f"ms_total_{s}")
             mdot_p = getattr(self, f"mdot_p_{s}")
             if ms == 0.0:
-                # no secondary air drawn: no penalty and no supply power, exactly, whatever
-                # the engine's state (a stopped engine, or a master's zero start values)
+                # no secondary air asked for: no penalty and no supply power, exactly,
+                # whatever the engine's state. (mdot_p is not asked: the factors do not
+                # depend on it, as declared; a master's zero start value of it changes
+                # the supply power alone)
                 setattr(self, f"thrust_factor_{s}", 1.0)
                 setattr(self, f"fuel_factor_{s}", 1.0)
                 setattr(self, f"bleed_fraction_{s}", 0.0)

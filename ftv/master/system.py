@@ -3,12 +3,13 @@
 Algorithm (fixed communication step h):
 
 1. At each communication point the connected values are propagated through the
-   direct feed-through graph (from the FMUs' ModelStructure dependencies, :mod:`.graph`):
-   components whose connected outputs depend on no input go first, the rest in
+   direct feed-through graph of the connected variables (from the FMUs' ModelStructure
+   dependencies, :mod:`.graph`): outputs that depend on no input go first, the rest in
    topological order, so a chain like controls -> coflow_map -> engine -> nozzle ->
-   airframe is consistent at one instant (Gauss-Seidel over the graph). A cycle of
-   feed-through is an algebraic loop: it is iterated to a relative tolerance and reported
-   if it does not converge.
+   airframe is consistent at one instant (Gauss-Seidel over the graph; a component whose
+   outputs split along the order is visited twice). A cycle of feed-through variables
+   is an algebraic loop: it is iterated to a relative tolerance and reported if it does
+   not converge.
 2. Every FMU then steps from t to t + h with its inputs held (zero-order hold); so the
    coupling error is first order in h. ``simulate`` estimates the local coupling error
    of every step (a re-take from the saved FMU states with midpoint-held inputs) and,
