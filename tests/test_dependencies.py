@@ -273,9 +273,10 @@ def test_no_loop_is_left_in_step_mode(ssp_cl, variant):  # noqa: F811
 @pytest.mark.parametrize("variant", ["default", "external-air", "closed-loop"])
 def test_the_variable_graph_flies_and_trims_as_the_component_graph(ssp_cl, variant):  # noqa: F811
     """The start point flown 0.5 s (every output, the coupling-error estimate on), a
-    pitch-rate kick flown 0.5 s, and a cruise trim: the rows and the trim with the graph
-    per variable (no loop after a step) equal those with the graph per component (the
-    loop iterated to its exact fixed point), bit for bit; the loop is solved no more."""
+    pitch-rate kick flown 0.5 s, and a cruise trim (open loop): the rows and the trim
+    with the graph per variable (no loop after a step) equal those with the graph per
+    component (the loop iterated to its exact fixed point), bit for bit; the loop is
+    solved no more."""
     from ftv.master.system import CoSimSystem
     from ftv.trim import api
 
@@ -288,10 +289,11 @@ def test_the_variable_graph_flies_and_trims_as_the_component_graph(ssp_cl, varia
                 res = s.simulate(0.5, 0.01, progress=False)
                 got.append((res["rows"], res["max_error_estimate"]))
                 got.append(res["loops"]["solves"])
-        with CoSimSystem(ssp_cl, variant) as s:
-            _orders(s, by)
-            r = api.trim_phase(s, "cruise", V=80.0, warm=False)
-            got.append((r.z, r.evaluations, sorted(r.outputs.items())))
+        if variant != "closed-loop":  # (the trim sets the controls' commands)
+            with CoSimSystem(ssp_cl, variant) as s:
+                _orders(s, by)
+                r = api.trim_phase(s, "cruise", V=80.0, warm=False)
+                got.append((r.z, r.evaluations, sorted(r.outputs.items())))
         runs.append(got)
     new, old = runs
     assert [x for x in new if not isinstance(x, int)] == [x for x in old if not isinstance(x, int)]
