@@ -168,17 +168,19 @@ def _component(outs: dict[str, set[str]], links: list[tuple[int, int, str]]):
 def _final_after(components, steps) -> tuple[set, set]:
     """What a propagation of ``steps`` (no loops) makes final, simulated by hand: an
     output read is final when every input it depends on was written from a final
-    output; state outputs (depending on nothing) and inputs that are not connected are
-    final from the start. Returns (the outputs never read final, the inputs not final at
-    the end)."""
+    output (a :class:`WriteOnly` step writes its late inputs only); state outputs
+    (depending on nothing) and inputs that are not connected are final from the start.
+    Returns (the outputs never read final, the inputs not final at the end)."""
     final = {(c, k) for c, comp in enumerate(components)
              for k, n in enumerate(comp.out_names) if not comp.depends[n]}  # fmt: skip
     written = {(c, n): False for c, comp in enumerate(components) for n in comp.in_names}
     for step in steps:
         (c,) = step
         comp = components[c]
-        for link, name in zip(comp.in_links, comp.in_names, strict=True):
-            written[(c, name)] = (link.src, link.src_slot) in final
+        late = step.late if isinstance(step, WriteOnly) else None  # (None: every input)
+        for j, (link, name) in enumerate(zip(comp.in_links, comp.in_names, strict=True)):
+            if late is None or j in late:
+                written[(c, name)] = (link.src, link.src_slot) in final
         if isinstance(step, WriteOnly):
             continue
         for k, n in enumerate(comp.out_names):
@@ -244,7 +246,7 @@ def test_the_ctat_engine_and_bleed_penalty_are_no_loop_in_step_mode():
     comps = [coflow, bleed, engine, nozzle]
     steps, loops = propagation_order(comps)
     assert steps == [[0], [1], [2], [3], (1,)] and loops == []
-    assert isinstance(steps[-1], WriteOnly)
+    assert isinstance(steps[-1], WriteOnly) and steps[-1].late == (2,)  # mdot alone
     assert _final_after(comps, steps) == (set(), set())
     steps, loops = propagation_order(comps, by="component")
     assert steps == [[0], [1, 2], [3]] and loops == [[1, 2]]

@@ -272,6 +272,7 @@ class FMUComponent:
         self._in_val = (ctypes.c_double * n_in)()
         self._last_in: list[float] | None = None
         self._sources = None  # (source's out_val, slot, factor, offset) per input: set_inputs
+        self._subsets: dict[tuple[int, ...], tuple] = {}  # late inputs -> their buffers
         self.dirty = True
         self.out_val = [0.0] * n_out
         #: ``out_val`` holds feed-through outputs read from the FMU in the current mode (not
@@ -304,9 +305,12 @@ class FMUComponent:
     #: a reset): its outputs must be read again even if its inputs are the same
     dirty = True
 
-    def set_inputs(self, comps: list[FMUComponent]) -> bool:
+    def set_inputs(self, comps: list[FMUComponent], late: tuple[int, ...] | None = None) -> bool:
         """Write the connected inputs; False (and no FMI call) if they are the values the
-        FMU already holds, so a component whose inputs did not change is not recomputed."""
+        FMU already holds, so a component whose inputs did not change is not recomputed.
+        ``late``: the indices of the only inputs that may have changed since the last
+        write (:class:`~.graph.WriteOnly`): when the others hold, only those are written
+        (an FMU whose outputs do not depend on them then computes nothing again)."""
         if not self.in_names:
             return False
         sources = self._sources
@@ -315,18 +319,34 @@ class FMUComponent:
                 (comps[k.src].out_val, k.src_slot, k.factor, k.offset) for k in self.in_links
             )
         new = [ov[slot] * factor + offset for ov, slot, factor, offset in sources]
-        if new == self._last_in:
+        last = self._last_in
+        if new == last:
             return False
-        v = self._in_val
-        v[:] = new
+        vrs, v = self._in_vr, self._in_val
+        if late is not None and last is not None:
+            held, vrs, v = self._subsets.get(late) or self._subset(late)
+            if all(new[i] == last[i] for i in held):
+                v[:] = [new[i] for i in late]
+            else:
+                vrs, v = self._in_vr, self._in_val
+                v[:] = new
+        else:
+            v[:] = new
         self._last_in = None  # unknown until the FMU accepted them
         calling = self.calling
         calling.component, calling.function = self, "fmi2SetReal"
-        status = self._raw_set(self._c, self._in_vr, len(v), v)
+        status = self._raw_set(self._c, vrs, len(v), v)
         if status > 1:
             raise self._fail("fmi2SetReal", status)
         self._last_in = new
         return True
+
+    def _subset(self, late: tuple[int, ...]):
+        """(the other inputs' indices, value references and a value buffer of ``late``)."""
+        held = tuple(i for i in range(len(self.in_names)) if i not in late)
+        vr = (ctypes.c_uint * len(late))(*[self._in_vr[i] for i in late])
+        self._subsets[late] = got = (held, vr, (ctypes.c_double * len(late))())
+        return got
 
     def get_state_outputs(self) -> None:
         """Read the connected outputs that depend on no input (valid in any order)."""

@@ -37,7 +37,17 @@ GRAPHS = ("variable", "component")
 
 class WriteOnly(tuple):
     """A propagation step ``(c,)`` that writes component ``c``'s connected inputs and
-    reads none of its outputs (module docstring)."""
+    reads none of its outputs (module docstring); ``late``: the indices of the inputs
+    whose sources are read after ``c``'s last visit (None: ``c`` is visited nowhere else),
+    the only ones that may have changed since."""
+
+    late: tuple[int, ...] | None = None
+
+    @classmethod
+    def of(cls, c: int, late: tuple[int, ...] | None) -> WriteOnly:
+        step = cls((c,))
+        step.late = late
+        return step
 
 
 def feedthrough_successors(components) -> list[set[int]]:
@@ -286,13 +296,16 @@ def _write_steps(components, final: dict, steps: list, loop_steps: list) -> list
     for c, comp in enumerate(components):
         if not comp.in_links:
             continue
-        ok = c in last
-        for link in comp.in_links:
+        if c not in last:
+            out.append(WriteOnly.of(c, None))
+            continue
+        late = []
+        for j, link in enumerate(comp.in_links):
             p = final.get((link.src, link.src_slot))
-            if ok and p is not None:
-                ok = last[c] > p or (last[c] == p and id(steps[p]) in looped)
-        if not ok:
-            out.append(WriteOnly((c,)))
+            if p is not None and not (last[c] > p or (last[c] == p and id(steps[p]) in looped)):
+                late.append(j)
+        if late:
+            out.append(WriteOnly.of(c, tuple(late)))
     return out
 
 

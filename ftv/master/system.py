@@ -390,7 +390,7 @@ class CoSimSystem:
                     comp.get_state_outputs()
             for grp in self.groups:  # (the steps of :func:`.graph.propagation_order`)
                 if isinstance(grp, WriteOnly):
-                    comps[grp[0]].set_inputs(comps)
+                    comps[grp[0]].set_inputs(comps, grp.late)
                 elif grp in self.loops:
                     self._solve_loop(grp)
                 else:
