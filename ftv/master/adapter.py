@@ -27,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
     defaultCallbacks,
@@ -181,6 +182,9 @@ class FMUComponent:
         self._raw_get = fmu.dll.fmi2GetReal
         self._raw_set = fmu.dll.fmi2SetReal
         self._raw_step = fmu.dll.fmi2DoStep
+        self._raw_get_state = fmu.dll.fmi2GetFMUstate
+        self._raw_set_state = fmu.dll.fmi2SetFMUstate
+        self._raw_free_state = fmu.dll.fmi2FreeFMUstate
 
     @interrupts.callback  # a signal is never raised inside it (ctypes would drop it)
     def _on_log(self, env, instance, status, category, message) -> None:
@@ -223,11 +227,40 @@ class FMUComponent:
         try:
             return getattr(self.fmu, method)(*args, **kwargs)
         except Exception as exc:  # fmpy raises FMICallException on fmi2Error/fmi2Fatal
-            self._note_failure(exc)
-            raise MasterError(
-                f"component {self.name!r} ({self.path.name}) failed in {method} at "
-                f"t = {fmt_t(t)} s: {self.pop_error() or one_line(exc)}"
-            ) from None
+            raise self._call_error(method, exc, t) from None
+
+    def _call_error(self, method: str, exc: Exception, t: float | None) -> MasterError:
+        self._note_failure(exc)
+        return MasterError(
+            f"component {self.name!r} ({self.path.name}) failed in {method} at "
+            f"t = {fmt_t(t)} s: {self.pop_error() or one_line(exc)}"
+        )
+
+    # FMU state: the C entry points, as fmpy's getFMUstate/setFMUstate/freeFMUstate call
+    # them (the error estimate saves and restores every step: fmpy's wrappers' own cost)
+    def save_state(self, t: float) -> ctypes.c_void_p:
+        """fmi2GetFMUstate: a new state of the instance (free it with :meth:`free_state`)."""
+        state = ctypes.c_void_p()
+        self._state_call("getFMUstate", self._raw_get_state, ctypes.byref(state), t)
+        return state
+
+    def restore_state(self, state: ctypes.c_void_p, t: float) -> None:
+        """fmi2SetFMUstate of a state :meth:`save_state` gave."""
+        self._state_call("setFMUstate", self._raw_set_state, state, t)
+
+    def free_state(self, state: ctypes.c_void_p, t: float) -> None:
+        """fmi2FreeFMUstate."""
+        self._state_call("freeFMUstate", self._raw_free_state, ctypes.byref(state), t)
+
+    def _state_call(self, method: str, fn, arg, t: float) -> None:
+        """One FMU-state call; a failure as :meth:`call`'s MasterError (same words)."""
+        if self.fmu is None:
+            raise MasterError(f"component {self.name!r} is not instantiated (system closed?)")
+        name = "fmi2" + method[:1].upper() + method[1:]
+        self.calling.component, self.calling.function = self, name
+        status = fn(self._c, arg)
+        if status > 1:
+            raise self._call_error(method, FMICallException(name, status), t)
 
     def _note_failure(self, exc: Exception) -> None:
         status = getattr(exc, "status", 3)

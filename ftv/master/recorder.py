@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+from operator import itemgetter
 from pathlib import Path
 
 from .errors import FMUValueError, MasterError, fmt_t, interruption, step_hint
@@ -62,6 +63,17 @@ def check_step_args(stop_time, step, out, names: dict[str, str] = CLI_NAMES) -> 
         raise MasterError(f"{names['out']} {out}: is a directory; give a file name (results.csv)")
 
 
+def picker(where: list[int], n_values: int):
+    """f(values) -> ``[values[w] for w in where]`` (one C call), or None when that is
+    ``values`` itself (``where`` is 0 .. n_values - 1)."""
+    if where == list(range(n_values)):
+        return None
+    if len(where) <= 1:
+        return (lambda values: [values[where[0]]]) if where else (lambda values: [])
+    pick = itemgetter(*where)
+    return lambda values: list(pick(values))
+
+
 def row_getter(system, keys: list[str]):
     """A getter of ``keys`` at each communication point (module docstring). Falls back to
     ``system.vr_getter`` while a component is dirty (written since it was read) and under
@@ -69,27 +81,31 @@ def row_getter(system, keys: list[str]):
     direct = system.vr_getter(keys)
     if system.algorithm == "jacobi":
         return direct
-    slots = {}
-    for comp in system.components:
+    comps = system.components
+    slots, at = {}, 0  # connected output -> its place among every component's out_val
+    for comp in comps:
         for slot, n in enumerate(comp.out_names):
-            slots[f"{comp.name}.{n}"] = (comp, slot)
-    reused = [(i, *slots[k]) for i, k in enumerate(keys) if k in slots]
+            slots[f"{comp.name}.{n}"] = at + slot
+        at += len(comp.out_names)
     rest = [i for i, k in enumerate(keys) if k not in slots]
     read_rest = system.vr_getter([keys[i] for i in rest]) if rest else None
-    comps = system.components
-    n = len(keys)
+    # the row: one pick from the connected values (out_val of every component, in order)
+    # followed by the other recorded values read
+    where = [slots.get(k, 0) for k in keys]
+    for j, i in enumerate(rest):
+        where[i] = at + j
+    pick = picker(where, at + len(rest))
 
     def getter():
         for comp in comps:
             if comp.dirty:
                 return direct()
-        out = [0.0] * n
-        for i, comp, slot in reused:
-            out[i] = comp.out_val[slot]
+        values: list[float] = []
+        for comp in comps:
+            values += comp.out_val
         if read_rest is not None:
-            for i, x in zip(rest, read_rest(), strict=True):
-                out[i] = x
-        return out
+            values += read_rest()
+        return values if pick is None else pick(values)
 
     return getter
 

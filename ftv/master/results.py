@@ -131,7 +131,7 @@ class ResultWriter:
         ]
 
     def write(self, row) -> None:
-        self._file.writerow([repr(float(v)) for v in row])
+        self._file.writerow(list(map(repr, map(float, row))))
 
     def close(self, complete: bool, error: str | None = None) -> Path:
         """Finish the file: rename to the final name if complete, else keep ``.partial``.

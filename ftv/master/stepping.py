@@ -147,12 +147,16 @@ def exact_time(t0: float, k: int, h: float) -> float:
     """``t0 + k h`` as the decimals the times are written in give it (``repr``: 199 steps
     of 0.025 from 0 end at 4.975, not at 4.9750000000000005), correctly rounded; no drift
     from repeated addition."""
-    return float(_decimal(t0) + k * _decimal(h))
+    a, b, d = _grid_line(t0, h)
+    return (a + k * b) / d  # int / int: correctly rounded (what float(Fraction) does)
 
 
 @functools.lru_cache(maxsize=64)
-def _decimal(x: float) -> Fraction:
-    return Fraction(repr(x))
+def _grid_line(t0: float, h: float) -> tuple[int, int, int]:
+    """Integers (a, b, d) with t0 + k h = (a + k b) / d exactly, t0 and h as their
+    ``repr`` decimals (the Fraction sum of :func:`exact_time`, without a Fraction a step)."""
+    x, y = Fraction(repr(t0)), Fraction(repr(h))
+    return x.numerator * y.denominator, y.numerator * x.denominator, x.denominator * y.denominator
 
 
 def _number(value, what: str) -> float:
@@ -241,26 +245,53 @@ class Control:
 
 
 class Snapshot:
-    """The FMU states of ``comps`` and the master's book of every component at one time."""
+    """The FMU states of ``comps`` and the master's book of every component at one time.
+    ``shared``: components that took their step of the run already (an extrapolated
+    re-take, :meth:`Run._attempt`): a restore that succeeds leaves their states as they
+    are (the step after t) and gives them back the inputs the book says they hold; a
+    restore after a failure puts every state back."""
 
     def __init__(self, system, comps):
         self.system, self.time = system, system.time
-        self.states = [(c, c.call("getFMUstate", t=system.time)) for c in comps]
+        self.states = [(c, c.save_state(system.time)) for c in comps]
         self.book = [(c, list(c.out_val), c._last_in, c.held, c.dirty) for c in system.components]
+        self.shared: list = []
 
     def restore(self, states: bool = True) -> None:
+        keep = self.shared
         if states:
             for comp, state in self.states:
-                comp.call("setFMUstate", state, t=self.time)
+                if comp not in keep:
+                    comp.restore_state(state, self.time)
+        now = [comp._last_in for comp in keep]  # what the re-take's propagation wrote
         for comp, out_val, last_in, held, dirty in self.book:
             comp.out_val[:] = out_val  # in place: the inputs' sources refer to this list
             comp._last_in, comp.held, comp.dirty = last_in, held, dirty
+        for comp, wrote in zip(keep, now, strict=True):
+            want = comp._last_in
+            if want is not None and not _identical(wrote, want):
+                comp._in_val[:] = want
+                comp.write_reals(comp._in_vr, comp._in_val)
+            comp.dirty = True  # it stepped: its outputs at t + h are still to be read
         self.system.time = self.time
+
+    def fail_safe(self) -> None:
+        """The next restore puts every state back (the block failed)."""
+        self.shared = []
 
     def free(self) -> None:
         for comp, state in self.states:
-            comp.call("freeFMUstate", state, t=self.time)
+            comp.free_state(state, self.time)
         self.states = []
+
+
+def _identical(a: list[float] | None, b: list[float]) -> bool:
+    """``a`` holds the floats of ``b`` bit for bit (a signed zero too)."""
+    if a is None or a != b:
+        return False
+    if 0.0 in b:
+        return all(math.copysign(1.0, x) == math.copysign(1.0, y) for x, y in zip(a, b))
+    return True
 
 
 @contextlib.contextmanager
@@ -273,6 +304,7 @@ def _restoring(system, snap: Snapshot, guarded: bool = True):
     try:
         yield
     except BaseException:
+        snap.fail_safe()
         with contextlib.suppress(MasterError):
             restore()
         raise
@@ -327,6 +359,7 @@ class Run:
         self.estimated = 0
         self.err_sum = self.rate_max = 0.0
         self.previous = None  # (inputs at the last point, the last step) once stepped
+        self._diffs = None  # (|d_i|, scaled |d_i|) of the last step's estimate
         if control.estimate:
             self.direct = system.vr_getter(self.names)
             self.retaken = [c for c in system.components if c.in_names]
@@ -406,13 +439,24 @@ class Run:
         system = self.system
         u_n = [comp._last_in for comp in system.components]
         row1 = None
-        if snap is not None and self._extrapolating():
+        stepped = None  # (None: every FMU) the FMUs the run's step below steps
+        extrapolating = snap is not None and self._extrapolating()
+        if extrapolating:
             u_p, h_p = self.previous
             w = h / (2.0 * h_p)  # u(t + h/2) on the line through u(t - h_p) and u(t)
             held = _clip(_on_line(u_n, u_p, -w), self.bounds)
+            # an FMU held at the inputs it holds (or with none known) steps in the re-take
+            # as in the run: that step is taken once, as the run's, before the re-take
+            shared, stepped = [], []
+            for comp, v, u in zip(system.components, held, u_n, strict=True):
+                (shared if v is None or _identical(v, u) else stepped).append(comp)
+            snap.shared = shared
             with _restoring(system, snap):
-                row1 = system._guarded("the error estimate", self._held_step, t, h, held, True)
-        system.step(h)
+                system._guarded("the communication step", system.do_steps, shared, t, h)
+                if stepped:
+                    row1 = system._guarded("the error estimate", self._held_step, t, h, held,
+                                           stepped)  # fmt: skip
+        system.step(h, stepped)
         if self.control.fixed:
             system.time = exact_time(self.t0, k, h)  # no drift from repeated addition
             if abs(system.time - stop) <= 1e-9 * max(1.0, abs(stop)):
@@ -423,7 +467,9 @@ class Run:
         self.previous = (u_n, h)
         if snap is None:
             return row, None, None
-        if row1 is None:
+        if extrapolating and row1 is None:  # no FMU held at other inputs: no error
+            row1 = row
+        elif row1 is None:
             row1 = system._guarded("the error estimate", self._retake, t, h, u_n, snap)
         return row, self._error(row, row1), row1
 
@@ -436,24 +482,27 @@ class Run:
             with _restoring(system, after, guarded=False):
                 for comp, state in snap.states:
                     if comp.in_names:
-                        comp.call("setFMUstate", state, t=t)
+                        comp.restore_state(state, t)
                 held = _on_line(u_n, [c._last_in for c in system.components], 0.5)
-                return self._held_step(t, h, held, False)
+                settled = [c for c in system.components if not c.in_names]
+                return self._held_step(t, h, held, self.retaken, settled)
         finally:
             with contextlib.suppress(MasterError):  # (a failure is told by _restoring)
                 after.free()
 
-    def _held_step(self, t: float, h: float, held: list, every: bool) -> list[float]:
-        """Every FMU with connected inputs (``every``: every FMU) steps from t by h with
-        its inputs held at ``held`` (per component, None: as they are), then the values
-        are propagated at t + h; the recorded row. (An FMU without connected input that
-        does not step holds its values at t + h already.)"""
+    def _held_step(self, t: float, h: float, held: list, stepped: list,
+                   settled: list = ()) -> list[float]:  # fmt: skip
+        """The FMUs ``stepped`` step from t by h with their inputs held at ``held`` (per
+        component of the system, None: as they are), then the values are propagated at
+        t + h; the recorded row. The others stepped already (``settled``: and hold their
+        values at t + h: an FMU without connected input in a midpoint re-take, whose step
+        does not depend on the coupling)."""
         system = self.system
-        stepped = system.components if every else self.retaken
+        for comp in settled:
+            comp.dirty = False
+        retaken = set(stepped)
         for comp, values in zip(system.components, held, strict=True):
-            if not (every or comp.in_names):
-                comp.dirty = False  # its step does not depend on the coupling
-            elif comp.in_names and values is not None:
+            if comp in retaken and comp.in_names and values is not None:
                 comp._in_val[:] = values
                 comp.write_reals(comp._in_vr, comp._in_val)
                 comp._last_in = None  # the propagation writes them again
@@ -476,24 +525,29 @@ class Run:
                 comp.logger = logger
 
     def _error(self, row: list[float], row1: list[float]) -> float:
-        """The step's scaled error (module docstring); the per-output maxima are kept by
-        :meth:`_keep` once the step is accepted."""
-        worst = 0.0
-        for y, y1 in zip(row, row1, strict=True):
-            d = abs(y1 - y) / max(abs(y), ABS_FLOOR)
-            if d > worst or d != d:
-                worst = d
-        return worst
+        """The step's scaled error (module docstring; NaN if one output's is); the
+        per-output maxima are kept by :meth:`_keep` once the step is accepted."""
+        if row1 is row:  # (no FMU re-taken: the same step)
+            self._diffs = None
+            return 0.0
+        diffs = [abs(y1 - y) for y, y1 in zip(row, row1, strict=True)]
+        scaled = [d / max(abs(y), ABS_FLOOR) for d, y in zip(diffs, row, strict=True)]
+        self._diffs = diffs, scaled
+        total = sum(scaled)  # (NaN if one is: they are >= 0)
+        return total if total != total else max(scaled, default=0.0)
 
     def _keep(self, row: list[float], row1: list[float], t: float) -> None:
+        """The per-output maxima after the accepted step (from the last :meth:`_error`)."""
         self.estimated += 1
-        for i, (y, y1) in enumerate(zip(row, row1, strict=True)):
-            d = abs(y1 - y)
-            if d > self.err_max[i]:
-                self.err_max[i], self.err_time[i] = d, t
-            s = d / max(abs(y), ABS_FLOOR)
-            if s > self.scaled_max[i]:
-                self.scaled_max[i] = s
+        if self._diffs is None:
+            return
+        diffs, scaled = self._diffs
+        err_max, scaled_max = self.err_max, self.scaled_max
+        for i, d in enumerate(diffs):
+            if d > err_max[i]:
+                err_max[i], self.err_time[i] = d, t
+            if scaled[i] > scaled_max[i]:
+                scaled_max[i] = scaled[i]
 
     # ------------------------------------------------------------------ summary
     def summary(self, loops) -> dict:

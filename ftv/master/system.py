@@ -259,20 +259,24 @@ class CoSimSystem:
         return setter
 
     def vr_getter(self, keys: list[str]):
-        """A fast getter for many Real variables: returns f() -> list of values."""
+        """A fast getter for many Real variables: returns f() -> list of values (one
+        fmi2GetReal per FMU; the values in the order of ``keys``)."""
         plan = self._plan(keys)
-        n = len(keys)
+        reads = [(comp, vrs, vals) for comp, vrs, vals, _ in plan]
+        where = [0] * len(keys)  # key i is value where[i] of those read
+        for j, i in enumerate(i for *_, idx in plan for i in idx):
+            where[i] = j
+        order = rec.picker(where, len(keys))
 
         def getter():
-            out = [0.0] * n
-            for comp, vrs, vals, idx in plan:
+            out: list[float] = []
+            for comp, vrs, vals in reads:
                 try:
                     comp.read_reals(vrs, vals)
                 except FMUStatusError as exc:
                     raise exc.located(self.time) from None
-                for k, i in enumerate(idx):
-                    out[i] = vals[k]
-            return out
+                out += vals
+            return out if order is None else order(out)
 
         return getter
 
@@ -485,22 +489,28 @@ class CoSimSystem:
             for comp in comps:
                 comp.set_inputs(comps)
 
-    def step(self, h: float) -> None:
-        """Advance every FMU by h (inputs held), then propagate at the new instant."""
+    def step(self, h: float, comps: list[FMUComponent] | None = None) -> None:
+        """Advance every FMU (or those of ``comps``: the others stepped already) by h
+        (inputs held), then propagate at the new instant."""
         if self.watchdog is None:
-            self._step(h)
+            self._step(h, comps)
         else:
-            self.watchdog.run("the communication step", self._step, h)
+            self.watchdog.run("the communication step", self._step, h, comps)
 
-    def _step(self, h: float) -> None:
+    def _step(self, h: float, comps=None) -> None:
         t = self.time
+        self.do_steps(self.components if comps is None else comps, t, h)
+        self.time = t + h
+        self.after_step()
+
+    @staticmethod
+    def do_steps(comps: list[FMUComponent], t: float, h: float) -> None:
+        """fmi2DoStep of each of ``comps`` from t by h (a failure located at t, h)."""
         try:
-            for comp in self.components:
+            for comp in comps:
                 comp.do_step(t, h)
         except FMUStatusError as exc:
             raise exc.located(t, h) from None
-        self.time = t + h
-        self.after_step()
 
     def after_step(self) -> None:
         """The propagation after a step: the coupling algorithm's."""
