@@ -217,10 +217,19 @@ class FlushedCsv:
                     self._dirty = False
 
     def writerow(self, text: list[str]) -> None:
+        self._put(self._csv.writerow, text)
+
+    def writeline(self, fields: list[str]) -> None:
+        """A row of fields that need no quoting (numbers), joined as the csv module joins
+        them (its "\r\n" line end): :meth:`writerow`'s bytes without its scan of every
+        character (a third of a result row's cost)."""
+        self._put(self._fh.write, ",".join(fields) + "\r\n")
+
+    def _put(self, write, row) -> None:
         # shielded: a signal between the write and the count made a flight's note say 162
         # rows of a file that held 163 (CI, stop 34); it is delivered when the row is done
         with shielded(), self._lock:
-            self._csv.writerow(text)
+            write(row)
             self._dirty = True
             self.rows += 1
             if self._every is not None:
