@@ -22,9 +22,14 @@ predictions of u(t + h/2):
   on the line through the inputs at the last two points (h' the last step); the first
   step of a run is a midpoint one. The re-take comes first and the ZOH step is then
   taken from the restored states at t: one state save and restore per FMU and step
-  (every FMU steps twice), the least a re-take costs. It sees a change of the inputs one
-  step late. (At a jump of a connected output both see a ramp between the two instants,
-  an overestimate when the source jumps at the communication point itself.)
+  (the FMU steps twice), the least a re-take costs. An FMU held in the re-take at the
+  inputs it holds (bit for bit: its inputs did not move over the last two points, or it
+  has no connected input) would step there as in the run: it steps once, as the run's
+  step, before the re-take, and is not restored after it (its inputs are written back
+  if the re-take's propagation changed them); its state is saved all the same, for a
+  re-take that fails (every state then goes back to t). It sees a change of the inputs
+  one step late. (At a jump of a connected output both see a ramp between the two
+  instants, an overestimate when the source jumps at the communication point itself.)
 
 Why a re-take and not step doubling (two steps of h/2 against one of h): one extra
 fmi2DoStep per FMU and step where doubling costs two, no extra output point, and the
@@ -345,6 +350,10 @@ class Run:
     """The steps of one run of ``system`` recording ``names`` (see the module docstring);
     :meth:`advance` takes one accepted step and returns the recorded row after it."""
 
+    #: an extrapolated re-take steps an FMU held at the inputs it holds once, as the run's
+    #: step (False: every FMU steps twice, the reference the tests compare it with)
+    share_steps = True
+
     def __init__(self, system, names: list[str], units: dict[str, str], control: Control):
         self.system, self.names, self.control = system, list(names), control
         self.units = {n: header_unit(units.get(n)) for n in names}  # pint's syntax
@@ -449,7 +458,8 @@ class Run:
             # as in the run: that step is taken once, as the run's, before the re-take
             shared, stepped = [], []
             for comp, v, u in zip(system.components, held, u_n, strict=True):
-                (shared if v is None or _identical(v, u) else stepped).append(comp)
+                same = self.share_steps and (v is None or _identical(v, u))
+                (shared if same else stepped).append(comp)
             snap.shared = shared
             with _restoring(system, snap):
                 system._guarded("the communication step", system.do_steps, shared, t, h)
