@@ -44,8 +44,8 @@ def add_run_options(s) -> None:
     s.add_argument(
         "--no-error-estimate",
         action="store_true",
-        help="skip the coupling-error estimate (it re-takes every step once: 3.7 times the "
-        "instructions per step of the default system)",
+        help="skip the coupling-error estimate (it re-takes every step once: 3.2 times the "
+        "instructions per step of the default system with every output written)",
     )
 
 

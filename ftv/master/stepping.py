@@ -44,6 +44,11 @@ second without the estimate, 911 M with the extrapolated one (3.7x), 1159 M with
 midpoint one (4.7x); a whole 15 s ``ftv simulate`` process 2.8x (1.77 G to load). About
 40 % of the extra is the Python-backed FMUs copying their state (fmi2GetFMUstate and
 fmi2SetFMUstate deep-copy the instance), the rest the re-take's step and propagation.
+With the CSV written (``ftv simulate --out``; counted as the difference of a 120-step and
+a 20-step process, issue 30): from the trim 295 M per simulated second without the
+estimate and 948 M with it before the shared steps, the state calls on fmi2's C entry
+points and the cheaper rows, 231 M and 739 M after (3.2x); kicked in pitch rate
+(``airframe.q_0`` 0.0349 rad/s) 371 M and 1100 M before, 335 M and 1026 M after (3.1x).
 ``estimate=False`` (``--no-error-estimate``) runs without it.
 
 The estimate does not perturb the run: the FMU states the run goes on from are restored
