@@ -41,7 +41,9 @@ Cost (callgrind instruction counts, the default system at 10 ms from its trim, e
 output recorded, load excluded; bench/bench_error_estimate.py, 24 Dec 2026, loadavg
 4.7-7.6 on 2 cores, which does not move the counts): 246 M instructions per simulated
 second without the estimate, 911 M with the extrapolated one (3.7x), 1159 M with the
-midpoint one (4.7x); a whole 15 s ``ftv simulate`` process 2.8x (1.77 G to load). About
+midpoint one (4.7x); a whole 15 s ``ftv simulate`` process 2.8x (1.77 G to load); after
+issue 30's changes of the master (the same bench, loadavg 16-30) 221 M, 732 M (3.3x) and
+1131 M (5.1x). About
 40 % of the extra is the Python-backed FMUs copying their state (fmi2GetFMUstate and
 fmi2SetFMUstate deep-copy the instance), the rest the re-take's step and propagation.
 With the CSV written (``ftv simulate --out``; counted as the difference of a 120-step and
