@@ -7,6 +7,11 @@ work directory (:data:`ftv.ssp.archive.MAX_BYTES`; an FMU file used by several
 components once) and its modelDescription.xml read and validated (no DTD, the FMI 2.0
 schema, fmpy's checks, a C identifier for the binary). No FMU code runs here: the binary
 is loaded by the last step (:mod:`.adapter`).
+
+With the user's FMU cache (:mod:`.fmu_cache`; ``FTV_FMU_CACHE=off`` switches it off) an
+FMU unpacked by an earlier process is taken from there, checked unchanged, instead of
+being unpacked again (and an archive's FMU is then not unpacked out of it at all); the
+byte budget is charged the same bytes.
 """
 
 from __future__ import annotations
@@ -25,7 +30,8 @@ from ..messages import one_line
 from ..ssp.archive import MAX_BYTES, SSPArchiveError, extract_ssp, unpack_counted
 from ..ssp.xmlsafe import DTDError, XMLSyntaxError, parse_without_dtd
 from .errors import InputFileError, MasterError
-from .paths import inside, rel, stamp, tree_size
+from .fmu_cache import FMUCache
+from .paths import inside, rel, sha256, stamp, tree_size
 
 #: fmpy's copies of the FMI schemas (what its read_model_description validates against)
 _FMPY_SCHEMAS = os.path.join(os.path.dirname(fmpy.model_description.__file__), "schema")
@@ -118,26 +124,120 @@ class FMUFile:
     the folder ``unzipdir`` it is unpacked in, fmpy's ModelDescription ``md`` and its
     ``vars`` by name (a plain class: see :class:`~.unpack.Unpacked`)."""
 
-    __slots__ = ("name", "path", "source", "swapped", "unzipdir", "md", "vars")
+    __slots__ = ("name", "path", "source", "swapped", "unzipdir", "md", "vars", "sha256")
 
-    def __init__(self, name: str, path: Path, source: str, swapped: bool, unzipdir: Path, md):
+    def __init__(self, name: str, path: Path, source: str, swapped: bool, unzipdir: Path, md,
+                 sha256: str | None = None):  # fmt: skip
         self.name, self.path, self.source, self.swapped = name, path, source, swapped
-        self.unzipdir, self.md = unzipdir, md
+        self.unzipdir, self.md, self.sha256 = unzipdir, md, sha256  # (sha256: if known)
         self.vars = {v.name: v for v in md.modelVariables}
 
 
 def read_fmus(sources: dict, workdir: Path, packed: ArchivedFMUs | None) -> list[FMUFile]:
     """The FMUs of ``sources`` (component -> (FMU file, source as recorded, swapped?), in
-    the system's order): those of an archive ``packed`` unpacked out of it first, then
-    every one unpacked within the work directory's budget and described."""
-    if packed is not None:
-        packed.unpack(path for path, _, swapped in sources.values() if not swapped)
+    the system's order): those the FMU cache holds taken from it (:func:`_cached`), those
+    of an archive ``packed`` unpacked out of it, then every other one unpacked within the
+    work directory's budget; all described."""
     unpacker = Unpacker(workdir)
+    cache = FMUCache.open()
+    cached = {} if cache is None else _cached(cache, sources, packed, unpacker)
+    if packed is not None:
+        packed.unpack(path for name, (path, _, swapped) in sources.items()
+                      if not swapped and name not in cached)  # fmt: skip
     out = []
     for k, (name, (path, source, swapped)) in enumerate(sources.items()):
-        unzipdir, md = open_fmu(name, path, workdir, unzipdir=unpacker.unpack(name, path, k))
-        out.append(FMUFile(name, path, source, swapped, unzipdir, md))
+        unzipdir, digest = cached.get(name) or (None, None)
+        if digest is None:
+            unzipdir, md = open_fmu(name, path, workdir, unzipdir=unpacker.unpack(name, path, k))
+        else:  # (an archive's FMU served by the cache is not unpacked out of it)
+            md = read_fmu_description(name, path, unzipdir)
+        out.append(FMUFile(name, path, source, swapped, unzipdir, md, digest))
     return out
+
+
+def _identities(sources: dict, packed: ArchivedFMUs | None) -> dict[str, list]:
+    """component -> what the cache's index knows its FMU file by: (kind, size, mtime,
+    inode, device, ctime of the file, and for an archive's member its name, CRC-32, size
+    and offset); components whose FMU file is not there are left out."""
+    members = {}
+    if packed is not None and any(packed.holds(path) for path, _, _ in sources.values()):
+        import zipfile
+
+        if stamp(packed.ssp) != packed.stamp:
+            raise InputFileError(
+                f"SSP {packed.ssp} changed while it was being loaded; load it again"
+            )
+        with zipfile.ZipFile(packed.ssp) as zf:
+            members = {i.filename: i for i in zf.infolist()}
+    out = {}
+    for name, (path, _source, _swapped) in sources.items():
+        if packed is not None and packed.holds(path):
+            info = members.get(rel(path, packed.root))
+            if info is not None:
+                out[name] = ["member", *packed.stamp, info.filename, info.CRC, info.file_size,
+                             info.header_offset]  # fmt: skip
+        elif path.is_file():
+            out[name] = ["file", *stamp(path)]
+    return out
+
+
+def _cached(cache: FMUCache, sources: dict, packed: ArchivedFMUs | None,
+            unpacker: Unpacker) -> dict[str, tuple[Path, str]]:  # fmt: skip
+    """component -> (its FMU's folder in the cache, the FMU's SHA-256). An FMU the index
+    knows (by :func:`_identities`) is not hashed, nor unpacked out of the archive; any
+    other is (unpacked out of the archive first), then taken from the cache or unpacked
+    into it. The bytes each FMU file unpacks to are charged to ``unpacker``'s budget
+    once; one beyond it is left to the private unpacking (which refuses it)."""
+    ids = _identities(sources, packed)
+    found: dict[tuple, tuple] = {}  # identity -> (entry or None, SHA-256)
+    for ident in ids.values():
+        digest = cache.known(ident)
+        entry = None if digest is None else cache.entry(digest)
+        if entry is not None and _matches(entry, ident):
+            found[tuple(ident)] = (entry, digest)
+    missing = [n for n, ident in ids.items() if tuple(ident) not in found]
+    if packed is not None and missing:
+        packed.unpack(sources[n][0] for n in missing if not sources[n][2])
+    out, charged = {}, set()
+    for name, ident in ids.items():
+        key = tuple(ident)
+        if key not in found:
+            found[key] = _add(cache, name, sources[name][0], ident, unpacker)
+        entry, digest = found[key]
+        if entry is None:
+            continue
+        if key not in charged:
+            if entry.bytes > unpacker.budget:
+                found[key] = (None, digest)
+                continue
+            unpacker.budget -= entry.bytes
+            charged.add(key)
+        out[name] = (entry.tree, digest)
+    return out
+
+
+def _matches(entry, ident: list) -> bool:
+    """``entry`` is of the file ``ident`` names: its size (an archive member's: and CRC-32)."""
+    if ident[0] == "member":
+        return (entry.size, entry.crc32) == (ident[8], ident[7])
+    return entry.size == ident[1]
+
+
+def _add(cache: FMUCache, name: str, path: Path, ident: list, unpacker: Unpacker) -> tuple:
+    """(the cache's entry of the FMU file ``path``, unpacked into it if missing, or None;
+    its SHA-256); the index records it under ``ident``."""
+    digest = sha256(path)
+    entry = cache.entry(digest)
+    if entry is None:
+        try:
+            entry = cache.add(digest, path, max(unpacker.budget, 0))
+        except SSPArchiveError as exc:
+            raise MasterError(f"component {name!r}: {exc}") from None
+        except OSError:
+            return None, digest  # (a full disk, ...): unpacked privately
+    if entry is not None:
+        cache.remember(ident, digest, ident[5])
+    return entry, digest
 
 
 @functools.lru_cache(maxsize=1)

@@ -140,6 +140,8 @@ def instantiate(ssp, fmus: list[FMUFile], links: list[tuple], workdir: Path, roo
         private = inside(fmu.path, workdir)
         shown = f"{ssp}:{rel(fmu.path, root)}" if private else str(fmu.path)
         info = describe_fmu(comp, fmu.source, fmu.path, shown, fmu.swapped, private=private)
+        if info["sha256"] is None and fmu.sha256 is not None:  # known: taken from the FMU
+            info["sha256"] = fmu.sha256  # cache (its copy is not unpacked out of the SSP)
         loaded.append(info)
     _connect(components, links)
     orders = _orders(components)

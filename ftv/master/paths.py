@@ -41,6 +41,7 @@ def rel(path: Path, root: Path) -> str:
 
 
 def stamp(path: Path) -> tuple:
-    """(size, mtime, inode, device) of ``path``: another value later, another file."""
+    """(size, mtime, inode, device, ctime) of ``path``: another value later, another file
+    (the ctime changes with any write, chmod or utime, and no program can set it back)."""
     st = path.stat()
-    return st.st_size, st.st_mtime_ns, st.st_ino, st.st_dev
+    return st.st_size, st.st_mtime_ns, st.st_ino, st.st_dev, st.st_ctime_ns
