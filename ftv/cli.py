@@ -718,6 +718,37 @@ def _log_to(path: str | None) -> None:
     logging.getLogger("ftv.master").setLevel(logging.DEBUG)
 
 
+#: glibc's soname on Linux but alpha and ia64 (libc.so.6.1): what ``ldconfig -p`` names
+GLIBC_SONAME = "libc.so.6"
+
+
+def _libc_known() -> None:
+    """fmpy's import looks the C library up with ``ctypes.util.find_library("c")``, which
+    forks ``ldconfig -p`` and parses its listing (a fork, an exec and ~5 M instructions
+    of each command that loads a system); in a glibc process on Linux the answer is
+    :data:`GLIBC_SONAME`, so ``find_library("c")`` answers it (any other name as before).
+    Nothing changes elsewhere, or once fmpy is imported."""
+    import os
+
+    if "fmpy" in sys.modules or sys.platform != "linux" or os.uname().machine in (
+        "alpha", "ia64"
+    ):  # fmt: skip
+        return
+    try:
+        if not (os.confstr("CS_GNU_LIBC_VERSION") or "").startswith("glibc "):
+            return
+    except (ValueError, OSError):
+        return
+    import ctypes.util
+
+    look_up = ctypes.util.find_library
+
+    def find_library(name: str) -> str | None:
+        return GLIBC_SONAME if name == "c" else look_up(name)
+
+    ctypes.util.find_library = find_library
+
+
 def main(argv: list[str] | None = None) -> int:
     from . import runctl
 
@@ -735,6 +766,7 @@ def main(argv: list[str] | None = None) -> int:
         return runctl.EXIT_USAGE
     runctl.install()
     runctl.remove_stale_workdirs()
+    _libc_known()
     ssp = getattr(args, "ssp", None) or getattr(args, "ssp_pos", None)
     try:
         _log_to(getattr(args, "log_file", None))
