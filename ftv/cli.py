@@ -19,6 +19,7 @@ from pathlib import Path
 
 from . import __version__
 from .builder.default_system import default_ssp
+from .master.libc import answer_libc_lookup
 from .outputs import DEFAULT_MAX_ROWS  # simulate and fly alike, typed once there
 from .ssp.system import CLOSED_LOOP, SYSTEM, VARIANTS
 
@@ -601,30 +602,20 @@ def _add_common_everywhere(parser: argparse.ArgumentParser) -> None:
 
 
 def command_of(argv: list[str]) -> str | None:
-    """The subcommand ``argv`` (the arguments after ``ftv``) runs if it is one defined in
-    this module (:data:`_TEXTS`), else None: the word after the top-level options
-    (``--debug``, ``--log-file FILE``); None for ``--help``, ``--version`` or anything else."""
+    """The built-in subcommand (:data:`_TEXTS`) ``argv`` runs, else None (the word after
+    ``--debug``/``--log-file FILE``; None for ``--help``, another subcommand, ...)."""
     k = 0
-    while k < len(argv):
-        arg = argv[k]
-        if arg == "--debug" or arg.startswith("--log-file="):
-            k += 1
-        elif arg == "--log-file":
-            k += 2
-        else:
-            return arg if arg in _TEXTS else None
-    return None
+    while k < len(argv) and (argv[k] == "--debug" or argv[k].startswith("--log-file")):
+        k += 2 if argv[k] == "--log-file" else 1
+    return argv[k] if k < len(argv) and argv[k] in _TEXTS else None
 
 
-#: the built-in subcommands' registrations (the others: :data:`SUBCOMMANDS`)
 _REGISTER = {"simulate": register_simulate, "trim": register_trim, "paper": register_paper}
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
-    """The parser of every subcommand; ``command`` (:func:`command_of`): of that built-in
-    subcommand only, which parses its arguments as the full parser does (its own parser
-    is the same) without importing every other subcommand's modules (``ftv trim``: 78 M
-    instructions of its process, measured with callgrind)."""
+    """The parser of every subcommand, or of built-in ``command`` only (:func:`command_of`;
+    the same parser of it; ``ftv trim``: 78 M instructions less, the others' imports)."""
     import importlib
 
     parser = _Parser(
@@ -718,37 +709,6 @@ def _log_to(path: str | None) -> None:
     logging.getLogger("ftv.master").setLevel(logging.DEBUG)
 
 
-#: glibc's soname on Linux but alpha and ia64 (libc.so.6.1): what ``ldconfig -p`` names
-GLIBC_SONAME = "libc.so.6"
-
-
-def _libc_known() -> None:
-    """fmpy's import looks the C library up with ``ctypes.util.find_library("c")``, which
-    forks ``ldconfig -p`` and parses its listing (a fork, an exec and ~5 M instructions
-    of each command that loads a system); in a glibc process on Linux the answer is
-    :data:`GLIBC_SONAME`, so ``find_library("c")`` answers it (any other name as before).
-    Nothing changes elsewhere, or once fmpy is imported."""
-    import os
-
-    if "fmpy" in sys.modules or sys.platform != "linux" or os.uname().machine in (
-        "alpha", "ia64"
-    ):  # fmt: skip
-        return
-    try:
-        if not (os.confstr("CS_GNU_LIBC_VERSION") or "").startswith("glibc "):
-            return
-    except (ValueError, OSError):
-        return
-    import ctypes.util
-
-    look_up = ctypes.util.find_library
-
-    def find_library(name: str) -> str | None:
-        return GLIBC_SONAME if name == "c" else look_up(name)
-
-    ctypes.util.find_library = find_library
-
-
 def main(argv: list[str] | None = None) -> int:
     from . import runctl
 
@@ -766,7 +726,7 @@ def main(argv: list[str] | None = None) -> int:
         return runctl.EXIT_USAGE
     runctl.install()
     runctl.remove_stale_workdirs()
-    _libc_known()
+    answer_libc_lookup()  # before fmpy is imported: no `ldconfig -p` fork
     ssp = getattr(args, "ssp", None) or getattr(args, "ssp_pos", None)
     try:
         _log_to(getattr(args, "log_file", None))

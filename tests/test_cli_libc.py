@@ -1,5 +1,5 @@
 """The command line answers fmpy's ``ctypes.util.find_library("c")`` without forking
-``ldconfig -p`` (ftv.cli._libc_known, issue 30). References: ldconfig itself (the real
+``ldconfig -p`` (ftv.master.libc, issue 30). References: ldconfig itself (the real
 find_library, run in a child process), and the interpreter's audit events (a
 ``subprocess.Popen`` event is raised for every child process started)."""
 
@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from ftv import cli
+from ftv.master import libc
 
 glibc = pytest.mark.skipif(
     sys.platform != "linux" or not (os.confstr("CS_GNU_LIBC_VERSION") or "").startswith("glibc"),
@@ -26,8 +26,8 @@ def hook(event, args):
         started.append(args[1])
 sys.addaudithook(hook)
 if sys.argv[1] == "known":
-    from ftv import cli
-    cli._libc_known()
+    from ftv.master.libc import answer_libc_lookup
+    answer_libc_lookup()
 import ctypes.util
 name = ctypes.util.find_library("c")
 import fmpy
@@ -45,9 +45,9 @@ def _child(mode: str) -> list[str]:
 @glibc
 def test_the_answer_is_ldconfigs_and_nothing_is_forked():
     name, loaded, forks, *_ = _child("ldconfig")  # the real look-up, as fmpy makes it
-    assert name == loaded == cli.GLIBC_SONAME and int(forks) >= 1
+    assert name == loaded == libc.GLIBC_SONAME and int(forks) >= 1
     name, loaded, forks, *what = _child("known")
-    assert name == loaded == cli.GLIBC_SONAME
+    assert name == loaded == libc.GLIBC_SONAME
     assert int(forks) == 0, what
 
 
@@ -56,7 +56,7 @@ def test_other_libraries_are_looked_up_as_before():
 
     before = ctypes.util.find_library
     try:
-        cli._libc_known()
+        libc.answer_libc_lookup()
         assert ctypes.util.find_library("m") == before("m")
         assert ctypes.util.find_library("no-such-library-xyz") is None
     finally:
