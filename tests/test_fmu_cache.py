@@ -57,7 +57,16 @@ def _members(ssp: Path, fmu_name: str) -> dict[str, bytes]:
 
 
 def _files(tree: Path) -> dict[str, bytes]:
-    return {p.relative_to(tree).as_posix(): p.read_bytes() for p in tree.rglob("*") if p.is_file()}
+    """The files of a cached tree, but the bytecode the cache adds: that of each module
+    at the top of ``resources`` (checked to be nothing else)."""
+    got = {p.relative_to(tree).as_posix(): p.read_bytes() for p in tree.rglob("*") if p.is_file()}
+    tag = sys.implementation.cache_tag
+    for mod in (tree / "resources").glob("*.py"):
+        pyc = f"resources/__pycache__/{mod.stem}.{tag}.pyc"
+        assert pyc in got, pyc
+        if mod.name.startswith("_ftvslave_"):  # (what the FMU does not ship)
+            del got[pyc]
+    return got
 
 
 def _writable(tree: Path) -> None:
@@ -253,3 +262,43 @@ def _fmu_of(ssp: Path, digest: str) -> str:
             if name.endswith(".fmu") and hashlib.sha256(z.read(name)).hexdigest() == digest:
                 return name.split("/")[-1]
     raise AssertionError(digest)
+
+
+_WRITING = """
+import sys
+import importlib._bootstrap_external as be
+compiled = []  # the sources the import system compiles (as bench/bench_startup.py counts)
+to_code = be.SourceLoader.source_to_code
+def counted(self, data, path, *, _optimize=-1):
+    compiled.append(path)
+    return to_code(self, data, path, _optimize=_optimize)
+be.SourceLoader.source_to_code = counted
+from ftv.master.system import CoSimSystem
+with CoSimSystem(sys.argv[1]) as s:
+    pass
+print(len([p for p in compiled if "_ftvslave_" in p]))
+"""
+
+
+def test_a_process_that_writes_bytecode_leaves_the_entries_as_they_are(ssp, cache):
+    """With bytecode writing on (and run by root, whom read-only folders do not stop), the
+    entry modules' bytecode made with the entry is used, none is written into it: the
+    entries stay as their manifests say, no FMU entry module is compiled again."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(ROOT)
+
+    def run(**more) -> int:
+        p = subprocess.run([sys.executable, "-c", _WRITING, str(ssp)], env={**env, **more},
+                           timeout=300, capture_output=True, text=True)  # fmt: skip
+        assert p.returncode == 0, p.stderr[-2000:]
+        return int(p.stdout.split()[-1])
+
+    assert run(FTV_FMU_CACHE="off") == 6  # privately unpacked: each compiled at import
+    run()  # fills the cache
+    manifests = {d.name: (d / "manifest.json").read_text() for d in cache.iterdir()
+                 if len(d.name) == 64}  # fmt: skip
+    assert len(manifests) == 6
+    assert run() == 0  # the six entry modules' bytecode read, not compiled
+    assert {d: (cache / d / "manifest.json").read_text() for d in manifests} == manifests
+    c = fmu_cache.FMUCache(cache)
+    assert all(c.entry(d) is not None for d in manifests)

@@ -111,6 +111,25 @@ def _tree_stats(tree: Path) -> dict[str, list[int]]:
     return out
 
 
+def _compile_entry_modules(resources: Path) -> None:
+    """The bytecode of the modules at the top of an FMU's ``resources`` that it ships
+    without (pythonfmu's entry module, ``_ftvslave_*.py``), compiled from the unpacked
+    source as the import would: else every process compiles them again and, run by root
+    (whom the read-only folders do not stop), writes it into the entry, which then no
+    longer matches its manifest and is unpacked again at every load."""
+    import importlib.util
+    import py_compile
+
+    if not resources.is_dir():
+        return
+    mode = py_compile.PycInvalidationMode.TIMESTAMP  # (the import's own check)
+    for src in resources.glob("*.py"):
+        pyc = importlib.util.cache_from_source(str(src))
+        if not os.path.exists(pyc):
+            with contextlib.suppress(py_compile.PyCompileError, OSError):
+                py_compile.compile(str(src), cfile=pyc, doraise=True, invalidation_mode=mode)
+
+
 def _make_writable_and_remove(path: Path) -> None:
     for base, dirs, _files in os.walk(path):
         for d in (base, *(os.path.join(base, d) for d in dirs)):
@@ -205,6 +224,7 @@ class FMUCache:
         tmp = Path(tempfile.mkdtemp(prefix="tmp-", dir=self.root))
         try:
             written = unpack_counted(fmu, tmp / "tree", max_bytes=max_bytes, require_ssd=False)
+            _compile_entry_modules(tmp / "tree" / "resources")
             crc, size = 0, 0
             with open(fmu, "rb") as fh:
                 while chunk := fh.read(1 << 20):
