@@ -19,6 +19,7 @@ from pathlib import Path
 
 from . import __version__
 from .builder.default_system import default_ssp
+from .master.libc import answer_libc_lookup
 from .outputs import DEFAULT_MAX_ROWS  # simulate and fly alike, typed once there
 from .ssp.system import CLOSED_LOOP, SYSTEM, VARIANTS
 
@@ -612,7 +613,21 @@ def _add_common_everywhere(parser: argparse.ArgumentParser) -> None:
                 _add_common_everywhere(sp)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def command_of(argv: list[str]) -> str | None:
+    """The built-in subcommand (:data:`_TEXTS`) ``argv`` runs, else None (the word after
+    ``--debug``/``--log-file FILE``; None for ``--help``, another subcommand, ...)."""
+    k = 0
+    while k < len(argv) and (argv[k] == "--debug" or argv[k].startswith("--log-file")):
+        k += 2 if argv[k] == "--log-file" else 1
+    return argv[k] if k < len(argv) and argv[k] in _TEXTS else None
+
+
+_REGISTER = {"simulate": register_simulate, "trim": register_trim, "paper": register_paper}
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand, or of built-in ``command`` only (:func:`command_of`;
+    the same parser of it; ``ftv trim``: 78 M instructions less, the others' imports)."""
     import importlib
 
     parser = _Parser(
@@ -624,6 +639,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ftv {__version__}")
     _common(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    if command in _REGISTER:
+        _REGISTER[command](sub)
+        _add_common_everywhere(parser)
+        return parser
     register_simulate(sub)
     register_trim(sub)
     for name in SUBCOMMANDS:
@@ -709,7 +728,7 @@ def main(argv: list[str] | None = None) -> int:
     from . import runctl
 
     with _long_lived():  # the modules the parser imports
-        parser = build_parser()
+        parser = build_parser(command_of(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)
     if getattr(args, "server", None) is not None:  # ftv trim ... --server PATH
         from .client import forward
@@ -726,6 +745,7 @@ def main(argv: list[str] | None = None) -> int:
         return runctl.EXIT_USAGE
     runctl.install()
     runctl.remove_stale_workdirs()
+    answer_libc_lookup()  # before fmpy is imported: no `ldconfig -p` fork
     ssp = getattr(args, "ssp", None) or getattr(args, "ssp_pos", None)
     try:
         _log_to(getattr(args, "log_file", None))
