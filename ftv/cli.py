@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import re
 import sys
 from pathlib import Path
@@ -483,7 +482,10 @@ def cmd_trim(args, system=None) -> int:
     if not args.json and system is None:
         print(f"ftv: loading the system ({ssp_path(args)}) and trimming ...", file=sys.stderr)
     with _open_system(args) if system is None else contextlib.nullcontext(system) as system:
-        _within_declared_ranges(system, args, kw)
+        from .trim.conditions import CONDITION_OUTPUTS, check_declared_ranges
+
+        texts = {cond: getattr(args, opt[2:]) for cond, opt, _ in CONDITION_OUTPUTS}
+        check_declared_ranges(system, texts, kw)
         if args.minimize:
             m = api.trim_min_air(system, args.phase, kw.pop("V"), args.minimize, gamma=gamma,
                                  bank=bank, **kw)  # fmt: skip
@@ -503,58 +505,6 @@ def cmd_trim(args, system=None) -> int:
     else:
         print(api.format_report(rep))
     return 0 if rep["feasible"] else 3
-
-
-#: the airframe's outputs that carry a trim's flight condition to the other components:
-#: (condition of the phase registry, its option, the airframe's output connector)
-_CONDITION_SOURCE = "airframe"
-_CONDITION_OUTPUTS = (("speed", "--speed", "V"), ("altitude", "--altitude", "h"))
-
-
-def _within_declared_ranges(system, args, kw: dict) -> None:
-    """Refuse (exit 2, before any trim) a requested airspeed or altitude (``kw``: the
-    trim's SI arguments) outside the range a component declares for the input the
-    airframe's ``V`` or ``h`` feeds (every trim there would be refused by it)."""
-    from .master.adapter import unit_of
-    from .trim.phases import CONDITIONS
-    from .units import UnitError, convert
-
-    for cond, option, connector in _CONDITION_OUTPUTS:
-        c = CONDITIONS[cond]
-        text, value = getattr(args, option[2:]), kw[c.argument]
-        for conn in system.structure.connections:
-            if (conn.start_element, conn.start_connector) != (_CONDITION_SOURCE, connector):
-                continue
-            comp, name = system.component(f"{conn.end_element}.{conn.end_connector}")
-            var = comp.vars[name]
-            unit = unit_of(var)
-            try:
-                v = convert(value, c.unit, unit) if unit else value
-            except (UnitError, KeyError):
-                continue  # a unit outside the table: the component judges it itself
-            lo = -math.inf if var.min is None else float(var.min)
-            hi = math.inf if var.max is None else float(var.max)
-            if lo <= v <= hi:
-                continue
-            read = ""
-            if cond == "speed" and _bare(text):
-                read = (
-                    f" (a number without a unit is {c.unit}; for km/h write {option} '{text} km/h')"
-                )
-            raise UsageError(
-                f"{option} {text}: {v:.6g} {unit or ''} is outside [{lo:g}, {hi:g}] "
-                f"{unit or ''}, the range component {conn.end_element!r} ({comp.path.name}) "
-                f"declares for its input {conn.end_connector}: no trim exists there{read}"
-            )
-
-
-def _bare(text: str) -> bool:
-    """Is ``text`` a number without a unit?"""
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 # --------------------------------------------------------------------------- paper
@@ -683,10 +633,11 @@ def _usage_types():
     from .outputs import OutputError
     from .study.errors import StudySpecError
     from .study.store import StudyStoreError
+    from .trim.conditions import ConditionRangeError
     from .units import UnitError
 
     return (UsageError, UnitError, OutputError, StudySpecError, StudyStoreError, InputFileError,
-            MissionError)  # fmt: skip
+            MissionError, ConditionRangeError)  # fmt: skip
 
 
 def _exit_code(exc: BaseException) -> int:
