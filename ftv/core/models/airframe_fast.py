@@ -1,0 +1,230 @@
+"""The airframe's right-hand side in plain floats: ``Airframe.evaluate`` in one pass.
+
+``FastAirframe(airframe).evaluate(x, force_prop_b, moment_prop_b)`` gives what
+``airframe.evaluate`` gives - the same expressions in the same order (seed eqs. 1-7 through
+``rigid_body.derivatives``, the aerodynamic terms of ``AeroModel.coefficient_terms_floats``
+and the exact alpha-dot/beta-dot solve of ``Airframe._with_aero``) - bit for bit, without
+the intermediate tuples, calls and attribute look-ups of the reference path (the hot path of
+the airframe FMU: 4 evaluations per RK4 step). ``xdot`` gives only the derivatives (an RK4
+stage), ``rk4_step`` one step of ``integrators.rk4_step`` on them, bit for bit too.
+
+Where the reference takes another branch - no aerodynamic model, an airspeed below
+``Airframe.V_MIN``, alpha past the smooth polynomial range (linear continuation, stall),
+an input outside the envelope or not finite, a state ``check_state`` refuses - the
+reference itself is called, so its results and its errors are the reference's exactly.
+
+The uncertainty increments (``AeroModel.set_increments``) are the one difference: the
+reference adds them to a numpy product of the polynomials (``coefficient_terms``), the fast
+path to the plain-float sums; the two agree to round-off (tests/test_airframe_fast.py:
+1e-13 relative, 1e-15 absolute on coefficients of order 1).
+
+After the airframe's mass properties, gravity or the aerodynamic increments change, call
+``update()`` (the FMU does it at initialisation).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..aero.model import V_RATE_MIN
+from ..environment.atmosphere import isa
+from .airframe import Airframe, AirframeOutputs
+from .rigid_body import THETA_SINGULAR_MARGIN_RAD, derivatives
+
+_dot = np.dot  # (cheaper to call than the @ operator on a 54 x 7 matrix)
+
+
+class FastAirframe:
+    """Plain-float evaluation of ``airframe`` (see module doc); ``airframe`` is the
+    reference it falls back to."""
+
+    def __init__(self, airframe: Airframe) -> None:
+        self.airframe = airframe
+        self.update()
+
+    def update(self) -> None:
+        """Read the airframe's mass properties, gravity and aerodynamic data again."""
+        af, aero = self.airframe, self.airframe.aero
+        mp = self._mass = af.mass
+        self._g, self._S, self._b, self._cbar = af.g, af.S, af.b, af.cbar
+        # (mass.det_xz is a property: its value once)
+        self._inertia = (mp.m, mp.Ixx, mp.Iyy, mp.Izz, mp.Ixz, mp.det_xz)
+        self._aero = aero
+        self._atm = (math.nan, None)  # (altitude, isa there): the last one
+        if aero is not None:
+            self._env = (aero.alpha_min, aero._a_smooth, aero.beta_max, aero.mach_max)
+            self._inc = aero._inc
+            self._rates = (0.5 * aero.b, 0.5 * aero.cbar)  # AeroModel._rate_scales
+            self._polys = (aero._mats, aero._diffs, aero._regime)
+
+    # ------------------------------------------------------------------ public
+    def evaluate(self, x, force_prop_b, moment_prop_b, delta: float = 0.0) -> AirframeOutputs:
+        """``Airframe.evaluate`` (same arguments, same result bit for bit)."""
+        r = self._rhs(x, force_prop_b, moment_prop_b, delta)
+        if r is None:
+            return self.airframe.evaluate(x, force_prop_b, moment_prop_b, delta)
+        xdot, alpha, beta, V, mach, qbar, ad, bd, rho, fa, ma = r
+        fp = force_prop_b
+        wg = self._inertia[0] * self._g
+        ftot = (fa[0] + fp[0], fa[1] + fp[1], fa[2] + fp[2])
+        return AirframeOutputs(
+            xdot=xdot,
+            alpha=alpha,
+            beta=beta,
+            V=V,
+            mach=mach,
+            qbar=qbar,
+            gamma=math.asin(max(-1.0, min(1.0, xdot[11] / V))),
+            alpha_dot=ad,
+            beta_dot=bd,
+            rho=rho,
+            n_x=ftot[0] / wg,
+            n_y=ftot[1] / wg,
+            n_z=-ftot[2] / wg,
+            force_aero_b=fa,
+            moment_aero_b=ma,
+        )
+
+    def xdot(self, x, force_prop_b, moment_prop_b, delta: float = 0.0) -> list[float]:
+        """The state derivative alone: ``Airframe.evaluate(...).xdot``."""
+        r = self._rhs(x, force_prop_b, moment_prop_b, delta)
+        if r is None:
+            return self.airframe.evaluate(x, force_prop_b, moment_prop_b, delta).xdot
+        return r[0]
+
+    def rk4_step(self, x, force_prop_b, moment_prop_b, h: float, k1=None) -> list[float]:
+        """One classical RK4 step (s) of the state ``x`` with the loads held: what
+        ``integrators.rk4_step`` gives on ``xdot``, bit for bit. ``k1``: the derivative
+        at ``x`` with these loads when the caller has it (``evaluate(...).xdot``)."""
+        f, m, rhs = force_prop_b, moment_prop_b, self.xdot
+        k1 = rhs(x, f, m) if k1 is None else k1
+        hh = 0.5 * h
+        k2 = rhs([a + hh * b for a, b in zip(x, k1)], f, m)
+        k3 = rhs([a + hh * b for a, b in zip(x, k2)], f, m)
+        k4 = rhs([a + h * b for a, b in zip(x, k3)], f, m)
+        h6 = h / 6.0
+        return [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+
+    # ------------------------------------------------------------------ the pass
+    def _rhs(self, x, fp, mp_, delta):
+        """(xdot, alpha, beta, V, mach, qbar, alpha_dot, beta_dot, rho, aero force, aero
+        moment), or None where the reference takes another branch (module doc)."""
+        if len(x) != 12 or not 0.0 * sum(x) == 0.0 or self._aero is None:
+            return None  # (check_state's test: the reference raises, naming the element)
+        if abs(math.cos(x[7])) < THETA_SINGULAR_MARGIN_RAD:
+            return None
+        u, v, w, p, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
+        h, atm = x[11], self._atm[1]
+        if h != self._atm[0]:  # (the stages of a level flight share it)
+            atm = isa(h)
+            self._atm = (h, atm)
+        rho = atm.rho_kg_m3
+        Vsq = u * u + v * v + w * w
+        V = math.sqrt(Vsq)
+        mach = V / atm.a_m_s
+        qbar = 0.5 * rho * Vsq
+        if V < Airframe.V_MIN or u * u + w * w < 1e-18:
+            return None
+        alpha = math.atan2(w, u)
+        beta = math.asin(max(-1.0, min(1.0, v / V)))
+        a_min, a_top, b_max, m_max = self._env
+        if not (
+            a_min <= alpha <= a_top
+            and -b_max <= beta <= b_max
+            and 0.0 <= mach <= m_max
+            and V >= 0.0
+            and math.isfinite(p + q + r + delta + V)
+        ):
+            return None
+        c0, cA, cB = self._coefficients(alpha, beta, mach, V, p, q, r, delta)
+        xdot, ad, bd, fa, ma = self._with_aero(x, fp, mp_, c0, cA, cB, alpha, beta, qbar, V)
+        return xdot, alpha, beta, V, mach, qbar, ad, bd, rho, fa, ma
+
+    def _with_aero(self, x, fp, mp_, c0, cA, cB, alpha, beta, qbar, V):
+        """(xdot, alpha_dot, beta_dot, aerodynamic force, moment): ``Airframe._with_aero``
+        with the alpha-dot/beta-dot solve in wind axes, where it is diagonal: the body
+        accelerations enter alpha_dot = a_z,W / (V cos beta) and beta_dot = a_y,W / V only
+        through their wind-axis components (the reference's k_a, k_b rotated by C_B^W, seed
+        eq. 3), so the rate terms' loads are rotated once, not once per rate."""
+        ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+        # C_B^W of seed eq. (3), row-major; its (1, 2) element is 0
+        C0, C1, C2, C3, C4, C6, C7, C8 = ca * cb, -ca * sb, -sa, sb, cb, sa * cb, -sa * sb, ca
+        qS = qbar * self._S
+        qSb, qSc = qS * self._b, qS * self._cbar
+        # seed eqs. (2), (4) at alpha_dot = beta_dot = 0: wind axes, then body axes
+        w0, w1, w2 = -qS * c0[1], qS * c0[2], -qS * c0[0]
+        fx, fy, fz = C0 * w0 + C1 * w1 + C2 * w2, C3 * w0 + C4 * w1, C6 * w0 + C7 * w1 + C8 * w2
+        w0, w1, w2 = qSb * c0[3], qSc * c0[4], qSb * c0[5]
+        mx, my, mz = C0 * w0 + C1 * w1 + C2 * w2, C3 * w0 + C4 * w1, C6 * w0 + C7 * w1 + C8 * w2
+        x0 = derivatives(
+            x, (fx + fp[0], fy + fp[1], fz + fp[2]), (mx + mp_[0], my + mp_[1], mz + mp_[2]),
+            self._mass, self._g,
+        )  # fmt: skip
+        # alpha_dot, beta_dot: those of the accelerations x0 plus those of the rate terms'
+        # wind-axis force qS (-dCD, dCY, -dCL) / m; a 2x2 linear system
+        m, Ixx, Iyy, Izz, Ixz, det_xz = self._inertia
+        u, v, w = x[0], x[1], x[2]
+        uw2 = u * u + w * w
+        kz, ky = qS / (m * V * cb), qS / (m * V)
+        a11, a12 = 1.0 + kz * cA[0], kz * cB[0]
+        a21, a22 = -ky * cA[2], 1.0 - ky * cB[2]
+        du, dv, dw = x0[0], x0[1], x0[2]
+        b1 = (u * dw - w * du) / uw2
+        b2 = (dv * uw2 - v * (u * du + w * dw)) / (V * V * math.sqrt(uw2))
+        det = a11 * a22 - a12 * a21
+        ad = (b1 * a22 - a12 * b2) / det
+        bd = (a11 * b2 - a21 * b1) / det
+        w0, w1, w2 = (
+            -qS * (cA[1] * ad + cB[1] * bd),
+            qS * (cA[2] * ad + cB[2] * bd),
+            -qS * (cA[0] * ad + cB[0] * bd),
+        )
+        dX, dY, dZ = C0 * w0 + C1 * w1 + C2 * w2, C3 * w0 + C4 * w1, C6 * w0 + C7 * w1 + C8 * w2
+        w0, w1 = qSb * (cA[3] * ad + cB[3] * bd), qSc * (cA[4] * ad + cB[4] * bd)
+        w2 = qSb * (cA[5] * ad + cB[5] * bd)
+        dL, dM, dN = C0 * w0 + C1 * w1 + C2 * w2, C3 * w0 + C4 * w1, C6 * w0 + C7 * w1 + C8 * w2
+        # the derivatives are affine in the loads (seed eqs. 1, 4): add the rate terms'
+        x0[0] = du + dX / m
+        x0[1] = dv + dY / m
+        x0[2] = dw + dZ / m
+        x0[3] += (Izz * dL + Ixz * dN) / det_xz
+        x0[4] += dM / Iyy
+        x0[5] += (Ixz * dL + Ixx * dN) / det_xz
+        return x0, ad, bd, (fx + dX, fy + dY, fz + dZ), (mx + dL, my + dM, mz + dN)
+
+    def _coefficients(self, alpha, beta, mach, V, p, q, r, delta):
+        """``AeroModel.coefficient_terms_floats`` for an input inside its float path (and
+        the increments added to the float sums): (c0, dc/d alpha_dot, dc/d beta_dot)."""
+        if V > V_RATE_MIN:  # AeroModel._rate_scales
+            kb, kc = self._rates
+            kb, kc = kb / V, kc / V
+        else:
+            kb = kc = 0.0
+        mats, diffs, regime = self._polys
+        k, t = regime(mach)
+        a2 = alpha * alpha  # AeroModel._g
+        a3 = a2 * alpha
+        pw = np.array((1.0, alpha, a2, a3, a2 * a2, a2 * a3, a3 * a3))
+        g = _dot(mats[k], pw)
+        if t > 0.0:
+            g += t * _dot(diffs[k], pw)
+        g = g.tolist()
+        M2, ph, qh, rh = mach * mach, p * kb, q * kc, r * kb
+        c0 = [
+            g[0] + g[1] * M2 + g[4] * qh + g[8] * delta,
+            g[9] + g[10] * M2 + g[13] * qh + g[17] * delta,
+            g[18] + g[20] * beta + g[21] * ph + g[23] * rh + g[26] * delta,
+            g[27] + g[29] * beta + g[30] * ph + g[32] * rh + g[35] * delta,
+            g[36] + g[37] * M2 + g[40] * qh + g[44] * delta,
+            g[45] + g[47] * beta + g[48] * ph + g[50] * rh + g[53] * delta,
+        ]
+        if self._inc is not None:  # AeroModel.coefficient_terms
+            dCL0, dCD0, dCm0, dSM = self._inc
+            c0[0] += dCL0
+            c0[1] += dCD0
+            c0[4] += dCm0 - dSM * c0[0]
+        cA = [g[6] * kc, g[15] * kc, g[24] * kc, g[33] * kc, g[42] * kc, g[51] * kc]
+        cB = [g[7] * kb, g[16] * kb, g[25] * kb, g[34] * kb, g[43] * kb, g[52] * kb]
+        return c0, cA, cB
