@@ -15,6 +15,7 @@ import numpy as np
 
 from ftv.core.fmi.slave import Experiment, FtvSlave, Var
 from ftv.core.models.airframe import Airframe as AirframeCore
+from ftv.core.models.airframe_fast import FastAirframe
 from ftv.core.models.integrators import rk4_step
 from ftv.core.models.rigid_body import STATE_NAMES, STATE_UNITS, MassProperties
 from ftv.core.vehicle import CTAT_DIR, SYSTEM_FILE, Parameter, load_vehicle
@@ -29,6 +30,7 @@ _STATE_DESC = {
 }  # fmt: skip
 _DER_UNIT = {"m/s": "m/s2", "rad/s": "rad/s2", "rad": "rad/s", "m": "m/s"}
 _X0 = tuple(f"{n}_0" for n in STATE_NAMES)
+_DER = tuple(f"der_{n}" for n in STATE_NAMES)
 
 
 def _catalog_start() -> dict[str, float]:
@@ -99,7 +101,7 @@ class Airframe(FtvSlave):
         f"{_LOADS_START[4]:.3f} N.m): with nothing set, the default experiment flies that cruise"
     )
     default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
-    state_exclude = ("core",)
+    state_exclude = ("core", "fast")
 
     variables = (
         *(Var(n, "input", start=f0, unit="N" if n[0] == "F" else "N.m",
@@ -160,11 +162,14 @@ class Airframe(FtvSlave):
 
     def setup(self) -> None:
         self.core = AirframeCore.from_vehicle(_V)
+        # the plain-float pass of core.evaluate (round-off equal; tests/test_airframe_fast.py)
+        self.fast = FastAirframe(self.core)
         self.alpha_min, self.alpha_max = self.core.aero.alpha_min, self.core.aero.alpha_stall
 
     def initialize(self, t0: float) -> None:
         self.core.mass = MassProperties(self.m, self.Ixx, self.Iyy, self.Izz, self.Ixz)
         self.core.aero.set_increments(self.dCL0, self.dCD0, self.dCm0, self.dSM)
+        self.fast.update()
         self.x = [getattr(self, f"{n}_0") for n in STATE_NAMES]
         self._xdot_at = None  # (state, force, moment, xdot) of the last ``outputs``
 
@@ -173,11 +178,12 @@ class Airframe(FtvSlave):
 
     def outputs(self, t: float) -> None:
         f, m = self._forces()
-        out = self.core.evaluate(self.x, f, m)
+        out = self.fast.evaluate(self.x, f, m)
         self._xdot_at = (tuple(self.x), f, m, out.xdot)
-        for n, val, d in zip(STATE_NAMES, self.x, out.xdot, strict=True):
+        for n, val in zip(STATE_NAMES, self.x, strict=True):
             setattr(self, n, val)
-            setattr(self, f"der_{n}", d)
+        for n, d in zip(_DER, out.xdot, strict=True):
+            setattr(self, n, d)
         self.alpha, self.beta, self.V, self.Mach = out.alpha, out.beta, out.V, out.mach
         self.qbar, self.gamma = out.qbar, out.gamma
         self.alpha_stall = self.core.aero.stall_angle(out.mach)
@@ -197,20 +203,18 @@ class Airframe(FtvSlave):
         forces, moments = self._forces()
         n = max(1, math.ceil(dt / self.max_substep - 1e-9))
         h = dt / n
-        ev = self.core.evaluate
         # the derivative at the communication point is the one ``outputs`` computed for
         # the master (same state, same loads): RK4's first stage takes it, bit for bit
         at = self._xdot_at
         first = at is not None and at[1] == forces and at[2] == moments and at[0] == tuple(self.x)
+        k1 = at[3] if first else None
+        xdot = self.fast.xdot
 
         def f(x):
-            nonlocal first
-            if first:
-                first = False
-                return at[3]
-            return ev(x, forces, moments).xdot
+            return xdot(x, forces, moments)
 
         x = self.x
         for _ in range(n):  # inputs held over the communication step
-            x = rk4_step(f, x, h)
+            x = rk4_step(f, x, h, k1)
+            k1 = None
         self.x = x

@@ -1,25 +1,28 @@
 """The airframe's right-hand side in plain floats: ``Airframe.evaluate`` in one pass.
 
 ``FastAirframe(airframe).evaluate(x, force_prop_b, moment_prop_b)`` gives what
-``airframe.evaluate`` gives - the same expressions in the same order (seed eqs. 1-7 through
-``rigid_body.derivatives``, the aerodynamic terms of ``AeroModel.coefficient_terms_floats``
-and the exact alpha-dot/beta-dot solve of ``Airframe._with_aero``) - bit for bit, without
-the intermediate tuples, calls and attribute look-ups of the reference path (the hot path of
-the airframe FMU: 4 evaluations per RK4 step). ``xdot`` gives only the derivatives (an RK4
-stage), ``rk4_step`` one step of ``integrators.rk4_step`` on them, bit for bit too.
+``airframe.evaluate`` (the reference) gives, to round-off, without its intermediate tuples,
+calls and attribute look-ups: the hot path of the airframe FMU (4 evaluations per RK4
+step). ``xdot`` gives the derivatives alone (an RK4 stage: ``integrators.rk4_step``).
+
+The same physics: seed eqs. (1), (4), (6), (7) through ``rigid_body.derivatives`` itself,
+the air data by the reference's expressions (alpha, beta, V, Mach, qbar, gamma and rho bit
+for bit), the polynomial terms of ``AeroModel.coefficient_terms_floats`` (bit for bit).
+What differs is the order of the sums in the aerodynamic loads: the alpha-dot/beta-dot
+solve is done in wind axes, where it is diagonal (alpha_dot = a_z,W / (V cos beta),
+beta_dot = a_y,W / V: the reference's k_a, k_b rotated by C_B^W, seed eq. 3), and the rate
+terms' loads are rotated once; the uncertainty increments are added to the plain-float
+sums (the reference adds them to a numpy product). Stated and tested tolerance
+(tests/test_airframe_fast.py): every derivative, load and load factor within 1e-13 of the
+magnitude of the terms summed into it (measured: <= 3e-16 of it).
 
 Where the reference takes another branch - no aerodynamic model, an airspeed below
 ``Airframe.V_MIN``, alpha past the smooth polynomial range (linear continuation, stall),
 an input outside the envelope or not finite, a state ``check_state`` refuses - the
-reference itself is called, so its results and its errors are the reference's exactly.
+reference itself is called: its results and its errors exactly.
 
-The uncertainty increments (``AeroModel.set_increments``) are the one difference: the
-reference adds them to a numpy product of the polynomials (``coefficient_terms``), the fast
-path to the plain-float sums; the two agree to round-off (tests/test_airframe_fast.py:
-1e-13 relative, 1e-15 absolute on coefficients of order 1).
-
-After the airframe's mass properties, gravity or the aerodynamic increments change, call
-``update()`` (the FMU does it at initialisation).
+After the airframe's mass properties, gravity or aerodynamic increments change, call
+``update()`` (the FMU does at initialisation).
 """
 
 from __future__ import annotations
@@ -93,19 +96,6 @@ class FastAirframe:
         if r is None:
             return self.airframe.evaluate(x, force_prop_b, moment_prop_b, delta).xdot
         return r[0]
-
-    def rk4_step(self, x, force_prop_b, moment_prop_b, h: float, k1=None) -> list[float]:
-        """One classical RK4 step (s) of the state ``x`` with the loads held: what
-        ``integrators.rk4_step`` gives on ``xdot``, bit for bit. ``k1``: the derivative
-        at ``x`` with these loads when the caller has it (``evaluate(...).xdot``)."""
-        f, m, rhs = force_prop_b, moment_prop_b, self.xdot
-        k1 = rhs(x, f, m) if k1 is None else k1
-        hh = 0.5 * h
-        k2 = rhs([a + hh * b for a, b in zip(x, k1)], f, m)
-        k3 = rhs([a + hh * b for a, b in zip(x, k2)], f, m)
-        k4 = rhs([a + h * b for a, b in zip(x, k3)], f, m)
-        h6 = h / 6.0
-        return [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
 
     # ------------------------------------------------------------------ the pass
     def _rhs(self, x, fp, mp_, delta):
