@@ -106,20 +106,19 @@ def test_fast_evaluate_is_the_reference_to_round_off(ref):
 
 
 def test_rk4_step_on_the_fast_pass_is_the_reference_step(ref):
-    """One RK4 step of 10 ms from 100 random points: the fast derivative's step within the
-    tolerance of the derivatives times the step (the state rows: of the state itself)."""
+    """One RK4 step of 10 ms from 100 random points: the fast derivative's step within
+    RTOL of the state plus the step times the derivatives' magnitudes."""
     rng = random.Random(31)
     fast = FastAirframe(ref)
     h = 0.01
     for _ in range(100):
         x, f, m = _sample(rng, ref.aero)
         s = _scales(ref, ref.evaluate(x, f, m), x, f, m)
-        a = rk4_step(lambda y: ref.evaluate(y, f, m).xdot, x, h)
-        b = rk4_step(lambda y: fast.xdot(y, f, m), x, h)
+        a = rk4_step(lambda y, f=f, m=m: ref.evaluate(y, f, m).xdot, x, h)
+        b = rk4_step(lambda y, f=f, m=m: fast.xdot(y, f, m), x, h)
+        rates = s["trans"] + s["rot"] + math.hypot(*x[:3])  # every row's derivative bound
         for i in range(12):
-            tol = RTOL * (abs(x[i]) + h * (s["trans"] if i < 3 else s["rot"]) + 1e-300)
-            tol += RTOL * h * (abs(x[3]) + abs(x[4]) + abs(x[5]) + abs(x[0]) + 1.0)
-            assert abs(a[i] - b[i]) <= tol, (i, a[i], b[i])
+            assert abs(a[i] - b[i]) <= RTOL * (abs(x[i]) + h * rates), (i, a[i], b[i])
 
 
 def test_other_branches_are_the_reference_exactly(ref):
