@@ -30,7 +30,6 @@ _STATE_DESC = {
 }  # fmt: skip
 _DER_UNIT = {"m/s": "m/s2", "rad/s": "rad/s2", "rad": "rad/s", "m": "m/s"}
 _X0 = tuple(f"{n}_0" for n in STATE_NAMES)
-_DER = tuple(f"der_{n}" for n in STATE_NAMES)
 
 
 def _catalog_start() -> dict[str, float]:
@@ -180,20 +179,26 @@ class Airframe(FtvSlave):
         f, m = self._forces()
         out = self.fast.evaluate(self.x, f, m)
         self._xdot_at = (tuple(self.x), f, m, out.xdot)
-        for n, val in zip(STATE_NAMES, self.x, strict=True):
-            setattr(self, n, val)
-        for n, d in zip(_DER, out.xdot, strict=True):
-            setattr(self, n, d)
+        self._set_state()
+        (self.der_u, self.der_v, self.der_w, self.der_p, self.der_q, self.der_r,
+         self.der_phi, self.der_theta, self.der_psi, self.der_p_N, self.der_p_E,
+         self.der_h) = out.xdot  # fmt: skip
         self.alpha, self.beta, self.V, self.Mach = out.alpha, out.beta, out.V, out.mach
         self.qbar, self.gamma = out.qbar, out.gamma
         self.alpha_stall = self.core.aero.stall_angle(out.mach)
         self.n_x, self.n_y, self.n_z = out.n_x, out.n_y, out.n_z
         self.alpha_dot, self.beta_dot = out.alpha_dot, out.beta_dot
 
+    def _set_state(self) -> None:
+        """The state outputs, in the order of STATE_NAMES (attribute stores: ``setattr`` in
+        a loop costs ~1 k instructions each on this class; tests/test_airframe_fast.py
+        checks every name against its state)."""
+        (self.u, self.v, self.w, self.p, self.q, self.r, self.phi, self.theta, self.psi,
+         self.p_N, self.p_E, self.h) = self.x  # fmt: skip
+
     def state_outputs(self, t: float) -> None:
         """The state and air data alone (what a master reads before it sets the loads)."""
-        for n, val in zip(STATE_NAMES, self.x, strict=True):
-            setattr(self, n, val)
+        self._set_state()
         self.alpha, self.beta, self.V, self.Mach, self.qbar, self.gamma = self.core.air_data(self.x)
         # (beyond the data's Mach range stall_angle refuses, naming aero.envelope.mach_max,
         # as the aerodynamics do in ``outputs``)

@@ -22,6 +22,7 @@ from ftv.core.models.airframe import Airframe
 from ftv.core.models.airframe_fast import FastAirframe
 from ftv.core.models.integrators import rk4_step
 from ftv.core.models.kinematics import FlightCondition, state_from_condition
+from ftv.core.models.rigid_body import STATE_NAMES
 from ftv.core.vehicle import load_vehicle
 
 RTOL = 1e-13
@@ -145,7 +146,8 @@ def _fmu():
 
 
 def test_fmu_outputs_are_the_reference_outputs(ref):
-    """The FMU's outputs at random states and loads are the reference evaluate's."""
+    """The FMU's outputs at random states and loads are the reference evaluate's (every
+    state and derivative output under its own name)."""
     cls = _fmu()
     a = cls(instance_name="fast", resources=None)
     a.setup_experiment(0.0)
@@ -163,8 +165,9 @@ def test_fmu_outputs_are_the_reference_outputs(ref):
         s = _scales(ref, r, x, f, m)
         for name in EXACT[:-1]:
             assert getattr(a, names.get(name, name)) == getattr(r, name), name
-        for i, n in enumerate(("u", "v", "w", "p", "q", "r")):
-            tol = RTOL * s["trans" if i < 3 else "rot"]
+        for i, n in enumerate(STATE_NAMES):
+            assert getattr(a, n) == x[i], n
+            tol = RTOL * s["trans" if i < 3 else "rot"] if i < 6 else 0.0
             assert abs(getattr(a, f"der_{n}") - r.xdot[i]) <= tol, n
 
 
