@@ -39,6 +39,7 @@ What the class guarantees to the host (see docs/FMU_HOSTS.md):
 from __future__ import annotations
 
 import math
+import os
 import traceback
 from operator import attrgetter
 from typing import Any
@@ -47,12 +48,14 @@ from xml.etree.ElementTree import Element
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
+from .checks import check_tables
 from .contract import (
     CONTRACT_ATTRS,
     PHASE_INIT,
     PHASE_STEP,
     PHASE_TERMINATED,
     SET_FIXED,
+    SET_TUNABLE,
     Component,
 )
 from .errors import FmuInputError, FmuUsageError, describe
@@ -60,6 +63,9 @@ from .fmi2_description import model_description
 from .state import FmuState, restore_state, save_state, state_from_bytes, state_to_bytes
 
 __all__ = ["FtvSlave"]
+
+#: the kinds of set (contract) that write a parameter
+_SET_PARAMETER = frozenset((SET_FIXED, SET_TUNABLE))
 
 #: attributes of pythonfmu's Fmi2Slave instance that a variable may not use
 _PYTHONFMU_ATTRS = frozenset(
@@ -78,7 +84,24 @@ class FtvSlave(Component, Fmi2Slave):
         self.modelName = cls._ftv_model_name
         self.description = cls.description
         self.default_experiment = cls.default_experiment
+        #: the reference path: every input and parameter checked at every check point
+        #: (:mod:`.checks`), not only those written since (not state: set before the
+        #: contract takes the attributes there are now as infrastructure)
+        self._ftv_check_all = os.environ.get("FTV_FMU_CHECK_ALL") == "1"
         self._ftv_begin()
+        # what was written since it was last checked (state): at first, everything
+        self._ftv_pending_params = {s.vr for s in cls._ftv_params}
+        self._ftv_pending_inputs = set(range(len(cls._ftv_input_checks)))
+
+    @classmethod
+    def _ftv_index(cls) -> None:
+        """The contract's lookup tables, and what the checks look at
+        (:func:`~.checks.check_tables`): the parameter and input checks, and each input
+        check's position, which a write of the input notes (``_ftv_pending_inputs``)."""
+        super()._ftv_index()
+        cls._ftv_param_checks, cls._ftv_input_checks, cls._ftv_input_rank = check_tables(
+            cls._ftv_table
+        )
 
     # helpers for components ----------------------------------------------------------
     def log_info(self, msg: str) -> None:
@@ -277,12 +300,19 @@ class FtvSlave(Component, Fmi2Slave):
             entries = [put.get(vr) for vr in key]
             plan = False
             if None not in entries:
-                plan = (tuple(a for a, _ in entries), frozenset(k for _, k in entries))
+                rank = self._ftv_input_rank
+                plan = (
+                    tuple(a for a, _ in entries),
+                    frozenset(k for _, k in entries),
+                    # what the checks will look at: parameters, checked inputs
+                    frozenset(vr for vr, (_, k) in zip(key, entries) if k in _SET_PARAMETER),
+                    frozenset(rank[vr] for vr in key if vr in rank),
+                )
             _keep_plan(self._ftv_write_plans[type_name], key, plan)
         phase = self._ftv_phase
         if not plan or len(values) != len(key):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
-        attrs, kinds = plan
+        attrs, kinds, params, inputs = plan
         if SET_FIXED in kinds and phase in (PHASE_STEP, PHASE_TERMINATED):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
         try:
@@ -291,6 +321,10 @@ class FtvSlave(Component, Fmi2Slave):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
         for attr, value in zip(attrs, converted):
             setattr(self, attr, value)
+        if params:
+            self._ftv_pending_params |= params
+        if inputs:
+            self._ftv_pending_inputs |= inputs
         self._ftv_written(kinds, phase)
 
     def _ftv_write_each(self, vrs, values, type_name: str, where: str, conv) -> None:
@@ -309,6 +343,10 @@ class FtvSlave(Component, Fmi2Slave):
                         f"fmi2ExitInitializationMode (the instance is in {phase})"
                     )
                 setattr(self, attr, conv(value))
+                if kind in _SET_PARAMETER:
+                    self._ftv_pending_params.add(vr)
+                elif vr in self._ftv_input_rank:
+                    self._ftv_pending_inputs.add(self._ftv_input_rank[vr])
                 self._ftv_written((kind,), phase)
         except BaseException as exc:
             self._ftv_report(where, exc)

@@ -4,6 +4,12 @@ fmi2GetFMUstate ... fmi2DeSerializeFMUstate call these and report a failure).
 A state is a deep copy of every attribute that is not FMU infrastructure (``_ftv_infra``,
 with ``state_exclude``), pickled behind a magic header when serialized; a state that
 could not be saved serializes as an error record, which fails to restore with the reason.
+
+The copy (:func:`copy_state`) is ``copy.deepcopy``'s, made cheaper where the values are
+plain: an immutable scalar (float, int, bool, str, bytes, None) is kept, not copied (as
+``deepcopy`` keeps it: the same object), a list, tuple, set or dict is copied element by
+element the same way, anything else goes to ``deepcopy``; one memo serves them all, so an
+object two attributes share is copied once and stays shared, as with ``deepcopy`` alone.
 """
 
 from __future__ import annotations
@@ -15,7 +21,14 @@ from typing import Any
 
 from .errors import FmuUsageError, describe
 
-__all__ = ["FmuState", "restore_state", "save_state", "state_from_bytes", "state_to_bytes"]
+__all__ = [
+    "FmuState",
+    "copy_state",
+    "restore_state",
+    "save_state",
+    "state_from_bytes",
+    "state_to_bytes",
+]
 
 _STATE_MAGIC = b"FTVSTATE1\n"
 _STATE_ERROR_MAGIC = b"FTVSTATE-ERROR\n"
@@ -31,11 +44,51 @@ class FmuState:
     blob: bytes | None = None  # serialized form, computed once (size and bytes must agree)
 
 
+#: the types whose values a state keeps as they are (immutable, and holding no object)
+_KEPT = frozenset((float, int, bool, str, bytes, type(None)))
+
+
+def copy_state(values: dict[str, Any], inst) -> dict[str, Any]:
+    """A copy of the attribute values ``values`` (``deepcopy``'s, cheaper: see the module
+    doc); a reference to ``inst`` itself stays a reference to it."""
+    memo: dict[int, Any] = {id(inst): inst}
+    kept = _KEPT
+    return {k: v if type(v) in kept else _copy(v, memo) for k, v in values.items()}
+
+
+def _copy(value: Any, memo: dict[int, Any]) -> Any:
+    """``copy.deepcopy(value, memo)``: a list, tuple, set or dict element by element (a
+    kept element as it is), anything else by ``deepcopy``."""
+    kind = type(value)
+    if kind is tuple:  # immutable: the same tuple unless an element had to be copied
+        items = [v if type(v) in _KEPT else _copy(v, memo) for v in value]
+        return value if all(a is b for a, b in zip(items, value)) else tuple(items)
+    if kind not in (list, set, dict):
+        return copy.deepcopy(value, memo)
+    done = memo.get(id(value))
+    if done is not None:
+        return done
+    if kind is dict:
+        new = memo[id(value)] = {}
+        for k, v in value.items():
+            new[k if type(k) in _KEPT else _copy(k, memo)] = (
+                v if type(v) in _KEPT else _copy(v, memo)
+            )
+        return new
+    if kind is set:  # elements are hashable: a kept one as it is
+        new = memo[id(value)] = set()
+        new.update(v if type(v) in _KEPT else _copy(v, memo) for v in value)
+        return new
+    new = memo[id(value)] = []
+    new.extend([v if type(v) in _KEPT else _copy(v, memo) for v in value])
+    return new
+
+
 def save_state(inst) -> FmuState:
     """The state of ``inst`` (its ``_ftv_infra`` attributes left out); raises on failure."""
     infra = inst._ftv_infra
     snap = {k: v for k, v in inst.__dict__.items() if k not in infra}
-    return FmuState(inst.modelName, copy.deepcopy(snap, {id(inst): inst}))
+    return FmuState(inst.modelName, copy_state(snap, inst))
 
 
 def restore_state(inst, state: FmuState) -> None:
@@ -47,7 +100,7 @@ def restore_state(inst, state: FmuState) -> None:
         raise FmuUsageError(f"the FMU state is unusable: {state.error}")
     if state.model != inst.modelName:
         raise FmuUsageError(f"the FMU state belongs to FMU {state.model!r}")
-    new = copy.deepcopy(state.snapshot, {id(inst): inst})
+    new = copy_state(state.snapshot, inst)
     infra = inst._ftv_infra
     for k in [k for k in inst.__dict__ if k not in infra and k not in new]:
         del inst.__dict__[k]
