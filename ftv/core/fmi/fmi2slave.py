@@ -19,6 +19,10 @@ What the class guarantees to the host (see docs/FMU_HOSTS.md):
   NaN/inf and every input and tunable parameter with a declared ``range`` for its range:
   a bad value fails the call (fmi2Error) with a message naming the input, its value and
   the range; the state is left untouched, so the master may correct the input and retry.
+  A value is checked at the first check point after it was written (:mod:`.checks`: a
+  refused one stays refused at every later check point until it is written again);
+  ``FTV_FMU_CHECK_ALL=1`` in the environment of the instantiating process checks every
+  value at every check point instead (the reference path, same refusals, more work).
   A value within rounding of a bound (a few float64 ulps of the range's magnitude, or
   half a float32 ulp: :func:`~.checks.bound_tolerance`) is taken as the bound itself, so the
   declared ``min``/``max`` are exactly what the FMU accepts.
@@ -31,8 +35,8 @@ What the class guarantees to the host (see docs/FMU_HOSTS.md):
   failed instance's fmi2GetReal of them is fmi2Error).
 * fmi2GetFMUstate/fmi2SetFMUstate save and restore ALL instance state: every attribute
   that is not FMU infrastructure (variables, core objects, counters, the time, the
-  initialization phase), deep-copied, so a master can roll a step back any number of
-  times. List large constant attributes in ``state_exclude`` to keep them out of the copy.
+  initialization phase), deep-copied (plain values kept: :mod:`.state`), so a master can
+  roll a step back any number of times. List large constant attributes in ``state_exclude`` to keep them out of the copy.
   States serialize with pickle (fmi2SerializeFMUstate).
 """
 
