@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,6 +74,7 @@ CASES = [
 
 
 def _count(script: Path, what: str, n: int, check_all: bool) -> int:
+    """Instructions of the workload process ``what`` making ``n`` calls."""
     env = dict(os.environ, FTV_FMU_CHECK_ALL="1" if check_all else "0")
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "cg.out"
@@ -98,16 +100,27 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         script = Path(d) / "workload.py"
         script.write_text(WORKLOAD)
-        n = args.calls
-        base = {c: _count(script, "none", 0, c) for c in (False, True)}
-        print(f"{'per call (instructions)':36s} {'tracked':>10s} {'check all':>10s} {'ratio':>6s}")
-        for label, what in CASES:
-            got = [(_count(script, what, n, c) - base[c]) / n for c in (False, True)]
-            print(f"{label:36s} {got[0]:10.0f} {got[1]:10.0f} {got[0] / got[1]:6.2f}")
-        ours = (_count(script, "state", n // 4, False) - base[False]) / (n // 4)
-        ref = (_count(script, "state-deepcopy", n // 4, False) - base[False]) / (n // 4)
-        print(f"{'get + set FMU state':36s} {ours:10.0f} {ref:10.0f} {ours / ref:6.2f}"
-              "   (reference: deepcopy of the same attributes)")  # fmt: skip
+        # once uncounted: whatever a first process writes (bytecode caches) is written
+        subprocess.run([sys.executable, str(script), "none", "0", str(ROOT)], cwd=ROOT, check=True)
+        n, m = args.calls, args.calls // 4
+        jobs = {(c, None, 0): ("none", 0, c) for c in (False, True)}
+        jobs.update({(c, w, n): (w, n, c) for _, w in CASES for c in (False, True)})
+        jobs[(False, "state", m)] = ("state", m, False)
+        jobs[(False, "state-deepcopy", m)] = ("state-deepcopy", m, False)
+        with ThreadPoolExecutor(max_workers=4) as pool:
+            futures = {k: pool.submit(_count, script, *job) for k, job in jobs.items()}
+            got = {k: f.result() for k, f in futures.items()}
+
+    def per_call(check_all: bool, what: str, calls: int) -> float:
+        return (got[(check_all, what, calls)] - got[(check_all, None, 0)]) / calls
+
+    print(f"{'per call (instructions)':36s} {'tracked':>10s} {'check all':>10s} {'ratio':>6s}")
+    for label, what in CASES:
+        ours, ref = per_call(False, what, n), per_call(True, what, n)
+        print(f"{label:36s} {ours:10.0f} {ref:10.0f} {ours / ref:6.2f}")
+    ours, ref = per_call(False, "state", m), per_call(False, "state-deepcopy", m)
+    print(f"{'get + set FMU state':36s} {ours:10.0f} {ref:10.0f} {ours / ref:6.2f}"
+          "   (reference: deepcopy of the same attributes)")  # fmt: skip
 
 
 if __name__ == "__main__":
