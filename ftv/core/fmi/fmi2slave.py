@@ -19,6 +19,10 @@ What the class guarantees to the host (see docs/FMU_HOSTS.md):
   NaN/inf and every input and tunable parameter with a declared ``range`` for its range:
   a bad value fails the call (fmi2Error) with a message naming the input, its value and
   the range; the state is left untouched, so the master may correct the input and retry.
+  A value is checked at the first check point after it was written (:mod:`.checks`: a
+  refused one stays refused at every later check point until it is written again);
+  ``FTV_FMU_CHECK_ALL=1`` in the environment of the instantiating process checks every
+  value at every check point instead (the reference path, same refusals, more work).
   A value within rounding of a bound (a few float64 ulps of the range's magnitude, or
   half a float32 ulp: :func:`~.checks.bound_tolerance`) is taken as the bound itself, so the
   declared ``min``/``max`` are exactly what the FMU accepts.
@@ -31,14 +35,15 @@ What the class guarantees to the host (see docs/FMU_HOSTS.md):
   failed instance's fmi2GetReal of them is fmi2Error).
 * fmi2GetFMUstate/fmi2SetFMUstate save and restore ALL instance state: every attribute
   that is not FMU infrastructure (variables, core objects, counters, the time, the
-  initialization phase), deep-copied, so a master can roll a step back any number of
-  times. List large constant attributes in ``state_exclude`` to keep them out of the copy.
+  initialization phase), deep-copied (plain values kept: :mod:`.state`), so a master can
+  roll a step back any number of times. List large constant attributes in ``state_exclude`` to keep them out of the copy.
   States serialize with pickle (fmi2SerializeFMUstate).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import traceback
 from operator import attrgetter
 from typing import Any
@@ -47,12 +52,14 @@ from xml.etree.ElementTree import Element
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
+from .checks import check_tables
 from .contract import (
     CONTRACT_ATTRS,
     PHASE_INIT,
     PHASE_STEP,
     PHASE_TERMINATED,
     SET_FIXED,
+    SET_TUNABLE,
     Component,
 )
 from .errors import FmuInputError, FmuUsageError, describe
@@ -60,6 +67,9 @@ from .fmi2_description import model_description
 from .state import FmuState, restore_state, save_state, state_from_bytes, state_to_bytes
 
 __all__ = ["FtvSlave"]
+
+#: the kinds of set (contract) that write a parameter
+_SET_PARAMETER = frozenset((SET_FIXED, SET_TUNABLE))
 
 #: attributes of pythonfmu's Fmi2Slave instance that a variable may not use
 _PYTHONFMU_ATTRS = frozenset(
@@ -78,7 +88,24 @@ class FtvSlave(Component, Fmi2Slave):
         self.modelName = cls._ftv_model_name
         self.description = cls.description
         self.default_experiment = cls.default_experiment
+        #: the reference path: every input and parameter checked at every check point
+        #: (:mod:`.checks`), not only those written since (not state: set before the
+        #: contract takes the attributes there are now as infrastructure)
+        self._ftv_check_all = os.environ.get("FTV_FMU_CHECK_ALL") == "1"
         self._ftv_begin()
+        # what was written since it was last checked (state): at first, everything
+        self._ftv_pending_params = {s.vr for s in cls._ftv_params}
+        self._ftv_pending_inputs = set(range(len(cls._ftv_input_checks)))
+
+    @classmethod
+    def _ftv_index(cls) -> None:
+        """The contract's lookup tables, and what the checks look at
+        (:func:`~.checks.check_tables`): the parameter and input checks, and each input
+        check's position, which a write of the input notes (``_ftv_pending_inputs``)."""
+        super()._ftv_index()
+        cls._ftv_param_checks, cls._ftv_input_checks, cls._ftv_input_rank = check_tables(
+            cls._ftv_table
+        )
 
     # helpers for components ----------------------------------------------------------
     def log_info(self, msg: str) -> None:
@@ -277,12 +304,19 @@ class FtvSlave(Component, Fmi2Slave):
             entries = [put.get(vr) for vr in key]
             plan = False
             if None not in entries:
-                plan = (tuple(a for a, _ in entries), frozenset(k for _, k in entries))
+                rank = self._ftv_input_rank
+                plan = (
+                    tuple(a for a, _ in entries),
+                    frozenset(k for _, k in entries),
+                    # what the checks will look at: parameters, checked inputs
+                    frozenset(vr for vr, (_, k) in zip(key, entries) if k in _SET_PARAMETER),
+                    frozenset(rank[vr] for vr in key if vr in rank),
+                )
             _keep_plan(self._ftv_write_plans[type_name], key, plan)
         phase = self._ftv_phase
         if not plan or len(values) != len(key):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
-        attrs, kinds = plan
+        attrs, kinds, params, inputs = plan
         if SET_FIXED in kinds and phase in (PHASE_STEP, PHASE_TERMINATED):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
         try:
@@ -291,6 +325,10 @@ class FtvSlave(Component, Fmi2Slave):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
         for attr, value in zip(attrs, converted):
             setattr(self, attr, value)
+        if params:
+            self._ftv_pending_params |= params
+        if inputs:
+            self._ftv_pending_inputs |= inputs
         self._ftv_written(kinds, phase)
 
     def _ftv_write_each(self, vrs, values, type_name: str, where: str, conv) -> None:
@@ -309,6 +347,10 @@ class FtvSlave(Component, Fmi2Slave):
                         f"fmi2ExitInitializationMode (the instance is in {phase})"
                     )
                 setattr(self, attr, conv(value))
+                if kind in _SET_PARAMETER:
+                    self._ftv_pending_params.add(vr)
+                elif vr in self._ftv_input_rank:
+                    self._ftv_pending_inputs.add(self._ftv_input_rank[vr])
                 self._ftv_written((kind,), phase)
         except BaseException as exc:
             self._ftv_report(where, exc)
