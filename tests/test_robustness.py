@@ -775,7 +775,9 @@ def test_a_failed_fmu_is_marked_and_the_error_says_what_and_when(tmp_path, fault
 
 
 # -------------------------------------------------------------------- reproducibility
-def test_same_run_twice_is_bit_identical_and_records_what_produced_it(ssp_default, tmp_path):
+def test_same_run_twice_is_bit_identical_and_records_what_produced_it(
+    ssp_default, tmp_path, monkeypatch
+):
     """Two runs of an .ssp archive (each unpacked to its own random work directory), and
     a third from the command line: byte-identical CSV and provenance."""
     from ftv.ssp.archive import pack_ssp
@@ -819,8 +821,16 @@ def test_same_run_twice_is_bit_identical_and_records_what_produced_it(ssp_defaul
         # the digest of the FMU as the archive holds it (taken when the record asked)
         with zipfile.ZipFile(ssp) as z:
             assert info["sha256"] == hashlib.sha256(z.read(info["source"])).hexdigest()
-    # the master's own unpacked copies are gone once the system is closed: a record asked
-    # for then is refused, naming the fix (never a record without the digests)
+    # without the FMU cache the master's own unpacked copies are gone once the system is
+    # closed: a record asked for then is refused, naming the fix (never a record without
+    # the digests); from the cache every digest is known at load (the cache's key, the
+    # SHA-256 of the FMU file), so the record after close is the one taken before it
+    s = CoSimSystem(ssp, "external-air")
+    before = s.provenance()["fmus"]
+    s.close()
+    assert s.provenance()["fmus"] == before
+    assert [i["sha256"] for i in before] == [i["sha256"] for i in meta["fmus"]]
+    monkeypatch.setenv("FTV_FMU_CACHE", "off")
     s = CoSimSystem(ssp, "external-air")
     s.close()
     with pytest.raises(MasterError, match="take the provenance before close"):
