@@ -87,6 +87,9 @@ TARGETS = {
 STOP_S, STEP_S = 15.0, 0.01
 KICK = ("--set", "airframe.q_0=0.0349")  # the issue's disturbed flight: a pitch-rate kick
 FIXTURES = ROOT / "tests" / "ssp_fixtures"
+#: the engines section's ftv processes: as a user runs it, and without the error estimate
+#: (the other engines estimate nothing)
+ENGINE_FTV = ((), ("--no-error-estimate",))
 
 #: one measured piece of work in a process of its own: ``MODE N [SSP]``, N = 0: the same
 #: process without the work (what callgrind's difference leaves is the work's count).
@@ -108,8 +111,10 @@ CHILD = textwrap.dedent(
         ys = ([80.0 + 1e-6 * k, *X[1:], 0.9, 0.9] for k in itertools.count())
         timed(lambda: f(0.0, next(ys)), n)  # a new state each call: nothing memoised
     elif mode == "rhs-ref":
+        from ftv.core.models.ctat import CTATModel
         from ftv.core.models.rigid_body import derivatives
-        timed(lambda: derivatives(X, (100.0, 0.0, -20.0), (0.0, 5.0, 0.0), 1.0, 9.80665), n)
+        mp = CTATModel(bleed="engine").airframe.mass
+        timed(lambda: derivatives(X, (100.0, 0.0, -20.0), (0.0, 5.0, 0.0), mp, 9.80665), n)
     elif mode == "load":
         from ftv.master.system import CoSimSystem
         if n:
@@ -181,8 +186,13 @@ def run(argv: list[str], tree: Tree, cwd: Path | None = None) -> tuple[float, st
     p = subprocess.run(argv, cwd=cwd or tree.path, env=tree.env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if p.returncode != 0:
-        raise SystemExit(f"{' '.join(argv[:6])} ... failed ({p.returncode}):\n{p.stderr[-2000:]}")
+        raise SystemExit(f"{_said(argv)} failed ({p.returncode}):\n{p.stderr[-2000:]}")
     return wall, p.stdout
+
+
+def _said(argv: list[str]) -> str:
+    """The command as an error names it (the CHILD script as ``-c CHILD``)."""
+    return " ".join("CHILD" if a == CHILD else a for a in argv)
 
 
 def callgrind(argv: list[str], tree: Tree, cwd: Path | None = None) -> int:
@@ -196,7 +206,7 @@ def callgrind(argv: list[str], tree: Tree, cwd: Path | None = None) -> int:
     )
     m = re.search(r"Collected : (\d+)", p.stderr)
     if p.returncode != 0 or m is None:
-        raise SystemExit(f"valgrind {' '.join(argv[:6])} ... failed:\n{p.stderr[-2000:]}")
+        raise SystemExit(f"valgrind {_said(argv)} failed:\n{p.stderr[-2000:]}")
     return int(m.group(1))
 
 
@@ -253,7 +263,7 @@ def median(xs: list[float]) -> float:
 
 def child(b: Bench, tree: Tree, mode: str, n: int, *extra: str) -> dict:
     """The JSON a CHILD process prints (``tree``'s code)."""
-    _, out = run([sys.executable, "-c", CHILD, mode, str(n), *extra], tree)
+    _, out = run(child_argv(mode, n, *extra), tree, b.fresh("child"))
     return json.loads(out.strip().splitlines()[-1])
 
 
@@ -337,8 +347,8 @@ def _rtf_counts(b: Bench) -> None:
                 None,
             )
     for mode in ("mono", "mono-kick"):
-        jobs[("ref", mode, 1)] = (child_argv(mode, steps), b.here, None)
-    jobs[("ref", "mono", 0)] = (child_argv("mono", 1), b.here, None)
+        jobs[("ref", mode, 1)] = (child_argv(mode, steps), b.here, b.fresh("child"))
+    jobs[("ref", "mono", 0)] = (child_argv("mono", 1), b.here, b.fresh("child"))
     c = b.counts(jobs)
     sim_s = T - STEP_S
     for t in b.trees:
@@ -484,7 +494,7 @@ def section_trim(b: Bench) -> None:
     la0 = loadavg()
     got = b.rounds(cases)
     load = f"load {la0} -> {loadavg()}"
-    what = f"`ftv {' '.join(TRIM_COMMAND[3:])}` process"
+    what = f"`ftv {' '.join(TRIM_COMMAND[2:])}` process"
     for t in b.trees:
         row(
             f"{what}, wall [{t.label}]",
@@ -524,7 +534,10 @@ def engine_argvs(b: Bench, tree: Tree, stop: float) -> dict[str, list[str]]:
     """The three whole processes of the engines section, flying ``stop`` s at 10 ms."""
     steps = str(round(stop / STEP_S))
     return {
-        "ftv simulate": simulate_argv(tree, b.fresh("engines") / "F.csv", stop),
+        **{
+            _ftv_name(est): simulate_argv(tree, b.fresh("engines") / "F.csv", stop, *est)
+            for est in ENGINE_FTV
+        },
         "libcosim": [
             sys.executable,
             str(FIXTURES / "run_libcosim.py"),
@@ -544,11 +557,17 @@ def engine_argvs(b: Bench, tree: Tree, stop: float) -> dict[str, list[str]]:
     }
 
 
+def _ftv_name(est: tuple[str, ...]) -> str:
+    return " ".join(("ftv simulate", *est))
+
+
 def _engine_run(b: Bench, tree: Tree, name: str, argv: list[str]) -> float:
     """Wall (s) of one engine process; refused unless it flew the whole run."""
     wall, out = run(argv, tree, b.fresh("engine"))
-    last = json.loads(out.strip().splitlines()[-1])
-    t_end = last["steps"] * STEP_S if name == "ftv simulate" else last.get("time")
+    if name.startswith("ftv simulate"):  # its --json summary (indented)
+        t_end = json.loads(out)["steps"] * STEP_S
+    else:  # the fixtures' one JSON line, last
+        t_end = json.loads(out.strip().splitlines()[-1]).get("time")
     if t_end is None or abs(t_end - STOP_S) > 1e-6:
         raise SystemExit(f"{name} [{tree.label}] stopped at {t_end} s, not {STOP_S:g} s")
     return wall
@@ -568,15 +587,17 @@ def section_engines(b: Bench) -> None:
         ref = min(("Ecos", "libcosim"), key=lambda k: got[(t.label, k)])
         for k in ("Ecos", "libcosim"):
             print(f"    {k} process [{t.label}] {got[(t.label, k)]:.4g} s wall")
-        row(
-            f"`ftv simulate` process, wall [{t.label}]",
-            got[(t.label, "ftv simulate")],
-            "s",
-            got[(t.label, ref)],
-            f"{ref} process, the faster",
-            TARGETS["engines"],
-            load,
-        )
+        for est in ENGINE_FTV:
+            k = _ftv_name(est)
+            row(
+                f"`{k}` process, wall [{t.label}]",
+                got[(t.label, k)],
+                "s",
+                got[(t.label, ref)],
+                f"{ref} process, the faster",
+                TARGETS["engines"],
+                load,
+            )
     T = b.args.engines_count_stop_time
     jobs = {
         (t.label, k): (a, t, b.fresh("engine"))
@@ -586,15 +607,17 @@ def section_engines(b: Bench) -> None:
     c = b.counts(jobs)
     for t in b.trees if c else ():
         ref = min(("Ecos", "libcosim"), key=lambda k: c[(t.label, k)])
-        row(
-            f"`ftv simulate` process, instructions [{t.label}]",
-            c[(t.label, "ftv simulate")] / 1e9,
-            "G",
-            c[(t.label, ref)] / 1e9,
-            f"{ref} process, the fewer",
-            "-",
-            f"{T:g} s flown",
-        )
+        for est in ENGINE_FTV:
+            k = _ftv_name(est)
+            row(
+                f"`{k}` process, instructions [{t.label}]",
+                c[(t.label, k)] / 1e9,
+                "G",
+                c[(t.label, ref)] / 1e9,
+                f"{ref} process, the fewer",
+                "-",
+                f"{T:g} s flown",
+            )
 
 
 # --------------------------------------------------------------------- rhs and load
@@ -616,8 +639,10 @@ def section_rhs(b: Bench) -> None:
             load,
         )
     m = b.args.rhs_count_calls  # counted: 5 repeats of m calls (timeit), less none
-    jobs = {(t.label, k): (child_argv("rhs", k), t, None) for t in b.trees for k in (0, m)}
-    jobs.update({("ref", k): (child_argv("rhs-ref", k), b.here, None) for k in (0, m)})
+    jobs = {
+        (t.label, k): (child_argv("rhs", k), t, b.fresh("child")) for t in b.trees for k in (0, m)
+    }
+    jobs.update({("ref", k): (child_argv("rhs-ref", k), b.here, b.fresh("child")) for k in (0, m)})
     c = b.counts(jobs)
     ref = (c[("ref", m)] - c[("ref", 0)]) / (5 * m) if c else 0.0
     for t in b.trees if c else ():
@@ -649,7 +674,9 @@ def section_load(b: Bench) -> None:
             load,
         )
     jobs = {
-        (t.label, k): (child_argv("load", k, str(t.ssp)), t, None) for t in b.trees for k in (0, 1)
+        (t.label, k): (child_argv("load", k, str(t.ssp)), t, b.fresh("child"))
+        for t in b.trees
+        for k in (0, 1)
     }
     jobs.update({("ref", k): (child_argv("jsb-load", k), b.here, b.fresh("jsb")) for k in (0, 1)})
     c = b.counts(jobs)
