@@ -100,9 +100,10 @@ CHILD = textwrap.dedent(
     mode, n = sys.argv[1], int(sys.argv[2])
     out = {}
     X = [80.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0037, 0.0, 0.0, 0.0, 10.0]
-    def timed(fn, number):
-        if n:  # best of 5 repeats, s per call
-            out["per_call_s"] = min(timeit.repeat(fn, number=number, repeat=5)) / number
+    def timed(fn, number):  # best of 5 repeats, s per call (n = 0: the repeats, no call)
+        best = min(timeit.repeat(fn, number=number, repeat=5))
+        if n:
+            out["per_call_s"] = best / number
     if mode == "rhs":
         from ftv.core.models.ctat import CTATModel
         c = dict(throttle_L=0.867, throttle_R=0.867, ms_pitch_L=-0.1386,
@@ -235,16 +236,18 @@ class Bench:
             fut = {k: pool.submit(callgrind, *job) for k, job in jobs.items()}
             return {k: f.result() for k, f in fut.items()}
 
-    def rounds(self, cases: dict) -> dict:
-        """{key: [figure, ...]} of ``cases`` {key: callable returning a figure}, run once
-        to warm up (bytecode, staged FMU code) then ``--repeat`` times, interleaved."""
+    def timed(self, cases: dict) -> tuple[dict, str]:
+        """({key: median figure}, "load BEFORE -> AFTER") of ``cases`` {key: callable
+        returning a figure}, each run once to warm up (bytecode, staged FMU code), then
+        ``--repeat`` times, interleaved."""
+        la0 = loadavg()
         for fn in cases.values():
             fn()
         got: dict = {k: [] for k in cases}
         for _ in range(self.args.repeat):
             for k, fn in cases.items():
                 got[k].append(fn())
-        return got
+        return {k: statistics.median(v) for k, v in got.items()}, f"load {la0} -> {loadavg()}"
 
 
 def row(
@@ -255,10 +258,6 @@ def row(
         f"  {what:44s} {figure:10.4g} {unit:9s} ref {ref:10.4g} {unit:9s} ({ref_what})"
         f"  ratio {figure / ref:8.4g}x  target {target}{'  ' + note if note else ''}"
     )
-
-
-def median(xs: list[float]) -> float:
-    return statistics.median(xs)
 
 
 def child(b: Bench, tree: Tree, mode: str, n: int, *extra: str) -> dict:
@@ -313,17 +312,15 @@ def section_rtf(b: Bench) -> None:
     cases.update(
         {("ref", "mono"): lambda: mono("mono"), ("ref", "mono-kick"): lambda: mono("mono-kick")}
     )
-    la0 = loadavg()
-    got = b.rounds(cases)
-    load = f"load {la0} -> {loadavg()}"
+    got, load = b.timed(cases)
     for t in b.trees:
         for k in RTF_CASES:
             ref_key = "mono-kick" if k.startswith("disturbed") else "mono"
             row(
                 f"RTF {k} [{t.label}]",
-                median(got[(t.label, k)]),
+                got[(t.label, k)],
                 "",
-                median(got[("ref", ref_key)]),
+                got[("ref", ref_key)],
                 "monolithic RK4",
                 TARGETS["rtf " + k.split()[0]],
                 load,
@@ -432,15 +429,13 @@ def section_study(b: Bench) -> None:
     cases = {(t.label, w): (lambda t=t, w=w: study(t, w)) for t in b.trees for w in STUDY_SPECS}
     cases[("ref", n_jsb)] = lambda: jsbsim_wall(n_jsb)
     cases[("ref", 0)] = lambda: jsbsim_wall(0)
-    la0 = loadavg()
-    got = b.rounds(cases)
-    load = f"load {la0} -> {loadavg()}"
-    jsb_rate = n_jsb / (median(got[("ref", n_jsb)]) - median(got[("ref", 0)]))
+    got, load = b.timed(cases)
+    jsb_rate = n_jsb / (got[("ref", n_jsb)] - got[("ref", 0)])
     for t in b.trees:
         for w in STUDY_SPECS:
             row(
                 f"trims/s per worker, whole run, {w} {points[w]} [{t.label}]",
-                median(got[(t.label, w)]),
+                got[(t.label, w)],
                 "1/s",
                 jsb_rate,
                 "JSBSim c172x trims",
@@ -491,16 +486,14 @@ def section_trim(b: Bench) -> None:
 
     cases = {t.label: (lambda t=t: run([sys.executable, *TRIM_COMMAND], t)[0]) for t in b.trees}
     cases["ref"] = lambda: run(jsbsim_argv(1), b.here, b.fresh("jsbsim"))[0]
-    la0 = loadavg()
-    got = b.rounds(cases)
-    load = f"load {la0} -> {loadavg()}"
+    got, load = b.timed(cases)
     what = f"`ftv {' '.join(TRIM_COMMAND[2:])}` process"
     for t in b.trees:
         row(
             f"{what}, wall [{t.label}]",
-            median(got[t.label]),
+            got[t.label],
             "s",
-            median(got["ref"]),
+            got["ref"],
             "JSBSim load + trim process",
             "(beside) " + TARGETS["trim"],
             load,
@@ -580,9 +573,7 @@ def section_engines(b: Bench) -> None:
         for t in b.trees
         for k, a in argvs[t.label].items()
     }
-    la0 = loadavg()
-    got = {k: median(v) for k, v in b.rounds(cases).items()}
-    load = f"load {la0} -> {loadavg()}"
+    got, load = b.timed(cases)
     for t in b.trees:
         ref = min(("Ecos", "libcosim"), key=lambda k: got[(t.label, k)])
         for k in ("Ecos", "libcosim"):
@@ -621,74 +612,48 @@ def section_engines(b: Bench) -> None:
 
 
 # --------------------------------------------------------------------- rhs and load
-def section_rhs(b: Bench) -> None:
-    n = b.args.rhs_calls
-    cases = {t.label: (lambda t=t: child(b, t, "rhs", n)["per_call_s"]) for t in b.trees}
-    cases["ref"] = lambda: child(b, b.here, "rhs-ref", n)["per_call_s"]
-    la0 = loadavg()
-    got = {k: 1e6 * median(v) for k, v in b.rounds(cases).items()}
-    load = f"load {la0} -> {loadavg()}"
+def _child_pair(b: Bench, what: str, mode: tuple, ref: tuple, per: tuple, target: str) -> None:
+    """Rows of a CHILD figure of each tree against a reference CHILD figure (this checkout's
+    code): ``mode`` = (CHILD mode, N timed, output key, scale, unit), ``ref`` = (its
+    CHILD mode, N timed, what), ``per`` = (N counted, divisor of the count difference
+    N - 0, scale, unit)."""
+    (m, n, key, scale, unit), (rm, rn, ref_what) = mode, ref
+
+    def fig(tree: Tree, m: str, n: int) -> float:
+        return scale * child(b, tree, m, n, str(tree.ssp))[key]
+
+    cases = {t.label: (lambda t=t: fig(t, m, n)) for t in b.trees}
+    cases["ref"] = lambda: fig(b.here, rm, rn)
+    got, load = b.timed(cases)
     for t in b.trees:
-        row(
-            f"monolithic RHS, engine bleed, per call [{t.label}]",
-            got[t.label],
-            "us",
-            got["ref"],
-            "plain-float 6-DOF RHS",
-            TARGETS["rhs"],
-            load,
-        )
-    m = b.args.rhs_count_calls  # counted: 5 repeats of m calls (timeit), less none
-    jobs = {
-        (t.label, k): (child_argv("rhs", k), t, b.fresh("child")) for t in b.trees for k in (0, m)
-    }
-    jobs.update({("ref", k): (child_argv("rhs-ref", k), b.here, b.fresh("child")) for k in (0, m)})
+        row(f"{what} [{t.label}]", got[t.label], unit, got["ref"], ref_what, target, load)
+    nc, div, c_scale, c_unit = per
+    jobs = {(t.label, m, k): (child_argv(m, k, str(t.ssp)), t, b.fresh("child"))
+            for t in b.trees for k in (0, nc)}  # fmt: skip
+    jobs.update({("ref", rm, k): (child_argv(rm, k, str(b.here.ssp)), b.here, b.fresh("child"))
+                 for k in (0, nc)})  # fmt: skip
     c = b.counts(jobs)
-    ref = (c[("ref", m)] - c[("ref", 0)]) / (5 * m) if c else 0.0
-    for t in b.trees if c else ():
-        per = (c[(t.label, m)] - c[(t.label, 0)]) / (5 * m)
-        row(
-            f"monolithic RHS, engine bleed, instructions per call [{t.label}]",
-            per / 1e3,
-            "k",
-            ref / 1e3,
-            "plain-float 6-DOF RHS",
-            "-",
-        )
+    if not c:
+        return
+    r = c_scale * (c[("ref", rm, nc)] - c[("ref", rm, 0)]) / div
+    for t in b.trees:
+        f = c_scale * (c[(t.label, m, nc)] - c[(t.label, m, 0)]) / div
+        row(f"{what}, instructions [{t.label}]", f, c_unit, r, ref_what, "-")
+
+
+def section_rhs(b: Bench) -> None:
+    n, m = b.args.rhs_calls, b.args.rhs_count_calls  # counted: timeit's 5 repeats of m calls
+    what = "monolithic RHS, engine bleed, per call"
+    _child_pair(b, what, ("rhs", n, "per_call_s", 1e6, "us"),
+                ("rhs-ref", n, "plain-float 6-DOF RHS"),
+                (m, 5 * m, 1e-3, "k"), TARGETS["rhs"])  # fmt: skip
 
 
 def section_load(b: Bench) -> None:
-    cases = {t.label: (lambda t=t: child(b, t, "load", 1, str(t.ssp))["cpu_s"]) for t in b.trees}
-    cases["ref"] = lambda: child(b, b.here, "jsb-load", 1)["cpu_s"]
-    la0 = loadavg()
-    got = {k: median(v) for k, v in b.rounds(cases).items()}
-    load = f"load {la0} -> {loadavg()}"
-    for t in b.trees:
-        row(
-            f"first system load in a process, CPU [{t.label}]",
-            got[t.label],
-            "s",
-            got["ref"],
-            "JSBSim c172x load",
-            TARGETS["load"],
-            load,
-        )
-    jobs = {
-        (t.label, k): (child_argv("load", k, str(t.ssp)), t, b.fresh("child"))
-        for t in b.trees
-        for k in (0, 1)
-    }
-    jobs.update({("ref", k): (child_argv("jsb-load", k), b.here, b.fresh("jsb")) for k in (0, 1)})
-    c = b.counts(jobs)
-    for t in b.trees if c else ():
-        row(
-            f"first system load in a process, instructions [{t.label}]",
-            (c[(t.label, 1)] - c[(t.label, 0)]) / 1e6,
-            "M",
-            (c[("ref", 1)] - c[("ref", 0)]) / 1e6,
-            "JSBSim c172x load",
-            "-",
-        )
+    what = "first system load in a process (CPU s)"
+    _child_pair(b, what, ("load", 1, "cpu_s", 1.0, "s"),
+                ("jsb-load", 1, "JSBSim c172x load"),
+                (1, 1, 1e-6, "M"), TARGETS["load"])  # fmt: skip
 
 
 def section_serve(b: Bench) -> None:
