@@ -15,7 +15,9 @@ and its own ``ssp/CTAT.ssp``, with this interpreter. The references are measured
 this checkout's code, except the other engines' (they fly each tree's own archive), so the
 ratios of two trees compare as their figures do.
 
-Sections (``--only``; the whole run at the defaults: ~10 min a tree on 2 quiet cores):
+Sections (``--only``; run one or a few at a time: each takes minutes under callgrind, the
+longest, ``study`` and ``engines``, about 10 min a tree on 2 quiet cores, and several
+times that on a loaded machine; the duration and load average close each section):
 
 ``rtf``  co-simulation real-time factor of ``ftv simulate ssp/CTAT.ssp --stop-time 15 --step
     0.01 --out F.csv --json`` (15 s / the ``wall_s`` it prints; every output recorded), from
@@ -28,24 +30,34 @@ Sections (``--only``; the whole run at the defaults: ~10 min a tree on 2 quiet c
 ``study``  trims/s per worker over a whole ``ftv study run --workers 0`` (one worker,
     in-process) of bench/targets_cruise.toml (400 cruise points, a fresh process and an
     empty --out: system load, points and overhead counted) and bench/targets_turn.toml
-    (400 turn points) beside it: points / process wall; instructions per trim (the whole
-    process / points, and inside the points: less a 1-point study's process). Reference:
-    JSBSim trimming c172x (``do_trim(1)``, bench_instructions' workload), per trim.
-    Target >= 300 trims/s (cruise).
+    (400 turn points, 180-340 km/h x 0-45 deg: inside the envelope, see the spec) beside it:
+    points / process wall; instructions per trim (the whole process / points, and inside
+    the points: less the process of a 1-point study). A study that computes fewer points
+    than it has, or any error point, is refused. Reference: JSBSim trimming c172x
+    (``do_trim(1)``, bench_instructions' workload): trims/s = N / (wall of the process of
+    N trims less that of 0), instructions the same difference / N. Target >= 300 trims/s
+    (cruise).
 ``trim``  the whole process ``ftv trim cruise --speed "288 km/h" --json`` against JSBSim's
-    process loading c172x and trimming once. Target <= 2.0x in instructions.
+    process loading c172x and trimming once (bench_instructions' "jsb command"), wall and
+    instructions. Target <= 2.0x in instructions.
 ``engines``  the whole ``ftv simulate`` process (15 s at 10 ms from the tree's archive, every
     output recorded) against the faster of Ecos (``ecospy``) and libcosim (``libcosimpy``)
     flying the same archive and recording nothing (tests/ssp_fixtures/run_ecos.py,
-    run_libcosim.py), whole processes. Target <= 0.8x (wall).
+    run_libcosim.py), whole processes, wall and instructions; ``ftv simulate`` as a user
+    runs it and with ``--no-error-estimate`` (the other engines estimate nothing). A run
+    that does not reach 15 s is refused. ``--engines-count-stop-time`` shortens the
+    counted flights (all three alike). Target <= 0.8x (wall).
 ``rhs``  one call of the monolithic right-hand side, engine bleed (a new state each call,
-    as bench_speed's ``rhs``), us and instructions per call. Reference: the plain-float
-    6-DOF ``rigid_body.derivatives``. Target <= 30 us.
+    as bench_speed's ``rhs``), us per call (best of timeit's 5 repeats of ``--rhs-calls``)
+    and instructions per call (the process making 5 x ``--rhs-count-calls`` calls less the
+    same process making the repeats without a call). Reference: the plain-float 6-DOF
+    ``rigid_body.derivatives``. Target <= 30 us.
 ``load``  the first system load in a process (``CoSimSystem(ssp/CTAT.ssp)`` after the
     imports), CPU seconds and instructions (the process that loads less the one that
     only imports). Reference: JSBSim loading c172x the same way. Target <= 0.15 s CPU.
 ``serve``  bench/bench_serve.py (``ftv trim ... --server PATH`` client against JSBSim's
-    process), run as it is, when this checkout has it.
+    process), run as it is (``--repeat``, and ``--no-callgrind`` when not counting, if it
+    takes them), when this checkout has it; it measures this checkout only.
 
 Needs valgrind (``apt-get install valgrind``; ``--no-count``: times only) and the ``bench``
 extra (jsbsim, ecospy, libcosimpy). Nothing is asserted (bench/ convention); a run that
@@ -662,11 +674,14 @@ def section_serve(b: Bench) -> None:
         print("  no bench/bench_serve.py in this checkout (no `ftv serve`): not measured")
         return
     argv = [sys.executable, str(script)]
-    for t in b.trees[1:]:
-        argv += ["--tree", str(t.path)]
+    takes = run([*argv, "--help"], b.here)[1]
+    argv += ["--repeat", str(b.args.repeat)] if "--repeat" in takes else []
+    argv += ["--no-callgrind"] if not b.count_on and "--no-callgrind" in takes else []
+    if len(b.trees) > 1:
+        print("  (bench_serve.py measures this checkout only, not --tree)")
     print(f"  running {' '.join(argv[1:])} (load {loadavg()})", flush=True)
-    subprocess.run(argv, cwd=ROOT, check=False)
-    print(f"  (load {loadavg()})")
+    p = subprocess.run(argv, cwd=ROOT, check=False)
+    print(f"  (exit {p.returncode}; load {loadavg()})")
 
 
 def main(argv: list[str] | None = None) -> None:
