@@ -29,6 +29,7 @@ def _factors_depend_on(*inputs: str) -> dict:
 
 class BleedPenaltyEngine(BleedPenaltySlot):
     model_name = "BleedPenaltyEngine"
+    stateless = True  # the bled cycle at the current inputs (the memo: the same values)
     description = (
         "Secondary air bled from each engine's compressor exit at constant turbine entry "
         "temperature (AIAA 2006-4980 Fig. 12): thrust and fuel-flow factors from the cycle"
@@ -58,6 +59,7 @@ class BleedPenaltyEngine(BleedPenaltySlot):
 
 class BleedPenaltyExternal(BleedPenaltySlot):
     model_name = "BleedPenaltyExternal"
+    stateless = True  # the supply power of the current inputs
     description = (
         "Secondary air from a tank or an electric compressor: no engine penalty (factors 1); "
         "reports the compressor power the supply needs"

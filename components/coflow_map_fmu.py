@@ -31,6 +31,7 @@ def _p(name, unit, key):
 
 class CoflowMapQuadratic(CoflowMapSlot):
     model_name = "CoflowMapQuadratic"
+    stateless = True  # the deflection and thrust ratios of the current inputs
     description = (
         "Co-flow FTV map, quadratic with dead zone (AIAA 2006-4980 Fig. 11): delta = a0 + a1 r "
         "+ a2 r^2 for r >= r_dead, through the case study (13.86 %, 13.81 deg)"
@@ -53,6 +54,7 @@ class CoflowMapQuadratic(CoflowMapSlot):
 
 class CoflowMapTabulated(CoflowMapSlot):
     model_name = "CoflowMapTabulated"
+    stateless = True  # the deflection and thrust ratios of the current inputs
     description = (
         "Co-flow FTV map from a table (CSV: ms_ratio [%], deflection [deg], thrust_ratio [1]), "
         "monotone PCHIP interpolation; the shipped table samples the quadratic map"

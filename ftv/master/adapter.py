@@ -128,6 +128,9 @@ class FMUComponent:
             "pythonfmu" in (self.md.generationTool or "").lower()
         )
         self.depends_by_mode = _dependencies(self.md)
+        #: declared stateless (:func:`.fmus.declares_stateless`; False if not read so): the
+        #: error estimate and the rollback need not save, restore or step it again
+        self.stateless = bool(getattr(self.md, "ftv_stateless", False))
         self.depends = self.depends_by_mode["step"]
         self.in_names: list[str] = []
         self.in_links: list[Link] = []

@@ -293,7 +293,15 @@ def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
                 f"{label} does not validate (FMI 2.0): {one_line(problems[0])}{more}"
             ) from None
         raise MasterError(f"{label} cannot be read: {one_line(exc)}") from None
+    md.ftv_stateless = declares_stateless(tree.getroot())
     return _check_description(label, fmu_path, md)
+
+
+def declares_stateless(root) -> bool:
+    """The modelDescription (lxml root) declares the FMU stateless: its outputs a function
+    of its inputs and parameters only (``<VendorAnnotations><Tool name="ftv"><Stateless/>``,
+    what :mod:`ftv.core.fmi.fmi2_description` writes). Absent: the FMU has a state."""
+    return root.find("VendorAnnotations/Tool[@name='ftv']/Stateless") is not None
 
 
 def _check_description(label: str, fmu_path: Path, md):

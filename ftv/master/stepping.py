@@ -261,13 +261,16 @@ class Snapshot:
     ``shared``: components that took their step of the run already (an extrapolated
     re-take, :meth:`Run._attempt`): a restore that succeeds leaves their states as they
     are (the step after t) and gives them back the inputs the book says they hold; a
-    restore after a failure puts every state back."""
+    restore after a failure puts every state back. ``free``: declared-stateless components
+    (no state saved: their outputs follow from their inputs), given back the inputs the
+    book says they hold on every restore."""
 
-    def __init__(self, system, comps):
+    def __init__(self, system, comps, free=()):
         self.system, self.time = system, system.time
         self.states = [(c, c.save_state(system.time)) for c in comps]
         self.book = [(c, list(c.out_val), c._last_in, c.held, c.dirty) for c in system.components]
         self.shared: list = []
+        self.free = list(free)
 
     def restore(self, states: bool = True) -> None:
         keep = self.shared
@@ -275,15 +278,17 @@ class Snapshot:
             for comp, state in self.states:
                 if comp not in keep:
                     comp.restore_state(state, self.time)
-        now = [comp._last_in for comp in keep]  # what the re-take's propagation wrote
+        put = keep + [c for c in self.free if c not in keep]  # the inputs to put back
+        now = [comp._last_in for comp in put]  # what the re-take's propagation wrote
         for comp, out_val, last_in, held, dirty in self.book:
             comp.out_val[:] = out_val  # in place: the inputs' sources refer to this list
             comp._last_in, comp.held, comp.dirty = last_in, held, dirty
-        for comp, wrote in zip(keep, now, strict=True):
+        for comp, wrote in zip(put, now, strict=True):
             want = comp._last_in
             if want is not None and not _identical(wrote, want):
                 comp._in_val[:] = want
                 comp.write_reals(comp._in_vr, comp._in_val)
+        for comp in keep:
             comp.dirty = True  # it stepped: its outputs at t + h are still to be read
         self.system.time = self.time
 
@@ -360,6 +365,11 @@ class Run:
     #: an extrapolated re-take steps an FMU held at the inputs it holds once, as the run's
     #: step (False: every FMU steps twice, the reference the tests compare it with)
     share_steps = True
+    #: a declared-stateless FMU (:attr:`.adapter.FMUComponent.stateless`) is not saved,
+    #: restored or stepped again by the estimate's re-take and the rollback: its outputs
+    #: follow from the inputs the propagation gives it (False: treated as any FMU, the
+    #: reference the tests compare it with, bit for bit)
+    skip_stateless = True
 
     def __init__(self, system, names: list[str], units: dict[str, str], control: Control):
         self.system, self.names, self.control = system, list(names), control
@@ -378,7 +388,13 @@ class Run:
         self._diffs = None  # (|d_i|, scaled |d_i|) of the last step's estimate
         if control.estimate:
             self.direct = system.vr_getter(self.names)
-            self.retaken = [c for c in system.components if c.in_names]
+            skip = self.skip_stateless
+            #: the declared-stateless FMUs (none without ``skip_stateless``)
+            self.free = [c for c in system.components if skip and c.stateless]
+            #: the FMUs a midpoint re-take restores and steps again
+            self.retaken = [c for c in system.components if c.in_names and c not in self.free]
+            #: the FMUs whose state is saved at t (a midpoint re-take's, or every one)
+            self.saved = [c for c in system.components if c not in self.free]
             #: per component, the declared (min, max) of each connected input: an
             #: extrapolated input is kept inside them (the FMU would refuse it)
             self.bounds = [
@@ -408,8 +424,9 @@ class Run:
             h, t = self.step_size(stop), system.time
             snap = None
             if c.estimate:  # every FMU steps twice, except in a midpoint run of fixed steps
-                save = self.retaken if c.fixed and not self._extrapolating() else system.components
-                snap = system._guarded("saving the FMU states", Snapshot, system, save)
+                save = self.retaken if c.fixed and not self._extrapolating() else self.saved
+                snap = system._guarded("saving the FMU states", Snapshot, system, save,
+                                       self.free)  # fmt: skip
             try:
                 row, err, row1 = self._attempt(getter, snap, t, h, k, stop)
             except BaseException:
@@ -464,8 +481,9 @@ class Run:
             # an FMU held at the inputs it holds (or with none known) steps in the re-take
             # as in the run: that step is taken once, as the run's, before the re-take
             shared, stepped = [], []
+            free = self.free
             for comp, v, u in zip(system.components, held, u_n, strict=True):
-                same = self.share_steps and (v is None or _identical(v, u))
+                same = self.share_steps and (v is None or _identical(v, u)) or comp in free
                 (shared if same else stepped).append(comp)
             snap.shared = shared
             with _restoring(system, snap):
@@ -494,7 +512,7 @@ class Run:
         """The step from ``snap`` again with midpoint-held inputs; its row at t + h. The
         states and book after the ZOH step are put back (module docstring)."""
         system = self.system
-        after = Snapshot(system, self.retaken)
+        after = Snapshot(system, self.retaken, self.free)
         try:
             with _restoring(system, after, guarded=False):
                 for comp, state in snap.states:

@@ -82,7 +82,7 @@ PHASE_TERMINATED = "terminated"
 #: base class's, and every name its class defines)
 CONTRACT_ATTRS = frozenset(
     "author license version copyright description default_experiment time core_dir "
-    "variables model_name state_exclude".split()
+    "variables model_name state_exclude stateless".split()
 )
 
 
@@ -103,6 +103,11 @@ class Component:
     default_experiment: ClassVar[Experiment | None] = None
     #: attributes kept out of the FMU state (large and constant after setup/initialize)
     state_exclude: ClassVar[tuple[str, ...]] = ()
+    #: True: the outputs are a function of the current inputs and parameters only (no
+    #: state, no memory of earlier inputs or steps): a master may skip saving, restoring
+    #: and re-stepping the FMU (FMI 2.0 has no such flag: written to the modelDescription
+    #: as the vendor annotation of tool "ftv"; tests/test_stateless.py checks each claim)
+    stateless: ClassVar[bool] = False
 
     _ftv_table: ClassVar[tuple[VarSpec, ...]] = ()
     #: the attribute names no variable may use: the adapter sets its own, once defined

@@ -165,6 +165,19 @@ def _md_model_structure(root: Element, table) -> None:
             SubElement(node, "Unknown", u)
 
 
+#: the vendor annotation's tool name and the element that declares a stateless FMU in it
+VENDOR_TOOL, STATELESS_TAG = "ftv", "Stateless"
+
+
+def _md_vendor_annotations(root: Element, cls: type) -> None:
+    """``<VendorAnnotations><Tool name="ftv"><Stateless/></Tool></VendorAnnotations>`` for
+    a class declaring ``stateless`` (outputs a function of inputs and parameters only);
+    nothing otherwise (a reader then assumes a state)."""
+    if getattr(cls, "stateless", False):
+        tool = SubElement(SubElement(root, "VendorAnnotations"), "Tool", {"name": VENDOR_TOOL})
+        SubElement(tool, STATELESS_TAG)
+
+
 def model_description(cls: type, model_options: dict[str, str]) -> Element:
     """Build the FMI 2.0 modelDescription tree of an FtvSlave class (its elements in the
     order the standard's schema requires)."""
@@ -173,6 +186,7 @@ def model_description(cls: type, model_options: dict[str, str]) -> Element:
     _md_unit_definitions(root, table)
     _md_type_definitions(root, table, name)
     _md_experiment(root, cls)
+    _md_vendor_annotations(root, cls)
     _md_model_variables(root, table, name)
     _md_model_structure(root, table)
     return root
