@@ -39,7 +39,7 @@ from .. import interrupts
 from ..messages import clean_fmu_text, one_line
 from ..ssp.archive import MAX_BYTES
 from .errors import FMUStatusError, FMUValueError, MasterError, fmt_t
-from .fmus import open_fmu, read_fmu_description
+from .fmus import is_stateless, open_fmu, read_fmu_description
 from .variables import unit_of
 from .watchdog import Calling
 
@@ -130,7 +130,7 @@ class FMUComponent:
         self.depends_by_mode = _dependencies(self.md)
         #: declared stateless (:func:`.fmus.declares_stateless`; False if not read so): the
         #: error estimate and the rollback need not save, restore or step it again
-        self.stateless = bool(getattr(self.md, "ftv_stateless", False))
+        self.stateless = is_stateless(self.md)
         self.depends = self.depends_by_mode["step"]
         self.in_names: list[str] = []
         self.in_links: list[Link] = []

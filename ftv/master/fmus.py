@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import os
 import re
+import weakref
 from pathlib import Path
 
 import fmpy.model_description
@@ -293,8 +294,14 @@ def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
                 f"{label} does not validate (FMI 2.0): {one_line(problems[0])}{more}"
             ) from None
         raise MasterError(f"{label} cannot be read: {one_line(exc)}") from None
-    md.ftv_stateless = declares_stateless(tree.getroot())
+    if declares_stateless(tree.getroot()):
+        _STATELESS.add(md)
     return _check_description(label, fmu_path, md)
+
+
+#: the descriptions read that declare their FMU stateless (fmpy's ModelDescription has
+#: slots: no attribute of ours on it)
+_STATELESS: weakref.WeakSet = weakref.WeakSet()
 
 
 def declares_stateless(root) -> bool:
@@ -302,6 +309,11 @@ def declares_stateless(root) -> bool:
     of its inputs and parameters only (``<VendorAnnotations><Tool name="ftv"><Stateless/>``,
     what :mod:`ftv.core.fmi.fmi2_description` writes). Absent: the FMU has a state."""
     return root.find("VendorAnnotations/Tool[@name='ftv']/Stateless") is not None
+
+
+def is_stateless(md) -> bool:
+    """``md`` (read by :func:`read_fmu_description`) declares its FMU stateless."""
+    return md in _STATELESS
 
 
 def _check_description(label: str, fmu_path: Path, md):
