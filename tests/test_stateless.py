@@ -17,6 +17,8 @@ the error estimate's re-take gives the old path's numbers bit for bit.
 from __future__ import annotations
 
 import struct
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -134,17 +136,18 @@ def test_every_declared_stateless_fmu_s_outputs_follow_from_its_inputs(flight, t
 
 def test_a_false_declaration_is_caught(flight, tmp_path):
     """The engine (spool lag) built as stateless: its annotation says so, the check fails."""
-    from ftv.fmi.build import build_fmu
-
     path, names, stateless, rows = flight["engine"]
     assert not stateless and rows[0] != rows[-1]
-    src = tmp_path / "false_engine_fmu.py"
-    src.write_text(
-        (ROOT / "components" / "twin_engine_fmu.py").read_text()
-        + "\n\nclass FalseEngine(TwinEngine):\n    model_name = 'FalseEngine'\n"
-        "    stateless = True  # false: the spool speeds lag the command\n"
-    )
-    fmu = build_fmu(src, tmp_path / "out", model_name="FalseEngine", class_name="FalseEngine")
+    src = tmp_path / "twin_engine_fmu.py"  # (the build names its files after the script)
+    line = '    model_name = "TwinEngine"\n'
+    text = (ROOT / "components" / "twin_engine_fmu.py").read_text()
+    assert text.count(line) == 1
+    src.write_text(text.replace(line, line + "    stateless = True  # false: the spool lags\n"))
+    out = tmp_path / "out"
+    code = f"from ftv.fmi.build import build_fmu; build_fmu({str(src)!r}, {str(out)!r})"
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]  # (a process of its own, as the build's)
+    fmu = out / "TwinEngine.fmu"
     assert _declared(fmu)
     assert not history_independent(fmu, names, rows, tmp_path / "e")
 

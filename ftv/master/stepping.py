@@ -261,7 +261,8 @@ class Snapshot:
     ``shared``: components that took their step of the run already (an extrapolated
     re-take, :meth:`Run._attempt`): a restore that succeeds leaves their states as they
     are (the step after t) and gives them back the inputs the book says they hold; a
-    restore after a failure puts every state back. ``free``: declared-stateless components
+    restore after a failure puts every state back. ``free`` (kept as ``unsaved``):
+    declared-stateless components
     (no state saved: their outputs follow from their inputs), given back the inputs the
     book says they hold on every restore."""
 
@@ -270,7 +271,7 @@ class Snapshot:
         self.states = [(c, c.save_state(system.time)) for c in comps]
         self.book = [(c, list(c.out_val), c._last_in, c.held, c.dirty) for c in system.components]
         self.shared: list = []
-        self.free = list(free)
+        self.unsaved = list(free)
 
     def restore(self, states: bool = True) -> None:
         keep = self.shared
@@ -278,7 +279,7 @@ class Snapshot:
             for comp, state in self.states:
                 if comp not in keep:
                     comp.restore_state(state, self.time)
-        put = keep + [c for c in self.free if c not in keep]  # the inputs to put back
+        put = keep + [c for c in self.unsaved if c not in keep]  # the inputs to put back
         now = [comp._last_in for comp in put]  # what the re-take's propagation wrote
         for comp, out_val, last_in, held, dirty in self.book:
             comp.out_val[:] = out_val  # in place: the inputs' sources refer to this list
