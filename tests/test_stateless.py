@@ -193,3 +193,25 @@ def test_skipping_stateless_fmus_gives_the_old_path_s_numbers_bit_for_bit(
     assert free
     for name in free:
         assert steps.count(name) == new["steps"], name
+
+
+def test_the_step_size_control_s_rollback_gives_the_old_path_s_numbers_bit_for_bit(ctat):
+    """Midpoint re-takes and rejected steps rolled back (a tolerance the kicked flight's
+    first steps miss): every step tried, its error and the rows equal, tolerance 0."""
+    runs = []
+    for skip in (False, True):
+        mp = pytest.MonkeyPatch()
+        mp.setattr(stepping.Run, "skip_stateless", skip)
+        try:
+            with CoSimSystem(ctat, parameters={"airframe.q_0": 0.0349}) as s:
+                s.step_history = []
+                res = s.simulate(0.3, 0.05, progress=False, tolerance=1e-4)
+                runs.append((res, s.step_history))
+        finally:
+            mp.undo()
+    (ref, ref_steps), (new, new_steps) = runs
+    assert ref["steps_rejected"] > 0  # the rollback was taken
+    assert new_steps == ref_steps  # (t, h, error, accepted) of every step tried, exactly
+    assert [_bits(r) for r in new["rows"]] == [_bits(r) for r in ref["rows"]]
+    for key in stepping.SUMMARY_KEYS:
+        assert new[key] == ref[key], key
