@@ -53,6 +53,23 @@ points and the cheaper rows, 231 M and 739 M after (3.2x); kicked in pitch rate
 (``airframe.q_0`` 0.0349 rad/s) 371 M and 1100 M before, 335 M and 1026 M after (3.1x).
 ``estimate=False`` (``--no-error-estimate``) runs without it.
 
+**Stateless FMUs (issue 30).** An FMU declared stateless (its outputs a function of its
+current inputs and parameters only: :attr:`ftv.core.fmi.contract.Component.stateless`,
+written as the ``ftv`` vendor annotation of its modelDescription, read by the master as
+``FMUComponent.stateless``; absent: it has a state, as any user's FMU) is not saved,
+restored or stepped again: an extrapolated re-take steps it once, as the run's step,
+like an FMU held at the inputs it holds; a midpoint re-take and a rollback leave it as
+it is (it has no state) and give it back the inputs the book says it holds. Its outputs
+at t + h follow from the inputs the re-take's propagation gives it. The nozzle, the
+co-flow maps and the bleed penalties declare it (tests/test_stateless.py checks each
+claim). ``Run.skip_stateless = False`` is the old path: the same rows, CSV and summary
+bit for bit (tested on 0.3 s from the trim, kicked and closed loop and under step-size
+control; the 15 s ``ftv simulate`` CSVs of the three compared equal byte for byte, 24 Dec
+2026). Cost (bench/bench_stateless.py's way: callgrind, a 120-step less a 20-step ``ftv
+simulate --out`` process, loadavg 3-4): from the trim 565 M instructions per simulated
+second with the estimate on the old path, 494 M with the skip (x0.873; 220 M without the
+estimate: 2.56x -> 2.24x), kicked 746 M -> 677 M (x0.907).
+
 The estimate does not perturb the run: the FMU states the run goes on from are restored
 bit for bit (for an FMU whose state includes its inputs, as FMI's FMU state does: every
 FMU of this set), and the master's own book (the connected values it holds, which inputs
@@ -261,10 +278,9 @@ class Snapshot:
     ``shared``: components that took their step of the run already (an extrapolated
     re-take, :meth:`Run._attempt`): a restore that succeeds leaves their states as they
     are (the step after t) and gives them back the inputs the book says they hold; a
-    restore after a failure puts every state back. ``free`` (kept as ``unsaved``):
-    declared-stateless components
-    (no state saved: their outputs follow from their inputs), given back the inputs the
-    book says they hold on every restore."""
+    restore after a failure puts every state back. ``free`` (kept as ``unsaved``): the
+    declared-stateless components (no state saved: their outputs follow from their
+    inputs), given back the inputs the book says they hold on every restore."""
 
     def __init__(self, system, comps, free=()):
         self.system, self.time = system, system.time
@@ -364,7 +380,8 @@ class Run:
     :meth:`advance` takes one accepted step and returns the recorded row after it."""
 
     #: an extrapolated re-take steps an FMU held at the inputs it holds once, as the run's
-    #: step (False: every FMU steps twice, the reference the tests compare it with)
+    #: step (False: every FMU steps twice but the stateless ones ``skip_stateless`` skips,
+    #: the reference the tests compare it with)
     share_steps = True
     #: a declared-stateless FMU (:attr:`.adapter.FMUComponent.stateless`) is not saved,
     #: restored or stepped again by the estimate's re-take and the rollback: its outputs
