@@ -66,9 +66,10 @@ claim). ``Run.skip_stateless = False`` is the old path: the same rows, CSV and s
 bit for bit (tested on 0.3 s from the trim, kicked and closed loop and under step-size
 control; the 15 s ``ftv simulate`` CSVs of the three compared equal byte for byte, 24 Dec
 2026). Cost (bench/bench_stateless.py's way: callgrind, a 120-step less a 20-step ``ftv
-simulate --out`` process, loadavg 3-4): from the trim 565 M instructions per simulated
-second with the estimate on the old path, 494 M with the skip (x0.873; 220 M without the
-estimate: 2.56x -> 2.24x), kicked 746 M -> 677 M (x0.907).
+simulate --out`` process, two runs, loadavg 2-5; the counts move by a few percent from
+run to run): from the trim 565 / 553 M instructions per simulated second with the
+estimate on the old path, 494 / 501 M with the skip (x0.87 / x0.91; 220 / 200 M without
+the estimate), kicked 746 / 747 M -> 677 / 676 M (x0.91).
 
 The estimate does not perturb the run: the FMU states the run goes on from are restored
 bit for bit (for an FMU whose state includes its inputs, as FMI's FMU state does: every
