@@ -358,6 +358,10 @@ def test_airframe_step_is_rk4_of_its_derivatives_whether_or_not_the_host_reads_t
         s.terminate()
         s.freeInstance()
     assert runs[0] == runs[1]
+    # RK4 written out here over the reference right-hand side (Airframe.evaluate); the FMU
+    # steps on the plain-float one (airframe_fast.FastAirframe), equal to it within
+    # round-off (1e-13 of the summed terms, tests/test_airframe_fast.py): after 20 steps
+    # the states agree to 1e-12 relative (1e-12 absolute for those near 0)
     core = Airframe.from_vehicle(vehicle)
     f, m = (loads["F_x"], 0.0, loads["F_z"]), (0.0, loads["M_y"], loads["M_z"])
     x, h = list(X0), 0.01
@@ -368,7 +372,8 @@ def test_airframe_step_is_rk4_of_its_derivatives_whether_or_not_the_host_reads_t
         k4 = core.evaluate([a + h * b for a, b in zip(x, k3, strict=True)], f, m).xdot
         x = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
              for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]  # fmt: skip
-    assert runs[0] == x
+    assert runs[0] == pytest.approx(x, rel=1e-12, abs=1e-12)
+    assert runs[0] != X0  # the flight moved
 
 
 def test_controls_time_table(built_fmus):
