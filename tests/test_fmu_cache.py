@@ -302,3 +302,23 @@ def test_a_process_that_writes_bytecode_leaves_the_entries_as_they_are(ssp, cach
     assert {d: (cache / d / "manifest.json").read_text() for d in manifests} == manifests
     c = fmu_cache.FMUCache(cache)
     assert all(c.entry(d) is not None for d in manifests)
+
+
+def test_a_relative_cache_path_is_refused_and_the_fmus_load_privately(
+    ssp, tmp_path, monkeypatch, caplog
+):
+    """FTV_FMU_CACHE=relcache (relative to which folder?) switches the cache off with a
+    warning naming it and an absolute example; the system loads from private copies (it
+    failed at fmi2Instantiate with a GUID message before); a relative XDG_CACHE_HOME is
+    ignored, as the XDG rule says."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("FTV_FMU_CACHE", "relcache")
+    fmu_cache._WARNED.clear()
+    with caplog.at_level(logging.WARNING, logger="ftv.master"):
+        dirs = _load(ssp)
+    assert "FTV_FMU_CACHE='relcache' is not an absolute path" in caplog.text
+    assert not (tmp_path / "relcache").exists()
+    assert all("relcache" not in d.parts for d in dirs.values())
+    monkeypatch.delenv("FTV_FMU_CACHE")
+    monkeypatch.setenv("XDG_CACHE_HOME", "relxdg")
+    assert fmu_cache.default_root() == Path.home() / ".cache" / "ftv" / "fmus"

@@ -75,8 +75,14 @@ def default_root() -> Path | None:
     if given.lower() in _OFF:
         return None
     if given:
+        if not os.path.isabs(given):  # relative to which folder? (each process its own)
+            _warn(f"{ENV}={given!r} is not an absolute path: give one, e.g. {ENV}="
+                  f"{os.path.join(os.path.expanduser('~'), '.cache', 'ftv', 'fmus')}")  # fmt: skip
+            return None
         return Path(given)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    if not os.path.isabs(base):  # the XDG rule: a relative XDG_CACHE_HOME is ignored
+        base = os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "ftv" / "fmus"
 
 
@@ -90,8 +96,10 @@ def _unsafe(root: Path) -> str | None:
         return f"{root}: {exc.strerror or exc}"
     if stat.S_ISLNK(st.st_mode) or not stat.S_ISDIR(st.st_mode):
         return f"{root} is not a folder (a symbolic link or a file)"
-    if st.st_uid != uid or stat.S_IMODE(st.st_mode) & 0o077:
-        return f"{root} is not the user's own with mode 0700 (chmod 700 it or remove it)"
+    if st.st_uid != uid:
+        return f"{root} belongs to another user (uid {st.st_uid}); remove it or name another"
+    if stat.S_IMODE(st.st_mode) & 0o077:
+        return f"{root} has mode {stat.S_IMODE(st.st_mode):04o}, not 0700 (chmod 700 it)"
     if up.st_uid not in (uid, 0) or (up.st_mode & 0o022 and not up.st_mode & stat.S_ISVTX):
         return f"{root.parent} can be written by another user"
     return None
