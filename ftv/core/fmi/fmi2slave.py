@@ -36,7 +36,8 @@ What the class guarantees to the host (see docs/FMU_HOSTS.md):
 * fmi2GetFMUstate/fmi2SetFMUstate save and restore ALL instance state: every attribute
   that is not FMU infrastructure (variables, core objects, counters, the time, the
   initialization phase), deep-copied (plain values kept: :mod:`.state`), so a master can
-  roll a step back any number of times. List large constant attributes in ``state_exclude`` to keep them out of the copy.
+  roll a step back any number of times. List large constant attributes in
+  ``state_exclude`` to keep them out of the copy.
   States serialize with pickle (fmi2SerializeFMUstate).
 """
 
