@@ -43,9 +43,9 @@ output recorded, load excluded; bench/bench_error_estimate.py, 24 Dec 2026, load
 second without the estimate, 911 M with the extrapolated one (3.7x), 1159 M with the
 midpoint one (4.7x); a whole 15 s ``ftv simulate`` process 2.8x (1.77 G to load); after
 issue 30's changes of the master (the same bench, loadavg 16-30) 221 M, 732 M (3.3x) and
-1131 M (5.1x). About
-40 % of the extra is the Python-backed FMUs copying their state (fmi2GetFMUstate and
-fmi2SetFMUstate deep-copy the instance), the rest the re-take's step and propagation.
+1131 M (5.1x). Before issue 30 about 40 % of the extra was the Python-backed FMUs
+copying their state (a deep copy of the instance; since then :func:`ftv.core.fmi.state.
+copy_state`, 55 % cheaper), the rest the re-take's step and propagation.
 With the CSV written (``ftv simulate --out``; counted as the difference of a 120-step and
 a 20-step process, issue 30): from the trim 295 M per simulated second without the
 estimate and 948 M with it before the shared steps, the state calls on fmi2's C entry
