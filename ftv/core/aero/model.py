@@ -76,6 +76,26 @@ class AeroEnvelopeError(ValueError):
     """An input is outside the aerodynamic data envelope of aero.toml (or not finite)."""
 
 
+def float_rows(g: list, mach, beta, p, q, r, kb, kc, delta) -> tuple[list, list, list]:
+    """(c0, dc/d alpha_dot, dc/d beta_dot) of the six coefficients in plain floats from the
+    54 alpha polynomials ``g`` (``AeroModel._g``) and the rate scales ``kb``, ``kc``
+    (b/2V, cbar/2V): rows of ``_LAYOUT``: CL, CD, Cm in (1, Ma^2, q^, delta), CY, Cl, Cn
+    in (1, beta, p^, r^, delta); column 6 (alpha_dot^) and 7 (beta_dot^) are the rate
+    terms."""
+    M2, ph, qh, rh = mach * mach, p * kb, q * kc, r * kb
+    c0 = [
+        g[0] + g[1] * M2 + g[4] * qh + g[8] * delta,
+        g[9] + g[10] * M2 + g[13] * qh + g[17] * delta,
+        g[18] + g[20] * beta + g[21] * ph + g[23] * rh + g[26] * delta,
+        g[27] + g[29] * beta + g[30] * ph + g[32] * rh + g[35] * delta,
+        g[36] + g[37] * M2 + g[40] * qh + g[44] * delta,
+        g[45] + g[47] * beta + g[48] * ph + g[50] * rh + g[53] * delta,
+    ]
+    cA = [g[6] * kc, g[15] * kc, g[24] * kc, g[33] * kc, g[42] * kc, g[51] * kc]
+    cB = [g[7] * kb, g[16] * kb, g[25] * kb, g[34] * kb, g[43] * kb, g[52] * kb]
+    return c0, cA, cB
+
+
 class AeroModel:
     """Fast evaluator of an :class:`~ftv.core.aero.datcom.AeroData` set (see module doc)."""
 
@@ -278,20 +298,7 @@ class AeroModel:
         kb, kc = self._rate_scales(V)
         k, t = self._regime(mach)
         g = self._g(alpha, k, t).tolist()
-        M2, ph, qh, rh = mach * mach, p * kb, q * kc, r * kb
-        # rows of _LAYOUT: CL, CD, Cm in (1, Ma^2, q^, delta), CY, Cl, Cn in (1, beta, p^,
-        # r^, delta); column 6 (alpha_dot^) and 7 (beta_dot^) are the rate terms
-        c0 = [
-            g[0] + g[1] * M2 + g[4] * qh + g[8] * delta,
-            g[9] + g[10] * M2 + g[13] * qh + g[17] * delta,
-            g[18] + g[20] * beta + g[21] * ph + g[23] * rh + g[26] * delta,
-            g[27] + g[29] * beta + g[30] * ph + g[32] * rh + g[35] * delta,
-            g[36] + g[37] * M2 + g[40] * qh + g[44] * delta,
-            g[45] + g[47] * beta + g[48] * ph + g[50] * rh + g[53] * delta,
-        ]
-        cA = [g[6] * kc, g[15] * kc, g[24] * kc, g[33] * kc, g[42] * kc, g[51] * kc]
-        cB = [g[7] * kb, g[16] * kb, g[25] * kb, g[34] * kb, g[43] * kb, g[52] * kb]
-        return c0, cA, cB
+        return float_rows(g, mach, beta, p, q, r, kb, kc, delta)
 
     def _check(self, alpha, beta, mach, V, p, q, r, delta) -> None:
         if not (

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from ..aero.model import V_RATE_MIN
+from ..aero.model import V_RATE_MIN, float_rows
 from ..environment.atmosphere import isa
 from .airframe import Airframe, AirframeOutputs
 from .rigid_body import THETA_SINGULAR_MARGIN_RAD, derivatives
@@ -200,21 +200,10 @@ class FastAirframe:
         g = _dot(mats[k], pw)
         if t > 0.0:
             g += t * _dot(diffs[k], pw)
-        g = g.tolist()
-        M2, ph, qh, rh = mach * mach, p * kb, q * kc, r * kb
-        c0 = [
-            g[0] + g[1] * M2 + g[4] * qh + g[8] * delta,
-            g[9] + g[10] * M2 + g[13] * qh + g[17] * delta,
-            g[18] + g[20] * beta + g[21] * ph + g[23] * rh + g[26] * delta,
-            g[27] + g[29] * beta + g[30] * ph + g[32] * rh + g[35] * delta,
-            g[36] + g[37] * M2 + g[40] * qh + g[44] * delta,
-            g[45] + g[47] * beta + g[48] * ph + g[50] * rh + g[53] * delta,
-        ]
+        c0, cA, cB = float_rows(g.tolist(), mach, beta, p, q, r, kb, kc, delta)
         if self._inc is not None:  # AeroModel.coefficient_terms
             dCL0, dCD0, dCm0, dSM = self._inc
             c0[0] += dCL0
             c0[1] += dCD0
             c0[4] += dCm0 - dSM * c0[0]
-        cA = [g[6] * kc, g[15] * kc, g[24] * kc, g[33] * kc, g[42] * kc, g[51] * kc]
-        cB = [g[7] * kb, g[16] * kb, g[25] * kb, g[34] * kb, g[43] * kb, g[52] * kb]
         return c0, cA, cB
