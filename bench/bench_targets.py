@@ -172,9 +172,9 @@ CHILD = textwrap.dedent(
 class Tree:
     """A checkout to measure: its code (``PYTHONPATH``) and its shipped archive."""
 
-    def __init__(self, path: Path, label: str):
+    def __init__(self, path: Path, label: str, ssp: Path | None = None):
         self.path, self.label = path, label
-        self.ssp = path / "ssp" / "CTAT.ssp"
+        self.ssp = path / "ssp" / "CTAT.ssp" if ssp is None else ssp
         self.env = {**os.environ, "PYTHONPATH": str(path), "PYTHONHASHSEED": "0"}
 
     def check(self) -> None:
@@ -185,6 +185,15 @@ class Tree:
         got = Path(out.strip()).resolve()
         if not got.is_relative_to(self.path):
             raise SystemExit(f"--tree {self.path}: this interpreter imports ftv from {got}")
+
+
+def own_ssp() -> Path:
+    """This checkout's archive: ``ssp/CTAT.ssp``, else the default system built into the
+    user's cache (as ``ftv`` itself finds it: a fresh clone needs no build first)."""
+    sys.path.insert(0, str(ROOT))
+    from ftv.builder.default_system import default_ssp
+
+    return default_ssp(env=False)
 
 
 def loadavg() -> str:
@@ -721,7 +730,7 @@ def main(argv: list[str] | None = None) -> None:
     unknown = sorted(set(only) - set(SECTIONS))
     if unknown or min(args.repeat, args.rhs_calls, args.rhs_count_calls) < 1:
         ap.error(f"--only {unknown} not of {SECTIONS}" if unknown else "give counts >= 1")
-    trees = [Tree(ROOT, ROOT.name)]
+    trees = [Tree(ROOT, ROOT.name, ssp=own_ssp())]
     for d in args.tree:
         p = Path(d).resolve()
         trees.append(Tree(p, p.name if p.name not in [t.label for t in trees] else str(p)))

@@ -144,6 +144,15 @@ def study_spec() -> _StudySpecs:
 
 
 @pytest.fixture(scope="session")
+def ctat_ssp() -> Path:
+    """The default system's archive, ``ssp/CTAT.ssp`` (built if it is missing)."""
+    from ftv.builder.default_system import default_ssp
+
+    ssp = ROOT / "ssp" / "CTAT.ssp"
+    return ssp if ssp.is_file() else default_ssp(build=True)
+
+
+@pytest.fixture(scope="session")
 def ssp_default(built_fmus, tmp_path_factory) -> Path:
     """An SSP directory of the real FMUs (untrimmed controls, sea-level 80 m/s start)."""
     from ftv.ssp.write import write_ssp_directory

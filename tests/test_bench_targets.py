@@ -73,11 +73,11 @@ def test_the_study_specs_are_the_sweeps_the_bench_names(tmp_path, which, points)
             d.mkdir(exist_ok=True)
             return d
 
-    tree = bt.Tree(ROOT, "here")
+    tree = bt.Tree(ROOT, "here", ssp=bt.own_ssp())
     copy = bt.study_spec(Scratch(), tree, which)
     spec = load_spec(copy)
     assert len(spec.points) == points
-    assert f'ssp = "{(ROOT / "ssp" / "CTAT.ssp").as_posix()}"' in copy.read_text()
+    assert f'ssp = "{tree.ssp.as_posix()}"' in copy.read_text() and tree.ssp.is_file()
     if which == "cruise":
         one = load_spec(bt.study_spec(Scratch(), tree, which, one_point=True))
         assert len(one.points) == 1

@@ -30,13 +30,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture(scope="module")
-def ctat() -> Path:
-    ssp = ROOT / "ssp" / "CTAT.ssp"
-    if ssp.is_file():
-        return ssp
-    from ftv.builder.default_system import default_ssp
-
-    return default_ssp(build=True)
+def ctat(ctat_ssp) -> Path:
+    return ctat_ssp
 
 
 def _bits(rows) -> list[list[bytes]]:

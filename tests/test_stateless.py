@@ -35,13 +35,8 @@ H = 0.01  # s, the communication step of the histories
 
 
 @pytest.fixture(scope="module")
-def ctat() -> Path:
-    ssp = ROOT / "ssp" / "CTAT.ssp"
-    if ssp.is_file():
-        return ssp
-    from ftv.builder.default_system import default_ssp
-
-    return default_ssp(build=True)
+def ctat(ctat_ssp) -> Path:
+    return ctat_ssp
 
 
 def _bits(values) -> list[bytes]:
