@@ -397,9 +397,10 @@ def study_spec(b: Bench, tree: Tree, which: str, one_point: bool = False) -> Pat
     """A copy of bench/targets_WHICH.toml flying ``tree``'s archive (``one_point``: at
     288 km/h only, the process of a baseline: load and overhead without the sweep)."""
     text = STUDY_SPECS[which].read_text(encoding="utf-8")
-    text, n = re.subn(r'(?m)^ssp = ".*"$', f"ssp = {json.dumps(tree.ssp.as_posix())}", text)
-    if n != 1:
-        raise SystemExit(f"{STUDY_SPECS[which]}: no single 'ssp = \"...\"' line to point at")
+    line = f"ssp = {json.dumps(tree.ssp.as_posix())}"
+    text, n = re.subn(r"(?m)^\[system\]$", lambda m: f"[system]\n{line}", text)
+    if n != 1 or re.search(r"(?m)^ssp = ", text.replace(line, "")):
+        raise SystemExit(f"{STUDY_SPECS[which]}: needs one [system] table without an ssp")
     if one_point:
         text, n = re.subn(r"(?m)^speed = \{.*\}$", 'speed = "288 km/h"', text)
         if n != 1:
