@@ -27,7 +27,7 @@ from fmpy.fmi2 import FMU2Slave
 from lxml import etree
 
 from ftv.master import stepping
-from ftv.master.fmus import declares_stateless
+from ftv.master.annotations import declares_stateless
 from ftv.master.system import CoSimSystem
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -38,8 +38,9 @@ from fmpy.fmi2 import (
 from .. import interrupts
 from ..messages import clean_fmu_text, one_line
 from ..ssp.archive import MAX_BYTES
+from .annotations import is_stateless
 from .errors import FMUStatusError, FMUValueError, MasterError, fmt_t
-from .fmus import is_stateless, open_fmu, read_fmu_description
+from .fmus import open_fmu, read_fmu_description
 from .variables import unit_of
 from .watchdog import Calling
 
@@ -128,7 +129,7 @@ class FMUComponent:
             "pythonfmu" in (self.md.generationTool or "").lower()
         )
         self.depends_by_mode = _dependencies(self.md)
-        #: declared stateless (:func:`.fmus.declares_stateless`; False if not read so): the
+        #: declared stateless (:func:`.annotations.declares_stateless`; False if not read so): the
         #: error estimate and the rollback need not save, restore or step it again
         self.stateless = is_stateless(self.md)
         self.depends = self.depends_by_mode["step"]

@@ -19,7 +19,6 @@ from __future__ import annotations
 import functools
 import os
 import re
-import weakref
 from pathlib import Path
 
 import fmpy.model_description
@@ -30,6 +29,7 @@ from fmpy.validation import validate_model_description
 from ..messages import one_line
 from ..ssp.archive import MAX_BYTES, SSPArchiveError, extract_ssp, unpack_counted
 from ..ssp.xmlsafe import DTDError, XMLSyntaxError, parse_without_dtd
+from .annotations import note_annotations
 from .errors import InputFileError, MasterError
 from .fmu_cache import FMUCache
 from .paths import inside, rel, sha256, stamp, tree_size
@@ -294,26 +294,8 @@ def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
                 f"{label} does not validate (FMI 2.0): {one_line(problems[0])}{more}"
             ) from None
         raise MasterError(f"{label} cannot be read: {one_line(exc)}") from None
-    if declares_stateless(tree.getroot()):
-        _STATELESS.add(md)
+    note_annotations(md, tree.getroot())
     return _check_description(label, fmu_path, md)
-
-
-#: the descriptions read that declare their FMU stateless (fmpy's ModelDescription has
-#: slots: no attribute of ours on it)
-_STATELESS: weakref.WeakSet = weakref.WeakSet()
-
-
-def declares_stateless(root) -> bool:
-    """The modelDescription (lxml root) declares the FMU stateless: its outputs a function
-    of its inputs and parameters only (``<VendorAnnotations><Tool name="ftv"><Stateless/>``,
-    what :mod:`ftv.core.fmi.fmi2_description` writes). Absent: the FMU has a state."""
-    return root.find("VendorAnnotations/Tool[@name='ftv']/Stateless") is not None
-
-
-def is_stateless(md) -> bool:
-    """``md`` (read by :func:`read_fmu_description`) declares its FMU stateless."""
-    return md in _STATELESS
 
 
 def _check_description(label: str, fmu_path: Path, md):
