@@ -14,6 +14,7 @@ the real processes and, for the peer check, on a real socket pair.
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import json
 import math
@@ -35,7 +36,16 @@ from ftv.client import MAX_REQUEST_BYTES, ServeError, TrimClient
 from ftv.serve import listen
 
 ROOT = Path(__file__).resolve().parent.parent
-SSP = ROOT / "ssp" / "CTAT.ssp"
+
+
+@functools.lru_cache(maxsize=1)
+def _ssp() -> Path:
+    """The default system's archive: ssp/CTAT.ssp, or (a fresh clone) built into the cache."""
+    from ftv.builder.default_system import default_ssp
+
+    return default_ssp(env=False)
+
+
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 #: the requests whose answers are compared, in the order they are sent: a turn, a cruise
 #: at another point and a refused request (after which the FMUs are reset) between two
@@ -52,7 +62,7 @@ REQUESTS = [
 def _start(sock: Path, *extra: str) -> subprocess.Popen:
     """``ftv serve`` (the console script's module), returned once it says it serves."""
     p = subprocess.Popen(
-        [sys.executable, "-m", "ftv.launch", "serve", "--socket", str(sock), "--ssp", str(SSP),
+        [sys.executable, "-m", "ftv.launch", "serve", "--socket", str(sock), "--ssp", str(_ssp()),
          *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
     )  # fmt: skip
@@ -94,7 +104,7 @@ def _in_process(*argv: str) -> tuple[int, str, str]:
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
-            code = cli.main(["trim", *argv, "--ssp", str(SSP)])
+            code = cli.main(["trim", *argv, "--ssp", str(_ssp())])
         except SystemExit as exc:  # argparse's usage error
             code = exc.code
     return code, out.getvalue(), err.getvalue()
@@ -235,7 +245,7 @@ def test_the_socket_is_private_and_a_users_files_are_never_taken(tmp_path, serve
     assert stat.S_IMODE(folder.st_mode) == 0o700 and st.st_uid == os.getuid()
     # a server's socket in use: a second server is refused (exit 2), the first serves on
     second = subprocess.run(
-        [sys.executable, "-m", "ftv.launch", "serve", "--socket", str(sock), "--ssp", str(SSP)],
+        [sys.executable, "-m", "ftv.launch", "serve", "--socket", str(sock), "--ssp", str(_ssp())],
         capture_output=True, text=True, env=ENV, timeout=120,
     )  # fmt: skip
     assert second.returncode == 2 and f"listens there already (pid {p.pid})" in second.stderr
@@ -341,7 +351,7 @@ def test_the_readme_example_runs_as_written(tmp_path):
     report has the in-process trim's numbers on the same variant), then SIGTERM: 143."""
     serve, trim = _readme_example()
     assert serve[0] == "serve" and trim[0] == "trim" and "--server" in trim
-    env = {**ENV, "FTV_SSP": str(SSP)}
+    env = {**ENV, "FTV_SSP": str(_ssp())}
     p = subprocess.Popen([sys.executable, "-m", "ftv.launch", *serve], cwd=tmp_path, env=env,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     assert "ftv serve: serving" in p.stderr.readline()

@@ -90,10 +90,10 @@ def history_independent(fmu: Path, names: list[str], seen: list[list[float]],
 
 
 @pytest.fixture(scope="module")
-def flight(ctat):
+def flight(ctat, built_fmus):
     """Per component of a closed-loop flight kicked in pitch rate (the autopilot moves the
     controls; 0.4 s at 10 ms, no estimate): its
-    FMU (fmus/, which the archive packs: build_fmus.py), its connected inputs and the
+    FMU (built from components/ as the archive's are), its connected inputs and the
     values they held at each step."""
     seen: dict[str, list[list[float]]] = {}
     real = CoSimSystem.do_steps
@@ -109,7 +109,7 @@ def flight(ctat):
     try:
         with CoSimSystem(ctat, "closed-loop", parameters={"airframe.q_0": 0.0349}) as s:
             comps = {
-                c.name: (ROOT / "fmus" / c.path.name, list(c.in_names), c.stateless)
+                c.name: (built_fmus / c.path.name, list(c.in_names), c.stateless)
                 for c in s.components
             }  # fmt: skip
             s.simulate(0.4, H, progress=False, estimate=False)
