@@ -101,6 +101,8 @@ def test_slave_batched_read_equals_per_variable_reads_bit_for_bit():
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "components"))
     from twin_engine_fmu import TwinEngine
 
+    # (the read plans are the class's: other tests of the session may have made some)
+    before = set(TwinEngine._ftv_read_plans.get("Real", {}))
     s = TwinEngine(instance_name="batched", resources=None)
     s.setup_experiment(0.0)
     s.enter_initialization_mode()
@@ -117,7 +119,9 @@ def test_slave_batched_read_equals_per_variable_reads_bit_for_bit():
         assert [x.hex() for x in batched] == [x.hex() for x in single]
         assert [x.hex() for x in batched] == [x.hex() for x in direct]
     # one prepared getter for the array read every step (the single reads have theirs)
-    assert [k for k in TwinEngine._ftv_read_plans["Real"] if len(k) > 1] == [tuple(vrs)]
+    plans = TwinEngine._ftv_read_plans["Real"]
+    assert tuple(vrs) in plans
+    assert [k for k in plans if len(k) > 1 and k not in before] in ([tuple(vrs)], [])
     n_err = sum(m.status >= 3 for m in s.log_queue)
     mixed = s.get_real([vrs[0], 99999, vrs[1]])
     assert mixed[0] == batched[0] and math.isnan(mixed[1]) and mixed[2] == batched[1]
