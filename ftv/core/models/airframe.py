@@ -37,6 +37,33 @@ class AirframeOutputs:
     moment_aero_b: tuple[float, float, float]
 
 
+def airframe_outputs(xdot, air, fa, ma, fp, weight_N: float) -> AirframeOutputs:
+    """The outputs of one evaluation: the state derivative ``xdot``, the air data ``air`` =
+    (alpha, beta, V, mach, qbar, gamma, alpha_dot, beta_dot, rho) in SI units, the
+    aerodynamic force ``fa`` [N] and moment ``ma`` [N.m] and the propulsive force ``fp`` [N]
+    (body axes), the weight ``weight_N`` [N]: the load factors are the total force over
+    the weight (n_z positive up). Shared by :class:`Airframe` and the plain-float
+    :class:`~.airframe_fast.FastAirframe` (the same expressions, so the same bits)."""
+    alpha, beta, V, mach, qbar, gamma, ad, bd, rho = air
+    return AirframeOutputs(
+        xdot=xdot,
+        alpha=alpha,
+        beta=beta,
+        V=V,
+        mach=mach,
+        qbar=qbar,
+        gamma=gamma,
+        alpha_dot=ad,
+        beta_dot=bd,
+        rho=rho,
+        n_x=(fa[0] + fp[0]) / weight_N,
+        n_y=(fa[1] + fp[1]) / weight_N,
+        n_z=-(fa[2] + fp[2]) / weight_N,
+        force_aero_b=fa,
+        moment_aero_b=ma,
+    )
+
+
 class Airframe:
     """Airframe of the vehicle: evaluate state derivatives and air data.
 
@@ -103,25 +130,8 @@ class Airframe:
                 terms = [c.tolist() for c in terms]
             fa, ma, xdot, ad, bd = self._with_aero(x, fp, mp_, terms, alpha, beta, qbar, Vsq)
         gamma = math.asin(max(-1.0, min(1.0, xdot[11] / V))) if V >= self.V_MIN else 0.0
-        wg = self.mass.m * self.g
-        ftot = (fa[0] + fp[0], fa[1] + fp[1], fa[2] + fp[2])
-        return AirframeOutputs(
-            xdot=xdot,
-            alpha=alpha,
-            beta=beta,
-            V=V,
-            mach=mach,
-            qbar=qbar,
-            gamma=gamma,
-            alpha_dot=ad,
-            beta_dot=bd,
-            rho=atm.rho_kg_m3,
-            n_x=ftot[0] / wg,
-            n_y=ftot[1] / wg,
-            n_z=-ftot[2] / wg,
-            force_aero_b=fa,
-            moment_aero_b=ma,
-        )
+        air = (alpha, beta, V, mach, qbar, gamma, ad, bd, atm.rho_kg_m3)
+        return airframe_outputs(xdot, air, fa, ma, fp, self.mass.m * self.g)
 
     def air_data(self, x) -> tuple[float, float, float, float, float, float]:
         """(alpha, beta, V, mach, qbar, gamma) of state ``x``: the outputs of ``evaluate``

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..aero.model import V_RATE_MIN, float_rows
 from ..environment.atmosphere import isa
-from .airframe import Airframe, AirframeOutputs
+from .airframe import Airframe, AirframeOutputs, airframe_outputs
 from .rigid_body import THETA_SINGULAR_MARGIN_RAD, derivatives
 
 _dot = np.dot  # (cheaper to call than the @ operator on a 54 x 7 matrix)
@@ -69,26 +69,9 @@ class FastAirframe:
         if r is None:
             return self.airframe.evaluate(x, force_prop_b, moment_prop_b, delta)
         xdot, alpha, beta, V, mach, qbar, ad, bd, rho, fa, ma = r
-        fp = force_prop_b
-        wg = self._inertia[0] * self._g
-        ftot = (fa[0] + fp[0], fa[1] + fp[1], fa[2] + fp[2])
-        return AirframeOutputs(
-            xdot=xdot,
-            alpha=alpha,
-            beta=beta,
-            V=V,
-            mach=mach,
-            qbar=qbar,
-            gamma=math.asin(max(-1.0, min(1.0, xdot[11] / V))),
-            alpha_dot=ad,
-            beta_dot=bd,
-            rho=rho,
-            n_x=ftot[0] / wg,
-            n_y=ftot[1] / wg,
-            n_z=-ftot[2] / wg,
-            force_aero_b=fa,
-            moment_aero_b=ma,
-        )
+        gamma = math.asin(max(-1.0, min(1.0, xdot[11] / V)))
+        air = (alpha, beta, V, mach, qbar, gamma, ad, bd, rho)
+        return airframe_outputs(xdot, air, fa, ma, force_prop_b, self._inertia[0] * self._g)
 
     def xdot(self, x, force_prop_b, moment_prop_b, delta: float = 0.0) -> list[float]:
         """The state derivative alone: ``Airframe.evaluate(...).xdot``."""
