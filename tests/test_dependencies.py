@@ -250,7 +250,7 @@ def test_the_ctat_engine_and_bleed_penalty_are_no_loop_in_step_mode():
     assert _final_after(comps, steps) == (set(), set())
     steps, loops = propagation_order(comps, by="component")
     assert steps == [[0], [1, 2], [3]] and loops == [[1, 2]]
-    # the bleed factors declared on mdot_p (what the contract allows): a loop of variables
+    # the bleed factors declared on mdot_p (a component may declare it): a loop of variables
     bleed.depends["tf"] = bleed.depends["b"] = {"ms", "spool", "mdot"}
     steps, loops = propagation_order(comps)
     assert loops == [[1, 2]] and steps == [[0], [1, 2], [3]]

@@ -238,3 +238,50 @@ def test_every_spool_an_engine_may_report_is_accepted_by_the_bleed_penalty(built
         if v.name in ("spool_L", "spool_R"):
             assert v.causality == "input"
             assert float(v.min) <= lo and hi <= float(v.max), (fmu, v.name, v.min, v.max, hi)
+
+
+def _users_bleed(penalty_class):
+    """A user's bleed component on the slot's base class, with the slot's declarations."""
+    from ftv.core.vehicle import load_vehicle
+
+    class MyBleed(slots.BleedPenaltySlot):
+        description = "a bleed penalty through the base class"
+
+        def make_penalty(self):
+            return penalty_class.from_vehicle(load_vehicle())
+
+    mine = MyBleed(instance_name="t", resources=".")
+    mine.setup_experiment(0.0)
+    mine.enter_initialization_mode()
+    return mine
+
+
+def _bleed_at(mine, mdot_p):
+    for k, v in dict(ms_total_L=0.12, ms_total_R=0.06, h=500.0, V=70.0, spool_L=0.9,
+                     spool_R=0.9, mdot_p_L=mdot_p, mdot_p_R=mdot_p).items():  # fmt: skip
+        setattr(mine, k, v)
+    mine.outputs(0.0)
+    names = [f"{f}_{s}" for f in ("thrust_factor", "fuel_factor", "bleed_fraction") for s in "LR"]
+    return [getattr(mine, n) for n in names], mine.supply_power
+
+
+def test_a_users_bleed_component_declares_no_mdot_p_loop():
+    """The slot declares each side's factors on (ms_total, h, V, spool), not on the engine's
+    mdot_p (issue 30): a user's component on BleedPenaltySlot has no engine <-> bleed loop.
+    The declaration is checked true by behaviour: mdot_p changes the supply power alone."""
+    from ftv.core.propulsion.bleed import EngineBleedPenalty, ExternalAirSupply
+
+    engine = _users_bleed(EngineBleedPenalty)
+    table = {s.name: s for s in type(engine)._ftv_table}
+    for side in "LR":
+        for f in ("thrust_factor", "fuel_factor", "bleed_fraction"):
+            assert f"mdot_p_{side}" not in table[f"{f}_{side}"].depends_on
+    assert {"mdot_p_L", "mdot_p_R"} <= set(table["supply_power"].depends_on)
+    factors, _ = _bleed_at(engine, 0.2)
+    assert factors[0] < 1.0 and factors[4] > 0.0  # a real penalty: bled air costs thrust
+    assert _bleed_at(engine, 0.4)[0] == factors
+    # external air: the supply power is the flow supplied (ms_total x mdot_p) times a power
+    # per unit flow: twice the primary flow, twice the power (a hand relation)
+    external = _users_bleed(ExternalAirSupply)
+    p1, p2 = _bleed_at(external, 0.2)[1], _bleed_at(external, 0.4)[1]
+    assert p1 > 0.0 and p2 == pytest.approx(2.0 * p1, rel=1e-12)

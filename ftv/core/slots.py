@@ -204,7 +204,11 @@ BLEED_FRACTION_MAX = BLEED_MAX
 #: must declare (the bleed penalty reads the engine's spool; one number, so the engine's
 #: bound and the bleed penalty's range cannot disagree)
 SPOOL_MAX = 1.05
-_BLEED_SIDE = ("ms_total_{s}", "h", "V", "spool_{s}", "mdot_p_{s}")
+#: what each side's factors depend on: not the engine's ``mdot_p`` (the penalty's factors
+#: are a function of the ratio ms_total, the flight condition and the spool:
+#: ``bleed_outputs``), so a master has no engine <-> bleed-penalty loop (issue 30); only
+#: the supply power reads ``mdot_p``
+_BLEED_SIDE = ("ms_total_{s}", "h", "V", "spool_{s}")
 _BLEED_IN_ALL = ("ms_total_L", "ms_total_R", "h", "V", "spool_L", "spool_R", "mdot_p_L",
                  "mdot_p_R")  # fmt: skip
 
