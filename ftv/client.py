@@ -123,6 +123,11 @@ class TrimClient:
         if len(os.fsencode(self.path)) > MAX_PATH_BYTES:
             raise ServeError(f"--server {self.path}: longer than {MAX_PATH_BYTES} bytes, "
                              "the most a Unix socket path may be; give a shorter path")  # fmt: skip
+        if os.path.isdir(self.path):
+            raise ServeError(
+                f"--server {self.path}: a folder, not a socket; give the socket's path; "
+                f"to serve in this folder, {start_hint(os.path.join(self.path, 'trim.sock'))}"
+            )
         sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         sock.settimeout(self.timeout)
         try:
@@ -163,6 +168,7 @@ class TrimClient:
                 raise ServeError(
                     f"the server at {self.path}: the answer broke off ({exc})"
                 ) from None
+        msg = None
         try:
             msg = json.loads(raw)
             code, out, err = msg["code"], msg["stdout"], msg["stderr"]
@@ -170,6 +176,13 @@ class TrimClient:
             ok = ok and isinstance(out, str) and isinstance(err, str)
         except (ValueError, KeyError, TypeError):
             ok = False
+        other = msg.get("ftv") if isinstance(msg, dict) else None
+        if isinstance(other, int) and other != PROTOCOL:
+            raise ServeError(
+                f"the server at {self.path} speaks protocol {other}, this client protocol "
+                f"{PROTOCOL}: run the client of the server's ftv version, or restart the "
+                "server with this one"
+            )
         if not ok:
             raise ServeError(
                 f"the server at {self.path} sent no answer of protocol {PROTOCOL} (it "

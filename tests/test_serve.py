@@ -404,3 +404,52 @@ def test_a_client_refuses_a_server_of_another_user():
         p.wait()
         sock.unlink(missing_ok=True)
         folder.rmdir()
+
+
+def test_a_folder_or_another_protocol_is_named(tmp_path, server):
+    """A folder given as --server, and a server or request of another protocol version:
+    each message names what is wrong and the fix."""
+    import threading
+
+    with pytest.raises(ServeError, match="a folder, not a socket") as err:
+        TrimClient(tmp_path).trim("cruise")
+    assert f"ftv serve --socket {tmp_path / 'trim.sock'}" in str(err.value)
+    sock, _ = server
+    ans = _raw(sock, b'{"ftv": 2, "argv": ["cruise"]}\n')
+    assert ans["code"] == 2 and "of protocol 2, this server speaks protocol 1" in ans["stderr"]
+    # a listener that answers in protocol 2 (a later server): the client names both versions
+    path = tmp_path / "v2.sock"
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as lsn:
+        lsn.bind(str(path))
+        lsn.listen(1)
+
+        def answer():
+            conn, _ = lsn.accept()
+            with conn:
+                conn.recv(65536)
+                conn.sendall(b'{"ftv": 2, "code": 0, "stdout": "", "stderr": ""}\n')
+
+        t = threading.Thread(target=answer, daemon=True)
+        t.start()
+        with pytest.raises(ServeError, match="speaks protocol 2, this client protocol 1"):
+            TrimClient(path, timeout=30).run(["cruise"])
+        t.join(30)
+
+
+def test_a_folder_above_the_socket_open_to_others_is_refused(tmp_path):
+    """Another user could rename the socket's own (private) folder out of a folder above
+    it that anyone may write to (no sticky bit): refused, naming that folder."""
+    from ftv.serve.listen import SocketError, bind
+
+    shared = tmp_path / "shared"
+    mine = shared / "mine"
+    mine.mkdir(parents=True, mode=0o700)
+    shared.chmod(0o777)
+    try:
+        with pytest.raises(SocketError, match=f"the folder {shared} \\(above the socket's"):
+            bind(mine / "trim.sock")
+        assert not (mine / "trim.sock").exists()
+        shared.chmod(0o1777)  # sticky: only the owner may rename what is in it
+        bind(mine / "trim.sock").close()
+    finally:
+        shared.chmod(0o700)

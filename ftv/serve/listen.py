@@ -57,18 +57,23 @@ def _kind(mode: int) -> str:
 
 
 def check_folder(folder: Path, uid: int) -> None:
-    """Refuse a folder in which another user could replace the socket: one that group or
-    others may write to without the sticky bit, or one owned by another user (not root)."""
+    """Refuse a folder in which another user could replace the socket: the folder or any
+    folder above it (one that another user could rename the folder out of) that group or
+    others may write to without the sticky bit, or that another user owns (not root)."""
     st = os.stat(folder)
     if not stat.S_ISDIR(st.st_mode):
         raise SocketError(f"--socket: {folder} is not a folder")
-    open_to_others = st.st_mode & 0o022 and not st.st_mode & stat.S_ISVTX
-    if open_to_others or st.st_uid not in (uid, 0):
-        raise SocketError(
-            f"--socket: the folder {folder} (mode {stat.S_IMODE(st.st_mode):04o}, owner "
-            f"{st.st_uid}) lets another user replace the socket; put it in a folder of "
-            "your own (mode 0700), e.g. under $XDG_RUNTIME_DIR or your home"
-        )
+    real = Path(os.path.realpath(folder))
+    for where in (real, *real.parents):
+        st = os.stat(where)
+        open_to_others = st.st_mode & 0o022 and not st.st_mode & stat.S_ISVTX
+        if open_to_others or st.st_uid not in (uid, 0):
+            above = "" if where == real else f" (above the socket's folder {folder})"
+            raise SocketError(
+                f"--socket: the folder {where}{above} (mode {stat.S_IMODE(st.st_mode):04o}, "
+                f"owner {st.st_uid}) lets another user replace the socket; put it in a "
+                "folder of your own (mode 0700), e.g. under $XDG_RUNTIME_DIR or your home"
+            )
 
 
 def claim(path: Path, uid: int) -> None:
@@ -190,6 +195,11 @@ def read_request(conn: socket.socket, deadline: float) -> list[str]:
         msg = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, ValueError):
         raise Refused("the request is not a JSON object in UTF-8 (ftv.client's protocol)") from None
+    if isinstance(msg, dict) and isinstance(msg.get("ftv"), int) and msg["ftv"] != PROTOCOL:
+        raise Refused(
+            f"the request is of protocol {msg['ftv']}, this server speaks protocol "
+            f"{PROTOCOL}: use the client of the server's ftv version"
+        )
     if not isinstance(msg, dict) or msg.get("ftv") != PROTOCOL:
         raise Refused(f'the request is not an object of protocol {PROTOCOL} ({{"ftv": '
                       f'{PROTOCOL}, "argv": [...]}})')  # fmt: skip
