@@ -20,6 +20,7 @@ PUBLIC = [
                    "SlotContract", "Connector", "CONTRACTS"]),
     ("ftv.builder.conformance", ["check_component", "CheckReport", "check_swaps"]),
     ("ftv.builder", ["build", "build_fmus", "write_system", "build_component"], "ftv.builder.make"),
+    ("ftv.client", ["TrimClient", "ServeError"]),
 ]  # fmt: skip
 
 
@@ -47,7 +48,8 @@ def render() -> str:
         "`import ftv` gives `ftv.open_system`, `ftv.System`, `ftv.TrimPoint`, `ftv.run_study`, "
         "`ftv.paper`. The slot base classes and contracts are in `ftv.core.slots`, the checker in "
         "`ftv.builder.conformance` (`ftv.conformance`: its deprecated alias), the builders in "
-        "`ftv.builder`. These names are stable; everything "
+        "`ftv.builder`, the client of a resident trim worker (`ftv serve`) in `ftv.client`. "
+        "These names are stable; everything "
         "else in the package is internal. Slot contracts: [SLOTS.md](SLOTS.md).",
         "",
     ]
