@@ -392,7 +392,7 @@ def parse_quantity(
         if expect is not None and si != expect:
             example = _UNIT_EXAMPLES.get(expect)
             raise UnitError(
-                f"{quote(text)} is in {si}, not in a unit of {expect}"
+                f"{quote(text)}: {u} is a unit of {si}, not of {expect}"
                 + (f": write e.g. {example}" if example else "")
             )
         val = to_si(float(number), u)

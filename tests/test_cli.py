@@ -371,11 +371,11 @@ def test_user_quantities_in_field_units():
             parse_quantity(bad, "rad", bare_angles=False)
     with pytest.raises(UnitError, match="deg/s"):
         parse_quantity("2", "rad/s", bare_angles=False)
-    with pytest.raises(UnitError, match="not in a unit of m/s"):
+    with pytest.raises(UnitError, match="lbf is a unit of N, not of m/s"):
         parse_quantity("30 lbf", "m/s")
     # a length given for a speed: the refusal says what it is and shows speeds
-    with pytest.raises(UnitError, match=r"'80 furlongs' is in m, not in a unit of m/s: write "
-                       r"e\.g\. '288 km/h', '150 kn' or '80 m/s'"):  # fmt: skip
+    with pytest.raises(UnitError, match=r"'80 furlongs': furlongs is a unit of m, not of m/s: "
+                       r"write e\.g\. '288 km/h', '150 kn' or '80 m/s'"):  # fmt: skip
         parse_quantity("80 furlongs", "m/s")
     with pytest.raises(UnitError, match="unknown unit"):
         parse_quantity("3 blorbs", "m")
@@ -393,7 +393,7 @@ def test_user_quantities_in_field_units():
         (["trim", "cruise", "--speed", "0 km/h"], "(0, 1000] m/s"),
         (["trim", "transition", "--gamma", "100deg"], "[-90, 90] deg"),
         (["trim", "cruise", "--altitude", "30 km"], "[-500, 20000] m"),
-        (["trim", "cruise", "--speed", "288 lbf"], "not in a unit of m/s"),
+        (["trim", "cruise", "--speed", "288 lbf"], "lbf is a unit of N, not of m/s"),
         (["trim", "pullup", "--pitch-rate", "2"], "2deg/s"),
         (["trim", "pullup", "--throttle", "1.5"], "[0, 1]"),
         (["simulate", "--step", "-1"], "communication step must be positive"),

@@ -589,7 +589,7 @@ def test_parameters_of_the_wrong_type_unit_or_range(tmp_path, faulty_fmu, params
 def test_overrides_of_the_wrong_type_unit_or_range(tmp_path, faulty_fmu):
     d = write_system(tmp_path / "ssp", faulty_fmu)
     for key, value, match in [
-        ("src.t_fail", "3 kg", r"'3 kg' is in kg, not in a unit of s: write e.g. '2 s'"),
+        ("src.t_fail", "3 kg", r"'3 kg': kg is a unit of kg, not of s: write e.g. '2 s'"),
         ("src.t_fail", "nan", "cannot read 'nan' as a quantity"),
         ("src.t_fail", float("inf"), "not a finite number"),
         ("src.t_fail", True, "a Boolean is not a Real"),
