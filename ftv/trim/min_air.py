@@ -244,16 +244,16 @@ class _Problem:
         self.solver, self.spec = solver, spec
         self.scale = np.maximum(np.abs(np.asarray(z0, dtype=float)), 1e-2)
         self.lo, self.hi = lo / self.scale, hi / self.scale
+        #: per point, the plant's (m_s, residuals) unscaled: the scales are set from the
+        #: start point and its derivatives, which the solve then reuses (one evaluation each)
         self._cache: dict[bytes, tuple[float, np.ndarray]] = {}
         self._jac: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
         self.f0, self.r0 = 1.0, np.ones(len(spec.residuals))
         y0 = np.asarray(z0, dtype=float) / self.scale
         f0, _ = self.point(y0)
         self.f0 = f0
-        self._cache.clear()
-        _, J = self.derivatives(y0)
+        _, J = self.derivatives(y0)  # (residuals unscaled: r0 is still 1)
         self.r0 = np.maximum(np.linalg.norm(J, axis=1), 1e-12)
-        self._cache.clear()
         self._jac.clear()
 
     def point(self, y) -> tuple[float, np.ndarray]:
@@ -262,10 +262,11 @@ class _Problem:
             try:
                 r = self.solver.residuals_at(self.spec, np.asarray(y) * self.scale)[0]
                 f = self.solver.plant.secondary_flow_kg_s()
-                self._cache[key] = (f / self.f0, r / self.r0)
+                self._cache[key] = (f, np.array(r, dtype=float))
             except PlantError:
                 return self.REFUSED, np.full(len(self.r0), self.REFUSED)
-        return self._cache[key]
+        f, r = self._cache[key]
+        return f / self.f0, r / self.r0
 
     def derivatives(self, y) -> tuple[np.ndarray, np.ndarray]:
         y = np.asarray(y, dtype=float)
