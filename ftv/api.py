@@ -533,8 +533,8 @@ class System:
         unknown = set(conditions) - set(CONDITIONS)
         if unknown:
             raise ValueError(
-                f"trim({phase!r}): unknown condition(s) {sorted(unknown)}; "
-                f"choose from {sorted(CONDITIONS)} (custom: free, residuals, fix)"
+                f"trim({phase!r}): unknown condition(s) {', '.join(sorted(unknown))}; choose "
+                f"from {', '.join(sorted(CONDITIONS))} (custom: free, residuals, fix)"
             )
         kw = {"V": 80.0}
         for key, value in conditions.items():
@@ -559,7 +559,9 @@ class System:
         elif phase in PHASES:
             res = _trim.trim_phase(self._sys, phase, warm=warm, **kw)
         else:
-            raise ValueError(f"trim phase {phase!r} unknown; choose from {PHASES} or 'custom'")
+            raise ValueError(
+                f"trim phase {phase!r} unknown; choose from {', '.join(PHASES)} or custom"
+            )
         return TrimPoint(res)
 
 

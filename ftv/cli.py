@@ -634,10 +634,11 @@ def _usage_types():
     from .study.errors import StudySpecError
     from .study.store import StudyStoreError
     from .trim.conditions import ConditionRangeError
+    from .trim.solver import TrimSpecError
     from .units import UnitError
 
     return (UsageError, UnitError, OutputError, StudySpecError, StudyStoreError, InputFileError,
-            MissionError, ConditionRangeError)  # fmt: skip
+            MissionError, ConditionRangeError, TrimSpecError)  # fmt: skip
 
 
 def _exit_code(exc: BaseException) -> int:

@@ -623,3 +623,21 @@ def test_an_fmus_range_refusal_in_a_trim_is_not_repeated_and_names_the_value(ssp
     assert not rep["feasible"] and rep["limiting"] == "engine.V = 200", rep["limiting"]
     assert rep["message"].count("instance 'engine'") == 0, rep["message"]
     assert "is outside its range [0.0, 195.0] m/s" in rep["message"]
+
+
+def test_an_unknown_trim_variable_is_a_usage_error(ssp_default, capsys):
+    """A --free or --residuals name the trim does not know: exit 2 (the command line is
+    wrong), the names to choose from as words, not a Python list."""
+    from ftv import cli
+
+    for flag, other, words in (
+        (
+            "--free",
+            ("--residuals", "du"),
+            "free variable 'nosuch' is unknown; choose from V, alpha",
+        ),
+        ("--residuals", ("--free", "alpha"), "residual 'nosuch' is unknown; choose from "),
+    ):
+        rc = cli.main(["trim", "custom", "--ssp", str(ssp_default), flag, "nosuch", *other])
+        err = capsys.readouterr().err
+        assert rc == 2 and words in err and "[" not in err.split("unknown")[1], err

@@ -79,7 +79,9 @@ def fly(
             stop_time, step, out=out, progress=progress, initialized=True, **options
         )
     if options:
-        raise ValueError(f"--retrim flies the trim's check run; it takes no {sorted(options)}")
+        raise ValueError(
+            f"--retrim flies the trim's check run; it takes no {', '.join(sorted(options))}"
+        )
     u, v, w = (system.get(f"airframe.{n}") for n in ("u", "v", "w"))
     V, h = math.sqrt(u * u + v * v + w * w), system.get("airframe.h")
     trim = api.trim_phase(system, "cruise", V=V, h=h, warm=False)

@@ -205,5 +205,5 @@ def spec_of(phase: str, **conditions: float | None) -> TrimSpec:
     """The trim problem of a registered phase at SI ``conditions`` (the keywords of
     ``Phase.build``; a pull-up needs its throttle)."""
     if phase not in REGISTRY:
-        raise ValueError(f"phase {phase!r} unknown; choose from {PHASES}")
+        raise ValueError(f"phase {phase!r} unknown; choose from {', '.join(PHASES)}")
     return REGISTRY[phase].build(**conditions)

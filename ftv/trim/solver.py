@@ -64,12 +64,12 @@ class TrimSpec:
         for name in self.free:
             if name not in known:
                 raise TrimSpecError(
-                    f"free variable {name!r} is unknown; choose from {sorted(known)}"
+                    f"free variable {name!r} is unknown; choose from {', '.join(sorted(known))}"
                 )
         for name in self.residuals:
             if name not in RESIDUAL_NAMES:
                 raise TrimSpecError(
-                    f"residual {name!r} is unknown; choose from {list(RESIDUAL_NAMES)}"
+                    f"residual {name!r} is unknown; choose from {', '.join(RESIDUAL_NAMES)}"
                 )
         if len(self.free) != len(self.residuals):
             raise TrimSpecError(
@@ -80,7 +80,9 @@ class TrimSpec:
             raise TrimSpecError(f"free variables repeat: {self.free}")
         for name in self.controls:
             if name not in CONTROL_NAMES:
-                raise TrimSpecError(f"control {name!r} unknown; choose from {CONTROL_NAMES}")
+                raise TrimSpecError(
+                    f"control {name!r} unknown; choose from {', '.join(CONTROL_NAMES)}"
+                )
 
 
 @dataclass
