@@ -241,7 +241,15 @@ class TrimSolver:
         J = np.empty((len(r), len(z)))
         for j in range(len(z)):
             h = 1e-7 * max(1.0, abs(z[j]))
-            for sgn in (1.0, -1.0):  # forward difference, backward at a bound/failure
+            sides = (1.0, -1.0)  # forward difference, backward at a bound/failure
+            if 0.0 < abs(z[j]) < h and _is_ms(COMBINED.get(spec.free[j], (spec.free[j],))[0]):
+                # a secondary-flow unknown near s = 0: the flow is r_dead + |s|, a kink at 0
+                # (and no flow at 0 exactly): the difference on z's own side of it. One
+                # across it gave a wrong column, and the 0-deg-bank turn, whose yaw channel
+                # goes to s = 0, stalled there (40 damped steps closing in on s = 0 by
+                # 5 % each)
+                sides = (math.copysign(1.0, z[j]), -math.copysign(1.0, z[j]))
+            for sgn in sides:
                 zp = z.copy()
                 zp[j] = z[j] + sgn * h
                 if not lo[j] <= zp[j] <= hi[j]:
