@@ -165,3 +165,60 @@ def test_the_default_is_the_newton_path(pen):
     assert exact.for_ratio(*args) == pen.for_ratio_newton(*args)
     with pytest.raises(BleedInputError, match="secondary-flow ratio"):
         exact.for_ratio(-0.1, *args[1:])
+
+
+def test_the_table_is_c1_in_spool_speed_across_its_nodes(pen):
+    # the throttle moves the corrected spool speed n: at a node of n (0.90, here at
+    # T0 = 275 K, Mach 0.2, r = 0.13) the slopes of the thrust factor from either side
+    # agree (a Hermite cubic with the nodes' own slopes), to the O(h) of the one-sided
+    # differences; the chord slopes of the two cells beside it differ by far more (the
+    # kink a table linear in n had)
+    d = pen.cycle.design
+    T0, mach, r, p0 = 275.0, 0.2, 0.13, 90000.0
+    V = mach * math.sqrt(d.gamma_air * d.cp_air * (d.gamma_air - 1.0) / d.gamma_air * T0)
+    theta = math.sqrt((T0 + V * V / (2.0 * d.cp_air)) / d.T_ref_K)
+
+    def tf(n):
+        got = pen.table.lookup(r, T0, p0, V, n * theta)
+        assert got is not None
+        return got[1]
+
+    n0, h, step = 0.90, 1e-6, BT.N_AXIS[1]
+    left = (tf(n0) - tf(n0 - h)) / h
+    right = (tf(n0 + h) - tf(n0)) / h
+    chord_l = (tf(n0) - tf(n0 - step)) / step
+    chord_r = (tf(n0 + step) - tf(n0)) / step
+    assert abs(right - left) <= 1e-3 * abs(left)
+    assert abs(chord_r - chord_l) > 20 * abs(right - left)
+
+
+def _trims(pen):
+    from ftv.core.models.ctat import CTATModel
+    from ftv.trim import phases
+    from ftv.trim.reference import CTATPlant
+    from ftv.trim.solver import TrimSolver
+
+    s = TrimSolver(CTATPlant(CTATModel(bleed=pen)))
+    V = 288 / 3.6
+    turn30 = s.solve(phases.turn(V, math.radians(30.0)))
+    return s.solve(phases.turn(V, 0.0), warm=turn30), s.solve(phases.cruise(V))
+
+
+def test_trims_with_the_table_are_the_newton_paths_within_trim_tolerance(pen):
+    # the monolithic model's 288 km/h cruise, and the level turn at 0 deg bank warm-started
+    # from 30 deg (it stalled at the yaw channel's dead-zone edge before the trim solver
+    # differenced s on its own side of s = 0): with the table and with the Newton path
+    tol = BT.TRIM_TOLERANCE
+    turn0, cruise = _trims(pen)
+    ref_turn0, ref = _trims(EngineBleedPenalty.from_vehicle(load_vehicle()))
+    for r in (turn0, cruise, ref_turn0, ref):
+        assert r.feasible and r.verified, r.message
+    assert turn0.controls["ms_yaw"] == 0.0 == ref_turn0.controls["ms_yaw"]
+    for k in ("throttle_L", "ms_pitch_L", "ms_pitch_R"):  # the 0-deg turn is the cruise
+        assert turn0.controls[k] == pytest.approx(cruise.controls[k], abs=1e-8), k
+    assert cruise.controls["throttle_L"] == pytest.approx(
+        ref.controls["throttle_L"], abs=tol["throttle_abs"]
+    )
+    for k in ("ms_pitch_L", "ms_pitch_R"):
+        assert cruise.controls[k] == pytest.approx(ref.controls[k], abs=tol["ms_abs"]), k
+    assert cruise.condition.alpha == pytest.approx(ref.condition.alpha, abs=tol["alpha_rad_abs"])

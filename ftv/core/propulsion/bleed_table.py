@@ -28,17 +28,20 @@ ratio through zero:
 - ``dff = 1 - fuel_factor``, the relative fuel-flow saving.
 
 At ``r = 0`` every ``dF`` and ``dff`` node is exactly 0, so zero bleed gives the factors
-exactly 1 (and ``b = 0``). Interpolation: multilinear in ``(n, Mach, T0)`` and cubic in
-``r`` (the cubic through four r nodes, i-1..i+2, shifted inwards at the ends; a cell keeps
-the power-basis coefficients, nested Horner: ~100 multiply-adds). Cubic in ``r`` because
-the two engines of a turn differ only in ``r`` (same spool, same flight condition): a
-multilinear table's slope error in ``r`` moved the yaw trim's ms_yaw of a 5 deg turn at
-61.1 m/s by 3.6e-3 relative (the engines' thrust difference by 0.008 N), the cubic by
-5e-5. ``TABLE_TOLERANCE`` says what the table gives against the Newton path (tested in
-``tests/test_bleed_table.py`` on a dense random sample of the envelope); cubic in
-``(r, n, Mach)`` on a grid twice as coarse measured 1.5x less error in thrust but leaves
-~4x as many feasible points to the Newton path (its wider stencil reaches the edge
-sooner), so the finer grid multilinear in ``(n, Mach, T0)`` is used.
+exactly 1 (and ``b = 0``). Interpolation: cubic in ``r`` (the cubic through four r nodes,
+i-1..i+2, shifted inwards at the ends), a cubic Hermite in ``n`` (each node's slope the
+central difference of its neighbours, one-sided of second order at the axis' ends and
+the feasibility edge: C1 in ``n`` wherever the table answers), bilinear in ``(Mach, T0)``
+(both fixed in a trim at a given speed and height). A cell keeps its 64 power-basis
+coefficients per quantity, a lookup is one product of them with the cell's 64 monomials.
+Cubic in ``r`` because the two engines of a turn differ only in ``r`` (same spool, same
+flight condition): a multilinear table's slope error in ``r`` moved the yaw trim's ms_yaw
+of a 5 deg turn at 61.1 m/s by 3.6e-3 relative (the engines' thrust difference by
+0.008 N), the cubic by 5e-5. The Hermite in ``n`` because the throttle moves ``n``: linear
+in ``n`` (the last stop's table) the thrust's slope in throttle jumped at every node, the
+error p99 was 0.012 N (now 0.006 N) and the cruise trim's throttle 1.7e-5 from the Newton
+path's (now 2.3e-6). ``TABLE_TOLERANCE`` says what the table gives against the Newton path
+(tested in ``tests/test_bleed_table.py`` on a dense random sample of the envelope).
 
 The feasibility edge: a table cell is used only when every node it reads has an operating
 point with both net thrusts at least ``F_MARGIN_N`` (corrected) and a thrust loss > 0;
@@ -56,6 +59,7 @@ nothing can be stale or damaged.
 from __future__ import annotations
 
 import math
+from operator import mul
 
 from .cycle_table import MACH_MAX, N_CORR_MAX
 
@@ -73,13 +77,18 @@ P_RANGE = (5.0e4, 1.2e5)
 #: a cell is used only if every node it reads has both net thrusts >= this (N at p_ref)
 F_MARGIN_N = 1.0
 #: the accuracy the table is tested to against the Newton path over the envelope
-#: (tests/test_bleed_table.py; measured on 3000 points: 4.9e-7, 0.014 N, 0.028 N, 4.8e-4)
+#: (tests/test_bleed_table.py; measured on its 955 points: 4.0e-7, 0.0062 N, 0.0081 N,
+#: 4.4e-4; the last stop's table linear in n: 0.012 N p99, 0.018 N max on 380 points)
 TABLE_TOLERANCE = {
     "bleed_fraction_abs": 1e-6,
-    "thrust_N_p99": 0.02,
-    "thrust_N_max": 0.04,
+    "thrust_N_p99": 0.01,
+    "thrust_N_max": 0.015,
     "fuel_factor_abs": 1e-3,
 }
+#: how far a trim with the table may lie from the Newton path's (the monolithic model's
+#: 288 km/h cruise, tests/test_bleed_table.py; measured: throttle 2.3e-6, ms_pitch 6.7e-8,
+#: alpha 1e-8 rad)
+TRIM_TOLERANCE = {"throttle_abs": 1e-5, "ms_abs": 1e-6, "alpha_rad_abs": 1e-6}
 
 
 class BleedTable:
@@ -129,34 +138,41 @@ class BleedTable:
         return val
 
     def _cell(self, i: int, j: int, k: int, m: int):
-        """The coefficients of cell (i, j, k, m) (``_poly``'s layout) of f_eff, dF, dff and
-        (over the first r node) F_unbled, or False where a node is off the feasible set.
+        """The coefficients of cell (i, j, k, m) (``_monomials``' order) of f_eff, dF, dff
+        and F_unbled, or False where a node of the cell is off the feasible set.
 
         The r nodes are i0..i0+3 (i0 = i - 1 inside, shifted inwards at the ends); per r
-        node the trilinear coefficients in (n, Mach, T0) by forward differences, then the
-        cubic in r through the four as powers of the cell's own offset u."""
+        node and (Mach, T0) corner the cubic Hermite in n (``_HERMITE``: its slopes from
+        the n nodes j-1..j+2 that are feasible), then the bilinear coefficients in
+        (Mach, T0) by forward differences, then the cubic in r through the four r nodes,
+        as powers of the cell's own offsets."""
         i0 = min(max(i - 1, 0), R_AXIS[2] - 3)
-        ys = []
+        herm = []  # herm[a][corner][q][p]: the cubic in n of quantity q at that node
         for a in range(4):
-            for b in (0, 1):
-                for c in (0, 1):
-                    for d in (0, 1):
-                        v = self.node(i0 + a, j + b, k + c, m + d)
-                        if v is None:
-                            return False
-                        ys.append(v)
+            per = []
+            for c in (0, 1):
+                for d in (0, 1):
+                    f = {dj: self.node(i0 + a, j + dj, k + c, m + d)
+                         for dj in (-1, 0, 1, 2) if 0 <= j + dj <= N_AXIS[2]}  # fmt: skip
+                    if f[0] is None or f[1] is None:
+                        return False
+                    hw = _HERMITE[(f.get(-1) is None) + 2 * (f.get(2) is None)]
+                    per.append([[sum(w[p] * f[dj][q] for dj, w in hw) for p in range(4)]
+                                for q in range(4)])  # fmt: skip
+            herm.append(per)
         W = _TO_POWERS[i - i0]
+        W0 = [[float(P == 0 and a == i - i0) for a in range(4)] for P in range(4)]
         out = []
         for q in range(4):
-            y = [v[q] for v in ys]
-            for base in range(0, 32, 8):  # trilinear coefficients of each r node
-                for stride in (1, 2, 4):  # forward differences along T0, Mach, n
-                    for t in range(8):
-                        if t & stride:
-                            y[base + t] -= y[base + t - stride]
-            out.append([sum(W[p][a] * y[8 * a + t] for a in range(4))
-                        for p in range(4) for t in range(8)])  # fmt: skip
-        return out[0], out[1], out[2], out[3][:8]
+            bil = []  # bil[a][p][t]: t = 2 c + d of Mach^c T0^d
+            for corners in herm:
+                y00, y01, y10, y11 = (h[q] for h in corners)
+                bil.append([(y00[p], y01[p] - y00[p], y10[p] - y00[p],
+                             y11[p] - y10[p] - y01[p] + y00[p]) for p in range(4)])  # fmt: skip
+            Wq = W0 if q == 3 else W  # F_unbled: no r dependence (the lower r node's)
+            out.append([sum(Wq[P][a] * bil[a][p][t] for a in range(4))
+                        for t in range(4) for P in range(4) for p in range(4)])  # fmt: skip
+        return out
 
     def lookup(self, r, T0_K, p0_Pa, V_m_s, spool_frac):
         """(bleed fraction, thrust factor, fuel factor) as ``for_ratio``, or None where the
@@ -192,16 +208,11 @@ class BleedTable:
             return None
         if r == 0.0:
             return 0.0, 1.0, 1.0
-        u -= i
-        v -= j
-        w -= k
-        s -= m
+        mono = _monomials(u - i, v - j, w - k, s - m)
         cf, cF, cm, c0 = cell
-        q = r * (1.0 + _poly(cf, u, v, w, s))
-        F0 = ((c0[0] + s * c0[1]) + w * (c0[2] + s * c0[3])) + v * (
-            (c0[4] + s * c0[5]) + w * (c0[6] + s * c0[7])
-        )
-        return q / (1.0 + q), 1.0 - _poly(cF, u, v, w, s) / F0, 1.0 - _poly(cm, u, v, w, s)
+        q = r * (1.0 + sum(map(mul, cf, mono)))
+        F0 = sum(map(mul, c0, mono))
+        return q / (1.0 + q), 1.0 - sum(map(mul, cF, mono)) / F0, 1.0 - sum(map(mul, cm, mono))
 
 
 def _powers(o: int) -> list[list[float]]:
@@ -217,19 +228,39 @@ def _powers(o: int) -> list[list[float]]:
 _TO_POWERS = [_powers(o) for o in range(3)]
 
 
-def _poly(c: list, u: float, v: float, w: float, s: float) -> float:
-    """The cubic in u of trilinear polynomials in (v, w, s): ``c[8 p + t]`` is the
-    coefficient of u^p v^b w^c s^d, t = 4 b + 2 c + d (nested Horner)."""
-    a3 = ((c[24] + s * c[25]) + w * (c[26] + s * c[27])) + v * (
-        (c[28] + s * c[29]) + w * (c[30] + s * c[31])
-    )
-    a2 = ((c[16] + s * c[17]) + w * (c[18] + s * c[19])) + v * (
-        (c[20] + s * c[21]) + w * (c[22] + s * c[23])
-    )
-    a1 = ((c[8] + s * c[9]) + w * (c[10] + s * c[11])) + v * (
-        (c[12] + s * c[13]) + w * (c[14] + s * c[15])
-    )
-    a0 = ((c[0] + s * c[1]) + w * (c[2] + s * c[3])) + v * (
-        (c[4] + s * c[5]) + w * (c[6] + s * c[7])
-    )
-    return ((a3 * u + a2) * u + a1) * u + a0
+def _hermite(offsets: tuple[int, ...]) -> list:
+    """[(node offset, w)] with ``w[p]`` the weight of that node in the coefficient of
+    v**p of the cubic Hermite on [0, 1] from the n nodes at ``offsets`` (0 and 1 the
+    cell's): the slope at node 0 (1) the central difference of its neighbours where both
+    are among them, else one-sided of second order (j..j+2, or j-1..j+1), else the
+    chord. A node's slope so depends on that node's neighbours alone, the same in both
+    cells beside it: the interpolant is C1 in n wherever the table answers."""
+    import numpy as np
+
+    e = dict(zip(offsets, np.eye(len(offsets)), strict=True))
+    f0, f1 = e[0], e[1]
+    if -1 in e:
+        m0 = (f1 - e[-1]) / 2.0
+    else:
+        m0 = (-3.0 * f0 + 4.0 * f1 - e[2]) / 2.0 if 2 in e else f1 - f0
+    if 2 in e:
+        m1 = (e[2] - f0) / 2.0
+    else:
+        m1 = (3.0 * f1 - 4.0 * f0 + e[-1]) / 2.0 if -1 in e else f1 - f0
+    c = [f0, m0, 3.0 * (f1 - f0) - 2.0 * m0 - m1, 2.0 * (f0 - f1) + m0 + m1]
+    return [(o, [float(c[p][q]) for p in range(4)]) for q, o in enumerate(offsets)]
+
+
+#: ``_hermite`` by which of the n nodes j-1, j+2 a cell's node has: both, not j-1, not
+#: j+2, neither (at the table's ends and its feasibility edge)
+_HERMITE = [_hermite((-1, 0, 1, 2)), _hermite((0, 1, 2)), _hermite((-1, 0, 1)), _hermite((0, 1))]
+
+
+def _monomials(u: float, v: float, w: float, s: float) -> list[float]:
+    """The 64 monomials u^P v^p w^c s^d of a cell's coefficients, in their order:
+    index 16 t + 4 P + p, t = 2 c + d."""
+    u2, v2 = u * u, v * v
+    uv = [1.0, v, v2, v2 * v]
+    uv += [u * x for x in uv] + [u2 * x for x in uv] + [u2 * u * x for x in uv]
+    ws = w * s
+    return uv + [s * x for x in uv] + [w * x for x in uv] + [ws * x for x in uv]
