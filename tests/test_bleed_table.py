@@ -222,3 +222,30 @@ def test_trims_with_the_table_are_the_newton_paths_within_trim_tolerance(pen):
     for k in ("ms_pitch_L", "ms_pitch_R"):
         assert cruise.controls[k] == pytest.approx(ref.controls[k], abs=tol["ms_abs"]), k
     assert cruise.condition.alpha == pytest.approx(ref.condition.alpha, abs=tol["alpha_rad_abs"])
+
+
+def test_the_bled_engines_air_flow_is_the_bled_cycle_points(pen, sample):
+    # for_ratio(..., air=True): the bled cycle point's compressor flow (the monolithic
+    # RHS's ram drag), from the table within its tolerance, from the Newton path exactly
+    tol = BT.TABLE_TOLERANCE
+    rel, ram = [], []
+    for args, newton, got, _ in sample:
+        if got is None:
+            continue
+        r, T0, p0, V, N = args
+        exact = pen.cycle.point(N, T0, p0, V, newton[0]).mdot_air_kg_s
+        b, tf, ff, air = pen.table.lookup(*args, air=True)
+        assert (b, tf, ff) == got
+        rel.append(abs(air / exact - 1.0))
+        ram.append(abs(air - exact) * V)
+    assert max(rel) <= tol["air_rel"] and max(ram) <= tol["ram_drag_N_max"]
+    exact_pen = EngineBleedPenalty.from_vehicle(load_vehicle())
+    a = isa(500.0)
+    for r in (0.0, 0.05, 0.1386):
+        b, tf, ff, air = exact_pen.for_ratio(r, a.T_K, a.p_Pa, 80.0, 0.9, air=True)
+        point = exact_pen.cycle.point(0.9, a.T_K, a.p_Pa, 80.0, b)
+        assert (b, tf, ff) == exact_pen.for_ratio_newton(r, a.T_K, a.p_Pa, 80.0, 0.9)
+        assert air == point.mdot_air_kg_s
+        assert pen.for_ratio(r, a.T_K, a.p_Pa, 80.0, 0.9, air=True)[3] == pytest.approx(
+            air, rel=tol["air_rel"]
+        )

@@ -135,15 +135,22 @@ class CTATModel:
         jet, thrust, ram = self.jet, [0.0, 0.0], [0.0, 0.0]
         fuel = power = 0.0
         for i, (s, ms) in enumerate((("L", msL), ("R", msR))):
-            mp = jet.outputs(N[i], T, p, V).mdot_p_kg_s
-            tf, ff, b, pw = bleed_outputs(self.bleed, ms, mp, T, p, V, N[i])
-            eo = jet.outputs(N[i], T, p, V, tf, ff, b)
-            thrust[i] = eo.thrust_N
-            ram[i] = eo.mdot_air_kg_s * V
-            fuel += eo.mdot_fuel_kg_s
+            u0 = jet.outputs(N[i], T, p, V)  # unbled: thrust and fuel flow x the factors
+            if ms > 0.0 and isinstance(self.bleed, EngineBleedPenalty):
+                # the bled point's compressor flow (ram drag) from the penalty, from its
+                # table if it has one: the RHS needs nothing else of the bled point
+                b, tf, ff, air = self.bleed.for_ratio(ms, T, p, V, N[i], air=True)
+                pw = 0.0
+            else:
+                tf, ff, b, pw = bleed_outputs(self.bleed, ms, u0.mdot_p_kg_s, T, p, V, N[i])
+                air = u0.mdot_air_kg_s  # (nothing bled)
+            thrust[i] = u0.thrust_N * tf  # (MicroJet.outputs' product)
+            ram[i] = air * V
+            fuel += u0.mdot_fuel_kg_s * ff
             power += pw
             if out is not None:
-                out[f"mdot_c_{s}_kg_s"] = eo.mdot_air_kg_s
+                eo = jet.outputs(N[i], T, p, V, tf, ff, b)
+                out[f"mdot_c_{s}_kg_s"] = air
                 out[f"fuel_flow_{s}_kg_s"] = eo.mdot_fuel_kg_s
                 out[f"bleed_fraction_{s}"] = b
                 out[f"ram_drag_{s}_N"] = ram[i]

@@ -276,7 +276,7 @@ class EngineBleedPenalty(BleedPenalty):
 
         return brentq(ratio, 0.0, hi, xtol=1e-14, rtol=1e-14)
 
-    def for_ratio(self, r, T0_K, p0_Pa, V_m_s, spool_frac) -> tuple[float, float, float]:
+    def for_ratio(self, r, T0_K, p0_Pa, V_m_s, spool_frac, air: bool = False) -> tuple:
         """(bleed fraction, thrust factor, fuel factor) for a secondary flow ``r`` times
         the bled engine's own primary jet flow (the co-flow map's ms/mp). The bookkeeping
         from the compressor to the jet: compressor flow = primary jet flow - fuel flow +
@@ -285,12 +285,21 @@ class EngineBleedPenalty(BleedPenalty):
         With ``table=True``: from the table (``bleed_table.BleedTable``, within its
         ``TABLE_TOLERANCE`` of the Newton path, bench/bench_bleed.py for the speed) where
         it answers, else (the feasibility edge, outside the table) ``for_ratio_newton``,
-        which also gives every refusal; by default (``table=False``) the Newton path."""
+        which also gives every refusal; by default (``table=False``) the Newton path.
+
+        ``air``: a fourth number, the bled engine's compressor air flow (kg/s: the bled
+        cycle point's ``mdot_air_kg_s``, from the table where it answers, within
+        ``bleed_table.TABLE_TOLERANCE["air_rel"]``), for the ram drag of a right-hand side
+        that needs nothing else of the bled point (``CTATModel.rhs``)."""
         if self.table is not None:
-            got = self.table.lookup(r, T0_K, p0_Pa, V_m_s, spool_frac)
+            got = self.table.lookup(r, T0_K, p0_Pa, V_m_s, spool_frac, air)
             if got is not None:
                 return got
-        return self.for_ratio_newton(r, T0_K, p0_Pa, V_m_s, spool_frac)
+        got = self.for_ratio_newton(r, T0_K, p0_Pa, V_m_s, spool_frac)
+        if air:  # the point ``factors`` just computed (memoised)
+            b = got[0]
+            return (*got, self.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s, b).mdot_air_kg_s)
+        return got
 
     def for_ratio_newton(self, r, T0_K, p0_Pa, V_m_s, spool_frac) -> tuple[float, float, float]:
         """``for_ratio`` by ``bleed_for_ratio`` and ``factors`` (the Newton path: three

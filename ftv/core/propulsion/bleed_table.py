@@ -25,7 +25,13 @@ ratio through zero:
 - ``dF = F_unbled (1 - thrust_factor)``, the corrected net-thrust loss (N at ``p_ref``),
   and ``F_unbled``: the thrust factor is ``1 - dF/F_unbled`` (the thrust factor itself
   interpolates badly: at a low spool speed in flight ``F_unbled`` passes through zero);
-- ``dff = 1 - fuel_factor``, the relative fuel-flow saving.
+- ``dff = 1 - fuel_factor``, the relative fuel-flow saving;
+- ``dair``, the bled engine's compressor air flow over the unbled engine's, less 1: the
+  only part of the bled cycle point the monolithic right-hand side needs (its ram drag,
+  ``for_ratio(..., air=True)``), which without it computes that point (a line search for
+  the bled spool speed, Newton steps and the station chain: ~30 % of the RHS). A ratio,
+  not the flow itself: the flow varies as ``1/sqrt(T0)`` and with the ram pressure, and
+  bilinear in ``(Mach, T0)`` it was 1e-4 off.
 
 At ``r = 0`` every ``dF`` and ``dff`` node is exactly 0, so zero bleed gives the factors
 exactly 1 (and ``b = 0``). Interpolation: cubic in ``r`` (the cubic through four r nodes,
@@ -84,6 +90,10 @@ TABLE_TOLERANCE = {
     "thrust_N_p99": 0.01,
     "thrust_N_max": 0.015,
     "fuel_factor_abs": 1e-3,
+    # the bled engine's compressor flow (``air=True``), relative, and as ram drag (N):
+    # measured 1.07e-3 (p99 2.8e-4) at a bled spool speed of 0.27 near the edge, 0.0017 N
+    "air_rel": 2e-3,
+    "ram_drag_N_max": 0.004,
 }
 #: how far a trim with the table may lie from the Newton path's (the monolithic model's
 #: 288 km/h cruise, tests/test_bleed_table.py; measured: throttle 2.3e-6, ms_pitch 6.7e-8,
@@ -105,8 +115,9 @@ class BleedTable:
         self._cells: dict = {}
 
     def node(self, i: int, j: int, k: int, m: int):
-        """(f_eff, dF, dff, F_unbled) at node (i, j, k, m) of (r, n, Mach, T0), from the
-        Newton path at ``p_ref``, or None off the feasible set (module docstring)."""
+        """(f_eff, dF, dff, F_unbled, dair) at node (i, j, k, m) of (r, n, Mach, T0),
+        from the Newton path at ``p_ref``, or None off the feasible set (module
+        docstring)."""
         key = (i, j, k, m)
         try:
             return self._nodes[key]
@@ -124,12 +135,13 @@ class BleedTable:
             p = pen.cycle.point(N, T0, p0, V)
             F0 = p.thrust_N
             if r == 0.0:
-                val = (p.fuel_air_ratio, 0.0, 0.0, F0)
+                val = (p.fuel_air_ratio, 0.0, 0.0, F0, 0.0)
             else:
                 b, tf, ff = pen.for_ratio_newton(r, T0, p0, V, N)
                 dF = F0 * (1.0 - tf)
                 if dF > 0.0 and F0 - dF >= F_MARGIN_N:
-                    val = (b / ((1.0 - b) * r) - 1.0, dF, 1.0 - ff, F0)
+                    air = pen.cycle.point(N, T0, p0, V, b).mdot_air_kg_s  # (factors' point)
+                    val = (b / ((1.0 - b) * r) - 1.0, dF, 1.0 - ff, F0, air / p.mdot_air_kg_s - 1.0)
             if F0 < F_MARGIN_N:
                 val = None
         except ValueError:  # no operating point, or a refusal: the edge
@@ -138,8 +150,8 @@ class BleedTable:
         return val
 
     def _cell(self, i: int, j: int, k: int, m: int):
-        """The coefficients of cell (i, j, k, m) (``_monomials``' order) of f_eff, dF, dff
-        and F_unbled, or False where a node of the cell is off the feasible set.
+        """The coefficients of cell (i, j, k, m) (``_monomials``' order) of f_eff, dF, dff,
+        F_unbled and dair, or False where a node of the cell is off the feasible set.
 
         The r nodes are i0..i0+3 (i0 = i - 1 inside, shifted inwards at the ends); per r
         node and (Mach, T0) corner the cubic Hermite in n (``_HERMITE``: its slopes from
@@ -158,12 +170,12 @@ class BleedTable:
                         return False
                     hw = _HERMITE[(f.get(-1) is None) + 2 * (f.get(2) is None)]
                     per.append([[sum(w[p] * f[dj][q] for dj, w in hw) for p in range(4)]
-                                for q in range(4)])  # fmt: skip
+                                for q in range(5)])  # fmt: skip
             herm.append(per)
         W = _TO_POWERS[i - i0]
         W0 = [[float(P == 0 and a == i - i0) for a in range(4)] for P in range(4)]
         out = []
-        for q in range(4):
+        for q in range(5):
             bil = []  # bil[a][p][t]: t = 2 c + d of Mach^c T0^d
             for corners in herm:
                 y00, y01, y10, y11 = (h[q] for h in corners)
@@ -174,9 +186,12 @@ class BleedTable:
                         for t in range(4) for P in range(4) for p in range(4)])  # fmt: skip
         return out
 
-    def lookup(self, r, T0_K, p0_Pa, V_m_s, spool_frac):
+    def lookup(self, r, T0_K, p0_Pa, V_m_s, spool_frac, air: bool = False):
         """(bleed fraction, thrust factor, fuel factor) as ``for_ratio``, or None where the
-        table does not answer (the caller takes the Newton path)."""
+        table does not answer (the caller takes the Newton path). ``air``: and the bled
+        engine's compressor air flow (kg/s), as ``for_ratio(..., air=True)``: the unbled
+        point's (the cycle's, memoised: the caller has just asked for it) times
+        ``1 + dair`` (None at ``r = 0``: the unbled point is exact)."""
         try:
             if not (P_RANGE[0] <= p0_Pa <= P_RANGE[1] and V_m_s >= 0.0 and T0_K > 0.0):
                 return None
@@ -207,12 +222,16 @@ class BleedTable:
         if cell is False:
             return None
         if r == 0.0:
-            return 0.0, 1.0, 1.0
+            return None if air else (0.0, 1.0, 1.0)
         mono = _monomials(u - i, v - j, w - k, s - m)
-        cf, cF, cm, c0 = cell
+        cf, cF, cm, c0, cA = cell
         q = r * (1.0 + sum(map(mul, cf, mono)))
         F0 = sum(map(mul, c0, mono))
-        return q / (1.0 + q), 1.0 - sum(map(mul, cF, mono)) / F0, 1.0 - sum(map(mul, cm, mono))
+        got = q / (1.0 + q), 1.0 - sum(map(mul, cF, mono)) / F0, 1.0 - sum(map(mul, cm, mono))
+        if air:
+            m0 = self.penalty.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s).mdot_air_kg_s
+            return (*got, m0 * (1.0 + sum(map(mul, cA, mono))))
+        return got
 
 
 def _powers(o: int) -> list[list[float]]:
