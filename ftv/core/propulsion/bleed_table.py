@@ -39,7 +39,7 @@ i-1..i+2, shifted inwards at the ends), a cubic Hermite in ``n`` (each node's sl
 central difference of its neighbours, one-sided of second order at the axis' ends and
 the feasibility edge: C1 in ``n`` wherever the table answers), bilinear in ``(Mach, T0)``
 (both fixed in a trim at a given speed and height). A cell keeps its 64 power-basis
-coefficients per quantity, a lookup is one product of them with the cell's 64 monomials.
+coefficients per quantity (nested Horner, unrolled: 63 multiply-adds a quantity).
 Cubic in ``r`` because the two engines of a turn differ only in ``r`` (same spool, same
 flight condition): a multilinear table's slope error in ``r`` moved the yaw trim's ms_yaw
 of a 5 deg turn at 61.1 m/s by 3.6e-3 relative (the engines' thrust difference by
@@ -65,7 +65,6 @@ nothing can be stale or damaged.
 from __future__ import annotations
 
 import math
-from operator import mul
 
 from .cycle_table import MACH_MAX, N_CORR_MAX
 
@@ -150,7 +149,7 @@ class BleedTable:
         return val
 
     def _cell(self, i: int, j: int, k: int, m: int):
-        """The coefficients of cell (i, j, k, m) (``_monomials``' order) of f_eff, dF, dff,
+        """The coefficients of cell (i, j, k, m) (``_poly``'s layout) of f_eff, dF, dff,
         F_unbled and dair, or False where a node of the cell is off the feasible set.
 
         The r nodes are i0..i0+3 (i0 = i - 1 inside, shifted inwards at the ends); per r
@@ -173,7 +172,6 @@ class BleedTable:
                                 for q in range(5)])  # fmt: skip
             herm.append(per)
         W = _TO_POWERS[i - i0]
-        W0 = [[float(P == 0 and a == i - i0) for a in range(4)] for P in range(4)]
         out = []
         for q in range(5):
             bil = []  # bil[a][p][t]: t = 2 c + d of Mach^c T0^d
@@ -181,9 +179,11 @@ class BleedTable:
                 y00, y01, y10, y11 = (h[q] for h in corners)
                 bil.append([(y00[p], y01[p] - y00[p], y10[p] - y00[p],
                              y11[p] - y10[p] - y01[p] + y00[p]) for p in range(4)])  # fmt: skip
-            Wq = W0 if q == 3 else W  # F_unbled: no r dependence (the lower r node's)
-            out.append([sum(Wq[P][a] * bil[a][p][t] for a in range(4))
-                        for t in range(4) for P in range(4) for p in range(4)])  # fmt: skip
+            if q == 3:  # F_unbled: no r dependence (the lower r node's; ``_poly0``)
+                out.append([bil[i - i0][p][t] for p in range(4) for t in range(4)])
+                continue
+            out.append([sum(W[P][a] * bil[a][p][t] for a in range(4))
+                        for P in range(4) for p in range(4) for t in range(4)])  # fmt: skip
         return out
 
     def lookup(self, r, T0_K, p0_Pa, V_m_s, spool_frac, air: bool = False):
@@ -223,14 +223,17 @@ class BleedTable:
             return None
         if r == 0.0:
             return None if air else (0.0, 1.0, 1.0)
-        mono = _monomials(u - i, v - j, w - k, s - m)
+        u -= i
+        v -= j
+        w -= k
+        s -= m
         cf, cF, cm, c0, cA = cell
-        q = r * (1.0 + sum(map(mul, cf, mono)))
-        F0 = sum(map(mul, c0, mono))
-        got = q / (1.0 + q), 1.0 - sum(map(mul, cF, mono)) / F0, 1.0 - sum(map(mul, cm, mono))
+        q = r * (1.0 + _poly(cf, u, v, w, s))
+        F0 = _poly0(c0, v, w, s)
+        got = q / (1.0 + q), 1.0 - _poly(cF, u, v, w, s) / F0, 1.0 - _poly(cm, u, v, w, s)
         if air:
             m0 = self.penalty.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s).mdot_air_kg_s
-            return (*got, m0 * (1.0 + sum(map(mul, cA, mono))))
+            return (*got, m0 * (1.0 + _poly(cA, u, v, w, s)))
         return got
 
 
@@ -275,11 +278,52 @@ def _hermite(offsets: tuple[int, ...]) -> list:
 _HERMITE = [_hermite((-1, 0, 1, 2)), _hermite((0, 1, 2)), _hermite((-1, 0, 1)), _hermite((0, 1))]
 
 
-def _monomials(u: float, v: float, w: float, s: float) -> list[float]:
-    """The 64 monomials u^P v^p w^c s^d of a cell's coefficients, in their order:
-    index 16 t + 4 P + p, t = 2 c + d."""
-    u2, v2 = u * u, v * v
-    uv = [1.0, v, v2, v2 * v]
-    uv += [u * x for x in uv] + [u2 * x for x in uv] + [u2 * u * x for x in uv]
-    ws = w * s
-    return uv + [s * x for x in uv] + [w * x for x in uv] + [ws * x for x in uv]
+def _poly(c: list, u: float, v: float, w: float, s: float) -> float:
+    """The cubic in u of cubics in v of bilinears in (w, s): ``c[4 (4 P + p) + t]`` the
+    coefficient of u^P v^p w^c s^d, t = 2 c + d (nested Horner, unrolled: it runs for
+    every engine in every right-hand side)."""
+    r0 = (
+        (
+            ((c[12] + s * c[13]) + w * (c[14] + s * c[15])) * v
+            + ((c[8] + s * c[9]) + w * (c[10] + s * c[11]))
+        )
+        * v
+        + ((c[4] + s * c[5]) + w * (c[6] + s * c[7]))
+    ) * v + ((c[0] + s * c[1]) + w * (c[2] + s * c[3]))
+    r1 = (
+        (
+            ((c[28] + s * c[29]) + w * (c[30] + s * c[31])) * v
+            + ((c[24] + s * c[25]) + w * (c[26] + s * c[27]))
+        )
+        * v
+        + ((c[20] + s * c[21]) + w * (c[22] + s * c[23]))
+    ) * v + ((c[16] + s * c[17]) + w * (c[18] + s * c[19]))
+    r2 = (
+        (
+            ((c[44] + s * c[45]) + w * (c[46] + s * c[47])) * v
+            + ((c[40] + s * c[41]) + w * (c[42] + s * c[43]))
+        )
+        * v
+        + ((c[36] + s * c[37]) + w * (c[38] + s * c[39]))
+    ) * v + ((c[32] + s * c[33]) + w * (c[34] + s * c[35]))
+    r3 = (
+        (
+            ((c[60] + s * c[61]) + w * (c[62] + s * c[63])) * v
+            + ((c[56] + s * c[57]) + w * (c[58] + s * c[59]))
+        )
+        * v
+        + ((c[52] + s * c[53]) + w * (c[54] + s * c[55]))
+    ) * v + ((c[48] + s * c[49]) + w * (c[50] + s * c[51]))
+    return ((r3 * u + r2) * u + r1) * u + r0
+
+
+def _poly0(c: list, v: float, w: float, s: float) -> float:
+    """``_poly`` of coefficients without u (16: ``c[4 p + t]``)."""
+    return (
+        (
+            ((c[12] + s * c[13]) + w * (c[14] + s * c[15])) * v
+            + ((c[8] + s * c[9]) + w * (c[10] + s * c[11]))
+        )
+        * v
+        + ((c[4] + s * c[5]) + w * (c[6] + s * c[7]))
+    ) * v + ((c[0] + s * c[1]) + w * (c[2] + s * c[3]))
