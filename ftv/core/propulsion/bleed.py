@@ -102,12 +102,14 @@ class EngineBleedPenalty(BleedPenalty):
 
     def __init__(self, cycle: TurbojetCycle, table: bool = False):
         self.cycle = cycle
-        #: ``for_ratio`` from the table (bleed_table.py), or None: the Newton path. Not the
-        #: default: the table is continuous but not smooth across its cells in (n, Mach,
-        #: T0), and with it the FMU system's level turn at 0 deg bank (tests/test_trust.py)
-        #: no longer converged to the trim tolerance (dq stuck at 7.9e-9 rad/s**2 in 40
-        #: iterations; 32 evaluations with the Newton path), the autopilot's LQR gains moved
-        #: by up to 3.7 %, the shipped cruise trims by 2-3e-5 (throttle)
+        #: ``for_ratio`` from the table (bleed_table.py), or None: the Newton path. Not yet
+        #: the default. The last stop's table (linear in n) stalled the 0-deg-bank turn
+        #: (the trim solver's differences across s = 0: mended in ftv/trim/solver.py) and
+        #: moved the autopilot's LQR gains by up to 3.7 %, the shipped cruise trims by
+        #: 2-3e-5 (throttle). This one (C1 in n) moves the monolithic cruise trim's
+        #: throttle by 2.3e-6 (TRIM_TOLERANCE, tested); the FMU system's trims and gains
+        #: with it are not measured yet: a default that moves them regenerates the tracked
+        #: ssp/ and autopilot_schedule.json files (docs/MAINTAINING.md)
         self.table = BleedTable(self) if table else None
 
     @classmethod
