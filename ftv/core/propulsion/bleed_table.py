@@ -95,8 +95,8 @@ TABLE_TOLERANCE = {
     "ram_drag_N_max": 0.004,
 }
 #: how far a trim with the table may lie from the Newton path's (the monolithic model's
-#: 288 km/h cruise, tests/test_bleed_table.py; measured: throttle 2.3e-6, ms_pitch 6.7e-8,
-#: alpha 1e-8 rad)
+#: 288 km/h cruise, tests/test_bleed_table.py; measured: throttle 2.3e-6, ms_pitch 7.2e-8,
+#: alpha 6e-18 rad)
 TRIM_TOLERANCE = {"throttle_abs": 1e-5, "ms_abs": 1e-6, "alpha_rad_abs": 1e-6}
 
 
