@@ -1,15 +1,14 @@
 """Airframe FMU: the CTAT rigid body (seed eqs. 1-7) with its aerodynamics and the ISA
 atmosphere, driven by the propulsive body force and moment (docs/CONNECTORS.md).
 
-Start values: the default system's trimmed cruise (ftv/data/ctat/system.toml [start]:
-speed, altitude and the trimmed angle of attack, level flight so theta = alpha), and as the
-inputs' start values the propulsive loads that hold the airframe there. A host that sets
+Start values: the default system's trimmed cruise (ftv/data/ctat/trimmed_start.json, the
+build's trim of the default system: ftv.core.start_point), and as the inputs' start
+values the propulsive loads that hold the airframe there. A host that sets
 nothing (``fmpy.simulate_fmu("Airframe.fmu")``) flies that steady cruise for the default
 experiment, instead of falling with zero thrust out of the ISA range in 11 s (issue 26).
 """
 
 import math
-import tomllib
 
 import numpy as np
 
@@ -18,7 +17,8 @@ from ftv.core.models.airframe import Airframe as AirframeCore
 from ftv.core.models.airframe_fast import FastAirframe
 from ftv.core.models.integrators import rk4_step
 from ftv.core.models.rigid_body import STATE_NAMES, STATE_UNITS, MassProperties
-from ftv.core.vehicle import CTAT_DIR, SYSTEM_FILE, Parameter, load_vehicle
+from ftv.core.start_point import start_value
+from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
 _LOADS = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
@@ -32,27 +32,17 @@ _DER_UNIT = {"m/s": "m/s2", "rad/s": "rad/s2", "rad": "rad/s", "m": "m/s"}
 _X0 = tuple(f"{n}_0" for n in STATE_NAMES)
 
 
-def _catalog_start() -> dict[str, float]:
-    """system.toml [start] in SI: ``speed`` (m/s), ``altitude`` (m), ``alpha`` (rad), the
-    trimmed cruise the default system starts at. Read with tomllib here: the catalog's
-    reader, ftv.ssp.system, is host-side and not in the FMU (the file is)."""
-    table = tomllib.loads((CTAT_DIR / SYSTEM_FILE).read_text(encoding="utf-8"))["start"]
-    return {k: Parameter(f"start.{k}", **e, file=SYSTEM_FILE).si()[0] for k, e in table.items()}
-
-
 def _trimmed_start() -> tuple[dict[str, float], tuple[float, ...]]:
-    """The initial state of the start trim (level flight: u = V cos alpha, w = V sin alpha,
-    theta = alpha, wings level, at the start altitude) and the propulsive loads (F_x ...
-    M_z) for which the airframe does not accelerate there (u' = ... = r' = 0).
+    """The initial state of the default system's start trim (ftv/data/ctat/
+    trimmed_start.json: the build's trim, checked by every build) and the propulsive loads
+    (F_x ... M_z) for which the airframe does not accelerate there (u' = ... = r' = 0).
 
     The derivatives are affine in the loads (seed eqs. 1 and 4; the alpha-dot terms are
     solved exactly by the core), so one 6x6 linear solve from the accelerations at zero
     loads and at one step of each load gives them to rounding. These are the loads the
     trimmed propulsion delivers (tests/test_defaults_and_trim_cli.py checks them against
     the nozzle's outputs in a fresh system trim)."""
-    v, a = _START["speed"], _START["alpha"]
-    x0 = {n: 0.0 for n in STATE_NAMES}
-    x0.update(u=v * math.cos(a), w=v * math.sin(a), theta=a, h=_START["altitude"])
+    x0 = {n: start_value("airframe", f"{n}_0", u) for n, u in zip(STATE_NAMES, STATE_UNITS)}
     x = [x0[n] for n in STATE_NAMES]
     core = AirframeCore.from_vehicle(_V)
 
@@ -66,8 +56,9 @@ def _trimmed_start() -> tuple[dict[str, float], tuple[float, ...]]:
     return x0, tuple(0.0 if abs(f) < 1e-9 else float(f) for f in loads)
 
 
-_START = _catalog_start()
 _X_START, _LOADS_START = _trimmed_start()
+_V_START = math.hypot(_X_START["u"], _X_START["v"], _X_START["w"])
+_ALPHA_START = math.atan2(_X_START["w"], _X_START["u"])
 
 
 def _param(name, key, unit):
@@ -93,9 +84,10 @@ class Airframe(FtvSlave):
     description = (
         "CTAT airframe: 6-DOF rigid body (AIAA 2006-4980 eqs. 1-7), DATCOM-style aerodynamics "
         "in three Mach regimes, ISA atmosphere; inputs are the propulsive force and moment. "
-        f"Start values: the default system's trimmed cruise (V = {_START['speed']:g} m/s, "
-        f"h = {_START['altitude']:g} m, alpha = theta = {math.degrees(_START['alpha']):.4f} deg, "
-        "ftv/data/ctat/system.toml [start]) with the propulsive loads that hold it steady "
+        f"Start values: the default system's trimmed cruise (V = {_V_START:.4f} m/s, "
+        f"h = {_X_START['h']:g} m, alpha = {math.degrees(_ALPHA_START):.4f} deg, theta = "
+        f"{math.degrees(_X_START['theta']):.4f} deg: ftv/data/ctat/trimmed_start.json) with "
+        "the propulsive loads that hold it steady "
         f"(F_x = {_LOADS_START[0]:.2f} N, F_z = {_LOADS_START[2]:.2f} N, M_y = "
         f"{_LOADS_START[4]:.3f} N.m): with nothing set, the default experiment flies that cruise"
     )

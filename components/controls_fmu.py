@@ -1,7 +1,12 @@
 """Controls FMU: the system's control inputs (throttle and secondary-flow commands per
-engine, yaw command), constant or from a piecewise-constant time table."""
+engine, yaw command), constant or from a piecewise-constant time table.
+
+The commands' start values are the default system's trimmed cruise
+(ftv/data/ctat/trimmed_start.json, ftv.core.start_point): with nothing set, the system
+flies the cruise the packed SSP's parameter sets start it at."""
 
 from ftv.core.fmi.slave import Experiment, FtvSlave, Var
+from ftv.core.start_point import start_value
 
 _OUT = ("throttle_L", "throttle_R", "ms_pitch_L", "ms_pitch_R", "ms_yaw")
 _DESC = {
@@ -31,25 +36,33 @@ def parse_schedule(text: str) -> list[tuple[float, list[float]]]:
     return rows
 
 
+_CMD_DESC = {
+    "throttle_L": "left throttle", "throttle_R": "right throttle",
+    "ms_pitch_L": "left pitch secondary-flow ratio",
+    "ms_pitch_R": "right pitch secondary-flow ratio", "ms_yaw": "yaw secondary-flow ratio",
+}  # fmt: skip
+
+
+def _trim(name: str) -> float:
+    """The trimmed cruise's command ``name`` (dimensionless)."""
+    return start_value("controls", name, "1")
+
+
 class Controls(FtvSlave):
     model_name = "Controls"
     description = (
         "CTAT control inputs: throttle and co-flow secondary-flow commands, constant "
-        "(the *_cmd parameters) or from a piecewise-constant time table (schedule)"
+        "(the *_cmd parameters) or from a piecewise-constant time table (schedule); start "
+        f"values: the default system's trimmed cruise (throttle {_trim('throttle_L_cmd'):.6f}, "
+        f"pitch-slot ratio {_trim('ms_pitch_L_cmd'):.6f}: ftv/data/ctat/trimmed_start.json)"
     )
     default_experiment = Experiment(start=0.0, stop=15.0, step=0.01)
 
     variables = (
-        Var("throttle_L_cmd", "parameter", "tunable", start=0.8, unit="1", range=(0.0, 1.0),
-            description="constant left throttle command"),
-        Var("throttle_R_cmd", "parameter", "tunable", start=0.8, unit="1", range=(0.0, 1.0),
-            description="constant right throttle command"),
-        Var("ms_pitch_L_cmd", "parameter", "tunable", start=0.0, unit="1", range=(-1.0, 1.0),
-            description="constant left pitch secondary-flow ratio command"),
-        Var("ms_pitch_R_cmd", "parameter", "tunable", start=0.0, unit="1", range=(-1.0, 1.0),
-            description="constant right pitch secondary-flow ratio command"),
-        Var("ms_yaw_cmd", "parameter", "tunable", start=0.0, unit="1", range=(-1.0, 1.0),
-            description="constant yaw secondary-flow ratio command"),
+        *(Var(f"{n}_cmd", "parameter", "tunable", start=_trim(f"{n}_cmd"), unit="1",
+              range=(0.0, 1.0) if n.startswith("throttle") else (-1.0, 1.0),
+              description=f"constant {_CMD_DESC[n]} command")
+          for n in _OUT),
         Var("schedule", "parameter", "tunable", type=str, start="",
             description="optional time table 't thr_L thr_R ms_pL ms_pR ms_yaw; ...' "
                         "(values hold from each time on; before the first, the *_cmd values)"),

@@ -8,6 +8,7 @@ from ftv.core.fmi.slave import Experiment, FtvSlave, Var
 from ftv.core.propulsion.cycle import ETA_RANGES
 from ftv.core.propulsion.engine import MicroJet
 from ftv.core.slots import CONTRACTS
+from ftv.core.start_point import start_value
 from ftv.core.vehicle import load_vehicle
 
 _V = load_vehicle()
@@ -29,7 +30,12 @@ class TwinEngine(FtvSlave):
     state_exclude = ("jet",)
 
     variables = (
-        *_CONTRACT.vars("input"),
+        # the throttles' start: the trimmed cruise's, so that a host setting no input before
+        # initialisation (fmpy.ssp) starts the spools where the trim has them (start_steady)
+        *_CONTRACT.vars("input", override={
+            f"throttle_{s}": dict(start=start_value("controls", f"throttle_{s}_cmd", "1"))
+            for s in _SIDES
+        }),
         Var("tau_spool", "parameter", start=_V.si("engine.tau_spool"), unit="s",
             range=(1e-3, None), description=_V["engine.tau_spool"].description),
         *(Var(f"spool_{s}_0", "parameter", start=0.8, unit="1", range=(_IDLE, 1.0),

@@ -165,6 +165,9 @@ def trim_and_write(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, log=print) -> d
         write_ssp(fmu_dir, untrimmed, untrimmed / "CTAT.ssp", initial_state=x0, log=None)
         for name in VARIANTS:
             trims[name] = cruise_trim(untrimmed, name)
+    from .trimmed_start import require_current  # the FMUs' start values (never written)
+
+    require_current(dict(zip(("controls", "initial_state"), trims["default"], strict=True)))
     for name, (c, x) in trims.items():
         src = f"trimmed 288 km/h cruise of variant {name!r} (build_fmus.py)"
         trims[name] = dict(

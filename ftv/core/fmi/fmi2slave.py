@@ -188,6 +188,7 @@ class FtvSlave(Component, Fmi2Slave):
                 )
             if not step_size > 0.0 or not math.isfinite(step_size):
                 raise FmuUsageError(f"communication step size {step_size!r} s is not > 0")
+            self._ftv_check_step_time(float(current_time), float(step_size))
             if self._ftv_params_changed:
                 self._ftv_apply_parameters()
             self._ftv_check_inputs()
@@ -210,6 +211,28 @@ class FtvSlave(Component, Fmi2Slave):
             self._ftv_failed = f"{where} from t={current_time!r} s failed: {describe(exc)}"
             self._ftv_report(where, exc)
             return False
+
+    def _ftv_check_step_time(self, t: float, h: float) -> None:
+        """FMI 2.0 (4.2.4): a step starts where the last one ended (or at the start time,
+        or at a restored state's time). Refuse, naming both times, a
+        currentCommunicationPoint that skips ahead of or behind the FMU's time by more than
+        round-off: 16 ulps of the larger time, or 1e-9 of the step (a host that computes
+        its time as n h, or sums the steps, differs from ours in the last bits only). A
+        declared-stateless FMU has no time-dependent state: a master may leave its step out
+        (ftv.master.stepping, issue 30), so its time is not checked."""
+        if not math.isfinite(t):
+            raise FmuUsageError(f"currentCommunicationPoint {t!r} s is not finite")
+        if self.stateless:
+            return
+        tol = max(16.0 * math.ulp(max(abs(t), abs(self.time))), 1e-9 * h)
+        if abs(t - self.time) > tol:
+            raise FmuUsageError(
+                f"currentCommunicationPoint {t!r} s is not the FMU's time {self.time!r} s (the "
+                f"end of its last step; {'ahead' if t > self.time else 'behind'} by "
+                f"{abs(t - self.time):.3g} s, beyond the round-off tolerance {tol:.3g} s): "
+                "step from the FMU's time, or restore a saved state (fmi2SetFMUstate) "
+                "to go back"
+            )
 
     def terminate(self) -> None:
         self._ftv_phase = PHASE_TERMINATED
