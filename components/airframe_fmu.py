@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from ftv.core.environment.atmosphere import H_MAX_M, H_MIN_M
 from ftv.core.fmi.slave import Experiment, FtvSlave, Var
 from ftv.core.models.airframe import Airframe as AirframeCore
 from ftv.core.models.airframe_fast import FastAirframe
@@ -30,6 +31,10 @@ _STATE_DESC = {
 }  # fmt: skip
 _DER_UNIT = {"m/s": "m/s2", "rad/s": "rad/s2", "rad": "rad/s", "m": "m/s"}
 _X0 = tuple(f"{n}_0" for n in STATE_NAMES)
+_HALF_TURN = (-math.pi / 2, math.pi / 2)
+#: the altitude's bounds: the ISA model's, outside which every evaluation of the airframe
+#: (each step's stages, each output) raises AtmosphereRangeError: no state beyond is handed out
+_STATE_RANGE = {"h": (H_MIN_M, H_MAX_M)}
 
 
 def _trimmed_start() -> tuple[dict[str, float], tuple[float, ...]]:
@@ -117,7 +122,9 @@ class Airframe(FtvSlave):
         Var("max_substep", "parameter", start=0.01, unit="s", range=(1e-6, None),
             description="largest internal RK4 step; a communication step is split to it"),
         *(Var(n, "output", unit=u, depends_on=(), initial_depends_on=(f"{n}_0",),
-              description=f"{_STATE_DESC[n]} (state)")
+              range=_STATE_RANGE.get(n), description=f"{_STATE_DESC[n]} (state)"
+              + (" (the ISA model's range: beyond it the airframe refuses the state, "
+                 "AtmosphereRangeError)" if n == "h" else ""))
           for n, u in zip(STATE_NAMES, STATE_UNITS)),
         Var("alpha_min", "calculatedParameter", unit="rad",
             description="lowest angle of attack of the aerodynamic data (aero.toml envelope)"),
@@ -129,17 +136,17 @@ class Airframe(FtvSlave):
                         "regime, blended in Mach as the derivatives are): the highest "
                         "trimmable alpha there"),
         Var("alpha", "output", unit="rad", depends_on=(), initial_depends_on=_X0,
-            description="angle of attack"),
+            range=(-math.pi, math.pi), description="angle of attack (atan2(w, u): -pi .. pi)"),
         Var("beta", "output", unit="rad", depends_on=(), initial_depends_on=_X0,
-            description="angle of sideslip"),
+            range=_HALF_TURN, description="angle of sideslip (asin(v/V): -pi/2 .. pi/2)"),
         Var("V", "output", unit="m/s", depends_on=(), initial_depends_on=_X0,
-            description="true airspeed"),
+            range=(0.0, None), description="true airspeed (a magnitude: >= 0)"),
         Var("Mach", "output", unit="1", depends_on=(), initial_depends_on=_X0,
-            description="Mach number"),
+            range=(0.0, None), description="Mach number (>= 0)"),
         Var("qbar", "output", unit="Pa", depends_on=(), initial_depends_on=_X0,
-            description="dynamic pressure"),
+            range=(0.0, None), description="dynamic pressure (>= 0)"),
         Var("gamma", "output", unit="rad", depends_on=(), initial_depends_on=_X0,
-            description="flight-path angle"),
+            range=_HALF_TURN, description="flight-path angle (asin(h'/V): -pi/2 .. pi/2)"),
         *(Var(f"n_{a}", "output", unit="1", depends_on=_LOADS,
               description=f"load factor (specific force / g), body {a} axis") for a in "xyz"),
         *(Var(f"der_{n}", "output", unit=_DER_UNIT[u], depends_on=_LOADS,

@@ -1,11 +1,16 @@
 """Autopilot FMU (component ``autopilot``): a gain-scheduled LQR tracker that flies the
 CTAT with the throttles and the co-flow thrust vectoring. Same outputs as Controls; inputs
-are the airframe's and engine's outputs and the reference inputs (ftv.core.autopilot)."""
+are the airframe's and engine's outputs and the reference inputs (ftv.core.autopilot).
+
+The gain schedule is data the FMU carries (ftv/data/ctat/autopilot_schedule.json in its
+resources); the String parameter ``gain_schedule`` is only an override (another design's
+JSON), empty by default, so no host needs a String parameter to fly the shipped design."""
 
 import math
 
 from ftv.core.autopilot import (
     CHANNELS,
+    COMMAND_RANGE,
     AutopilotLaw,
     GainSchedule,
     Measurements,
@@ -34,6 +39,9 @@ _OUT_DESC = {
 _ALL_IN = (*_MEAS, *_REFS, "vertical_mode", "lateral_mode")
 _XI = ("xi_V", "xi_gamma", "xi_phi")
 _XI_UNIT = {"xi_V": "m", "xi_gamma": "rad.s", "xi_phi": "rad.s"}
+#: the gain schedule the FMU carries (read when the module loads: a host may delete the
+#: unpacked FMU later); "" if none was designed (then gain_schedule must be given)
+_CARRIED = default_schedule_text()
 
 
 class Autopilot(FtvSlave):
@@ -66,9 +74,11 @@ class Autopilot(FtvSlave):
             description="0: flight-path angle, 1: altitude hold, 2: pitch rate"),
         Var("lateral_mode", "input", type=int, start=0, range=(0, 1),
             description="0: bank angle, 1: heading hold"),
-        Var("gain_schedule", "parameter", type=str, start=default_schedule_text(),
-            description="JSON gain schedule written by `ftv autopilot design` "
-                        "(ssp/resources/CTAT_autopilot.ssv)"),
+        Var("gain_schedule", "parameter", type=str, start="",
+            description="optional override of the gain schedule: a JSON schedule written by "
+                        "`ftv autopilot design`; empty (the start value): the schedule this "
+                        "FMU carries in its resources (ftv/data/ctat/autopilot_schedule.json, "
+                        "the shipped design the closed-loop variants fly)"),
         Var("tau_h", "parameter", "tunable", start=4.0, unit="s", range=(0.1, None),
             description="altitude-hold time constant: gamma_c = (h_ref - h)/(tau_h V)"),
         Var("tau_psi", "parameter", "tunable", start=4.0, unit="s", range=(0.1, None),
@@ -86,7 +96,9 @@ class Autopilot(FtvSlave):
         *(Var(f"{n}_0", "parameter", start=0.0, unit=_XI_UNIT[n],
               description=f"initial integrator {n} (a linearisation sets it in initialization)")
           for n in _XI),
-        *(Var(n, "output", unit="1", depends_on=_ALL_IN, description=_OUT_DESC[n])
+        # clipped to the schedule's limits, inside these (GainSchedule checks them)
+        *(Var(n, "output", unit="1", depends_on=_ALL_IN, range=COMMAND_RANGE[n],
+              description=_OUT_DESC[n])
           for n in CHANNELS),
         Var("saturated", "output", unit="1", depends_on=_ALL_IN,
             description="1 while a throttle or secondary-flow command is clipped at its limit "
@@ -110,7 +122,7 @@ class Autopilot(FtvSlave):
         self.schedule_obj = None
 
     def initialize(self, t0: float) -> None:
-        self.schedule_obj = GainSchedule.from_json(self.gain_schedule)
+        self.schedule_obj = GainSchedule.from_json(self.gain_schedule or _CARRIED)
         self.law = AutopilotLaw(self.schedule_obj, self._loops())
         self.law.xi[:] = [getattr(self, f"{n}_0") for n in _XI]
 

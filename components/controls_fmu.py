@@ -18,6 +18,10 @@ _DESC = {
 }
 
 
+#: the range of each command: a throttle 0 .. 1, a signed secondary/primary ratio -1 .. 1
+_RANGE = {n: (0.0, 1.0) if n.startswith("throttle") else (-1.0, 1.0) for n in _OUT}
+
+
 def parse_schedule(text: str) -> list[tuple[float, list[float]]]:
     """'t thr_L thr_R ms_pL ms_pR ms_yaw; ...' -> sorted rows; empty text -> []."""
     rows = []
@@ -29,6 +33,13 @@ def parse_schedule(text: str) -> list[tuple[float, list[float]]]:
                 "time throttle_L throttle_R ms_pitch_L ms_pitch_R ms_yaw"
             )
         nums = [float(v) for v in vals]
+        for name, x in zip(_OUT, nums[1:], strict=True):
+            lo, hi = _RANGE[name]
+            if not lo <= x <= hi:  # (also NaN) the outputs' declared range holds
+                raise ValueError(
+                    f"schedule row {k + 1} {chunk.strip()!r}: {name} = {x!r} is outside "
+                    f"[{lo:g}, {hi:g}]"
+                )
         rows.append((nums[0], nums[1:]))
     times = [r[0] for r in rows]
     if times != sorted(times):
@@ -60,13 +71,15 @@ class Controls(FtvSlave):
 
     variables = (
         *(Var(f"{n}_cmd", "parameter", "tunable", start=_trim(f"{n}_cmd"), unit="1",
-              range=(0.0, 1.0) if n.startswith("throttle") else (-1.0, 1.0),
+              range=_RANGE[n],
               description=f"constant {_CMD_DESC[n]} command")
           for n in _OUT),
         Var("schedule", "parameter", "tunable", type=str, start="",
             description="optional time table 't thr_L thr_R ms_pL ms_pR ms_yaw; ...' "
                         "(values hold from each time on; before the first, the *_cmd values)"),
-        *(Var(n, "output", unit="1", depends_on=(), description=_DESC[n]) for n in _OUT),
+        # each output is its *_cmd parameter or a schedule value, both checked for its range
+        *(Var(n, "output", unit="1", depends_on=(), range=_RANGE[n], description=_DESC[n])
+          for n in _OUT),
     )  # fmt: skip
 
     def initialize(self, t0: float) -> None:

@@ -258,7 +258,8 @@ def write_design(
 
     schedule, pts = design(ssp, variant, log=log)
     text = schedule_json(schedule)
-    write_autopilot_ssv(Path(out), text, OuterLoops())
     if data is not None:  # the shipped schedule is tracked: ftv.ssp.generated
         write_generated(Path(data), (text + "\n").encode("utf-8"), GAINS)
+    # (after the data: the set binds gain_schedule only for a schedule the FMU does not carry)
+    write_autopilot_ssv(Path(out), text, OuterLoops())
     return pts

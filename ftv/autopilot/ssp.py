@@ -174,6 +174,12 @@ def write_autopilot_ssv(path: Path, schedule_json: str, loops) -> Path:
         ("phi_rate_max", "Real", loops.phi_rate_max, "rad/s",
          "largest rate of the bank command (design choice)"),
     ]  # fmt: skip
+    from ..core.autopilot import default_schedule_text
+    from ..ssp.generated import differences
+
+    carried = default_schedule_text()  # what the Autopilot FMU flies with gain_schedule ""
+    if carried and not differences(carried, schedule_json.strip(), GAINS):
+        rows = rows[1:]  # no String parameter on the main path (issue 29)
     used = set()
     for name, typ, value, unit, desc in rows:
         p = etree.SubElement(

@@ -74,6 +74,10 @@ ERROR_STATES = (
 )  # fmt: skip
 #: the control channels, in the dead-zone-free coordinate s for the secondary flows
 CHANNELS = ("throttle_L", "throttle_R", "ms_pitch_L", "ms_pitch_R", "ms_yaw")
+#: the range of each command the law gives (the FMU's output ranges): the throttles are
+#: clipped to the schedule's throttle_limits, the secondary-flow ratios to +-r_max, and a
+#: schedule is refused unless those lie inside these
+COMMAND_RANGE = {c: (0.0, 1.0) if c.startswith("throttle") else (-1.0, 1.0) for c in CHANNELS}
 INTEGRATORS = ("xi_V", "xi_gamma", "xi_phi")
 SCHEDULE_VERSION = 1
 
@@ -131,8 +135,9 @@ class Command:
     V_c: float = 0.0
 
 
-#: the gain schedule the Autopilot FMU carries as the start value of ``gain_schedule`` (the
-#: SSP binds the same design from ssp/resources/CTAT_autopilot.ssv); both are written by
+#: the gain schedule the Autopilot FMU carries in its resources and flies while its String
+#: parameter ``gain_schedule`` is empty (the override; ssp/resources/CTAT_autopilot.ssv
+#: binds it only for a design other than this one); both are written by
 #: ``ftv autopilot design --out ssp/resources/CTAT_autopilot.ssv --data <this file>``
 DEFAULT_SCHEDULE_FILE = (
     Path(__file__).resolve().parents[1] / "data" / "ctat" / "autopilot_schedule.json"
@@ -191,14 +196,27 @@ class GainSchedule:
             )
         if not (np.all(np.isfinite(self.K)) and np.all(np.diff(self.V) > 0)):
             raise ScheduleError("gain schedule: gains not finite or design speeds repeated")
+        lo, hi = COMMAND_RANGE["throttle_L"]
+        if not (lo <= self.throttle_min <= self.throttle_max <= hi):
+            raise ScheduleError(
+                f"gain schedule: throttle_limits {[self.throttle_min, self.throttle_max]} are "
+                f"not {lo:g} <= min <= max <= {hi:g}"
+            )
+        if not (0.0 <= self.r_dead <= self.r_max <= COMMAND_RANGE["ms_yaw"][1]):
+            raise ScheduleError(
+                f"gain schedule: r_dead = {self.r_dead!r}, r_max = {self.r_max!r} are not "
+                "0 <= r_dead <= r_max <= 1"
+            )
         self.data = data
 
     @classmethod
     def from_json(cls, text: str) -> GainSchedule:
         if not text.strip():
             raise ScheduleError(
-                "no gain schedule given (parameter gain_schedule is empty); bind the "
-                "parameter set written by `ftv autopilot design` (ssp/resources/CTAT_autopilot.ssv)"
+                "no gain schedule given (parameter gain_schedule is empty and the FMU carries "
+                "none: ftv/data/ctat/autopilot_schedule.json was not designed when it was "
+                "built); bind the parameter set written by `ftv autopilot design` "
+                "(ssp/resources/CTAT_autopilot.ssv)"
             )
         try:
             data = json.loads(text)

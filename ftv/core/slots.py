@@ -79,8 +79,8 @@ class Connector:
         desc = override.pop("description", "{}").replace("{}", self.description)
         if self.causality == "input":
             kw = dict(start=self.start, range=self.accepts if self.range is None else self.range)
-        elif self.causality == "output":
-            kw = dict(depends_on=self.depends_on)
+        elif self.causality == "output":  # its bounds, the contract's promise, as min/max
+            kw = dict(depends_on=self.depends_on, range=self.bounds)
         else:
             kw = {}
         kw.update(override)

@@ -18,6 +18,7 @@ from pathlib import Path
 from .. import __version__ as FTV_VERSION
 from .bytecode import add_bytecode
 from .errors import FmuBuildError
+from .runtime_doc import add_runtime_requirements
 from .shim import REAL_LIB_NAME, with_guid
 from .templates import PYFMU_PLACEHOLDER
 from .verify import check_model_description
@@ -38,6 +39,7 @@ def postprocess(
     if md is None:
         raise FmuBuildError(f"{label}: pythonfmu produced no modelDescription.xml")
     root = etree.fromstring(md, etree.XMLParser(remove_blank_text=True))
+    add_runtime_requirements(root, entries)  # what the host needs (needsExecutionTool false)
     check_model_description(root, model, label)
 
     from pythonfmu import __version__ as pythonfmu_version

@@ -19,6 +19,8 @@ from .units import DEFAULT_DISPLAY_UNIT, check_unit
 __all__ = ["DEFAULT_VALUE", "PY_TYPE", "Experiment", "Var", "VarSpec", "compile_table"]
 
 _CAUSALITIES = ("parameter", "calculatedParameter", "input", "output", "local")
+#: the causalities that declare a range (an output's: the bounds its values lie in)
+_RANGED = ("input", "parameter", "output")
 _TYPES = {
     float: "Real",
     int: "Integer",
@@ -65,7 +67,10 @@ class Var:
             initialization depends on (ModelStructure/InitialUnknowns); None (default)
             declares a dependency on all of them.
         range: (min, max) of an input or parameter (None for an open side): a value
-            outside fails the step with a message naming value and range.
+            outside fails the step with a message naming value and range. Of an output:
+            the interval its every value lies in by the component's physics or limits
+            (the modelDescription's min/max, a promise to the host; not checked at run
+            time: say in the declaration why it holds).
         initial: FMI "initial" of an output/local ("calculated" by default).
         attr: instance attribute holding the value (default: ``name``).
         items: an Integer parameter or input with named values: an FMI Enumeration
@@ -225,8 +230,8 @@ def _range_and_items(v: Var, vtype: str, start: Any, fail):
     """(min, max, items): the declared range, or an Enumeration's 1 .. len(items)."""
     lo = hi = None
     if v.range is not None:
-        if v.causality not in ("input", "parameter") or vtype not in ("Real", "Integer"):
-            fail("a range is declared on a Real or Integer input or parameter")
+        if v.causality not in _RANGED or vtype not in ("Real", "Integer"):
+            fail("a range is declared on a Real or Integer input, parameter or output")
         try:
             lo, hi = v.range
             lo = None if lo is None else float(lo)
@@ -235,7 +240,9 @@ def _range_and_items(v: Var, vtype: str, start: Any, fail):
             fail(f"range {v.range!r} is not (min, max) with None for an open side")
         if lo is not None and hi is not None and not lo <= hi:
             fail(f"range {v.range!r} has min > max")
-        if (lo is not None and start < lo) or (hi is not None and start > hi):
+        if start is not None and (
+            (lo is not None and start < lo) or (hi is not None and start > hi)
+        ):
             fail(f"start {start!r} is outside the range {v.range!r}")
     items = None
     if v.items is not None:
