@@ -36,13 +36,23 @@ def _airframe_outputs(system) -> list[str]:
     return [n for n, _ in system.output_names() if n.startswith("airframe.")]
 
 
-def _fmpy_ssp(archive: Path, names: list[str], extra: str = "") -> dict:
-    """fmpy.ssp.simulate_ssp with no parameter set, in a subprocess: the last values."""
+def _fmpy_ssp(archive: Path, names: list[str], hand_set: str = "") -> dict:
+    """fmpy.ssp.simulate_ssp in a subprocess, with no parameter set (``hand_set`` "") or
+    with the one run_fmpy_ssp.py builds from the bound .ssv files (``"bound"``), or that
+    and the engine's throttle inputs (``"bound+throttle"``): the last values."""
     code = (
         "import json, sys\n"
+        f"sys.path.insert(0, {str(FIXTURES)!r})\n"
         "from fmpy.ssp.simulation import simulate_ssp\n"
+        "from fmpy.ssp.ssd import Parameter\n"
+        "from run_fmpy_ssp import parameter_set\n"
+        f"ps = parameter_set({str(archive)!r}) if {bool(hand_set)!r} else None\n"
+        f"if {hand_set == 'bound+throttle'!r}:\n"
+        "    v = {p.name: p.value for p in ps.parameters}\n"
+        "    ps.parameters += [Parameter(name=f'engine.throttle_{s}', type='Real',\n"
+        "                      value=v[f'controls.throttle_{s}_cmd']) for s in 'LR']\n"
         f"res = simulate_ssp({str(archive)!r}, stop_time={(STEPS - 0.5) * H!r}, "
-        f"step_size={H!r})\n"
+        f"step_size={H!r}, parameter_set=ps)\n"
         "print(json.dumps({'rows': len(res), "
         f"'values': {{n: float(res[-1][n]) for n in {names!r}}}}}))\n"
     )
@@ -152,3 +162,42 @@ def test_a_step_from_another_time_than_the_fmus_is_refused(built_fmus, tmp_path)
         assert h.get("throttle_L") == pytest.approx(0.785209952209, abs=1e-12)
     finally:
         h.close()
+
+
+@pytest.fixture(scope="module")
+def external_air(ctat_ssp, tmp_path_factory) -> Path:
+    """The external-air variant as fmpy.ssp can open it: the archive with its
+    external-air.ssd as the SystemStructure.ssd (fmpy.ssp reads no other)."""
+    import zipfile
+
+    out = tmp_path_factory.mktemp("ea") / "external-air.ssp"
+    with zipfile.ZipFile(ctat_ssp) as src:
+        files = {i.filename: src.read(i.filename) for i in src.infolist() if not i.is_dir()}
+    files["SystemStructure.ssd"] = files["external-air.ssd"]
+    with zipfile.ZipFile(out, "w") as dst:
+        for name, data in files.items():
+            dst.writestr(name, data)
+    return out
+
+
+def test_external_air_with_a_hand_built_set_needs_the_engine_throttle_inputs(external_air):
+    # issue 29: with the parameter set built by hand from the bound .ssv files,
+    # external-air ended 53 m high and 3.9 m/s slow (the docs said 33 m, for default).
+    # fmpy.ssp sets no input before initialisation, so the engine initialises its spools
+    # (start_steady) at the throttle inputs' start value, the default trim's 0.785 (0.8
+    # before), where external-air trims at 0.594: the excess thrust of the first second
+    # climbs it into a phugoid. Set as inputs too, the run is our master's with fmpy's
+    # first step (the zero-input step is all that is left of the difference)
+    pytest.importorskip("fmpy.ssp.simulation")
+    ref, _ = _master_with_fmpy_first_step(external_air)
+    names = ["airframe.h", "airframe.V", "airframe.theta"]
+    bound = _fmpy_ssp(external_air, names, "bound")["values"]
+    fixed = _fmpy_ssp(external_air, names, "bound+throttle")["values"]
+    print(f"\nexternal-air, fmpy.ssp, bound .ssv values: h = {bound['airframe.h']:.1f} m, "
+          f"V = {bound['airframe.V']:.2f} m/s; with the engine's throttle inputs: h = "
+          f"{fixed['airframe.h']:.3f} m, V = {fixed['airframe.V']:.3f} m/s (our master, "
+          f"fmpy's first step: {ref['airframe.h']:.3f} m, {ref['airframe.V']:.3f} m/s)"
+          )  # fmt: skip
+    assert bound["airframe.h"] > 20.0 and bound["airframe.V"] < 78.0  # the climb
+    for n in names:
+        assert fixed[n] == pytest.approx(ref[n], rel=REL, abs=REL)

@@ -11,18 +11,24 @@ a maintainer writes the file again (then rebuilds, so the FMUs carry it)::
     .venv/bin/python build_fmus.py
 
 Without ``--write`` the command checks the file against a fresh trim and exits 1 if it is
-stale.
+stale; ``--write`` writes it only then (or when it is missing or malformed), atomically.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 from pathlib import Path
 
-from ..core.start_point import SIGNIFICANT_DIGITS, TRIMMED_START_FILE, start_value
+from ..core.start_point import (
+    SIGNIFICANT_DIGITS,
+    TRIMMED_START_FILE,
+    StartPointError,
+    start_value,
+)
 from ..fmi.errors import FmuBuildError
 from ..ssp.generated import TRIM
 
@@ -125,13 +131,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--write", action="store_true", help=f"write {TRIMMED_START_FILE.name}")
     args = ap.parse_args(argv)
     trim = trim_default(args.fmus)
-    if args.write:
-        TRIMMED_START_FILE.write_text(render(trim), encoding="utf-8")
-        print(f"wrote {TRIMMED_START_FILE}; now run `python build_fmus.py`")
+    try:
+        bad = check(trim)
+    except StartPointError as exc:  # missing or malformed: only --write mends it
+        bad = [str(exc)]
+    if not bad:  # another machine's last digits: nothing to write
+        print(f"{TRIMMED_START_FILE.name} agrees with the fresh trim to {TRIM}; not written")
         return 0
-    bad = check(trim)
-    print("\n".join(bad) if bad else f"{TRIMMED_START_FILE.name} agrees to {TRIM}")
-    return 1 if bad else 0
+    print("\n".join(bad))
+    if not args.write:
+        return 1
+    tmp = TRIMMED_START_FILE.with_name(TRIMMED_START_FILE.name + ".part")
+    tmp.write_text(render(trim), encoding="utf-8")
+    os.replace(tmp, TRIMMED_START_FILE)
+    print(f"wrote {TRIMMED_START_FILE}; now run `python build_fmus.py`")
+    return 0
 
 
 if __name__ == "__main__":
