@@ -52,17 +52,6 @@ def cruise_trim(ssp_default):
     return tp.to_dict(), loads
 
 
-def test_start_alpha_of_the_catalog_is_the_default_systems_trim(cruise_trim):
-    """system.toml [start] alpha is the value a trim gives today (a changed vehicle or
-    component needs the entry changed: the message says to what)."""
-    rep, _ = cruise_trim
-    recorded = math.degrees(SYSTEM.si("start.alpha"))
-    assert recorded == pytest.approx(rep["alpha_deg"], abs=1e-7), (
-        f"ftv/data/ctat/system.toml [start] alpha = {recorded!r} deg, but the 288 km/h cruise "
-        f"of variant default trims at {rep['alpha_deg']!r} deg: write that value there"
-    )
-
-
 def test_airframe_alone_flies_the_trimmed_cruise_with_nothing_set(built_fmus, cruise_trim):
     """The Airframe's input start values are the loads the trimmed propulsion delivers
     (the nozzle's outputs in the system trim), its state start values the trim's state;

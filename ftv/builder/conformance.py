@@ -166,8 +166,11 @@ class _Unit:
         self.comp = FMUComponent("check", path, workdir, logger=None)
         self.fmu = self.comp.fmu
         self.vr = self.comp.vr
+        self.t = 0.0
 
     def call(self, what, *args, **kw):
+        if what == "doStep":  # the FMU's time after it (a step starts there: FMI 2.0 4.2.4)
+            self.t = kw["currentCommunicationPoint"] + kw["communicationStepSize"]
         try:
             return getattr(self.fmu, what)(*args, **kw)
         except Exception as exc:  # noqa: BLE001 - fmpy's FMICallException
@@ -314,7 +317,7 @@ def _run_coflow(u: _Unit, rep: CheckReport, contract: SlotContract) -> None:
     indep.report(rep, "a pitch deflection does not depend on the yaw slot")
     u.call("exitInitializationMode")
     for _ in range(3):
-        u.call("doStep", currentCommunicationPoint=0.0, communicationStepSize=0.01)
+        u.call("doStep", currentCommunicationPoint=u.t, communicationStepSize=0.01)
     rep.add(True, "steps (stateless map)")
 
 
@@ -423,15 +426,15 @@ _RUNS = {"coflow_map": _run_coflow, "bleed_penalty": _run_bleed, "engine": _run_
 
 def _state_roundtrip(u: _Unit, rep: CheckReport, contract: SlotContract) -> None:
     outs = [c.name for c in contract.connectors if c.causality == "output"]
-    state = u.call("getFMUstate")
+    state, t0 = u.call("getFMUstate"), u.t
     a = []
     for k in range(3):
-        u.call("doStep", currentCommunicationPoint=1.0 + 0.01 * k, communicationStepSize=0.01)
+        u.call("doStep", currentCommunicationPoint=t0 + 0.01 * k, communicationStepSize=0.01)
         a.append(u.get(*outs))
     u.call("setFMUstate", state)
     b = []
     for k in range(3):
-        u.call("doStep", currentCommunicationPoint=1.0 + 0.01 * k, communicationStepSize=0.01)
+        u.call("doStep", currentCommunicationPoint=t0 + 0.01 * k, communicationStepSize=0.01)
         b.append(u.get(*outs))
     u.call("freeFMUstate", state)
     diff = next(((k, n, x, y) for k, (ra, rb) in enumerate(zip(a, b, strict=True))
