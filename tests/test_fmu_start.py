@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -25,6 +26,7 @@ from pathlib import Path
 import pytest
 
 from ftv.master.system import CoSimSystem
+from tests.test_fmi_infra import c_host  # noqa: F401 - the compiled C host (a fixture)
 
 FIXTURES = Path(__file__).parent / "ssp_fixtures"
 STEPS, H = 1500, 0.01
@@ -201,3 +203,58 @@ def test_external_air_with_a_hand_built_set_needs_the_engine_throttle_inputs(ext
     assert bound["airframe.h"] > 20.0 and bound["airframe.V"] < 78.0  # the climb
     for n in names:
         assert fixed[n] == pytest.approx(ref[n], rel=REL, abs=REL)
+
+
+def test_the_fmu_says_what_the_host_needs(built_fmus):
+    # needsExecutionTool="false", yet the FMU needs a CPython shared library with numpy
+    # and scipy: in the description, the vendor annotation and documentation/index.html,
+    # with the versions of pyproject.toml (read here with tomllib: the reference)
+    import html
+    import tomllib
+    import zipfile
+
+    from lxml import etree
+
+    project = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]
+    deps = {d.split(">=")[0]: ">=" + d.split(">=")[1] for d in project["dependencies"]
+            if d.split(">=")[0] in ("numpy", "scipy")}  # fmt: skip
+    with zipfile.ZipFile(built_fmus / "TwinEngine.fmu") as z:
+        root = etree.fromstring(z.read("modelDescription.xml"))
+        doc = html.unescape(z.read("documentation/index.html").decode())
+    assert root.find("CoSimulation").get("needsExecutionTool") == "false"
+    rt = root.find("VendorAnnotations/Tool[@name='ftv.runtime']/Runtime")
+    assert rt.get("python") == project["requires-python"] == ">=3.11"
+    assert {r.get("name"): r.get("version") for r in rt.findall("Requires")} == deps
+    desc = root.get("description")
+    assert "CPython >=3.11 shared library" in desc and "numpy >=1.26 and scipy >=1.11" in desc
+    for text in ("FTV_FMU_LIBPYTHON", "PYTHONPATH", ">=1.26", ">=1.11", "needsExecutionTool"):
+        assert text in doc, text
+
+
+def test_a_host_without_numpy_is_told_what_is_missing(built_fmus, tmp_path, c_host):  # noqa: F811
+    # a C host whose Python finds no numpy (a stand-in package that fails to import as a
+    # missing one does): fmi2Instantiate fails, the log names numpy and what to set
+    import sysconfig
+
+    from fmpy import extract, read_model_description
+
+    fake = tmp_path / "fake" / "numpy"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text(
+        "raise ModuleNotFoundError(\"No module named 'numpy'\", name='numpy')\n"
+    )
+    path = built_fmus / "Airframe.fmu"
+    md = read_model_description(str(path))
+    fmu_dir = extract(str(path), unzipdir=str(tmp_path / "fmu"))
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "LD_"))}
+    env.update(PYTHONPATH=str(fake.parent), PYTHONNOUSERSITE="1",
+               FTV_FMU_CACHE=str(tmp_path / "cache"))  # fmt: skip
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    run = subprocess.run(
+        [c_host, "--libpython", str(libpython), fmu_dir, md.coSimulation.modelIdentifier,
+         md.guid, "1", "0.01", "0", "100.0", "39"],
+        capture_output=True, text=True, env=env, timeout=120,
+    )  # fmt: skip
+    assert run.returncode == 2 and "FAILED fmi2Instantiate" in run.stdout, run.stdout
+    assert "FMU Airframe needs numpy and scipy importable by the host's Python" in run.stderr
+    assert "No module named 'numpy'" in run.stderr and "set PYTHONPATH" in run.stderr

@@ -267,9 +267,20 @@ def _ftv_stage():
             vars(importlib.import_module(name))["_ftv_manifest_sha256"] = digest
 
 
-_ftv_stage()
+try:
+    _ftv_stage()
+    from {comp}.{component} import {cls} as FtvComponent  # noqa: E402
+except ModuleNotFoundError as _ftv_exc:  # what the host's Python lacks, and what to do
+    if _ftv_exc.name not in ("numpy", "scipy"):
+        raise
+    import sys
 
-from {comp}.{component} import {cls} as FtvComponent  # noqa: E402
+    raise ImportError(
+        "FMU {model} needs numpy and scipy importable by the host's Python "
+        + sys.version.split()[0] + " (" + sys.prefix + "): " + str(_ftv_exc)
+        + "; set PYTHONPATH to a site-packages that holds them (versions: the FMU's "
+        "documentation/index.html)"
+    ) from None
 '''
 
 
