@@ -127,9 +127,10 @@ def test_the_fmus_start_values_are_the_tracked_trimmed_start(built_fmus):
 def test_the_tracked_trimmed_start_agrees_with_a_fresh_trim(built_fmus):
     # regression check of ftv/data/ctat/trimmed_start.json against the trim it comes from
     from ftv.builder import trimmed_start as ts
+    from ftv.builder.regenerate_start import trim_default
 
     before = ts.TRIMMED_START_FILE.read_bytes()
-    trim = ts.trim_default(built_fmus)
+    trim = trim_default(built_fmus)
     assert ts.check(trim) == []
     ts.require_current(trim)
     moved = {k: dict(v) for k, v in trim.items()}

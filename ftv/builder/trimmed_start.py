@@ -5,40 +5,28 @@ The FMUs' own start values are the default system's trimmed cruise
 default variant (:func:`check`, called by ``ftv.builder.default_system.trim_and_write``)
 and never writes it: another machine's trim differs in the last digits. When the physics
 moved the trim beyond ``ftv.ssp.generated.TRIM``, the build fails naming the number, and
-a maintainer writes the file again (then rebuilds, so the FMUs carry it)::
+a maintainer writes the file again with :mod:`.regenerate_start` (then rebuilds, so the
+FMUs carry it)::
 
-    .venv/bin/python -m ftv.builder.trimmed_start --write   # trims fmus/ (build them first)
+    .venv/bin/python -m ftv.builder.regenerate_start --write   # trims fmus/ (built first)
     .venv/bin/python build_fmus.py
-
-Without ``--write`` the command checks the file against a fresh trim and exits 1 if it is
-stale; ``--write`` writes it only then (or when it is missing or malformed), atomically.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import os
-import sys
-import tempfile
-from pathlib import Path
 
-from ..core.start_point import (
-    SIGNIFICANT_DIGITS,
-    TRIMMED_START_FILE,
-    StartPointError,
-    start_value,
-)
+from ..core.start_point import SIGNIFICANT_DIGITS, TRIMMED_START_FILE, start_value
 from ..fmi.errors import FmuBuildError
 from ..ssp.generated import TRIM
 
-__all__ = ["StaleStartError", "check", "main", "render", "trim_default"]
+__all__ = ["StaleStartError", "check", "render", "require_current"]
 
 SOURCE = (
     "trim of the default system by build_fmus.py (ftv.builder.default_system.cruise_trim: "
     "variant 'default' at the system.toml [start] speed and altitude, 288 km/h at sea level)"
 )
-_WRITE = "python -m ftv.builder.trimmed_start --write"
+_WRITE = "python -m ftv.builder.regenerate_start --write"
 
 
 class StaleStartError(FmuBuildError):
@@ -107,46 +95,3 @@ def require_current(trim: dict) -> None:
             + f". If the trim moved as your change should move it, run `{_WRITE}`, then "
             "`python build_fmus.py`, and commit the file (docs/MAINTAINING.md)"
         )
-
-
-def trim_default(fmu_dir: Path) -> dict:
-    """The default variant's cruise trim on the FMUs of ``fmu_dir`` (an untrimmed SSP is
-    written to a temporary folder for it)."""
-    from .default_system import CRUISE_ALTITUDE_M, CRUISE_SPEED_M_S, cruise_trim, write_ssp
-
-    with tempfile.TemporaryDirectory(prefix="ftv-start-") as tmp:
-        d = Path(tmp) / "ssp"
-        x0 = {"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S}
-        write_ssp(Path(fmu_dir), d, d / "CTAT.ssp", initial_state=x0, log=None)
-        controls, state = cruise_trim(d, "default")
-    return {"controls": controls, "initial_state": state}
-
-
-def main(argv: list[str] | None = None) -> int:
-    from ..resources import CHECKOUT
-
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fmus", type=Path, default=CHECKOUT / "fmus",
-                    help="the built FMUs to trim (default: the checkout's fmus/)")  # fmt: skip
-    ap.add_argument("--write", action="store_true", help=f"write {TRIMMED_START_FILE.name}")
-    args = ap.parse_args(argv)
-    trim = trim_default(args.fmus)
-    try:
-        bad = check(trim)
-    except StartPointError as exc:  # missing or malformed: only --write mends it
-        bad = [str(exc)]
-    if not bad:  # another machine's last digits: nothing to write
-        print(f"{TRIMMED_START_FILE.name} agrees with the fresh trim to {TRIM}; not written")
-        return 0
-    print("\n".join(bad))
-    if not args.write:
-        return 1
-    tmp = TRIMMED_START_FILE.with_name(TRIMMED_START_FILE.name + ".part")
-    tmp.write_text(render(trim), encoding="utf-8")
-    os.replace(tmp, TRIMMED_START_FILE)
-    print(f"wrote {TRIMMED_START_FILE}; now run `python build_fmus.py`")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -8,7 +8,7 @@ that applies no parameter set (``fmpy.ssp.simulate_ssp``) starts the system wher
 packed SSP's parameter sets start it. The file is data, never rewritten by a build:
 ``ftv.builder.trimmed_start`` checks it against the build's fresh trim (within
 ``ftv.ssp.generated.TRIM``) and a maintainer writes it with
-``python -m ftv.builder.trimmed_start --write`` (docs/MAINTAINING.md).
+``python -m ftv.builder.regenerate_start --write`` (docs/MAINTAINING.md).
 
 This module is on the FMU side (the FMUs carry ``ftv/data/``): plain ``json``, no host code.
 """
@@ -39,7 +39,7 @@ def _table() -> dict:
         data = json.loads(TRIMMED_START_FILE.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise StartPointError(
-            f"{TRIMMED_START_FILE}: {exc}; write it with `python -m ftv.builder.trimmed_start "
+            f"{TRIMMED_START_FILE}: {exc}; write it with `python -m ftv.builder.regenerate_start "
             "--write` (docs/MAINTAINING.md)"
         ) from None
     missing = [g for g in GROUPS if not isinstance(data.get(g), dict)]
