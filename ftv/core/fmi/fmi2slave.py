@@ -220,6 +220,8 @@ class FtvSlave(Component, Fmi2Slave):
         its time as n h, or sums the steps, differs from ours in the last bits only). A
         declared-stateless FMU has no time-dependent state: a master may leave its step out
         (ftv.master.stepping, issue 30), so its time is not checked."""
+        if t == self.time:  # (a host summing its steps as the FMU does: no more work)
+            return
         if not math.isfinite(t):
             raise FmuUsageError(f"currentCommunicationPoint {t!r} s is not finite")
         if self.stateless:
