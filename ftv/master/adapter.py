@@ -83,7 +83,8 @@ def _dependencies(md) -> dict[str, dict[str, set[str]]]:
 
 
 class FMUComponent:
-    """One FMU instance in the system, with preallocated ctypes buffers.
+    """One FMU instance in the system, with preallocated ctypes buffers (an FMI 2.0 FMU's;
+    :class:`~.adapter3.FMU3Component` is an FMI 3.0 FMU's: :func:`component_class`).
 
     The FMU is unpacked (safely) into ``workdir/<dirname>`` and its modelDescription.xml
     read and validated (:func:`~.fmus.open_fmu`; ``md`` and ``unzipdir``: done already,
@@ -92,6 +93,13 @@ class FMUComponent:
     ``calling`` is the record of the call in progress (the system's, shared by its
     components; by default one of its own).
     """
+
+    #: the standard's names of the calls the messages and the watchdog's record name
+    PREFIX, GET_REAL, SET_REAL, DO_STEP = "fmi2", "fmi2GetReal", "fmi2SetReal", "fmi2DoStep"
+    #: fmpy's typed setters and getters by the FMI variable types of the standard
+    SETTERS, GETTERS = _SETTERS, _GETTERS
+    #: where the binary is (FMI 2.0 sec. 2.3: binaries/linux64/<modelIdentifier>.so)
+    PLATFORM = "linux64"
 
     def __init__(
         self,
@@ -140,16 +148,21 @@ class FMUComponent:
             self.instantiate()
 
     # ------------------------------------------------------------------ life cycle
+    def check_binary(self) -> str:
+        """The FMU's binary for this platform, as a path inside the FMU (refused if absent)."""
+        where = f"binaries/{self.PLATFORM}/{self.md.coSimulation.modelIdentifier}.so"
+        if sys.platform.startswith("linux") and not (self.unzipdir / where).is_file():
+            raise MasterError(
+                f"component {self.name!r}: {self.path.name} has no binary for this platform "
+                f"({where})"
+            )
+        return where
+
     def instantiate(self) -> None:
         """Load the FMU's binary and call fmi2Instantiate (this runs the FMU's code)."""
         name, md = self.name, self.md
         ident = md.coSimulation.modelIdentifier
-        lib = self.unzipdir / "binaries" / "linux64" / f"{ident}.so"
-        if sys.platform.startswith("linux") and not lib.is_file():
-            raise MasterError(
-                f"component {name!r}: {self.path.name} has no binary for this platform "
-                f"(binaries/linux64/{ident}.so)"
-            )
+        where = self.check_binary()
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
         self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
@@ -165,7 +178,7 @@ class FMUComponent:
         except Exception as exc:  # noqa: BLE001 - OSError from dlopen, AttributeError, ...
             raise MasterError(
                 f"component {name!r}: cannot load the binary of {self.path.name} "
-                f"(binaries/linux64/{ident}.so): {one_line(exc)}"
+                f"({where}): {one_line(exc)}"
             ) from None
         try:
             fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
@@ -227,7 +240,7 @@ class FMUComponent:
         if self.fmu is None:
             raise MasterError(f"component {self.name!r} is not instantiated (system closed?)")
         self.calling.component = self
-        self.calling.function = "fmi2" + method[:1].upper() + method[1:]
+        self.calling.function = self.PREFIX + method[:1].upper() + method[1:]
         try:
             return getattr(self.fmu, method)(*args, **kwargs)
         except Exception as exc:  # fmpy raises FMICallException on fmi2Error/fmi2Fatal
@@ -260,7 +273,7 @@ class FMUComponent:
         """One FMU-state call; a failure as :meth:`call`'s MasterError (same words)."""
         if self.fmu is None:
             raise MasterError(f"component {self.name!r} is not instantiated (system closed?)")
-        name = "fmi2" + method[:1].upper() + method[1:]
+        name = self.PREFIX + method[:1].upper() + method[1:]
         self.calling.component, self.calling.function = self, name
         status = fn(self._c, arg)
         if status > 1:
@@ -278,12 +291,12 @@ class FMUComponent:
     def set_value(self, var, value, origin: str) -> None:
         """Write one (already converted) value with fmpy's typed setter; a refusal as one
         MasterError naming ``origin``, the variable and the FMU's message."""
-        setter = _SETTERS.get(var.type)
+        setter = self.SETTERS.get(var.type)
         if setter is None:
             raise MasterError(f"{origin}: {self.name}.{var.name} is a {var.type}; cannot set it")
         self.dirty = True
         self._last_in = None  # an input set by hand: the next propagation writes all again
-        self.calling.component, self.calling.function = self, "fmi2S" + setter[1:]
+        self.calling.component, self.calling.function = self, self.PREFIX + "S" + setter[1:]
         try:
             getattr(self.fmu, setter)([var.valueReference], [value])
         except Exception as exc:  # noqa: BLE001 - fmpy's FMICallException
@@ -297,10 +310,10 @@ class FMUComponent:
     def get_values(self, vtype: str, vrs: list[int]) -> list | None:
         """fmpy's typed getter of ``vtype`` for ``vrs`` (None: a type FMI cannot get);
         exceptions are fmpy's."""
-        getter = _GETTERS.get(vtype)
+        getter = self.GETTERS.get(vtype)
         if getter is None:
             return None
-        self.calling.component, self.calling.function = self, "fmi2G" + getter[1:]
+        self.calling.component, self.calling.function = self, self.PREFIX + "G" + getter[1:]
         return getattr(self.fmu, getter)(vrs)
 
     def finalize_buffers(self) -> None:
@@ -371,10 +384,10 @@ class FMUComponent:
             v[:] = new
         self._last_in = None  # unknown until the FMU accepted them
         calling = self.calling
-        calling.component, calling.function = self, "fmi2SetReal"
+        calling.component, calling.function = self, self.SET_REAL
         status = self._raw_set(self._c, vrs, len(v), v)
         if status > 1:
-            raise self._fail("fmi2SetReal", status)
+            raise self._fail(self.SET_REAL, status)
         self._last_in = new
         return True
 
@@ -445,7 +458,7 @@ class FMUComponent:
         fmu, self.fmu = self.fmu, None
         if fmu is None or self.hung or self.failed >= 4:
             return
-        self.calling.component, self.calling.function = self, "fmi2Terminate"
+        self.calling.component, self.calling.function = self, self.PREFIX + "Terminate"
         if self.failed < 3:
             try:
                 fmu.terminate()

@@ -15,7 +15,7 @@ from ..units import UnitError, compatible, convert
 from .errors import MasterError
 from .ssd import SSDError, SystemStructure
 from .values import split_key
-from .variables import unit_of
+from .variables import ssp_type, unit_of
 
 #: the FMI causalities a connector of the same kind (SSP 1.0 Connector/@kind) may bind
 _CONNECTOR_CAUSALITIES = frozenset(("input", "output", "parameter", "calculatedParameter"))
@@ -82,14 +82,14 @@ def check_connectors(structure: SystemStructure, decl, comp) -> None:
             )
         if (
             con.typed
-            and con.type != var.type
-            and not (con.type == "Integer" and var.type == "Enumeration")
+            and con.type != ssp_type(var)
+            and not (con.type == "Integer" and ssp_type(var) == "Enumeration")
         ):
             raise SSDError(
                 f"{at}: connector {decl.name}.{con.name} is {con.type} but the FMU "
                 f"variable is {var.type} in {comp.path.name}"
             )
-        if con.unit and var.type == "Real":
+        if con.unit and ssp_type(var) == "Real":
             fu = unit_of(var) or "1"
             try:
                 ok = con.unit == fu or compatible(con.unit, fu)
@@ -123,7 +123,7 @@ def _conversion(structure: SystemStructure, conn, sv, dv) -> tuple[float, float]
             f"{conn.end_element}.{conn.end_connector} must go "
             f"from an output to an input (got {sv.causality} -> {dv.causality})"
         )
-    if sv.type != "Real" or dv.type != "Real":
+    if ssp_type(sv) != "Real" or ssp_type(dv) != "Real":
         raise SSDError(f"{at}: only Real connections")
     su, du = unit_of(sv) or "1", unit_of(dv) or "1"
     factor, offset = 1.0, 0.0

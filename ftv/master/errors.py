@@ -26,6 +26,16 @@ FMI2_STATUS = {
 }
 
 
+def status_name(function: str, status: int) -> str:
+    """The status as the standard of ``function`` names it: ``fmi2Error`` after an FMI 2.0
+    call, ``fmi3Error`` after an FMI 3.0 one (fmi3Status has the same numbers, FMI 3.0
+    sec. 2.2.3, and no Pending)."""
+    name = FMI2_STATUS.get(status)
+    if name is None or (function.startswith("fmi3") and status == 5):
+        return str(status)
+    return function[:4] + name[4:] if function.startswith("fmi3") else name
+
+
 def fmt_t(t: float | None) -> str:
     """A time in s as messages print it (``?`` when unknown)."""
     return "?" if t is None else f"{t:.10g}"
@@ -74,7 +84,7 @@ class FMUStatusError(MasterError):
         self.time, self.detail, self._comp = t, detail, comp
         msg = (
             f"component {comp.name!r} ({comp.path.name}) returned "
-            f"{FMI2_STATUS.get(status, status)} from {function}"
+            f"{status_name(function, status)} from {function}"
         )
         if t is not None:
             msg += f" at t = {fmt_t(t)} s" + (f" (h = {h:g} s)" if h is not None else "")
@@ -94,7 +104,7 @@ class FMUStatusError(MasterError):
 
 #: how an ftv FMU begins its error messages (ftv.core.fmi.slave FtvSlave._ftv_prefix):
 #: "<model> instance '<name>', <function> at t=<time> s: "
-_FTV_PREFIX = re.compile(r"\S+ instance '(?P<name>[^']*)', (?P<fn>fmi2\w+) at t=(?P<t>\S+) s: ")
+_FTV_PREFIX = re.compile(r"\S+ instance '(?P<name>[^']*)', (?P<fn>fmi[23]\w+) at t=(?P<t>\S+) s: ")
 
 
 def _own_words(detail: str, name: str, function: str, t: float | None) -> str:
@@ -120,7 +130,7 @@ class FMUValueError(MasterError):
         at = f" at t = {fmt_t(t)} s" if t is not None else ""
         super().__init__(
             f"component {comp.name!r} ({comp.path.name}) returned {variable} = {value!r} from "
-            f"fmi2GetReal{at}; every exchanged value must be a finite number"
+            f"{comp.GET_REAL}{at}; every exchanged value must be a finite number"
         )
 
     def located(self, t: float, h: float | None = None) -> FMUValueError:

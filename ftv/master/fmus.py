@@ -4,9 +4,9 @@ The FMUs of an .ssp archive that a component uses are unpacked out of it in one 
 refused if the archive changed since step 1 (:mod:`.unpack`) unpacked its other files;
 then every FMU is unpacked into ``workdir/fmu_NNN`` within one byte budget for the whole
 work directory (:data:`ftv.ssp.archive.MAX_BYTES`; an FMU file used by several
-components once) and its modelDescription.xml read and validated (no DTD, the FMI 2.0
-schema, fmpy's checks, a C identifier for the binary). No FMU code runs here: the binary
-is loaded by the last step (:mod:`.adapter`).
+components once) and its modelDescription.xml read and validated (no DTD, the schema of
+its standard, FMI 2.0 or FMI 3.0, fmpy's checks, a C identifier for the binary). No FMU
+code runs here: the binary is loaded by the last step (:mod:`.adapter`).
 
 With the user's FMU cache (:mod:`.fmu_cache`; ``FTV_FMU_CACHE=off`` switches it off) an
 FMU unpacked by an earlier process is taken from there, checked unchanged, instead of
@@ -241,17 +241,26 @@ def _add(cache: FMUCache, name: str, path: Path, ident: list, unpacker: Unpacker
     return entry, digest
 
 
-@functools.lru_cache(maxsize=1)
-def _fmi2_schema():
-    """fmpy's FMI 2.0 modelDescription schema (the one read_model_description checks)."""
+#: the standards the master runs: fmiVersion -> fmpy's schema folder
+STANDARDS = {"2.0": "fmi2", "3.0": "fmi3"}
+
+
+@functools.lru_cache(maxsize=2)
+def _schema(version: str):
+    """fmpy's modelDescription schema of FMI ``version`` (what read_model_description
+    checks against)."""
     from lxml import etree
 
-    return etree.XMLSchema(file=os.path.join(_FMPY_SCHEMAS, "fmi2", "fmi2ModelDescription.xsd"))
+    folder = STANDARDS[version]
+    return etree.XMLSchema(
+        file=os.path.join(_FMPY_SCHEMAS, folder, f"{folder}ModelDescription.xsd")
+    )
 
 
 def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
-    """The unpacked FMU's modelDescription.xml, validated (FMI 2.0 schema and fmpy's
-    checks); one-line MasterError naming the file and the problem."""
+    """The unpacked FMU's modelDescription.xml, validated (the FMI 2.0 or 3.0 schema its
+    fmiVersion names, and fmpy's checks); one-line MasterError naming the file and the
+    problem."""
     label = f"component {name!r}: {fmu_path.name}: modelDescription.xml"
     md_file = unzipdir / "modelDescription.xml"
     if not md_file.is_file():
@@ -268,15 +277,15 @@ def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
         ) from None
     root = tree.getroot()
     version = root.get("fmiVersion")
-    if root.tag != "fmiModelDescription" or version != "2.0":
+    if root.tag != "fmiModelDescription" or version not in STANDARDS:
         what = f"fmiVersion {version!r}" if version is not None else f"a <{root.tag}> root"
         raise MasterError(
-            f"{label}: {what}; this master runs FMI 2.0 co-simulation FMUs only "
-            "(give the component's FMI 2.0 edition)"
-        )  # an FMI 3.0 FMU read as FMI 2.0 failed with "cannot be read: 'ScalarVariable'"
+            f"{label}: {what}; this master runs FMI 2.0 and FMI 3.0 co-simulation FMUs only "
+            "(give the component's FMI 2.0 or 3.0 edition)"
+        )
     try:  # fmpy's two checks of validate=True: the FMI schema (parsed once per process,
         # where fmpy parses it at every call: ~3 ms), then its own rules of the content
-        schema = _fmi2_schema()
+        schema = _schema(version)
         if not schema.validate(tree):
             raise ValidationError([
                 f"{e.level_name} (line {e.line}, column {e.column}): {e.message}"
@@ -291,7 +300,7 @@ def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
         if problems:
             more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
             raise MasterError(
-                f"{label} does not validate (FMI 2.0): {one_line(problems[0])}{more}"
+                f"{label} does not validate (FMI {version}): {one_line(problems[0])}{more}"
             ) from None
         raise MasterError(f"{label} cannot be read: {one_line(exc)}") from None
     note_annotations(md, tree.getroot())
@@ -299,9 +308,12 @@ def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
 
 
 def _check_description(label: str, fmu_path: Path, md):
-    """``md`` if the master can run it (FMI 2.0 co-simulation, a C identifier, a GUID)."""
-    if md.fmiVersion != "2.0":
-        raise MasterError(f"{label}: fmiVersion {md.fmiVersion!r}; the master runs FMI 2.0 FMUs")
+    """``md`` if the master can run it (FMI 2.0 or 3.0 co-simulation, a C identifier, a
+    GUID or instantiationToken)."""
+    if md.fmiVersion not in STANDARDS:
+        raise MasterError(
+            f"{label}: fmiVersion {md.fmiVersion!r}; the master runs FMI 2.0 and 3.0 FMUs"
+        )
     if md.coSimulation is None:
         raise MasterError(
             f"{label}: no <CoSimulation> element; {fmu_path.name} is not a co-simulation FMU"
@@ -313,5 +325,6 @@ def _check_description(label: str, fmu_path: Path, md):
             "(it names the binary file; refusing a path)"
         )
     if not md.guid:
-        raise MasterError(f"{label}: <fmiModelDescription> has no guid")
+        token = "instantiationToken" if md.fmiVersion == "3.0" else "guid"
+        raise MasterError(f"{label}: <fmiModelDescription> has no {token}")
     return md

@@ -9,7 +9,8 @@
    budget, their modelDescription read and validated;
 5. :func:`check` (:mod:`.checks`): connectors, swaps, connections and overrides against
    the FMUs;
-6. :func:`instantiate` (:mod:`.adapter`): the FMU instances made and connected, each FMU
+6. :func:`instantiate` (:mod:`.adapter`, an FMI 3.0 FMU's :mod:`.adapter3`): the FMU
+   instances made and connected, each FMU
    named (``say``), then their code loaded.
 
 Everything that can be refused is refused before step 6 loads the first FMU binary
@@ -23,6 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .adapter import FMUComponent, Link
+from .adapter3 import component_class
 from .checks import check_connections, check_fmus, check_overrides
 from .fmus import ArchivedFMUs, FMUFile, read_fmus
 from .graph import mode_orders
@@ -121,8 +123,9 @@ def instantiate(ssp, fmus: list[FMUFile], links: list[tuple], workdir: Path, roo
     (the FMUs as named, the propagation orders)."""
     loaded = []
     for fmu in fmus:
-        comp = FMUComponent(fmu.name, fmu.path, workdir, warn, instantiate=False,
-                            unzipdir=fmu.unzipdir, calling=calling, md=fmu.md)  # fmt: skip
+        cls = component_class(fmu.md)
+        comp = cls(fmu.name, fmu.path, workdir, warn, instantiate=False,
+                   unzipdir=fmu.unzipdir, calling=calling, md=fmu.md)  # fmt: skip
         components.append(comp)
         # an FMU unpacked from an .ssp archive is recorded as archive:member, so that
         # the record does not depend on the (random) work directory

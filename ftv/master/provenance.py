@@ -76,10 +76,10 @@ def parameter_values(components) -> dict[str, object]:
             except Exception:  # noqa: BLE001 - record what can be read
                 comp.pop_error()
                 values = [None] * len(vs)
-            if values is None:  # a type FMI 2.0 has no getter for
+            if values is None:  # a type the master has no getter for (FMI 3.0's Binary)
                 continue
             for v, value in zip(vs, values, strict=True):
-                if vtype == "Boolean" and value is not None:
+                if vtype == "Boolean" and value is not None:  # (FMI 2.0's is an int)
                     value = bool(value)
                 out[f"{comp.name}.{v.name}"] = value
     return out

@@ -76,7 +76,7 @@ from .loops import LoopStats, newton, rel_change, tear_slots
 from .provenance import provenance
 from .results import ResultWriter
 from .values import set_value, split_key
-from .variables import unit_of
+from .variables import ssp_type, unit_of
 from .watchdog import Calling, Watchdog
 
 _LOG = logging.getLogger("ftv.master")
@@ -218,9 +218,8 @@ class CoSimSystem:
         var = comp.vars.get(vname)
         if var is None:
             raise MasterError(f"component {comp.name!r} has no variable {vname!r}")
-        vtype = var.type if var.type in ("Real", "Boolean") else "Integer"
         try:
-            return float(comp.get_values(vtype, [var.valueReference])[0])
+            return float(comp.get_values(var.type, [var.valueReference])[0])
         except Exception as exc:  # noqa: BLE001 - fmpy's FMICallException
             raise MasterError(
                 f"component {comp.name!r} ({comp.path.name}): reading {vname} failed at "
@@ -235,7 +234,7 @@ class CoSimSystem:
             if cname not in self.index or vname not in self.components[self.index[cname]].vr:
                 raise MasterError(f"the system has no variable {key!r}")
             c = self.index[cname]
-            if self.components[c].vars[vname].type != "Real":
+            if ssp_type(self.components[c].vars[vname]) != "Real":
                 raise MasterError(f"{key!r} is not a Real variable")
             by_comp.setdefault(c, []).append((i, self.components[c].vr[vname]))
         plan = []
@@ -292,7 +291,7 @@ class CoSimSystem:
         out = []
         for comp in self.components:
             for v in comp.md.modelVariables:
-                if v.causality == "output" and v.type == "Real":
+                if v.causality == "output" and ssp_type(v) == "Real":
                     out.append((f"{comp.name}.{v.name}", unit_of(v) or "1"))
         return out
 

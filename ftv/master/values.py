@@ -5,7 +5,9 @@ A Real may come with a unit (``"50 kg"``, or a parameter set's unit) and is conv
 the variable's; it must be finite and inside the variable's declared [min, max]. An
 Integer must be integral and fit 32 bits; an Enumeration is also set by its item's
 name. A Boolean is ``true/false, 1/0, yes/no, on/off``. A String may not hold NUL. Only
-parameters and inputs are set (FMI 2.0 sec. 2.2.7). Every refusal is one MasterError
+parameters and inputs are set (FMI 2.0 sec. 2.2.7). The types are SSP 1.0's
+(:func:`~.variables.ssp_type`: an FMI 3.0 Float64 is a Real, an Int32 an Integer; an
+Integer outside 32 bits is refused for every integer type). Every refusal is one MasterError
 naming where the value comes from (``origin``).
 """
 
@@ -17,7 +19,7 @@ import re
 from ..messages import one_line
 from ..units import UNITS, UnitError, canonical, convert, parse_quantity
 from .errors import MasterError
-from .variables import unit_of
+from .variables import ssp_type, unit_of
 
 #: the causalities a value may be written to before or during a run
 SETTABLE = ("parameter", "input")
@@ -58,11 +60,12 @@ def set_value(comp, name: str, value, unit: str | None, origin: str, declared_ty
     what = f"{origin}: {comp.name}.{name} = {value!r}"
     if isinstance(value, str):
         value = value.strip()
-    if var.type == "Real":
+    kind = ssp_type(var)
+    if kind == "Real":
         value = _real(var, value, unit, what, comp.path.name)
-    elif var.type in ("Integer", "Enumeration"):
+    elif kind in ("Integer", "Enumeration"):
         value = _integer(var, value, what, comp.path.name)
-    elif var.type == "Boolean":
+    elif kind == "Boolean":
         value = _boolean(value, what)
     else:
         value = str(value)
@@ -87,7 +90,7 @@ def settable(comp, name: str, origin: str, declared_type: str | None = None):
             f"{comp.path.name}; only parameters and inputs can be set"
         )
     if declared_type is not None:
-        fmu_type = "Integer" if var.type == "Enumeration" else var.type
+        fmu_type = "Integer" if ssp_type(var) == "Enumeration" else ssp_type(var)
         dt = "Integer" if declared_type == "Enumeration" else declared_type
         if dt != fmu_type and not (dt == "Integer" and fmu_type == "Real"):
             raise MasterError(
