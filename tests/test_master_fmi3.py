@@ -1,0 +1,116 @@
+"""The master runs FMI 3.0 co-simulation FMUs, side by side with FMI 2.0 ones (issue 29).
+
+References, none sharing the master's code:
+
+* the stiff loop of ``master_cases/systems.py`` with its lag an FMI 3.0 FMU
+  (``master_cases/lag3_slave.py``, pythonfmu3) and its source the FMI 2.0 FtvLinear:
+  the plain-Python recursion of a zero-order-hold master
+  (``systems.stiff_zoh_recursion``), and the same system with the FMI 2.0 lag (the two
+  lags apply the same formula: every recorded output within 1e-12, in fact bit for bit);
+* the lag's Boolean ``frozen`` (the output holds its start: a closed form) and Int32
+  ``n_hold`` (n exact sub-steps: the recursion again, to rounding);
+* a step that asks to end the run (``terminateSimulation``) is an error naming the FMU.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from master_cases import systems as S
+from master_cases.fmi3_case import build_lag3
+
+from ftv.master.errors import MasterError
+from ftv.master.system import CoSimSystem
+
+STOP, STEP = 0.2, 0.001
+#: every recorded output of the mixed system against the FMI 2.0 system's (the issue's
+#: figure; measured: 0, the same floating-point operations)
+SAME = 1e-12
+#: the mixed system against the plain-Python recursion (rounding of 200 steps; measured
+#: below 1e-15)
+RECURSION = 1e-13
+
+
+@pytest.fixture(scope="module")
+def stiff(tmp_path_factory) -> dict:
+    """The stiff loop twice: every FMU FMI 2.0 (``"fmi2"``), the lag FMI 3.0 (``"mixed"``)."""
+    fmus = S.build_case_fmus(tmp_path_factory.mktemp("case_fmus"))
+    lag3 = build_lag3(tmp_path_factory.mktemp("fmi3_fmus"))
+    return {
+        "fmi2": S.write_stiff_system(tmp_path_factory.mktemp("stiff2"), fmus, STOP),
+        "mixed": S.write_stiff_system(
+            tmp_path_factory.mktemp("stiff3"), {**fmus, "FtvStiffLag": lag3}, STOP
+        ),  # fmt: skip
+    }
+
+
+def _run(ssp, parameters=None, **kw) -> tuple[np.ndarray, dict]:
+    with CoSimSystem(ssp, parameters=parameters or {}) as s:
+        r = s.simulate(STOP, step=STEP, record=["lag.y", "source.y"], progress=False, **kw)
+        return np.array(r["rows"]), {**r, "provenance": s.provenance()}
+
+
+def test_the_mixed_system_loads_fmi3_and_fmi2_side_by_side(stiff):
+    _, r = _run(stiff["mixed"])
+    fmus = {f["component"]: f for f in r["provenance"]["fmus"]}
+    assert fmus["lag"]["fmi_version"] == "3.0" and fmus["source"]["fmi_version"] == "2.0"
+    assert fmus["lag"]["python_backed"]
+    # the FMI 3.0 parameters as the FMU holds them, typed (Int32 an int, Boolean a bool)
+    par = r["provenance"]["parameters"]
+    assert par["lag.n_hold"] == 0 and par["lag.frozen"] is False
+    assert par["lag.tau"] == pytest.approx(S.STIFF["tau"], rel=0, abs=0)
+
+
+@pytest.mark.parametrize("estimate", [True, False])
+def test_mixed_stiff_loop_against_the_recursion_and_the_fmi2_system(stiff, estimate):
+    """Fixed steps, with and without the error estimate (its re-take saves and restores
+    the FMI 3.0 lag's state every step: fmi3GetFMUState/SetFMUState)."""
+    mixed, r3 = _run(stiff["mixed"], estimate=estimate)
+    fmi2, r2 = _run(stiff["fmi2"], estimate=estimate)
+    n = round(STOP / STEP)
+    ref = S.stiff_zoh_recursion(STEP, n)
+    assert mixed.shape == (n + 1, 3)
+    assert np.max(np.abs(mixed[:, 1] - ref)) < RECURSION
+    assert np.max(np.abs(mixed - fmi2)) <= SAME
+    if estimate:  # the estimate saw the same coupling error in both
+        assert r3["max_error_estimate"] == pytest.approx(r2["max_error_estimate"], rel=1e-12)
+
+
+def test_mixed_stiff_loop_under_step_size_control(stiff):
+    """Rejected steps roll the FMI 3.0 lag back (fmi3SetFMUState): the same accepted
+    steps and numbers as the FMI 2.0 system."""
+    mixed, r3 = _run(stiff["mixed"], tolerance=1e-1)
+    fmi2, r2 = _run(stiff["fmi2"], tolerance=1e-1)
+    assert r3["steps_rejected"] == r2["steps_rejected"] > 0
+    assert mixed.shape == fmi2.shape
+    assert np.max(np.abs(mixed - fmi2)) <= SAME
+
+
+def test_fmi3_boolean_and_int32_parameters(stiff):
+    frozen, _ = _run(stiff["mixed"], {"lag.frozen": "true", "lag.y0": 0.25})
+    assert np.all(frozen[:, 1] == 0.25)  # the state holds its start
+    sub, _ = _run(stiff["mixed"], {"lag.n_hold": 4})
+    ref = S.stiff_zoh_recursion(STEP, round(STOP / STEP))
+    assert np.max(np.abs(sub[:, 1] - ref)) < RECURSION  # exp(-h/tau) = exp(-h/4tau)^4
+    with pytest.raises(MasterError, match=r"lag\.n_hold = 2\.5: not an integer"):
+        _run(stiff["mixed"], {"lag.n_hold": 2.5})
+    with pytest.raises(MasterError, match=r"lag\.frozen = 'maybe': not a Boolean"):
+        _run(stiff["mixed"], {"lag.frozen": "maybe"})
+
+
+def test_a_requested_termination_is_an_error_naming_the_fmu(stiff):
+    with pytest.raises(MasterError) as exc:
+        _run(stiff["mixed"], {"lag.stop_at": 0.0505}, estimate=False)
+    msg = str(exc.value)
+    assert "component 'lag' (FtvStiffLag.fmu)" in msg and "terminateSimulation = true" in msg
+    assert "t = 0.05 s" in msg and "lastSuccessfulTime" in msg
+
+
+def test_reset_runs_the_fmi3_fmu_again(stiff):
+    """fmi3Reset, then the parameter sets again: the second run repeats the first."""
+    with CoSimSystem(stiff["mixed"]) as s:
+        a = s.simulate(STOP, step=STEP, record=["lag.y"], progress=False)["rows"]
+        s.reset()  # (back in initialization mode, parameter sets applied)
+        b = s.simulate(STOP, step=STEP, record=["lag.y"], progress=False, initialized=True)
+    b = b["rows"]
+    assert np.max(np.abs(np.array(a) - np.array(b))) == 0.0
