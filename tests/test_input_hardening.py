@@ -162,7 +162,9 @@ def test_an_ssp_folder_with_a_link_out_of_it_is_refused(ssp_default, built_fmus,
 
 def test_an_fmi3_fmu_is_named_as_fmi3_not_as_an_unreadable_file(tmp_path):
     """Issue 33: an FMI 3.0 FMU given to the FMI 2.0 master failed with "cannot be read:
-    'ScalarVariable'" (fmpy's FMI 2 reader on FMI 3 elements); it says what it is."""
+    'ScalarVariable'" (fmpy's FMI 2 reader on FMI 3 elements); it says what it is. Since
+    issue 29 the master runs FMI 3.0 FMUs (read against the FMI 3.0 schema); a standard
+    it does not run is named."""
     from ftv.master.adapter import read_fmu_description
     from ftv.master.errors import MasterError
 
@@ -170,15 +172,21 @@ def test_an_fmi3_fmu_is_named_as_fmi3_not_as_an_unreadable_file(tmp_path):
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         '<fmiModelDescription fmiVersion="3.0" modelName="M" instantiationToken="{x}">\n'
         '  <CoSimulation modelIdentifier="M"/>\n'
-        '  <ModelVariables><Float64 name="y" valueReference="1" causality="output"/>'
+        '  <ModelVariables><Float64 name="time" valueReference="0" causality="independent"'
+        ' variability="continuous"/><Float64 name="y" valueReference="1" causality="output"/>'
         "</ModelVariables>\n"
         '  <ModelStructure><Output valueReference="1"/></ModelStructure>\n'
         "</fmiModelDescription>\n"
     )
+    md = read_fmu_description("engine", tmp_path / "M.fmu", tmp_path)
+    assert md.fmiVersion == "3.0" and [v.type for v in md.modelVariables] == ["Float64"] * 2
+    md_file = tmp_path / "modelDescription.xml"
+    md_file.write_text(md_file.read_text().replace('fmiVersion="3.0"', 'fmiVersion="4.0"'))
     with pytest.raises(MasterError) as err:
         read_fmu_description("engine", tmp_path / "M.fmu", tmp_path)
     msg = str(err.value)
-    assert "fmiVersion '3.0'" in msg and "FMI 2.0" in msg and "ScalarVariable" not in msg
+    assert "fmiVersion '4.0'" in msg and "FMI 2.0 and FMI 3.0" in msg
+    assert "ScalarVariable" not in msg
     (tmp_path / "modelDescription.xml").write_text("<notAnFmu/>\n")
     with pytest.raises(MasterError, match="a <notAnFmu> root"):
         read_fmu_description("engine", tmp_path / "M.fmu", tmp_path)

@@ -33,6 +33,7 @@ from lxml import etree
 from ..units import BASE_UNITS as _SI_EXPONENTS
 from ..units import UNITS as _UNITS
 from ..units import UnitError, canonical
+from .types import ssp_type
 from .xmlsafe import DTDError, parse_without_dtd
 
 NS = {
@@ -385,7 +386,6 @@ def validate_ssd(
     return info
 
 
-_FMI_TYPE = {"Float64": "Real", "Float32": "Real"}
 
 
 class _SSDChecker:
@@ -492,7 +492,7 @@ class _SSDChecker:
                     where,
                     f"kind {c.kind!r} but the variable in {source} has causality {var.causality!r}",
                 )
-            if c.type is not None and _FMI_TYPE.get(var.type, var.type) != c.type:
+            if c.type is not None and ssp_type(var.type) != c.type:
                 self.add(c.line, where, f"type {c.type} but {source} declares {var.type}")
             if c.unit is None:
                 c.unit = fmu_unit  # SSP 1.0: a connector without unit has the FMU's unit

@@ -62,6 +62,7 @@ from .system import (
     ParameterSetSpec,
     Variant,
 )
+from .types import ssp_type
 from .validate import (
     BASE_UNIT_ATTRS,
     END_KINDS,
@@ -138,18 +139,12 @@ class _Fmu:
     co_simulation_only: bool
 
 
-_TYPES = {
-    "Real": "Real",
-    "Float64": "Real",
-    "Float32": "Real",
-    "Integer": "Integer",
-    "Boolean": "Boolean",
-    "String": "String",
-}
+#: the SSP types the CTAT SSP carries (an FMU variable's: :func:`.types.ssp_type`)
+_CARRIED = ("Real", "Integer", "Boolean", "String")
 _KINDS = ("input", "output", "parameter", "calculatedParameter")
 
 
-def _read_fmu(model: str, path: Path) -> _Fmu:
+def _read_fmu(model: str, path: Path, standard: str = "2.0") -> _Fmu:
     from fmpy import read_model_description
 
     try:
@@ -159,6 +154,11 @@ def _read_fmu(model: str, path: Path) -> _Fmu:
             f"{path}: cannot read modelDescription.xml ({exc}); rebuild it with "
             f"`python build_fmus.py`"
         ) from None
+    if md.fmiVersion != standard:
+        raise SSPWriteError(
+            f"{path}: an FMI {md.fmiVersion} FMU where the FMI {standard} system is written; "
+            f"give the folder of the FMI {standard} editions (`python build_fmus.py`)"
+        )
     unit_defs = unit_definitions(md)
     variables: dict[str, _Var] = {}
     for v in md.modelVariables:
@@ -166,7 +166,8 @@ def _read_fmu(model: str, path: Path) -> _Fmu:
             continue
         if v.type == "Enumeration" and v.causality == "parameter":
             continue  # no SSD connector (nothing connects it); set by name with --set
-        if v.type not in _TYPES:
+        typ = ssp_type(v.type)
+        if typ not in _CARRIED:
             raise SSPWriteError(
                 f"{path}: variable {v.name!r} has type {v.type}, which the CTAT SSP does "
                 f"not carry (Real, Integer, Boolean, String); change the FMU's variable"
@@ -177,8 +178,8 @@ def _read_fmu(model: str, path: Path) -> _Fmu:
         variables[v.name] = _Var(
             v.name,
             v.causality,
-            _TYPES[v.type],
-            unit if _TYPES[v.type] == "Real" else None,
+            typ,
+            unit if typ == "Real" else None,
             v.start,
             v.variability,
             v.initial,
@@ -194,7 +195,7 @@ def _read_fmu(model: str, path: Path) -> _Fmu:
     )
 
 
-def _read_fmus(fmu_dir: Path, models: set[str]) -> dict[str, _Fmu]:
+def _read_fmus(fmu_dir: Path, models: set[str], standard: str = "2.0") -> dict[str, _Fmu]:
     missing = [fmu_dir / f"{m}.fmu" for m in sorted(models) if not (fmu_dir / f"{m}.fmu").is_file()]
     if missing:
         names = ", ".join(str(p) for p in missing)
@@ -202,7 +203,7 @@ def _read_fmus(fmu_dir: Path, models: set[str]) -> dict[str, _Fmu]:
             f"missing FMU{'s' if len(missing) > 1 else ''} {names}; run `python build_fmus.py` "
             f"to build the FMUs into {fmu_dir}"
         )
-    return {m: _read_fmu(m, fmu_dir / f"{m}.fmu") for m in sorted(models)}
+    return {m: _read_fmu(m, fmu_dir / f"{m}.fmu", standard) for m in sorted(models)}
 
 
 # ----------------------------------------------------------------------------- units
@@ -653,6 +654,7 @@ def write_ssp_directory(
     controls_source: str = "given to ftv.ssp.write_ssp_directory (controls)",
     initial_state_source: str = "given to ftv.ssp.write_ssp_directory (initial_state)",
     variant_trims: Mapping[str, Mapping] | None = None,
+    standard: str = "2.0",
 ) -> Path:
     """Write the CTAT SSP (every variant) into ``out_dir``; return its SystemStructure.ssd.
 
@@ -672,6 +674,9 @@ def write_ssp_directory(
     variant_trims: per variant name, ``{"controls", "initial_state", "controls_source",
         "initial_state_source"}`` for that variant (its own trim); a variant not named,
         or a key not given, takes ``controls`` / ``initial_state``.
+    standard: the FMI standard of the FMUs in ``fmu_dir`` ("2.0", or "3.0": the FMI 3.0
+        editions, ``fmus/fmi3``); an FMU of another standard is refused. The system is
+        the same SSP 1.0 either way (an FMI 3.0 Float64 is an ``ssc:Real``).
 
     Each variant's .ssd binds one parameter set per component, all named
     :func:`parameter_set_name` (``CTAT``, ``CTAT-external-air``, ...), in
@@ -684,7 +689,7 @@ def write_ssp_directory(
     if vehicle is None or isinstance(vehicle, str | Path):
         vehicle = load_vehicle(vehicle)
     models = {m for v in VARIANTS.values() for m in v.models.values()}
-    fmus = _read_fmus(fmu_dir, models)
+    fmus = _read_fmus(fmu_dir, models, standard)
     units = _UnitTable(fmus)
     _check_composition(fmus, units)
     _check_arguments(stop_time, step_size, variant_trims)
