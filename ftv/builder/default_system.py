@@ -32,6 +32,8 @@ from ..ssp.system import SYSTEM
 CRUISE_SPEED_M_S = SYSTEM.si("start.speed")  # ftv/data/ctat/system.toml [start]
 CRUISE_ALTITUDE_M = SYSTEM.si("start.altitude")
 SSP_NAME = "CTAT.ssp"
+#: the default system with the FMI 3.0 editions (``fmus/fmi3``), packed next to SSP_NAME
+SSP_FMI3_NAME = "CTAT-fmi3.ssp"
 _DIGEST_SUFFIXES = {".py", ".toml", ".json", ".csv", ".c", ".in"}
 
 
@@ -131,15 +133,17 @@ def cruise_trim(ssp_dir: Path, variant: str = "default") -> tuple[dict, dict]:
 
 
 def write_ssp(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, controls=None, initial_state=None,
-              variant_trims=None, log=print) -> Path:  # fmt: skip
+              variant_trims=None, log=print, standard: str = "2.0") -> Path:  # fmt: skip
     """Write the SSP folder of the FMUs in ``fmu_dir`` (closed-loop variants if the
-    autopilot's parameter set is there) and pack it into ``ssp_file``."""
+    autopilot's parameter set is there) and pack it into ``ssp_file``; ``standard``: the
+    FMI standard of those FMUs (:func:`ftv.ssp.write.write_ssp_directory`)."""
     from ..autopilot.ssp import AUTOPILOT_SSV, write_closed_loop_variants
     from ..ssp.archive import pack_ssp
     from ..ssp.write import write_ssp_directory
 
     write_ssp_directory(fmu_dir, ssp_dir, controls=controls, initial_state=initial_state,
-                        copy_fmus=True, variant_trims=variant_trims)  # fmt: skip
+                        copy_fmus=True, variant_trims=variant_trims,
+                        standard=standard)  # fmt: skip
     if (ssp_dir / AUTOPILOT_SSV).is_file():  # closed-loop variants (issue 16)
         write_closed_loop_variants(ssp_dir, fmu_dir)
     elif log:
@@ -172,7 +176,42 @@ def trim_and_write(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, log=print) -> d
         )
     controls, state = trims["default"]["controls"], trims["default"]["initial_state"]
     write_ssp(fmu_dir, ssp_dir, ssp_file, controls, state, variant_trims=trims, log=log)
+    write_fmi3_ssp(Path(fmu_dir) / "fmi3", ssp_dir, Path(ssp_file).with_name(SSP_FMI3_NAME),
+                   trims, log)  # fmt: skip
     return controls
+
+
+def write_fmi3_ssp(fmu3_dir: Path, ssp_dir: Path, ssp_file: Path, trims: dict, log=print):
+    """The default system with the FMI 3.0 editions in ``fmu3_dir`` (the same SSD and
+    parameter sets, the FMI 2.0 system's trims ``trims``; the autopilot's parameter set
+    of ``ssp_dir``), packed into ``ssp_file``; None (said) if the editions are not built."""
+    import tempfile
+
+    from ..autopilot.ssp import AUTOPILOT_SSV
+
+    if not (Path(fmu3_dir) / "Airframe.fmu").is_file():
+        if log:
+            log(f"  no FMI 3.0 editions in {fmu3_dir}: {ssp_file.name} not written")
+        return None
+    c, x = trims["default"]["controls"], trims["default"]["initial_state"]
+    with tempfile.TemporaryDirectory(prefix="ftv-fmi3-") as tmp:
+        d = Path(tmp) / "ssp"
+        d.mkdir()
+        if (Path(ssp_dir) / AUTOPILOT_SSV).is_file():
+            shutil.copy2(Path(ssp_dir) / AUTOPILOT_SSV, d / AUTOPILOT_SSV)
+        return write_ssp(fmu3_dir, d, ssp_file, c, x, variant_trims=trims, log=log,
+                         standard="3.0")  # fmt: skip
+
+
+def fmi3_ssp(build: bool = True, log=None) -> Path:
+    """The default system with the FMI 3.0 editions: ``ssp/CTAT-fmi3.ssp`` of a source
+    checkout (``python build_fmus.py``), else the user cache's (built with the FMI 2.0
+    system, :func:`default_ssp`)."""
+    if in_checkout() and (CHECKOUT / "ssp" / SSP_FMI3_NAME).exists():
+        return CHECKOUT / "ssp" / SSP_FMI3_NAME
+    return (cached_ssp(log=log) if build else cache_dir() / "ssp" / SSP_NAME).with_name(
+        SSP_FMI3_NAME
+    )
 
 
 def build_system(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, log=print) -> Path:
