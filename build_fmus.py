@@ -1,10 +1,12 @@
 """Build every component FMU into fmus/ and pack the SSP system into ssp/CTAT.ssp.
 
-    python build_fmus.py [--fmus-only] [--no-trim]
+    python build_fmus.py [--fmus-only] [--no-trim] [--fmi 2|3|both]
 
-Each FMU is a pythonfmu FMI 2.0 co-simulation FMU that carries its own copy of the
-physics core (see ftv.fmi.build). The SSP's Controls and initial-state parameter sets are
-the trimmed 288 km/h cruise of the default system (trimmed on the FMUs just built);
+Each component is built twice from its one class (``--fmi`` picks one): an FMI 2.0
+co-simulation FMU (pythonfmu) into fmus/ and an FMI 3.0 one (pythonfmu3) into fmus/fmi3/;
+each carries its own copy of the physics core (see ftv.fmi.build). The SSP's Controls
+and initial-state parameter sets are the trimmed 288 km/h cruise of the default system
+(trimmed on the FMUs just built);
 ``--no-trim`` writes the untrimmed defaults. Fails loudly (exit 1) on a broken component.
 """
 
@@ -31,11 +33,14 @@ from ftv.builder.default_system import CRUISE_ALTITUDE_M, CRUISE_SPEED_M_S  # no
 from ftv.builder.make import FMUS  # noqa: E402
 
 
-def build_all(verbose: bool = True, dest: Path = FMU_DIR) -> list[Path]:
-    """Build every component FMU of the CTAT into ``dest``; return their paths."""
+def build_all(
+    verbose: bool = True, dest: Path = FMU_DIR, standards: tuple[str, ...] = ("2.0", "3.0")
+) -> list[Path]:
+    """Build every component FMU of the CTAT into ``dest`` (the FMI 3.0 editions into
+    ``dest/fmi3``); return their paths, the FMI 2.0 editions first."""
     from ftv.builder.make import build_fmus
 
-    return build_fmus(dest, None, verbose=verbose)  # what `ftv build` runs
+    return build_fmus(dest, None, verbose=verbose, standards=standards)  # as `ftv build`
 
 
 def cruise_trim(variant: str = "default") -> tuple[dict, dict]:
@@ -66,12 +71,24 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fmus-only", action="store_true", help="build the FMUs, not the SSP")
     ap.add_argument("--no-trim", action="store_true", help="SSP with untrimmed controls")
+    ap.add_argument(
+        "--fmi",
+        choices=("2", "3", "both"),
+        default="both",
+        help="FMI standard: 2 (fmus/), 3 (fmus/fmi3/; no SSP) or both (default)",
+    )
     args = ap.parse_args(argv)
+    from ftv.builder.make import fmi_standards
+
+    standards = fmi_standards(args.fmi)
     t0 = time.perf_counter()
     try:
-        print(f"building {len(FMUS)} FMUs into {FMU_DIR.relative_to(ROOT)}/")
-        build_all()
-        if not args.fmus_only:
+        eds = " and ".join(f"FMI {s}" for s in standards)
+        print(f"building {len(FMUS)} FMUs ({eds}) into {FMU_DIR.relative_to(ROOT)}/")
+        build_all(standards=standards)
+        if "2.0" not in standards:
+            print("  --fmi 3: no SSP written (it is written from the FMI 2.0 editions)")
+        elif not args.fmus_only:
             if args.no_trim:
                 write_ssp(initial_state={"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S})
             else:  # each variant flies from its own trim (issue 12)

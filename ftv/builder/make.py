@@ -275,15 +275,32 @@ def _embedded_script(script: Path, name: str, texts: dict[str, str], where: Path
     return out
 
 
+#: ``--fmi`` of ``ftv build``, ``build_fmus.py`` and ``ftv build-component``: the FMI
+#: standards built (each component's FMI 2.0 edition into ``fmus/``, its FMI 3.0 edition
+#: into ``fmus/fmi3/``: one declaration, two standards)
+FMI_CHOICES = {"2": ("2.0",), "3": ("3.0",), "both": ("2.0", "3.0")}
+
+
+def fmi_standards(choice: str) -> tuple[str, ...]:
+    """The standards of an ``--fmi`` choice ("2", "3" or "both")."""
+    if choice not in FMI_CHOICES:
+        raise BuildError(f"--fmi {choice!r}: choose 2, 3 or both")
+    return FMI_CHOICES[choice]
+
+
 def build_fmus(
     dest: str | Path,
     vehicle_dir: str | Path | None = None,
     only: list[str] | None = None,
     verbose: bool = True,
+    standards: tuple[str, ...] = FMI_CHOICES["both"],
 ) -> list[Path]:
-    """Build the system's FMUs (or the models in ``only``) for a vehicle into ``dest``."""
+    """Build the system's FMUs (or the models in ``only``) for a vehicle into ``dest``: the
+    FMI 2.0 editions into ``dest``, the FMI 3.0 ones into ``dest/fmi3`` (``standards``);
+    returns the paths, the FMI 2.0 editions first."""
     from ..core.aero.cache import warm
     from ..fmi.build import build_fmu  # here: the other commands never load the FMU builder
+    from ..fmi.edition import edition
 
     dest = Path(dest)
     known = [cls for _, cls in FMUS]
@@ -298,24 +315,30 @@ def build_fmus(
 
     cycle.warm_tables(cycle.CycleDesign.from_vehicle(vehicle))  # so do the cycle tables
     texts = None if ctat else vehicle_texts(vehicle_dir, vehicle)
-    out = []
+    editions = [edition(s) for s in standards]
+    out: dict[str, list[Path]] = {ed.standard: [] for ed in editions}
     saved = _vehicle_mod._EMBEDDED
     with tempfile.TemporaryDirectory(prefix="ftv_build_") as tmp:
         try:
             for script, cls in todo:
-                t0 = time.perf_counter()
                 src = COMPONENTS_DIR / script
                 if texts is not None:
                     sub = Path(tmp) / cls
                     sub.mkdir()
                     src = _embedded_script(src, vehicle.name, texts, sub)
-                path = build_fmu(src, dest, model_name=cls, class_name=cls)
-                if verbose:
-                    print(f"  built {path.name} ({time.perf_counter() - t0:.2f} s)")
-                out.append(path)
+                for ed in editions:
+                    t0 = time.perf_counter()
+                    where = dest / ed.subdir if ed.subdir else dest
+                    path = build_fmu(
+                        src, where, model_name=cls, class_name=cls, standard=ed.standard
+                    )
+                    if verbose:
+                        shown = f"{ed.subdir}/{path.name}" if ed.subdir else path.name
+                        print(f"  built {shown} ({time.perf_counter() - t0:.2f} s)")
+                    out[ed.standard].append(path)
         finally:
             _vehicle_mod._EMBEDDED = saved  # the build imported the scripts in this process
-    return out
+    return [p for paths in out.values() for p in paths]
 
 
 def cruise_trim(ssp_dir: str | Path) -> tuple[dict, dict]:
@@ -428,11 +451,14 @@ def build(
     trim: bool = True,
     verbose: bool = True,
     check_out: bool = True,
+    standards: tuple[str, ...] = FMI_CHOICES["both"],
 ) -> dict:
-    """Build a vehicle's FMUs into ``out/fmus`` and, unless ``only``, its SSP into ``out/ssp``.
+    """Build a vehicle's FMUs into ``out/fmus`` (FMI 3.0 editions: ``out/fmus/fmi3``) and,
+    unless ``only``, its SSP into ``out/ssp`` (it needs the FMI 2.0 editions).
 
-    Returns ``{"fmus": [paths], "ssp": path or None, "vehicle": name}``. ``out`` must be new,
-    empty, or an earlier build (its FMUs and SSP files are replaced).
+    Returns ``{"fmus": [FMI 2.0 paths], "fmus3": [FMI 3.0 paths], "ssp": path or None,
+    "vehicle": name}``. ``out`` must be new, empty, or an earlier build (its FMUs and SSP
+    files are replaced).
     """
     out = Path(out)
     if check_out:
@@ -444,18 +470,28 @@ def build(
     _refuse_links(out)
     ssp_file = _inside(out, out / "ssp" / f"{name}.ssp", "the SSP")
     if verbose:
-        print(f"building {len(only) if only else len(FMUS)} FMUs of {name} into {out / 'fmus'}/")
-    fmus = [
-        _inside(out, p, "the FMU") for p in build_fmus(out / "fmus", vehicle_dir, only, verbose)
+        eds = " and ".join(f"FMI {s}" for s in standards)
+        print(
+            f"building {len(only) if only else len(FMUS)} FMUs of {name} ({eds}) into "
+            f"{out / 'fmus'}/"
+        )
+    built = [
+        _inside(out, p, "the FMU")
+        for p in build_fmus(out / "fmus", vehicle_dir, only, verbose, standards)
     ]
+    fmus = [p for p in built if p.parent == out / "fmus"]
+    fmus3 = [p for p in built if p.parent != out / "fmus"]
     ssp = None
-    if not only:
+    if not only and "2.0" not in standards:
+        if verbose:
+            print("  --fmi 3: no SSP written (it is written from the FMI 2.0 editions)")
+    elif not only:
         ssp = write_system(out / "fmus", out / "ssp", vehicle_dir, trim=trim, ssp_file=ssp_file)
         if verbose:
             print(f"  packed {ssp}" + ("" if trim else " (untrimmed controls)"))
     elif verbose:
         print("  --only: no SSP written (it needs every FMU)")
-    return {"fmus": fmus, "ssp": ssp, "vehicle": name}
+    return {"fmus": fmus, "fmus3": fmus3, "ssp": ssp, "vehicle": name}
 
 
 # ------------------------------------------------------------------ user components
@@ -488,9 +524,16 @@ def _import_user(path: Path, class_name: str):
 
 
 def build_component(
-    spec: str, slot: str, out: str | Path, model_name: str | None = None, force: bool = False
+    spec: str,
+    slot: str,
+    out: str | Path,
+    model_name: str | None = None,
+    force: bool = False,
+    standards: tuple[str, ...] = FMI_CHOICES["2"],
 ):
-    """Build ``FILE.py:CLASS`` (a subclass of the slot's base class) into the FMU ``out``.
+    """Build ``FILE.py:CLASS`` (a subclass of the slot's base class) into the FMU ``out``
+    (``standards``: its FMI 2.0 edition into ``out``, the FMI 3.0 one into ``out``, or,
+    with both, into ``fmi3/<out's name>`` beside it; ``report.written`` lists them).
 
     Before the build the class is instantiated once, outside any FMU (its data are read and
     checked then: a co-flow table's units, monotonicity and dead zone); after it, the FMU
@@ -512,7 +555,11 @@ def build_component(
         raise BuildError(f"{file}: no such file")
     if out.suffix != ".fmu":
         raise BuildError(f"--out {out}: give a file name ending in .fmu")
-    _check_component_out(out, force)
+    targets = {s: out for s in standards}
+    if len(standards) > 1:
+        targets["3.0"] = out.parent / "fmi3" / out.name
+    for target in targets.values():
+        _check_component_out(target, force)
     if model_name is not None and not (
         model_name.isidentifier() and model_name.isascii() and len(model_name) <= 64
     ):
@@ -552,18 +599,24 @@ def build_component(
             f"_ftv_embed_data({texts!r})\n# ---- {path.name} ----\n" + src,
             encoding="utf-8",
         )
-        try:
-            built = build_fmu(script, tmp / "fmu", model_name=name, class_name=class_name)
+        built = {}
+        try:  # the FMI 2.0 edition always: the slot check runs on it
+            for std in ("2.0", *(s for s in standards if s != "2.0")):
+                built[std] = build_fmu(
+                    script, tmp / std, model_name=name, class_name=class_name, standard=std
+                )
         finally:
             slots._EMBEDDED_DATA = None
-        report = check_component(built, slot)
+        report = check_component(built["2.0"], slot)
         if not report.fits:
             raise BuildError(
                 f"{spec}: the FMU built does not fit slot {slot!r}; not written:\n"
                 + report.format(only_problems=True)
             )
-        _write_atomically(built, out, force)
+        for std, target in targets.items():
+            _write_atomically(built[std], target, force)
     report.fmu = str(out)
+    report.written = [str(p) for p in targets.values()]
     return report
 
 
@@ -625,6 +678,12 @@ def register(subparsers) -> None:
     )
     b.add_argument("--out", required=True, metavar="DIR", help="output directory")
     b.add_argument("--no-trim", action="store_true", help="SSP with untrimmed controls")
+    b.add_argument(
+        "--fmi",
+        choices=tuple(FMI_CHOICES),
+        default="both",
+        help="FMI standard of the FMUs: 2 (fmus/), 3 (fmus/fmi3/) or both (default)",
+    )
     b.set_defaults(handler=cmd_build)
 
     c = subparsers.add_parser(
@@ -645,6 +704,13 @@ def register(subparsers) -> None:
     c.add_argument("--out", required=True, metavar="FILE.fmu", help="the FMU to write")
     c.add_argument("--model-name", default=None, help="FMU model name (default: the class)")
     c.add_argument("--force", action="store_true", help="replace an existing --out file")
+    c.add_argument(
+        "--fmi",
+        choices=tuple(FMI_CHOICES),
+        default="2",
+        help="FMI standard: 2 (default), 3, or both (the FMI 3.0 edition then goes to "
+        "fmi3/<FILE>.fmu beside --out); the slot check runs on the FMI 2.0 edition",
+    )
     c.set_defaults(handler=cmd_build_component)  # fmt: skip
 
 
@@ -652,7 +718,13 @@ def cmd_build(args) -> int:
     from ..fmi.build import FmuBuildError
 
     try:
-        build(args.out, args.vehicle, args.only, trim=not args.no_trim)
+        build(
+            args.out,
+            args.vehicle,
+            args.only,
+            trim=not args.no_trim,
+            standards=fmi_standards(args.fmi),
+        )
     except FmuBuildError as exc:
         print(f"ftv build: FAILED: {exc}", file=sys.stderr)
         return 1
@@ -663,10 +735,13 @@ def cmd_build_component(args) -> int:
     from ..fmi.build import FmuBuildError
 
     try:
-        report = build_component(args.spec, args.slot, args.out, args.model_name, args.force)
+        report = build_component(
+            args.spec, args.slot, args.out, args.model_name, args.force, fmi_standards(args.fmi)
+        )
     except FmuBuildError as exc:
         print(f"ftv build-component: FAILED: {exc}", file=sys.stderr)
         return 1
     print(report.format())
-    print(f"wrote {args.out}")
+    for path in report.written:
+        print(f"wrote {path}")
     return 0

@@ -1,4 +1,7 @@
-"""Build a self-contained FMI 2.0 co-simulation FMU from an ftv component slave script.
+"""Build a self-contained FMI 2.0 or FMI 3.0 co-simulation FMU from an ftv component slave
+script (one declaration, two standards: ``standard="2.0"`` or ``"3.0"``; what the FMI 3.0
+edition does otherwise - pythonfmu3, the core with the FMI 3.0 adapter, the
+instantiationToken - is in :mod:`.edition`).
 
 ``build_fmu(slave_script, dest_dir)`` does, in order (each step a module of ``ftv.fmi``):
 
@@ -57,6 +60,7 @@ from pathlib import Path
 from .bytecode import compile_bytecode
 from .component import check_declarations, isolated_imports, load_component_class
 from .digests import code_manifest, packages_digest
+from .edition import STANDARDS, edition
 from .errors import FmuBuildError
 from .pack import postprocess
 from .shim import compiled_shim
@@ -69,6 +73,7 @@ from .verify import validate_fmu_file
 __all__ = [
     "FMU_SIDE",
     "FTV_DIR",
+    "STANDARDS",
     "FmuBuildError",
     "build_fmu",
     "code_manifest",
@@ -90,6 +95,7 @@ def build_fmu(
     c_shim: bool = True,
     check_dependencies: bool = True,
     validate: bool = True,
+    standard: str = "2.0",
 ) -> Path:
     """Build ``dest_dir/<Model>.fmu`` from a component slave script; return its path.
 
@@ -108,7 +114,10 @@ def build_fmu(
             must load libpython itself.
         check_dependencies: verify the declared direct feed-through by perturbing inputs.
         validate: run fmpy's validation (a failure raises FmuBuildError).
+        standard: "2.0" (pythonfmu) or "3.0" (pythonfmu3): the FMI standard of the FMU,
+            built from the same component class.
     """
+    ed = edition(standard)
     slave_script = Path(slave_script).resolve()
     dest_dir = Path(dest_dir)
     extras = [Path(p).resolve() for p in extra_resources]
@@ -139,18 +148,18 @@ def build_fmu(
                     f"{label}: declared dependencies are not truthful:\n  " + "\n  ".join(problems)
                 )
 
-    shim_bytes = compiled_shim() if c_shim else None
+    shim_bytes = _shim(ed.standard) if c_shim else None
     dest_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"ftv_fmu_{name}_") as tmp:
         tmp = Path(tmp)
-        raw, bytecode = pythonfmu_build(slave_script, cls.__name__, name, extras, tmp, label)
+        raw, bytecode = pythonfmu_build(slave_script, cls.__name__, name, extras, tmp, label, ed)
         # a new file beside the target (O_EXCL: a link planted in dest_dir is not written
         # through), renamed over it once it validates
         fd, part = tempfile.mkstemp(prefix=f".{name}.", suffix=".part.fmu", dir=dest_dir)
         os.close(fd)
         final_tmp = Path(part)
         try:
-            postprocess(raw, final_tmp, name, shim_bytes, label, bytecode)
+            postprocess(raw, final_tmp, name, shim_bytes, label, bytecode, ed)
             if validate:
                 validate_fmu_file(final_tmp, label)
             target = dest_dir / f"{name}.fmu"
@@ -159,6 +168,19 @@ def build_fmu(
         finally:
             final_tmp.unlink(missing_ok=True)
     return target
+
+
+def _shim(standard: str) -> bytes | None:
+    """The compiled C shim of ``standard``; None for FMI 3.0 while ``ftv.fmi.shim`` builds
+    the FMI 2.0 shim only (the FMU then runs on pythonfmu3's binary alone: errors come
+    back as fmi3Error from fmi3DoStep, logged with fmi3Error status from the other calls)."""
+    import inspect
+
+    if standard == "2.0":
+        return compiled_shim()
+    if "standard" not in inspect.signature(compiled_shim).parameters:
+        return None
+    return compiled_shim(standard=standard)
 
 
 def _umask() -> int:

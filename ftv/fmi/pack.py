@@ -3,7 +3,9 @@
 Adds the bytecode and pythonfmu's digests, checks the modelDescription
 (:func:`~.verify.check_model_description`), sets its ``generationTool``, a GUID that is a
 hash of the content and the date (``SOURCE_DATE_EPOCH`` if set), puts the shim in front
-of pythonfmu's binary and writes the zip with fixed time stamps, in a fixed order.
+of pythonfmu's binary and writes the zip with fixed time stamps, in a fixed order. An
+FMI 3.0 edition (:mod:`.edition`) the same way: pythonfmu3's files, its binary, and the
+content hash as the instantiationToken.
 """
 
 from __future__ import annotations
@@ -17,44 +19,52 @@ from pathlib import Path
 
 from .. import __version__ as FTV_VERSION
 from .bytecode import add_bytecode
+from .edition import EDITIONS, Edition
 from .errors import FmuBuildError
 from .shim import REAL_LIB_NAME, with_guid
 from .templates import PYFMU_PLACEHOLDER
-from .verify import check_model_description
+from .verify import check_model_description, check_model_description3
 
 __all__ = ["postprocess"]
 
 
 def postprocess(
-    raw: Path, out: Path, model: str, shim: bytes | None, label: str, bytecode: dict[str, bytes]
+    raw: Path,
+    out: Path,
+    model: str,
+    shim: bytes | None,
+    label: str,
+    bytecode: dict[str, bytes],
+    ed: Edition = EDITIONS["2.0"],
 ) -> None:
     from lxml import etree
 
     with zipfile.ZipFile(raw) as z:
         entries = {i.filename: z.read(i.filename) for i in z.infolist() if not i.is_dir()}
-    _fill_pythonfmu_manifest(entries, label)
+    _fill_pythonfmu_manifest(entries, label, ed.pythonfmu)
     entries.update(bytecode)  # the vendored core's, in its manifest
     md = entries.pop("modelDescription.xml", None)
     if md is None:
         raise FmuBuildError(f"{label}: pythonfmu produced no modelDescription.xml")
     root = etree.fromstring(md, etree.XMLParser(remove_blank_text=True))
-    check_model_description(root, model, label)
-
-    from pythonfmu import __version__ as pythonfmu_version
-
+    (check_model_description3 if ed.standard == "3.0" else check_model_description)(
+        root, model, label
+    )
+    tool = "PythonFMU3" if ed.standard == "3.0" else "PythonFMU"
     root.set(
         "generationTool",
-        f"ftv {FTV_VERSION} (ftv.fmi.build, PythonFMU {pythonfmu_version})",
+        f"ftv {FTV_VERSION} (ftv.fmi.build, {tool} {ed.pythonfmu_version()})",
     )
-    # GUID: a hash of the content (description without guid/date, and every file)
-    root.set("guid", "")
+    # GUID (FMI 3.0: instantiationToken): a hash of the content (description without
+    # guid/date, and every file)
+    root.set(ed.token, "")
     root.attrib.pop("generationDateAndTime", None)
     h = hashlib.sha256(etree.tostring(root, method="c14n"))
     for name in sorted(entries):
         h.update(name.encode() + b"\0" + entries[name] + b"\0")
     if shim is not None:
         h.update(shim)
-    root.set("guid", "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}")
+    root.set(ed.token, "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}")
     epoch = os.environ.get("SOURCE_DATE_EPOCH")
     when = (
         datetime.datetime.fromtimestamp(int(epoch), datetime.UTC)
@@ -66,12 +76,12 @@ def postprocess(
     )
     md_out = etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 
-    linux = f"binaries/linux64/{model}.so"
+    linux = f"{ed.linux_dir}/{model}.so"
     if shim is not None:
         if linux not in entries:
             raise FmuBuildError(f"{label}: pythonfmu produced no {linux}")
-        entries[f"binaries/linux64/{REAL_LIB_NAME}"] = entries.pop(linux)
-        entries[linux] = with_guid(shim, root.get("guid"), label)
+        entries[f"{ed.linux_dir}/{REAL_LIB_NAME}"] = entries.pop(linux)
+        entries[linux] = with_guid(shim, root.get(ed.token), label)
 
     stamp = (1980, 1, 1, 0, 0, 0)
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
@@ -87,11 +97,11 @@ def postprocess(
             z.writestr(info, entries[name])
 
 
-def _fill_pythonfmu_manifest(entries: dict[str, bytes], label: str) -> None:
+def _fill_pythonfmu_manifest(entries: dict[str, bytes], label: str, package: str) -> None:
     """Write the SHA-256 of pythonfmu's files in the resources (and of their bytecode,
     compiled here, as the core's: :func:`compile_bytecode`) into the bootstrap module,
     then compile the bootstrap's own bytecode."""
-    prefix = "resources/pythonfmu/"
+    prefix = f"resources/{package}/"
     for n in [n for n in entries if "__pycache__" in n]:
         del entries[n]  # no bytecode but the build's (the core's: postprocess adds it)
     sources = [n for n in entries if n.startswith(prefix) and n.endswith(".py")]

@@ -1,5 +1,6 @@
 """Steps 2-3 of an FMU build: stage the vendored packages, the entry and bootstrap
-modules, and run pythonfmu's builder over them.
+modules, and run pythonfmu's builder over them (pythonfmu3's for an FMI 3.0 edition:
+:mod:`.edition`, which also makes the core that edition's).
 
 The physics core (:func:`~.vendor.vendor_files`, with the parsed vehicle data and its
 bytecode) becomes ``_ftvcore_<digest>``, named by the digest of its content: the FMUs
@@ -22,6 +23,7 @@ from .. import __version__ as FTV_VERSION
 from .bytecode import compile_bytecode
 from .component import isolated_imports
 from .digests import code_manifest, core_digest, packages_digest, source_digest
+from .edition import EDITIONS, Edition
 from .errors import FmuBuildError
 from .templates import BOOTSTRAP, ENTRY
 from .vendor import FTV_DIR, rewrite_ftv_imports, vendor_files
@@ -42,6 +44,7 @@ def write_entry(
     boot: Path,
     label: str,
     core_pyc: list[Path],
+    ed: Edition = EDITIONS["2.0"],
 ) -> dict[str, bytes]:
     """The component package (the script, its ftv imports pointed at the vendored core),
     the bytecode of both packages (the core's, ``core_pyc``, compiled before the core was
@@ -76,8 +79,9 @@ def write_entry(
         entry=entry.stem,
         boot=boot.stem,
     )
-    boot.write_text(BOOTSTRAP.format(**fields), encoding="utf-8")
-    entry.write_text(ENTRY.format(**fields), encoding="utf-8")
+    entry_template, boot_template = ed.templates(ENTRY, BOOTSTRAP)
+    boot.write_text(boot_template.format(**fields), encoding="utf-8")
+    entry.write_text(entry_template.format(**fields), encoding="utf-8")
     return bytecode
 
 
@@ -96,11 +100,17 @@ def _write_libpython_list(path: Path) -> None:
 
 
 def pythonfmu_build(
-    script: Path, cls_name: str, model: str, extras: list[Path], tmp: Path, label: str
+    script: Path,
+    cls_name: str,
+    model: str,
+    extras: list[Path],
+    tmp: Path,
+    label: str,
+    ed: Edition = EDITIONS["2.0"],
 ) -> tuple[Path, dict[str, bytes]]:
-    """Stage the vendored sources, run pythonfmu's builder; return the raw FMU path and
-    the core's bytecode files (by name in the FMU)."""
-    from pythonfmu import FmuBuilder
+    """Stage the vendored sources (the core of edition ``ed``), run its pythonfmu's
+    builder; return the raw FMU path and the core's bytecode files (by name in the FMU)."""
+    builder, options = ed.builder()
 
     stage = tmp / "stage"
     stage.mkdir()
@@ -109,6 +119,7 @@ def pythonfmu_build(
         dest = core_tmp / f.relative_to(FTV_DIR)
         dest.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(f, dest)
+    ed.core_files(core_tmp)  # this edition's adapter only
     from ..core.vehicle import write_parsed_snapshot
 
     for d in sorted({p.parent for p in (core_tmp / "data").rglob("*.toml")}):
@@ -124,13 +135,13 @@ def pythonfmu_build(
     comp = stage / f"_ftvcomp_{model}_{digest}"
     entry = stage / f"_ftvslave_{model}_{digest}.py"
     boot = stage / f"_ftvboot_{model}_{digest}.py"
-    bytecode = write_entry(script, cls_name, model, core, comp, entry, boot, label, core_pyc)
+    bytecode = write_entry(script, cls_name, model, core, comp, entry, boot, label, core_pyc, ed)
     lp = stage / "ftv_libpython.txt"
     _write_libpython_list(lp)
 
     project = [core, comp, boot, lp]
     for p in extras:
-        if p.name in {pkg, comp.name, entry.name, boot.name, "pythonfmu", "slavemodule.txt"}:
+        if p.name in {pkg, comp.name, entry.name, boot.name, ed.pythonfmu, "slavemodule.txt"}:
             raise FmuBuildError(f"{label}: extra resource {p} clashes with a built-in name")
         project.append(p)
 
@@ -139,17 +150,10 @@ def pythonfmu_build(
         log = io.StringIO()
         try:
             with contextlib.redirect_stdout(log):
-                raw = FmuBuilder.build_FMU(
-                    entry,
-                    dest=out,
-                    project_files=project,
-                    needsExecutionTool=False,
-                    canGetAndSetFMUstate=True,
-                    canSerializeFMUstate=True,
-                )
+                raw = builder.build_FMU(entry, dest=out, project_files=project, **options)
         except Exception as exc:
             raise FmuBuildError(
-                f"{label}: pythonfmu's builder failed: {type(exc).__name__}: {exc}\n"
+                f"{label}: {ed.pythonfmu}'s builder failed: {type(exc).__name__}: {exc}\n"
                 + log.getvalue()
             ) from exc
     return Path(raw), bytecode

@@ -10,8 +10,13 @@ from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import __version__ as PYTHONFMU_VERSION
 
-from .units import BASE_UNITS, DISPLAY_UNITS, UNITS, fmt
-from .variables import VarSpec
+from .md_common import (
+    STATELESS_TAG,
+    VENDOR_TOOL,
+    md_experiment,
+    md_type_attributes,
+    md_unit_definitions,
+)
 
 __all__ = ["model_description"]
 
@@ -46,28 +51,6 @@ def _md_root(cls: type, model_options: dict[str, str]) -> Element:
     return root
 
 
-def _md_unit_definitions(root: Element, table) -> None:
-    """UnitDefinitions: every unit the variables use, with its SI base and display units."""
-    used = sorted({s.unit for s in table if s.unit is not None})
-    if not used:
-        return
-    defs = SubElement(root, "UnitDefinitions")
-    for unit in used:
-        exps, factor, offset = UNITS[unit]
-        u = SubElement(defs, "Unit", {"name": unit})
-        base = {k: str(exps[k]) for k in BASE_UNITS if exps.get(k)}
-        if factor != 1.0:
-            base["factor"] = fmt(factor)
-        if offset != 0.0:
-            base["offset"] = fmt(offset)
-        SubElement(u, "BaseUnit", base)
-        for dname, (dfactor, doffset) in DISPLAY_UNITS.get(unit, {}).items():
-            d = {"name": dname, "factor": fmt(dfactor)}
-            if doffset != 0.0:
-                d["offset"] = fmt(doffset)
-            SubElement(u, "DisplayUnit", d)
-
-
 def _md_type_definitions(root: Element, table, name: str) -> None:
     """TypeDefinitions: one Enumeration per variable with items."""
     enums = [s for s in table if s.items]
@@ -79,44 +62,6 @@ def _md_type_definitions(root: Element, table, name: str) -> None:
         en = SubElement(st, "Enumeration")
         for k, item in enumerate(s.items, start=1):
             SubElement(en, "Item", {"name": item, "value": str(k)})
-
-
-def _md_experiment(root: Element, cls: type) -> None:
-    """LogCategories and the DefaultExperiment."""
-    cats = SubElement(root, "LogCategories")
-    for cat, text in cls.log_categories.items():
-        SubElement(cats, "Category", {"name": cat, "description": text})
-    de = cls.default_experiment
-    if de is not None:
-        d = {"startTime": fmt(de.start)}
-        if de.stop is not None:
-            d["stopTime"] = fmt(de.stop)
-        if de.tolerance is not None:
-            d["tolerance"] = fmt(de.tolerance)
-        if de.step is not None:
-            d["stepSize"] = fmt(de.step)
-        SubElement(root, "DefaultExperiment", d)
-
-
-def _md_type_attributes(s: VarSpec) -> dict[str, str]:
-    """The attributes of a ScalarVariable's type element: unit, min, max, start."""
-    t: dict[str, str] = {}
-    if s.type == "Real":
-        t["unit"] = s.unit
-        if s.display_unit:
-            t["displayUnit"] = s.display_unit
-    if s.lo is not None:
-        t["min"] = fmt(s.lo) if s.type == "Real" else str(int(s.lo))
-    if s.hi is not None:
-        t["max"] = fmt(s.hi) if s.type == "Real" else str(int(s.hi))
-    if s.start is not None:
-        if s.type == "Real":
-            t["start"] = fmt(s.start)
-        elif s.type == "Boolean":
-            t["start"] = "true" if s.start else "false"
-        else:
-            t["start"] = str(s.start)
-    return t
 
 
 def _md_model_variables(root: Element, table, name: str) -> None:
@@ -132,7 +77,7 @@ def _md_model_variables(root: Element, table, name: str) -> None:
         if s.initial is not None:
             sv["initial"] = s.initial
         node = SubElement(mv, "ScalarVariable", sv)
-        t = _md_type_attributes(s)
+        t = md_type_attributes(s)
         if s.items:
             SubElement(node, "Enumeration", {"declaredType": f"{name}.{s.name}", **t})
         else:
@@ -165,10 +110,6 @@ def _md_model_structure(root: Element, table) -> None:
             SubElement(node, "Unknown", u)
 
 
-#: the vendor annotation's tool name and the element that declares a stateless FMU in it
-VENDOR_TOOL, STATELESS_TAG = "ftv", "Stateless"
-
-
 def _md_vendor_annotations(root: Element, cls: type) -> None:
     """``<VendorAnnotations><Tool name="ftv"><Stateless/></Tool></VendorAnnotations>`` for
     a class declaring ``stateless`` (outputs a function of inputs and parameters only);
@@ -183,9 +124,9 @@ def model_description(cls: type, model_options: dict[str, str]) -> Element:
     order the standard's schema requires)."""
     table, name = cls._ftv_table, cls._ftv_model_name
     root = _md_root(cls, model_options)
-    _md_unit_definitions(root, table)
+    md_unit_definitions(root, table)
     _md_type_definitions(root, table, name)
-    _md_experiment(root, cls)
+    md_experiment(root, cls)
     _md_vendor_annotations(root, cls)
     _md_model_variables(root, table, name)
     _md_model_structure(root, table)

@@ -44,96 +44,34 @@ What the class guarantees to the host (see docs/FMU_HOSTS.md):
 from __future__ import annotations
 
 import math
-import os
-import traceback
-from operator import attrgetter
-from typing import Any
 from xml.etree.ElementTree import Element
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
-from .checks import check_tables
-from .contract import (
-    CONTRACT_ATTRS,
-    PHASE_INIT,
-    PHASE_STEP,
-    PHASE_TERMINATED,
-    SET_FIXED,
-    SET_TUNABLE,
-    Component,
-)
+from .adapter import HOST_ATTRS, FmiAdapter
+from .contract import CONTRACT_ATTRS, PHASE_INIT, PHASE_STEP, PHASE_TERMINATED
 from .errors import FmuInputError, FmuUsageError, describe
 from .fmi2_description import model_description
-from .state import FmuState, restore_state, save_state, state_from_bytes, state_to_bytes
 
 __all__ = ["FtvSlave"]
 
-#: the kinds of set (contract) that write a parameter
-_SET_PARAMETER = frozenset((SET_FIXED, SET_TUNABLE))
 
-#: attributes of pythonfmu's Fmi2Slave instance that a variable may not use
-_PYTHONFMU_ATTRS = frozenset(
-    "vars instance_name resources visible log_queue guid modelName log_categories".split()
-)
-
-
-class FtvSlave(Component, Fmi2Slave):
+class FtvSlave(FmiAdapter, Fmi2Slave):
     """Base of every ftv FMU class: declare ``variables`` and the hooks (see
-    :mod:`ftv.core.fmi.contract`); this class does the FMI 2.0."""
+    :mod:`ftv.core.fmi.contract`); this class does the FMI 2.0 (what does not depend on
+    the standard: :mod:`.adapter`)."""
 
-    # ------------------------------------------------------------------ life cycle
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        cls = type(self)
-        self.modelName = cls._ftv_model_name
-        self.description = cls.description
-        self.default_experiment = cls.default_experiment
-        #: the reference path: every input and parameter checked at every check point
-        #: (:mod:`.checks`), not only those written since (not state: set before the
-        #: contract takes the attributes there are now as infrastructure)
-        self._ftv_check_all = os.environ.get("FTV_FMU_CHECK_ALL") == "1"
-        self._ftv_begin()
-        # what was written since it was last checked (state): at first, everything
-        self._ftv_pending_params = {s.vr for s in cls._ftv_params}
-        self._ftv_pending_inputs = set(range(len(cls._ftv_input_checks)))
-
-    @classmethod
-    def _ftv_index(cls) -> None:
-        """The contract's lookup tables, and what the checks look at
-        (:func:`~.checks.check_tables`): the parameter and input checks, and each input
-        check's position, which a write of the input notes (``_ftv_pending_inputs``)."""
-        super()._ftv_index()
-        cls._ftv_param_checks, cls._ftv_input_checks, cls._ftv_input_rank = check_tables(
-            cls._ftv_table
-        )
-
-    # helpers for components ----------------------------------------------------------
-    def log_info(self, msg: str) -> None:
-        """A debug-level log message (shown when the host enables debug logging)."""
-        self.log(self._ftv_prefix("") + msg, Fmi2Status.ok, "logAll")
-
-    def log_warning(self, msg: str) -> None:
-        """A warning (the call returns fmi2Warning through the ftv shim)."""
-        self.log(self._ftv_prefix("") + msg, Fmi2Status.warning, "logStatusWarning")
-
-    # ------------------------------------------------------------------ error reporting
-    def _ftv_prefix(self, where: str) -> str:
-        w = f", {where}" if where else ""
-        return f"{self.modelName} instance {self.instance_name!r}{w} at t={self.time!r} s: "
-
-    def _ftv_report(self, where: str, exc: BaseException | str) -> None:
-        """Log an error (never raises): model, instance, FMI function, time, exception."""
-        try:
-            detail = exc if isinstance(exc, str) else describe(exc)
-            self.log(self._ftv_prefix(where) + detail, Fmi2Status.error, "logStatusError")
-            if isinstance(exc, BaseException) and not isinstance(
-                exc, FmuInputError | FmuUsageError
-            ):
-                tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-                self.log(self._ftv_prefix(where) + "traceback:\n" + tb, Fmi2Status.ok, "logAll")
-        except BaseException:  # pragma: no cover - logging must never raise
-            pass
+    #: the FMI 2.0 function names the messages give, by role (:mod:`.adapter`)
+    _ftv_fn = {
+        "enter_init": "fmi2EnterInitializationMode",
+        "exit_init": "fmi2ExitInitializationMode",
+        "do_step": "fmi2DoStep",
+        "get_state": "fmi2GetFMUstate",
+        "set_state": "fmi2SetFMUstate",
+        "reset": "fmi2Reset",
+    }
+    _ftv_status = (Fmi2Status.ok, Fmi2Status.warning, Fmi2Status.error)
 
     # ------------------------------------------------------------------ FMI entry points
     def setup_experiment(
@@ -215,147 +153,6 @@ class FtvSlave(Component, Fmi2Slave):
         self._ftv_phase = PHASE_TERMINATED
 
     # ------------------------------------------------------------------ get / set
-    def _ftv_bad_vr(self, vr: int, type_name: str, setting: bool) -> str:
-        s = self._ftv_by_vr.get(vr)
-        if s is None:
-            return f"there is no variable with valueReference {vr}"
-        if s.type != type_name:
-            return f"valueReference {vr} is {s.type} variable {s.name!r}, not a {type_name}"
-        if setting:
-            return f"variable {s.name!r} is an {s.causality}; it cannot be set"
-        return f"valueReference {vr} cannot be read"  # pragma: no cover
-
-    def _ftv_read_plan(self, type_name: str, key: tuple):
-        """What a read of the value references ``key`` needs, worked out once per array
-        a host reads (it reads the same few every step): (does it read a computed output,
-        the phases in which ``state_outputs`` alone computes every one it reads, a getter
-        of all of them or False)."""
-        info = self._ftv_read_plans[type_name].get(key)
-        if info is None:
-            computed = self._ftv_computed.intersection(key)
-            state_ok = frozenset(
-                phase for phase, state in self._ftv_state_only.items()
-                if state and state.issuperset(computed)
-            )  # fmt: skip
-            getters = self._ftv_get[type_name]
-            info = (bool(computed), state_ok, _read_plan([getters.get(vr) for vr in key]))
-            _keep_plan(self._ftv_read_plans[type_name], key, info)
-        return info
-
-    def _ftv_read(self, vrs, type_name: str, where: str, conv, bad):
-        getters = self._ftv_get[type_name]
-        reads_computed, state_ok, plan = self._ftv_read_plan(type_name, tuple(vrs))
-        fresh = True
-        if reads_computed and self._ftv_stale and self._ftv_phase in (PHASE_INIT, PHASE_STEP):
-            # never hand out outputs that were not computed from the current inputs:
-            # a failed instance, or a failed computation, gives an error (and NaN).
-            # ``outputs`` changes no state, so a failure there does not fail the
-            # instance: the outputs stay stale and the next read computes them again
-            # (a trim may step back to inputs the component accepts)
-            if self._ftv_failed:
-                fresh = False
-                self._ftv_report(
-                    where,
-                    f"the instance failed earlier ({self._ftv_failed}); its outputs are "
-                    "not up to date",
-                )
-            else:
-                try:
-                    if self._ftv_phase in state_ok:
-                        if not self._ftv_state_fresh:
-                            self._ftv_refresh(state_only=True)
-                    else:
-                        self._ftv_refresh()
-                except BaseException as exc:
-                    fresh = False
-                    self._ftv_report(where, exc)
-        if fresh and plan:
-            try:
-                return list(map(conv, plan(self)))
-            except BaseException:  # noqa: S110 - the loop below names the bad value
-                pass
-        out = []
-        for vr in vrs:
-            attr = getters.get(vr)
-            if attr is None:
-                self._ftv_report(where, self._ftv_bad_vr(vr, type_name, False))
-                out.append(bad)
-            elif not fresh and vr in self._ftv_computed:
-                out.append(bad)
-            else:
-                try:
-                    out.append(conv(getattr(self, attr)))
-                except BaseException as exc:
-                    s = self._ftv_by_vr[vr]
-                    self._ftv_report(
-                        where, f"{s.name!r} holds {getattr(self, attr)!r}: {describe(exc)}"
-                    )
-                    out.append(bad)
-        return out
-
-    def _ftv_write(self, vrs, values, type_name: str, where: str, conv) -> None:
-        """fmi2Set*: a value-reference array written before takes its prepared plan (its
-        attributes, and what kinds of variable it sets: the flags are raised once); a new
-        or refused one, or a value that does not convert, goes value by value
-        (``_ftv_write_each``, which names what is wrong)."""
-        key = tuple(vrs)
-        plan = self._ftv_write_plans[type_name].get(key)
-        if plan is None:
-            put = self._ftv_put[type_name]
-            entries = [put.get(vr) for vr in key]
-            plan = False
-            if None not in entries:
-                rank = self._ftv_input_rank
-                plan = (
-                    tuple(a for a, _ in entries),
-                    frozenset(k for _, k in entries),
-                    # what the checks will look at: parameters, checked inputs
-                    frozenset(vr for vr, (_, k) in zip(key, entries) if k in _SET_PARAMETER),
-                    frozenset(rank[vr] for vr in key if vr in rank),
-                )
-            _keep_plan(self._ftv_write_plans[type_name], key, plan)
-        phase = self._ftv_phase
-        if not plan or len(values) != len(key):
-            return self._ftv_write_each(vrs, values, type_name, where, conv)
-        attrs, kinds, params, inputs = plan
-        if SET_FIXED in kinds and phase in (PHASE_STEP, PHASE_TERMINATED):
-            return self._ftv_write_each(vrs, values, type_name, where, conv)
-        try:
-            converted = [conv(v) for v in values]
-        except BaseException:
-            return self._ftv_write_each(vrs, values, type_name, where, conv)
-        for attr, value in zip(attrs, converted):
-            setattr(self, attr, value)
-        if params:
-            self._ftv_pending_params |= params
-        if inputs:
-            self._ftv_pending_inputs |= inputs
-        self._ftv_written(kinds, phase)
-
-    def _ftv_write_each(self, vrs, values, type_name: str, where: str, conv) -> None:
-        try:
-            setters = self._ftv_put[type_name]
-            phase = self._ftv_phase
-            for vr, value in zip(vrs, values, strict=True):
-                entry = setters.get(vr)
-                if entry is None:
-                    raise FmuUsageError(self._ftv_bad_vr(vr, type_name, True))
-                attr, kind = entry
-                if kind == SET_FIXED and phase in (PHASE_STEP, PHASE_TERMINATED):
-                    name = self._ftv_by_vr[vr].name
-                    raise FmuUsageError(
-                        f"parameter {name!r} is fixed: set it before "
-                        f"fmi2ExitInitializationMode (the instance is in {phase})"
-                    )
-                setattr(self, attr, conv(value))
-                if kind in _SET_PARAMETER:
-                    self._ftv_pending_params.add(vr)
-                elif vr in self._ftv_input_rank:
-                    self._ftv_pending_inputs.add(self._ftv_input_rank[vr])
-                self._ftv_written((kind,), phase)
-        except BaseException as exc:
-            self._ftv_report(where, exc)
-
     def get_real(self, vrs):
         return self._ftv_read(vrs, "Real", "fmi2GetReal", float, math.nan)
 
@@ -380,46 +177,14 @@ class FtvSlave(Component, Fmi2Slave):
     def set_string(self, vrs, values):
         self._ftv_write(vrs, values, "String", "fmi2SetString", str)
 
-    # ------------------------------------------------------------------ FMU state
-    def _get_fmu_state(self) -> FmuState:
-        try:
-            return save_state(self)
-        except BaseException as exc:
-            self._ftv_report("fmi2GetFMUstate", exc)
-            return FmuState(self.modelName, None, f"saving the state failed: {describe(exc)}")
-
-    def _set_fmu_state(self, state: FmuState) -> None:
-        try:
-            restore_state(self, state)
-        except BaseException as exc:
-            self._ftv_report("fmi2SetFMUstate", exc)
-
-    _fmu_state_to_bytes = staticmethod(state_to_bytes)
-    _fmu_state_from_bytes = staticmethod(state_from_bytes)
-
     # ------------------------------------------------------------------ model description
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
         """The modelDescription.xml tree (ftv.fmi.build post-processes it)."""
         return model_description(type(self), model_options or {})
 
 
-def _keep_plan(plans: dict, key: tuple, plan) -> None:
-    """Keep a read/write plan of a value-reference array, for the first 256 arrays (a host
-    uses a few, every step; one that sends ever new ones has them worked out each time)."""
-    if len(plans) < 256:
-        plans[key] = plan
-
-
-def _read_plan(attrs: list[str | None]):
-    """A getter of two or more attributes ``attrs`` as a tuple, or False if one is None
-    (no such variable of the type read: the per-variable path reports it)."""
-    if len(attrs) < 2 or None in attrs:
-        return False
-    return attrgetter(*attrs)
-
-
-#: the attribute names no variable may use: the contract's, pythonfmu's and every name the
-#: adapter's classes define (a component's own are checked by ``hasattr``)
+#: the attribute names no variable may use: the contract's, pythonfmu's and pythonfmu3's,
+#: and every name the adapter's classes define (a component's own are checked by ``hasattr``)
 FtvSlave._ftv_reserved = (
-    CONTRACT_ATTRS | _PYTHONFMU_ATTRS | {n for n in dir(FtvSlave) if not n.startswith("__")}
+    CONTRACT_ATTRS | HOST_ATTRS | {n for n in dir(FtvSlave) if not n.startswith("__")}
 )

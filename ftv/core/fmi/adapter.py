@@ -1,0 +1,372 @@
+"""What the FMI 2.0 and FMI 3.0 adapters share: an ftv component behind a pythonfmu slave.
+
+:class:`FmiAdapter` is the part of an adapter that does not depend on the standard: the
+instance's start (the contract's start values, the checks' bookkeeping), the log and the
+error report, fmi*Get/fmi*Set over the variable table (a read of a stale output refreshes
+the outputs first; each value-reference array's plan is worked out once), the life cycle
+from initialization to a step, and the FMU state. Each adapter
+(:class:`~.fmi2slave.FtvSlave` over ``pythonfmu.Fmi2Slave``,
+:class:`~.fmi3slave.FtvSlave` over ``pythonfmu3.Fmi3Slave``) derives from it and its
+standard's base class, and names what differs: the FMI function names its messages give
+(``_ftv_fn``), the log statuses (``_ftv_status``: ok, warning, error) and the type
+functions (get_real/get_float64 ...). What the adapters guarantee to a host: see
+:mod:`.fmi2slave` (the same for both standards).
+
+Imports neither pythonfmu nor pythonfmu3: an FMU carries only the one of its standard.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import traceback
+from operator import attrgetter
+from typing import Any, ClassVar
+
+from .checks import check_tables
+from .contract import (
+    PHASE_INIT,
+    PHASE_STEP,
+    PHASE_TERMINATED,
+    SET_FIXED,
+    SET_TUNABLE,
+    Component,
+)
+from .errors import FmuInputError, FmuUsageError, describe
+from .state import FmuState, restore_state, save_state, state_from_bytes, state_to_bytes
+
+__all__ = ["HOST_ATTRS", "FmiAdapter"]
+
+#: the kinds of set (contract) that write a parameter
+_SET_PARAMETER = frozenset((SET_FIXED, SET_TUNABLE))
+
+#: attributes the pythonfmu and pythonfmu3 slave instances set, which a variable may not
+#: use (the union of both: a component declared for one standard builds for the other)
+HOST_ATTRS = frozenset(
+    "vars instance_name resources visible log_queue guid modelName log_categories "
+    "event_indicators type_definitions units author license version copyright "
+    "description default_experiment".split()
+)
+
+
+class FmiAdapter(Component):
+    """The standard-independent part of an ftv FMU class (see the module doc)."""
+
+    #: the FMI function names of the standard, by role, for the messages
+    _ftv_fn: ClassVar[dict[str, str]] = {}
+    #: the standard's log statuses: ok, warning, error
+    _ftv_status: ClassVar[tuple[Any, Any, Any]] = (0, 1, 3)
+
+    # ------------------------------------------------------------------ start
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)  # the standard's base class (pythonfmu's)
+        cls = type(self)
+        self.modelName = cls._ftv_model_name
+        self.description = cls.description
+        self.default_experiment = cls.default_experiment
+        #: the reference path: every input and parameter checked at every check point
+        #: (:mod:`.checks`), not only those written since (not state: set before the
+        #: contract takes the attributes there are now as infrastructure)
+        self._ftv_check_all = os.environ.get("FTV_FMU_CHECK_ALL") == "1"
+        self._ftv_begin()
+        # what was written since it was last checked (state): at first, everything
+        self._ftv_pending_params = {s.vr for s in cls._ftv_params}
+        self._ftv_pending_inputs = set(range(len(cls._ftv_input_checks)))
+        #: a step was made (state): the next one must start at ``time``
+        self._ftv_stepped = False
+
+    @classmethod
+    def _ftv_index(cls) -> None:
+        """The contract's lookup tables, and what the checks look at
+        (:func:`~.checks.check_tables`): the parameter and input checks, and each input
+        check's position, which a write of the input notes (``_ftv_pending_inputs``)."""
+        super()._ftv_index()
+        cls._ftv_param_checks, cls._ftv_input_checks, cls._ftv_input_rank = check_tables(
+            cls._ftv_table
+        )
+
+    # helpers for components ----------------------------------------------------------
+    def log_info(self, msg: str) -> None:
+        """A debug-level log message (shown when the host enables debug logging)."""
+        self.log(self._ftv_prefix("") + msg, self._ftv_status[0], "logAll")
+
+    def log_warning(self, msg: str) -> None:
+        """A warning (the call returns a warning status through the ftv shim)."""
+        self.log(self._ftv_prefix("") + msg, self._ftv_status[1], "logStatusWarning")
+
+    # ------------------------------------------------------------------ error reporting
+    def _ftv_prefix(self, where: str) -> str:
+        w = f", {where}" if where else ""
+        return f"{self.modelName} instance {self.instance_name!r}{w} at t={self.time!r} s: "
+
+    def _ftv_report(self, where: str, exc: BaseException | str) -> None:
+        """Log an error (never raises): model, instance, FMI function, time, exception."""
+        try:
+            detail = exc if isinstance(exc, str) else describe(exc)
+            self.log(self._ftv_prefix(where) + detail, self._ftv_status[2], "logStatusError")
+            if isinstance(exc, BaseException) and not isinstance(
+                exc, FmuInputError | FmuUsageError
+            ):
+                tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+                self.log(
+                    self._ftv_prefix(where) + "traceback:\n" + tb, self._ftv_status[0], "logAll"
+                )
+        except BaseException:  # pragma: no cover - logging must never raise
+            pass
+
+    # ------------------------------------------------------------------ life cycle
+    def enter_initialization_mode(self) -> None:
+        try:
+            self._ftv_phase = PHASE_INIT
+            self._ftv_need_init = True
+            self._ftv_stale = True
+            self._ftv_state_fresh = False
+        except BaseException as exc:
+            self._ftv_report(self._ftv_fn["enter_init"], exc)
+
+    def exit_initialization_mode(self) -> None:
+        where = self._ftv_fn["exit_init"]
+        try:
+            if self._ftv_phase != PHASE_INIT:
+                raise FmuUsageError(f"called in {self._ftv_phase}")
+            if self._ftv_need_init:
+                self._ftv_initialize()
+            self._ftv_check_inputs()
+            self.outputs(self.time)
+            self._ftv_stale = False
+            self._ftv_state_fresh = True
+            self._ftv_phase = PHASE_STEP
+        except FmuUsageError as exc:
+            self._ftv_report(where, exc)
+        except BaseException as exc:
+            self._ftv_phase = PHASE_STEP
+            self._ftv_failed = f"{where} failed: {describe(exc)}"
+            self._ftv_report(where, exc)
+
+    def _ftv_do_step(self, current_time: float, step_size: float) -> bool:
+        """A communication step from ``current_time`` (s) over ``step_size`` (s); False if
+        it failed (logged). Refused: a failed instance (until a state is restored or it
+        is reset), a call out of turn, a step size not > 0, a ``current_time`` that is not
+        the instance's time (within 1e-9 max(1, |t|) s: a host that counts its time as
+        start + n dt differs from the sum of the steps by rounding; the first step may
+        start anywhere: an FMI 3.0 FMU over pythonfmu3 does not learn the start time),
+        an input or tunable parameter out of range."""
+        fn = self._ftv_fn
+        where = fn["do_step"]
+        try:
+            if self._ftv_failed:
+                raise FmuUsageError(
+                    f"the instance failed earlier ({self._ftv_failed}); restore a saved "
+                    f"state ({fn['set_state']}) or reset the instance ({fn['reset']})"
+                )
+            if self._ftv_phase != PHASE_STEP:
+                raise FmuUsageError(f"called in {self._ftv_phase}; call it after {fn['exit_init']}")
+            if not step_size > 0.0 or not math.isfinite(step_size):
+                raise FmuUsageError(f"communication step size {step_size!r} s is not > 0")
+            t = float(current_time)
+            if self._ftv_stepped and abs(t - self.time) > 1e-9 * max(1.0, abs(t)):
+                raise FmuUsageError(
+                    f"the communication point {t!r} s is not the instance's time "
+                    f"{self.time!r} s (the end of its last step, or the time of the state "
+                    f"restored): step from {self.time!r} s, or restore the state of {t!r} s"
+                )
+            if self._ftv_params_changed:
+                self._ftv_apply_parameters()
+            self._ftv_check_inputs()
+        except BaseException as exc:
+            if not isinstance(exc, FmuInputError | FmuUsageError):
+                self._ftv_failed = f"{where} at t={current_time!r} s failed: {describe(exc)}"
+            self._ftv_report(where, exc)
+            return False
+        try:
+            self.time = t
+            self.step(t, float(step_size))
+            self.time = t + float(step_size)
+            self._ftv_stepped = True
+            # the outputs are computed when first read (at the new instant, from the
+            # inputs the host sets then): a Gauss-Seidel master sets new inputs before it
+            # reads the feed-through outputs, so computing them here would be wasted
+            self._ftv_stale = True
+            self._ftv_state_fresh = False
+            return True
+        except BaseException as exc:
+            self._ftv_failed = f"{where} from t={current_time!r} s failed: {describe(exc)}"
+            self._ftv_report(where, exc)
+            return False
+
+    def terminate(self) -> None:
+        self._ftv_phase = PHASE_TERMINATED
+
+    # ------------------------------------------------------------------ get / set
+    def _ftv_bad_vr(self, vr: int, type_name: str, setting: bool) -> str:
+        s = self._ftv_by_vr.get(vr)
+        if s is None:
+            return f"there is no variable with valueReference {vr}"
+        if s.type != type_name:
+            return f"valueReference {vr} is {s.type} variable {s.name!r}, not a {type_name}"
+        if setting:
+            return f"variable {s.name!r} is an {s.causality}; it cannot be set"
+        return f"valueReference {vr} cannot be read"  # pragma: no cover
+
+    def _ftv_read_plan(self, type_name: str, key: tuple):
+        """What a read of the value references ``key`` needs, worked out once per array
+        a host reads (it reads the same few every step): (does it read a computed output,
+        the phases in which ``state_outputs`` alone computes every one it reads, a getter
+        of all of them or False)."""
+        info = self._ftv_read_plans[type_name].get(key)
+        if info is None:
+            computed = self._ftv_computed.intersection(key)
+            state_ok = frozenset(
+                phase for phase, state in self._ftv_state_only.items()
+                if state and state.issuperset(computed)
+            )  # fmt: skip
+            getters = self._ftv_get[type_name]
+            info = (bool(computed), state_ok, _read_plan([getters.get(vr) for vr in key]))
+            _keep_plan(self._ftv_read_plans[type_name], key, info)
+        return info
+
+    def _ftv_read(self, vrs, type_name: str, where: str, conv, bad):
+        getters = self._ftv_get[type_name]
+        reads_computed, state_ok, plan = self._ftv_read_plan(type_name, tuple(vrs))
+        fresh = True
+        if reads_computed and self._ftv_stale and self._ftv_phase in (PHASE_INIT, PHASE_STEP):
+            # never hand out outputs that were not computed from the current inputs:
+            # a failed instance, or a failed computation, gives an error (and NaN).
+            # ``outputs`` changes no state, so a failure there does not fail the
+            # instance: the outputs stay stale and the next read computes them again
+            # (a trim may step back to inputs the component accepts)
+            if self._ftv_failed:
+                fresh = False
+                self._ftv_report(
+                    where,
+                    f"the instance failed earlier ({self._ftv_failed}); its outputs are "
+                    "not up to date",
+                )
+            else:
+                try:
+                    if self._ftv_phase in state_ok:
+                        if not self._ftv_state_fresh:
+                            self._ftv_refresh(state_only=True)
+                    else:
+                        self._ftv_refresh()
+                except BaseException as exc:
+                    fresh = False
+                    self._ftv_report(where, exc)
+        if fresh and plan:
+            try:
+                return list(map(conv, plan(self)))
+            except BaseException:  # noqa: S110 - the loop below names the bad value
+                pass
+        out = []
+        for vr in vrs:
+            attr = getters.get(vr)
+            if attr is None:
+                self._ftv_report(where, self._ftv_bad_vr(vr, type_name, False))
+                out.append(bad)
+            elif not fresh and vr in self._ftv_computed:
+                out.append(bad)
+            else:
+                try:
+                    out.append(conv(getattr(self, attr)))
+                except BaseException as exc:
+                    s = self._ftv_by_vr[vr]
+                    self._ftv_report(
+                        where, f"{s.name!r} holds {getattr(self, attr)!r}: {describe(exc)}"
+                    )
+                    out.append(bad)
+        return out
+
+    def _ftv_write(self, vrs, values, type_name: str, where: str, conv) -> None:
+        """fmi2Set*/fmi3Set*: a value-reference array written before takes its prepared plan (its
+        attributes, and what kinds of variable it sets: the flags are raised once); a new
+        or refused one, or a value that does not convert, goes value by value
+        (``_ftv_write_each``, which names what is wrong)."""
+        key = tuple(vrs)
+        plan = self._ftv_write_plans[type_name].get(key)
+        if plan is None:
+            put = self._ftv_put[type_name]
+            entries = [put.get(vr) for vr in key]
+            plan = False
+            if None not in entries:
+                rank = self._ftv_input_rank
+                plan = (
+                    tuple(a for a, _ in entries),
+                    frozenset(k for _, k in entries),
+                    # what the checks will look at: parameters, checked inputs
+                    frozenset(vr for vr, (_, k) in zip(key, entries) if k in _SET_PARAMETER),
+                    frozenset(rank[vr] for vr in key if vr in rank),
+                )
+            _keep_plan(self._ftv_write_plans[type_name], key, plan)
+        phase = self._ftv_phase
+        if not plan or len(values) != len(key):
+            return self._ftv_write_each(vrs, values, type_name, where, conv)
+        attrs, kinds, params, inputs = plan
+        if SET_FIXED in kinds and phase in (PHASE_STEP, PHASE_TERMINATED):
+            return self._ftv_write_each(vrs, values, type_name, where, conv)
+        try:
+            converted = [conv(v) for v in values]
+        except BaseException:
+            return self._ftv_write_each(vrs, values, type_name, where, conv)
+        for attr, value in zip(attrs, converted):
+            setattr(self, attr, value)
+        if params:
+            self._ftv_pending_params |= params
+        if inputs:
+            self._ftv_pending_inputs |= inputs
+        self._ftv_written(kinds, phase)
+
+    def _ftv_write_each(self, vrs, values, type_name: str, where: str, conv) -> None:
+        try:
+            setters = self._ftv_put[type_name]
+            phase = self._ftv_phase
+            for vr, value in zip(vrs, values, strict=True):
+                entry = setters.get(vr)
+                if entry is None:
+                    raise FmuUsageError(self._ftv_bad_vr(vr, type_name, True))
+                attr, kind = entry
+                if kind == SET_FIXED and phase in (PHASE_STEP, PHASE_TERMINATED):
+                    name = self._ftv_by_vr[vr].name
+                    raise FmuUsageError(
+                        f"parameter {name!r} is fixed: set it before "
+                        f"{self._ftv_fn['exit_init']} (the instance is in {phase})"
+                    )
+                setattr(self, attr, conv(value))
+                if kind in _SET_PARAMETER:
+                    self._ftv_pending_params.add(vr)
+                elif vr in self._ftv_input_rank:
+                    self._ftv_pending_inputs.add(self._ftv_input_rank[vr])
+                self._ftv_written((kind,), phase)
+        except BaseException as exc:
+            self._ftv_report(where, exc)
+
+    # ------------------------------------------------------------------ FMU state
+    def _get_fmu_state(self) -> FmuState:
+        try:
+            return save_state(self)
+        except BaseException as exc:
+            self._ftv_report(self._ftv_fn["get_state"], exc)
+            return FmuState(self.modelName, None, f"saving the state failed: {describe(exc)}")
+
+    def _set_fmu_state(self, state: FmuState) -> None:
+        try:
+            restore_state(self, state)
+        except BaseException as exc:
+            self._ftv_report(self._ftv_fn["set_state"], exc)
+
+    _fmu_state_to_bytes = staticmethod(state_to_bytes)
+    _fmu_state_from_bytes = staticmethod(state_from_bytes)
+
+
+def _keep_plan(plans: dict, key: tuple, plan) -> None:
+    """Keep a read/write plan of a value-reference array, for the first 256 arrays (a host
+    uses a few, every step; one that sends ever new ones has them worked out each time)."""
+    if len(plans) < 256:
+        plans[key] = plan
+
+
+def _read_plan(attrs: list[str | None]):
+    """A getter of two or more attributes ``attrs`` as a tuple, or False if one is None
+    (no such variable of the type read: the per-variable path reports it)."""
+    if len(attrs) < 2 or None in attrs:
+        return False
+    return attrgetter(*attrs)

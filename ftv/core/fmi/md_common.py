@@ -1,0 +1,86 @@
+"""What the FMI 2.0 and FMI 3.0 modelDescriptions share (the same elements in both
+standards): the unit definitions, the log categories, the DefaultExperiment and a
+variable's unit, range and start.
+
+Imports neither pythonfmu nor pythonfmu3 (an FMU carries only the one of its standard).
+"""
+
+from __future__ import annotations
+
+from xml.etree.ElementTree import Element, SubElement
+
+from .units import BASE_UNITS, DISPLAY_UNITS, UNITS, fmt
+from .variables import VarSpec
+
+__all__ = [
+    "STATELESS_TAG",
+    "VENDOR_TOOL",
+    "md_experiment",
+    "md_type_attributes",
+    "md_unit_definitions",
+]
+
+#: the vendor annotation's tool name (FMI 3.0: the Annotation's type) and the element that
+#: declares a stateless FMU in it
+VENDOR_TOOL, STATELESS_TAG = "ftv", "Stateless"
+
+
+def md_unit_definitions(root: Element, table) -> None:
+    """UnitDefinitions: every unit the variables use, with its SI base and display units."""
+    used = sorted({s.unit for s in table if s.unit is not None})
+    if not used:
+        return
+    defs = SubElement(root, "UnitDefinitions")
+    for unit in used:
+        exps, factor, offset = UNITS[unit]
+        u = SubElement(defs, "Unit", {"name": unit})
+        base = {k: str(exps[k]) for k in BASE_UNITS if exps.get(k)}
+        if factor != 1.0:
+            base["factor"] = fmt(factor)
+        if offset != 0.0:
+            base["offset"] = fmt(offset)
+        SubElement(u, "BaseUnit", base)
+        for dname, (dfactor, doffset) in DISPLAY_UNITS.get(unit, {}).items():
+            d = {"name": dname, "factor": fmt(dfactor)}
+            if doffset != 0.0:
+                d["offset"] = fmt(doffset)
+            SubElement(u, "DisplayUnit", d)
+
+
+def md_experiment(root: Element, cls: type) -> None:
+    """LogCategories and the DefaultExperiment."""
+    cats = SubElement(root, "LogCategories")
+    for cat, text in cls.log_categories.items():
+        SubElement(cats, "Category", {"name": cat, "description": text})
+    de = cls.default_experiment
+    if de is not None:
+        d = {"startTime": fmt(de.start)}
+        if de.stop is not None:
+            d["stopTime"] = fmt(de.stop)
+        if de.tolerance is not None:
+            d["tolerance"] = fmt(de.tolerance)
+        if de.step is not None:
+            d["stepSize"] = fmt(de.step)
+        SubElement(root, "DefaultExperiment", d)
+
+
+def md_type_attributes(s: VarSpec) -> dict[str, str]:
+    """The attributes of a variable's type element (FMI 2.0: of the ScalarVariable's
+    type element): unit, display unit, min, max, start."""
+    t: dict[str, str] = {}
+    if s.type == "Real":
+        t["unit"] = s.unit
+        if s.display_unit:
+            t["displayUnit"] = s.display_unit
+    if s.lo is not None:
+        t["min"] = fmt(s.lo) if s.type == "Real" else str(int(s.lo))
+    if s.hi is not None:
+        t["max"] = fmt(s.hi) if s.type == "Real" else str(int(s.hi))
+    if s.start is not None:
+        if s.type == "Real":
+            t["start"] = fmt(s.start)
+        elif s.type == "Boolean":
+            t["start"] = "true" if s.start else "false"
+        else:
+            t["start"] = str(s.start)
+    return t
