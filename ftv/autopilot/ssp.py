@@ -23,6 +23,7 @@ from lxml import etree
 from ..core.fmi.units import UNITS as FMI_UNITS
 from ..ssp.generated import GAINS, TRIM, write_generated
 from ..ssp.system import CLOSED_LOOP, SYSTEM_NAME, VARIANTS
+from ..ssp.types import ssp_type
 from ..ssp.validate import NS, validate_ssd
 
 #: closed-loop variant -> the open-loop .ssd it is written from (ftv/data/ctat/system.toml)
@@ -85,8 +86,9 @@ def closed_loop_tree(open_loop_ssd: Path, autopilot_fmu: Path, variant: str):
         c = etree.SubElement(conns, _q("ssd", "Connector"), name=v.name, kind=v.causality)
         if v.description:
             c.set("description", v.description)
-        t = etree.SubElement(c, _q("ssc", v.type))
-        if v.type == "Real" and v.unit:
+        typ = ssp_type(v.type)  # (an FMI 3.0 edition's Float64 is an ssc:Real)
+        t = etree.SubElement(c, _q("ssc", typ))
+        if typ == "Real" and v.unit:
             t.set("unit", v.unit)
             units.add(v.unit)
     pb = etree.SubElement(comp, _q("ssd", "ParameterBindings"))

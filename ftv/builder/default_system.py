@@ -182,12 +182,13 @@ def trim_and_write(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, log=print) -> d
 
 
 def write_fmi3_ssp(fmu3_dir: Path, ssp_dir: Path, ssp_file: Path, trims: dict, log=print):
-    """The default system with the FMI 3.0 editions in ``fmu3_dir`` (the same SSD and
-    parameter sets, the FMI 2.0 system's trims ``trims``; the autopilot's parameter set
-    of ``ssp_dir``), packed into ``ssp_file``; None (said) if the editions are not built."""
+    """The default system with the FMI 3.0 editions in ``fmu3_dir``, packed into
+    ``ssp_file``; None (said) if the editions are not built. Written by the same writer
+    with the FMI 2.0 system's trims ``trims``, over a copy of the FMI 2.0 system's .ssd
+    and .ssv files of ``ssp_dir`` (the autopilot's parameter set too): a number the trims
+    moved less than the trim tolerance keeps the FMI 2.0 system's digits
+    (:mod:`ftv.ssp.generated`), so both start from the same values bit for bit."""
     import tempfile
-
-    from ..autopilot.ssp import AUTOPILOT_SSV
 
     if not (Path(fmu3_dir) / "Airframe.fmu").is_file():
         if log:
@@ -196,9 +197,7 @@ def write_fmi3_ssp(fmu3_dir: Path, ssp_dir: Path, ssp_file: Path, trims: dict, l
     c, x = trims["default"]["controls"], trims["default"]["initial_state"]
     with tempfile.TemporaryDirectory(prefix="ftv-fmi3-") as tmp:
         d = Path(tmp) / "ssp"
-        d.mkdir()
-        if (Path(ssp_dir) / AUTOPILOT_SSV).is_file():
-            shutil.copy2(Path(ssp_dir) / AUTOPILOT_SSV, d / AUTOPILOT_SSV)
+        shutil.copytree(ssp_dir, d, ignore=shutil.ignore_patterns("*.fmu", "*.ssp"))
         return write_ssp(fmu3_dir, d, ssp_file, c, x, variant_trims=trims, log=log,
                          standard="3.0")  # fmt: skip
 
