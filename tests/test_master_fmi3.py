@@ -9,10 +9,19 @@ References, none sharing the master's code:
   lags apply the same formula: every recorded output within 1e-12, in fact bit for bit);
 * the lag's Boolean ``frozen`` (the output holds its start: a closed form) and Int32
   ``n_hold`` (n exact sub-steps: the recursion again, to rounding);
-* a step that asks to end the run (``terminateSimulation``) is an error naming the FMU.
+* a step that asks to end the run (``terminateSimulation``) is an error naming the FMU;
+* the default system with the FMI 3.0 editions (``ssp/CTAT-fmi3.ssp``, written by the
+  build next to ``CTAT.ssp``) against the FMI 2.0 system of the same build: 15 s flights
+  from the trimmed cruise and kicked in pitch rate, every recorded output within 1e-12
+  (the editions run the same physics code: measured bit for bit), with every FMU an FMI
+  3.0 one and with only the airframe one (the rest FMI 2.0); the cruise trim on it; its
+  variants valid against the SSP 1.0 schemas and the FMUs.
 """
 
 from __future__ import annotations
+
+import json
+import zipfile
 
 import numpy as np
 import pytest
@@ -114,3 +123,96 @@ def test_reset_runs_the_fmi3_fmu_again(stiff):
         b = s.simulate(STOP, step=STEP, record=["lag.y"], progress=False, initialized=True)
     b = b["rows"]
     assert np.max(np.abs(np.array(a) - np.array(b))) == 0.0
+
+
+# ------------------------------------------------------------------ the default system
+FLIGHT_T = 15.0
+KICK = {"airframe.q_0": 0.0349}  # rad/s, the disturbed flight of the issue
+
+
+@pytest.fixture(scope="module")
+def ctat3(tmp_path_factory) -> dict:
+    """The FMI 3.0 system and the FMI 2.0 one of the same build (its sibling archive),
+    and the FMI 3.0 Airframe.fmu out of it."""
+    from ftv.builder.default_system import SSP_NAME, fmi3_ssp
+    from ftv.ssp.archive import extract_ssp
+
+    ssp3 = fmi3_ssp()
+    d = extract_ssp(ssp3, tmp_path_factory.mktemp("ctat3"))
+    return {"fmi3": ssp3, "fmi2": ssp3.with_name(SSP_NAME), "dir": d,
+            "airframe3": d / "resources" / "Airframe.fmu"}  # fmt: skip
+
+
+def _flight(ssp, parameters, swaps=None, variant=None) -> tuple[np.ndarray, list, list]:
+    """A 15 s flight at 10 ms, every output recorded: (rows, names, FMI versions)."""
+    with CoSimSystem(ssp, variant, parameters=parameters, swaps=swaps or {}) as s:
+        r = s.simulate(FLIGHT_T, step=0.01, progress=False)
+        versions = [f["fmi_version"] for f in s.provenance()["fmus"]]
+    return np.array(r["rows"]), r["names"], versions
+
+
+def _scaled(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest |a - b| / max(|a|, 1) (the master's scaled error)."""
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(a), 1.0)))
+
+
+def test_ctat_fmi3_variants_are_valid_ssp(ctat3):
+    """Every variant's .ssd of CTAT-fmi3.ssp against the SSP 1.0 schemas, its sources
+    and the FMI 3.0 FMUs' modelDescriptions (connector types and units)."""
+    from ftv.ssp.validate import validate_ssd
+
+    ssds = sorted(ctat3["dir"].glob("*.ssd"))
+    assert len(ssds) >= 6
+    for ssd in ssds:
+        validate_ssd(ssd)
+    with zipfile.ZipFile(ctat3["fmi3"]) as zf:
+        for name in (n for n in zf.namelist() if n.endswith(".fmu")):
+            with zf.open(name) as fmu, zipfile.ZipFile(fmu) as inner:
+                md = inner.read("modelDescription.xml").decode()
+            assert 'fmiVersion="3.0"' in md, name
+
+
+@pytest.mark.parametrize("parameters", [{}, KICK], ids=["trimmed", "kicked"])
+def test_ctat_fmi3_flies_as_the_fmi2_system(ctat3, parameters):
+    a, names2, v2 = _flight(ctat3["fmi2"], parameters)
+    b, names3, v3 = _flight(ctat3["fmi3"], parameters)
+    assert set(v2) == {"2.0"} and set(v3) == {"3.0"} and len(v3) == 6
+    assert names3 == names2 and b.shape == a.shape == (round(FLIGHT_T / 0.01) + 1, 1 + len(names2))
+    assert _scaled(a, b) <= SAME
+    if parameters:  # the kick moved the flight (the comparison is not of two constants)
+        q = names2.index("airframe.q")
+        assert np.ptp(a[:, 1 + q]) > 0.03
+
+
+def test_a_mixed_ctat_system_flies_as_the_fmi2_system(ctat3):
+    """The FMI 3.0 Airframe swapped into the FMI 2.0 system (the rest FMI 2.0)."""
+    a, names, _ = _flight(ctat3["fmi2"], KICK)
+    b, names_m, versions = _flight(ctat3["fmi2"], KICK, {"airframe": ctat3["airframe3"]})
+    assert sorted(versions) == ["2.0"] * 5 + ["3.0"] and names_m == names
+    assert _scaled(a, b) <= SAME
+
+
+def test_the_cruise_trim_on_the_fmi3_system(ctat3):
+    """ftv.trim on the FMI 3.0 FMUs: the FMI 2.0 system's trim (same residuals, same
+    Newton path), within 1e-12 scaled."""
+    from ftv.builder.default_system import CRUISE_ALTITUDE_M, CRUISE_SPEED_M_S
+    from ftv.trim import api
+
+    got = {}
+    for k in ("fmi2", "fmi3"):
+        with CoSimSystem(ctat3[k]) as system:
+            res = api.trim_phase(system, "cruise", V=CRUISE_SPEED_M_S, h=CRUISE_ALTITUDE_M)
+        assert res.feasible, res.message
+        got[k] = np.array([*res.controls.values(), *res.state])
+    assert _scaled(got["fmi2"], got["fmi3"]) <= SAME
+
+
+def test_ftv_simulate_runs_the_fmi3_archive(ctat3, tmp_path, capsys):
+    from ftv.cli import main
+
+    out = tmp_path / "fmi3.csv"
+    assert main(["simulate", str(ctat3["fmi3"]), "--stop-time", "0.5", "--out", str(out)]) == 0
+    meta = json.loads(out.with_name(out.name + ".meta.json").read_text())
+    assert {f["fmi_version"] for f in meta["fmus"]} == {"3.0"}
+    rows = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert rows.shape[0] == 51  # 0 to 0.5 s at the archive's 10 ms
