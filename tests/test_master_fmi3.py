@@ -216,3 +216,25 @@ def test_ftv_simulate_runs_the_fmi3_archive(ctat3, tmp_path, capsys):
     assert {f["fmi_version"] for f in meta["fmus"]} == {"3.0"}
     rows = np.loadtxt(out, delimiter=",", skiprows=1)
     assert rows.shape[0] == 51  # 0 to 0.5 s at the archive's 10 ms
+
+
+def test_fmi3_enumeration_boolean_and_int32_parameters_of_the_editions(ctat3):
+    """The FMI 3.0 types of the editions set through the master as the FMI 2.0 ones:
+    the nozzle's Enumeration by its item's name (an fmi3SetInt64), the engine's Boolean
+    (fmi3SetBoolean), the closed loop's Int32 mode (fmi3SetInt32) and String schedule;
+    each run gives the FMI 2.0 system's numbers, and the FMUs hold the values set."""
+    par = {"nozzle.thrust_turned": "net", "engine.start_steady": "false",
+           "engine.spool_L_0": 0.7}  # fmt: skip
+    rows = {}
+    for k in ("fmi2", "fmi3"):
+        with CoSimSystem(ctat3[k], parameters=par) as s:
+            rows[k] = np.array(s.simulate(0.5, step=0.01, progress=False)["rows"])
+            held = s.provenance()["parameters"]
+        assert held["nozzle.thrust_turned"] == 2 and held["engine.start_steady"] is False
+    assert _scaled(rows["fmi2"], rows["fmi3"]) <= SAME
+    closed = {}
+    for k in ("fmi2", "fmi3"):
+        with CoSimSystem(ctat3[k], "closed-loop", parameters={"autopilot.vertical_mode": 2}) as s:
+            closed[k] = np.array(s.simulate(0.5, step=0.01, progress=False)["rows"])
+            assert s.get("autopilot.vertical_mode") == 2.0
+    assert _scaled(closed["fmi2"], closed["fmi3"]) <= SAME
