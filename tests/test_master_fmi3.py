@@ -238,3 +238,11 @@ def test_fmi3_enumeration_boolean_and_int32_parameters_of_the_editions(ctat3):
             closed[k] = np.array(s.simulate(0.5, step=0.01, progress=False)["rows"])
             assert s.get("autopilot.vertical_mode") == 2.0
     assert _scaled(closed["fmi2"], closed["fmi3"]) <= SAME
+
+
+def test_the_cofmupy_configuration_refuses_fmi3_fmus(ctat3):
+    """cofmupy's configuration follows its FMI 2.0 calls: an FMI 3.0 FMU is named."""
+    from ftv.master.cofmupy import CofmupyConfigError, configuration
+
+    with pytest.raises(CofmupyConfigError, match=r"\(Controls\.fmu\) is an FMI 3\.0 FMU"):
+        configuration(ctat3["dir"])

@@ -70,8 +70,15 @@ def _real_value(comp, name: str, value, unit: str | None, origin: str) -> float:
 
 
 def _check_types(s: CoSimSystem) -> None:
-    """Every input and output Real (cofmupy sets and reads them all as Reals)."""
+    """Every FMU an FMI 2.0 one, every input and output Real (cofmupy sets and reads them
+    all as FMI 2.0 Reals)."""
     for comp in s.components:
+        if comp.md.fmiVersion != "2.0":
+            raise CofmupyConfigError(
+                f"{comp.name} ({comp.path.name}) is an FMI {comp.md.fmiVersion} FMU: this "
+                f"configuration follows cofmupy {COFMUPY_VERSION}'s FMI 2.0 calls "
+                "(fmi2SetReal/fmi2GetReal); give the FMI 2.0 edition (ssp/CTAT.ssp)"
+            )
         for v in comp.md.modelVariables:
             if v.causality in ("input", "output") and v.type != "Real":
                 raise CofmupyConfigError(
