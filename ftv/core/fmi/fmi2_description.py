@@ -14,8 +14,10 @@ from .md_common import (
     STATELESS_TAG,
     VENDOR_TOOL,
     md_experiment,
+    md_initial_unknowns,
     md_type_attributes,
     md_unit_definitions,
+    md_variable_attributes,
 )
 
 __all__ = ["model_description"]
@@ -67,16 +69,7 @@ def _md_type_definitions(root: Element, table, name: str) -> None:
 def _md_model_variables(root: Element, table, name: str) -> None:
     mv = SubElement(root, "ModelVariables")
     for s in table:
-        sv = {
-            "name": s.name,
-            "valueReference": str(s.vr),
-            "description": s.description,
-            "causality": s.causality,
-            "variability": s.variability,
-        }
-        if s.initial is not None:
-            sv["initial"] = s.initial
-        node = SubElement(mv, "ScalarVariable", sv)
+        node = SubElement(mv, "ScalarVariable", md_variable_attributes(s))
         t = md_type_attributes(s)
         if s.items:
             SubElement(node, "Enumeration", {"declaredType": f"{name}.{s.name}", **t})
@@ -94,18 +87,12 @@ def _md_model_structure(root: Element, table) -> None:
         for s in outputs:
             deps = " ".join(str(i) for i in sorted(index[d] for d in s.depends_on))
             SubElement(node, "Unknown", {"index": str(index[s.name]), "dependencies": deps})
-    initial = [
-        s
-        for s in table
-        if (s.causality == "output" and s.initial in ("calculated", "approx"))
-        or s.causality == "calculatedParameter"
-    ]
+    initial = md_initial_unknowns(table)
     if initial:
         node = SubElement(structure, "InitialUnknowns")
-        for s in initial:
+        for s, deps in initial:
             u = {"index": str(index[s.name])}
-            if s.initial_depends_on is not None:
-                deps = set(s.initial_depends_on) | set(s.depends_on)
+            if deps is not None:
                 u["dependencies"] = " ".join(str(i) for i in sorted(index[d] for d in deps))
             SubElement(node, "Unknown", u)
 

@@ -50,7 +50,7 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 from .adapter import HOST_ATTRS, FmiAdapter
-from .contract import CONTRACT_ATTRS, PHASE_INIT, PHASE_STEP, PHASE_TERMINATED
+from .contract import CONTRACT_ATTRS, PHASE_STEP, PHASE_TERMINATED
 from .errors import FmuInputError, FmuUsageError, describe
 from .fmi2_description import model_description
 
@@ -83,34 +83,6 @@ class FtvSlave(FmiAdapter, Fmi2Slave):
             self._ftv_stop = None if stop_time is None else float(stop_time)
         except BaseException as exc:
             self._ftv_report("fmi2SetupExperiment", exc)
-
-    def enter_initialization_mode(self) -> None:
-        try:
-            self._ftv_phase = PHASE_INIT
-            self._ftv_need_init = True
-            self._ftv_stale = True
-            self._ftv_state_fresh = False
-        except BaseException as exc:
-            self._ftv_report("fmi2EnterInitializationMode", exc)
-
-    def exit_initialization_mode(self) -> None:
-        where = "fmi2ExitInitializationMode"
-        try:
-            if self._ftv_phase != PHASE_INIT:
-                raise FmuUsageError(f"called in {self._ftv_phase}")
-            if self._ftv_need_init:
-                self._ftv_initialize()
-            self._ftv_check_inputs()
-            self.outputs(self.time)
-            self._ftv_stale = False
-            self._ftv_state_fresh = True
-            self._ftv_phase = PHASE_STEP
-        except FmuUsageError as exc:
-            self._ftv_report(where, exc)
-        except BaseException as exc:
-            self._ftv_phase = PHASE_STEP
-            self._ftv_failed = f"{where} failed: {describe(exc)}"
-            self._ftv_report(where, exc)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         where = "fmi2DoStep"

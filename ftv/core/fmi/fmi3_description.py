@@ -19,8 +19,10 @@ from .md_common import (
     STATELESS_TAG,
     VENDOR_TOOL,
     md_experiment,
+    md_initial_unknowns,
     md_type_attributes,
     md_unit_definitions,
+    md_variable_attributes,
 )
 from .variables import VarSpec
 
@@ -105,15 +107,7 @@ def _md_model_variables(root: Element, table, name: str) -> None:
     mv = SubElement(root, "ModelVariables")
     for s in table:
         kind = type_of(s)
-        attrib = {
-            "name": s.name,
-            "valueReference": str(s.vr),
-            "description": s.description,
-            "causality": s.causality,
-            "variability": s.variability,
-        }
-        if s.initial is not None:
-            attrib["initial"] = s.initial
+        attrib = md_variable_attributes(s)
         if s.items:
             attrib["declaredType"] = f"{name}.{s.name}"
         t = md_type_attributes(s)
@@ -132,15 +126,11 @@ def _md_model_structure(root: Element, table) -> None:
         if s.causality == "output":
             deps = " ".join(str(i) for i in sorted(vr[d] for d in s.depends_on))
             SubElement(structure, "Output", {"valueReference": str(s.vr), "dependencies": deps})
-    for s in table:
-        if (
-            s.causality == "output" and s.initial in ("calculated", "approx")
-        ) or s.causality == "calculatedParameter":
-            u = {"valueReference": str(s.vr)}
-            if s.initial_depends_on is not None:
-                deps = set(s.initial_depends_on) | set(s.depends_on)
-                u["dependencies"] = " ".join(str(i) for i in sorted(vr[d] for d in deps))
-            SubElement(structure, "InitialUnknown", u)
+    for s, deps in md_initial_unknowns(table):
+        u = {"valueReference": str(s.vr)}
+        if deps is not None:
+            u["dependencies"] = " ".join(str(i) for i in sorted(vr[d] for d in deps))
+        SubElement(structure, "InitialUnknown", u)
 
 
 def _md_annotations(root: Element, cls: type) -> None:

@@ -16,8 +16,10 @@ __all__ = [
     "STATELESS_TAG",
     "VENDOR_TOOL",
     "md_experiment",
+    "md_initial_unknowns",
     "md_type_attributes",
     "md_unit_definitions",
+    "md_variable_attributes",
 ]
 
 #: the vendor annotation's tool name (FMI 3.0: the Annotation's type) and the element that
@@ -84,3 +86,29 @@ def md_type_attributes(s: VarSpec) -> dict[str, str]:
         else:
             t["start"] = str(s.start)
     return t
+
+
+def md_variable_attributes(s: VarSpec) -> dict[str, str]:
+    """The attributes of a variable (FMI 2.0: of its ScalarVariable) that both standards
+    write alike: name, value reference, description, causality, variability, initial."""
+    attrib = {
+        "name": s.name,
+        "valueReference": str(s.vr),
+        "description": s.description,
+        "causality": s.causality,
+        "variability": s.variability,
+    }
+    if s.initial is not None:
+        attrib["initial"] = s.initial
+    return attrib
+
+
+def md_initial_unknowns(table) -> list[tuple[VarSpec, set[str] | None]]:
+    """ModelStructure's initial unknowns: each calculated/approx output and calculated
+    parameter, with the names it depends on at initialization (None: on all of them)."""
+    return [
+        (s, None if s.initial_depends_on is None else set(s.initial_depends_on) | set(s.depends_on))
+        for s in table
+        if (s.causality == "output" and s.initial in ("calculated", "approx"))
+        or s.causality == "calculatedParameter"
+    ]
