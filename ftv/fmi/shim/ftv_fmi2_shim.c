@@ -62,40 +62,18 @@
  *         still finalized (Python's atexit functions run: the FMU's private code copy
  *         is removed), and only by the code that started it;
  *   5. refuses an fmi2Instantiate whose GUID is not this FMU's: ftv.fmi.build writes the
- *      FMU's GUID into GUID_SLOT below once it has computed it (an unpatched slot, all
- *      '?', skips the check).
+ *      FMU's GUID into GUID_SLOT (ftv_shim_common.c) once it has computed it (an
+ *      unpatched slot, all '?', skips the check).
+ * Points 3, 4a, 4d and the slot of 5 are shared with the FMI 3.0 shim (ftv_fmi3_shim.c)
+ * in ftv_shim_common.c, which this file includes.
  *
- * Build (done by ftv.fmi.build): cc -shared -fPIC -O2 -fvisibility=hidden
- *   -Wl,-Bsymbolic -I<fmpy/c-code> ftv_fmi2_shim.c -o <id>.so -ldl -lpthread
+ * Build (done by ftv.fmi.shim.compiled_shim()): cc -shared -fPIC -O2 -std=c99
+ *   -fvisibility=hidden -Wl,-Bsymbolic -I<fmpy/c-code> ftv_fmi2_shim.c -o <id>.so
+ *   -ldl -lpthread -lm
  */
-#define _GNU_SOURCE
-#include <dlfcn.h>
-#include <link.h>
-#include <pthread.h>
-#include <stddef.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
+#include "ftv_shim_common.c" /* loading, exit handler (4a, 4d), GUID slot, categories */
 
 #include "fmi2Functions.h"
-
-#if defined(__x86_64__) && defined(__GLIBC__)
-/* bind to the oldest glibc versions so the FMU loads on older distributions too */
-__asm__(".symver dlopen,dlopen@GLIBC_2.2.5");
-__asm__(".symver dlsym,dlsym@GLIBC_2.2.5");
-__asm__(".symver dladdr,dladdr@GLIBC_2.2.5");
-__asm__(".symver dlerror,dlerror@GLIBC_2.2.5");
-__asm__(".symver pthread_mutex_lock,pthread_mutex_lock@GLIBC_2.2.5");
-__asm__(".symver pthread_mutex_unlock,pthread_mutex_unlock@GLIBC_2.2.5");
-#endif
-
-#define REAL_LIB "libpythonfmu-export.so"
-
-/* "ftv-guid-slot:" then 49 bytes that the build overwrites with the GUID and NULs;
- * volatile so that the compiler cannot fold the placeholder into the comparison */
-#define GUID_TAG "ftv-guid-slot:"
-static volatile const char GUID_SLOT[64] =
-    GUID_TAG "?????????????????????????????????????????????????";
 
 /* ------------------------------------------------------------------ the real API */
 #define API(X)                          \
@@ -134,18 +112,14 @@ static volatile const char GUID_SLOT[64] =
 
 #define DECLARE(name) name##TYPE *name;
 static struct { API(DECLARE) } R;
-static void *R_handle = NULL;
-static pthread_mutex_t R_lock = PTHREAD_MUTEX_INITIALIZER;
-static void (*R_finalize)(void) = NULL; /* pythonfmu's finalizePythonInterpreter */
-static unsigned long long R_adds = 0;   /* dlpi_adds when the exit handler was registered */
+DEFINE_LOOKUP(API)
 
 typedef struct {
     fmi2Component real;
     fmi2CallbackFunctions host;  /* the host's callbacks (copied) */
     fmi2CallbackFunctions inner; /* what pythonfmu gets: our logger, us as environment */
     int host_logging;
-    size_t ncat;
-    char **cat;
+    Categories cat; /* the host's categories (fmi2SetDebugLogging) */
     fmi2Status worst; /* worst status logged during the current call */
     int fatal;        /* pythonfmu returned fmi2Fatal: its instance must not be touched */
     char *name;
@@ -188,163 +162,8 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String instanceName,
     if (s == NULL || message == NULL) return;
     if (status > s->worst) s->worst = status;
     const char *cat = (category && *category) ? category : status_category(status);
-    if (status < fmi2Warning) {
-        if (!s->host_logging) return;
-        if (s->ncat > 0) {
-            int found = 0;
-            for (size_t i = 0; i < s->ncat; i++)
-                if (strcmp(s->cat[i], cat) == 0 || strcmp(s->cat[i], "logAll") == 0) found = 1;
-            if (!found) return;
-        }
-    }
+    if (!categories_pass(&s->cat, s->host_logging, status < fmi2Warning, cat)) return;
     host_log(&s->host, instanceName ? instanceName : s->name, status, cat, message);
-}
-
-/* ------------------------------------------------------------------ loading */
-static void own_dir(char *buf, size_t size)
-{
-    Dl_info info;
-    buf[0] = '\0';
-    if (dladdr((void *)&own_dir, &info) && info.dli_fname) {
-        snprintf(buf, size, "%s", info.dli_fname);
-        char *slash = strrchr(buf, '/');
-        if (slash) *slash = '\0';
-        else snprintf(buf, size, ".");
-    }
-}
-
-static void resources_path(const char *uri, char *buf, size_t size)
-{
-    const char *p = uri ? uri : "";
-    if (strncmp(p, "file://", 7) == 0) {
-        p += 7;
-        if (strncmp(p, "localhost/", 10) == 0) p += 9;
-    } else if (strncmp(p, "file:", 5) == 0) {
-        p += 5;
-    }
-    size_t j = 0;
-    for (size_t i = 0; p[i] && j + 1 < size; i++) {
-        if (p[i] == '%' && p[i + 1] && p[i + 2]) {
-            char hex[3] = {p[i + 1], p[i + 2], 0};
-            buf[j++] = (char)strtol(hex, NULL, 16);
-            i += 2;
-        } else {
-            buf[j++] = p[i];
-        }
-    }
-    buf[j] = '\0';
-    while (j > 1 && buf[j - 1] == '/') buf[--j] = '\0';
-}
-
-static int python_present(void) { return dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL; }
-
-static int load_python(const char *resources, char *err, size_t errsize)
-{
-    if (python_present()) return 1;
-    const char *env = getenv("FTV_FMU_LIBPYTHON");
-    if (env && *env) {
-        if (dlopen(env, RTLD_NOW | RTLD_GLOBAL) && python_present()) return 1;
-        snprintf(err, errsize, "FTV_FMU_LIBPYTHON=%s cannot be loaded: %s", env, dlerror());
-        return 0;
-    }
-    char path[4096];
-    snprintf(path, sizeof path, "%s/ftv_libpython.txt", resources);
-    FILE *f = fopen(path, "r");
-    char tried[2048] = "";
-    if (f) {
-        char line[4096];
-        while (fgets(line, sizeof line, f)) {
-            line[strcspn(line, "\r\n")] = '\0';
-            if (!*line || line[0] == '#') continue;
-            if (dlopen(line, RTLD_NOW | RTLD_GLOBAL) && python_present()) {
-                fclose(f);
-                return 1;
-            }
-            size_t len = strlen(tried);
-            snprintf(tried + len, sizeof tried - len, "%s%s", len ? ", " : "", line);
-        }
-        fclose(f);
-    }
-    snprintf(err, errsize,
-             "no Python runtime in this process and none could be loaded (tried: %s). "
-             "Set FTV_FMU_LIBPYTHON=/path/to/libpython3.X.so (or LD_PRELOAD it), and "
-             "PYTHONPATH to a site-packages with numpy and scipy; see docs/FMU_HOSTS.md",
-             tried[0] ? tried : "nothing");
-    return 0;
-}
-
-/* 4a: reset pythonfmu's PyState holder while it is alive (before the C++ runtime
- * destroys it; see the header); 4d: once, from the latest registration */
-static void finalize_real_at_exit(void)
-{
-    pthread_mutex_lock(&R_lock);
-    void (*finalize)(void) = R_finalize;
-    R_finalize = NULL; /* the earlier registrations find nothing left to do */
-    pthread_mutex_unlock(&R_lock);
-    if (finalize != NULL) finalize();
-}
-
-static int count_loads(struct dl_phdr_info *info, size_t size, void *data)
-{
-    if (size >= offsetof(struct dl_phdr_info, dlpi_adds) + sizeof info->dlpi_adds)
-        *(unsigned long long *)data = info->dlpi_adds;
-    return 1; /* the count is the same in every entry: the first is enough */
-}
-
-/* 4d: keep the exit handler behind (= run before) every library loaded so far */
-static void finalize_after_loaded_libraries(void)
-{
-    unsigned long long adds = 0;
-    dl_iterate_phdr(count_loads, &adds);
-    pthread_mutex_lock(&R_lock);
-    if (R_finalize != NULL && adds != R_adds) {
-        R_adds = adds;
-        atexit(finalize_real_at_exit);
-    }
-    pthread_mutex_unlock(&R_lock);
-}
-
-static void pin_self(void)
-{
-    Dl_info info;
-    if (dladdr((void *)&pin_self, &info) && info.dli_fname)
-        dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
-}
-
-static int load_real(const char *resources, char *err, size_t errsize)
-{
-    int ok = 1;
-    pthread_mutex_lock(&R_lock);
-    if (R_handle == NULL) {
-        if (!load_python(resources, err, errsize)) {
-            ok = 0;
-        } else {
-            char dir[4096], path[4200];
-            own_dir(dir, sizeof dir);
-            snprintf(path, sizeof path, "%s/%s", dir, REAL_LIB);
-            void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-            if (h == NULL) {
-                snprintf(err, errsize, "cannot load %s: %s", path, dlerror());
-                ok = 0;
-            } else {
-#define LOOKUP(name)                                                          \
-    if (ok && (R.name = (name##TYPE *)dlsym(h, #name)) == NULL) {            \
-        snprintf(err, errsize, "%s has no function %s", path, #name);         \
-        ok = 0;                                                              \
-    }
-                API(LOOKUP)
-                if (ok) {
-                    R_handle = h; /* never unloaded: Python may hold its code */
-                    /* registered after the binary's static initialisers ran, so it runs
-                     * before their exit handlers */
-                    R_finalize = (void (*)(void))dlsym(h, "finalizePythonInterpreter");
-                    if (R_finalize != NULL) pin_self(); /* handler: see 4d */
-                }
-            }
-        }
-    }
-    pthread_mutex_unlock(&R_lock);
-    return ok;
 }
 
 /* ------------------------------------------------------------------ FMI functions */
@@ -356,12 +175,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn)
 {
-    char resources[4096], err[4096], expected[64];
-    size_t k = 0;
-    for (; k + 1 < sizeof expected && GUID_SLOT[sizeof GUID_TAG - 1 + k]; k++)
-        expected[k] = GUID_SLOT[sizeof GUID_TAG - 1 + k];
-    expected[k] = '\0';
-    if (expected[0] != '?' && (guid == NULL || strcmp(guid, expected) != 0)) {
+    char resources[4096], err[4096], slot[64];
+    const char *expected = slot_guid(slot, sizeof slot);
+    if (expected != NULL && (guid == NULL || strcmp(guid, expected) != 0)) {
         snprintf(err, sizeof err,
                  "fmi2Instantiate: the GUID passed (%s) is not this FMU's (%s): the host read "
                  "another modelDescription.xml than this binary's; refusing to instantiate",
@@ -369,8 +185,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         host_log(functions, instanceName, fmi2Error, "logStatusError", err);
         return NULL;
     }
-    resources_path(resourceLocation, resources, sizeof resources);
-    if (!load_real(resources, err, sizeof err)) {
+    resources_path(resourceLocation, 1, resources, sizeof resources);
+    if (!load_real(resources, lookup_api, err, sizeof err)) {
         host_log(functions, instanceName, fmi2Error, "logStatusError", err);
         return NULL;
     }
@@ -394,14 +210,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     return (fmi2Component)s;
 }
 
-static void free_categories(Shim *s)
-{
-    for (size_t i = 0; i < s->ncat; i++) free(s->cat[i]);
-    free(s->cat);
-    s->cat = NULL;
-    s->ncat = 0;
-}
-
 void fmi2FreeInstance(fmi2Component c)
 {
     Shim *s = (Shim *)c;
@@ -412,7 +220,7 @@ void fmi2FreeInstance(fmi2Component c)
         R.fmi2FreeInstance(s->real);
         finalize_after_loaded_libraries(); /* 4d */
     } /* 4c: else leak pythonfmu's part rather than release its objects twice */
-    free_categories(s);
+    categories_free(&s->cat);
     free(s->name);
     free(s);
 }
@@ -423,14 +231,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     Shim *s = (Shim *)c;
     if (s == NULL) return fmi2Error;
     s->host_logging = loggingOn ? 1 : 0;
-    free_categories(s);
-    if (nCategories > 0 && categories) {
-        s->cat = (char **)calloc(nCategories, sizeof(char *));
-        if (s->cat == NULL) return fmi2Error;
-        for (size_t i = 0; i < nCategories; i++)
-            s->cat[s->ncat++] = strdup(categories[i] ? categories[i] : "");
-    }
-    return fmi2OK;
+    return categories_set(&s->cat, nCategories, categories) ? fmi2OK : fmi2Error;
 }
 
 static fmi2Status refuse_after_fatal(Shim *s, const char *fn)
