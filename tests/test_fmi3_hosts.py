@@ -222,6 +222,47 @@ def test_a_failed_instance_releases_its_python_objects_once(lag3, tmp_path):
     assert [c - n for c, n in zip(changes("raw", 1), normal)] == [-1, -1, -1]  # the bug
 
 
+STATE_REUSE = """
+import os, sys
+from ctypes import byref
+from fmpy import read_model_description
+from fmpy.fmi3 import FMU3Slave, fmi3FMUState
+d = sys.argv[1]
+md = read_model_description(d)
+f = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="Lag3")
+f.instantiate()
+f.enterInitializationMode(); f.exitInitializationMode()
+tag = sys.modules["lag3_slave"].STATE_TAG
+before = sys.getrefcount(tag)
+state = fmi3FMUState()
+for k in range(10):
+    f.doStep(0.1 * k, 0.1)
+    f.fmi3GetFMUState(f.component, byref(state))  # the same state, updated
+print("LIVE", sys.getrefcount(tag) - before)
+f.freeFMUState(state)
+print("AFTER_FREE", sys.getrefcount(tag) - before)
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def test_a_state_updated_in_place_is_not_leaked(lag3, tmp_path):
+    """Point 4g: a host that passes back its state to fmi3GetFMUState holds one state;
+    pythonfmu3 alone keeps every earlier one alive (10 after 10 updates)."""
+    script = tmp_path / "state_reuse.py"
+    script.write_text(STATE_REUSE)
+
+    def live(kind: str) -> list[int]:
+        p = subprocess.run([sys.executable, str(script), str(lag3[kind])],
+                           capture_output=True, text=True, timeout=300, env=_env())  # fmt: skip
+        assert p.returncode == 0, p.stdout + p.stderr
+        lines = p.stdout.splitlines()
+        return [int(ln.split()[1]) for ln in lines if ln.startswith(("LIVE ", "AFTER_FREE "))]
+
+    assert live("shim") == [1, 0]
+    assert live("raw") == [10, 9]  # the control
+
+
 def test_the_instantiation_token_is_checked(c_host3, lag3):
     p = _host(c_host3, lag3, token="{00000000-0000-0000-0000-000000000000}")
     assert p.returncode == 2 and "FAILED fmi3InstantiateCoSimulation" in p.stdout

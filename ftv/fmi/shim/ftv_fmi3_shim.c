@@ -13,35 +13,47 @@
  *      message as text, not a printf format: nothing to escape;
  *   3. loads libpython for a host that is not a Python process (ftv_shim_common.c):
  *      $FTV_FMU_LIBPYTHON, else the candidates in resources/ftv_libpython.txt;
- *   4. works around the lifetime bugs pythonfmu3 0.3.4 still has. Confirmed by runs
- *      (tests/test_fmi3_hosts.py, against a test FMU built with pythonfmu3's own builder):
+ *   4. works around the bugs pythonfmu3 0.3.4 still has (tests/test_fmi3_hosts.py runs a
+ *      test FMU built with pythonfmu3's own builder with and without this shim: each
+ *      test marked "control" below expects the bug without the shim):
  *      a. the heap corruption at exit: PySlaveInstance.cpp is unchanged there (the
  *         namespace-scope std::shared_ptr<PyState> destroyed by the C++ runtime and
  *         reset again from __attribute__((destructor)) onLibraryUnload). The plain C
  *         host without the shim aborts at exit in 20 runs of 20 ("free(): corrupted
- *         unsorted chunks", exit 134); the same fix as FMI 2.0 (ftv_shim_common.c);
- *      b. NOT needed: the logger outlives the slave. pythonfmu3's Component declares its
- *         Logger before the slave, so the slave (whose destructor flushes pending log
- *         messages) is destroyed first; a message pending at fmi3FreeInstance reaches
- *         the host (tested);
+ *         unsorted chunks", exit 134), under delete_guard every time (control); the
+ *         same fix as FMI 2.0 (ftv_shim_common.c);
+ *      b. NOT needed (by reading): the logger outlives the slave. pythonfmu3's Component
+ *         declares its Logger before the slave, so the slave (whose destructor flushes
+ *         pending log messages) is destroyed first; and every PySlaveInstance call
+ *         flushes its own messages before it returns;
  *      c. a Python exception that reaches pythonfmu3 (fmi3Fatal) still releases the
  *         instance's Python objects (handle_py_exception -> cleanPyObject) without
- *         forgetting them, and ~PySlaveInstance releases them again: the shim refuses
- *         every later call on that instance and frees only its own part;
- *      d. the interpreter is finalized from pythonfmu3's PyState holder, as in pythonfmu:
- *         the same exit-handler re-registration (ftv_shim_common.c) runs it before the
- *         exit handlers of the libraries the FMU's Python loaded (tested with
- *         tests/fmi_fixtures/exit_order.c);
+ *         forgetting them, and ~PySlaveInstance releases them again: the slave class
+ *         loses one reference more per failed instance than a normal one (control), and
+ *         is freed under its module after enough of them. The shim refuses every later
+ *         call on that instance and frees only its own part;
+ *      d. the interpreter is finalized from pythonfmu3's PyState holder, the same code as
+ *         pythonfmu's (PyState.hpp), so the same too-late Py_Finalize in a C host (not
+ *         provoked separately here: 4a's crash comes first without the shim). The same
+ *         exit-handler re-registration (ftv_shim_common.c) runs it before the exit
+ *         handlers of the libraries the FMU's Python loaded (tests/fmi_fixtures/
+ *         exit_order.c checks the order);
  *      e. new in pythonfmu3: 30 of its 75 functions (the Float32, Int8, UInt8, Int16,
  *         UInt16, UInt32, Binary and Clock accessors, variable dependencies, adjoint
  *         derivatives, the interval and shift functions, fmi3EvaluateDiscreteStates,
  *         fmi3ActivateModelPartition, fmi3InstantiateScheduledExecution) throw a C++
- *         exception through the C interface: std::terminate, the host aborts. The shim
- *         answers them itself with fmi3Error and a log message, as it does the
- *         Model Exchange functions (these FMUs are co-simulation only);
- *      f. new: fmi3DoStep leaves *eventHandlingNeeded and *earlyReturn unset (and
- *         *terminateSimulation unless Python returned one) and dereferences the pointers
- *         unchecked: the shim passes its own, initialised to fmi3False, and copies them;
+ *         exception through the C interface: std::terminate, the host aborts (control,
+ *         fmi3GetFloat32 from fmpy: SIGABRT). The shim answers them itself with
+ *         fmi3Error and a log message, as it does the Model Exchange functions (these
+ *         FMUs are co-simulation only);
+ *      f. new (by reading): fmi3DoStep leaves *eventHandlingNeeded and *earlyReturn
+ *         unset (and *terminateSimulation unless Python returned one) and dereferences
+ *         the pointers unchecked, as fmi3UpdateDiscreteStates does its six: the shim
+ *         passes its own, initialised to fmi3False, and copies them;
+ *      g. new (by reading): fmi3GetFMUState given a state the host got before (to be
+ *         updated, FMI 3.0 sec. 2.2.11) overwrites the pointer: the old state leaks (a
+ *         master that takes a state every step leaks one per step). The shim frees it
+ *         first;
  *   5. refuses an fmi3InstantiateCoSimulation whose instantiationToken is not this FMU's
  *      (the slot of ftv_shim_common.c, written by ftv.fmi.shim.with_guid);
  *   6. refuses an fmi3DoStep whose currentCommunicationPoint is not the FMU's time (the
@@ -291,9 +303,20 @@ FORWARD_VALUES(fmi3SetUInt64, const fmi3UInt64)
 FORWARD_VALUES(fmi3SetBoolean, const fmi3Boolean)
 FORWARD_VALUES(fmi3SetString, const fmi3String)
 
-fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state)
+static fmi3Status get_state(fmi3Instance c, fmi3FMUState *state)
 {
     FORWARD(fmi3GetFMUState, state)
+}
+fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state)
+{
+    /* 4g: a host may pass a state it got before, to be updated (FMI 3.0 sec. 2.2.11);
+     * pythonfmu3 overwrites the pointer and leaks the old state: free it first */
+    if (state != NULL && *state != NULL) {
+        fmi3Status st = fmi3FreeFMUState(c, state);
+        if (st > fmi3Warning) return st;
+        *state = NULL;
+    }
+    return get_state(c, state);
 }
 static fmi3Status set_state(fmi3Instance c, fmi3FMUState state)
 {
