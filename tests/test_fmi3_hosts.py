@@ -122,12 +122,13 @@ def _host(c_host3, lag3, kind="shim", *opts, steps=6, dt=0.1, token=None, env=No
                           env=env or _env())  # fmt: skip
 
 
-def _rows(stdout: str) -> dict[str, list[tuple[float, float]]]:
-    rows: dict[str, list[tuple[float, float]]] = {"": [], "R": [], "S": []}
+def _rows(stdout: str) -> dict[str, list[list[float]]]:
+    """c_host3's lines "[R |S ]t v1 v2 ...", by tag ("" the first pass)."""
+    rows: dict[str, list[list[float]]] = {"": [], "R": [], "S": []}
     for line in stdout.splitlines():
         parts = line.split()
         tag = parts.pop(0) if parts[0] in ("R", "S") else ""
-        rows[tag].append((float(parts[0]), float(parts[1])))
+        rows[tag].append([float(x) for x in parts])
     return rows
 
 
@@ -337,6 +338,78 @@ def test_c_host3_finalizes_python_before_the_libraries_python_loaded(
     assert any(n.startswith("_multiarray_umath") for n in order[1:]), order
 
 
+# ------------------------------------------------------------------ the ftv FMI 3.0 editions
+FTV_MODELS = ("Airframe", "TwinEngine")
+
+REFERENCE2 = """
+import sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+fmu, steps, dt, names = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4:]
+md = read_model_description(fmu)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu),
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="ref")
+f.instantiate()
+f.setupExperiment(startTime=0.0)
+f.enterInitializationMode(); f.exitInitializationMode()
+t = 0.0
+for k in range(steps):
+    f.doStep(t, dt)
+    t += dt
+    print("ROW", t, *f.getReal([vr[n] for n in names]))
+f.terminate(); f.freeInstance()
+"""
+
+
+@pytest.fixture(scope="module")
+def ftv3(built_fmus, tmp_path_factory) -> dict:
+    """Airframe and TwinEngine, FMI 3.0 editions (extracted) and their first 4 outputs."""
+    out = {}
+    for model in FTV_MODELS:
+        fmu = built_fmus / "fmi3" / f"{model}.fmu"
+        d = tmp_path_factory.mktemp(f"{model}3")
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(d)
+        md = read_model_description(fmu)
+        outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Float64"]
+        out[model] = {"dir": d, "token": md.guid, "outputs": outputs[:4]}
+    return out
+
+
+def _ftv3_argv(c_host3, ftv3, model: str, *opts, steps=6, dt=0.01) -> list[str]:
+    e = ftv3[model]
+    vrs = [v.valueReference for v in e["outputs"]]
+    return [str(a) for a in (c_host3, *opts, e["dir"], model, e["token"], steps, dt, *vrs)]
+
+
+@pytest.mark.parametrize("model", FTV_MODELS)
+def test_ftv_fmi3_edition_in_c_host3_is_the_fmi2_edition(
+    c_host3, ftv3, built_fmus, model, tmp_path
+):
+    """The FMI 3.0 edition, nothing set, 6 steps of 10 ms in the C host (Python loaded by
+    the shim), FMU state restored and deserialized: the same numbers as the FMI 2.0
+    edition of the same component run by fmpy's FMI 2.0 binding (1e-12 relative), and the
+    repeated steps the first pass's exactly."""
+    p = subprocess.run(_ftv3_argv(c_host3, ftv3, model, "--state"), capture_output=True,
+                       text=True, timeout=300, env=_env())  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr[-3000:]
+    rows = _rows(p.stdout)
+    assert rows["R"] == rows[""][3:] and rows["S"] == rows[""][3:]
+    script = tmp_path / "reference2.py"
+    script.write_text(REFERENCE2)
+    names = [v.name for v in ftv3[model]["outputs"]]
+    ref = subprocess.run([sys.executable, str(script), str(built_fmus / f"{model}.fmu"), "6",
+                          "0.01", *names], capture_output=True, text=True, timeout=300,
+                         env=_env())  # fmt: skip
+    assert ref.returncode == 0, ref.stdout + ref.stderr[-3000:]
+    ref_rows = [[float(x) for x in ln.split()[1:]] for ln in ref.stdout.splitlines()
+                if ln.startswith("ROW ")]  # fmt: skip
+    assert len(ref_rows) == len(rows[""]) == 6
+    for got, want in zip(rows[""], ref_rows):
+        assert got == pytest.approx(want, rel=1e-12, abs=1e-300), (names, got, want)
+
+
 # ------------------------------------------------------------------ soak
 SIMULATE = """
 import sys
@@ -384,3 +457,26 @@ def test_soak_fmpy_simulate_fmu(lag3, clean_venv, tmp_path):
     script.write_text(textwrap.dedent(SIMULATE))
     job = ([clean_venv, "-I", script, lag3["shim_fmu"]], _env())
     assert _run_many([job] * _n(30)) == []
+
+
+SIMULATE_ANY = """
+import sys
+from fmpy import simulate_fmu
+r = simulate_fmu(sys.argv[1], stop_time=0.05, output_interval=0.01)
+assert len(r) > 0
+print("ok", sys.argv[1])
+"""
+
+
+@pytest.mark.soak
+def test_soak_ftv_fmi3_editions(c_host3, ftv3, built_fmus, clean_venv, tmp_path):
+    """The ftv FMI 3.0 editions: Airframe and TwinEngine in fresh C-host processes (state
+    round trip included), every FMI 3.0 edition with fmpy.simulate_fmu in the clean venv:
+    every run exits 0."""
+    jobs = [(_ftv3_argv(c_host3, ftv3, m, "--state"), _env()) for m in FTV_MODELS] * _n(20)
+    script = tmp_path / "simulate_any.py"
+    script.write_text(textwrap.dedent(SIMULATE_ANY))
+    fmus = sorted((built_fmus / "fmi3").glob("*.fmu"))
+    assert len(fmus) >= 10, fmus
+    jobs += [([clean_venv, "-I", script, f], _env()) for f in fmus] * _n(5)
+    assert _run_many(jobs) == []
