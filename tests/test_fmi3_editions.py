@@ -300,7 +300,7 @@ def test_a_refused_input_fails_the_step_and_the_instance_stays_usable(built_fmus
 
 def test_a_step_from_another_time_is_refused(built_fmus, tmp_path):
     """fmi3DoStep's communication point must be the end of the last step (FMI 3.0: the
-    FMU's time), within 1e-9 s at t < 1 s: a skip ahead fails, naming both times."""
+    FMU's time) within round-off: a skip ahead fails, naming both times."""
     from fmpy.fmi1 import FMICallException
 
     u = _Instance(_fmu3(built_fmus, "Controls"), tmp_path)

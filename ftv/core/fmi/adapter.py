@@ -147,10 +147,8 @@ class FmiAdapter(Component):
         """A communication step from ``current_time`` (s) over ``step_size`` (s); False if
         it failed (logged). Refused: a failed instance (until a state is restored or it
         is reset), a call out of turn, a step size not > 0, a ``current_time`` that is not
-        the instance's time (within 1e-9 max(1, |t|) s: a host that counts its time as
-        start + n dt differs from the sum of the steps by rounding; the first step may
-        start anywhere: an FMI 3.0 FMU over pythonfmu3 does not learn the start time),
-        an input or tunable parameter out of range."""
+        the instance's time (:meth:`_ftv_check_step_time`), an input or tunable parameter
+        out of range."""
         fn = self._ftv_fn
         where = fn["do_step"]
         try:
@@ -164,12 +162,7 @@ class FmiAdapter(Component):
             if not step_size > 0.0 or not math.isfinite(step_size):
                 raise FmuUsageError(f"communication step size {step_size!r} s is not > 0")
             t = float(current_time)
-            if self._ftv_stepped and abs(t - self.time) > 1e-9 * max(1.0, abs(t)):
-                raise FmuUsageError(
-                    f"the communication point {t!r} s is not the instance's time "
-                    f"{self.time!r} s (the end of its last step, or the time of the state "
-                    f"restored): step from {self.time!r} s, or restore the state of {t!r} s"
-                )
+            self._ftv_check_step_time(t, float(step_size))
             if self._ftv_params_changed:
                 self._ftv_apply_parameters()
             self._ftv_check_inputs()
@@ -193,6 +186,29 @@ class FmiAdapter(Component):
             self._ftv_failed = f"{where} from t={current_time!r} s failed: {describe(exc)}"
             self._ftv_report(where, exc)
             return False
+
+    def _ftv_check_step_time(self, t: float, h: float) -> None:
+        """A step starts where the last one ended (FMI 2.0 4.2.4, FMI 3.0 4.2.1), or at a
+        restored state's time. Refuse, naming both times, a communication point ``t`` (s)
+        that skips ahead of or behind the FMU's time by more than round-off: 16 ulps of the
+        larger time, or 1e-9 of the step ``h`` (a host that computes its time as n h, or
+        sums the steps, differs from ours in the last bits only). Not checked: the first
+        step (an FMI 3.0 FMU over pythonfmu3 is not told the start time), and a
+        declared-stateless FMU (no time-dependent state: a master may leave its steps out,
+        ftv.master.stepping)."""
+        if not math.isfinite(t):
+            raise FmuUsageError(f"the communication point {t!r} s is not finite")
+        if self.stateless or not self._ftv_stepped:
+            return
+        tol = max(16.0 * math.ulp(max(abs(t), abs(self.time))), 1e-9 * h)
+        if abs(t - self.time) > tol:
+            raise FmuUsageError(
+                f"the communication point {t!r} s is not the FMU's time {self.time!r} s (the "
+                f"end of its last step; {'ahead' if t > self.time else 'behind'} by "
+                f"{abs(t - self.time):.3g} s, beyond the round-off tolerance {tol:.3g} s): "
+                f"step from the FMU's time, or restore a saved state "
+                f"({self._ftv_fn['set_state']}) to go back"
+            )
 
     def terminate(self) -> None:
         self._ftv_phase = PHASE_TERMINATED
