@@ -21,6 +21,7 @@ from .. import __version__ as FTV_VERSION
 from .bytecode import add_bytecode
 from .edition import EDITIONS, Edition
 from .errors import FmuBuildError
+from .runtime_doc import add_runtime_requirements
 from .shim import REAL_LIB_NAME, with_guid
 from .templates import PYFMU_PLACEHOLDER
 from .verify import check_model_description, check_model_description3
@@ -47,6 +48,7 @@ def postprocess(
     if md is None:
         raise FmuBuildError(f"{label}: pythonfmu produced no modelDescription.xml")
     root = etree.fromstring(md, etree.XMLParser(remove_blank_text=True))
+    add_runtime_requirements(root, entries)  # what the host needs (needsExecutionTool false)
     (check_model_description3 if ed.standard == "3.0" else check_model_description)(
         root, model, label
     )

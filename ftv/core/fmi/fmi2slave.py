@@ -50,7 +50,7 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 from .adapter import HOST_ATTRS, FmiAdapter
-from .contract import CONTRACT_ATTRS, PHASE_INIT, PHASE_STEP, PHASE_TERMINATED
+from .contract import CONTRACT_ATTRS, PHASE_STEP, PHASE_TERMINATED
 from .errors import FmuInputError, FmuUsageError, describe
 from .fmi2_description import model_description
 
@@ -84,34 +84,6 @@ class FtvSlave(FmiAdapter, Fmi2Slave):
         except BaseException as exc:
             self._ftv_report("fmi2SetupExperiment", exc)
 
-    def enter_initialization_mode(self) -> None:
-        try:
-            self._ftv_phase = PHASE_INIT
-            self._ftv_need_init = True
-            self._ftv_stale = True
-            self._ftv_state_fresh = False
-        except BaseException as exc:
-            self._ftv_report("fmi2EnterInitializationMode", exc)
-
-    def exit_initialization_mode(self) -> None:
-        where = "fmi2ExitInitializationMode"
-        try:
-            if self._ftv_phase != PHASE_INIT:
-                raise FmuUsageError(f"called in {self._ftv_phase}")
-            if self._ftv_need_init:
-                self._ftv_initialize()
-            self._ftv_check_inputs()
-            self.outputs(self.time)
-            self._ftv_stale = False
-            self._ftv_state_fresh = True
-            self._ftv_phase = PHASE_STEP
-        except FmuUsageError as exc:
-            self._ftv_report(where, exc)
-        except BaseException as exc:
-            self._ftv_phase = PHASE_STEP
-            self._ftv_failed = f"{where} failed: {describe(exc)}"
-            self._ftv_report(where, exc)
-
     def do_step(self, current_time: float, step_size: float) -> bool:
         where = "fmi2DoStep"
         try:
@@ -126,6 +98,7 @@ class FtvSlave(FmiAdapter, Fmi2Slave):
                 )
             if not step_size > 0.0 or not math.isfinite(step_size):
                 raise FmuUsageError(f"communication step size {step_size!r} s is not > 0")
+            self._ftv_check_step_time(float(current_time), float(step_size))
             if self._ftv_params_changed:
                 self._ftv_apply_parameters()
             self._ftv_check_inputs()
@@ -148,6 +121,28 @@ class FtvSlave(FmiAdapter, Fmi2Slave):
             self._ftv_failed = f"{where} from t={current_time!r} s failed: {describe(exc)}"
             self._ftv_report(where, exc)
             return False
+
+    def _ftv_check_step_time(self, t: float, h: float) -> None:
+        """FMI 2.0 (4.2.4): a step starts where the last one ended (or at the start time,
+        or at a restored state's time). Refuse, naming both times, a
+        currentCommunicationPoint that skips ahead of or behind the FMU's time by more than
+        round-off: 16 ulps of the larger time, or 1e-9 of the step (a host that computes
+        its time as n h, or sums the steps, differs from ours in the last bits only). A
+        declared-stateless FMU has no time-dependent state: a master may leave its step out
+        (ftv.master.stepping, issue 30), so its time is not checked."""
+        if not math.isfinite(t):
+            raise FmuUsageError(f"currentCommunicationPoint {t!r} s is not finite")
+        if self.stateless:
+            return
+        tol = max(16.0 * math.ulp(max(abs(t), abs(self.time))), 1e-9 * h)
+        if abs(t - self.time) > tol:
+            raise FmuUsageError(
+                f"currentCommunicationPoint {t!r} s is not the FMU's time {self.time!r} s (the "
+                f"end of its last step; {'ahead' if t > self.time else 'behind'} by "
+                f"{abs(t - self.time):.3g} s, beyond the round-off tolerance {tol:.3g} s): "
+                "step from the FMU's time, or restore a saved state (fmi2SetFMUstate) "
+                "to go back"
+            )
 
     def terminate(self) -> None:
         self._ftv_phase = PHASE_TERMINATED
