@@ -8,10 +8,11 @@ the FMI 2.0 one, in instructions counted by valgrind's callgrind, per simulated 
 Each process is ``ftv simulate SSP --step 0.01 --out F.csv`` under callgrind, kicked in
 pitch rate (``--set airframe.q_0=0.0349``, the estimate on); the cost of a simulated
 second is the count of a 120-step process less that of a 20-step one (load and start
-cancel). Rows: the FMI 2.0 system with the master of git ref ``--before`` (its ``ftv/``
-extracted into a temporary folder, first on PYTHONPATH: the reference), the same with
-this tree's master, and the FMI 3.0 system (``--ssp3``, if it is there) with this tree's
-master; ratios against the reference measured in this run. /proc/loadavg is printed
+cancel). Rows: the FMI 2.0 system with the master of git ref ``--before`` (this tree's
+``ftv/`` with ``ftv/master/`` of that ref, in a temporary folder first on PYTHONPATH: the
+reference; only the master differs), the same with this tree's master, and the FMI 3.0
+system (``--ssp3``, if it is there) with this tree's master; ratios against the reference
+measured in this run. /proc/loadavg is printed
 beside them (it does not move the counts); nothing is asserted (bench/ convention).
 Needs valgrind and git.
 """
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -49,11 +51,13 @@ def count(tmp: Path, tag: str, ssp: str, steps: int, pythonpath: str | None) -> 
 
 
 def extract(ref: str, dest: Path) -> Path:
-    """``ftv/`` of git ref ``ref``, extracted into ``dest``."""
-    dest.mkdir(parents=True)
-    archive = dest / "ftv.tar"
+    """This tree's ``ftv/`` with ``ftv/master/`` of git ref ``ref``, in ``dest`` (only the
+    master differs from this tree's)."""
+    shutil.copytree(ROOT / "ftv", dest / "ftv", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.rmtree(dest / "ftv" / "master")
+    archive = dest / "master.tar"
     with open(archive, "wb") as fh:
-        subprocess.run(["git", "archive", ref, "ftv"], cwd=ROOT, check=True, stdout=fh)
+        subprocess.run(["git", "archive", ref, "ftv/master"], cwd=ROOT, check=True, stdout=fh)
     with tarfile.open(archive) as tf:
         tf.extractall(dest, filter="data")
     return dest
