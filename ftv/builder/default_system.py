@@ -201,8 +201,10 @@ def write_fmi3_ssp(fmu3_dir: Path, ssp_dir: Path, ssp_file: Path, trims: dict, l
     with tempfile.TemporaryDirectory(prefix="ftv-fmi3-") as tmp:
         d = Path(tmp) / "ssp"
         shutil.copytree(ssp_dir, d, ignore=shutil.ignore_patterns("*.fmu", "*.ssp"))
-        return write_ssp(fmu3_dir, d, ssp_file, c, x, variant_trims=trims, log=log,
-                         standard="3.0")  # fmt: skip
+        write_ssp(fmu3_dir, d, ssp_file, c, x, variant_trims=trims, log=log, standard="3.0")
+    if log:
+        log(f"  packed {ssp_file.name} (the FMI 3.0 editions of {fmu3_dir})")
+    return ssp_file
 
 
 def fmi3_ssp(build: bool = True, log=None) -> Path:

@@ -95,7 +95,7 @@ class FMUComponent:
     """
 
     #: the standard's names of the calls the messages and the watchdog's record name
-    PREFIX, GET_REAL, SET_REAL, DO_STEP = "fmi2", "fmi2GetReal", "fmi2SetReal", "fmi2DoStep"
+    PREFIX, GET_REAL, SET_REAL = "fmi2", "fmi2GetReal", "fmi2SetReal"
     #: fmpy's typed setters and getters by the FMI variable types of the standard
     SETTERS, GETTERS = _SETTERS, _GETTERS
     #: where the binary is (FMI 2.0 sec. 2.3: binaries/linux64/<modelIdentifier>.so)

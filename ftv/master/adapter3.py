@@ -46,7 +46,7 @@ _GETTERS3 = {k: "get" + v[3:] for k, v in _SETTERS3.items()}
 class FMU3Component(FMUComponent):
     """One FMI 3.0 co-simulation FMU instance in the system (module docstring)."""
 
-    PREFIX, GET_REAL, SET_REAL, DO_STEP = "fmi3", "fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep"
+    PREFIX, GET_REAL, SET_REAL = "fmi3", "fmi3GetFloat64", "fmi3SetFloat64"
     SETTERS, GETTERS = _SETTERS3, _GETTERS3
     PLATFORM = "x86_64-linux"
 
