@@ -20,6 +20,14 @@ subclass: only the calls differ). What differs, by the standard:
   neither a run ended by an FMU nor a shortened step;
 * the types: Float64 (and Float32) are its Reals, Int32 (and the other sized integers)
   its Integers, an Enumeration is an Int64 (FMI 3.0 sec. 2.4.7.5), Boolean a C bool.
+
+Cost (bench/bench_fmi3_master.py: callgrind, a 120-step less a 20-step ``ftv simulate
+--out`` process kicked in pitch rate, the estimate on; 24 Dec 2026, loadavg 6-11 on 2
+cores, which does not move the counts): the FMI 2.0 system 685.5 / 696.6 M instructions
+per simulated second with the master before this module, 686.0 / 692.5 M after (x1.0007
+/ x0.9941, two runs: no change beyond the run-to-run spread; the FMI 2.0 hot path only
+reads its call names from the class); the FMI 3.0 system (``ssp/CTAT-fmi3.ssp``, the
+editions of the same physics) 800.2 / 798.4 M (x1.17 / x1.15 of FMI 2.0, FMUs included).
 """
 
 from __future__ import annotations
