@@ -410,6 +410,25 @@ def test_ftv_fmi3_edition_in_c_host3_is_the_fmi2_edition(
         assert got == pytest.approx(want, rel=1e-12, abs=1e-300), (names, got, want)
 
 
+def test_ftv_fmi3_edition_exits_cleanly_in_c_host3(c_host3, ftv3, tmp_path_factory):
+    """The Airframe's FMI 3.0 edition in the C host: no write into freed memory at exit
+    (delete_guard), and the shim's exit handler (Py_Finalize) first, before OpenSSL's
+    (hashlib: the FMU's digest checks) and numpy's."""
+    guard = _build_so(tmp_path_factory, "delete_guard")
+    order_so = _build_so(tmp_path_factory, "exit_order", "-ldl")
+    argv = _ftv3_argv(c_host3, ftv3, "Airframe", "--state")
+    g = subprocess.run(argv, capture_output=True, text=True, timeout=300,
+                       env=_env(LD_PRELOAD=guard))  # fmt: skip
+    assert (g.returncode, "delete_guard" in g.stderr) == (0, False), g.stderr[-2000:]
+    p = subprocess.run(argv, capture_output=True, text=True, timeout=300,
+                       env=_env(LD_PRELOAD=order_so))  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr[-2000:]
+    order = [line.split()[2] for line in p.stderr.splitlines() if line.startswith("EXIT ")]
+    assert order and order[0] == "Airframe.so", order[:8]
+    assert any(n.startswith("libcrypto") for n in order[1:]), order
+    assert any(n.startswith("_multiarray_umath") for n in order[1:]), order
+
+
 # ------------------------------------------------------------------ soak
 SIMULATE = """
 import sys
