@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -271,12 +272,16 @@ def test_the_instantiation_token_is_checked(c_host3, lag3):
 
 
 @pytest.mark.parametrize(("offset_s", "word"), [(0.05, "skipped ahead"), (-0.05, "went back")])
-def test_a_step_off_the_fmu_time_is_refused(c_host3, lag3, offset_s, word):
-    """The third step starts 0.05 s away from the FMU's time 0.2 s: fmi3Error, named."""
-    p = _host(c_host3, lag3, "shim", "--skip", 2, offset_s, steps=4)
+def test_a_first_step_off_the_start_time_is_refused(c_host3, lag3, offset_s, word):
+    """The first step starts 0.05 s away from the start time 0 s of
+    fmi3EnterInitializationMode: fmi3Error, both times named (the shim's check: the
+    Python side is not told the start time by pythonfmu3)."""
+    p = _host(c_host3, lag3, "shim", "--skip", 0, offset_s, steps=4)
     assert p.returncode == 2 and "FAILED fmi3DoStep" in p.stdout and "status=3" in p.stdout
-    assert len(_rows(p.stdout.split("FAILED")[0])[""]) == 2
-    assert "time 0.20000000000000001 s" in p.stderr and word in p.stderr
+    assert _rows(p.stdout.split("FAILED")[0])[""] == []
+    m = re.search(r"currentCommunicationPoint = (\S+) s is not the FMU's time (\S+) s", p.stderr)
+    assert m and word in p.stderr, p.stderr
+    assert [float(m[1]), float(m[2])] == pytest.approx([offset_s, 0.0], abs=1e-15)
 
 
 UNSUPPORTED = """
@@ -408,6 +413,19 @@ def test_ftv_fmi3_edition_in_c_host3_is_the_fmi2_edition(
     assert len(ref_rows) == len(rows[""]) == 6
     for got, want in zip(rows[""], ref_rows):
         assert got == pytest.approx(want, rel=1e-12, abs=1e-300), (names, got, want)
+
+
+@pytest.mark.parametrize("k", [0, 3])
+def test_ftv_fmi3_edition_refuses_a_step_off_its_time(c_host3, ftv3, k):
+    """A step 5 ms ahead of the Airframe's time: the first one refused by the shim (it
+    knows the start time), a later one by the ftv Python adapter (it knows the time of
+    a restored state): fmi3Error either way, after k good steps."""
+    argv = _ftv3_argv(c_host3, ftv3, "Airframe", "--skip", k, 0.005)
+    p = subprocess.run(argv, capture_output=True, text=True, timeout=300, env=_env())
+    assert p.returncode == 2 and "FAILED fmi3DoStep" in p.stdout and "status=3" in p.stdout
+    assert len(_rows(p.stdout.split("FAILED")[0])[""]) == k
+    assert ("fmi3DoStep refused" in p.stderr) == (k == 0), p.stderr[-2000:]
+    assert re.search(r"is not the (FMU|instance)'s time", p.stderr), p.stderr[-2000:]
 
 
 def test_ftv_fmi3_edition_exits_cleanly_in_c_host3(c_host3, ftv3, tmp_path_factory):

@@ -56,12 +56,15 @@
  *         first;
  *   5. refuses an fmi3InstantiateCoSimulation whose instantiationToken is not this FMU's
  *      (the slot of ftv_shim_common.c, written by ftv.fmi.shim.with_guid);
- *   6. refuses an fmi3DoStep whose currentCommunicationPoint is not the FMU's time (the
- *      start time of fmi3EnterInitializationMode, then the end of each step, FMI 3.0
- *      sec. 4.2.1), beyond 1e-9 relative: a host that skips ahead or goes back without
- *      restoring a state gets fmi3Error and a message naming both times. After
- *      fmi3SetFMUState or a discarded step the shim does not know the FMU's time: the
- *      next step is accepted and sets it.
+ *   6. refuses a first fmi3DoStep (after fmi3EnterInitializationMode) whose
+ *      currentCommunicationPoint is not the start time given there (FMI 3.0 sec. 4.2.1),
+ *      beyond 1e-9 relative: fmi3Error and a message naming both times. Only the first:
+ *      pythonfmu3 does not pass the start time to Python, so only the shim knows it;
+ *      every later step is checked by the ftv Python adapter
+ *      (ftv.core.fmi.adapter._ftv_check_step_time), which also knows what the shim
+ *      cannot: the time of a restored FMU state, and whether the FMU is declared
+ *      stateless (a master may leave such an FMU's steps out: ftv.master.stepping).
+ *      A state set (fmi3SetFMUState) before the first step sets its own time: no check.
  *
  * Build (done by ftv.fmi.shim.compiled_shim("3.0")): cc -shared -fPIC -O2 -std=c99
  *   -fvisibility=hidden -Wl,-Bsymbolic -I<fmpy/c-code> ftv_fmi3_shim.c -o <id>.so
@@ -120,8 +123,8 @@ typedef struct {
     Categories cat;    /* the host's categories (fmi3SetDebugLogging) */
     fmi3Status worst;  /* worst status logged during the current call */
     int fatal;         /* pythonfmu3 returned fmi3Fatal: its instance must not be touched */
-    double time_s;     /* the FMU's time (6), valid if time_known */
-    int time_known;
+    double start_s;    /* fmi3EnterInitializationMode's startTime (6) */
+    int first_step;    /* the next fmi3DoStep is the first since then (6) */
 } Shim;
 
 static void log_to(fmi3InstanceEnvironment env, fmi3LogMessageCallback cb, fmi3Status status,
@@ -265,8 +268,8 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
     fmi3Status st = enter_initialization(c, toleranceDefined, tolerance, startTime,
                                          stopTimeDefined, stopTime);
     if (c != NULL && st <= fmi3Warning) {
-        ((Shim *)c)->time_s = startTime; /* 6: the time the first step starts from */
-        ((Shim *)c)->time_known = 1;
+        ((Shim *)c)->start_s = startTime; /* 6: the time the first step starts from */
+        ((Shim *)c)->first_step = 1;
     }
     return st;
 }
@@ -276,7 +279,7 @@ fmi3Status fmi3Terminate(fmi3Instance c) { FORWARD0(fmi3Terminate) }
 static fmi3Status reset(fmi3Instance c) { FORWARD0(fmi3Reset) }
 fmi3Status fmi3Reset(fmi3Instance c)
 {
-    if (c != NULL) ((Shim *)c)->time_known = 0;
+    if (c != NULL) ((Shim *)c)->first_step = 0; /* 6: until the next initialization */
     return reset(c);
 }
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) { FORWARD0(fmi3EnterConfigurationMode) }
@@ -324,7 +327,7 @@ static fmi3Status set_state(fmi3Instance c, fmi3FMUState state)
 }
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state)
 {
-    if (c != NULL) ((Shim *)c)->time_known = 0; /* 6: the state's time is not ours */
+    if (c != NULL) ((Shim *)c)->first_step = 0; /* 6: the state has its own time */
     return set_state(c, state);
 }
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state)
@@ -387,17 +390,17 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
     return st;
 }
 
-/* 6: is the step's start the FMU's time? (else an error message in msg) */
+/* 6: does the first step start at the start time? (else an error message in msg) */
 static int step_starts_at_fmu_time(Shim *s, double t, char *msg, size_t size)
 {
-    if (!s->time_known) return 1;
-    if (fabs(t - s->time_s) <= 1e-9 * fmax(1.0, fabs(s->time_s))) return 1;
+    if (!s->first_step) return 1;
+    if (fabs(t - s->start_s) <= 1e-9 * fmax(1.0, fabs(s->start_s))) return 1;
     snprintf(msg, size,
-             "fmi3DoStep refused: currentCommunicationPoint = %.17g s is not the FMU's time "
-             "%.17g s (the start time, then the previous communication point plus its step "
-             "size; FMI 3.0 sec. 4.2.1). The host %s; pass the FMU's time, or restore an "
-             "FMU state (fmi3SetFMUState) first",
-             t, s->time_s, t > s->time_s ? "skipped ahead" : "went back");
+             "fmi3DoStep refused: the first step's currentCommunicationPoint = %.17g s is not "
+             "the FMU's time %.17g s (the startTime of fmi3EnterInitializationMode; FMI 3.0 "
+             "sec. 4.2.1): the host %s. Start from the start time, or restore an FMU state "
+             "(fmi3SetFMUState) first",
+             t, s->start_s, t > s->start_s ? "skipped ahead" : "went back");
     return 0;
 }
 
@@ -424,8 +427,7 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint,
     if (terminateSimulation) *terminateSimulation = terminate;
     if (earlyReturn) *earlyReturn = early;
     if (lastSuccessfulTime) *lastSuccessfulTime = last;
-    s->time_known = st <= fmi3Warning;
-    s->time_s = early ? last : currentCommunicationPoint + communicationStepSize;
+    s->first_step = 0; /* 6: later steps are the Python adapter's to check */
     return st;
 }
 
