@@ -56,6 +56,8 @@ class FmiAdapter(Component):
     _ftv_fn: ClassVar[dict[str, str]] = {}
     #: the standard's log statuses: ok, warning, error
     _ftv_status: ClassVar[tuple[Any, Any, Any]] = (0, 1, 3)
+    #: the binary tells the instance its start time before the first step
+    _ftv_start_known: ClassVar[bool] = True
 
     # ------------------------------------------------------------------ start
     def __init__(self, **kwargs: Any) -> None:
@@ -72,8 +74,9 @@ class FmiAdapter(Component):
         # what was written since it was last checked (state): at first, everything
         self._ftv_pending_params = {s.vr for s in cls._ftv_params}
         self._ftv_pending_inputs = set(range(len(cls._ftv_input_checks)))
-        #: a step was made (state): the next one must start at ``time``
-        self._ftv_stepped = False
+        #: the FMU knows its time (state): the next step must start at ``time`` (FMI 2.0:
+        #: from fmi2SetupExperiment on; FMI 3.0 over pythonfmu3: from the first step on)
+        self._ftv_time_known = cls._ftv_start_known
 
     @classmethod
     def _ftv_index(cls) -> None:
@@ -115,6 +118,18 @@ class FmiAdapter(Component):
             pass
 
     # ------------------------------------------------------------------ life cycle
+    def setup_experiment(
+        self, start_time: float, stop_time: float | None = None, tolerance: float | None = None
+    ) -> None:
+        """The start (and stop) time, in s (FMI 2.0: fmi2SetupExperiment)."""
+        try:
+            self.time = float(start_time)
+            self._ftv_t0 = float(start_time)
+            self._ftv_stop = None if stop_time is None else float(stop_time)
+            self._ftv_time_known = True
+        except BaseException as exc:
+            self._ftv_report(self._ftv_fn["setup"], exc)
+
     def enter_initialization_mode(self) -> None:
         try:
             self._ftv_phase = PHASE_INIT
@@ -175,7 +190,7 @@ class FmiAdapter(Component):
             self.time = t
             self.step(t, float(step_size))
             self.time = t + float(step_size)
-            self._ftv_stepped = True
+            self._ftv_time_known = True
             # the outputs are computed when first read (at the new instant, from the
             # inputs the host sets then): a Gauss-Seidel master sets new inputs before it
             # reads the feed-through outputs, so computing them here would be wasted
@@ -188,22 +203,22 @@ class FmiAdapter(Component):
             return False
 
     def _ftv_check_step_time(self, t: float, h: float) -> None:
-        """A step starts where the last one ended (FMI 2.0 4.2.4, FMI 3.0 4.2.1), or at a
-        restored state's time. Refuse, naming both times, a communication point ``t`` (s)
-        that skips ahead of or behind the FMU's time by more than round-off: 16 ulps of the
-        larger time, or 1e-9 of the step ``h`` (a host that computes its time as n h, or
-        sums the steps, differs from ours in the last bits only). Not checked: the first
-        step (an FMI 3.0 FMU over pythonfmu3 is not told the start time), and a
-        declared-stateless FMU (no time-dependent state: a master may leave its steps out,
-        ftv.master.stepping)."""
+        """A step starts where the last one ended (FMI 2.0 4.2.4, FMI 3.0 4.2.1), or at the
+        start time, or at a restored state's time. Refuse, naming both times, a
+        currentCommunicationPoint ``t`` (s) that skips ahead of or behind the FMU's time by
+        more than round-off: 16 ulps of the larger time, or 1e-9 of the step ``h`` (a host
+        that computes its time as n h, or sums the steps, differs from ours in the last
+        bits only). Not checked: the first step when the binary did not tell the start time
+        (FMI 3.0 over pythonfmu3: ``_ftv_start_known``), and a declared-stateless FMU (no
+        time-dependent state: a master may leave its steps out, ftv.master.stepping)."""
         if not math.isfinite(t):
-            raise FmuUsageError(f"the communication point {t!r} s is not finite")
-        if self.stateless or not self._ftv_stepped:
+            raise FmuUsageError(f"currentCommunicationPoint {t!r} s is not finite")
+        if self.stateless or not self._ftv_time_known:
             return
         tol = max(16.0 * math.ulp(max(abs(t), abs(self.time))), 1e-9 * h)
         if abs(t - self.time) > tol:
             raise FmuUsageError(
-                f"the communication point {t!r} s is not the FMU's time {self.time!r} s (the "
+                f"currentCommunicationPoint {t!r} s is not the FMU's time {self.time!r} s (the "
                 f"end of its last step; {'ahead' if t > self.time else 'behind'} by "
                 f"{abs(t - self.time):.3g} s, beyond the round-off tolerance {tol:.3g} s): "
                 f"step from the FMU's time, or restore a saved state "

@@ -50,8 +50,7 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 from .adapter import HOST_ATTRS, FmiAdapter
-from .contract import CONTRACT_ATTRS, PHASE_STEP, PHASE_TERMINATED
-from .errors import FmuInputError, FmuUsageError, describe
+from .contract import CONTRACT_ATTRS
 from .fmi2_description import model_description
 
 __all__ = ["FtvSlave"]
@@ -64,6 +63,7 @@ class FtvSlave(FmiAdapter, Fmi2Slave):
 
     #: the FMI 2.0 function names the messages give, by role (:mod:`.adapter`)
     _ftv_fn = {
+        "setup": "fmi2SetupExperiment",
         "enter_init": "fmi2EnterInitializationMode",
         "exit_init": "fmi2ExitInitializationMode",
         "do_step": "fmi2DoStep",
@@ -74,78 +74,8 @@ class FtvSlave(FmiAdapter, Fmi2Slave):
     _ftv_status = (Fmi2Status.ok, Fmi2Status.warning, Fmi2Status.error)
 
     # ------------------------------------------------------------------ FMI entry points
-    def setup_experiment(
-        self, start_time: float, stop_time: float | None = None, tolerance: float | None = None
-    ) -> None:
-        try:
-            self.time = float(start_time)
-            self._ftv_t0 = float(start_time)
-            self._ftv_stop = None if stop_time is None else float(stop_time)
-        except BaseException as exc:
-            self._ftv_report("fmi2SetupExperiment", exc)
-
     def do_step(self, current_time: float, step_size: float) -> bool:
-        where = "fmi2DoStep"
-        try:
-            if self._ftv_failed:
-                raise FmuUsageError(
-                    f"the instance failed earlier ({self._ftv_failed}); restore a saved "
-                    "state (fmi2SetFMUstate) or reset the instance (fmi2Reset)"
-                )
-            if self._ftv_phase != PHASE_STEP:
-                raise FmuUsageError(
-                    f"called in {self._ftv_phase}; call it after fmi2ExitInitializationMode"
-                )
-            if not step_size > 0.0 or not math.isfinite(step_size):
-                raise FmuUsageError(f"communication step size {step_size!r} s is not > 0")
-            self._ftv_check_step_time(float(current_time), float(step_size))
-            if self._ftv_params_changed:
-                self._ftv_apply_parameters()
-            self._ftv_check_inputs()
-        except BaseException as exc:
-            if not isinstance(exc, FmuInputError | FmuUsageError):
-                self._ftv_failed = f"{where} at t={current_time!r} s failed: {describe(exc)}"
-            self._ftv_report(where, exc)
-            return False
-        try:
-            self.time = float(current_time)
-            self.step(self.time, float(step_size))
-            self.time = float(current_time) + float(step_size)
-            # the outputs are computed when first read (at the new instant, from the
-            # inputs the host sets then): a Gauss-Seidel master sets new inputs before it
-            # reads the feed-through outputs, so computing them here would be wasted
-            self._ftv_stale = True
-            self._ftv_state_fresh = False
-            return True
-        except BaseException as exc:
-            self._ftv_failed = f"{where} from t={current_time!r} s failed: {describe(exc)}"
-            self._ftv_report(where, exc)
-            return False
-
-    def _ftv_check_step_time(self, t: float, h: float) -> None:
-        """FMI 2.0 (4.2.4): a step starts where the last one ended (or at the start time,
-        or at a restored state's time). Refuse, naming both times, a
-        currentCommunicationPoint that skips ahead of or behind the FMU's time by more than
-        round-off: 16 ulps of the larger time, or 1e-9 of the step (a host that computes
-        its time as n h, or sums the steps, differs from ours in the last bits only). A
-        declared-stateless FMU has no time-dependent state: a master may leave its step out
-        (ftv.master.stepping, issue 30), so its time is not checked."""
-        if not math.isfinite(t):
-            raise FmuUsageError(f"currentCommunicationPoint {t!r} s is not finite")
-        if self.stateless:
-            return
-        tol = max(16.0 * math.ulp(max(abs(t), abs(self.time))), 1e-9 * h)
-        if abs(t - self.time) > tol:
-            raise FmuUsageError(
-                f"currentCommunicationPoint {t!r} s is not the FMU's time {self.time!r} s (the "
-                f"end of its last step; {'ahead' if t > self.time else 'behind'} by "
-                f"{abs(t - self.time):.3g} s, beyond the round-off tolerance {tol:.3g} s): "
-                "step from the FMU's time, or restore a saved state (fmi2SetFMUstate) "
-                "to go back"
-            )
-
-    def terminate(self) -> None:
-        self._ftv_phase = PHASE_TERMINATED
+        return self._ftv_do_step(current_time, step_size)  # (:mod:`.adapter`)
 
     # ------------------------------------------------------------------ get / set
     def get_real(self, vrs):

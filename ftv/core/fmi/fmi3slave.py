@@ -20,7 +20,7 @@ the last step (see :meth:`~.adapter.FmiAdapter._ftv_do_step`).
 
 pythonfmu3 0.3.4 does not pass fmi3EnterInitializationMode's startTime to Python: the
 instance's time is 0 s until its first fmi3DoStep (whose communication point it takes);
-:meth:`FtvSlave.setup_experiment` is there for a binary that passes it.
+``setup_experiment`` (:mod:`.adapter`) is there for a binary that passes it.
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ class FtvSlave(FmiAdapter, Fmi3Slave):
 
     #: the FMI 3.0 function names the messages give, by role (:mod:`.adapter`)
     _ftv_fn = {
+        "setup": "fmi3EnterInitializationMode",  # (its startTime, if the binary passes it)
         "enter_init": "fmi3EnterInitializationMode",
         "exit_init": "fmi3ExitInitializationMode",
         "do_step": "fmi3DoStep",
@@ -57,6 +58,7 @@ class FtvSlave(FmiAdapter, Fmi3Slave):
         "reset": "fmi3Reset",
     }
     _ftv_status = (Fmi3Status.ok, Fmi3Status.warning, Fmi3Status.error)
+    _ftv_start_known = False  # pythonfmu3 0.3.4 does not pass the start time to Python
 
     @classmethod
     def _ftv_index(cls) -> None:
@@ -73,16 +75,6 @@ class FtvSlave(FmiAdapter, Fmi3Slave):
             table["UInt64"] = {}
         for plans in (cls._ftv_read_plans, cls._ftv_write_plans):
             plans["Enumeration"], plans["UInt64"] = {}, {}
-
-    def setup_experiment(
-        self, start_time: float, stop_time: float | None = None, tolerance: float | None = None
-    ) -> None:
-        """The start time of fmi3EnterInitializationMode, if the binary passes it."""
-        try:
-            self.time = self._ftv_t0 = float(start_time)
-            self._ftv_stop = None if stop_time is None else float(stop_time)
-        except BaseException as exc:
-            self._ftv_report("fmi3EnterInitializationMode", exc)
 
     def do_step(self, current_time: float, step_size: float) -> Fmi3StepResult:
         ok = self._ftv_do_step(current_time, step_size)
