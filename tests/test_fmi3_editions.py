@@ -167,10 +167,11 @@ def test_controls_schedule_gives_the_hand_values(built_fmus):
     """The schedule holds each row's values from its time on (hand: before 0.02 s the
     *_cmd values, from 0.02 s on the row's)."""
     sched = "0.02 0.5 0.6 0.1 -0.1 0.05"
-    r = _run(_fmu3(built_fmus, "Controls"), {"schedule": sched, "throttle_L_cmd": 0.3})
+    cmd = {"throttle_L_cmd": 0.3, "throttle_R_cmd": 0.4, "ms_yaw_cmd": -0.2}
+    r = _run(_fmu3(built_fmus, "Controls"), {"schedule": sched, **cmd})
     for t, thr_l, thr_r, yaw in zip(r["time"], r["throttle_L"], r["throttle_R"], r["ms_yaw"]):
         if t < 0.02 - 1e-12:
-            assert (thr_l, thr_r, yaw) == (0.3, 0.8, 0.0), t
+            assert (thr_l, thr_r, yaw) == (0.3, 0.4, -0.2), t
         else:
             assert (thr_l, thr_r, yaw) == (0.5, 0.6, 0.05), t
 
@@ -314,3 +315,64 @@ def test_a_step_from_another_time_is_refused(built_fmus, tmp_path):
         assert u.floats("time") == [2 * STEP]
     finally:
         u.close()
+
+
+def test_the_build_description_names_what_the_host_needs(built_fmus):
+    """FMI 3.0's buildDescription: one configuration for the binary's platform, the
+    CPython library, numpy and scipy as external libraries with pyproject.toml's
+    version specifiers (read here from the file), no sources to compile."""
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    want = {"libpython3": project["requires-python"]}
+    for dep in project["dependencies"]:
+        for name in ("numpy", "scipy"):
+            if dep.startswith(name):
+                want[name] = dep[len(name) :]
+    for model in MODELS:
+        z = zipfile.ZipFile(_fmu3(built_fmus, model))
+        root = ElementTree.fromstring(z.read("sources/buildDescription.xml"))
+        (config,) = root.findall("BuildConfiguration")
+        assert config.get("modelIdentifier") == model
+        assert config.get("platform") == "x86_64-linux"
+        assert config.findall("SourceFileSet") == []
+        libs = {lib.get("name"): lib for lib in config.findall("Library")}
+        assert {n: lib.get("version") for n, lib in libs.items()} == want, model
+        assert all(lib.get("external") == "true" for lib in libs.values())
+
+
+# ------------------------------------------------------------------ the commands
+def test_ftv_build_fmi_3_builds_the_fmi3_editions_only(tmp_path):
+    from ftv import cli
+
+    out = tmp_path / "b"
+    assert cli.main(["build", "--only", "Controls", "--fmi", "3", "--out", str(out)]) == 0
+    assert not (out / "fmus" / "Controls.fmu").exists()
+    md = read_model_description(str(out / "fmus" / "fmi3" / "Controls.fmu"))
+    assert md.fmiVersion == "3.0"
+
+
+def test_build_component_fmi_both_writes_two_editions_that_agree(tmp_path, capsys):
+    """A user's component: --fmi both writes FILE.fmu (FMI 2.0, slot-checked) and
+    fmi3/FILE.fmu; fmpy gives both the same outputs bit for bit."""
+    from ftv import cli
+
+    out = tmp_path / "my_map.fmu"
+    spec = f"{ROOT / 'examples' / 'my_coflow_map.py'}:MyCoflowMap"
+    args = ["build-component", spec, "--slot", "coflow_map", "--out", str(out), "--fmi", "both"]
+    assert cli.main(args) == 0
+    three = tmp_path / "fmi3" / "my_map.fmu"
+    assert read_model_description(str(out)).fmiVersion == "2.0"
+    assert read_model_description(str(three)).fmiVersion == "3.0"
+    inputs = _inputs(read_model_description(str(out)))
+    r2, r3 = _run(out, inputs), _run(three, inputs)
+    assert r2.dtype.names == r3.dtype.names
+    for name in r2.dtype.names:
+        assert np.array_equal(r2[name], r3[name], equal_nan=True), name
+    # nothing the user owns is overwritten: a second run without --force is refused, also
+    # when only the FMI 3.0 edition's file is there
+    out.unlink()
+    before = three.read_bytes()
+    assert cli.main(args) == 2
+    assert "exists" in capsys.readouterr().err and not out.exists()
+    assert three.read_bytes() == before

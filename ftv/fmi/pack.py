@@ -18,6 +18,7 @@ import zipfile
 from pathlib import Path
 
 from .. import __version__ as FTV_VERSION
+from .build_description import BUILD_DESCRIPTION, build_description
 from .bytecode import add_bytecode
 from .edition import EDITIONS, Edition
 from .errors import FmuBuildError
@@ -49,6 +50,9 @@ def postprocess(
         raise FmuBuildError(f"{label}: pythonfmu produced no modelDescription.xml")
     root = etree.fromstring(md, etree.XMLParser(remove_blank_text=True))
     add_runtime_requirements(root, entries)  # what the host needs (needsExecutionTool false)
+    if ed.standard == "3.0":  # and in FMI 3.0's machine-readable place for it
+        platform = ed.linux_dir.split("/")[1]
+        entries[BUILD_DESCRIPTION] = build_description(model, platform, shim is not None)
     (check_model_description3 if ed.standard == "3.0" else check_model_description)(
         root, model, label
     )
