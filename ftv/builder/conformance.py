@@ -166,8 +166,16 @@ class _Unit:
         self.comp = FMUComponent("check", path, workdir, logger=None)
         self.fmu = self.comp.fmu
         self.vr = self.comp.vr
+        self.t = self.t_saved = 0.0  # s: the FMU's time (it refuses a step from another)
 
     def call(self, what, *args, **kw):
+        if what == "doStep":  # from the FMU's time, whatever the run's point says
+            kw["currentCommunicationPoint"] = self.t
+            self.t += kw["communicationStepSize"]
+        elif what == "getFMUstate":
+            self.t_saved = self.t
+        elif what == "setFMUstate":
+            self.t = self.t_saved
         try:
             return getattr(self.fmu, what)(*args, **kw)
         except Exception as exc:  # noqa: BLE001 - fmpy's FMICallException
