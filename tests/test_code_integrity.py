@@ -408,7 +408,9 @@ def test_built_fmus_carry_no_host_module(built_fmus):
         assert comp.startswith(f"_ftvcomp_{fmu.stem}_") and len(own - {"__init__.py"}) == 1
         # a few thousand lines of Python (issue 13): the core, not the package (9 603
         # lines after issue 30's fast paths: the airframe's plain-float right-hand side,
-        # the bleed table, the FMU base class's tracked checks; the host package is ~40 k)
+        # the bleed table, the FMU base class's tracked checks; 10 148 with the FMI 3.0
+        # adapter of issue 29, which every core carries beside the FMI 2.0 one; the host
+        # package is ~40 k)
         lines = 0
         with zipfile.ZipFile(fmu) as z:
             for n in names:
@@ -416,7 +418,7 @@ def test_built_fmus_carry_no_host_module(built_fmus):
                     ".py"
                 ):
                     lines += z.read(n).count(b"\n")
-        assert lines < 10_000, (fmu.name, lines)
+        assert lines < 10_500, (fmu.name, lines)
     assert len(cores) == 1, cores  # one build, one core: shared in a process
 
 
