@@ -211,6 +211,8 @@ class FmiAdapter(Component):
         bits only). Not checked: the first step when the binary did not tell the start time
         (FMI 3.0 over pythonfmu3: ``_ftv_start_known``), and a declared-stateless FMU (no
         time-dependent state: a master may leave its steps out, ftv.master.stepping)."""
+        if t == self.time:  # (a host summing its steps as the FMU does: no more work)
+            return
         if not math.isfinite(t):
             raise FmuUsageError(f"currentCommunicationPoint {t!r} s is not finite")
         if self.stateless or not self._ftv_time_known:
