@@ -24,6 +24,7 @@ from ..core.fmi.units import UNITS as FMI_UNITS
 from ..ssp.generated import GAINS, TRIM, write_generated
 from ..ssp.system import CLOSED_LOOP, SYSTEM_NAME, VARIANTS
 from ..ssp.validate import NS, validate_ssd
+from ..ssp.write import parameter_set_file, parameter_set_name
 
 #: closed-loop variant -> the open-loop .ssd it is written from (ftv/data/ctat/system.toml)
 CLOSED_LOOP_VARIANTS = {name: VARIANTS[base].file for name, base in CLOSED_LOOP.open_loop.items()}
@@ -90,11 +91,12 @@ def closed_loop_tree(open_loop_ssd: Path, autopilot_fmu: Path, variant: str):
             t.set("unit", v.unit)
             units.add(v.unit)
     pb = etree.SubElement(comp, _q("ssd", "ParameterBindings"))
+    base = VARIANTS[CLOSED_LOOP.open_loop[variant]]
     etree.SubElement(
         pb,
         _q("ssd", "ParameterBinding"),
-        source=AUTOPILOT_SSV,
-        description="CTAT_autopilot: gain schedule and outer loops",
+        source=parameter_set_file(base, CLOSED_LOOP.instance),
+        description=f"{parameter_set_name(base)}: gain schedule and outer loops",
     )
     elements.replace(old, comp)
     connections = system.find("ssd:Connections", NS)
@@ -136,6 +138,7 @@ def write_closed_loop_variants(ssp_dir: Path, fmu_dir: Path) -> list[Path]:
         )
     dest = ssp_dir / "resources" / src.name
     shutil.copy2(src, dest)
+    _name_autopilot_sets(ssp_dir)
     out = []
     for variant, base in CLOSED_LOOP_VARIANTS.items():
         tree = closed_loop_tree(ssp_dir / base, dest, variant)
@@ -147,12 +150,25 @@ def write_closed_loop_variants(ssp_dir: Path, fmu_dir: Path) -> list[Path]:
     return out
 
 
+def _name_autopilot_sets(ssp_dir: Path) -> None:
+    """The autopilot's set (AUTOPILOT_SSV) under each closed-loop variant's one set name,
+    that of its open-loop variant (``CTAT``, ``CTAT-external-air``: ftv.ssp.write's
+    parameter_set_name), in that name's file: every .ssv a variant binds names one set
+    (Ecos applies the sets of one name; issue 29)."""
+    tree = etree.parse(str(ssp_dir / AUTOPILOT_SSV))
+    for base in dict.fromkeys(CLOSED_LOOP.open_loop.values()):
+        tree.getroot().set("name", parameter_set_name(VARIANTS[base]))
+        data = etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+        write_generated(ssp_dir / parameter_set_file(VARIANTS[base], CLOSED_LOOP.instance),
+                        data, GAINS)  # fmt: skip
+
+
 def write_autopilot_ssv(path: Path, schedule_json: str, loops) -> Path:
     """The parameter set CTAT_autopilot.ssv: the gain schedule and the outer loops."""
     ssv, ssc = NS["ssv"], NS["ssc"]
     root = etree.Element(
         f"{{{ssv}}}ParameterSet", nsmap={"ssv": ssv, "ssc": ssc, "ftv": PROVENANCE_NS},
-        version="1.0", name="CTAT_autopilot",
+        version="1.0", name=parameter_set_name(VARIANTS["default"]),
         description="CTAT autopilot gain schedule (LQR on the FMU system's linearisation) "
                     "and outer loops, for autopilot (Autopilot.fmu)",
         generationTool=GENERATION_TOOL,

@@ -32,6 +32,8 @@ from ..ssp.system import SYSTEM
 CRUISE_SPEED_M_S = SYSTEM.si("start.speed")  # ftv/data/ctat/system.toml [start]
 CRUISE_ALTITUDE_M = SYSTEM.si("start.altitude")
 SSP_NAME = "CTAT.ssp"
+#: the folder beside SSP_NAME of the one-variant archives, ``<variant>.ssp`` (issue 29)
+VARIANTS_DIR = "variants"
 _DIGEST_SUFFIXES = {".py", ".toml", ".json", ".csv", ".c", ".in"}
 
 
@@ -145,7 +147,29 @@ def write_ssp(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, controls=None, initi
     elif log:
         log(f"  no {AUTOPILOT_SSV}: closed-loop variants left out (`ftv autopilot design`)")
     pack_ssp(ssp_dir, ssp_file)
+    write_variant_archives(ssp_dir, ssp_file.parent / VARIANTS_DIR)
     return ssp_file
+
+
+def variant_files() -> dict[str, str]:
+    """Every variant's name -> its .ssd at the SSP root (open-loop, then closed-loop)."""
+    from ..ssp.system import CLOSED_LOOP, VARIANTS
+
+    return {n: v.file for n, v in VARIANTS.items()} | {n: f"{n}.ssd" for n in CLOSED_LOOP.open_loop}
+
+
+def write_variant_archives(ssp_dir: Path, out_dir: Path) -> list[Path]:
+    """``out_dir/<variant>.ssp`` for every variant written in ``ssp_dir``: an archive whose
+    ``SystemStructure.ssd`` is that variant (``ftv.ssp.archive.pack_variant``), for the
+    engines that read only ``SystemStructure.ssd`` (fmpy.ssp, Ecos)."""
+    from ..ssp.archive import pack_variant
+
+    ssp_dir = Path(ssp_dir)
+    return [
+        pack_variant(ssp_dir / file, Path(out_dir) / f"{name}.ssp")
+        for name, file in variant_files().items()
+        if (ssp_dir / file).is_file()  # closed-loop: only with the autopilot's set
+    ]
 
 
 def trim_and_write(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, log=print) -> dict:

@@ -91,6 +91,8 @@ def provenance(system, **run) -> dict:
     import numpy
     import scipy
 
+    from ..ssp.system import SYSTEM
+
     ssp = Path(system.ssp)
     return {
         "producer": f"ftv {FTV_VERSION} (ftv.master)",
@@ -102,7 +104,7 @@ def provenance(system, **run) -> dict:
         "ssp": str(system.ssp),
         "ssp_sha256": sha256(ssp) if ssp.is_file() else None,
         "ssd": rel(system.structure.path, system.root),
-        "variant": system.variant or "default",
+        "variant": system.variant or SYSTEM.variant_named(system.structure.name) or "default",
         "algorithm": system.algorithm,
         "loop_tol": system.loop_tol,
         "loop_max_iter": system.loop_max_iter,

@@ -97,6 +97,41 @@ def pack_ssp(ssp_dir: str | Path, out_file: str | Path, fmu_dir: str | Path | No
     """
     ssp_dir, out_file = Path(ssp_dir), Path(out_file)
     members = _members(ssp_dir, Path(fmu_dir) if fmu_dir is not None else None)
+    return _write_zip(members, out_file)
+
+
+def variant_members(ssd: str | Path) -> list[tuple[str, Path]]:
+    """The entries of an archive of the one variant ``ssd`` (an .ssd at the root of an SSP
+    folder): the .ssd as ``SystemStructure.ssd``, then the files of ``resources/`` it
+    references (its components' FMUs, its parameter sets), sorted. Anything else of the
+    folder (the other variants, their FMUs and sets) is left out."""
+    from .validate import NS, _parse
+
+    ssd = Path(ssd)
+    refs: set[str] = set()
+    for el in _parse(ssd).getroot().iter(f"{{{NS['ssd']}}}Component",
+                                         f"{{{NS['ssd']}}}ParameterBinding"):  # fmt: skip
+        src = el.get("source")
+        if src is None:
+            continue
+        if not src.startswith("resources/") or not (ssd.parent / src).is_file():
+            raise SSPArchiveError(
+                f"{ssd}: {el.get('name') or 'a binding'} references {src!r}, which is not a file "
+                f"under resources/ of {ssd.parent}; run `python build_fmus.py`"
+            )
+        refs.add(src)
+    return [("SystemStructure.ssd", ssd)] + [(r, ssd.parent / r) for r in sorted(refs)]
+
+
+def pack_variant(ssd: str | Path, out_file: str | Path) -> Path:
+    """Zip the variant ``ssd`` alone into ``out_file`` (:func:`variant_members`, as
+    reproducibly as :func:`pack_ssp`): an archive whose ``SystemStructure.ssd`` is that
+    variant, for engines that read only ``SystemStructure.ssd`` (fmpy.ssp, Ecos)."""
+    return _write_zip(variant_members(ssd), Path(out_file))
+
+
+def _write_zip(members: list[tuple[str, Path]], out_file: Path) -> Path:
+    """Write ``members`` ((entry name, file)) into the archive ``out_file`` (atomically)."""
     out_file.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_file.with_name(out_file.name + ".part")
     try:

@@ -148,6 +148,15 @@ class SystemCatalog:
         note = self.variants[variant].note if variant in self.variants else ""
         return f"{text}: {note}" if note and conventions is None else text
 
+    def variant_named(self, ssd_name: str) -> str | None:
+        """The variant whose .ssd carries the name ``ssd_name`` (its root's ``name``:
+        ``CTAT-external-air`` -> ``external-air``, ``CTAT-closed-loop`` -> ``closed-loop``),
+        so that a one-variant archive (``ssp/variants/<variant>.ssp``, whose
+        SystemStructure.ssd is that variant) is known for what it is; None if none is."""
+        names = {v.ssd_name: n for n, v in self.variants.items()}
+        names |= {f"{self.name}-{n}": n for n in self.closed_loop.open_loop}
+        return names.get(ssd_name)
+
     def variant_of(self, **choices: str) -> str:
         """The open-loop variant that makes ``choices`` (instance=option), the others as
         the default variant makes them; KeyError if none does."""

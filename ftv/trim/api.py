@@ -76,7 +76,7 @@ def variant_of(system) -> dict:
     the catalog does not have: conventions None, and the summary says so."""
     from ..ssp.system import SYSTEM
 
-    name = system.variant or "default"
+    name = system.variant or SYSTEM.variant_named(system.structure.name) or "default"
     try:
         conv = SYSTEM.conventions(name)
     except KeyError:
