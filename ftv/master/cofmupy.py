@@ -112,21 +112,31 @@ def _connections(s: CoSimSystem) -> list[dict]:
 
 
 def configuration(
-    ssp: str | Path, variant: str | None = None, *, start_inputs: bool = True
+    ssp: str | Path,
+    variant: str | None = None,
+    *,
+    start_inputs: bool = True,
+    parameters: dict[str, float] | None = None,
 ) -> dict:
     """The cofmupy configuration (a dict, JSON-ready) of ``variant`` of the SSP folder
     ``ssp`` (unpack an archive first, or use :func:`write_configuration`). FMU paths are
-    absolute: the configuration is valid while the folder is."""
+    absolute: the configuration is valid while the folder is. ``parameters``:
+    ``{"component.variable": value}`` (in the FMU variable's unit) set over the parameter
+    sets, as our master's ``parameters`` (``--set``) are, e.g. a disturbed start
+    ``{"airframe.q_0": 0.0349}``."""
     ssp = Path(ssp).resolve()
     if not ssp.is_dir():
         raise MasterError(f"{ssp}: give the unpacked SSP folder (write_configuration unpacks)")
-    with CoSimSystem(ssp, variant, algorithm="jacobi") as s:
+    with CoSimSystem(ssp, variant, parameters=parameters, algorithm="jacobi") as s:
         _check_types(s)
         init: dict[str, dict[str, float]] = {c.name: {} for c in s.components}
         for name, values in parameter_sets(s.structure, s.root).items():
             comp = s.components[s.index[name]]
             for p in values:
                 init[name][p.name] = _real_value(comp, p.name, p.value, p.unit, p.origin)
+        for key, value in (parameters or {}).items():
+            name, var = key.split(".", 1)  # CoSimSystem checked it names a variable
+            init[name][var] = _real_value(s.components[s.index[name]], var, value, None, key)
         if start_inputs:
             s.initialize()
             s.exit_initialization()
@@ -151,11 +161,17 @@ def configuration(
 
 
 def write_configuration(
-    ssp: str | Path, out_dir: str | Path, variant: str | None = None, *, start_inputs: bool = True
+    ssp: str | Path,
+    out_dir: str | Path,
+    variant: str | None = None,
+    *,
+    start_inputs: bool = True,
+    parameters: dict[str, float] | None = None,
 ) -> Path:
     """Write ``out_dir/<variant>.cofmupy.json`` (``default`` for None), the SSP archive
     unpacked into ``out_dir/ssp`` first (an SSP folder is used where it is); returns the
-    file. Run it with ``cofmupy.Coordinator().start(path)``."""
+    file. Run it with ``cofmupy.Coordinator().start(path)``. ``start_inputs``,
+    ``parameters``: as for :func:`configuration`."""
     ssp, out_dir = Path(ssp), Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if ssp.is_file():
@@ -163,7 +179,7 @@ def write_configuration(
         extract_ssp(ssp, root)
     else:
         root = ssp
-    cfg = configuration(root, variant, start_inputs=start_inputs)
+    cfg = configuration(root, variant, start_inputs=start_inputs, parameters=parameters)
     path = out_dir / f"{variant or 'default'}.cofmupy.json"
     path.write_text(json.dumps(cfg, indent=1) + "\n", encoding="utf-8")
     return path

@@ -1,0 +1,306 @@
+"""Every variant as its own archive, in every engine (issue 29 section 2).
+
+``build_fmus.py`` packs, beside ``ssp/CTAT.ssp``, ``ssp/variants/<variant>.ssp``: an
+archive whose ``SystemStructure.ssd`` is that variant (the engines that read only
+``SystemStructure.ssd``, fmpy.ssp and Ecos, open every variant so), and each variant
+binds one parameter-set name. The matrix flies each archive in libcosim (libcosimpy),
+Ecos (ecospy), fmpy.ssp (``fmpy.ssp.simulate_ssp``) and cofmupy (through
+``ftv.master.cofmupy``), one subprocess per engine for all its flights
+(``ssp_fixtures/run_engine_matrix.py``), and compares each with our master's Jacobi
+coupling (``CoSimSystem(..., algorithm="jacobi")``, the coupling of all four) on the same
+archive: the trimmed 15 s flight the archive starts in, and a disturbed one (5 s from
+``airframe.q_0 = 0.0349 rad/s``, set the way each engine allows). Nothing is compared
+with stored numbers. Run with ``-s`` to see every agreement figure (docs/FMU_HOSTS.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from ftv.builder.default_system import VARIANTS_DIR, variant_files, write_variant_archives
+from ftv.core.models.rigid_body import STATE_NAMES
+from ftv.master.ssd import read_parameter_sets
+from ftv.master.system import CoSimSystem
+from ftv.ssp.archive import extract_ssp
+from ftv.ssp.system import CLOSED_LOOP, SYSTEM, VARIANTS
+from ftv.ssp.validate import validate_ssd
+from ftv.ssp.write import parameter_set_name
+
+FIXTURES = Path(__file__).parent / "ssp_fixtures"
+H = 0.01
+#: case -> (stop time [s], values set before initialisation)
+CASES = {"trimmed": (15.0, {}), "disturbed": (5.0, {"airframe.q_0": 0.0349})}
+ALL = list(variant_files())
+OPEN = [v for v in ALL if v not in CLOSED_LOOP.open_loop]
+#: agreement |a - b| <= tol * max(|b|, 1) (SI) asked of an engine, per kind of output:
+#: a state of the airframe (its outputs that depend on no input) as our Jacobi master
+#: steps it, to 1e-9; every airframe output to 1e-5: the derivatives and load factors
+#: depend on the inputs, which libcosim's observer and cofmupy read before the last
+#: exchange (O(h) behind in a moving flight: 1.5e-6 measured, disturbed case)
+STATE_TOL, OUTPUT_TOL = 1e-9, 1e-5
+#: a closed-loop variant in libcosim and Ecos: they start from another point than ours
+#: (the autopilot's throttle and the engines' steady start make an algebraic loop at
+#: t = 0, which our master solves and they do not: docs/FMU_HOSTS.md); measured 1.3e-3
+#: (libcosim) and 7.7e-3 (Ecos) after 15 s, 4.9e-3 / 3.7e-2 after the disturbed 5 s
+CLOSED_LOOP_TOL = {"libcosim": 5e-3, "ecos": 0.1}
+
+
+def _base(variant: str) -> str:
+    return CLOSED_LOOP.open_loop.get(variant, variant)
+
+
+@pytest.fixture(scope="module")
+def archives(ctat_ssp, tmp_path_factory) -> dict[str, Path]:
+    """The one-variant archives the build wrote beside the default system's archive;
+    packed here from that archive (by the build's own function) if they are missing or
+    older than it (a checkout built before they existed)."""
+    d = Path(ctat_ssp).parent / VARIANTS_DIR
+    paths = {v: d / f"{v}.ssp" for v in ALL}
+    built = ctat_ssp.stat().st_mtime
+    if all(p.is_file() and p.stat().st_mtime >= built for p in paths.values()):
+        return paths
+    tmp = tmp_path_factory.mktemp("variants")
+    extract_ssp(ctat_ssp, tmp / "ssp")
+    write_variant_archives(tmp / "ssp", tmp / "variants")
+    return {v: tmp / "variants" / f"{v}.ssp" for v in ALL}
+
+
+def test_each_variant_archive_is_that_variant_alone(archives, ctat_ssp, tmp_path):
+    with zipfile.ZipFile(ctat_ssp) as whole:
+        for variant, path in archives.items():
+            with zipfile.ZipFile(path) as zf:
+                names = zf.namelist()
+                # its SystemStructure.ssd is the variant's .ssd of CTAT.ssp, byte for byte
+                assert zf.read("SystemStructure.ssd") == whole.read(variant_files()[variant])
+                for name in names[1:]:  # and every other file is one of CTAT.ssp's
+                    assert zf.read(name) == whole.read(name), (variant, name)
+            assert names[0] == "SystemStructure.ssd"
+            assert not [n for n in names[1:] if n.endswith(".ssd")], variant  # no other variant
+            root = extract_ssp(path, tmp_path / variant)
+            info = validate_ssd(root / "SystemStructure.ssd")  # SSP 1.0 schemas + meaning
+            # exactly what the variant uses: its components' FMUs and its parameter sets
+            used = {c.source for c in info.components.values()} | {
+                src for c in info.components.values() for src, _ in c.parameter_sets
+            }
+            assert set(names[1:]) == used, variant
+
+
+def test_every_variant_binds_one_parameter_set_name(archives, tmp_path):
+    # Ecos applies the sets of one name: every set a variant binds carries the variant's
+    # one name (the closed-loop ones: their open-loop variant's, autopilot included)
+    for variant, path in archives.items():
+        root = extract_ssp(path, tmp_path / variant)
+        info = validate_ssd(root / "SystemStructure.ssd")
+        names = {ps.name for c in info.components.values() for _, ps in c.parameter_sets}
+        assert names == {parameter_set_name(VARIANTS[_base(variant)])}, variant
+        bound = {n for n, c in info.components.items() if c.parameter_sets}
+        assert bound >= {"airframe", "engine", "nozzle"}, variant
+        if variant in CLOSED_LOOP.open_loop:
+            assert CLOSED_LOOP.instance in bound
+
+
+def test_ftv_simulate_flies_a_variant_archive_as_that_variant(archives, ctat_ssp, tmp_path):
+    out = tmp_path / "ext.csv"
+    p = subprocess.run(
+        [sys.executable, "-m", "ftv.cli", "simulate", str(archives["external-air"]),
+         "--stop-time", "1", "--out", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr[-3000:]
+    meta = json.loads(Path(f"{out}.meta.json").read_text(encoding="utf-8"))
+    assert meta["variant"] == "external-air"  # known by its .ssd's name, not "default"
+    header, *rows = out.read_text(encoding="utf-8").splitlines()
+    cols = [c.split(" [")[0] for c in header.split(",")]
+    last = dict(zip(cols, map(float, rows[-1].split(",")), strict=True))
+    assert last["time"] == pytest.approx(1.0)
+    # the same flight as the variant of the whole archive, bit for bit
+    names = [n for n in cols if n.startswith("airframe.")]
+    with CoSimSystem(ctat_ssp, "external-air") as s:
+        ref = s.simulate(1.0, H, record=names, progress=False)["final"]
+    for n in names:
+        assert last[n] == pytest.approx(ref[n], rel=1e-15, abs=1e-15), n
+
+
+# ------------------------------------------------------------------ the engine matrix
+@pytest.fixture(scope="module")
+def reference(archives) -> dict:
+    """Our master (Jacobi) on every archive, both cases: ``{(variant, case): {"final":
+    airframe outputs, "parameters": every bound Real parameter's value}}``."""
+    out = {}
+    for variant, path in archives.items():
+        for case, (stop, values) in CASES.items():
+            with CoSimSystem(path, parameters=values, algorithm="jacobi") as s:
+                names = [n for n, _ in s.output_names() if n.startswith("airframe.")]
+                bound = [
+                    f"{comp}.{p.name}"
+                    for comp, ps in read_parameter_sets(s.structure, s.root).items()
+                    for p in ps
+                    if p.type == "Real"
+                ]
+                res = s.simulate(stop, H, record=names, progress=False)
+                pars = {n: float(s.get(n)) for n in bound}
+            assert res["steps"] == round(stop / H)
+            out[variant, case] = {"final": res["final"], "parameters": pars | values}
+    return out
+
+
+def _matrix(engine: str, jobs: list[dict], tmp_path: Path, python=sys.executable) -> dict:
+    spec = tmp_path / f"{engine}.jobs.json"
+    spec.write_text(json.dumps(jobs), encoding="utf-8")
+    p = subprocess.run(
+        [str(python), str(FIXTURES / "run_engine_matrix.py"), engine, str(spec)],
+        capture_output=True, text=True, timeout=1800,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr[-4000:]
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def _job(variant: str, case: str, path, names, **kw) -> dict:
+    stop, values = CASES[case]
+    return {"id": f"{variant}/{case}", "path": str(path), "steps": round(stop / H), "step": H,
+            "names": list(names), "set": values, "parameter_set": None, **kw}  # fmt: skip
+
+
+def _worst(values: dict, ref: dict) -> tuple[float, str]:
+    worst, where = 0.0, ""
+    for n, b in ref.items():
+        a = values[n]
+        err = abs(a - b) / max(abs(b), 1.0) if math.isfinite(a) else math.inf
+        if err >= worst:
+            worst, where = err, n
+    return worst, where
+
+
+def _compare(engine: str, out: dict, reference: dict, tol: dict[str, float]) -> None:
+    """Every job's airframe states and outputs against our master's, printed; then the
+    asserts (all printed first, so that one run shows the whole matrix)."""
+    failed = []
+    for key, got in out.items():
+        variant, case = key.split("/")
+        assert "error" not in got, (engine, key, got.get("error"))
+        stop = CASES[case][0]
+        assert got["time"] == pytest.approx(stop), (engine, key)
+        ref = reference[variant, case]["final"]
+        states = {n: ref[n] for n in ref if n.split(".", 1)[1] in STATE_NAMES}
+        ws, wo = _worst(got["values"], states), _worst(got["values"], ref)
+        t = tol.get(variant, (STATE_TOL, OUTPUT_TOL))
+        print(f"\n{engine} {variant} {case} ({stop:g} s): states {ws[0]:.2e} ({ws[1]}), "
+              f"outputs {wo[0]:.2e} ({wo[1]})")  # fmt: skip
+        if ws[0] > t[0] or wo[0] > t[1]:
+            failed.append((key, ws, wo, t))
+    assert not failed, f"{engine}: beyond tolerance: {failed}"
+
+
+def _applied(engine: str, out: dict, reference: dict) -> None:
+    """Every bound Real parameter (and the disturbance) holds in the engine the value our
+    master applied: the engine applied the variant's whole parameter set."""
+    for key, got in out.items():
+        variant, case = key.split("/")
+        pars = reference[variant, case]["parameters"]
+        wrong = {n: (got["values"][n], v) for n, v in pars.items() if got["values"][n] != v}
+        print(f"\n{engine} {key}: {len(pars) - len(wrong)} of {len(pars)} bound values applied")
+        assert not wrong, (engine, key, wrong)
+
+
+@pytest.mark.slow
+def test_libcosim_flies_every_variant_archive_like_our_master(archives, reference, tmp_path):
+    pytest.importorskip("libcosimpy")
+    jobs = []
+    for v in ALL:
+        for case in CASES:
+            r = reference[v, case]
+            jobs.append(_job(v, case, archives[v], [*r["final"], *r["parameters"]]))
+    out = _matrix("libcosim", jobs, tmp_path)  # initial values: real_initial_value
+    _applied("libcosim", out, reference)
+    cl = (CLOSED_LOOP_TOL["libcosim"], CLOSED_LOOP_TOL["libcosim"])
+    _compare("libcosim", out, reference, dict.fromkeys(CLOSED_LOOP.open_loop, cl))
+
+
+@pytest.mark.slow
+def test_ecos_flies_every_variant_archive_like_our_master(archives, reference, tmp_path):
+    pytest.importorskip("ecospy")
+    from master_cases import engines as E
+
+    jobs = []
+    for v in ALL:
+        for case in CASES:
+            r = reference[v, case]
+            names = [*r["final"], *r["parameters"]]
+            pset, path = parameter_set_name(VARIANTS[_base(v)]), archives[v]
+            if CASES[case][1]:
+                # Ecos's set_real before init is overwritten by the parameter set it
+                # applies (q_0 stays 0): the disturbance goes into a copy of the set
+                path = E.edited_ssp(path, tmp_path / v / case, "SystemStructure.ssd",
+                                    CASES[case][1])  # fmt: skip
+                pset = E.SET_NAME
+            jobs.append(_job(v, case, path, names, parameter_set=pset) | {"set": {}})
+    out = _matrix("ecos", jobs, tmp_path)
+    _applied("Ecos", out, reference)
+    cl = (CLOSED_LOOP_TOL["ecos"], CLOSED_LOOP_TOL["ecos"])
+    _compare("Ecos", out, reference, dict.fromkeys(CLOSED_LOOP.open_loop, cl))
+
+
+@pytest.fixture(scope="module")
+def cofmupy_python():
+    from tests.ssp_fixtures import cofmupy_env
+    from tests.test_ssp_engines import _cofmupy_python_or_skip
+
+    return _cofmupy_python_or_skip(lambda: cofmupy_env.python(log=print))
+
+
+@pytest.mark.slow
+def test_cofmupy_flies_every_open_loop_variant_archive_like_our_master(
+    archives, reference, cofmupy_python, tmp_path
+):
+    from ftv.master.cofmupy import CofmupyConfigError, write_configuration
+
+    jobs = []
+    for v in ALL:
+        for case, (_, values) in CASES.items():
+            where = tmp_path / v / case
+            if v in CLOSED_LOOP.open_loop:  # the autopilot's Integer mode inputs
+                with pytest.raises(CofmupyConfigError, match="vertical_mode.*Integer"):
+                    write_configuration(archives[v], where, parameters=values)
+                continue
+            config = write_configuration(archives[v], where, parameters=values)
+            jobs.append(_job(v, case, config, reference[v, case]["final"]))
+    out = _matrix("cofmupy", jobs, tmp_path, python=cofmupy_python)
+    for key, got in out.items():  # controls and co-flow map first, then the loop
+        assert got["sequence_order"][:2] == [["controls"], ["coflow_map"]], key
+    _compare("cofmupy", out, reference, {})
+
+
+@pytest.mark.slow
+def test_fmpy_ssp_opens_every_open_loop_variant_archive(archives, reference, tmp_path):
+    # fmpy.ssp (0.3.32) applies no binding (the runner passes the bound sets as its
+    # parameter_set, as a user would), starts every connector at 0.0 (the first step of
+    # every FMU runs on zero inputs) and sets every unconnected input to 0.0 before each
+    # step (the autopilot's V_ref: the closed-loop variants fail at once, not run here).
+    # It cannot reproduce our master's flight; what it gives is printed (FMU_HOSTS.md)
+    # and must be the trimmed cruise disturbed by that first step: finite, within 5 %
+    # of the cruise speed after 15 s
+    jobs = [_job(v, "trimmed", archives[v], reference[v, "trimmed"]["final"]) for v in OPEN]
+    out = _matrix("fmpy.ssp", jobs, tmp_path)
+    for key, got in out.items():
+        assert "error" not in got, (key, got["error"])
+        ref = reference[key.split("/")[0], "trimmed"]["final"]
+        worst, where = _worst(got["values"], ref)
+        h, v = got["values"]["airframe.h"], got["values"]["airframe.V"]
+        print(f"\nfmpy.ssp {key}: {worst:.2e} ({where}); h {h:.2f} m, V {v:.3f} m/s "
+              f"(ours {ref['airframe.V']:.3f})")  # fmt: skip
+        assert got["time"] == pytest.approx(CASES["trimmed"][0])
+        assert all(math.isfinite(x) for x in got["values"].values())
+        assert got["values"]["airframe.V"] == pytest.approx(ref["airframe.V"], rel=0.05)
+
+
+def test_the_catalog_names_every_variant_by_its_ssd_name():
+    for v in ALL:
+        assert SYSTEM.variant_named(f"{SYSTEM.name}-{v}" if v != "default" else SYSTEM.name) == v
+    assert SYSTEM.variant_named("someone-else") is None
