@@ -1,25 +1,17 @@
-"""The packed CTAT.ssp runs the same in SSP engines that are not ours (issue 12 section 3).
+"""The SSP in engines that are not ours: what the matrix of tests/test_ssp_variants.py
+(every variant archive in libcosim, Ecos, fmpy.ssp and cofmupy against our master) rests
+on (issue 12 section 3, issue 29).
 
-Each engine that installs here - libcosim (libcosimpy), Ecos (ecospy, whose native part
-needs the Debian package libtbb12) and fmpy.ssp.simulate_ssp - flies the archive as the
-build writes it (the variants trimmed in cruise at 288 km/h) for 15 s at 10 ms, in a
-subprocess; libcosim and Ecos must agree with our master's Jacobi coupling, run at the
-same time on the same archive, to 1e-6 on every airframe output (fmpy.ssp starts from
-zero-valued connectors: see its test). cofmupy, which reads no SSP, runs the configuration
-``ftv.master.cofmupy`` generates from the archive, in a venv of its own
-(``ssp_fixtures/cofmupy_env.py``: it pins pythonfmu 0.6.3). Nothing is compared with
-stored numbers: the trim is computed when the test runs. Run with ``-s`` to see each
-engine's agreement figure.
+Here: each variant of the SSP, trimmed when the test runs, flies from its own trim (and a
+swap that moves the trim says so); the cofmupy configuration refuses what cofmupy 1.0.0
+cannot set; the cofmupy venv (``ssp_fixtures/cofmupy_env.py``: it pins pythonfmu 0.6.3)
+lives in the user's cache and is made or skipped as the network allows.
 """
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import re
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -28,22 +20,11 @@ import pytest
 from ftv.core.models.rigid_body import STATE_NAMES
 from ftv.master.system import CoSimSystem
 from ftv.ssp.archive import pack_ssp
-from ftv.ssp.system import VARIANTS
-from ftv.ssp.write import parameter_set_name, write_ssp_directory
+from ftv.ssp.write import write_ssp_directory
 
-FIXTURES = Path(__file__).parent / "ssp_fixtures"
-STOP, H = 15.0, 0.01
-STEPS = 1500
+H = 0.01
 CRUISE_V, CRUISE_H = 80.0, 0.0
-#: agreement asked of every engine on every airframe output: |a - b| <= REL max(|b|, 1)
-#: (SI units; the floor 1 keeps outputs that are zero in trim, v, p, phi, der_u ...,
-#: from asking agreement below 1e-6 of nothing)
-REL = 1e-6
 TRIMMED = ("default", "external-air")
-
-
-def _airframe_outputs(system) -> list[str]:
-    return [n for n, _ in system.output_names() if n.startswith("airframe.")]
 
 
 @pytest.fixture(scope="module")
@@ -76,81 +57,6 @@ def trimmed(built_fmus, tmp_path_factory):
     return {"dir": d, "archive": archive, "trims": trims}
 
 
-@pytest.fixture(scope="module")
-def reference(trimmed):
-    """Our master, Jacobi coupling (libcosim's fixed-step algorithm), 15 s at 10 ms."""
-    with CoSimSystem(trimmed["archive"], algorithm="jacobi") as s:
-        names = _airframe_outputs(s)
-        res = s.simulate(STOP, H, record=names, progress=False)
-    assert res["steps"] == STEPS
-    return res["final"]
-
-
-def _run(script: str, *args, python=sys.executable) -> dict:
-    p = subprocess.run(
-        [str(python), str(FIXTURES / script), *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert p.returncode == 0, p.stderr[-4000:]
-    return json.loads(p.stdout.strip().splitlines()[-1])
-
-
-def _agreement(values: dict[str, float], ref: dict[str, float]) -> tuple[float, str]:
-    """max over outputs of |a - b| / max(|b|, 1), and the output where it is reached."""
-    worst, where = 0.0, ""
-    for n, b in ref.items():
-        a = values[n]
-        err = abs(a - b) / max(abs(b), 1.0) if math.isfinite(a) else math.inf
-        if err >= worst:
-            worst, where = err, n
-    return worst, where
-
-
-def _report(engine: str, values, ref) -> float:
-    worst, where = _agreement(values, ref)
-    print(f"\n{engine}: airframe outputs after {STOP:g} s agree with our Jacobi master to "
-          f"{worst:.2e} (relative, worst {where})")  # fmt: skip
-    return worst
-
-
-def test_the_start_point_is_a_trim_point(reference):
-    # the check below compares a flight that stays where the trim put it
-    assert reference["airframe.V"] == pytest.approx(CRUISE_V, rel=1e-4)
-    assert abs(reference["airframe.h"] - CRUISE_H) < 0.05
-    assert abs(reference["airframe.theta"]) < 0.3
-
-
-def test_libcosim_flies_it_like_our_master(trimmed, reference):
-    pytest.importorskip("libcosimpy")
-    osp = _run("run_libcosim.py", trimmed["archive"], STEPS)
-    assert osp["time"] == pytest.approx(STOP)
-    got = {n: osp["slaves"]["airframe"][n.split(".", 1)[1]] for n in reference}
-    assert _report("libcosim", got, reference) <= REL
-
-
-def test_ecos_flies_it_like_our_master(trimmed, reference):
-    pytest.importorskip("ecospy")
-    name = parameter_set_name(VARIANTS["default"])
-    ecos = _run("run_ecos.py", trimmed["archive"], STEPS, H, name, *reference)
-    assert ecos["time"] == pytest.approx(STOP)
-    assert _report("Ecos", ecos["values"], reference) <= REL
-
-
-def test_fmpy_ssp_flies_it_from_zero_connectors(trimmed, reference):
-    # fmpy.ssp.simulate_ssp (0.3.32) starts every connector at 0.0: its first step runs
-    # every FMU with zero inputs (which used to stop the bleed penalty: spool N/Nmax = 0),
-    # and no input is set before initialisation (the engines' spools start from the
-    # FMU's start throttle, 0.8, not the trim's). It cannot reproduce a trimmed flight to
-    # 1e-6: the figure printed is what it gives; the flight must still be the trimmed one
-    out = _run("run_fmpy_ssp.py", trimmed["archive"], STEPS, H, *reference)
-    assert out["rows"] == STEPS and out["time"] == pytest.approx(STOP)
-    assert all(math.isfinite(v) for v in out["values"].values())
-    _report("fmpy.ssp", out["values"], reference)
-    assert out["values"]["airframe.V"] == pytest.approx(reference["airframe.V"], rel=0.05)
-
-
 def _cofmupy_python_or_skip(make) -> Path:
     """``make()`` (the cofmupy venv's Python). Skipped only when pip itself reports that
     it cannot reach the package index, and never with CI=true (CI reaches PyPI: there a
@@ -164,15 +70,6 @@ def _cofmupy_python_or_skip(make) -> Path:
             pytest.fail(f"CI: the cofmupy venv must be made here, but {exc}")
         said = [ln for ln in str(exc).splitlines() if cofmupy_env._NO_NETWORK.search(ln)]
         pytest.skip(f"cofmupy venv not made, no network to the package index: {said[:1]}")
-
-
-@pytest.fixture(scope="module")
-def cofmupy_python():
-    """The Python of the cofmupy venv: in the user's cache (not the checkout), made on first
-    use from ssp_fixtures/cofmupy-requirements.txt (minutes), reused while it matches."""
-    from tests.ssp_fixtures import cofmupy_env
-
-    return _cofmupy_python_or_skip(lambda: cofmupy_env.python(log=print))
 
 
 def test_cofmupy_venv_without_network_skips_but_never_under_ci(monkeypatch):
@@ -213,30 +110,6 @@ def test_cofmupy_configuration_refuses_what_cofmupy_cannot_set(trimmed, tmp_path
     ssv.write_text(text.replace("<ssv:Parameters>", "<ssv:Parameters>" + boolean, 1))
     with pytest.raises(CofmupyConfigError, match=r"engine\.start_steady is a Boolean"):
         configuration(ssp)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("variant", TRIMMED)
-def test_cofmupy_flies_it_like_our_master(trimmed, reference, cofmupy_python, tmp_path, variant):
-    # cofmupy 1.0.0 reads no SSP: the configuration is generated from the archive's .ssd
-    # of the variant (FMUs, connections, its parameter sets, every input at the start
-    # point: cofmupy reads no output before its first step, it would start them at 0.0)
-    from ftv.master.cofmupy import write_configuration
-
-    if variant != "default":  # our master on that variant's .ssd (its own trim)
-        with CoSimSystem(trimmed["archive"], variant, algorithm="jacobi") as s:
-            reference = s.simulate(STOP, H, record=list(reference), progress=False)["final"]
-    config = write_configuration(trimmed["archive"], tmp_path, variant)
-    out = _run("run_cofmupy.py", config, STEPS, H, *reference, python=cofmupy_python)
-    assert out["versions"]["cofmupy"] == "1.0.0"
-    assert out["time"] == pytest.approx(STOP)
-    # its master steps the graph's strongly connected components in topological order
-    # (Gauss-Seidel between them, Jacobi inside): controls, coflow_map, then the loop.
-    # The first two are constant in this flight, so the coupling is our Jacobi's
-    order = out["sequence_order"]
-    assert order[:2] == [["controls"], ["coflow_map"]]
-    assert sorted(order[2]) == ["airframe", "bleed_penalty", "engine", "nozzle"]
-    assert _report(f"cofmupy ({variant})", out["values"], reference) <= REL
 
 
 # ------------------------------------------------------- each variant flies in trim
