@@ -11,8 +11,10 @@ temporary folder renamed into place when complete, so an interrupted build leave
 that looks finished.
 
 :func:`build_system` is the build itself (FMUs, SSP, the per-variant cruise trims, the
-closed-loop variants with the shipped autopilot gain schedule); ``build_fmus.py`` runs the
-same function on the repository's ``fmus/`` and ``ssp/``.
+closed-loop variants with the shipped autopilot gain schedule, and every variant also as
+an archive of its own, ``ssp/variants/<variant>.ssp``, whose SystemStructure.ssd is that
+variant: :func:`write_variant_archives`); ``build_fmus.py`` runs the same function on the
+repository's ``fmus/`` and ``ssp/``.
 """
 
 from __future__ import annotations

@@ -3,7 +3,8 @@
 ``SYSTEM`` (:mod:`ftv.ssp.system`) is the composition read from ``ftv/data/ctat/system.toml``;
 ``write_ssp_directory(fmu_dir, out_dir, ...)`` writes the system from the built FMUs,
 ``validate_ssd``/``validate_ssv`` check files against the SSP 1.0 schemas and for meaning,
-``pack_ssp``/``extract_ssp`` make and safely open the archive.
+``pack_ssp``/``extract_ssp`` make and safely open the archive, ``pack_variant`` the archive
+of one variant alone.
 """
 
 import importlib
@@ -12,7 +13,8 @@ import importlib
 #: the catalog (ftv.ssp.system, e.g. for a command's --help) does not import lxml and numpy
 _WHERE = {
     **dict.fromkeys(
-        ("MAX_BYTES", "MAX_FILES", "SSPArchiveError", "extract_ssp", "pack_ssp"), "archive"
+        ("MAX_BYTES", "MAX_FILES", "SSPArchiveError", "extract_ssp", "pack_ssp", "pack_variant"),
+        "archive",
     ),
     **dict.fromkeys(
         (
@@ -59,6 +61,7 @@ __all__ = [
     "extract_ssp",
     "load_system",
     "pack_ssp",
+    "pack_variant",
     "validate_ssd",
     "validate_ssv",
     "write_ssp_directory",
