@@ -286,29 +286,29 @@ def test_cofmupy_flies_every_open_loop_variant_archive_like_our_master(
 
 
 @pytest.mark.slow
-def test_fmpy_ssp_opens_every_open_loop_variant_archive(archives, reference, tmp_path):
+def test_fmpy_ssp_flies_every_open_loop_variant_archive_like_our_master(
+    archives, reference, tmp_path
+):
     # fmpy.ssp (0.3.32) applies no binding (the runner passes the bound sets as its
-    # parameter_set, as a user would), starts every connector at 0.0 (the first step of
-    # every FMU runs on zero inputs) and sets every unconnected input to 0.0 before each
-    # step (the autopilot's V_ref: the closed-loop variants fail at once, not run here).
-    # It cannot reproduce our master's flight, and it initialises the engines at the
-    # steady spool of their start throttle (0.8), not of the trim's (0.59 in external-air:
-    # started at the trim's spool, fmpy.ssp ends external-air at h -5.9 m, V 80.43 m/s
-    # instead of 53.0 m, 76.08 m/s). What it gives is printed (docs/FMU_HOSTS.md); the
-    # bound below is a sanity check, not an agreement: the speed after 15 s within 10 %
-    # of the cruise (measured: at worst 7.7 % slow, external-air-net-thrust)
-    jobs = [_job(v, "trimmed", archives[v], reference[v, "trimmed"]["final"]) for v in OPEN]
+    # parameter_set, as a user would), sets no input before initialisation (the engine's
+    # throttle inputs start at the FMU's start value, the default variant's trim: they
+    # go in the parameter set too, else the engines start at the default's steady spool)
+    # and starts every connector at 0.0 (its first step runs on zero inputs). Our master
+    # steps so too here (test_fmu_start: every connected input 0.0 after initialisation).
+    # It also sets every unconnected input to 0.0 before each step (the autopilot's
+    # V_ref, below its min 1 m/s): the closed-loop variants fail at once, not run here
+    from tests.test_fmu_start import STEPS, _master_with_fmpy_first_step
+
+    assert round(CASES["trimmed"][0] / H) == STEPS
+    jobs = []
+    for v in OPEN:
+        pars = reference[v, "trimmed"]["parameters"]
+        job = _job(v, "trimmed", archives[v], reference[v, "trimmed"]["final"])
+        job["set"] = {f"engine.throttle_{s}": pars[f"controls.throttle_{s}_cmd"] for s in "LR"}
+        jobs.append(job)
     out = _matrix("fmpy.ssp", jobs, tmp_path)
-    for key, got in out.items():
-        assert "error" not in got, (key, got["error"])
-        ref = reference[key.split("/")[0], "trimmed"]["final"]
-        worst, where = _worst(got["values"], ref)
-        h, v = got["values"]["airframe.h"], got["values"]["airframe.V"]
-        print(f"\nfmpy.ssp {key}: {worst:.2e} ({where}); h {h:.2f} m, V {v:.3f} m/s "
-              f"(ours {ref['airframe.V']:.3f})")  # fmt: skip
-        assert got["time"] == pytest.approx(CASES["trimmed"][0])
-        assert all(math.isfinite(x) for x in got["values"].values())
-        assert got["values"]["airframe.V"] == pytest.approx(ref["airframe.V"], rel=0.10)
+    ref = {f"{v}/trimmed": {"final": _master_with_fmpy_first_step(archives[v])[0]} for v in OPEN}
+    _compare("fmpy.ssp", out, {tuple(k.split("/")): r for k, r in ref.items()}, {})
 
 
 def test_the_catalog_names_every_variant_by_its_ssd_name():
