@@ -47,8 +47,8 @@ OPEN = [v for v in ALL if v not in CLOSED_LOOP.open_loop]
 STATE_TOL, OUTPUT_TOL = 1e-9, 1e-5
 #: a closed-loop variant in libcosim and Ecos: they start from another point than ours
 #: (the autopilot's throttle and the engines' steady start make an algebraic loop at
-#: t = 0, which our master solves and they do not: docs/FMU_HOSTS.md); measured 1.3e-3
-#: (libcosim) and 7.7e-3 (Ecos) after 15 s, 4.9e-3 / 3.7e-2 after the disturbed 5 s
+#: t = 0, which our master solves and they do not: docs/FMU_HOSTS.md); measured 6.8e-5
+#: (libcosim) and 7.7e-3 (Ecos) after 15 s, 1.8e-3 / 3.0e-2 after the disturbed 5 s
 CLOSED_LOOP_TOL = {"libcosim": 5e-3, "ecos": 0.1}
 
 
