@@ -220,15 +220,7 @@ def _applied(engine: str, out: dict, reference: dict) -> None:
 @pytest.mark.slow
 def test_libcosim_flies_every_variant_archive_like_our_master(archives, reference, tmp_path):
     pytest.importorskip("libcosimpy")
-    jobs = []
-    for v in ALL:
-        for case in CASES:
-            r = reference[v, case]
-            jobs.append(_job(v, case, archives[v], [*r["final"], *r["parameters"]]))
-    out = _matrix("libcosim", jobs, tmp_path)  # initial values: real_initial_value
-    _applied("libcosim", out, reference)
-    cl = (CLOSED_LOOP_TOL["libcosim"], CLOSED_LOOP_TOL["libcosim"])
-    _compare("libcosim", out, reference, dict.fromkeys(CLOSED_LOOP.open_loop, cl))
+    _every_variant("libcosim", archives, reference, tmp_path)  # set: real_initial_value
 
 
 @pytest.mark.slow
@@ -236,23 +228,33 @@ def test_ecos_flies_every_variant_archive_like_our_master(archives, reference, t
     pytest.importorskip("ecospy")
     from master_cases import engines as E
 
+    def adapt(job: dict, variant: str, case: str) -> dict:
+        job["parameter_set"] = parameter_set_name(VARIANTS[_base(variant)])
+        if job["set"]:
+            # Ecos's set_real before init is overwritten by the parameter set it applies
+            # (q_0 stays 0): the disturbance goes into a copy of the set
+            where = tmp_path / variant / case
+            job["path"] = str(E.edited_ssp(Path(job["path"]), where, "SystemStructure.ssd",
+                                           job.pop("set")))  # fmt: skip
+            job |= {"set": {}, "parameter_set": E.SET_NAME}
+        return job
+
+    _every_variant("ecos", archives, reference, tmp_path, adapt)
+
+
+def _every_variant(engine: str, archives, reference, tmp_path, adapt=None) -> None:
+    """Every archive, both cases, in ``engine``: every bound value applied, every flight
+    our master's (the closed loop to CLOSED_LOOP_TOL)."""
     jobs = []
     for v in ALL:
         for case in CASES:
             r = reference[v, case]
-            names = [*r["final"], *r["parameters"]]
-            pset, path = parameter_set_name(VARIANTS[_base(v)]), archives[v]
-            if CASES[case][1]:
-                # Ecos's set_real before init is overwritten by the parameter set it
-                # applies (q_0 stays 0): the disturbance goes into a copy of the set
-                path = E.edited_ssp(path, tmp_path / v / case, "SystemStructure.ssd",
-                                    CASES[case][1])  # fmt: skip
-                pset = E.SET_NAME
-            jobs.append(_job(v, case, path, names, parameter_set=pset) | {"set": {}})
-    out = _matrix("ecos", jobs, tmp_path)
-    _applied("Ecos", out, reference)
-    cl = (CLOSED_LOOP_TOL["ecos"], CLOSED_LOOP_TOL["ecos"])
-    _compare("Ecos", out, reference, dict.fromkeys(CLOSED_LOOP.open_loop, cl))
+            job = _job(v, case, archives[v], [*r["final"], *r["parameters"]])
+            jobs.append(adapt(job, v, case) if adapt else job)
+    out = _matrix(engine, jobs, tmp_path)
+    _applied(engine, out, reference)
+    cl = (CLOSED_LOOP_TOL[engine], CLOSED_LOOP_TOL[engine])
+    _compare(engine, out, reference, dict.fromkeys(CLOSED_LOOP.open_loop, cl))
 
 
 @pytest.fixture(scope="module")
