@@ -317,3 +317,13 @@ def test_the_catalog_names_every_variant_by_its_ssd_name():
     for v in ALL:
         assert SYSTEM.variant_named(f"{SYSTEM.name}-{v}" if v != "default" else SYSTEM.name) == v
     assert SYSTEM.variant_named("someone-else") is None
+
+
+def test_a_variant_archive_refuses_a_file_its_ssd_lacks(ctat_ssp, tmp_path):
+    from ftv.ssp.archive import SSPArchiveError, pack_variant
+
+    root = extract_ssp(ctat_ssp, tmp_path / "ssp")
+    (root / "resources" / "CTAT-external-air_engine.ssv").unlink()
+    with pytest.raises(SSPArchiveError, match=r"CTAT-external-air_engine\.ssv.*build_fmus"):
+        pack_variant(root / "external-air.ssd", tmp_path / "external-air.ssp")
+    assert not (tmp_path / "external-air.ssp").exists()  # nothing half-written
