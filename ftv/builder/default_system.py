@@ -11,8 +11,10 @@ temporary folder renamed into place when complete, so an interrupted build leave
 that looks finished.
 
 :func:`build_system` is the build itself (FMUs, SSP, the per-variant cruise trims, the
-closed-loop variants with the shipped autopilot gain schedule); ``build_fmus.py`` runs the
-same function on the repository's ``fmus/`` and ``ssp/``.
+closed-loop variants with the shipped autopilot gain schedule, and every variant also as
+an archive of its own, ``ssp/variants/<variant>.ssp``, whose SystemStructure.ssd is that
+variant: :func:`write_variant_archives`); ``build_fmus.py`` runs the same function on the
+repository's ``fmus/`` and ``ssp/``.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ CRUISE_ALTITUDE_M = SYSTEM.si("start.altitude")
 SSP_NAME = "CTAT.ssp"
 #: the default system with the FMI 3.0 editions (``fmus/fmi3``), packed next to SSP_NAME
 SSP_FMI3_NAME = "CTAT-fmi3.ssp"
+#: the folder beside SSP_NAME of the one-variant archives, ``<variant>.ssp`` (issue 29)
+VARIANTS_DIR = "variants"
 _DIGEST_SUFFIXES = {".py", ".toml", ".json", ".csv", ".c", ".in"}
 
 
@@ -133,9 +137,11 @@ def cruise_trim(ssp_dir: Path, variant: str = "default") -> tuple[dict, dict]:
 
 
 def write_ssp(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, controls=None, initial_state=None,
-              variant_trims=None, log=print, standard: str = "2.0") -> Path:  # fmt: skip
+              variant_trims=None, log=print, standard: str = "2.0",
+              variants_dir: Path | None = None) -> Path:  # fmt: skip
     """Write the SSP folder of the FMUs in ``fmu_dir`` (closed-loop variants if the
-    autopilot's parameter set is there) and pack it into ``ssp_file``; ``standard``: the
+    autopilot's parameter set is there) and pack it into ``ssp_file``, and each variant
+    into ``variants_dir`` (default: VARIANTS_DIR beside ``ssp_file``); ``standard``: the
     FMI standard of those FMUs (:func:`ftv.ssp.write.write_ssp_directory`)."""
     from ..autopilot.ssp import AUTOPILOT_SSV, write_closed_loop_variants
     from ..ssp.archive import pack_ssp
@@ -149,7 +155,29 @@ def write_ssp(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, controls=None, initi
     elif log:
         log(f"  no {AUTOPILOT_SSV}: closed-loop variants left out (`ftv autopilot design`)")
     pack_ssp(ssp_dir, ssp_file)
+    write_variant_archives(ssp_dir, variants_dir or Path(ssp_file).parent / VARIANTS_DIR)
     return ssp_file
+
+
+def variant_files() -> dict[str, str]:
+    """Every variant's name -> its .ssd at the SSP root (open-loop, then closed-loop)."""
+    from ..ssp.system import CLOSED_LOOP, VARIANTS
+
+    return {n: v.file for n, v in VARIANTS.items()} | {n: f"{n}.ssd" for n in CLOSED_LOOP.open_loop}
+
+
+def write_variant_archives(ssp_dir: Path, out_dir: Path) -> list[Path]:
+    """``out_dir/<variant>.ssp`` for every variant written in ``ssp_dir``: an archive whose
+    ``SystemStructure.ssd`` is that variant (``ftv.ssp.archive.pack_variant``), for the
+    engines that read only ``SystemStructure.ssd`` (fmpy.ssp, Ecos)."""
+    from ..ssp.archive import pack_variant
+
+    ssp_dir = Path(ssp_dir)
+    return [
+        pack_variant(ssp_dir / file, Path(out_dir) / f"{name}.ssp")
+        for name, file in variant_files().items()
+        if (ssp_dir / file).is_file()  # closed-loop: only with the autopilot's set
+    ]
 
 
 def trim_and_write(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, log=print) -> dict:
@@ -201,7 +229,9 @@ def write_fmi3_ssp(fmu3_dir: Path, ssp_dir: Path, ssp_file: Path, trims: dict, l
     with tempfile.TemporaryDirectory(prefix="ftv-fmi3-") as tmp:
         d = Path(tmp) / "ssp"
         shutil.copytree(ssp_dir, d, ignore=shutil.ignore_patterns("*.fmu", "*.ssp"))
-        write_ssp(fmu3_dir, d, ssp_file, c, x, variant_trims=trims, log=log, standard="3.0")
+        # (its one-variant archives: VARIANTS_DIR/fmi3/, beside the FMI 2.0 system's)
+        write_ssp(fmu3_dir, d, ssp_file, c, x, variant_trims=trims, log=log, standard="3.0",
+                  variants_dir=Path(ssp_file).parent / VARIANTS_DIR / "fmi3")  # fmt: skip
     if log:
         log(f"  packed {ssp_file.name} (the FMI 3.0 editions of {fmu3_dir})")
     return ssp_file
