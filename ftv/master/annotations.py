@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import weakref
 
-__all__ = ["declares_stateless", "is_stateless", "note_annotations"]
+__all__ = ["declares_stateless", "is_stateless", "note_annotations", "note_stateless"]
 
 #: the descriptions read that declare their FMU stateless (fmpy's ModelDescription has
 #: slots: no attribute of ours on it)
@@ -26,6 +26,12 @@ def note_annotations(md, root) -> None:
     """Note what the description ``md`` (its XML ``root``) declares."""
     if declares_stateless(root):
         _STATELESS.add(md)
+
+
+def note_stateless(md) -> None:
+    """Note that ``md`` declares its FMU stateless (a description taken from the cache of
+    validated descriptions, :mod:`.description_cache`, which kept what was noted)."""
+    _STATELESS.add(md)
 
 
 def is_stateless(md) -> bool:

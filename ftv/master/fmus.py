@@ -16,6 +16,7 @@ byte budget is charged the same bytes.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import re
@@ -29,7 +30,8 @@ from fmpy.validation import validate_model_description
 from ..messages import one_line
 from ..ssp.archive import MAX_BYTES, SSPArchiveError, extract_ssp, unpack_counted
 from ..ssp.xmlsafe import DTDError, XMLSyntaxError, parse_without_dtd
-from .annotations import note_annotations
+from .annotations import is_stateless, note_annotations, note_stateless
+from .description_cache import open_descriptions
 from .errors import InputFileError, MasterError
 from .fmu_cache import FMUCache
 from .paths import inside, rel, sha256, stamp, tree_size
@@ -142,6 +144,7 @@ def read_fmus(sources: dict, workdir: Path, packed: ArchivedFMUs | None) -> list
     unpacker = Unpacker(workdir)
     cache = FMUCache.open()
     cached = {} if cache is None else _cached(cache, sources, packed, unpacker)
+    descriptions = open_descriptions(cache)  # (validated descriptions, by content)
     if packed is not None:
         packed.unpack(path for name, (path, _, swapped) in sources.items()
                       if not swapped and name not in cached)  # fmt: skip
@@ -149,9 +152,11 @@ def read_fmus(sources: dict, workdir: Path, packed: ArchivedFMUs | None) -> list
     for k, (name, (path, source, swapped)) in enumerate(sources.items()):
         unzipdir, digest = cached.get(name) or (None, None)
         if digest is None:
-            unzipdir, md = open_fmu(name, path, workdir, unzipdir=unpacker.unpack(name, path, k))
-        else:  # (an archive's FMU served by the cache is not unpacked out of it)
-            md = read_fmu_description(name, path, unzipdir)
+            unzipdir = unpacker.unpack(name, path, k)
+            if unzipdir is None:  # (no such file: open_fmu says so)
+                open_fmu(name, path, workdir)
+        # (an archive's FMU served by the cache is not unpacked out of it)
+        md = read_fmu_description(name, path, unzipdir, descriptions)
         out.append(FMUFile(name, path, source, swapped, unzipdir, md, digest))
     return out
 
@@ -249,13 +254,43 @@ def _fmi2_schema():
     return etree.XMLSchema(file=os.path.join(_FMPY_SCHEMAS, "fmi2", "fmi2ModelDescription.xsd"))
 
 
-def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path):
+def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path, descriptions=None):
     """The unpacked FMU's modelDescription.xml, validated (FMI 2.0 schema and fmpy's
-    checks); one-line MasterError naming the file and the problem."""
+    checks); one-line MasterError naming the file and the problem. ``descriptions``: a
+    :class:`~.description_cache.DescriptionCache` it is taken from (checked again) or
+    kept in once validated."""
     label = f"component {name!r}: {fmu_path.name}: modelDescription.xml"
     md_file = unzipdir / "modelDescription.xml"
     if not md_file.is_file():
         raise MasterError(f"{label} is missing; not an FMU")
+    if descriptions is None:
+        return _read_description(label, fmu_path, md_file)
+    try:
+        data = md_file.read_bytes()
+    except OSError:
+        return _read_description(label, fmu_path, md_file)  # (which says why)
+    key = descriptions.key(data)
+    got = descriptions.get(key)
+    if got is not None:
+        try:  # our checks again: an entry that fails them was not written by a load
+            if type(got[0]).__name__ != "ModelDescription":
+                raise MasterError(f"{label}: not a description")
+            md = _check_description(label, fmu_path, got[0])
+        except (MasterError, AttributeError, TypeError):
+            descriptions.discard(key)
+        else:
+            if got[1]:
+                note_stateless(md)
+            return md
+    md = _read_description(label, fmu_path, md_file)
+    with contextlib.suppress(OSError):
+        if md_file.read_bytes() == data:  # (the bytes validated are the bytes keyed)
+            descriptions.put(key, md, is_stateless(md))
+    return md
+
+
+def _read_description(label: str, fmu_path: Path, md_file: Path):
+    """read_fmu_description's reading and validating of ``md_file``."""
     try:  # a DTD anywhere in the file (not only in its first bytes) is refused
         tree = parse_without_dtd(md_file)
     except OSError as exc:

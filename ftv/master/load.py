@@ -24,6 +24,8 @@ from pathlib import Path
 
 from .adapter import FMUComponent, Link
 from .checks import check_connections, check_fmus, check_overrides
+from .description_cache import open_descriptions
+from .fmu_cache import FMUCache
 from .fmus import ArchivedFMUs, FMUFile, read_fmus
 from .graph import mode_orders
 from .paths import inside, rel
@@ -61,9 +63,11 @@ def unpack(ssp: str | Path, variant: str | None, workdir: Path) -> Unpacked:
 
 
 def read(unpacked: Unpacked) -> tuple[SystemStructure, dict[str, list]]:
-    """Step 2: the system structure and its parameter sets."""
-    structure = read_ssd(unpacked.ssd, unpacked.root)
-    return structure, read_parameter_sets(structure, unpacked.root)
+    """Step 2: the system structure and its parameter sets (taken from the user's cache
+    of validated descriptions when it holds them: :mod:`.description_cache`)."""
+    cache = open_descriptions(FMUCache.open())
+    structure = read_ssd(unpacked.ssd, unpacked.root, cache)
+    return structure, read_parameter_sets(structure, unpacked.root, cache)
 
 
 def resolve(unpacked: Unpacked, structure: SystemStructure, swaps: dict) -> dict:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from lxml import etree
@@ -186,10 +186,76 @@ def _float_attr(path: Path, el, attr: str) -> float | None:
     return value
 
 
-def read_ssd(path: str | Path, root: str | Path | None = None) -> SystemStructure:
-    """Parse ``path`` (.ssd). ``root`` is the archive root for resolving sources."""
+def _keyed(cache, kind: str, path: Path, root: Path | None) -> tuple[bytes, str] | None:
+    """(the bytes of ``path``, their key in the cache of validated descriptions, with the
+    file's place in the SSP ``root``), or None (no cache, or a file :func:`_parse` is to
+    refuse)."""
+    if cache is None:
+        return None
+    try:
+        if not path.is_file() or path.stat().st_size > MAX_FILE_BYTES:
+            return None
+        data = path.read_bytes()
+    except OSError:
+        return None
+    where = "" if root is None else os.path.relpath(path.absolute(), root.absolute())
+    return data, cache.key(where.encode("utf-8", "surrogateescape") + b"\0" + data, kind)
+
+
+def _keep(cache, keyed, path: Path, obj) -> None:
+    """Keep ``obj`` read from ``path`` under ``keyed``'s key if the file still has the
+    bytes keyed (the bytes validated are the bytes keyed)."""
+    try:
+        if path.read_bytes() == keyed[0]:
+            cache.put(keyed[1], obj)
+    except OSError:
+        pass
+
+
+def read_ssd(path: str | Path, root: str | Path | None = None, cache=None) -> SystemStructure:
+    """Parse ``path`` (.ssd). ``root`` is the archive root for resolving sources.
+    ``cache``: a :class:`~.description_cache.DescriptionCache` the structure is taken
+    from (by the file's bytes and place) or kept in once it passed every check."""
     path = Path(path)
     root = Path(root) if root is not None else path.parent
+    keyed = _keyed(cache, "ssd", path, root)
+    got = None if keyed is None else cache.get(keyed[1])
+    kept = None if got is None else _rebased(got[0], path, root)
+    if kept is not None:
+        return kept
+    if got is not None:  # (not a structure: not written by a load)
+        cache.discard(keyed[1])
+    structure = _read_ssd(path, root)
+    if keyed is not None:
+        _keep(cache, keyed, path, _relative(structure, root))
+    return structure
+
+
+def _relative(structure: SystemStructure, root: Path) -> SystemStructure:
+    """``structure`` as kept: its parameter sets relative to ``root``, no path."""
+    base = root.absolute()
+    comps = {n: replace(c, parameter_sets=[os.path.relpath(p, base) for p in c.parameter_sets])
+             for n, c in structure.components.items()}  # fmt: skip
+    return replace(structure, path=None, components=comps)
+
+
+def _rebased(kept, path: Path, root: Path) -> SystemStructure | None:
+    """A kept structure (:func:`_relative`) read from ``path`` in the SSP ``root``; None
+    if ``kept`` is not one."""
+    if not isinstance(kept, SystemStructure) or not isinstance(kept.components, dict):
+        return None
+    base = root.absolute()
+    comps = {}
+    for n, c in kept.components.items():
+        if not isinstance(c, Component) or not all(isinstance(p, str) for p in c.parameter_sets):
+            return None
+        comps[n] = replace(c, parameter_sets=[Path(os.path.normpath(base / p))
+                                              for p in c.parameter_sets])  # fmt: skip
+    return replace(kept, path=path, components=comps)
+
+
+def _read_ssd(path: Path, root: Path) -> SystemStructure:
+    """:func:`read_ssd`'s parsing and checking."""
     tree = _parse(path)
     doc = tree.getroot()
     if etree.QName(doc).localname != "SystemStructureDescription":
@@ -321,9 +387,25 @@ def _default_experiment(path: Path, doc) -> tuple[float, float | None]:
     return start, stop
 
 
-def read_ssv(path: str | Path) -> list[ParameterValue]:
-    """Parse a parameter set (.ssv) into a list of ParameterValue (with file and line)."""
+def read_ssv(path: str | Path, cache=None) -> list[ParameterValue]:
+    """Parse a parameter set (.ssv) into a list of ParameterValue (with file and line).
+    ``cache``: as :func:`read_ssd`'s (by the file's bytes)."""
     path = Path(path)
+    keyed = _keyed(cache, "ssv", path, None)
+    got = None if keyed is None else cache.get(keyed[1])
+    if got is not None and isinstance(got[0], list):
+        try:
+            return [ParameterValue(n, t, v, u, path, ln) for n, t, v, u, ln in got[0]]
+        except (TypeError, ValueError):
+            cache.discard(keyed[1])
+    values = _read_ssv(path)
+    if keyed is not None:
+        _keep(cache, keyed, path, [(v.name, v.type, v.value, v.unit, v.line) for v in values])
+    return values
+
+
+def _read_ssv(path: Path) -> list[ParameterValue]:
+    """:func:`read_ssv`'s parsing and checking."""
     tree = _parse(path)
     doc = tree.getroot()
     if etree.QName(doc).localname != "ParameterSet":
@@ -373,9 +455,9 @@ def read_ssv(path: str | Path) -> list[ParameterValue]:
     return out
 
 
-def read_parameter_sets(structure: SystemStructure, root: Path) -> dict[str, list]:
+def read_parameter_sets(structure: SystemStructure, root: Path, cache=None) -> dict[str, list]:
     """component -> the ParameterValues of its bound .ssv files, in binding order; every
-    .ssv must lie inside the SSP (``root``) and exist."""
+    .ssv must lie inside the SSP (``root``) and exist (``cache``: :func:`read_ssv`'s)."""
     out = {}
     for name, decl in structure.components.items():
         for i, ssv in enumerate(decl.parameter_sets):
@@ -389,6 +471,6 @@ def read_parameter_sets(structure: SystemStructure, root: Path) -> dict[str, lis
         for ssv in decl.parameter_sets:
             if not ssv.is_file():
                 raise MasterError(f"parameter set {ssv} not found (referenced by {structure.path})")
-            values += read_ssv(ssv)
+            values += read_ssv(ssv, cache)
         out[name] = values
     return out
