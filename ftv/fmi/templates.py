@@ -84,10 +84,12 @@ def keep_module_dict(entry_globals):
 _ftv_refs = []
 
 
-def _ftv_verify(root, manifest, dest=None):
+def _ftv_verify(root, manifest, dest=None, vouched=False):
     """Refuse (ImportError) unless root holds exactly the manifest's files and digests;
     with ``dest``, write each file's checked bytes there (one read of every file; plain
-    os calls: this runs over ~110 files when the first FMU of a process loads)."""
+    os calls: this runs over ~110 files when the first FMU of a process loads).
+    ``vouched``: the host checked these files against this manifest already (_ftv_vouched),
+    so their digests are not computed again; every other check holds."""
     import hashlib
     import os
     import stat
@@ -123,7 +125,7 @@ def _ftv_verify(root, manifest, dest=None):
             finally:
                 os.close(fd)
             data = b"".join(chunks)
-            got = hashlib.sha256(data).hexdigest()
+            got = want if vouched else hashlib.sha256(data).hexdigest()
             if got != want:
                 raise ImportError(
                     "FMU {model}: " + path + " does not have the SHA-256 this FMU carries "
@@ -192,6 +194,19 @@ def _ftv_locked(tmp, owner):
     return root
 
 
+def _ftv_vouched(here, name, manifest):
+    # the host that loads this FMU (ftv's master, in this process) checked these files
+    # against this manifest when it unpacked the FMU into its user-private cache, and
+    # finds them unchanged now: ftv.master.fmu_cache.vouched; any other host: hashed here
+    import sys
+
+    vouch = getattr(sys.modules.get("ftv.master.fmu_cache"), "vouched", None)
+    try:
+        return vouch is not None and vouch(here, name, manifest) is True
+    except Exception:
+        return False
+
+
 def _ftv_stage():
     import atexit
     import os
@@ -225,7 +240,8 @@ def _ftv_stage():
     root = here
     if os.environ.get("FTV_FMU_NO_STAGING"):
         for name, manifest in shipped:
-            _ftv_verify(os.path.join(here, name), manifest)
+            _ftv_verify(os.path.join(here, name), manifest, None,
+                        _ftv_vouched(here, name, manifest))
     else:
         parent = os.environ.get("FTV_FMU_STAGING_DIR") or None
         if parent is not None:
@@ -257,7 +273,8 @@ def _ftv_stage():
         root = _ftv_locked(root, owner)
         atexit.register(shutil.rmtree, root, True)
         for name, manifest in shipped:  # the bytes checked are the bytes written
-            _ftv_verify(os.path.join(here, name), manifest, os.path.join(root, name))
+            _ftv_verify(os.path.join(here, name), manifest, os.path.join(root, name),
+                        _ftv_vouched(here, name, manifest))
     sys.path.insert(0, root)
     import importlib
 

@@ -147,15 +147,93 @@ def _make_writable_and_remove(path: Path) -> None:
     shutil.rmtree(path, ignore_errors=True)
 
 
+def manifest_digest(manifest: dict) -> str:
+    """One SHA-256 over a package's manifest (file -> SHA-256), as a bootstrap carries it."""
+    rows = sorted(f"{rel}\0{sha}\n" for rel, sha in manifest.items())
+    return hashlib.sha256("".join(rows).encode()).hexdigest()
+
+
+def _package_matches(root: Path, manifest: dict) -> bool:
+    """``root`` holds exactly the files of ``manifest`` (bytecode it did not ship aside,
+    as the bootstrap ignores it), each a regular file of its SHA-256."""
+    found = set()
+    for base, _dirs, files in os.walk(root):
+        for name in files:
+            path = os.path.join(base, name)
+            rel = os.path.relpath(path, root).replace(os.sep, "/")
+            want = manifest.get(rel)
+            if want is None and os.path.basename(base) == "__pycache__":
+                continue
+            if want is None or not stat.S_ISREG(os.lstat(path).st_mode):
+                return False
+            with open(path, "rb") as fh:
+                if hashlib.sha256(fh.read()).hexdigest() != want:
+                    return False
+            found.add(rel)
+    return found == set(manifest)
+
+
+def _code_checks(resources: Path) -> dict[str, str]:
+    """{package: :func:`manifest_digest`} of an FMU's vendored packages (and pythonfmu)
+    whose every file has the SHA-256 the FMU's bootstrap carries: what the bootstrap checks
+    at every load, checked once when the FMU is unpacked into the cache ({}: no bootstrap
+    of ours, or one that carries no digests)."""
+    import ast
+
+    boots = list(resources.glob("_ftvboot_*.py"))
+    if len(boots) != 1:
+        return {}
+    found, names = {}, ("_FTV_PACKAGES", "_FTV_PYTHONFMU_MANIFEST")
+    try:
+        for node in ast.parse(boots[0].read_bytes()).body:
+            target = node.targets[0] if isinstance(node, ast.Assign) else None
+            if isinstance(target, ast.Name) and target.id in names:
+                found[target.id] = ast.literal_eval(node.value)
+        packages = dict(found.get("_FTV_PACKAGES") or {})
+        if found.get("_FTV_PYTHONFMU_MANIFEST"):
+            packages["pythonfmu"] = found["_FTV_PYTHONFMU_MANIFEST"]
+        return {name: manifest_digest(m) for name, m in packages.items()
+                if isinstance(m, dict) and _package_matches(resources / name, m)}  # fmt: skip
+    except (SyntaxError, ValueError, TypeError, AttributeError, OSError):
+        return {}
+
+
+#: the cache entries this process took FMUs from: realpath of the tree's ``resources``
+#: -> (tree, its stats as written, the code checked when it was written)
+_VOUCHED: dict[str, tuple] = {}
+
+
+def vouched(here: str, name: str, manifest: dict) -> bool:
+    """Asked by an FMU's bootstrap (in this process) before it hashes the files of its
+    package ``name`` in its resources folder ``here``: True if ``here`` is a cache entry
+    this process took the FMU from, whose files of that package were checked against this
+    same ``manifest`` when the entry was written, and are unchanged now (the ``lstat`` of
+    every one, :meth:`FMUCache.entry`'s check); then the bootstrap copies them unhashed."""
+    try:
+        got = _VOUCHED.get(os.path.realpath(here))
+        if got is None or got[2].get(name) != manifest_digest(manifest):
+            return False
+        tree, stats = got[0], got[1]
+        top = f"resources/{name}"
+        mine = {k: v for k, v in stats.items() if k == top or k.startswith(top + "/")}
+        return bool(mine) and FMUCache._unchanged(tree, mine)
+    except Exception:  # noqa: BLE001 - anything odd: the bootstrap hashes as without
+        return False
+
+
 class Entry:
     """A verified cached FMU: its unpacked ``tree``, the ``bytes`` unpacked, the FMU's
-    ``sha256``, ``size`` and ``crc32``."""
+    ``sha256``, ``size`` and ``crc32`` (made known to :func:`vouched`)."""
 
     __slots__ = ("tree", "bytes", "sha256", "size", "crc32")
 
     def __init__(self, tree: Path, manifest: dict):
         self.tree, self.bytes, self.sha256 = tree, manifest["bytes"], manifest["sha256"]
         self.size, self.crc32 = manifest["size"], manifest["crc32"]
+        code = manifest.get("code")
+        if isinstance(code, dict) and code:
+            res = os.path.realpath(os.path.join(tree, "resources"))
+            _VOUCHED[res] = (tree, manifest["stats"], code)
 
 
 class FMUCache:
@@ -233,6 +311,7 @@ class FMUCache:
         try:
             written = unpack_counted(fmu, tmp / "tree", max_bytes=max_bytes, require_ssd=False)
             _compile_entry_modules(tmp / "tree" / "resources")
+            code = _code_checks(tmp / "tree" / "resources")  # (before anything can change)
             crc, size = 0, 0
             with open(fmu, "rb") as fh:
                 while chunk := fh.read(1 << 20):
@@ -243,7 +322,7 @@ class FMUCache:
                 for name in (*dirs, ""):
                     os.chmod(os.path.join(base, name) if name else base, _READ_ONLY[True])
             manifest = {"sha256": digest, "size": size, "crc32": crc, "bytes": written,
-                        "stats": _tree_stats(tmp / "tree")}  # fmt: skip
+                        "stats": _tree_stats(tmp / "tree"), "code": code}  # fmt: skip
             with open(tmp / "manifest.json", "x", encoding="utf-8") as fh:
                 json.dump(manifest, fh)
             try:
