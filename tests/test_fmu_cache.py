@@ -322,3 +322,76 @@ def test_a_relative_cache_path_is_refused_and_the_fmus_load_privately(
     monkeypatch.delenv("FTV_FMU_CACHE")
     monkeypatch.setenv("XDG_CACHE_HOME", "relxdg")
     assert fmu_cache.default_root() == Path.home() / ".cache" / "ftv" / "fmus"
+
+
+def _bootstrap_manifests(ssp: Path, fmu_name: str) -> tuple[dict, dict[str, bytes]]:
+    """(package -> manifest, as the FMU's bootstrap carries them; the FMU's files), both
+    read out of the archive by zipfile (not from the cache)."""
+    import ast
+
+    files = _members(ssp, fmu_name)
+    boot = [n for n in files if n.startswith("resources/_ftvboot_")]
+    assert len(boot) == 1
+    found = {}
+    for node in ast.parse(files[boot[0]]).body:
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "").startswith(
+            ("_FTV_PACKAGES", "_FTV_PYTHONFMU_MANIFEST")
+        ):
+            found[node.targets[0].id] = ast.literal_eval(node.value)
+    return {**found["_FTV_PACKAGES"], "pythonfmu": found["_FTV_PYTHONFMU_MANIFEST"]}, files
+
+
+def test_the_code_is_checked_once_against_the_bootstraps_digests(ssp, cache):
+    tree = _load(ssp)["nozzle"]
+    code = json.loads((tree.parent / "manifest.json").read_text())["code"]
+    manifests, files = _bootstrap_manifests(ssp, "FTVNozzle.fmu")
+    assert set(code) == set(manifests) and len(code) == 3  # core, component, pythonfmu
+    for name, manifest in manifests.items():
+        for rel, sha in manifest.items():  # the archive's bytes have the carried digests
+            assert hashlib.sha256(files[f"resources/{name}/{rel}"]).hexdigest() == sha
+        rows = "".join(sorted(f"{rel}\0{sha}\n" for rel, sha in manifest.items()))
+        assert code[name] == hashlib.sha256(rows.encode()).hexdigest()
+        here = str(tree / "resources")
+        assert fmu_cache.vouched(here, name, manifest)  # this process took it from there
+        other = dict(manifest)
+        rel = next(iter(other))
+        other[rel] = "0" * 64
+        assert not fmu_cache.vouched(here, name, other)  # another manifest: hashed
+        assert not fmu_cache.vouched(str(tree.parent), name, manifest)  # not an entry
+
+
+CHANGED_AFTER_CHECK = """
+import pathlib, sys, tempfile
+from ftv.master import load as L
+ssp, change = sys.argv[1], sys.argv[2] == "change"
+wd = pathlib.Path(tempfile.mkdtemp())
+u = L.unpack(ssp, None, wd)
+st, ps = L.read(u)
+fm = L.describe(u, L.resolve(u, st, {}), wd)
+links = L.check(st, fm, {})
+res = [f for f in fm if f.name == "nozzle"][0].unzipdir / "resources"
+if change:  # after the master's check of the entry, before the FMU imports its code
+    src = sorted(res.glob("_ftvcomp_*/*.py"))[0]
+    src.chmod(0o644)
+    with open(src, "ab") as fh:
+        fh.write(b"# changed\\n")
+try:
+    L.instantiate(ssp, fm, links, wd, u.root, [], say=print, warn=print, calling=None)
+    print("LOADED")
+except Exception as exc:
+    print("REFUSED", exc)
+"""
+
+
+@pytest.mark.parametrize("change", ["none", "change"])
+def test_a_file_changed_after_the_check_is_hashed_and_refused(ssp, cache, change):
+    _load(ssp)  # fills the cache (code checked once)
+    env = {**os.environ, "FTV_FMU_CACHE": str(cache), "PYTHONPATH": str(ROOT)}
+    p = subprocess.run([sys.executable, "-c", CHANGED_AFTER_CHECK, str(ssp), change],
+                       capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
+    out = p.stdout + p.stderr
+    if change == "none":
+        assert "LOADED" in out, out[-2000:]
+    else:
+        assert "REFUSED" in out and "LOADED" not in out, out[-2000:]
+        assert "does not have the SHA-256 this FMU carries" in out, out[-2000:]
