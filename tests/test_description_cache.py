@@ -17,29 +17,19 @@ import zipfile
 from pathlib import Path
 
 import pytest
+import test_fmu_cache
 from fmpy import read_model_description
 from lxml import etree
 
-from ftv.builder.default_system import default_ssp
-from ftv.master import fmu_cache, fmus
+from ftv.master import fmus
 from ftv.master.annotations import declares_stateless, is_stateless
 from ftv.master.description_cache import DescriptionCache, open_descriptions
 from ftv.master.fmu_cache import FMUCache
 from ftv.master.ssd import read_parameter_sets, read_ssd
 from ftv.master.system import CoSimSystem
 
-
-@pytest.fixture(scope="module")
-def ssp() -> Path:
-    return default_ssp(env=False)
-
-
-@pytest.fixture
-def cache(tmp_path, monkeypatch) -> Path:
-    root = tmp_path / "fmus"
-    monkeypatch.setenv("FTV_FMU_CACHE", str(root))
-    fmu_cache._WARNED.clear()
-    return root
+ssp = test_fmu_cache.ssp  # the archive (the fixture of test_fmu_cache)
+cache = test_fmu_cache.cache  # a private FMU cache (the fixture of test_fmu_cache)
 
 
 @pytest.fixture
