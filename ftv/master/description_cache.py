@@ -46,17 +46,22 @@ _READERS = ("fmus.py", "annotations.py", "ssd.py", "load.py", "description_cache
 _TAG: list[bytes] = []  # the reading code's digest, computed once per process
 
 
-def _code_tag() -> bytes:
-    """What the key covers besides the file: the reading code and its versions."""
+def _code_tag() -> bytes | None:
+    """What the key covers besides the file: the reading code and its versions (None:
+    the code's files cannot be read, e.g. from a zip: then nothing is cached)."""
     if not _TAG:
         import fmpy
 
         h = hashlib.sha256(f"{fmpy.__version__}\0{sys.version}\0".encode())
         here = os.path.dirname(os.path.abspath(__file__))
-        for name in _READERS:
-            with open(os.path.join(here, name), "rb") as fh:
-                h.update(fh.read() + b"\0")
-        _TAG.append(h.digest())
+        try:
+            for name in _READERS:
+                with open(os.path.join(here, name), "rb") as fh:
+                    h.update(fh.read() + b"\0")
+        except OSError:
+            _TAG.append(None)
+        else:
+            _TAG.append(h.digest())
     return _TAG[0]
 
 
@@ -157,7 +162,7 @@ def open_descriptions(cache) -> DescriptionCache | None:
     """The cache of descriptions in the user's FMU cache ``cache`` (an open
     :class:`~.fmu_cache.FMUCache`; None: none, or its ``descriptions`` folder is not a
     folder of the user's with mode 0700)."""
-    if cache is None:
+    if cache is None or _code_tag() is None:
         return None
     folder = cache.root / "descriptions"
     with contextlib.suppress(FileExistsError, OSError):
