@@ -29,8 +29,14 @@ unpacked under the SHA-256 of its file, in a folder of the user's:
 
 What it protects against: other users (the folder and owner checks), accidental changes,
 interrupted and concurrent builds. A process of the same user that forges a consistent
-record could make that user's runs use it, as it could edit the user's SSP itself. The FMU
-still checks its own code (SHA-256 of every file) when it is instantiated.
+record could make that user's runs use it, as it could edit the user's SSP itself.
+
+The FMU's code is checked once per content: when an FMU of ours is unpacked into the cache,
+every file of its vendored packages (and of pythonfmu) is checked against the SHA-256 its
+bootstrap carries (``code`` in the manifest, :func:`_code_checks`); at instantiation its
+bootstrap asks :func:`vouched` (in this process) and copies unhashed only a package checked
+against the same manifest whose files are unchanged now (their ``lstat``); any other host,
+package or doubt: the bootstrap hashes every file as before, and refuses a changed one.
 """
 
 from __future__ import annotations
