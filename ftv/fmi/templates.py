@@ -4,7 +4,10 @@
 executes again at every instantiation, so it is a few lines; :data:`BOOTSTRAP`, imported
 once per process, checks the SHA-256 of every file of the FMU's vendored packages and
 of pythonfmu's files before any import, stages them in a folder private to the process
-and imports them (see its docstring). Both are ``str.format`` templates (fields:
+and imports them (see its docstring); a package that the host loading the FMU, ftv's
+master in the same process, vouches for (checked against the same digests when the FMU
+was unpacked into the user's cache, unchanged since: ``ftv.master.fmu_cache.vouched``) is
+copied without hashing it again. Both are ``str.format`` templates (fields:
 :func:`~.stage.write_entry`); :data:`PYFMU_PLACEHOLDER` is the bootstrap's line that
 the build fills in with the digests of pythonfmu's files once pythonfmu's builder ran
 (:func:`~.pack.postprocess`).
