@@ -198,7 +198,8 @@ for k in range(3):
     del cls
 print("CHANGES", *changes)
 sys.stdout.flush()
-os._exit(0)  # the exit-time bug of the raw FMU is not this test's subject
+if sys.argv[3] == "raw":  # the control: raw pythonfmu3 aborts at exit (4a), not this test's
+    os._exit(0)  # subject; through the shim the process exits as any other (checked)
 """
 
 
@@ -212,7 +213,7 @@ def test_a_failed_instance_releases_its_python_objects_once(lag3, tmp_path):
     script.write_text(REFCOUNT)
 
     def changes(kind: str, fail: int) -> list[int]:
-        p = subprocess.run([sys.executable, str(script), str(lag3[kind]), str(fail)],
+        p = subprocess.run([sys.executable, str(script), str(lag3[kind]), str(fail), kind],
                            capture_output=True, text=True, timeout=300, env=_env())  # fmt: skip
         assert p.returncode == 0, p.stdout + p.stderr
         line = [ln for ln in p.stdout.splitlines() if ln.startswith("CHANGES ")][-1]
@@ -244,7 +245,8 @@ print("LIVE", sys.getrefcount(tag) - before)
 f.freeFMUState(state)
 print("AFTER_FREE", sys.getrefcount(tag) - before)
 sys.stdout.flush()
-os._exit(0)
+if sys.argv[2] == "raw":  # the control: raw pythonfmu3 aborts at exit (4a), not this test's
+    os._exit(0)  # subject; through the shim the process exits as any other (checked)
 """
 
 
@@ -255,7 +257,7 @@ def test_a_state_updated_in_place_is_not_leaked(lag3, tmp_path):
     script.write_text(STATE_REUSE)
 
     def live(kind: str) -> list[int]:
-        p = subprocess.run([sys.executable, str(script), str(lag3[kind])],
+        p = subprocess.run([sys.executable, str(script), str(lag3[kind]), kind],
                            capture_output=True, text=True, timeout=300, env=_env())  # fmt: skip
         assert p.returncode == 0, p.stdout + p.stderr
         lines = p.stdout.splitlines()

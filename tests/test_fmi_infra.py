@@ -740,3 +740,42 @@ def test_import_rewrite():
     compile(out, "x", "exec")
     with pytest.raises(FmuBuildError, match="dynamically"):
         rewrite_ftv_imports("import importlib\nimportlib.import_module('ftv.core.models')\n", "_P")
+
+
+STATE_UPDATE = """
+import gc, sys, tempfile
+from ctypes import byref
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2FMUstate
+d = extract(sys.argv[1], tempfile.mkdtemp())
+md = read_model_description(d)
+f = FMU2Slave(guid=md.guid, unzipDirectory=d,
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="s")
+f.instantiate()
+f.setupExperiment(startTime=0.0)
+f.enterInitializationMode()
+f.exitInitializationMode()
+live = lambda: sum(type(o).__name__ == "FmuState" for o in gc.get_objects())
+before, state = live(), fmi2FMUstate()
+for k in range(10):
+    f.doStep(0.01 * k, 0.01)
+    f.fmi2GetFMUstate(f.component, byref(state))  # the same state, updated
+print("LIVE", live() - before)
+f.freeFMUstate(state)
+print("AFTER_FREE", live() - before)
+f.terminate()
+f.freeInstance()
+"""
+
+
+def test_a_state_updated_in_place_is_not_leaked(built_fmus, tmp_path):
+    """The shim's point 4g: a host that passes its state back to fmi2GetFMUstate to have
+    it updated (FMI 2.0 sec. 2.1.8) holds one live state, not one per call (pythonfmu
+    0.7.0 alone kept all ten alive), and none once it freed it; the process exits 0."""
+    script = tmp_path / "state_update.py"
+    script.write_text(STATE_UPDATE)
+    p = subprocess.run([sys.executable, str(script), str(built_fmus / "Controls.fmu")],
+                       capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+    got = [ln.split() for ln in p.stdout.splitlines() if ln.startswith(("LIVE", "AFTER"))]
+    assert got == [["LIVE", "1"], ["AFTER_FREE", "0"]], p.stdout

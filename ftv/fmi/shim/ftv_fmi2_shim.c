@@ -16,7 +16,7 @@
  *      process has no Py_IsInitialized symbol, it dlopen()s libpython RTLD_GLOBAL from
  *      $FTV_FMU_LIBPYTHON, else from the candidates in resources/ftv_libpython.txt
  *      (written at build time), before loading pythonfmu's binary;
- *   4. works around four lifetime bugs of pythonfmu 0.7.0's binary (the upstream fix is
+ *   4. works around five lifetime bugs of pythonfmu 0.7.0's binary (the upstream fix is
  *      ftv/fmi/shim/pythonfmu-0.7.0-lifetime.patch):
  *      a. the heap corruption at process exit ("corrupted double-linked list", exit 134).
  *         PySlaveInstance.cpp keeps its Python-runtime holder in a namespace-scope
@@ -61,6 +61,10 @@
  *         loaded up to the host's last FMI call, as in a Python host. The interpreter is
  *         still finalized (Python's atexit functions run: the FMU's private code copy
  *         is removed), and only by the code that started it;
+ *      g. (the FMI 3.0 shim's 4g) fmi2GetFMUstate given a state it returned before, to
+ *         update it (FMI 2.0 sec. 2.1.8), overwrites the pointer and leaks the old
+ *         state (confirmed with a run: 10 live after 10 updates): the shim frees it
+ *         first (not in the patch; tests/test_fmi_infra.py counts the live states);
  *   5. refuses an fmi2Instantiate whose GUID is not this FMU's: ftv.fmi.build writes the
  *      FMU's GUID into GUID_SLOT (ftv_shim_common.c) once it has computed it (an
  *      unpatched slot, all '?', skips the check).
@@ -292,9 +296,20 @@ FORWARD_VALUES(fmi2SetInteger, const fmi2Integer)
 FORWARD_VALUES(fmi2SetBoolean, const fmi2Boolean)
 FORWARD_VALUES(fmi2SetString, const fmi2String)
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+static fmi2Status get_state(fmi2Component c, fmi2FMUstate *state)
 {
     FORWARD(fmi2GetFMUstate, state)
+}
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    /* 4g: a host may pass a state it got before, to be updated (FMI 2.0 sec. 2.1.8);
+     * pythonfmu 0.7.0 overwrites the pointer and leaks the old state: free it first */
+    if (state != NULL && *state != NULL) {
+        fmi2Status st = fmi2FreeFMUstate(c, state);
+        if (st > fmi2Warning) return st;
+        *state = NULL;
+    }
+    return get_state(c, state);
 }
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 {
