@@ -541,7 +541,6 @@ def build_component(
     it does not fit. Returns the :class:`~ftv.builder.conformance.CheckReport`.
     """
     from ..core import slots
-    from ..fmi.build import build_fmu
     from .conformance import check_component
 
     if slot not in slots.CONTRACTS:
@@ -555,19 +554,7 @@ def build_component(
         raise BuildError(f"{file}: no such file")
     if out.suffix != ".fmu":
         raise BuildError(f"--out {out}: give a file name ending in .fmu")
-    targets = {s: out for s in standards}
-    if len(standards) > 1:
-        targets["3.0"] = out.parent / "fmi3" / out.name
-    for target in targets.values():
-        _check_component_out(target, force)
-    if model_name is not None and not (
-        model_name.isidentifier() and model_name.isascii() and len(model_name) <= 64
-    ):
-        shown = model_name if len(model_name) <= 80 else model_name[:80] + "..."
-        raise BuildError(
-            f"--model-name {shown!r}: give a C identifier of at most 64 characters (it names "
-            "the FMU's files), e.g. MyMap"
-        )
+    targets = _component_targets(out, standards, force, model_name)
     cls, data_files = _import_user(path, class_name)
     base = slots.BASE_CLASSES[slot]
     if not issubclass(cls, base):
@@ -599,12 +586,8 @@ def build_component(
             f"_ftv_embed_data({texts!r})\n# ---- {path.name} ----\n" + src,
             encoding="utf-8",
         )
-        built = {}
-        try:  # the FMI 2.0 edition always: the slot check runs on it
-            for std in ("2.0", *(s for s in standards if s != "2.0")):
-                built[std] = build_fmu(
-                    script, tmp / std, model_name=name, class_name=class_name, standard=std
-                )
+        try:
+            built = _editions(script, tmp, name, class_name, standards)
         finally:
             slots._EMBEDDED_DATA = None
         report = check_component(built["2.0"], slot)
@@ -618,6 +601,37 @@ def build_component(
     report.fmu = str(out)
     report.written = [str(p) for p in targets.values()]
     return report
+
+
+def _component_targets(out: Path, standards, force: bool, model_name: str | None) -> dict:
+    """Where each edition of a user's component goes (by standard): ``out``, or with both
+    standards the FMI 3.0 edition in ``fmi3/`` beside it; each refused if it exists
+    (without ``force``) or is a link, and a ``model_name`` that cannot name files."""
+    targets = {s: out for s in standards}
+    if len(standards) > 1:
+        targets["3.0"] = out.parent / "fmi3" / out.name
+    for target in targets.values():
+        _check_component_out(target, force)
+    if model_name is not None and not (
+        model_name.isidentifier() and model_name.isascii() and len(model_name) <= 64
+    ):
+        shown = model_name if len(model_name) <= 80 else model_name[:80] + "..."
+        raise BuildError(
+            f"--model-name {shown!r}: give a C identifier of at most 64 characters (it names "
+            "the FMU's files), e.g. MyMap"
+        )
+    return targets
+
+
+def _editions(script: Path, tmp: Path, name: str, class_name: str, standards) -> dict:
+    """Build ``script``'s FMUs into ``tmp``, by standard: the FMI 2.0 edition always (the
+    slot check runs on it), and each of ``standards``."""
+    from ..fmi.build import build_fmu
+
+    return {
+        std: build_fmu(script, tmp / std, model_name=name, class_name=class_name, standard=std)
+        for std in ("2.0", *(s for s in standards if s != "2.0"))
+    }
 
 
 def _check_component_out(out: Path, force: bool) -> None:

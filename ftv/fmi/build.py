@@ -130,13 +130,7 @@ def build_fmu(
 
     with isolated_imports():
         cls = load_component_class(slave_script, class_name)
-        name = model_name or cls._ftv_model_name
-        if not name.isidentifier() or not name.isascii() or len(name) > 64:
-            shown = name if len(name) <= 80 else name[:80] + "..."
-            raise FmuBuildError(
-                f"FMU build of {slave_script.name}: model name {shown!r} is not a C identifier "
-                "of at most 64 characters (it names the FMU's files); give e.g. --model-name MyMap"
-            )
+        name = _model_name(model_name or cls._ftv_model_name, slave_script)
         label = f"FMU {name} (from {slave_script.name})"
         check_declarations(cls, label)
         if check_dependencies:
@@ -168,6 +162,17 @@ def build_fmu(
         finally:
             final_tmp.unlink(missing_ok=True)
     return target
+
+
+def _model_name(name: str, script: Path) -> str:
+    """``name`` if it can name the FMU's files (a C identifier of at most 64 characters)."""
+    if not name.isidentifier() or not name.isascii() or len(name) > 64:
+        shown = name if len(name) <= 80 else name[:80] + "..."
+        raise FmuBuildError(
+            f"FMU build of {script.name}: model name {shown!r} is not a C identifier "
+            "of at most 64 characters (it names the FMU's files); give e.g. --model-name MyMap"
+        )
+    return name
 
 
 def _shim(standard: str) -> bytes | None:
