@@ -339,6 +339,13 @@ def test_the_build_description_names_what_the_host_needs(built_fmus):
         libs = {lib.get("name"): lib for lib in config.findall("Library")}
         assert {n: lib.get("version") for n, lib in libs.items()} == want, model
         assert all(lib.get("external") == "true" for lib in libs.values())
+        # the archive's documentation says the same for this standard, not FMI 2.0's
+        doc = z.read("documentation/index.html").decode()
+        assert f"binaries/x86_64-linux/{model}.so" in doc and "sources/buildDescription" in doc
+        assert "fmi3InstantiateCoSimulation" in doc
+        assert "fmi2" not in doc and "linux64" not in doc, model
+        doc2 = zipfile.ZipFile(built_fmus / f"{model}.fmu").read("documentation/index.html")
+        assert f"binaries/linux64/{model}.so".encode() in doc2 and b"fmi2Instantiate" in doc2
 
 
 # ------------------------------------------------------------------ the commands

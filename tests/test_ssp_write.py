@@ -677,7 +677,13 @@ def test_each_variant_carries_its_own_trim(fmu_dir, tmp_path):
     ext = _ssv_values(res / "CTAT-external-air_controls.ssv")
     assert float(ext["throttle_L_cmd"][0]) == 0.5
     # the variant's controls replace the common ones whole: not given, the FMU's start
-    assert float(ext["throttle_R_cmd"][0]) == 0.8 and "start value" in ext["throttle_R_cmd"][2]
+    # value (its modelDescription's, the default system's trimmed cruise since issue 29)
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu_dir / "Controls.fmu"))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.name == "throttle_R_cmd"}
+    assert float(ext["throttle_R_cmd"][0]) == start["throttle_R_cmd"]
+    assert "start value" in ext["throttle_R_cmd"][2]
     assert float(_ssv_values(res / "CTAT-external-air_airframe.ssv")["u_0"][0]) == 70.0
     # a variant not named keeps the common values
     assert float(_ssv_values(res / "CTAT-tabulated-map_controls.ssv")["throttle_L_cmd"][0]) == 0.61

@@ -15,6 +15,7 @@ disagree with them) and validated like every other variant.
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -165,6 +166,14 @@ def _name_autopilot_sets(ssp_dir: Path) -> None:
                         data, GAINS)  # fmt: skip
 
 
+def _flown(schedule_json: str) -> str:
+    """The schedule's text without the path of the SSP it was designed on (a record of the
+    design, not flown: a design on another copy of the same system flies the same)."""
+    data = json.loads(schedule_json)
+    data.get("design", {}).pop("ssp", None)
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))
+
+
 def write_autopilot_ssv(path: Path, schedule_json: str, loops) -> Path:
     """The parameter set CTAT_autopilot.ssv: the gain schedule and the outer loops."""
     ssv, ssc = NS["ssv"], NS["ssc"]
@@ -196,7 +205,7 @@ def write_autopilot_ssv(path: Path, schedule_json: str, loops) -> Path:
     from ..ssp.generated import differences
 
     carried = default_schedule_text()  # what the Autopilot FMU flies with gain_schedule ""
-    if carried and not differences(carried, schedule_json.strip(), GAINS):
+    if carried and not differences(_flown(carried), _flown(schedule_json), GAINS):
         rows = rows[1:]  # no String parameter on the main path (issue 29)
     used = set()
     for name, typ, value, unit, desc in rows:

@@ -76,8 +76,20 @@ def _sentence(req: dict[str, str]) -> str:
     )
 
 
-def _html(model: str, description: str, req: dict[str, str], built: dict[str, str]) -> str:
+#: per FMI standard: (the binary's folder, where the machine-readable facts are, the call
+#: that returns NULL when something is missing)
+_STANDARD = {
+    "2.0": ("binaries/linux64", f'VendorAnnotations/Tool[@name="{RUNTIME_TOOL}"]/{RUNTIME_TAG}',
+            "fmi2Instantiate"),
+    "3.0": ("binaries/x86_64-linux", "sources/buildDescription.xml (its BuildConfiguration's "
+            "Library elements)", "fmi3InstantiateCoSimulation"),
+}  # fmt: skip
+
+
+def _html(model: str, description: str, req: dict[str, str], built: dict[str, str],
+          version: str = "2.0") -> str:  # fmt: skip
     e = html.escape
+    binaries, facts, instantiate = _STANDARD[version]
     rows = "".join(
         f"<tr><td>{e(n)}</td><td>{e(req[n])}</td><td>{e(built[n])}</td></tr>" for n in req
     )
@@ -87,11 +99,11 @@ def _html(model: str, description: str, req: dict[str, str], built: dict[str, st
 <h1>{e(model)}</h1>
 <p>{e(description)}</p>
 <h2>What the host needs</h2>
-<p>The FMU's binary (<code>binaries/linux64/{e(model)}.so</code>, Linux x86-64, glibc)
+<p>The FMU's binary (<code>{binaries}/{e(model)}.so</code>, Linux x86-64, glibc)
 runs Python code carried in <code>resources/</code> inside the host's process: the host
 needs a CPython shared library and numpy and scipy importable by it. No execution tool
 is needed (<code>needsExecutionTool="false"</code>); the same facts are in the
-modelDescription's <code>VendorAnnotations/Tool[@name="{RUNTIME_TOOL}"]/{RUNTIME_TAG}</code>.</p>
+FMU's <code>{e(facts)}</code>.</p>
 <table><tr><th>needs</th><th>version</th><th>built and tested with</th></tr>{rows}</table>
 <ul>
 <li>A Python host (fmpy, ...): nothing to set; the host's numpy and scipy are used.</li>
@@ -100,7 +112,7 @@ modelDescription's <code>VendorAnnotations/Tool[@name="{RUNTIME_TOOL}"]/{RUNTIME
 <code>resources/ftv_libpython.txt</code>; set
 <code>FTV_FMU_LIBPYTHON=/path/to/libpython3.X.so</code> and <code>PYTHONPATH</code> to a
 site-packages holding numpy and scipy.</li>
-<li>When something is missing, fmi2Instantiate returns NULL and the host's logger gets
+<li>When something is missing, {instantiate} returns NULL and the host's logger gets
 the reason (the library tried, or the module that did not import).</li>
 </ul>
 <p>Built by {e(sys.implementation.name)} {e(built["python"])} on {e(platform.machine())}
@@ -130,5 +142,5 @@ def add_runtime_requirements(root, entries: dict[str, bytes]) -> None:
         for name in _PACKAGES:
             etree.SubElement(rt, "Requires", name=name, version=req[name])
     model = root.get("modelName") or "FMU"
-    doc = _html(model, root.get("description") or "", req, built)
+    doc = _html(model, root.get("description") or "", req, built, root.get("fmiVersion"))
     entries["documentation/index.html"] = doc.encode("utf-8")
