@@ -386,8 +386,6 @@ def validate_ssd(
     return info
 
 
-
-
 class _SSDChecker:
     """The semantic checks of one .ssd; problems collect as (line, element, message)."""
 
