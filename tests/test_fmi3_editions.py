@@ -348,6 +348,50 @@ def test_the_build_description_names_what_the_host_needs(built_fmus):
         assert f"binaries/linux64/{model}.so".encode() in doc2 and b"fmi2Instantiate" in doc2
 
 
+def test_the_terminals_group_the_body_loads_and_each_engine_side(built_fmus):
+    """terminalsAndIcons.xml of every edition: valid against the FMI 3.0 schema (fmpy's
+    copy), every member a connector of the modelDescription; hand checks: the nozzle's
+    body_loads are its six load outputs and the airframe's its six load inputs; every
+    connection of the default system between two members of one engine side joins the
+    same member name (so a bus joins what the SSP connects one by one)."""
+    import os
+
+    import fmpy
+    from lxml import etree
+
+    from ftv.ssp.system import CONNECTIONS, VARIANTS
+
+    schema = etree.XMLSchema(file=os.path.join(
+        os.path.dirname(fmpy.__file__), "schema", "fmi3", "fmi3TerminalsAndIcons.xsd"))  # fmt: skip
+    members = {}
+    for model in MODELS:
+        z = zipfile.ZipFile(_fmu3(built_fmus, model))
+        md = read_model_description(str(_fmu3(built_fmus, model)))
+        causality = {v.name: v.causality for v in md.modelVariables}
+        doc = etree.fromstring(z.read("terminalsAndIcons/terminalsAndIcons.xml"))
+        assert schema.validate(doc), (model, schema.error_log)
+        for t in doc.iter("Terminal"):
+            assert t.get("matchingRule") == "bus"
+            for m in t.iter("TerminalMemberVariable"):
+                assert causality[m.get("variableName")] in ("input", "output"), model
+                members[(model, m.get("variableName"))] = (t.get("name"), m.get("memberName"))
+    loads = ["F_x", "F_y", "F_z", "M_x", "M_y", "M_z"]
+    for model in ("FTVNozzle", "Airframe"):  # (its load outputs; its load inputs)
+        got = [v for (mm, v), (t, _) in members.items() if mm == model and t == "body_loads"]
+        assert got == loads, model
+    assert members[("TwinEngine", "spool_L")] == ("engine_L", "spool")
+    # the default system's connections (ftv/data/ctat/system.toml) between engine sides
+    model_of = VARIANTS["default"].models
+    joined = 0
+    for c in CONNECTIONS:  # (start instance, connector, end instance, connector)
+        a = members.get((model_of[c[0]], c[1]))
+        b = members.get((model_of[c[2]], c[3]))
+        if a and b and a[0].startswith("engine_"):
+            assert a == b, (c, a, b)
+            joined += 1
+    assert joined >= 10  # (every side's throttle, flows, factors, spools, ratios)
+
+
 # ------------------------------------------------------------------ the commands
 def test_ftv_build_fmi_3_builds_the_fmi3_editions_only(tmp_path):
     from ftv import cli

@@ -25,6 +25,7 @@ from .errors import FmuBuildError
 from .runtime_doc import add_runtime_requirements
 from .shim import REAL_LIB_NAME, with_guid
 from .templates import PYFMU_PLACEHOLDER
+from .terminals import TERMINALS_FILE, terminals_xml
 from .verify import check_model_description, check_model_description3
 
 __all__ = ["postprocess"]
@@ -53,6 +54,9 @@ def postprocess(
     if ed.standard == "3.0":  # and in FMI 3.0's machine-readable place for it
         platform = ed.linux_dir.split("/")[1]
         entries[BUILD_DESCRIPTION] = build_description(model, platform, shim is not None)
+        grouped = terminals_xml(root)  # the body loads and each engine side's connectors
+        if grouped is not None:
+            entries[TERMINALS_FILE] = grouped
     (check_model_description3 if ed.standard == "3.0" else check_model_description)(
         root, model, label
     )
