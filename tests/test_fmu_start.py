@@ -63,19 +63,22 @@ def _fmpy_ssp(archive: Path, names: list[str], hand_set: str = "") -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def _master_with_fmpy_first_step(archive: Path) -> tuple[dict[str, float], int]:
-    """Our master (Jacobi coupling, the archive's parameter sets applied) stepped as
-    fmpy.ssp steps: after initialisation every connected input is set to 0.0 (fmpy's
-    connector start), then each step's inputs are the outputs after the last step."""
-    with CoSimSystem(archive, algorithm="jacobi") as s:
+def _master_with_fmpy_first_step(
+    archive: Path, steps: int = STEPS, parameters: dict | None = None
+) -> tuple[dict[str, float], int]:
+    """Our master (Jacobi coupling, the archive's parameter sets applied, then
+    ``parameters``) stepped as fmpy.ssp steps: after initialisation every connected input
+    is set to 0.0 (fmpy's connector start), then each step's inputs are the outputs after
+    the last step; ``steps`` steps of H."""
+    with CoSimSystem(archive, parameters=parameters, algorithm="jacobi") as s:
         names = _airframe_outputs(s)
-        s.initialize(0.0, STEPS * H)
+        s.initialize(0.0, steps * H)
         s.exit_initialization()
         for c in s.structure.connections:
             s.set(f"{c.end_element}.{c.end_connector}", 0.0)
         for comp in s.components:
             comp.forget_inputs()  # the master's book no longer knows what they hold
-        for _ in range(STEPS - 1):
+        for _ in range(steps - 1):
             s.step(H)
         # the last step without the propagation after it: fmpy.ssp reads the outputs
         # after each step before it sets the next inputs

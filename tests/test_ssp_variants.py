@@ -37,6 +37,8 @@ FIXTURES = Path(__file__).parent / "ssp_fixtures"
 H = 0.01
 #: case -> (stop time [s], values set before initialisation)
 CASES = {"trimmed": (15.0, {}), "disturbed": (5.0, {"airframe.q_0": 0.0349})}
+#: the variants fmpy.ssp also flies disturbed (an engine-bleed and an external-air one)
+DISTURBED_FMPY = ("default", "external-air")
 ALL = list(variant_files())
 OPEN = [v for v in ALL if v not in CLOSED_LOOP.open_loop]
 #: agreement |a - b| <= tol * max(|b|, 1) (SI) asked of an engine, per kind of output:
@@ -301,16 +303,24 @@ def test_fmpy_ssp_flies_every_open_loop_variant_archive_like_our_master(
     # V_ref, below its min 1 m/s): the closed-loop variants fail at once, not run here
     from tests.test_fmu_start import STEPS, _master_with_fmpy_first_step
 
+    # The disturbed case: the kick given to both in the parameter set (fmpy.ssp) and as a
+    # parameter (our master), on the default and external-air variants.
     assert round(CASES["trimmed"][0] / H) == STEPS
-    jobs = []
-    for v in OPEN:
+    jobs, ref = [], {}
+    cases = [(v, "trimmed") for v in OPEN] + [(v, "disturbed") for v in DISTURBED_FMPY]
+    for v, case in cases:
         pars = reference[v, "trimmed"]["parameters"]
-        job = _job(v, "trimmed", archives[v], reference[v, "trimmed"]["final"])
+        job = _job(v, case, archives[v], reference[v, "trimmed"]["final"])
         job["set"] = {f"engine.throttle_{s}": pars[f"controls.throttle_{s}_cmd"] for s in "LR"}
+        job["set"].update(CASES[case][1])
         jobs.append(job)
+        ours = _master_with_fmpy_first_step(archives[v], job["steps"], CASES[case][1] or None)
+        ref[v, case] = {"final": ours[0]}
+        if case == "disturbed":  # the kick is felt: not the undisturbed flight
+            calm = _master_with_fmpy_first_step(archives[v], job["steps"])[0]
+            assert abs(ours[0]["airframe.theta"] - calm["airframe.theta"]) > 1e-4, v
     out = _matrix("fmpy.ssp", jobs, tmp_path)
-    ref = {f"{v}/trimmed": {"final": _master_with_fmpy_first_step(archives[v])[0]} for v in OPEN}
-    _compare("fmpy.ssp", out, {tuple(k.split("/")): r for k, r in ref.items()}, {})
+    _compare("fmpy.ssp", out, ref, {})
 
 
 def test_the_catalog_names_every_variant_by_its_ssd_name():
