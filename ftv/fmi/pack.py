@@ -50,7 +50,8 @@ def postprocess(
     if md is None:
         raise FmuBuildError(f"{label}: pythonfmu produced no modelDescription.xml")
     root = etree.fromstring(md, etree.XMLParser(remove_blank_text=True))
-    add_runtime_requirements(root, entries)  # what the host needs (needsExecutionTool false)
+    # what the host needs (needsExecutionTool false), beside the edition's binary folder
+    add_runtime_requirements(root, entries, ed.linux_dir)
     if ed.standard == "3.0":  # and in FMI 3.0's machine-readable place for it
         platform = ed.linux_dir.split("/")[1]
         entries[BUILD_DESCRIPTION] = build_description(model, platform, shim is not None)

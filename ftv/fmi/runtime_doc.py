@@ -76,20 +76,19 @@ def _sentence(req: dict[str, str]) -> str:
     )
 
 
-#: per FMI standard: (the binary's folder, where the machine-readable facts are, the call
-#: that returns NULL when something is missing)
+#: per FMI standard: (where the machine-readable facts are, the call that returns NULL
+#: when something is missing)
 _STANDARD = {
-    "2.0": ("binaries/linux64", f'VendorAnnotations/Tool[@name="{RUNTIME_TOOL}"]/{RUNTIME_TAG}',
-            "fmi2Instantiate"),
-    "3.0": ("binaries/x86_64-linux", "sources/buildDescription.xml (its BuildConfiguration's "
-            "Library elements)", "fmi3InstantiateCoSimulation"),
+    "2.0": (f'VendorAnnotations/Tool[@name="{RUNTIME_TOOL}"]/{RUNTIME_TAG}', "fmi2Instantiate"),
+    "3.0": ("sources/buildDescription.xml (its BuildConfiguration's Library elements)",
+            "fmi3InstantiateCoSimulation"),
 }  # fmt: skip
 
 
 def _html(model: str, description: str, req: dict[str, str], built: dict[str, str],
-          version: str = "2.0") -> str:  # fmt: skip
+          version: str, binaries: str) -> str:  # fmt: skip
     e = html.escape
-    binaries, facts, instantiate = _STANDARD[version]
+    facts, instantiate = _STANDARD[version]
     rows = "".join(
         f"<tr><td>{e(n)}</td><td>{e(req[n])}</td><td>{e(built[n])}</td></tr>" for n in req
     )
@@ -121,10 +120,11 @@ the reason (the library tried, or the module that did not import).</li>
 """
 
 
-def add_runtime_requirements(root, entries: dict[str, bytes]) -> None:
+def add_runtime_requirements(root, entries: dict[str, bytes], linux_dir: str) -> None:
     """Say the run-time needs in the modelDescription ``root`` (lxml, edited in place: the
     description, and for FMI 2.0 the vendor annotation) and add
-    ``documentation/index.html`` to the archive's ``entries``."""
+    ``documentation/index.html`` to the archive's ``entries`` (naming ``linux_dir``, the
+    edition's binary folder)."""
     from lxml import etree
 
     req, built = runtime_requirements(), _build_versions()
@@ -142,5 +142,6 @@ def add_runtime_requirements(root, entries: dict[str, bytes]) -> None:
         for name in _PACKAGES:
             etree.SubElement(rt, "Requires", name=name, version=req[name])
     model = root.get("modelName") or "FMU"
-    doc = _html(model, root.get("description") or "", req, built, root.get("fmiVersion"))
+    doc = _html(model, root.get("description") or "", req, built, root.get("fmiVersion"),
+                linux_dir)  # fmt: skip
     entries["documentation/index.html"] = doc.encode("utf-8")
