@@ -267,6 +267,90 @@ def test_a_state_updated_in_place_is_not_leaked(lag3, tmp_path):
     assert live("raw") == [10, 9]  # the control
 
 
+SERIALIZE = """
+import os, sys
+from ctypes import byref, c_size_t
+from fmpy import read_model_description
+from fmpy.fmi3 import FMU3Slave, fmi3Byte, fmi3FMUState
+d, kind = sys.argv[1], sys.argv[2]
+md = read_model_description(d)
+f = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="Lag3")
+f.instantiate()
+f.enterInitializationMode(); f.exitInitializationMode()
+f.doStep(0.0, 0.1)
+state = f.getFMUState()
+ref = f.serializeFMUState(state)  # fmpy asks the size, then serializes into it
+size = c_size_t()
+f.fmi3SerializedFMUStateSize(f.component, state, byref(size))
+n = size.value
+def serialize(m):
+    buf = (fmi3Byte * m)(*[0xAB] * m)
+    try:
+        status = f.fmi3SerializeFMUState(f.component, state, buf, m)
+    except Exception as exc:  # fmpy raises on fmi3Error
+        status = type(exc).__name__
+    return status, bytes(buf)
+st_big, big = serialize(n + 64)
+st_small, small = serialize(n - 1)
+print("SIZE", n, len(ref))
+print("BIG", st_big, big[:n] == ref, big[n:] == b"\\xab" * 64)
+print("SMALL", st_small, small == b"\\xab" * (n - 1))
+tag = sys.modules["lag3_slave"].STATE_TAG
+before = sys.getrefcount(tag)
+for _ in range(100):
+    f.setFMUState(state)
+print("RESTORES", sys.getrefcount(tag) - before)
+f.freeFMUState(state)
+sys.stdout.flush()
+if kind == "raw":  # the control: raw pythonfmu3 aborts at exit (4a), not this test's
+    os._exit(0)  # subject; through the shim the process exits as any other (checked)
+"""
+
+
+def test_a_state_is_serialized_into_the_buffer_given_and_no_further(lag3, tmp_path):
+    """Point 4h: a buffer larger than the state gets exactly the state (the bytes fmpy's
+    own two-call serialization gives) and keeps the rest; a smaller one is refused with
+    nothing written. Raw pythonfmu3 copies the host's size: it writes past the state's
+    end into the larger buffer and a cut state into the smaller one (the control).
+    Point 4j: 100 restores of one state keep no reference to it."""
+    script = tmp_path / "serialize.py"
+    script.write_text(SERIALIZE)
+
+    def run(kind: str) -> dict[str, list[str]]:
+        p = subprocess.run([sys.executable, str(script), str(lag3[kind]), kind],
+                           capture_output=True, text=True, timeout=300, env=_env())  # fmt: skip
+        assert p.returncode == 0, p.stdout + p.stderr
+        return {ln.split()[0]: ln.split()[1:] for ln in p.stdout.splitlines() if ln[:1].isupper()}
+
+    shim = run("shim")
+    n, fmpy_n = (int(x) for x in shim["SIZE"])
+    assert n == fmpy_n > 1
+    assert shim["BIG"] == ["0", "True", "True"]  # fmi3OK, the state, the tail untouched
+    assert shim["SMALL"] == ["FMICallException", "True"]  # refused, nothing written
+    assert shim["RESTORES"] == ["0"]
+    raw = run("raw")
+    assert raw["BIG"][:2] == ["0", "True"] and raw["BIG"][2] == "False"  # read past its end
+    assert raw["SMALL"] == ["0", "False"]  # the bug: a cut state, fmi3OK
+
+
+def test_a_resource_path_with_percent20_is_refused_by_name(c_host3, lag3, tmp_path):
+    """Point 4i: pythonfmu3 reads "%20" in the (native) resourcePath as a space, so it would
+    look for the FMU's code in another folder: the shim refuses, naming the path and what
+    to do. Raw pythonfmu3 hangs in fmi3InstantiateCoSimulation (seen: > 300 s; the control
+    gives it 10 s)."""
+    moved = {}
+    for kind in ("shim", "raw"):
+        moved[kind] = tmp_path / "a%20b" / kind
+        shutil.copytree(lag3[kind], moved[kind])
+    shim = _host(c_host3, {**lag3, "shim": moved["shim"]})
+    assert shim.returncode == 2 and "FAILED fmi3InstantiateCoSimulation" in shim.stdout
+    said = f'resourcePath ({moved["shim"]}/resources/) contains "%20", which pythonfmu3 0.3.4'
+    assert said in shim.stderr, shim.stderr
+    argv = [c_host3, "--libpython", _libpython(), moved["raw"], MODEL, lag3["token"], 1, 0.1, 0]
+    with pytest.raises(subprocess.TimeoutExpired):  # the control
+        subprocess.run([str(a) for a in argv], capture_output=True, timeout=10, env=_env())
+
+
 def test_the_instantiation_token_is_checked(c_host3, lag3):
     p = _host(c_host3, lag3, token="{00000000-0000-0000-0000-000000000000}")
     assert p.returncode == 2 and "FAILED fmi3InstantiateCoSimulation" in p.stdout

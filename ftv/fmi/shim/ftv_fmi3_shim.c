@@ -54,6 +54,14 @@
  *         updated, FMI 3.0 sec. 2.2.11) overwrites the pointer: the old state leaks (a
  *         master that takes a state every step leaks one per step). The shim frees it
  *         first;
+ *      h. new (by reading): fmi3SerializeFMUState copies the host's size from the
+ *         serialized state unchecked (a cut state or a read past its end): the shim asks
+ *         the size itself, refuses a smaller buffer and passes the exact size;
+ *      i. new (by reading): the resourcePath is read as a URI, "%20" becoming a space, so
+ *         a native path containing "%20" loads the code of another folder: refused, named;
+ *      j. NOT needed (by reading): fmi3SetFMUState keeps the reference Python's
+ *         _set_fmu_state returns; the ftv adapter's returns None, so nothing is kept alive
+ *         (tests/test_fmi3_hosts.py counts the live states after 100 restores);
  *   5. refuses an fmi3InstantiateCoSimulation whose instantiationToken is not this FMU's
  *      (the slot of ftv_shim_common.c, written by ftv.fmi.shim.with_guid);
  *   6. refuses a first fmi3DoStep (after fmi3EnterInitializationMode) whose
@@ -200,6 +208,17 @@ fmi3Instance fmi3InstantiateCoSimulation(
         log_to(instanceEnvironment, logMessage, fmi3Error, "logStatusError", err);
         return NULL;
     }
+    if (resourcePath != NULL && strstr(resourcePath, "%20") != NULL) {
+        /* 4i: pythonfmu3 reads resourcePath as a URI and turns each "%20" into a space,
+         * so it would load the FMU's code from another folder than this (a native path,
+         * FMI 3.0 sec. 2.3.1): no escape exists, refuse */
+        snprintf(err, sizeof err,
+                 "fmi3InstantiateCoSimulation: the resourcePath (%s) contains \"%%20\", "
+                 "which pythonfmu3 0.3.4 reads as a space; extract the FMU into a folder "
+                 "whose path has no \"%%20\"", resourcePath);
+        log_to(instanceEnvironment, logMessage, fmi3Error, "logStatusError", err);
+        return NULL;
+    }
     resources_path(resourcePath, 0, resources, sizeof resources);
     if (!load_real(resources, lookup_api, err, sizeof err)) {
         log_to(instanceEnvironment, logMessage, fmi3Error, "logStatusError", err);
@@ -338,10 +357,28 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t
 {
     FORWARD(fmi3SerializedFMUStateSize, state, size)
 }
+static fmi3Status serialize(fmi3Instance c, fmi3FMUState state, fmi3Byte bytes[], size_t size)
+{
+    FORWARD(fmi3SerializeFMUState, state, bytes, size)
+}
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte bytes[],
                                  size_t size)
 {
-    FORWARD(fmi3SerializeFMUState, state, bytes, size)
+    /* 4h: pythonfmu3 copies the host's `size` bytes from the state's serialized form
+     * without checking its length: a smaller buffer gets a cut state, a larger one a read
+     * past the end of the bytes object. Copy exactly the serialized size; refuse a buffer
+     * smaller than it (FMI 3.0 sec. 2.2.11: the size fmi3SerializedFMUStateSize gives) */
+    size_t needed = 0;
+    fmi3Status st = fmi3SerializedFMUStateSize(c, state, &needed);
+    if (st > fmi3Warning) return st;
+    if (size < needed) {
+        char msg[256];
+        snprintf(msg, sizeof msg,
+                 "fmi3SerializeFMUState: the buffer given holds %zu bytes, the state needs "
+                 "%zu (fmi3SerializedFMUStateSize); nothing was written", size, needed);
+        return shim_error((Shim *)c, msg);
+    }
+    return serialize(c, state, bytes, needed);
 }
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte bytes[], size_t size,
                                    fmi3FMUState *state)
