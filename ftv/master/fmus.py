@@ -29,7 +29,6 @@ from fmpy.validation import validate_model_description
 
 from ..messages import one_line
 from ..ssp.archive import MAX_BYTES, SSPArchiveError, extract_ssp, unpack_counted
-from ..ssp.xmlsafe import DTDError, XMLSyntaxError, parse_without_dtd
 from .annotations import is_stateless, note_annotations, note_stateless
 from .description_cache import open_descriptions
 from .errors import InputFileError, MasterError
@@ -298,7 +297,11 @@ def read_fmu_description(name: str, fmu_path: Path, unzipdir: Path, descriptions
 
 
 def _read_description(label: str, fmu_path: Path, md_file: Path):
-    """read_fmu_description's reading and validating of ``md_file``."""
+    """read_fmu_description's reading and validating of ``md_file`` (the hardened parser
+    and lxml imported here: a load that takes every description from the cache imports
+    neither)."""
+    from ..ssp.xmlsafe import DTDError, XMLSyntaxError, parse_without_dtd
+
     try:  # a DTD anywhere in the file (not only in its first bytes) is refused
         tree = parse_without_dtd(md_file)
     except OSError as exc:

@@ -16,19 +16,13 @@ Step 2 of loading (:mod:`.load`): :func:`read_ssd`, then :func:`read_parameter_s
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from lxml import etree
-
 from ..messages import one_line as _one_line
-from ..ssp.validate import (
-    check_unit_table,
-    parse_unit_definitions,
-    ssp_schema,  # the SSP 1.0 XSDs fmpy ships, parsed once
-)
 from .errors import MasterError
 from .paths import inside
 
@@ -46,7 +40,17 @@ MAX_COMPONENTS = 1000
 #: the component type the master runs (SSP 1.0: the default of Component/@type)
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 
-_PARSER = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False, load_dtd=False)
+
+# lxml and ftv.ssp.validate (the SSP schemas) are imported by the functions that parse a
+# file: a load whose structure and parameter sets the cache of validated descriptions
+# holds parses none, and imports neither (~25 M instructions; tests/test_lazy_imports.py)
+@functools.cache
+def _parser():
+    """The hardened parser: no entity resolved, no DTD loaded, no network, size limits."""
+    from lxml import etree
+
+    return etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False,
+                           load_dtd=False)  # fmt: skip
 
 
 class SSDError(ValueError):
@@ -118,12 +122,16 @@ def _short(text: str) -> str:
 
 def _label(el) -> str:
     """``<ssd:Component name='x'>``: the element as a message names it."""
+    from lxml import etree
+
     tag = _short(f"{{{etree.QName(el).namespace}}}{etree.QName(el).localname}")
     name = el.get("name")
     return f"<{tag}{f' name={name!r}' if name is not None else ''}>"
 
 
 def _parse(path: Path):
+    from lxml import etree
+
     try:
         size = path.stat().st_size
     except FileNotFoundError:
@@ -138,7 +146,7 @@ def _parse(path: Path):
             "refusing to read it"
         )
     try:
-        tree = etree.parse(str(path), _PARSER)
+        tree = etree.parse(str(path), _parser())
     except OSError as exc:
         raise SSDError(f"{path}: cannot read: {_one_line(exc)}") from None
     except etree.XMLSyntaxError as exc:
@@ -156,6 +164,10 @@ def _parse(path: Path):
 def _schema_check(tree, path: Path, schema_name: str) -> None:
     """Raise SSDError (one line: the first problem, and how many more) if ``tree`` does
     not conform to the SSP 1.0 schema ``schema_name``."""
+    from lxml import etree
+
+    from ..ssp.validate import ssp_schema  # the SSP 1.0 XSDs fmpy ships, parsed once
+
     try:
         schema = ssp_schema(schema_name)
     except (OSError, etree.LxmlError):  # pragma: no cover - fmpy without its schemas
@@ -256,6 +268,8 @@ def _rebased(kept, path: Path, root: Path) -> SystemStructure | None:
 
 def _read_ssd(path: Path, root: Path) -> SystemStructure:
     """:func:`read_ssd`'s parsing and checking."""
+    from lxml import etree
+
     tree = _parse(path)
     doc = tree.getroot()
     if etree.QName(doc).localname != "SystemStructureDescription":
@@ -278,6 +292,8 @@ def _read_ssd(path: Path, root: Path) -> SystemStructure:
 
 def _component(path: Path, root: Path, el, components: dict[str, Component]) -> Component:
     """One ``<ssd:Component>`` with its connectors and parameter bindings, checked."""
+    from lxml import etree
+
     tag = etree.QName(el).localname
     if tag != "Component":
         raise SSDError(
@@ -406,6 +422,10 @@ def read_ssv(path: str | Path, cache=None) -> list[ParameterValue]:
 
 def _read_ssv(path: Path) -> list[ParameterValue]:
     """:func:`read_ssv`'s parsing and checking."""
+    from lxml import etree
+
+    from ..ssp.validate import check_unit_table, parse_unit_definitions
+
     tree = _parse(path)
     doc = tree.getroot()
     if etree.QName(doc).localname != "ParameterSet":
