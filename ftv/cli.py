@@ -741,10 +741,25 @@ def _signame(sig: int) -> str:
         return f"signal {sig}"
 
 
+#: the built-in commands whose linear algebra is a few small matrices (the trim's Jacobian)
+_ONE_BLAS_THREAD = ("simulate", "trim")
+
+
+def _one_blas_thread(argv: list[str]) -> None:
+    """``ftv trim`` and ``ftv simulate``: OpenBLAS with one thread unless the user set
+    ``OPENBLAS_NUM_THREADS`` (before numpy is imported): its pool of threads, started at
+    numpy's import, only spins in these commands (~21 M instructions, measured)."""
+    if command_of(argv) in _ONE_BLAS_THREAD and "numpy" not in sys.modules:
+        import os
+
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
 def entry() -> None:
     """Console-script entry: run and exit with the command's status."""
     global _PROCESS
     _PROCESS = True
+    _one_blas_thread(sys.argv[1:])
     from . import runctl
 
     try:
