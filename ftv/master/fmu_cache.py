@@ -294,10 +294,12 @@ class FMUCache:
 
     @staticmethod
     def _unchanged(tree: Path, stats: dict) -> bool:
+        """Every path of ``stats`` (relative to ``tree``, "" the tree) has the ``lstat``
+        recorded (:func:`_tree_stats`); ~900 paths a load: plain strings, no Path."""
+        base, lstat = os.fspath(tree), os.lstat
         for rel, want in stats.items():
-            st = os.lstat(os.path.join(tree, rel) if rel else tree)
-            got = [st.st_mode, st.st_size, st.st_ino, st.st_mtime_ns, st.st_ctime_ns]
-            if got != want:
+            st = lstat(f"{base}{os.sep}{rel}" if rel else base)
+            if [st.st_mode, st.st_size, st.st_ino, st.st_mtime_ns, st.st_ctime_ns] != want:
                 return False
         return True
 
