@@ -18,6 +18,10 @@ _SIDES = ("L", "R")
 #: throttle) and the bleed fraction up to the cycle tables' end (BLEED_FRACTION_MAX)
 _CONTRACT = CONTRACTS["engine"]
 _IDLE = _V.si("engine.N_idle") / _V.si("engine.N_max")
+#: the throttles' start, the default trim's (ftv/data/ctat/trimmed_start.json), and the steady
+#: spool speed it commands, N_cmd (the FMU's own: ftv.core.propulsion.engine.MicroJet)
+_THROTTLE = {s: start_value("controls", f"throttle_{s}_cmd", "1") for s in _SIDES}
+_SPOOL = {s: MicroJet.from_vehicle(_V).N_cmd(_THROTTLE[s]) for s in _SIDES}
 
 
 class TwinEngine(FtvSlave):
@@ -30,24 +34,25 @@ class TwinEngine(FtvSlave):
     state_exclude = ("jet",)
 
     variables = (
-        # the throttles' start: the trimmed cruise's, so that a host setting no input before
-        # initialisation (fmpy.ssp) starts the spools where the trim has them (start_steady)
+        # the throttles' and spools' start: the trimmed cruise's, so that a host setting
+        # nothing (fmpy.ssp) starts the spools steady where the trim has them, and a host
+        # that sets only Reals (cofmupy's fmi2SetReal) sets the spools with no Boolean
         *_CONTRACT.vars("input", override={
-            f"throttle_{s}": dict(start=start_value("controls", f"throttle_{s}_cmd", "1"))
-            for s in _SIDES
+            f"throttle_{s}": dict(start=_THROTTLE[s]) for s in _SIDES
         }),
         Var("tau_spool", "parameter", start=_V.si("engine.tau_spool"), unit="s",
             range=(1e-3, None), description=_V["engine.tau_spool"].description),
-        *(Var(f"spool_{s}_0", "parameter", start=0.8, unit="1", range=(_IDLE, 1.0),
+        *(Var(f"spool_{s}_0", "parameter", start=_SPOOL[s], unit="1", range=(_IDLE, 1.0),
               description=f"{s} initial spool speed N/Nmax, idle .. max (unless "
-                          "start_steady)")
+                          "start_steady); start: the default trim's steady spool")
           for s in _SIDES),
         *(Var(n, "parameter", start=_V.si(f"cycle.{n}"), unit="1", range=ETA_RANGES[n],
               description=f"{_V[f'cycle.{n}'].description} (the uncertainty study varies it; "
                           "the cycle is re-calibrated when it differs from the data)")
           for n in ("eta_c", "eta_t")),
-        Var("start_steady", "parameter", type=bool, start=True,
-            description="initialise the spools at the steady speed of the throttle inputs"),
+        Var("start_steady", "parameter", type=bool, start=False,
+            description="initialise the spools at the steady speed of the throttle inputs "
+                        "(off: at spool_L_0, spool_R_0)"),
         *_CONTRACT.vars("output"),
     )  # fmt: skip
 

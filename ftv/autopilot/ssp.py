@@ -8,8 +8,9 @@ airframe's and engine's outputs it reads are connected to its inputs. Its refere
 are left unconnected and are no connectors (:func:`ftv.ssp.write.is_connector`: their start
 values fly the packed SSP's trimmed 288 km/h cruise; ``ftv fly`` sets them per mission
 segment). The parameter set ``CTAT_autopilot.ssv`` holds the gain schedule written by
-``ftv autopilot design``. The engine binds its open-loop set with its spools started at the
-trim (:func:`engine_start_set`), so that nothing is solved at t = 0.
+``ftv autopilot design``. The engine binds its open-loop variant's set, which starts its
+spools at the trim (``spool_*_0``, ftv.ssp.engine_start): its spool outputs, which the
+autopilot reads, depend on no throttle input at t = 0, so no algebraic loop is solved there.
 
 The variants are written from the open-loop .ssd files just written (so they cannot
 disagree with them) and validated like every other variant.
@@ -107,10 +108,6 @@ def closed_loop_tree(open_loop_ssd: Path, autopilot_fmu: Path, variant: str):
         description=f"{parameter_set_name(base)}: gain schedule and outer loops",
     )
     elements.replace(old, comp)
-    engine = elements.find(f"ssd:Component[@name='{CLOSED_LOOP.starts_at_trim}']", NS)
-    binding = engine.find("ssd:ParameterBindings/ssd:ParameterBinding", NS)
-    binding.set("source", engine_start_file(variant))
-    binding.set("description", binding.get("description") + ", spools started at the trim")
     connections = system.find("ssd:Connections", NS)
     for c in connections.findall("ssd:Connection", NS):
         if c.get("startElement") == CLOSED_LOOP.replaces:
@@ -153,8 +150,6 @@ def write_closed_loop_variants(ssp_dir: Path, fmu_dir: Path) -> list[Path]:
     _name_autopilot_sets(ssp_dir)
     out = []
     for variant, base in CLOSED_LOOP_VARIANTS.items():
-        write_generated(ssp_dir / engine_start_file(variant), engine_start_set(ssp_dir, variant),
-                        TRIM)  # fmt: skip
         tree = closed_loop_tree(ssp_dir / base, dest, variant)
         path = ssp_dir / f"{variant}.ssd"
         data = etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True)
@@ -162,69 +157,6 @@ def write_closed_loop_variants(ssp_dir: Path, fmu_dir: Path) -> list[Path]:
         validate_ssd(path)
         out.append(path)
     return out
-
-
-def engine_start_file(variant: str) -> str:
-    """The .ssv (path in the SSP) the engine of closed-loop ``variant`` binds."""
-    return f"resources/{SYSTEM_NAME}-{variant}_{CLOSED_LOOP.starts_at_trim}.ssv"
-
-
-def engine_start_set(ssp_dir: Path, variant: str) -> bytes:
-    """The engine's parameter set of closed-loop ``variant``: its open-loop variant's (same
-    name), and its spools started at the trim: ``start_steady = false`` and ``spool_L_0``,
-    ``spool_R_0`` = the steady spool of the trimmed ``throttle_*_cmd`` (N_cmd, affine in the
-    throttle: ftv.core.propulsion.engine), where the open-loop variant's engines start.
-
-    Why: at t = 0 the autopilot's throttle depends on the spools it reads and an engine
-    started steady has its spool depend on its throttle input: an algebraic loop, which our
-    master solves and libcosim and Ecos do not (each starts elsewhere). With the spools
-    given, nothing is solved at t = 0 and every engine starts at the trim's spool."""
-    from ..core.propulsion.engine import MicroJet
-    from ..core.vehicle import load_vehicle
-
-    base = VARIANTS[CLOSED_LOOP.open_loop[variant]]
-    controls = parameter_set_file(base, CLOSED_LOOP.replaces)
-    given = {
-        p.get("name"): p.find("ssv:Real", NS).get("value")
-        for p in etree.parse(str(ssp_dir / controls)).getroot().iterfind(".//ssv:Parameter", NS)
-        if p.find("ssv:Real", NS) is not None
-    }
-    blank = etree.XMLParser(remove_blank_text=True)  # so that the added lines are indented
-    tree = etree.parse(str(ssp_dir / parameter_set_file(base, CLOSED_LOOP.starts_at_trim)), blank)
-    root = tree.getroot()
-    root.set("description", root.get("description") + f", started at the trim ({variant})")
-    root.set("generationTool", GENERATION_TOOL)
-    params = root.find("ssv:Parameters", NS)
-    jet = MicroJet.from_vehicle(load_vehicle())  # the engine FMU's N_cmd
-    src = f"ftv.autopilot.ssp, for {variant}"
-    rows = [
-        (
-            "start_steady",
-            "Boolean",
-            "false",
-            None,
-            "off: the spools start at spool_L_0, spool_R_0, not at the throttle inputs'",
-        )
-    ]
-    for s in ("L", "R"):
-        thr = given[f"throttle_{s}_cmd"]
-        rows.append(
-            (
-                f"spool_{s}_0",
-                "Real",
-                repr(jet.N_cmd(float(thr))),
-                "1",
-                f"{s} spool N/Nmax at the trim: N_cmd(throttle_{s}_cmd = {thr}, {controls})",
-            )
-        )
-    for name, typ, value, unit, desc in rows:  # fmt: skip
-        p = etree.SubElement(params, _q("ssv", "Parameter"), name=name,
-                             description=f"{desc} (source: {src})")  # fmt: skip
-        etree.SubElement(p, _q("ssv", typ), {"value": value, **({"unit": unit} if unit else {})})
-        ann = etree.SubElement(etree.SubElement(p, _q("ssv", "Annotations")),
-                               _q("ssc", "Annotation"), type="ftv-cosim.provenance")  # fmt: skip
-        etree.SubElement(ann, f"{{{PROVENANCE_NS}}}Provenance", source=src, value=value)
-    return etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
 def _name_autopilot_sets(ssp_dir: Path) -> None:

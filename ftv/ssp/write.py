@@ -24,13 +24,12 @@ component is what they all read alike. Each variant carries its own controls and
 state (``variant_trims``: the build trims each variant). String parameters (the Controls
 schedule, a co-flow table file) are neither connectors nor bound: engines that read the
 SSP as it is take Real, Integer and Boolean values. The DefaultExperiment carries
-libcosim's fixed-step annotation (``com.opensimulationplatform``), so the archive runs there
-as it is.
+libcosim's fixed-step annotation (``com.opensimulationplatform``): it runs there as it is.
 
-Parameter values come from the vehicle data (``ftv/data/ctat/*.toml``, each with its
-source) or from the caller (controls, initial state); each .ssv parameter carries its
-unit, a ``description`` that ends with its source, and an ``ssc:Annotation`` of type
-``ftv-cosim.provenance`` with the data file, the dotted name and the value as written.
+Values come from the vehicle data (``ftv/data/ctat/*.toml``, each with its source), the
+caller (controls, initial state) or, the engine's start spools, the controls written
+(ftv.ssp.engine_start); each carries its unit, a ``description`` ending with its source and
+an ``ssc:Annotation`` (``ftv-cosim.provenance``): the data file, dotted name, value written.
 """
 
 from __future__ import annotations
@@ -51,6 +50,7 @@ from .. import __version__
 from ..core.vehicle import Parameter, Vehicle, load_vehicle
 from ..units import UNITS as _UNITS
 from ..units import UnitError, canonical, parse_quantity
+from .engine_start import start_spools
 from .generated import TRIM, write_generated
 from .system import (
     CONNECTIONS,
@@ -744,7 +744,8 @@ def _check_arguments(stop_time: float, step_size: float, variant_trims) -> None:
 
 def _write_parameter_sets(variant: Variant, fmus, given, vehicle, units, out_dir: Path) -> None:
     """One .ssv per component of ``variant``: the parts (PARAMETER_SETS) of the component
-    merged, a parameter two parts name taken from the first."""
+    merged, a parameter two parts name taken from the first; spools: engine_start."""
+    written: dict[str, float] = {}  # the Real values of the sets written so far
     for inst in INSTANCES:
         specs = [sp for sp in PARAMETER_SETS if sp.instance == inst]
         if not specs:
@@ -760,6 +761,8 @@ def _write_parameter_sets(variant: Variant, fmus, given, vehicle, units, out_dir
                 _warn_lacking(spec, got, fmu, file)
             have = {v.name for v in values}
             values += [v for v in got if v.name not in have]
+        values += [_Value(**row) for row in start_spools(fmu.variables, written, vehicle)]
+        written.update((v.name, v.value) for v in values if v.type == "Real")
         merged = ParameterSetSpec(
             parameter_set_name(variant),
             inst,

@@ -105,6 +105,10 @@ class FMUPlant:
             system.initialize()
         if system.mode != "initialization":
             raise MasterError("the trim plant needs the system in initialization mode")
+        if "start_steady" in system.components[system.index["engine"]].vars:
+            # a trim moves the throttle: the spools at its steady speed, not at the spool_*_0
+            # the SSP binds (the engine FMU's start: false); a flight from the trim too
+            system.set("engine.start_steady", True)
         self._set_state = system.vr_setter(STATE_PARAMS)
         self._set_controls = system.vr_setter(CONTROL_PARAMS)
         self._get = system.vr_getter(DERIVATIVES + LOADS)

@@ -1,0 +1,67 @@
+"""The engine's start spools in every variant's parameter set (issue 29).
+
+A component whose FMU declares the parameters ``spool_L_0``, ``spool_R_0`` (the TwinEngine)
+gets them bound, in each variant's set, to the steady spool speed of that variant's
+trimmed ``throttle_L_cmd``, ``throttle_R_cmd`` (the Controls values written just before
+it): N_cmd(throttle) = N_idle/N_max + throttle (1 - N_idle/N_max), computed by the engine
+FMU's own ``MicroJet.N_cmd`` (ftv.core.propulsion.engine) on the written float.
+
+Why: the engine FMU starts at ``spool_*_0`` (``start_steady`` false by default), so
+
+* a host that sets only Reals (cofmupy 1.0.0 sets FMI 2.0 values with ``fmi2SetReal``)
+  starts every variant at its trim's spools, with no Boolean to set;
+* at t = 0 the spool outputs depend on no throttle input: the closed-loop variants'
+  autopilot reads them, and no algebraic loop is left to solve (libcosim and Ecos solve
+  none);
+* an open-loop variant flies bit for bit as it did started steady: the value written is
+  the very float the steady start computed (``repr``, read back exactly).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from ..core.propulsion.engine import MicroJet
+
+SIDES = ("L", "R")
+SOURCE = "ftv.ssp.engine_start: the steady spool N_cmd of the variant's trimmed throttle"
+
+
+class EngineStartError(ValueError):
+    """A variant's engine set cannot be given its start spools (the message says why)."""
+
+
+def start_spools(variables: Mapping, written: Mapping[str, float], vehicle) -> list[dict]:
+    """The rows (``name``, ``type``, ``value``, ``unit``, ``description``, ``source``,
+    ``provenance``: ftv.ssp.write's parameter values) binding ``spool_{L,R}_0`` of an FMU
+    whose ``variables`` (name -> variable) declare them; [] for another FMU.
+
+    ``written``: the Real values written so far into the variant's sets, by name (the
+    controls' ``throttle_*_cmd``, unit 1); ``vehicle``: the vehicle data the engine is
+    given (its idle and maximum spool speeds set N_cmd)."""
+    names = [f"spool_{s}_0" for s in SIDES]
+    if not all(n in variables for n in names):
+        return []
+    jet = MicroJet.from_vehicle(vehicle)
+    rows = []
+    for s, name in zip(SIDES, names, strict=True):
+        cmd = f"throttle_{s}_cmd"
+        if cmd not in written:
+            raise EngineStartError(
+                f"{name}: no {cmd} was written before the engine's set, so its start spool "
+                "(the steady speed of the trimmed throttle) is unknown; list the controls "
+                "instance before the engine in ftv/data/ctat/system.toml [instances]"
+            )
+        thr = float(written[cmd])
+        rows.append(
+            dict(
+                name=name,
+                type="Real",
+                value=jet.N_cmd(thr),
+                unit="1",
+                description=f"{s} spool N/Nmax at the trim: N_cmd({cmd} = {thr!r})",
+                source=SOURCE,
+                provenance={"throttle": repr(thr), "unit": "1"},
+            )
+        )
+    return rows
