@@ -14,14 +14,26 @@ Why: the engine FMU starts at ``spool_*_0`` (``start_steady`` false by default),
   autopilot reads them, and no algebraic loop is left to solve (libcosim and Ecos solve
   none);
 * an open-loop variant flies bit for bit as it did started steady: the value written is
-  the very float the steady start computed (``repr``, read back exactly).
+  the very float the steady start computes from the throttle the controls' set holds
+  (``repr``, read back exactly).
+
+The throttle is read back from the controls' .ssv as it is on disk after its write, not
+taken from the fresh trim: a tracked set within the trim tolerance of the fresh trim is
+kept (ftv.ssp.generated), and the engine's spools must be N_cmd of the throttle kept.
+(A set rewritten for another number, its throttle moved by less than the tolerance, leaves
+a kept engine set 1e-9 off at most: tests/test_engine_start.py names it; delete the
+engine's .ssv and build again.)
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
+
+from lxml import etree
 
 from ..core.propulsion.engine import MicroJet
+from .validate import NS
 
 SIDES = ("L", "R")
 SOURCE = "ftv.ssp.engine_start: the steady spool N_cmd of the variant's trimmed throttle"
@@ -65,3 +77,13 @@ def start_spools(variables: Mapping, written: Mapping[str, float], vehicle) -> l
             )
         )
     return rows
+
+
+def written_reals(ssv: Path) -> dict[str, float]:
+    """name -> value of the ``ssv:Real`` parameters of the .ssv file ``ssv`` (as written)."""
+    root = etree.parse(str(ssv)).getroot()
+    return {
+        p.get("name"): float(p.find("ssv:Real", NS).get("value"))
+        for p in root.iterfind("ssv:Parameters/ssv:Parameter", NS)
+        if p.find("ssv:Real", NS) is not None
+    }

@@ -50,7 +50,7 @@ from .. import __version__
 from ..core.vehicle import Parameter, Vehicle, load_vehicle
 from ..units import UNITS as _UNITS
 from ..units import UnitError, canonical, parse_quantity
-from .engine_start import start_spools
+from .engine_start import start_spools, written_reals
 from .generated import TRIM, write_generated
 from .system import (
     CONNECTIONS,
@@ -745,7 +745,7 @@ def _check_arguments(stop_time: float, step_size: float, variant_trims) -> None:
 def _write_parameter_sets(variant: Variant, fmus, given, vehicle, units, out_dir: Path) -> None:
     """One .ssv per component of ``variant``: the parts (PARAMETER_SETS) of the component
     merged, a parameter two parts name taken from the first; spools: engine_start."""
-    written: dict[str, float] = {}  # the Real values of the sets written so far
+    written: dict[str, float] = {}  # the Real values of the sets written so far, on disk
     for inst in INSTANCES:
         specs = [sp for sp in PARAMETER_SETS if sp.instance == inst]
         if not specs:
@@ -762,13 +762,13 @@ def _write_parameter_sets(variant: Variant, fmus, given, vehicle, units, out_dir
             have = {v.name for v in values}
             values += [v for v in got if v.name not in have]
         values += [_Value(**row) for row in start_spools(fmu.variables, written, vehicle)]
-        written.update((v.name, v.value) for v in values if v.type == "Real")
         merged = ParameterSetSpec(
             parameter_set_name(variant),
             inst,
             "; ".join(sp.description for sp in specs),
         )
         _write(_ssv_tree(merged, fmu, values, units), out_dir / file)
+        written.update(written_reals(out_dir / file))  # as kept: ftv.ssp.engine_start
 
 
 def _warn_lacking(spec: ParameterSetSpec, got: list[_Value], fmu: _Fmu, file: str) -> None:
