@@ -8,7 +8,8 @@ a mode switched in flight through our master (FMI 2.0 and 3.0) moves the command
 at the rate limits the parameter set gives (closed form); a fixed parameter set while
 stepping is refused by the master and by the FMU, naming it; the cofmupy configuration
 of a closed-loop variant leaves out a non-Real value equal to the FMU's start and refuses
-one that differs (engine ``start_steady = false``, a Boolean, among them).
+one that differs (engine ``start_steady = true``, a Boolean, among them: the engines start
+at the bound spools, Reals, with the FMU's start ``start_steady = false``).
 """
 
 from __future__ import annotations
@@ -121,37 +122,38 @@ def closed_loop_dir(ctat_ssp, tmp_path_factory):
 
 
 def test_the_closed_loop_cofmupy_configuration_sets_no_mode(closed_loop_dir, caplog):
-    # (the engines at their steady start, the FMU's start_steady: the variant's own start at
-    # given spools, a Boolean other than the start, is refused for FMI 2.0: the test below)
-    steady = {"engine.start_steady": True}
+    # (the variant as bound: the engines start at the bound spools, Reals)
     with caplog.at_level(logging.INFO, logger="ftv.master.cofmupy"):
         cfg = configuration(closed_loop_dir, "closed-loop", start_inputs=False,
-                            parameters={"autopilot.vertical_mode": 1, **steady})  # fmt: skip
+                            parameters={"autopilot.vertical_mode": 1})  # fmt: skip
     auto = next(f for f in cfg["fmus"] if f["id"] == "autopilot")
     assert not set(MODES) & set(auto["initialization"])
     assert all(isinstance(v, float) for f in cfg["fmus"] for v in f["initialization"].values())
     assert "autopilot.vertical_mode = 1 left out of the cofmupy configuration" in caplog.text
+    engine = next(f for f in cfg["fmus"] if f["id"] == "engine")["initialization"]
+    assert "start_steady" not in engine and {"spool_L_0", "spool_R_0"} <= set(engine)
     with pytest.raises(CofmupyConfigError, match=r"autopilot\.vertical_mode = 0 \(Integer\) "
                                                  r"is not the FMU's start value 1"):  # fmt: skip
         configuration(closed_loop_dir, "closed-loop", start_inputs=False,
-                      parameters={"autopilot.vertical_mode": 0, **steady})  # fmt: skip
+                      parameters={"autopilot.vertical_mode": 0})  # fmt: skip
 
 
 def test_the_cofmupy_configuration_refuses_a_boolean_other_than_the_start(ctat_ssp, tmp_path):
-    """The closed-loop variant with the engines started at given spools (start_steady =
-    false, a Boolean, bound in its parameter set): cofmupy cannot set it, the writer
-    names it; bound as true (the FMU's start) it is left out."""
+    """The closed-loop variant with a Boolean bound by hand in its engine set: start_steady
+    = true (the engines steady at the autopilot's throttle, not at the bound spools):
+    cofmupy cannot set it, the writer names it; bound as false (the FMU's start) it is
+    left out."""
     from master_cases.engines import edited_ssp
 
     for value in (True, False):
         root = edited_ssp(ctat_ssp, tmp_path / str(value), "closed-loop.ssd",
                           {"engine.start_steady": value, "engine.spool_L_0": 0.85})  # fmt: skip
-        if value:
+        if not value:
             cfg = configuration(root, start_inputs=False)
             engine = next(f for f in cfg["fmus"] if f["id"] == "engine")["initialization"]
             assert "start_steady" not in engine and engine["spool_L_0"] == 0.85
             continue
-        refused = r"engine\.start_steady = False \(Boolean\) is not the FMU's start value True"
+        refused = r"engine\.start_steady = True \(Boolean\) is not the FMU's start value False"
         with pytest.raises(CofmupyConfigError, match=refused):
             configuration(root, start_inputs=False)
 
@@ -164,11 +166,12 @@ COFMUPY_TOL = (1e-9, 5e-3)
 @pytest.mark.slow
 def test_cofmupy_flies_the_fmi3_closed_loop_like_our_master(tmp_path):
     """The FMI 3.0 closed-loop variants in cofmupy against our master's Jacobi on the same
-    SSP (trimmed 15 s, disturbed 5 s), and the closed loop started at given spools
-    (engine ``start_steady = false``, a Boolean cofmupy sets through fmi3SetBoolean only:
-    refused for the FMI 2.0 editions): no algebraic loop at t = 0, so the states agree
-    to round-off (0 measured) where the steady start leaves the loop's residual (1.9e-12
-    after 15 s); the outputs lag by one exchange in cofmupy (tests/test_ssp_variants.py)."""
+    SSP (trimmed 15 s, disturbed 5 s), and the closed loop started steady (engine
+    ``start_steady = true``, a Boolean other than the start, which cofmupy sets through
+    fmi3SetBoolean only: refused for the FMI 2.0 editions). The variants start at the
+    bound spools: no algebraic loop at t = 0, so the states agree to round-off (0
+    measured) where the steady start leaves the loop's residual (1.9e-12 after 15 s);
+    the outputs lag by one exchange in cofmupy (tests/test_ssp_variants.py)."""
     from master_cases.engines import edited_ssp
 
     from ftv.master.cofmupy import write_configuration
@@ -180,12 +183,9 @@ def test_cofmupy_flies_the_fmi3_closed_loop_like_our_master(tmp_path):
     python = _cofmupy_python_or_skip(lambda: cofmupy_env.python(log=print))
     ssp3 = fmi3_ssp()
     root = extract_ssp(ssp3, tmp_path / "fmi3")
-    with CoSimSystem(root, "default") as s:  # the open loop's trimmed spools
-        s.initialize()
-        spools = {f"engine.spool_{k}_0": s.get(f"engine.spool_{k}") for k in "LR"}
-    given = edited_ssp(ssp3, tmp_path / "spools", "closed-loop.ssd",
-                       {"engine.start_steady": False, **spools})  # fmt: skip
-    systems = {v: (root, v) for v in CLOSED_LOOP.open_loop} | {"spools": (given, None)}
+    given = edited_ssp(ssp3, tmp_path / "steady", "closed-loop.ssd",
+                       {"engine.start_steady": True})  # fmt: skip
+    systems = {v: (root, v) for v in CLOSED_LOOP.open_loop} | {"steady": (given, None)}
     jobs, reference = [], {}
     for name, (ssp, variant) in systems.items():
         for case, (stop, values) in CASES.items():

@@ -1,10 +1,10 @@
 """The closed-loop variants start where every engine can start them (issue 29).
 
-* The engine of a closed-loop variant binds its open-loop variant's set with the spools
-  started at the trim (``start_steady = false``, ``spool_*_0``): checked against the
-  steady spool of the trimmed throttle by hand, N/Nmax = N_idle/N_max + throttle (1 -
-  N_idle/N_max) with the seed's 108,000 rpm and the data's 36,000 rpm idle, so that at
-  t = 0 no algebraic loop is left to solve (libcosim and Ecos solve none).
+* The engine of a closed-loop variant binds its open-loop variant's set, which starts the
+  spools at the trim (``spool_*_0``, Reals; the FMU's ``start_steady`` is false): checked
+  against the steady spool of the trimmed throttle by hand, N/Nmax = N_idle/N_max +
+  throttle (1 - N_idle/N_max) with the seed's 108,000 rpm and the data's 36,000 rpm idle,
+  so that at t = 0 no algebraic loop is left to solve (libcosim and Ecos solve none).
 * The autopilot's rate-limited speed command starts from the V measured at
   initialisation, not at the first step (fmpy.ssp's first step runs on zero inputs).
 * A Component lists no input that no connection drives (``ftv.ssp.write.is_connector``):
@@ -50,19 +50,14 @@ def test_the_closed_loop_engines_start_at_the_trims_spools(ctat_ssp):
     with zipfile.ZipFile(ctat_ssp) as z:
         for variant, base in CLOSED_LOOP.open_loop.items():
             ssd = z.read(variant_files()[variant])
+            assert _binding(ssd, engine) == parameter_set_file(VARIANTS[base], engine), variant
             bound = _values(z.read(_binding(ssd, engine)))
-            open_loop = _values(z.read(parameter_set_file(VARIANTS[base], engine)))
             controls = _values(z.read(parameter_set_file(VARIANTS[base], CLOSED_LOOP.replaces)))
-            assert bound.pop("start_steady") == "false", variant
+            assert "start_steady" not in bound, variant  # the FMU's start, false
             for s in "LR":
                 thr = float(controls[f"throttle_{s}_cmd"])
                 N = float(bound.pop(f"spool_{s}_0"))
                 assert N == pytest.approx(idle + thr * (1.0 - idle), rel=1e-14), (variant, s)
-            assert bound == open_loop, variant  # the rest: the open-loop variant's set
-            # the open-loop variant's own engine still starts steady at its throttle
-            assert _binding(z.read(variant_files()[base]), engine).endswith(
-                parameter_set_file(VARIANTS[base], engine).split("/")[-1]
-            )
 
 
 def test_our_master_starts_the_closed_loop_engines_at_the_bound_spools(ctat_ssp):

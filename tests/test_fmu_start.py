@@ -190,27 +190,28 @@ def external_air(ctat_ssp, tmp_path_factory) -> Path:
     return out
 
 
-def test_external_air_with_a_hand_built_set_needs_the_engine_throttle_inputs(external_air):
+def test_external_air_with_a_hand_built_set_flies_like_our_master(external_air):
     # issue 29: with the parameter set built by hand from the bound .ssv files,
-    # external-air ended 53 m high and 3.9 m/s slow (the docs said 33 m, for default).
-    # fmpy.ssp sets no input before initialisation, so the engine initialises its spools
-    # (start_steady) at the throttle inputs' start value, the default trim's 0.785 (0.8
-    # before), where external-air trims at 0.594: the excess thrust of the first second
-    # climbs it into a phugoid. Set as inputs too, the run is our master's with fmpy's
-    # first step (the zero-input step is all that is left of the difference)
+    # external-air ended 53 m high and 3.9 m/s slow (the docs said 33 m, for default):
+    # fmpy.ssp sets no input before initialisation, and the engine, started steady at its
+    # throttle inputs' start value (the default trim's 0.785, where external-air trims at
+    # 0.594), climbed it into a phugoid. Its set now binds the spools (the steady spool of
+    # its own trimmed throttle, Reals): the bound set alone is our master's run with
+    # fmpy's first step (the zero-input step is all that is left of the difference, -5.9
+    # m after 15 s in both), and the throttle inputs set too change nothing
     pytest.importorskip("fmpy.ssp.simulation")
     ref, _ = _master_with_fmpy_first_step(external_air)
     names = ["airframe.h", "airframe.V", "airframe.theta"]
     bound = _fmpy_ssp(external_air, names, "bound")["values"]
     fixed = _fmpy_ssp(external_air, names, "bound+throttle")["values"]
-    print(f"\nexternal-air, fmpy.ssp, bound .ssv values: h = {bound['airframe.h']:.1f} m, "
-          f"V = {bound['airframe.V']:.2f} m/s; with the engine's throttle inputs: h = "
+    print(f"\nexternal-air, fmpy.ssp, bound .ssv values: h = {bound['airframe.h']:.3f} m, "
+          f"V = {bound['airframe.V']:.3f} m/s; with the engine's throttle inputs: h = "
           f"{fixed['airframe.h']:.3f} m, V = {fixed['airframe.V']:.3f} m/s (our master, "
           f"fmpy's first step: {ref['airframe.h']:.3f} m, {ref['airframe.V']:.3f} m/s)"
           )  # fmt: skip
-    assert bound["airframe.h"] > 20.0 and bound["airframe.V"] < 78.0  # the climb
     for n in names:
-        assert fixed[n] == pytest.approx(ref[n], rel=REL, abs=REL)
+        assert bound[n] == pytest.approx(ref[n], rel=REL, abs=REL), n
+        assert fixed[n] == pytest.approx(ref[n], rel=REL, abs=REL), n
 
 
 def test_the_fmu_says_what_the_host_needs(built_fmus):

@@ -242,20 +242,21 @@ def test_fmi3_enumeration_boolean_and_int32_parameters_of_the_editions(ctat3):
 
 def test_the_cofmupy_configuration_of_the_fmi3_editions_sets_values_by_type(ctat3, tmp_path):
     """cofmupy sets an FMI 3.0 initialization value with the setter of its type: the
-    engine's Boolean goes in as a bool (in FMI 2.0 it is refused unless it is the start);
-    an Enumeration it has no setter for: left out at the FMU's start, else refused."""
+    engine's Boolean goes in as a bool, true here, the trim's start (in FMI 2.0 it is
+    refused unless it is the start, false); an Enumeration it has no setter for: left out
+    at the FMU's start, else refused."""
     from ftv.master.cofmupy import CofmupyConfigError, configuration
     from ftv.ssp.archive import extract_ssp
 
     cfg = configuration(ctat3["dir"], start_inputs=False,
-                        parameters={"engine.start_steady": False,
+                        parameters={"engine.start_steady": True,
                                     "nozzle.thrust_turned": "gross"})  # fmt: skip
     init = {f["id"]: f["initialization"] for f in cfg["fmus"]}
-    assert init["engine"]["start_steady"] is False
+    assert init["engine"]["start_steady"] is True
     assert "thrust_turned" not in init["nozzle"]  # gross = 1, the start value
     with pytest.raises(CofmupyConfigError, match=r"nozzle\.thrust_turned = 2 \(Enumeration\)"):
         configuration(ctat3["dir"], start_inputs=False, parameters={"nozzle.thrust_turned": 2})
     fmi2 = extract_ssp(ctat3["fmi2"], tmp_path / "fmi2")
-    with pytest.raises(CofmupyConfigError, match=r"engine\.start_steady = False \(Boolean\).*"
+    with pytest.raises(CofmupyConfigError, match=r"engine\.start_steady = True \(Boolean\).*"
                                                  r"or give the FMI 3\.0 editions"):  # fmt: skip
-        configuration(fmi2, start_inputs=False, parameters={"engine.start_steady": False})
+        configuration(fmi2, start_inputs=False, parameters={"engine.start_steady": True})

@@ -98,9 +98,9 @@ def test_cofmupy_venv_without_network_skips_but_never_under_ci(monkeypatch):
 def test_cofmupy_configuration_refuses_what_cofmupy_cannot_set(trimmed, tmp_path):
     # cofmupy 1.0.0 sets every initialization value with fmi2SetReal (it stopped on the
     # Controls' String schedule, issue 12): a parameter set binding a Boolean other than
-    # the FMU's start value is refused, naming it, instead of written into a
-    # configuration that fails in cofmupy (one equal to it is left out:
-    # tests/test_autopilot_modes.py)
+    # the FMU's start value (start_steady = true, built by hand: the FMU starts at its
+    # spool_*_0, false) is refused, naming it, instead of written into a configuration
+    # that fails in cofmupy (one equal to it is left out: tests/test_autopilot_modes.py)
     import shutil
 
     from ftv.master.cofmupy import CofmupyConfigError, configuration
@@ -108,9 +108,9 @@ def test_cofmupy_configuration_refuses_what_cofmupy_cannot_set(trimmed, tmp_path
     ssp = shutil.copytree(trimmed["dir"], tmp_path / "ssp")
     ssv = ssp / "resources" / "CTAT_engine.ssv"
     text = ssv.read_text(encoding="utf-8")
-    boolean = '<ssv:Parameter name="start_steady"><ssv:Boolean value="false"/></ssv:Parameter>'
+    boolean = '<ssv:Parameter name="start_steady"><ssv:Boolean value="true"/></ssv:Parameter>'
     ssv.write_text(text.replace("<ssv:Parameters>", "<ssv:Parameters>" + boolean, 1))
-    with pytest.raises(CofmupyConfigError, match=r"engine\.start_steady = False \(Boolean\)"):
+    with pytest.raises(CofmupyConfigError, match=r"engine\.start_steady = True \(Boolean\)"):
         configuration(ssp)
 
 

@@ -293,9 +293,9 @@ COFMUPY_CLOSED_LOOP_TOL = (STATE_TOL, 5e-3)
 
 def _not_start(path: Path) -> list[str]:
     """The bound Boolean and Integer values of an archive other than the FMU's start:
-    cofmupy's FMI 2.0 calls (fmi2SetReal) cannot set them (engine.start_steady = false,
-    a closed loop started at given spools: flown through the FMI 3.0 editions in
-    tests/test_autopilot_modes.py)."""
+    cofmupy's FMI 2.0 calls (fmi2SetReal) cannot set them. None since every variant
+    starts its engines at bound spools, Reals (engine.start_steady false is the FMU's
+    start; the refusal of one that differs: tests/test_autopilot_modes.py)."""
     out = []
     with CoSimSystem(path) as s:
         for comp, ps in read_parameter_sets(s.structure, s.root).items():
@@ -310,17 +310,12 @@ def _not_start(path: Path) -> list[str]:
 def test_cofmupy_flies_every_variant_archive_like_our_master(
     archives, reference, cofmupy_python, tmp_path
 ):
-    from ftv.master.cofmupy import CofmupyConfigError, write_configuration
+    from ftv.master.cofmupy import write_configuration
 
     jobs = []
     for v in ALL:
-        refused = _not_start(archives[v])
+        assert not _not_start(archives[v]), v  # every archive is cofmupy's to fly
         for case, (_, values) in CASES.items():
-            if refused:  # named, not written
-                print(f"\ncofmupy {v} {case}: refused, {refused} not the FMU's start")
-                with pytest.raises(CofmupyConfigError, match=refused[0].replace(".", r"\.")):
-                    write_configuration(archives[v], tmp_path / v / case, parameters=values)
-                continue
             config = write_configuration(archives[v], tmp_path / v / case, parameters=values)
             jobs.append(_job(v, case, config, reference[v, case]["final"]))
     out = _matrix("cofmupy", jobs, tmp_path, python=cofmupy_python)
