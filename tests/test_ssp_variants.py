@@ -333,10 +333,10 @@ def test_cofmupy_flies_every_variant_archive_like_our_master(
 def test_fmpy_ssp_flies_every_variant_archive_like_our_master(archives, reference, tmp_path):
     # fmpy.ssp (0.3.32) applies no binding (the runner passes the bound sets as its
     # parameter_set, as a user would), sets no input before initialisation (the engine's
-    # throttle inputs start at the FMU's start value, the default variant's trim: in an
-    # open-loop variant they go in the parameter set too, else the engines start at the
-    # default's steady spool; a closed-loop one binds its spools, start_steady false) and
-    # starts every connector at 0.0 (its first step runs on zero inputs). Our master
+    # throttle inputs start at the FMU's start value, the default variant's trim; every
+    # variant binds its spools, so that is no start: in an open-loop variant they go in
+    # the parameter set too, as a user may, and change nothing: tests/test_fmu_start.py)
+    # and starts every connector at 0.0 (its first step runs on zero inputs). Our master
     # steps so too here (test_fmu_start: every connected input 0.0 after initialisation).
     # It sets only the inputs the .ssd lists: the autopilot's references are no
     # connectors (ftv.ssp.write.is_connector), so they keep the FMU's start values.
