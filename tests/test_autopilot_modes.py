@@ -170,7 +170,7 @@ def test_cofmupy_flies_the_fmi3_closed_loop_like_our_master(tmp_path):
     ``start_steady = true``, a Boolean other than the start, which cofmupy sets through
     fmi3SetBoolean only: refused for the FMI 2.0 editions). The variants start at the
     bound spools: no algebraic loop at t = 0, so the states agree to round-off (0
-    measured) where the steady start leaves the loop's residual (1.9e-12 after 15 s);
+    measured) where the steady start leaves the loop's residual (3.2e-13 after 15 s);
     the outputs lag by one exchange in cofmupy (tests/test_ssp_variants.py)."""
     from master_cases.engines import edited_ssp
 
