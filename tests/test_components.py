@@ -216,7 +216,8 @@ def test_twin_engine_closes_the_cycle_balances(built_fmus, vehicle, hand_cycle_s
     out = ["thrust_L", "EGT_L", "mdot_c_L", "mdot_p_L", "fuel_flow_L", "mdot_bleed_L",
            "ram_drag_L", "thrust_R", "mdot_c_R", "mdot_p_R", "fuel_flow_R", "mdot_bleed_R",
            "ram_drag_R", "fuel_flow"]  # fmt: skip
-    sv = {"throttle_L": 1.0, "throttle_R": 1.0, "h": 0.0, "V": 0.0}
+    # the spools steady at the throttle (start_steady; the FMU's start is the trim's spools)
+    sv = {"throttle_L": 1.0, "throttle_R": 1.0, "h": 0.0, "V": 0.0, "start_steady": True}
     r = simulate_fmu(str(built_fmus / "TwinEngine.fmu"), start_values=sv, stop_time=0.02,
                      output=out)  # fmt: skip
     g = dict(zip(out, _last(r, out), strict=True))
@@ -232,7 +233,7 @@ def test_twin_engine_closes_the_cycle_balances(built_fmus, vehicle, hand_cycle_s
     cyc = TurbojetCycle.from_vehicle(vehicle)
     bled = cyc.point(N_L, T0, p0, 60.0, 0.1, exact=True)
     clean = cyc.point(N_L, T0, p0, 60.0, exact=True)
-    sv = {"throttle_L": 0.8, "throttle_R": 0.9, "h": 800.0, "V": 60.0,
+    sv = {"throttle_L": 0.8, "throttle_R": 0.9, "h": 800.0, "V": 60.0, "start_steady": True,
           "bleed_fraction_L": 0.1, "bleed_fraction_R": 0.0,
           "thrust_factor_L": bled.thrust_N / clean.thrust_N,
           "fuel_factor_L": bled.mdot_fuel_kg_s / clean.mdot_fuel_kg_s}  # fmt: skip

@@ -255,6 +255,8 @@ def test_vehicle_parameters_with_unit_and_source(ssp_dir):
     assert {k: float(v[0]) for k, v in noz.items()} == {"XT": 0.91, "YT": 0.25, "ZT": 0.0}
     assert noz["XT"][2] == "seed Table 2"
     eng = _ssv_values(ssp_dir / "resources" / "CTAT_engine.ssv")
+    for s in "LR":  # the start spools: from the controls' throttle (tests/test_engine_start.py)
+        assert eng.pop(f"spool_{s}_0")[2].startswith("ftv.ssp.engine_start")
     for name, (_, _, source) in eng.items():  # whatever engine.toml provides
         (p,) = [
             p for p in vehicle.params.values() if p.file == "engine.toml" and p.name.endswith(name)

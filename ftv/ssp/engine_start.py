@@ -33,6 +33,7 @@ from pathlib import Path
 from lxml import etree
 
 from ..core.propulsion.engine import MicroJet
+from ..core.vehicle import load_vehicle
 from .validate import NS
 
 SIDES = ("L", "R")
@@ -43,18 +44,19 @@ class EngineStartError(ValueError):
     """A variant's engine set cannot be given its start spools (the message says why)."""
 
 
-def start_spools(variables: Mapping, written: Mapping[str, float], vehicle) -> list[dict]:
+def start_spools(variables: Mapping, written: Mapping[str, float]) -> list[dict]:
     """The rows (``name``, ``type``, ``value``, ``unit``, ``description``, ``source``,
     ``provenance``: ftv.ssp.write's parameter values) binding ``spool_{L,R}_0`` of an FMU
     whose ``variables`` (name -> variable) declare them; [] for another FMU.
 
     ``written``: the Real values written so far into the variant's sets, by name (the
-    controls' ``throttle_*_cmd``, unit 1); ``vehicle``: the vehicle data the engine is
-    given (its idle and maximum spool speeds set N_cmd)."""
+    controls' ``throttle_*_cmd``, unit 1). N_cmd is the engine FMU's: from the vehicle data
+    the FMU carries (ftv/data/ctat: its idle and maximum spool speeds are no parameters),
+    whatever vehicle the writer binds."""
     names = [f"spool_{s}_0" for s in SIDES]
     if not all(n in variables for n in names):
         return []
-    jet = MicroJet.from_vehicle(vehicle)
+    jet = MicroJet.from_vehicle(load_vehicle())
     rows = []
     for s, name in zip(SIDES, names, strict=True):
         cmd = f"throttle_{s}_cmd"
