@@ -71,11 +71,12 @@ def test_our_master_starts_the_closed_loop_engines_at_the_bound_spools(ctat_ssp)
         s.exit_initialization()
         for side in "LR":
             assert s.get(f"engine.spool_{side}") == float(bound[f"spool_{side}_0"])
-        # the autopilot (designed on the default variant) asks the default's 0.785, more
-        # than external-air's trim (0.594): the engines spool up from the trim, not jump
+        # the autopilot (designed on the default variant, its integrators bound at
+        # external-air's trim: tests/test_closed_loop_level.py) asks external-air's trim
+        # (0.594, not the default's 0.785): the engines are steady at the bound spools
         idle = N_IDLE_RPM / N_MAX_RPM
         asked = idle + s.get("autopilot.throttle_L") * (1.0 - idle)
-        assert asked - s.get("engine.spool_L") > 0.1
+        assert asked == pytest.approx(s.get("engine.spool_L"), abs=1e-9)
 
 
 def test_no_undriven_input_is_a_connector_and_our_master_still_sets_it(ctat_ssp, tmp_path):

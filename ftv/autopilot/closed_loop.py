@@ -174,3 +174,32 @@ def launch_equilibrium(system, V: float, gamma: float, h: float, psi: float) -> 
     airframe = dict(zip(STATES, x, strict=True))
     state = [airframe.get(n, 0.0) for n in STATE_NAMES]
     return state, res
+
+
+#: the integrators a level trim sets: the speed and flight-path ones (the bank one stays at
+#: 0: a trim is wings level, v = p = r = phi = 0, and needs no lateral integral)
+TRIMMED_INTEGRATORS = ("xi_V", "xi_gamma")
+
+
+def trimmed_integrators(system, iterations: int = 4) -> tuple[dict[str, float], float]:
+    """The autopilot integrators (TRIMMED_INTEGRATORS, in the FMU's units m and rad.s) at
+    which the closed-loop ``system`` (a CoSimSystem of a closed-loop variant, its parameter
+    sets applied) is in equilibrium where its SSP starts it: the airframe's state and the
+    engines' spools as bound (the open-loop variant's trim), the references at the start's
+    speed and altitude. Gauss-Newton on every state derivative of :class:`ClosedLoopPlant`
+    with the integrators the only unknowns (the autopilot's law is affine in them inside
+    its limits). Returns (values, the largest derivative left)."""
+    system.initialize()
+    x = np.array([float(system.get(f"airframe.{n}")) for n in _AIRFRAME]
+                 + [float(system.get(f"engine.{n}")) for n in ("spool_L", "spool_R")]
+                 + [float(system.get(f"autopilot.{n}")) for n in STATES[12:]])  # fmt: skip
+    plant = ClosedLoopPlant(system, float(system.get("airframe.V")), x[STATES.index("h")])
+    free = [STATES.index(n) for n in TRIMMED_INTEGRATORS]
+    for _ in range(iterations):
+        r = plant.f(x)
+        if np.max(np.abs(r)) < 1e-12:
+            break
+        x[free] += np.linalg.lstsq(plant.jacobian(x, free), -r, rcond=None)[0]
+    return {n: float(x[k]) for n, k in zip(TRIMMED_INTEGRATORS, free, strict=True)}, float(
+        np.max(np.abs(plant.f(x)))
+    )

@@ -30,6 +30,7 @@ from ..ssp.system import CLOSED_LOOP, SYSTEM_NAME, VARIANTS
 from ..ssp.types import ssp_type
 from ..ssp.validate import NS, validate_ssd
 from ..ssp.write import is_connector, parameter_set_file, parameter_set_name
+from .closed_loop import TRIMMED_INTEGRATORS, trimmed_integrators
 
 #: closed-loop variant -> the open-loop .ssd it is written from (ftv/data/ctat/system.toml)
 CLOSED_LOOP_VARIANTS = {name: VARIANTS[base].file for name, base in CLOSED_LOOP.open_loop.items()}
@@ -147,7 +148,9 @@ def write_closed_loop_variants(ssp_dir: Path, fmu_dir: Path) -> list[Path]:
         )
     dest = ssp_dir / "resources" / src.name
     shutil.copy2(src, dest)
-    _name_autopilot_sets(ssp_dir)
+    # the integrators as bound (a first write: none), then as solved on the variants written
+    units = {v.name: v.unit for v in _fmu_variables(dest)[1]}
+    _name_autopilot_sets(ssp_dir, _bound_integrators(ssp_dir), units)
     out = []
     for variant, base in CLOSED_LOOP_VARIANTS.items():
         tree = closed_loop_tree(ssp_dir / base, dest, variant)
@@ -156,20 +159,91 @@ def write_closed_loop_variants(ssp_dir: Path, fmu_dir: Path) -> list[Path]:
         write_generated(path, data, TRIM)
         validate_ssd(path)
         out.append(path)
+    _name_autopilot_sets(ssp_dir, _solved_integrators(ssp_dir), units)
     return out
 
 
-def _name_autopilot_sets(ssp_dir: Path) -> None:
+def _own_set(variant: str) -> str | None:
+    """The autopilot's set file of closed-loop ``variant`` when it is not AUTOPILOT_SSV
+    (the default's, the design's own file: its trim is the design point, where the
+    integrators are at their start 0, measured 3e-11 m and 5e-13 rad.s)."""
+    file = parameter_set_file(VARIANTS[CLOSED_LOOP.open_loop[variant]], CLOSED_LOOP.instance)
+    return None if file == AUTOPILOT_SSV else file
+
+
+def _bound_integrators(ssp_dir: Path) -> dict[str, dict[str, float]]:
+    """variant -> the integrators its own autopilot set binds now (none if not written)."""
+    from ..ssp.engine_start import written_reals
+
+    names = [f"{n}_0" for n in TRIMMED_INTEGRATORS]
+    out = {}
+    for variant in CLOSED_LOOP_VARIANTS:
+        file = _own_set(variant)
+        if file is not None and (ssp_dir / file).is_file():
+            got = written_reals(ssp_dir / file)
+            out[variant] = {n: got[n] for n in names if n in got}
+    return out
+
+
+def _solved_integrators(ssp_dir: Path) -> dict[str, dict[str, float]]:
+    """variant -> the integrators at its trim (ftv.autopilot.closed_loop.trimmed_integrators,
+    on the variant as written); a variant whose solve fails or leaves a derivative above
+    1e-8 is left at the integrators' start, with a warning naming it."""
+    import warnings
+
+    from ..master.errors import MasterError
+    from ..master.system import CoSimSystem
+
+    out = {}
+    for variant in (v for v in CLOSED_LOOP_VARIANTS if _own_set(v) is not None):
+        try:
+            with CoSimSystem(ssp_dir, variant) as s:
+                xi, residual = trimmed_integrators(s)
+        except MasterError as exc:
+            xi, residual = {}, f"not solved ({exc})"
+        if not (isinstance(residual, float) and residual < 1e-8):
+            warnings.warn(
+                f"{variant}: the autopilot's integrators at the trim: {residual}; left at "
+                "their start 0 (the closed loop then leaves the trimmed start)",
+                stacklevel=3,
+            )
+            continue
+        out[variant] = {f"{n}_0": v for n, v in xi.items()}
+    return out
+
+
+def _name_autopilot_sets(ssp_dir: Path, integrators: dict, units: dict) -> None:
     """The autopilot's set (AUTOPILOT_SSV) under each closed-loop variant's one set name,
     that of its open-loop variant (``CTAT``, ``CTAT-external-air``: ftv.ssp.write's
     parameter_set_name), in that name's file: every .ssv a variant binds names one set
-    (Ecos applies the sets of one name; issue 29)."""
-    tree = etree.parse(str(ssp_dir / AUTOPILOT_SSV))
-    for base in dict.fromkeys(CLOSED_LOOP.open_loop.values()):
-        tree.getroot().set("name", parameter_set_name(VARIANTS[base]))
+    (Ecos applies the sets of one name; issue 29); with the variant's ``integrators``
+    (``{"xi_V_0": m, ...}``, FMU ``units`` by name) at its trim, so that it starts level."""
+    blank = etree.XMLParser(remove_blank_text=True)  # so that the added lines are indented
+    for variant, base in CLOSED_LOOP.open_loop.items():
+        tree = etree.parse(str(ssp_dir / AUTOPILOT_SSV), blank)
+        root = tree.getroot()
+        root.set("name", parameter_set_name(VARIANTS[base]))
+        file = parameter_set_file(VARIANTS[base], CLOSED_LOOP.instance)
+        if file != AUTOPILOT_SSV:
+            _add_integrators(root, integrators.get(variant, {}), units, variant)
         data = etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True)
-        write_generated(ssp_dir / parameter_set_file(VARIANTS[base], CLOSED_LOOP.instance),
-                        data, GAINS)  # fmt: skip
+        write_generated(ssp_dir / file, data, GAINS)
+
+
+def _add_integrators(root, values: dict[str, float], units: dict, variant: str) -> None:
+    params = root.find("ssv:Parameters", NS)
+    src = f"ftv.autopilot.closed_loop.trimmed_integrators on {variant}"
+    for name, value in values.items():
+        desc = f"initial integrator at the trim of {variant}: the autopilot's commands are "
+        p = etree.SubElement(params, _q("ssv", "Parameter"), name=name,
+                             description=f"{desc}its trim's (source: {src})")  # fmt: skip
+        etree.SubElement(p, _q("ssv", "Real"), value=repr(float(value)), unit=units[name])
+    ssv_units = root.find("ssv:Units", NS)
+    have = {u.get("name") for u in ssv_units}
+    for unit in sorted({units[n] for n in values} - have):
+        ssv_units.append(_unit_el(unit))
+    for u in sorted(ssv_units, key=lambda u: u.get("name")):
+        ssv_units.append(u)  # (moved: in name order)
 
 
 def _flown(schedule_json: str) -> str:
