@@ -160,7 +160,8 @@ def test_the_cofmupy_configuration_refuses_a_boolean_other_than_the_start(ctat_s
 
 # ------------------------------------------------------------------ cofmupy, FMI 3.0 editions
 #: the closed-loop variants in cofmupy, states and outputs, as in tests/test_ssp_variants.py
-COFMUPY_TOL = (1e-9, 5e-3)
+#: (outputs measured 1.76e-5: der_q, closed-loop-external-air disturbed)
+COFMUPY_TOL = (1e-9, 5e-5)
 
 
 @pytest.mark.slow

@@ -49,14 +49,15 @@ OPEN = [v for v in ALL if v not in CLOSED_LOOP.open_loop]
 #: exchange (O(h) behind in a moving flight: 1.5e-6 measured, disturbed case)
 STATE_TOL, OUTPUT_TOL = 1e-9, 1e-5
 #: (states, outputs) asked of a closed-loop variant. Its engines start at the trim's spools
-#: (no algebraic loop at t = 0 since the build binds them: test_closed_loop_start), so every
-#: engine starts where our master does: Ecos measured 0 (bit for bit), libcosim's states
-#: 2.2e-14; libcosim's outputs 1.72e-3 (closed-loop-external-air disturbed, der_u; 4.0e-4
-#: trimmed): its observer reads the airframe's inputs of t - 10 ms (F_x measured equal to
-#: ours of t - h to 2e-15), and there the engines spool up from the trim toward the
-#: autopilot's command (0.729 -> 0.857 N/Nmax, tau 0.8 s), so the input-dependent outputs
-#: move fast: the margin is 3x that figure
-CLOSED_LOOP_TOL = {"libcosim": (STATE_TOL, 5e-3), "ecos": (STATE_TOL, OUTPUT_TOL)}
+#: and its autopilot's integrators at the trim (no algebraic loop at t = 0, no spool-up:
+#: test_closed_loop_start, test_closed_loop_level), so every engine starts where our master
+#: does: Ecos measured 0 (bit for bit), libcosim's states 2.2e-14; libcosim's outputs
+#: 1.76e-5 (closed-loop-external-air disturbed, der_q; 2.2e-14 trimmed): its observer reads
+#: the airframe's inputs of t - 10 ms (F_x measured equal to ours of t - h to 2e-15), and the
+#: autopilot moves the controls in every step of the disturbed flight (1.72e-3 while the
+#: engines spooled up from the trim toward the command of integrators left at 0): the
+#: margin is 3x that figure
+CLOSED_LOOP_TOL = {"libcosim": (STATE_TOL, 5e-5), "ecos": (STATE_TOL, OUTPUT_TOL)}
 #: the airframe's inputs, the nozzle's loads (libcosim's observer: checked one step behind)
 LOADS = [f"airframe.{n}" for n in ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")]
 
@@ -287,8 +288,9 @@ def cofmupy_python():
 #: cofmupy on a closed-loop variant (states, outputs): the states as in the open loop;
 #: the outputs that depend on inputs (der_u, der_q) read before cofmupy's last exchange,
 #: as in the open loop, but the autopilot moves the controls in every step: measured
-#: 1.7e-3 (der_q, closed-loop-external-air disturbed 5 s; 1.9e-12 with one more exchange)
-COFMUPY_CLOSED_LOOP_TOL = (STATE_TOL, 5e-3)
+#: 1.76e-5 (der_q, closed-loop-external-air disturbed 5 s; 1.7e-3 before its integrators
+#: were bound at its trim), 3x margin
+COFMUPY_CLOSED_LOOP_TOL = (STATE_TOL, 5e-5)
 
 
 def _not_start(path: Path) -> list[str]:
