@@ -52,3 +52,22 @@ def test_a_closed_loop_variant_starts_at_its_open_loop_trim_and_flies_level(ctat
     # level: measured 7e-12 m (closed-loop), 7e-14 m (external-air), 3e-11 m (tabulated)
     assert max(map(abs, h)) < 1e-8, variant
     assert max(abs(v - 80.0) for v in V) < 1e-8, variant
+
+
+def test_an_untrimmed_start_leaves_the_integrators_at_0_and_says_so(
+    built_fmus, ssp_default, tmp_path
+):
+    # the test SSP starts every variant at the default's (untrimmed) start: no integrator
+    # values make external-air's start an equilibrium, and the writer binds none, naming it
+    import shutil
+
+    from ftv.autopilot.ssp import write_autopilot_ssv, write_closed_loop_variants
+    from ftv.core.autopilot import OuterLoops, default_schedule_text
+
+    d = shutil.copytree(ssp_default, tmp_path / "ssp")
+    write_autopilot_ssv(d / "resources" / "CTAT_autopilot.ssv", default_schedule_text(),
+                        OuterLoops())  # fmt: skip
+    with pytest.warns(UserWarning, match=r"closed-loop-external-air: .*no trim of the variant"):
+        write_closed_loop_variants(d, built_fmus)
+    own = d / parameter_set_file(VARIANTS["external-air"], CLOSED_LOOP.instance)
+    assert b"xi_V_0" not in own.read_bytes()

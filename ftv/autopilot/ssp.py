@@ -200,11 +200,15 @@ def _solved_integrators(ssp_dir: Path) -> dict[str, dict[str, float]]:
             with CoSimSystem(ssp_dir, variant) as s:
                 xi, residual = trimmed_integrators(s)
         except MasterError as exc:
-            xi, residual = {}, f"not solved ({exc})"
+            xi, residual = {}, f"the solve failed ({exc})"
         if not (isinstance(residual, float) and residual < 1e-8):
+            why = residual if isinstance(residual, str) else (
+                f"the integrators alone leave a state derivative of {residual:.3g} (SI) at "
+                "the bound start: it is no trim of the variant")  # fmt: skip
             warnings.warn(
-                f"{variant}: the autopilot's integrators at the trim: {residual}; left at "
-                "their start 0 (the closed loop then leaves the trimmed start)",
+                f"{variant}: the autopilot's integrators at the trim: {why}; they are left "
+                "at their start 0 (the closed loop then leaves its start; build with the "
+                "trimmed variants: `python build_fmus.py`)",
                 stacklevel=3,
             )
             continue
