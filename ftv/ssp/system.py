@@ -76,8 +76,8 @@ class ClosedLoop:
     written from) with ``replaces`` swapped for ``instance`` (FMU ``model``), whose outputs
     take its connections; ``feedback``: (startElement, startConnector) connected to the
     input of the same name; ``parameter_set``: the .ssv the instance binds;
-    ``starts_at_trim``: the engine instance whose spools start at the trim's
-    (``start_steady`` off: ftv.autopilot.ssp)."""
+    ``starts_at_trim``: the engine instance whose spools start at the trim's (bound in
+    every variant's set: ftv.ssp.engine_start)."""
 
     instance: str
     model: str
