@@ -49,14 +49,15 @@ OPEN = [v for v in ALL if v not in CLOSED_LOOP.open_loop]
 #: exchange (O(h) behind in a moving flight: 1.5e-6 measured, disturbed case)
 STATE_TOL, OUTPUT_TOL = 1e-9, 1e-5
 #: (states, outputs) asked of a closed-loop variant. Its engines start at the trim's spools
-#: (no algebraic loop at t = 0 since the build binds them: test_closed_loop_start), so every
-#: engine starts where our master does: Ecos measured 0 (bit for bit), libcosim's states
-#: 2.2e-14; libcosim's outputs 1.72e-3 (closed-loop-external-air disturbed, der_u; 4.0e-4
-#: trimmed): its observer reads the airframe's inputs of t - 10 ms (F_x measured equal to
-#: ours of t - h to 2e-15), and there the engines spool up from the trim toward the
-#: autopilot's command (0.729 -> 0.857 N/Nmax, tau 0.8 s), so the input-dependent outputs
-#: move fast: the margin is 3x that figure
-CLOSED_LOOP_TOL = {"libcosim": (STATE_TOL, 5e-3), "ecos": (STATE_TOL, OUTPUT_TOL)}
+#: and its autopilot's integrators at the trim (no algebraic loop at t = 0, no spool-up:
+#: test_closed_loop_start, test_closed_loop_level), so every engine starts where our master
+#: does: Ecos measured 0 (bit for bit), libcosim's states 2.2e-14; libcosim's outputs
+#: 1.76e-5 (closed-loop-external-air disturbed, der_q; 2.2e-14 trimmed): its observer reads
+#: the airframe's inputs of t - 10 ms (F_x measured equal to ours of t - h to 2e-15), and the
+#: autopilot moves the controls in every step of the disturbed flight (1.72e-3 while the
+#: engines spooled up from the trim toward the command of integrators left at 0): the
+#: margin is 3x that figure
+CLOSED_LOOP_TOL = {"libcosim": (STATE_TOL, 5e-5), "ecos": (STATE_TOL, OUTPUT_TOL)}
 #: the airframe's inputs, the nozzle's loads (libcosim's observer: checked one step behind)
 LOADS = [f"airframe.{n}" for n in ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")]
 
@@ -287,15 +288,16 @@ def cofmupy_python():
 #: cofmupy on a closed-loop variant (states, outputs): the states as in the open loop;
 #: the outputs that depend on inputs (der_u, der_q) read before cofmupy's last exchange,
 #: as in the open loop, but the autopilot moves the controls in every step: measured
-#: 1.7e-3 (der_q, closed-loop-external-air disturbed 5 s; 1.9e-12 with one more exchange)
-COFMUPY_CLOSED_LOOP_TOL = (STATE_TOL, 5e-3)
+#: 1.76e-5 (der_q, closed-loop-external-air disturbed 5 s; 1.7e-3 before its integrators
+#: were bound at its trim), 3x margin
+COFMUPY_CLOSED_LOOP_TOL = (STATE_TOL, 5e-5)
 
 
 def _not_start(path: Path) -> list[str]:
     """The bound Boolean and Integer values of an archive other than the FMU's start:
-    cofmupy's FMI 2.0 calls (fmi2SetReal) cannot set them (engine.start_steady = false,
-    a closed loop started at given spools: flown through the FMI 3.0 editions in
-    tests/test_autopilot_modes.py)."""
+    cofmupy's FMI 2.0 calls (fmi2SetReal) cannot set them. None since every variant
+    starts its engines at bound spools, Reals (engine.start_steady false is the FMU's
+    start; the refusal of one that differs: tests/test_autopilot_modes.py)."""
     out = []
     with CoSimSystem(path) as s:
         for comp, ps in read_parameter_sets(s.structure, s.root).items():
@@ -310,17 +312,12 @@ def _not_start(path: Path) -> list[str]:
 def test_cofmupy_flies_every_variant_archive_like_our_master(
     archives, reference, cofmupy_python, tmp_path
 ):
-    from ftv.master.cofmupy import CofmupyConfigError, write_configuration
+    from ftv.master.cofmupy import write_configuration
 
     jobs = []
     for v in ALL:
-        refused = _not_start(archives[v])
+        assert not _not_start(archives[v]), v  # every archive is cofmupy's to fly
         for case, (_, values) in CASES.items():
-            if refused:  # named, not written
-                print(f"\ncofmupy {v} {case}: refused, {refused} not the FMU's start")
-                with pytest.raises(CofmupyConfigError, match=refused[0].replace(".", r"\.")):
-                    write_configuration(archives[v], tmp_path / v / case, parameters=values)
-                continue
             config = write_configuration(archives[v], tmp_path / v / case, parameters=values)
             jobs.append(_job(v, case, config, reference[v, case]["final"]))
     out = _matrix("cofmupy", jobs, tmp_path, python=cofmupy_python)
@@ -338,10 +335,10 @@ def test_cofmupy_flies_every_variant_archive_like_our_master(
 def test_fmpy_ssp_flies_every_variant_archive_like_our_master(archives, reference, tmp_path):
     # fmpy.ssp (0.3.32) applies no binding (the runner passes the bound sets as its
     # parameter_set, as a user would), sets no input before initialisation (the engine's
-    # throttle inputs start at the FMU's start value, the default variant's trim: in an
-    # open-loop variant they go in the parameter set too, else the engines start at the
-    # default's steady spool; a closed-loop one binds its spools, start_steady false) and
-    # starts every connector at 0.0 (its first step runs on zero inputs). Our master
+    # throttle inputs start at the FMU's start value, the default variant's trim; every
+    # variant binds its spools, so that is no start: in an open-loop variant they go in
+    # the parameter set too, as a user may, and change nothing: tests/test_fmu_start.py)
+    # and starts every connector at 0.0 (its first step runs on zero inputs). Our master
     # steps so too here (test_fmu_start: every connected input 0.0 after initialisation).
     # It sets only the inputs the .ssd lists: the autopilot's references are no
     # connectors (ftv.ssp.write.is_connector), so they keep the FMU's start values.

@@ -8,8 +8,9 @@ airframe's and engine's outputs it reads are connected to its inputs. Its refere
 are left unconnected and are no connectors (:func:`ftv.ssp.write.is_connector`: their start
 values fly the packed SSP's trimmed 288 km/h cruise; ``ftv fly`` sets them per mission
 segment). The parameter set ``CTAT_autopilot.ssv`` holds the gain schedule written by
-``ftv autopilot design``. The engine binds its open-loop set with its spools started at the
-trim (:func:`engine_start_set`), so that nothing is solved at t = 0.
+``ftv autopilot design``. The engine binds its open-loop variant's set, which starts its
+spools at the trim (``spool_*_0``, ftv.ssp.engine_start): its spool outputs, which the
+autopilot reads, depend on no throttle input at t = 0, so no algebraic loop is solved there.
 
 The variants are written from the open-loop .ssd files just written (so they cannot
 disagree with them) and validated like every other variant.
@@ -29,6 +30,7 @@ from ..ssp.system import CLOSED_LOOP, SYSTEM_NAME, VARIANTS
 from ..ssp.types import ssp_type
 from ..ssp.validate import NS, validate_ssd
 from ..ssp.write import is_connector, parameter_set_file, parameter_set_name
+from .closed_loop import TRIMMED_INTEGRATORS, trimmed_integrators
 
 #: closed-loop variant -> the open-loop .ssd it is written from (ftv/data/ctat/system.toml)
 CLOSED_LOOP_VARIANTS = {name: VARIANTS[base].file for name, base in CLOSED_LOOP.open_loop.items()}
@@ -107,10 +109,6 @@ def closed_loop_tree(open_loop_ssd: Path, autopilot_fmu: Path, variant: str):
         description=f"{parameter_set_name(base)}: gain schedule and outer loops",
     )
     elements.replace(old, comp)
-    engine = elements.find(f"ssd:Component[@name='{CLOSED_LOOP.starts_at_trim}']", NS)
-    binding = engine.find("ssd:ParameterBindings/ssd:ParameterBinding", NS)
-    binding.set("source", engine_start_file(variant))
-    binding.set("description", binding.get("description") + ", spools started at the trim")
     connections = system.find("ssd:Connections", NS)
     for c in connections.findall("ssd:Connection", NS):
         if c.get("startElement") == CLOSED_LOOP.replaces:
@@ -150,94 +148,106 @@ def write_closed_loop_variants(ssp_dir: Path, fmu_dir: Path) -> list[Path]:
         )
     dest = ssp_dir / "resources" / src.name
     shutil.copy2(src, dest)
-    _name_autopilot_sets(ssp_dir)
+    # the integrators as bound (a first write: none), then as solved on the variants written
+    units = {v.name: v.unit for v in _fmu_variables(dest)[1]}
+    _name_autopilot_sets(ssp_dir, _bound_integrators(ssp_dir), units)
     out = []
     for variant, base in CLOSED_LOOP_VARIANTS.items():
-        write_generated(ssp_dir / engine_start_file(variant), engine_start_set(ssp_dir, variant),
-                        TRIM)  # fmt: skip
         tree = closed_loop_tree(ssp_dir / base, dest, variant)
         path = ssp_dir / f"{variant}.ssd"
         data = etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True)
         write_generated(path, data, TRIM)
         validate_ssd(path)
         out.append(path)
+    _name_autopilot_sets(ssp_dir, _solved_integrators(ssp_dir), units)
     return out
 
 
-def engine_start_file(variant: str) -> str:
-    """The .ssv (path in the SSP) the engine of closed-loop ``variant`` binds."""
-    return f"resources/{SYSTEM_NAME}-{variant}_{CLOSED_LOOP.starts_at_trim}.ssv"
+def _own_set(variant: str) -> str | None:
+    """The autopilot's set file of closed-loop ``variant`` when it is not AUTOPILOT_SSV
+    (the default's, the design's own file: its trim is the design point, where the
+    integrators are at their start 0, measured 3e-11 m and 5e-13 rad.s)."""
+    file = parameter_set_file(VARIANTS[CLOSED_LOOP.open_loop[variant]], CLOSED_LOOP.instance)
+    return None if file == AUTOPILOT_SSV else file
 
 
-def engine_start_set(ssp_dir: Path, variant: str) -> bytes:
-    """The engine's parameter set of closed-loop ``variant``: its open-loop variant's (same
-    name), and its spools started at the trim: ``start_steady = false`` and ``spool_L_0``,
-    ``spool_R_0`` = the steady spool of the trimmed ``throttle_*_cmd`` (N_cmd, affine in the
-    throttle: ftv.core.propulsion.engine), where the open-loop variant's engines start.
+def _bound_integrators(ssp_dir: Path) -> dict[str, dict[str, float]]:
+    """variant -> the integrators its own autopilot set binds now (none if not written)."""
+    from ..ssp.engine_start import written_reals
 
-    Why: at t = 0 the autopilot's throttle depends on the spools it reads and an engine
-    started steady has its spool depend on its throttle input: an algebraic loop, which our
-    master solves and libcosim and Ecos do not (each starts elsewhere). With the spools
-    given, nothing is solved at t = 0 and every engine starts at the trim's spool."""
-    from ..core.propulsion.engine import MicroJet
-    from ..core.vehicle import load_vehicle
+    names = [f"{n}_0" for n in TRIMMED_INTEGRATORS]
+    out = {}
+    for variant in CLOSED_LOOP_VARIANTS:
+        file = _own_set(variant)
+        if file is not None and (ssp_dir / file).is_file():
+            got = written_reals(ssp_dir / file)
+            out[variant] = {n: got[n] for n in names if n in got}
+    return out
 
-    base = VARIANTS[CLOSED_LOOP.open_loop[variant]]
-    controls = parameter_set_file(base, CLOSED_LOOP.replaces)
-    given = {
-        p.get("name"): p.find("ssv:Real", NS).get("value")
-        for p in etree.parse(str(ssp_dir / controls)).getroot().iterfind(".//ssv:Parameter", NS)
-        if p.find("ssv:Real", NS) is not None
-    }
-    blank = etree.XMLParser(remove_blank_text=True)  # so that the added lines are indented
-    tree = etree.parse(str(ssp_dir / parameter_set_file(base, CLOSED_LOOP.starts_at_trim)), blank)
-    root = tree.getroot()
-    root.set("description", root.get("description") + f", started at the trim ({variant})")
-    root.set("generationTool", GENERATION_TOOL)
-    params = root.find("ssv:Parameters", NS)
-    jet = MicroJet.from_vehicle(load_vehicle())  # the engine FMU's N_cmd
-    src = f"ftv.autopilot.ssp, for {variant}"
-    rows = [
-        (
-            "start_steady",
-            "Boolean",
-            "false",
-            None,
-            "off: the spools start at spool_L_0, spool_R_0, not at the throttle inputs'",
-        )
-    ]
-    for s in ("L", "R"):
-        thr = given[f"throttle_{s}_cmd"]
-        rows.append(
-            (
-                f"spool_{s}_0",
-                "Real",
-                repr(jet.N_cmd(float(thr))),
-                "1",
-                f"{s} spool N/Nmax at the trim: N_cmd(throttle_{s}_cmd = {thr}, {controls})",
+
+def _solved_integrators(ssp_dir: Path) -> dict[str, dict[str, float]]:
+    """variant -> the integrators at its trim (ftv.autopilot.closed_loop.trimmed_integrators,
+    on the variant as written); a variant whose solve fails or leaves a derivative above
+    1e-8 is left at the integrators' start, with a warning naming it."""
+    import warnings
+
+    from ..master.errors import MasterError
+    from ..master.system import CoSimSystem
+
+    out = {}
+    for variant in (v for v in CLOSED_LOOP_VARIANTS if _own_set(v) is not None):
+        try:
+            with CoSimSystem(ssp_dir, variant) as s:
+                xi, residual = trimmed_integrators(s)
+        except MasterError as exc:
+            xi, residual = {}, f"the solve failed ({exc})"
+        if not (isinstance(residual, float) and residual < 1e-8):
+            why = residual if isinstance(residual, str) else (
+                f"the integrators alone leave a state derivative of {residual:.3g} (SI) at "
+                "the bound start: it is no trim of the variant")  # fmt: skip
+            warnings.warn(
+                f"{variant}: the autopilot's integrators at the trim: {why}; they are left "
+                "at their start 0 (the closed loop then leaves its start; build with the "
+                "trimmed variants: `python build_fmus.py`)",
+                stacklevel=3,
             )
-        )
-    for name, typ, value, unit, desc in rows:  # fmt: skip
-        p = etree.SubElement(params, _q("ssv", "Parameter"), name=name,
-                             description=f"{desc} (source: {src})")  # fmt: skip
-        etree.SubElement(p, _q("ssv", typ), {"value": value, **({"unit": unit} if unit else {})})
-        ann = etree.SubElement(etree.SubElement(p, _q("ssv", "Annotations")),
-                               _q("ssc", "Annotation"), type="ftv-cosim.provenance")  # fmt: skip
-        etree.SubElement(ann, f"{{{PROVENANCE_NS}}}Provenance", source=src, value=value)
-    return etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+            continue
+        out[variant] = {f"{n}_0": v for n, v in xi.items()}
+    return out
 
 
-def _name_autopilot_sets(ssp_dir: Path) -> None:
+def _name_autopilot_sets(ssp_dir: Path, integrators: dict, units: dict) -> None:
     """The autopilot's set (AUTOPILOT_SSV) under each closed-loop variant's one set name,
     that of its open-loop variant (``CTAT``, ``CTAT-external-air``: ftv.ssp.write's
     parameter_set_name), in that name's file: every .ssv a variant binds names one set
-    (Ecos applies the sets of one name; issue 29)."""
-    tree = etree.parse(str(ssp_dir / AUTOPILOT_SSV))
-    for base in dict.fromkeys(CLOSED_LOOP.open_loop.values()):
-        tree.getroot().set("name", parameter_set_name(VARIANTS[base]))
+    (Ecos applies the sets of one name; issue 29); with the variant's ``integrators``
+    (``{"xi_V_0": m, ...}``, FMU ``units`` by name) at its trim, so that it starts level."""
+    blank = etree.XMLParser(remove_blank_text=True)  # so that the added lines are indented
+    for variant, base in CLOSED_LOOP.open_loop.items():
+        tree = etree.parse(str(ssp_dir / AUTOPILOT_SSV), blank)
+        root = tree.getroot()
+        root.set("name", parameter_set_name(VARIANTS[base]))
+        file = parameter_set_file(VARIANTS[base], CLOSED_LOOP.instance)
+        if file != AUTOPILOT_SSV:
+            _add_integrators(root, integrators.get(variant, {}), units, variant)
         data = etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True)
-        write_generated(ssp_dir / parameter_set_file(VARIANTS[base], CLOSED_LOOP.instance),
-                        data, GAINS)  # fmt: skip
+        write_generated(ssp_dir / file, data, GAINS)
+
+
+def _add_integrators(root, values: dict[str, float], units: dict, variant: str) -> None:
+    params = root.find("ssv:Parameters", NS)
+    src = f"ftv.autopilot.closed_loop.trimmed_integrators on {variant}"
+    for name, value in values.items():
+        desc = f"initial integrator at the trim of {variant}: the autopilot's commands are "
+        p = etree.SubElement(params, _q("ssv", "Parameter"), name=name,
+                             description=f"{desc}its trim's (source: {src})")  # fmt: skip
+        etree.SubElement(p, _q("ssv", "Real"), value=repr(float(value)), unit=units[name])
+    ssv_units = root.find("ssv:Units", NS)
+    have = {u.get("name") for u in ssv_units}
+    for unit in sorted({units[n] for n in values} - have):
+        ssv_units.append(_unit_el(unit))
+    for u in sorted(ssv_units, key=lambda u: u.get("name")):
+        ssv_units.append(u)  # (moved: in name order)
 
 
 def _flown(schedule_json: str) -> str:
