@@ -32,9 +32,6 @@ from pathlib import Path
 from ..outputs import FlushedCsv, OutputError, atomic_write_text, check_output
 from ..units import header_unit
 
-#: at most this many values' texts kept (a run's constant columns repeat theirs)
-_TEXTS = 4096
-
 
 def _jsonable(value):
     """JSON-safe copy: non-finite floats become strings ("nan", "inf"), paths strings."""
@@ -85,7 +82,6 @@ class ResultWriter:
         self._file = FlushedCsv(self.partial, self.columns, seconds=flush_seconds,
                                 every=flush_every, name="ftv-results")  # fmt: skip
         self.closed = False
-        self._texts: dict[float, str] = {}  # value -> its repr, for the values that repeat
 
     @property
     def rows(self) -> int:
@@ -136,19 +132,10 @@ class ResultWriter:
 
     def write(self, row) -> None:
         """One row: ``repr`` of each value as a float (the shortest text that reads back
-        as the same float); a value written before takes its text from ``_texts``."""
-        texts = self._texts
-        fields = list(map(texts.get, row))
-        if None in fields:
-            for j, text in enumerate(fields):
-                if text is None:
-                    x = float(row[j])
-                    fields[j] = text = repr(x)
-                    if x != 0.0 and x == x:  # (0.0 == -0.0 as a key; NaN is no key)
-                        texts[x] = text
-            if len(texts) > _TEXTS:
-                texts.clear()
-        self._file.writeline(fields)
+        as the same float). (Callgrind, a 15 s flight's rows: 472 k instructions a row of
+        81 values; with a cache of the texts of values written before, which saved the
+        ``repr`` of the constant columns but looked up every value, 503 k.)"""
+        self._file.writeline(list(map(repr, map(float, row))))
 
     def close(self, complete: bool, error: str | None = None) -> Path:
         """Finish the file: rename to the final name if complete, else keep ``.partial``.

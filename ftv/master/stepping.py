@@ -119,6 +119,8 @@ import functools
 import math
 from collections.abc import Callable
 from fractions import Fraction
+from itertools import compress, repeat
+from operator import gt, sub, truediv
 
 from ..units import header_unit
 from .errors import FMUStatusError, MasterError, fmt_t
@@ -406,7 +408,9 @@ class Run:
         self.previous = None  # (inputs at the last point, the last step) once stepped
         self._diffs = None  # (|d_i|, scaled |d_i|) of the last step's estimate
         if control.estimate:
-            self.direct = system.vr_getter(self.names)
+            #: the re-take's row: taken as the run's rows are (:func:`.recorder.row_getter`:
+            #: the connected outputs as the propagation read them, the others read)
+            self.direct = system.recorder(self.names)
             skip = self.skip_stateless
             #: the declared-stateless FMUs (none without ``skip_stateless``)
             self.free = [c for c in system.components if skip and c.stateless]
@@ -584,8 +588,11 @@ class Run:
         if row1 is row:  # (no FMU re-taken: the same step)
             self._diffs = None
             return 0.0
-        diffs = [abs(y1 - y) for y, y1 in zip(row, row1, strict=True)]
-        scaled = [d / max(abs(y), ABS_FLOOR) for d, y in zip(diffs, row, strict=True)]
+        if len(row1) != len(row):
+            raise ValueError("the re-take's row and the step's differ in length")
+        # |y1 - y| and |y1 - y| / max(|y|, ABS_FLOOR) per output, by C-level iteration
+        diffs = list(map(abs, map(sub, row1, row)))
+        scaled = list(map(truediv, diffs, map(max, map(abs, row), repeat(ABS_FLOOR))))
         self._diffs = diffs, scaled
         total = sum(scaled)  # (NaN if one is: they are >= 0)
         return total if total != total else max(scaled, default=0.0)
@@ -596,12 +603,10 @@ class Run:
         if self._diffs is None:
             return
         diffs, scaled = self._diffs
-        err_max, scaled_max = self.err_max, self.scaled_max
-        for i, d in enumerate(diffs):
-            if d > err_max[i]:
-                err_max[i], self.err_time[i] = d, t
-            if scaled[i] > scaled_max[i]:
-                scaled_max[i] = scaled[i]
+        err_max, err_time = self.err_max, self.err_time
+        for i in compress(range(len(diffs)), map(gt, diffs, err_max)):  # a new largest
+            err_max[i], err_time[i] = diffs[i], t
+        self.scaled_max = list(map(max, self.scaled_max, scaled))  # (NaN: the old one kept)
 
     # ------------------------------------------------------------------ summary
     def summary(self, loops) -> dict:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import os
 import traceback
-from operator import attrgetter
+from operator import attrgetter, itemgetter, le
 from typing import Any, ClassVar
 
 from .checks import check_tables
@@ -259,8 +259,9 @@ class FmiAdapter(Component):
         return info
 
     def _ftv_read(self, vrs, type_name: str, where: str, conv, bad):
-        getters = self._ftv_get[type_name]
-        reads_computed, state_ok, plan = self._ftv_read_plan(type_name, tuple(vrs))
+        key = tuple(vrs)
+        info = self._ftv_read_plans[type_name].get(key)  # (_ftv_read_plan's, kept)
+        reads_computed, state_ok, plan = info or self._ftv_read_plan(type_name, key)
         fresh = True
         if reads_computed and self._ftv_stale and self._ftv_phase in (PHASE_INIT, PHASE_STEP):
             # never hand out outputs that were not computed from the current inputs:
@@ -290,6 +291,7 @@ class FmiAdapter(Component):
                 return list(map(conv, plan(self)))
             except BaseException:  # noqa: S110 - the loop below names the bad value
                 pass
+        getters = self._ftv_get[type_name]
         out = []
         for vr in vrs:
             attr = getters.get(vr)
@@ -313,40 +315,59 @@ class FmiAdapter(Component):
         """fmi2Set*/fmi3Set*: a value-reference array written before takes its prepared plan (its
         attributes, and what kinds of variable it sets: the flags are raised once); a new
         or refused one, or a value that does not convert, goes value by value
-        (``_ftv_write_each``, which names what is wrong)."""
+        (``_ftv_write_each``, which names what is wrong). The checked inputs it writes are
+        noted for the next check point only if one of them fails the check's first test
+        (:func:`~.checks.check_inputs`: inside its bounds, so finite), taken here: one that
+        passes it would pass the check."""
         key = tuple(vrs)
         plan = self._ftv_write_plans[type_name].get(key)
         if plan is None:
-            put = self._ftv_put[type_name]
-            entries = [put.get(vr) for vr in key]
-            plan = False
-            if None not in entries:
-                rank = self._ftv_input_rank
-                plan = (
-                    tuple(a for a, _ in entries),
-                    frozenset(k for _, k in entries),
-                    # what the checks will look at: parameters, checked inputs
-                    frozenset(vr for vr, (_, k) in zip(key, entries) if k in _SET_PARAMETER),
-                    frozenset(rank[vr] for vr in key if vr in rank),
-                )
-            _keep_plan(self._ftv_write_plans[type_name], key, plan)
+            plan = self._ftv_write_plan(type_name, key)
         phase = self._ftv_phase
         if not plan or len(values) != len(key):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
-        attrs, kinds, params, inputs = plan
+        attrs, kinds, params, inputs, pick, lo, hi = plan
         if SET_FIXED in kinds and phase in (PHASE_STEP, PHASE_TERMINATED):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
         try:
-            converted = [conv(v) for v in values]
+            converted = list(map(conv, values))
         except BaseException:
             return self._ftv_write_each(vrs, values, type_name, where, conv)
-        for attr, value in zip(attrs, converted):
-            setattr(self, attr, value)
+        # (setattr's stores: no class attribute shadows a variable's, compile_table checks)
+        self.__dict__.update(zip(attrs, converted))
         if params:
             self._ftv_pending_params |= params
         if inputs:
-            self._ftv_pending_inputs |= inputs
+            checked = converted if pick is None else pick(converted)
+            if not (all(map(le, lo, checked)) and all(map(le, checked, hi))):
+                self._ftv_pending_inputs |= inputs
         self._ftv_written(kinds, phase)
+
+    def _ftv_write_plan(self, type_name: str, key: tuple):
+        """What a write of the value references ``key`` does, worked out once per array a
+        host writes: (attributes, kinds of set, the parameters and the input checks it
+        notes, a picker of the checked inputs' values (None: all of them), their lower
+        and upper bounds), or False (a value reference that cannot be written)."""
+        put = self._ftv_put[type_name]
+        entries = [put.get(vr) for vr in key]
+        plan = False
+        if None not in entries:
+            rank, checks = self._ftv_input_rank, self._ftv_input_checks
+            at = [j for j, vr in enumerate(key) if vr in rank]  # the checked inputs
+            bounds = [checks[rank[key[j]]][1:3] for j in at]
+            pick = None if len(at) in (0, len(key)) else _picker(at)
+            plan = (
+                tuple(a for a, _ in entries),
+                frozenset(k for _, k in entries),
+                # what the checks will look at: parameters, checked inputs
+                frozenset(vr for vr, (_, k) in zip(key, entries) if k in _SET_PARAMETER),
+                frozenset(rank[key[j]] for j in at),
+                pick,
+                tuple(b[0] for b in bounds),
+                tuple(b[1] for b in bounds),
+            )
+        _keep_plan(self._ftv_write_plans[type_name], key, plan)
+        return plan
 
     def _ftv_write_each(self, vrs, values, type_name: str, where: str, conv) -> None:
         try:
@@ -397,9 +418,20 @@ def _keep_plan(plans: dict, key: tuple, plan) -> None:
         plans[key] = plan
 
 
+def _picker(at: list[int]):
+    """f(values) -> the values at the positions ``at``, as a sequence."""
+    if len(at) == 1:
+        j = at[0]
+        return lambda values: (values[j],)
+    return itemgetter(*at)
+
+
 def _read_plan(attrs: list[str | None]):
-    """A getter of two or more attributes ``attrs`` as a tuple, or False if one is None
-    (no such variable of the type read: the per-variable path reports it)."""
-    if len(attrs) < 2 or None in attrs:
+    """A getter of the attributes ``attrs`` as a tuple, or False if there are none or one
+    is None (no such variable of the type read: the per-variable path reports it)."""
+    if not attrs or None in attrs:
         return False
+    if len(attrs) == 1:  # (attrgetter of one name gives the value, not a tuple)
+        get = attrgetter(attrs[0])
+        return lambda inst: (get(inst),)
     return attrgetter(*attrs)

@@ -10,6 +10,10 @@ plain: an immutable scalar (float, int, bool, str, bytes, None) is kept, not cop
 ``deepcopy`` keeps it: the same object), a list, tuple, set or dict is copied element by
 element the same way, anything else goes to ``deepcopy``; one memo serves them all, so an
 object two attributes share is copied once and stays shared, as with ``deepcopy`` alone.
+Which values are plain is found by C-level iteration (``map`` over the values' types, a
+container of plain values copied by its own constructor): a Python-backed FMU saves its
+state at every step of the error estimate (:mod:`ftv.master.stepping`), and a loop over
+its some 80 attributes in Python was most of that cost (issue 30).
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from __future__ import annotations
 import copy
 import pickle
 from dataclasses import dataclass
+from itertools import compress, filterfalse
+from operator import not_
 from typing import Any
 
 from .errors import FmuUsageError, describe
@@ -46,21 +52,38 @@ class FmuState:
 
 #: the types whose values a state keeps as they are (immutable, and holding no object)
 _KEPT = frozenset((float, int, bool, str, bytes, type(None)))
+_is_kept = _KEPT.__contains__
+
+
+def _all_kept(values) -> bool:
+    """Every one of ``values`` is of a kept type (C-level iteration: no Python loop)."""
+    return all(map(_is_kept, map(type, values)))
 
 
 def copy_state(values: dict[str, Any], inst) -> dict[str, Any]:
     """A copy of the attribute values ``values`` (``deepcopy``'s, cheaper: see the module
     doc); a reference to ``inst`` itself stays a reference to it."""
-    memo: dict[int, Any] = {id(inst): inst}
-    kept = _KEPT
-    return {k: v if type(v) in kept else _copy(v, memo) for k, v in values.items()}
+    return _copied_values(dict(values), inst)
+
+
+def _copied_values(new: dict[str, Any], inst) -> dict[str, Any]:
+    """``new`` (a dict of its own) with each value that is not kept replaced by its copy."""
+    others = list(compress(new, map(not_, map(_is_kept, map(type, new.values())))))
+    if others:
+        memo: dict[int, Any] = {id(inst): inst}
+        for k in others:
+            new[k] = _copy(new[k], memo)
+    return new
 
 
 def _copy(value: Any, memo: dict[int, Any]) -> Any:
     """``copy.deepcopy(value, memo)``: a list, tuple, set or dict element by element (a
-    kept element as it is), anything else by ``deepcopy``."""
+    kept element as it is; one of kept elements only by its constructor), anything else
+    by ``deepcopy``."""
     kind = type(value)
     if kind is tuple:  # immutable: the same tuple unless an element had to be copied
+        if _all_kept(value):
+            return value
         items = [v if type(v) in _KEPT else _copy(v, memo) for v in value]
         return value if all(a is b for a, b in zip(items, value)) else tuple(items)
     if kind not in (list, set, dict):
@@ -69,6 +92,9 @@ def _copy(value: Any, memo: dict[int, Any]) -> Any:
     if done is not None:
         return done
     if kind is dict:
+        if _all_kept(value) and _all_kept(value.values()):
+            new = memo[id(value)] = dict(value)
+            return new
         new = memo[id(value)] = {}
         for k, v in value.items():
             new[k if type(k) in _KEPT else _copy(k, memo)] = (
@@ -76,8 +102,14 @@ def _copy(value: Any, memo: dict[int, Any]) -> Any:
             )
         return new
     if kind is set:  # elements are hashable: a kept one as it is
+        if _all_kept(value):
+            new = memo[id(value)] = set(value)
+            return new
         new = memo[id(value)] = set()
         new.update(v if type(v) in _KEPT else _copy(v, memo) for v in value)
+        return new
+    if _all_kept(value):
+        new = memo[id(value)] = list(value)
         return new
     new = memo[id(value)] = []
     new.extend([v if type(v) in _KEPT else _copy(v, memo) for v in value])
@@ -86,9 +118,9 @@ def _copy(value: Any, memo: dict[int, Any]) -> Any:
 
 def save_state(inst) -> FmuState:
     """The state of ``inst`` (its ``_ftv_infra`` attributes left out); raises on failure."""
-    infra = inst._ftv_infra
-    snap = {k: v for k, v in inst.__dict__.items() if k not in infra}
-    return FmuState(inst.modelName, copy_state(snap, inst))
+    d = inst.__dict__
+    keys = list(filterfalse(inst._ftv_infra.__contains__, d))
+    return FmuState(inst.modelName, _copied_values(dict(zip(keys, map(d.__getitem__, keys))), inst))
 
 
 def restore_state(inst, state: FmuState) -> None:
@@ -101,10 +133,10 @@ def restore_state(inst, state: FmuState) -> None:
     if state.model != inst.modelName:
         raise FmuUsageError(f"the FMU state belongs to FMU {state.model!r}")
     new = copy_state(state.snapshot, inst)
-    infra = inst._ftv_infra
-    for k in [k for k in inst.__dict__ if k not in infra and k not in new]:
-        del inst.__dict__[k]
-    inst.__dict__.update(new)
+    d = inst.__dict__
+    for k in (d.keys() - new.keys()).difference(inst._ftv_infra):  # added since: removed
+        del d[k]
+    d.update(new)
 
 
 def state_to_bytes(state: FmuState) -> bytes:
