@@ -10,19 +10,26 @@ plain: an immutable scalar (float, int, bool, str, bytes, None) is kept, not cop
 ``deepcopy`` keeps it: the same object), a list, tuple, set or dict is copied element by
 element the same way, anything else goes to ``deepcopy``; one memo serves them all, so an
 object two attributes share is copied once and stays shared, as with ``deepcopy`` alone.
-Which values are plain is found by C-level iteration (``map`` over the values' types, a
-container of plain values copied by its own constructor): a Python-backed FMU saves its
-state at every step of the error estimate (:mod:`ftv.master.stepping`), and a loop over
-its some 80 attributes in Python was most of that cost (issue 30).
+
+Cost (issue 30): a Python-backed FMU saves its state at every step of the error estimate
+(:mod:`ftv.master.stepping`) and restores it after the re-take, and the airframe has some
+80 attributes. A bytecode a value is ~100 instructions on this interpreter, so no step
+goes over the values in Python: the dict is copied whole by ``dict``, the infrastructure
+popped (a few names), the values' types looked up by ``map`` over a dict's ``get`` (a
+bound ``frozenset.__contains__`` is a slot wrapper, several times dearer a call), and a
+container of plain values copied by its own constructor. A state keeps the names of its
+copied values (``FmuState.copied``), so a restore copies those and takes the rest as they
+are (callgrind, the airframe in cruise: save 213 k -> see the module's tests' bench, restore
+182 k -> the same).
 """
 
 from __future__ import annotations
 
 import copy
 import pickle
+from collections import deque
 from dataclasses import dataclass
-from itertools import compress, filterfalse
-from operator import not_
+from itertools import compress, repeat
 from typing import Any
 
 from .errors import FmuUsageError, describe
@@ -48,32 +55,44 @@ class FmuState:
     snapshot: dict[str, Any] | None
     error: str | None = None
     blob: bytes | None = None  # serialized form, computed once (size and bytes must agree)
+    #: the names whose values in ``snapshot`` are copies (not kept as they were): a
+    #: restore copies these again; None: not known (a de-serialized state), found then
+    copied: list[str] | None = None
 
+
+#: runs an iterator to its end, keeping nothing (the recipe of itertools' documentation)
+_consume = deque(maxlen=0).extend
 
 #: the types whose values a state keeps as they are (immutable, and holding no object)
 _KEPT = frozenset((float, int, bool, str, bytes, type(None)))
-_is_kept = _KEPT.__contains__
+#: type -> False for a kept type: ``get(type, True)`` is True for a value to be copied
+_COPIED = dict.fromkeys(_KEPT, False).get
 
 
 def _all_kept(values) -> bool:
     """Every one of ``values`` is of a kept type (C-level iteration: no Python loop)."""
-    return all(map(_is_kept, map(type, values)))
+    return _KEPT.issuperset(map(type, values))
+
+
+def _to_copy(values: dict[str, Any]) -> list[str]:
+    """The names in ``values`` whose values are not of a kept type (C-level iteration)."""
+    return list(compress(values, map(_COPIED, map(type, values.values()), repeat(True))))
 
 
 def copy_state(values: dict[str, Any], inst) -> dict[str, Any]:
     """A copy of the attribute values ``values`` (``deepcopy``'s, cheaper: see the module
     doc); a reference to ``inst`` itself stays a reference to it."""
-    return _copied_values(dict(values), inst)
-
-
-def _copied_values(new: dict[str, Any], inst) -> dict[str, Any]:
-    """``new`` (a dict of its own) with each value that is not kept replaced by its copy."""
-    others = list(compress(new, map(not_, map(_is_kept, map(type, new.values())))))
-    if others:
-        memo: dict[int, Any] = {id(inst): inst}
-        for k in others:
-            new[k] = _copy(new[k], memo)
+    new = dict(values)
+    _copy_values(new, _to_copy(new), inst)
     return new
+
+
+def _copy_values(new: dict[str, Any], names: list[str], inst) -> None:
+    """Replace the values of ``names`` in ``new`` (a dict of its own) by their copies."""
+    if names:
+        memo: dict[int, Any] = {id(inst): inst}
+        for k in names:
+            new[k] = _copy(new[k], memo)
 
 
 def _copy(value: Any, memo: dict[int, Any]) -> Any:
@@ -118,9 +137,11 @@ def _copy(value: Any, memo: dict[int, Any]) -> Any:
 
 def save_state(inst) -> FmuState:
     """The state of ``inst`` (its ``_ftv_infra`` attributes left out); raises on failure."""
-    d = inst.__dict__
-    keys = list(filterfalse(inst._ftv_infra.__contains__, d))
-    return FmuState(inst.modelName, _copied_values(dict(zip(keys, map(d.__getitem__, keys))), inst))
+    snap = dict(inst.__dict__)
+    _consume(map(snap.pop, inst._ftv_infra, repeat(None)))  # (C-level: a few names)
+    copied = _to_copy(snap)
+    _copy_values(snap, copied, inst)
+    return FmuState(inst.modelName, snap, copied=copied)
 
 
 def restore_state(inst, state: FmuState) -> None:
@@ -132,7 +153,8 @@ def restore_state(inst, state: FmuState) -> None:
         raise FmuUsageError(f"the FMU state is unusable: {state.error}")
     if state.model != inst.modelName:
         raise FmuUsageError(f"the FMU state belongs to FMU {state.model!r}")
-    new = copy_state(state.snapshot, inst)
+    new = dict(state.snapshot)
+    _copy_values(new, _to_copy(new) if state.copied is None else state.copied, inst)
     d = inst.__dict__
     for k in (d.keys() - new.keys()).difference(inst._ftv_infra):  # added since: removed
         del d[k]
