@@ -23,7 +23,7 @@ import traceback
 from operator import attrgetter, itemgetter, le
 from typing import Any, ClassVar
 
-from .checks import check_tables
+from .checks import bit_mask, check_tables
 from .contract import (
     PHASE_INIT,
     PHASE_STEP,
@@ -72,8 +72,9 @@ class FmiAdapter(Component):
         self._ftv_check_all = os.environ.get("FTV_FMU_CHECK_ALL") == "1"
         self._ftv_begin()
         # what was written since it was last checked (state): at first, everything
-        self._ftv_pending_params = {s.vr for s in cls._ftv_params}
-        self._ftv_pending_inputs = set(range(len(cls._ftv_input_checks)))
+        # (bit masks: :func:`~.checks.bit_mask`)
+        self._ftv_pending_params = bit_mask(s.vr for s in cls._ftv_params)
+        self._ftv_pending_inputs = bit_mask(range(len(cls._ftv_input_checks)))
         #: the FMU knows its time (state): the next step must start at ``time`` (FMI 2.0:
         #: from fmi2SetupExperiment on; FMI 3.0 over pythonfmu3: from the first step on)
         self._ftv_time_known = cls._ftv_start_known
@@ -346,7 +347,7 @@ class FmiAdapter(Component):
     def _ftv_write_plan(self, type_name: str, key: tuple):
         """What a write of the value references ``key`` does, worked out once per array a
         host writes: (attributes, kinds of set, the parameters and the input checks it
-        notes, a picker of the checked inputs' values (None: all of them), their lower
+        notes (bit masks), a picker of the checked inputs' values (None: all of them), their lower
         and upper bounds), or False (a value reference that cannot be written)."""
         put = self._ftv_put[type_name]
         entries = [put.get(vr) for vr in key]
@@ -359,9 +360,9 @@ class FmiAdapter(Component):
             plan = (
                 tuple(a for a, _ in entries),
                 frozenset(k for _, k in entries),
-                # what the checks will look at: parameters, checked inputs
-                frozenset(vr for vr, (_, k) in zip(key, entries) if k in _SET_PARAMETER),
-                frozenset(rank[key[j]] for j in at),
+                # what the checks will look at: parameters, checked inputs (bit masks)
+                bit_mask(vr for vr, (_, k) in zip(key, entries) if k in _SET_PARAMETER),
+                bit_mask(rank[key[j]] for j in at),
                 pick,
                 tuple(b[0] for b in bounds),
                 tuple(b[1] for b in bounds),
@@ -386,9 +387,9 @@ class FmiAdapter(Component):
                     )
                 setattr(self, attr, conv(value))
                 if kind in _SET_PARAMETER:
-                    self._ftv_pending_params.add(vr)
+                    self._ftv_pending_params |= 1 << vr
                 elif vr in self._ftv_input_rank:
-                    self._ftv_pending_inputs.add(self._ftv_input_rank[vr])
+                    self._ftv_pending_inputs |= 1 << self._ftv_input_rank[vr]
                 self._ftv_written((kind,), phase)
         except BaseException as exc:
             self._ftv_report(where, exc)

@@ -8,11 +8,13 @@ FmuInputError (the call fails, the state is untouched).
 Tracked writes: a value is checked once, at the first check point after it was written.
 The adapter notes what each fmi2Set* writes (``_ftv_pending_params``: value references of
 parameters; ``_ftv_pending_inputs``: positions in the input checks,
-``_ftv_input_checks``); a check looks only at those, in the order the full check would
-(table order, the Real inputs before the Integer ones), and forgets each one that passed
-when all of them did. A refused value stays pending, so every later check point refuses
-it again, as when every value was checked at every check point. A new instance, or one
-whose ``_ftv_check_all`` is set (the reference path: ``FTV_FMU_CHECK_ALL=1``), checks
+``_ftv_input_checks``; each an int, bit n for n: :func:`bit_mask`); a check looks only at
+those, in the order the full check would (table order, the Real inputs before the Integer
+ones), and forgets each one that passed when all of them did. A refused value stays
+pending, so every later check point refuses it again, as when every value was checked at
+every check point. A write whose checked inputs all pass the check's first test (inside
+the bounds) notes none of them (the adapter tests them as it writes). A new instance, or
+one whose ``_ftv_check_all`` is set (the reference path: ``FTV_FMU_CHECK_ALL=1``), checks
 every value, as before.
 """
 
@@ -26,6 +28,8 @@ from .errors import FmuInputError
 _MAX_FLOAT = sys.float_info.max
 
 __all__ = [
+    "bit_mask",
+    "bits",
     "bound_tolerance",
     "check_inputs",
     "check_parameters",
@@ -89,24 +93,21 @@ def check_parameters(inst, specs) -> None:
     if inst._ftv_check_all:
         for s in specs:
             _check_parameter(inst, s)
-        inst._ftv_pending_params.difference_update(s.vr for s in specs)
+        inst._ftv_pending_params &= ~bit_mask(s.vr for s in specs)
         return
     pending = inst._ftv_pending_params
     if not pending:
         return
     checks = inst._ftv_param_checks
     if specs is not inst._ftv_params:  # some of them (the tunable ones)
-        todo = [s.vr for s in specs if s.vr in pending]
+        todo = [s.vr for s in specs if pending >> s.vr & 1]
     else:
-        todo = sorted(pending)  # table order
+        todo = bits(pending)  # table order
     for vr in todo:
         entry = checks.get(vr)  # (attr, lo, hi, spec); None: a String
         if entry is not None and not entry[1] <= getattr(inst, entry[0]) <= entry[2]:
             _check_parameter(inst, entry[3])
-    if len(todo) == len(pending):
-        pending.clear()
-    else:
-        pending.difference_update(todo)
+    inst._ftv_pending_params = pending & ~bit_mask(todo)
 
 
 def _refuse_input(inst, entry) -> None:
@@ -142,11 +143,30 @@ def check_inputs(inst) -> None:
         for entry in checks:
             _refuse_input(inst, entry)
     elif pending:
-        for i in sorted(pending):  # the Real inputs, then the Integer ones (as listed)
+        for i in bits(pending):  # the Real inputs, then the Integer ones (as listed)
             attr, lo, hi, _ = entry = checks[i]
             if not lo <= getattr(inst, attr) <= hi:
                 _refuse_input(inst, entry)
-    pending.clear()
+    inst._ftv_pending_inputs = 0
+
+
+def bit_mask(numbers) -> int:
+    """The int with bit n set for each n of ``numbers`` (>= 0): a set of the checks' as
+    an immutable value, which an FMU state keeps without copying (:mod:`.state`)."""
+    mask = 0
+    for n in numbers:
+        mask |= 1 << n
+    return mask
+
+
+def bits(mask: int) -> list[int]:
+    """The n of every bit set in ``mask``, ascending (:func:`bit_mask` undone)."""
+    out = []
+    while mask:
+        low = mask & -mask
+        out.append(low.bit_length() - 1)
+        mask ^= low
+    return out
 
 
 def check_tables(table) -> tuple[dict, tuple, dict]:

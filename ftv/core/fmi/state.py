@@ -30,6 +30,7 @@ import pickle
 from collections import deque
 from dataclasses import dataclass
 from itertools import compress, repeat
+from operator import is_
 from typing import Any
 
 from .errors import FmuUsageError, describe
@@ -69,11 +70,6 @@ _KEPT = frozenset((float, int, bool, str, bytes, type(None)))
 _COPIED = dict.fromkeys(_KEPT, False).get
 
 
-def _all_kept(values) -> bool:
-    """Every one of ``values`` is of a kept type (C-level iteration: no Python loop)."""
-    return _KEPT.issuperset(map(type, values))
-
-
 def _to_copy(values: dict[str, Any]) -> list[str]:
     """The names in ``values`` whose values are not of a kept type (C-level iteration)."""
     return list(compress(values, map(_COPIED, map(type, values.values()), repeat(True))))
@@ -98,40 +94,39 @@ def _copy_values(new: dict[str, Any], names: list[str], inst) -> None:
 def _copy(value: Any, memo: dict[int, Any]) -> Any:
     """``copy.deepcopy(value, memo)``: a list, tuple, set or dict element by element (a
     kept element as it is; one of kept elements only by its constructor), anything else
-    by ``deepcopy``."""
+    by ``deepcopy``. (The tests of kept elements are written out, not called: a call is
+    dear.)"""
     kind = type(value)
     if kind is tuple:  # immutable: the same tuple unless an element had to be copied
-        if _all_kept(value):
+        if _KEPT.issuperset(map(type, value)):
             return value
         items = [v if type(v) in _KEPT else _copy(v, memo) for v in value]
-        return value if all(a is b for a, b in zip(items, value)) else tuple(items)
+        return value if all(map(is_, items, value)) else tuple(items)
     if kind not in (list, set, dict):
         return copy.deepcopy(value, memo)
     done = memo.get(id(value))
     if done is not None:
         return done
-    if kind is dict:
-        if _all_kept(value) and _all_kept(value.values()):
-            new = memo[id(value)] = dict(value)
+    if kind is list:
+        if _KEPT.issuperset(map(type, value)):
+            new = memo[id(value)] = list(value)
             return new
-        new = memo[id(value)] = {}
-        for k, v in value.items():
-            new[k if type(k) in _KEPT else _copy(k, memo)] = (
-                v if type(v) in _KEPT else _copy(v, memo)
-            )
+        new = memo[id(value)] = []
+        new.extend([v if type(v) in _KEPT else _copy(v, memo) for v in value])
         return new
     if kind is set:  # elements are hashable: a kept one as it is
-        if _all_kept(value):
+        if _KEPT.issuperset(map(type, value)):
             new = memo[id(value)] = set(value)
             return new
         new = memo[id(value)] = set()
         new.update(v if type(v) in _KEPT else _copy(v, memo) for v in value)
         return new
-    if _all_kept(value):
-        new = memo[id(value)] = list(value)
+    if _KEPT.issuperset(map(type, value)) and _KEPT.issuperset(map(type, value.values())):
+        new = memo[id(value)] = dict(value)
         return new
-    new = memo[id(value)] = []
-    new.extend([v if type(v) in _KEPT else _copy(v, memo) for v in value])
+    new = memo[id(value)] = {}
+    for k, v in value.items():
+        new[k if type(k) in _KEPT else _copy(k, memo)] = v if type(v) in _KEPT else _copy(v, memo)
     return new
 
 
@@ -153,12 +148,14 @@ def restore_state(inst, state: FmuState) -> None:
         raise FmuUsageError(f"the FMU state is unusable: {state.error}")
     if state.model != inst.modelName:
         raise FmuUsageError(f"the FMU state belongs to FMU {state.model!r}")
-    new = dict(state.snapshot)
+    new = state.snapshot.copy()  # (dict.copy clones the table: dict() inserts each)
     _copy_values(new, _to_copy(new) if state.copied is None else state.copied, inst)
     d = inst.__dict__
-    for k in (d.keys() - new.keys()).difference(inst._ftv_infra):  # added since: removed
-        del d[k]
     d.update(new)
+    infra = inst._ftv_infra
+    if len(d) != len(new) + sum(map(d.__contains__, infra)):  # attributes added since
+        for k in (d.keys() - new.keys()).difference(infra):
+            del d[k]
 
 
 def state_to_bytes(state: FmuState) -> bytes:
