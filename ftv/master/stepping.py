@@ -119,8 +119,8 @@ import functools
 import math
 from collections.abc import Callable
 from fractions import Fraction
-from itertools import compress, repeat
-from operator import gt, sub, truediv
+from itertools import compress
+from operator import gt, sub
 
 from ..units import header_unit
 from .errors import FMUStatusError, MasterError, fmt_t
@@ -358,16 +358,20 @@ def _on_line(start: list, end: list, w: float) -> list:
 
 
 def _clip(held: list, bounds: list) -> list:
-    """``held`` (per component, inputs or None) inside the declared bounds of each input."""
-
-    def inside(v: float, lo: float | None, hi: float | None) -> float:
-        v = v if hi is None else min(hi, v)
-        return v if lo is None else max(lo, v)
-
-    return [
-        None if vs is None else [inside(v, lo, hi) for v, (lo, hi) in zip(vs, lims, strict=True)]
-        for vs, lims in zip(held, bounds, strict=True)
-    ]
+    """``held`` (per component, inputs or None) inside the declared bounds of each input:
+    ``max(lo, min(hi, v))``, a side without a bound left out. (The builtins written out:
+    ``min(hi, v)`` is ``v if v < hi else hi``, ``max(lo, x)`` is ``x if x > lo else lo``,
+    the same value in every case, a signed zero and NaN too; a call of either costs more
+    than the rest of the line.)"""
+    out = []
+    for vs, lims in zip(held, bounds, strict=True):
+        if vs is not None:
+            if len(vs) != len(lims):
+                raise ValueError("held inputs and their bounds differ in length")
+            vs = [v if hi is None or v < hi else hi for v, (_, hi) in zip(vs, lims)]
+            vs = [v if lo is None or v > lo else lo for v, (lo, _) in zip(vs, lims)]
+        out.append(vs)
+    return out
 
 
 def factor(rate: float, tolerance: float, fmax: float) -> float:
@@ -590,9 +594,11 @@ class Run:
             return 0.0
         if len(row1) != len(row):
             raise ValueError("the re-take's row and the step's differ in length")
-        # |y1 - y| and |y1 - y| / max(|y|, ABS_FLOOR) per output, by C-level iteration
+        # |y1 - y| and |y1 - y| / max(|y|, ABS_FLOOR) per output (max(a, f) written out as
+        # f if f > a else a: the builtin's call costs more than the rest of the line)
         diffs = list(map(abs, map(sub, row1, row)))
-        scaled = list(map(truediv, diffs, map(max, map(abs, row), repeat(ABS_FLOOR))))
+        f = ABS_FLOOR
+        scaled = [d / (f if f > a else a) for d, a in zip(diffs, map(abs, row))]
         self._diffs = diffs, scaled
         total = sum(scaled)  # (NaN if one is: they are >= 0)
         return total if total != total else max(scaled, default=0.0)
@@ -604,9 +610,12 @@ class Run:
             return
         diffs, scaled = self._diffs
         err_max, err_time = self.err_max, self.err_time
-        for i in compress(range(len(diffs)), map(gt, diffs, err_max)):  # a new largest
+        at = range(len(diffs))
+        for i in compress(at, map(gt, diffs, err_max)):  # a new largest (NaN: none)
             err_max[i], err_time[i] = diffs[i], t
-        self.scaled_max = list(map(max, self.scaled_max, scaled))  # (NaN: the old one kept)
+        scaled_max = self.scaled_max
+        for i in compress(at, map(gt, scaled, scaled_max)):
+            scaled_max[i] = scaled[i]
 
     # ------------------------------------------------------------------ summary
     def summary(self, loops) -> dict:
