@@ -178,10 +178,12 @@ class FmiAdapter(Component):
             if not step_size > 0.0 or not math.isfinite(step_size):
                 raise FmuUsageError(f"communication step size {step_size!r} s is not > 0")
             t = float(current_time)
-            self._ftv_check_step_time(t, float(step_size))
+            if t != self.time:  # (the step from the FMU's time needs no check)
+                self._ftv_check_step_time(t, float(step_size))
             if self._ftv_params_changed:
                 self._ftv_apply_parameters()
-            self._ftv_check_inputs()
+            if self._ftv_pending_inputs or self._ftv_check_all:  # (else nothing to check)
+                self._ftv_check_inputs()
         except BaseException as exc:
             if not isinstance(exc, FmuInputError | FmuUsageError):
                 self._ftv_failed = f"{where} at t={current_time!r} s failed: {describe(exc)}"

@@ -278,7 +278,8 @@ class Component:
         if state_only:
             self.state_outputs(self.time)
         else:
-            self._ftv_check_inputs()
+            if self._ftv_pending_inputs or self._ftv_check_all:  # (else nothing to check)
+                self._ftv_check_inputs()
             self.outputs(self.time)
             self._ftv_stale = False
         self._ftv_state_fresh = True
