@@ -1,0 +1,176 @@
+"""The per-step cuts of issue 30 give the numbers of the code they replaced, bit for bit.
+
+* the error estimate's re-take takes its row as the run's rows are taken (the recorder:
+  the connected outputs as the propagation read them, the others read): at every step of
+  a flight from the trim, kicked in pitch rate and closed loop, that row is, bit for bit,
+  what one fmi2GetReal of every recorded output of every FMU returns then (the reference:
+  the FMUs' own values, ``CoSimSystem.vr_getter``);
+* the clip of extrapolated inputs and the scaled error, their ``min``/``max`` written out
+  as comparisons, equal the builtins' expressions they replaced (the reference, written
+  out here) on values full of signed zeros, NaN, infinities and ties;
+* an FMU state: restored twice, the instance equals a ``copy.deepcopy`` of its attributes
+  taken at the save (an attribute added since is removed, the infrastructure kept); a
+  state read back from its bytes (no list of copied names) restores the same;
+* a result row's text is ``repr`` of each value as a float: it reads back as the same
+  bits (the csv module's reading, struct-packed).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import math
+import struct
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from ftv.master import stepping
+from ftv.master.results import ResultWriter
+from ftv.master.system import CoSimSystem
+
+ROOT = Path(__file__).resolve().parent.parent
+SPECIAL = [0.0, -0.0, 1.0, -1.0, 2.5, -2.5, math.inf, -math.inf, math.nan, 1e-300, -1e300, 0.5]
+
+
+def _bits(values) -> list[bytes]:
+    return [struct.pack("<d", v) for v in values]
+
+
+@pytest.mark.parametrize(
+    ("variant", "params"),
+    [(None, {}), (None, {"airframe.q_0": 0.0349}), ("closed-loop", {"airframe.q_0": 0.0349})],
+    ids=["trim", "kick", "closed-loop"],
+)
+def test_the_retakes_row_is_what_the_fmus_hold(ctat_ssp, variant, params, monkeypatch):
+    checked = []
+    init = stepping.Run.__init__
+
+    def watched(self, system, names, units, control):
+        init(self, system, names, units, control)
+        row, direct = self.direct, system.vr_getter(self.names)
+
+        def both():
+            got = row()
+            assert _bits(got) == _bits(direct()), f"t = {system.time}"
+            checked.append(system.time)
+            return got
+
+        self.direct = both
+
+    monkeypatch.setattr(stepping.Run, "__init__", watched)
+    with CoSimSystem(ctat_ssp, variant, parameters=params) as s:
+        out = s.simulate(0.3, 0.01, progress=False)
+    assert out["steps"] == 30
+    assert len(checked) >= 25  # (a step whose FMUs all hold their inputs takes no re-take)
+    if params:
+        assert out["max_error_estimate"] > 0.0
+
+
+def _clip_reference(held, bounds):
+    """The clip as it was written before (the builtins)."""
+
+    def inside(v, lo, hi):
+        v = v if hi is None else min(hi, v)
+        return v if lo is None else max(lo, v)
+
+    return [
+        None if vs is None else [inside(v, lo, hi) for v, (lo, hi) in zip(vs, lims, strict=True)]
+        for vs, lims in zip(held, bounds, strict=True)
+    ]
+
+
+def test_the_clip_and_the_scaled_error_equal_the_builtins():
+    sides = [None, 0.0, -0.0, 1.0, -1.0, math.inf, -math.inf, math.nan]
+    lims = [(lo, hi) for lo in sides for hi in sides]
+    for v in SPECIAL:
+        held = [[v] * len(lims), None, []]
+        bounds = [lims, [], []]
+        got, want = stepping._clip(held, bounds), _clip_reference(held, bounds)
+        assert got[1:] == [None, []]
+        assert _bits(got[0]) == _bits(want[0]), v
+    row = [a for a in SPECIAL for _ in SPECIAL]
+    row1 = [b for _ in SPECIAL for b in SPECIAL]
+    fake = SimpleNamespace()
+    err = stepping.Run._error(fake, row, row1)
+    diffs = [abs(y1 - y) for y, y1 in zip(row, row1, strict=True)]
+    scaled = [d / max(abs(y), stepping.ABS_FLOOR) for d, y in zip(diffs, row, strict=True)]
+    assert _bits(fake._diffs[0]) == _bits(diffs)
+    assert _bits(fake._diffs[1]) == _bits(scaled)
+    assert math.isnan(err)  # (a NaN among them: the step's error is NaN)
+    total = sum(scaled[:5]) + 1.0
+    assert stepping.Run._error(fake, row[:5], row1[:5]) == max(scaled[:5]) < total
+
+
+def test_the_error_maxima_equal_the_loop_they_replaced():
+    n = len(SPECIAL)
+    fake = SimpleNamespace(estimated=0, err_max=[0.0] * n, err_time=[math.nan] * n,
+                           scaled_max=[0.0] * n)  # fmt: skip
+    ref_max, ref_time, ref_scaled = [0.0] * n, [math.nan] * n, [0.0] * n
+    for k, t in enumerate((0.01, 0.02, 0.03)):
+        diffs = [abs(x) * (k + 1) if k != 1 else abs(x) for x in SPECIAL]
+        scaled = [d / 2.0 for d in reversed(diffs)]
+        fake._diffs = diffs, scaled
+        stepping.Run._keep(fake, [], [], t)
+        for i, d in enumerate(diffs):  # the loop as it was written before
+            if d > ref_max[i]:
+                ref_max[i], ref_time[i] = d, t
+            if scaled[i] > ref_scaled[i]:
+                ref_scaled[i] = scaled[i]
+    assert _bits(fake.err_max) == _bits(ref_max)
+    assert _bits(fake.err_time) == _bits(ref_time)
+    assert _bits(fake.scaled_max) == _bits(ref_scaled)
+    assert fake.estimated == 3
+
+
+def test_a_restored_state_is_the_deep_copy_taken_at_the_save():
+    sys.path.insert(0, str(ROOT / "components"))
+    try:
+        from airframe_fmu import Airframe
+    finally:
+        sys.path.remove(str(ROOT / "components"))
+    from ftv.core.fmi.state import state_from_bytes, state_to_bytes
+
+    s = Airframe(instance_name="state", resources=None)
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    outs = [v.vr for v in Airframe._ftv_table if v.causality == "output"]
+    assert s.do_step(0.0, 0.01)
+    s.get_real(outs)  # (the airframe keeps the derivative it computed: a tuple with a list)
+    infra = {k: s.__dict__[k] for k in s._ftv_infra if k in s.__dict__}
+
+    def held():
+        return {k: v for k, v in s.__dict__.items() if k not in s._ftv_infra}
+
+    want = repr(copy.deepcopy(held()))
+    state = s._get_fmu_state()
+    again = state_from_bytes(state_to_bytes(state))
+    assert again.copied is None and state.copied
+    for st in (state, state, again):
+        assert s.do_step(s.time, 0.01)
+        s.x.append(1.0)  # a list of the state changed in place
+        s.added_since = [2.0]  # an attribute the state does not have
+        s._set_fmu_state(st)
+        assert repr(held()) == want
+        assert "added_since" not in s.__dict__
+        assert all(s.__dict__[k] is v for k, v in infra.items())
+    assert repr(state.snapshot) == want  # the state itself untouched by the restores
+
+
+def test_a_result_rows_text_reads_back_as_the_same_bits(tmp_path):
+    names = [f"v{i}" for i in range(len(SPECIAL))]
+    w = ResultWriter(tmp_path / "r.csv", [("time", "s")] + [(n, "1") for n in names])
+    rows = [[0.0, *SPECIAL], [1e16, *reversed(SPECIAL)], [0.1 + 0.2, *[x / 3 for x in SPECIAL]]]
+    for r in rows:
+        w.write(r)
+    w.write([3, *[True] * len(SPECIAL)])  # ints and bools are written as floats
+    w.close(complete=True)
+    with open(tmp_path / "r.csv", newline="") as f:
+        got = list(csv.reader(f))[1:]
+    assert got[-1] == ["3.0", *["1.0"] * len(SPECIAL)]
+    for text, r in zip(got, rows, strict=False):
+        assert text == [repr(float(x)) for x in r]
+        assert _bits(map(float, text)) == _bits(r)
