@@ -27,10 +27,15 @@ from __future__ import annotations
 import json
 import math
 import os
+from itertools import compress, repeat
+from operator import is_
 from pathlib import Path
 
 from ..outputs import FlushedCsv, OutputError, atomic_write_text, check_output
 from ..units import header_unit
+
+#: at most this many values' texts kept (a run's constant columns repeat theirs)
+_TEXTS = 4096
 
 
 def _jsonable(value):
@@ -82,6 +87,7 @@ class ResultWriter:
         self._file = FlushedCsv(self.partial, self.columns, seconds=flush_seconds,
                                 every=flush_every, name="ftv-results")  # fmt: skip
         self.closed = False
+        self._texts: dict[float, str] = {}  # value -> its repr, for the values that repeat
 
     @property
     def rows(self) -> int:
@@ -132,10 +138,21 @@ class ResultWriter:
 
     def write(self, row) -> None:
         """One row: ``repr`` of each value as a float (the shortest text that reads back
-        as the same float). (Callgrind, a 15 s flight's rows: 472 k instructions a row of
-        81 values; with a cache of the texts of values written before, which saved the
-        ``repr`` of the constant columns but looked up every value, 503 k.)"""
-        self._file.writeline(list(map(repr, map(float, row))))
+        as the same float); a value written before takes its text from ``_texts``, the
+        others are found by C-level iteration (callgrind, rows of 81 values of the 15 s
+        flights: 382 k / 503 k instructions a row from the trim / kicked with a loop over
+        every value, 381 k / 500 k so; ``repr`` of every value, no cache, 480 k / 472 k)."""
+        texts = self._texts
+        fields = list(map(texts.get, row))
+        if None in fields:
+            for j in compress(range(len(fields)), map(is_, fields, repeat(None))):
+                x = float(row[j])
+                fields[j] = text = repr(x)
+                if x != 0.0 and x == x:  # (0.0 == -0.0 as a key; NaN is no key)
+                    texts[x] = text
+            if len(texts) > _TEXTS:
+                texts.clear()
+        self._file.writeline(fields)
 
     def close(self, complete: bool, error: str | None = None) -> Path:
         """Finish the file: rename to the final name if complete, else keep ``.partial``.
