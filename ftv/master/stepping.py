@@ -51,7 +51,12 @@ a 20-step process, issue 30): from the trim 295 M per simulated second without t
 estimate and 948 M with it before the shared steps, the state calls on fmi2's C entry
 points and the cheaper rows, 231 M and 739 M after (3.2x); kicked in pitch rate
 (``airframe.q_0`` 0.0349 rad/s) 371 M and 1100 M before, 335 M and 1026 M after (3.1x).
-``estimate=False`` (``--no-error-estimate``) runs without it.
+``estimate=False`` (``--no-error-estimate``) runs without it. Issue 30's per-step cuts of
+25 Dec 2026 (the re-take's row taken as the run's rows are, the FMU states copied and the
+inputs' checks noted by C-level iteration, ``min``/``max`` written out; the same CSV byte
+for byte, tests/test_step_cost.py), counted so (loadavg 1-3; two runs of the base, which
+differ by 2 %, and of the kicked flight after, 3 %): from the trim 503 M -> 440 M with the
+estimate (x0.87), 225 M -> 208 M without; kicked 648 M -> 553 M (x0.85), 271 M -> 252 M.
 
 **Stateless FMUs (issue 30).** An FMU declared stateless (its outputs a function of its
 current inputs and parameters only: :attr:`ftv.core.fmi.contract.Component.stateless`,

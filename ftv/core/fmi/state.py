@@ -19,8 +19,10 @@ popped (a few names), the values' types looked up by ``map`` over a dict's ``get
 bound ``frozenset.__contains__`` is a slot wrapper, several times dearer a call), and a
 container of plain values copied by its own constructor. A state keeps the names of its
 copied values (``FmuState.copied``), so a restore copies those and takes the rest as they
-are (callgrind, the airframe in cruise: save 213 k -> see the module's tests' bench, restore
-182 k -> the same).
+are; the checks' pending sets are int bit masks (:func:`.checks.bit_mask`), kept as they
+are. Callgrind, the instances of the default system in its cruise, the Python side of one
+fmi2GetFMUstate / fmi2SetFMUstate, 25 Dec 2026: airframe 222 k -> 101 k / 224 k -> 70 k
+instructions, engine 108 k -> 54 k / 107 k -> 32 k, controls 74 k -> 52 k / 73 k -> 32 k.
 """
 
 from __future__ import annotations
