@@ -51,7 +51,12 @@ a 20-step process, issue 30): from the trim 295 M per simulated second without t
 estimate and 948 M with it before the shared steps, the state calls on fmi2's C entry
 points and the cheaper rows, 231 M and 739 M after (3.2x); kicked in pitch rate
 (``airframe.q_0`` 0.0349 rad/s) 371 M and 1100 M before, 335 M and 1026 M after (3.1x).
-``estimate=False`` (``--no-error-estimate``) runs without it.
+``estimate=False`` (``--no-error-estimate``) runs without it. Issue 30's per-step cuts of
+25 Dec 2026 (the re-take's row taken as the run's rows are, the FMU states copied and the
+inputs' checks noted by C-level iteration, ``min``/``max`` written out; the same CSV byte
+for byte, tests/test_step_cost.py), counted so (loadavg 1-3; two runs of the base, which
+differ by 2 %, and of the kicked flight after, 3 %): from the trim 503 M -> 440 M with the
+estimate (x0.87), 225 M -> 208 M without; kicked 648 M -> 553 M (x0.85), 271 M -> 252 M.
 
 **Stateless FMUs (issue 30).** An FMU declared stateless (its outputs a function of its
 current inputs and parameters only: :attr:`ftv.core.fmi.contract.Component.stateless`,
@@ -119,6 +124,8 @@ import functools
 import math
 from collections.abc import Callable
 from fractions import Fraction
+from itertools import compress
+from operator import gt, sub
 
 from ..units import header_unit
 from .errors import FMUStatusError, MasterError, fmt_t
@@ -356,16 +363,20 @@ def _on_line(start: list, end: list, w: float) -> list:
 
 
 def _clip(held: list, bounds: list) -> list:
-    """``held`` (per component, inputs or None) inside the declared bounds of each input."""
-
-    def inside(v: float, lo: float | None, hi: float | None) -> float:
-        v = v if hi is None else min(hi, v)
-        return v if lo is None else max(lo, v)
-
-    return [
-        None if vs is None else [inside(v, lo, hi) for v, (lo, hi) in zip(vs, lims, strict=True)]
-        for vs, lims in zip(held, bounds, strict=True)
-    ]
+    """``held`` (per component, inputs or None) inside the declared bounds of each input:
+    ``max(lo, min(hi, v))``, a side without a bound left out. (The builtins written out:
+    ``min(hi, v)`` is ``v if v < hi else hi``, ``max(lo, x)`` is ``x if x > lo else lo``,
+    the same value in every case, a signed zero and NaN too; a call of either costs more
+    than the rest of the line.)"""
+    out = []
+    for vs, lims in zip(held, bounds, strict=True):
+        if vs is not None:
+            if len(vs) != len(lims):
+                raise ValueError("held inputs and their bounds differ in length")
+            vs = [v if hi is None or v < hi else hi for v, (_, hi) in zip(vs, lims)]
+            vs = [v if lo is None or v > lo else lo for v, (lo, _) in zip(vs, lims)]
+        out.append(vs)
+    return out
 
 
 def factor(rate: float, tolerance: float, fmax: float) -> float:
@@ -406,7 +417,9 @@ class Run:
         self.previous = None  # (inputs at the last point, the last step) once stepped
         self._diffs = None  # (|d_i|, scaled |d_i|) of the last step's estimate
         if control.estimate:
-            self.direct = system.vr_getter(self.names)
+            #: the re-take's row: taken as the run's rows are (:func:`.recorder.row_getter`:
+            #: the connected outputs as the propagation read them, the others read)
+            self.direct = system.recorder(self.names)
             skip = self.skip_stateless
             #: the declared-stateless FMUs (none without ``skip_stateless``)
             self.free = [c for c in system.components if skip and c.stateless]
@@ -584,8 +597,13 @@ class Run:
         if row1 is row:  # (no FMU re-taken: the same step)
             self._diffs = None
             return 0.0
-        diffs = [abs(y1 - y) for y, y1 in zip(row, row1, strict=True)]
-        scaled = [d / max(abs(y), ABS_FLOOR) for d, y in zip(diffs, row, strict=True)]
+        if len(row1) != len(row):
+            raise ValueError("the re-take's row and the step's differ in length")
+        # |y1 - y| and |y1 - y| / max(|y|, ABS_FLOOR) per output (max(a, f) written out as
+        # f if f > a else a: the builtin's call costs more than the rest of the line)
+        diffs = list(map(abs, map(sub, row1, row)))
+        f = ABS_FLOOR
+        scaled = [d / (f if f > a else a) for d, a in zip(diffs, map(abs, row))]
         self._diffs = diffs, scaled
         total = sum(scaled)  # (NaN if one is: they are >= 0)
         return total if total != total else max(scaled, default=0.0)
@@ -596,12 +614,13 @@ class Run:
         if self._diffs is None:
             return
         diffs, scaled = self._diffs
-        err_max, scaled_max = self.err_max, self.scaled_max
-        for i, d in enumerate(diffs):
-            if d > err_max[i]:
-                err_max[i], self.err_time[i] = d, t
-            if scaled[i] > scaled_max[i]:
-                scaled_max[i] = scaled[i]
+        err_max, err_time = self.err_max, self.err_time
+        at = range(len(diffs))
+        for i in compress(at, map(gt, diffs, err_max)):  # a new largest (NaN: none)
+            err_max[i], err_time[i] = diffs[i], t
+        scaled_max = self.scaled_max
+        for i in compress(at, map(gt, scaled, scaled_max)):
+            scaled_max[i] = scaled[i]
 
     # ------------------------------------------------------------------ summary
     def summary(self, loops) -> dict:

@@ -10,13 +10,29 @@ plain: an immutable scalar (float, int, bool, str, bytes, None) is kept, not cop
 ``deepcopy`` keeps it: the same object), a list, tuple, set or dict is copied element by
 element the same way, anything else goes to ``deepcopy``; one memo serves them all, so an
 object two attributes share is copied once and stays shared, as with ``deepcopy`` alone.
+
+Cost (issue 30): a Python-backed FMU saves its state at every step of the error estimate
+(:mod:`ftv.master.stepping`) and restores it after the re-take, and the airframe has some
+80 attributes. A bytecode a value is ~100 instructions on this interpreter, so no step
+goes over the values in Python: the dict is copied whole by ``dict``, the infrastructure
+popped (a few names), the values' types looked up by ``map`` over a dict's ``get`` (a
+bound ``frozenset.__contains__`` is a slot wrapper, several times dearer a call), and a
+container of plain values copied by its own constructor. A state keeps the names of its
+copied values (``FmuState.copied``), so a restore copies those and takes the rest as they
+are; the checks' pending sets are int bit masks (:func:`.checks.bit_mask`), kept as they
+are. Callgrind, the instances of the default system in its cruise, the Python side of one
+fmi2GetFMUstate / fmi2SetFMUstate, 25 Dec 2026: airframe 222 k -> 101 k / 224 k -> 70 k
+instructions, engine 108 k -> 54 k / 107 k -> 32 k, controls 74 k -> 52 k / 73 k -> 32 k.
 """
 
 from __future__ import annotations
 
 import copy
 import pickle
+from collections import deque
 from dataclasses import dataclass
+from itertools import compress, repeat
+from operator import is_
 from typing import Any
 
 from .errors import FmuUsageError, describe
@@ -42,53 +58,87 @@ class FmuState:
     snapshot: dict[str, Any] | None
     error: str | None = None
     blob: bytes | None = None  # serialized form, computed once (size and bytes must agree)
+    #: the names whose values in ``snapshot`` are copies (not kept as they were): a
+    #: restore copies these again; None: not known (a de-serialized state), found then
+    copied: list[str] | None = None
 
+
+#: runs an iterator to its end, keeping nothing (the recipe of itertools' documentation)
+_consume = deque(maxlen=0).extend
 
 #: the types whose values a state keeps as they are (immutable, and holding no object)
 _KEPT = frozenset((float, int, bool, str, bytes, type(None)))
+#: type -> False for a kept type: ``get(type, True)`` is True for a value to be copied
+_COPIED = dict.fromkeys(_KEPT, False).get
+
+
+def _to_copy(values: dict[str, Any]) -> list[str]:
+    """The names in ``values`` whose values are not of a kept type (C-level iteration)."""
+    return list(compress(values, map(_COPIED, map(type, values.values()), repeat(True))))
 
 
 def copy_state(values: dict[str, Any], inst) -> dict[str, Any]:
     """A copy of the attribute values ``values`` (``deepcopy``'s, cheaper: see the module
     doc); a reference to ``inst`` itself stays a reference to it."""
-    memo: dict[int, Any] = {id(inst): inst}
-    kept = _KEPT
-    return {k: v if type(v) in kept else _copy(v, memo) for k, v in values.items()}
+    new = dict(values)
+    _copy_values(new, _to_copy(new), inst)
+    return new
+
+
+def _copy_values(new: dict[str, Any], names: list[str], inst) -> None:
+    """Replace the values of ``names`` in ``new`` (a dict of its own) by their copies."""
+    if names:
+        memo: dict[int, Any] = {id(inst): inst}
+        for k in names:
+            new[k] = _copy(new[k], memo)
 
 
 def _copy(value: Any, memo: dict[int, Any]) -> Any:
     """``copy.deepcopy(value, memo)``: a list, tuple, set or dict element by element (a
-    kept element as it is), anything else by ``deepcopy``."""
+    kept element as it is; one of kept elements only by its constructor), anything else
+    by ``deepcopy``. (The tests of kept elements are written out, not called: a call is
+    dear.)"""
     kind = type(value)
     if kind is tuple:  # immutable: the same tuple unless an element had to be copied
+        if _KEPT.issuperset(map(type, value)):
+            return value
         items = [v if type(v) in _KEPT else _copy(v, memo) for v in value]
-        return value if all(a is b for a, b in zip(items, value)) else tuple(items)
+        return value if all(map(is_, items, value)) else tuple(items)
     if kind not in (list, set, dict):
         return copy.deepcopy(value, memo)
     done = memo.get(id(value))
     if done is not None:
         return done
-    if kind is dict:
-        new = memo[id(value)] = {}
-        for k, v in value.items():
-            new[k if type(k) in _KEPT else _copy(k, memo)] = (
-                v if type(v) in _KEPT else _copy(v, memo)
-            )
+    if kind is list:
+        if _KEPT.issuperset(map(type, value)):
+            new = memo[id(value)] = list(value)
+            return new
+        new = memo[id(value)] = []
+        new.extend([v if type(v) in _KEPT else _copy(v, memo) for v in value])
         return new
     if kind is set:  # elements are hashable: a kept one as it is
+        if _KEPT.issuperset(map(type, value)):
+            new = memo[id(value)] = set(value)
+            return new
         new = memo[id(value)] = set()
         new.update(v if type(v) in _KEPT else _copy(v, memo) for v in value)
         return new
-    new = memo[id(value)] = []
-    new.extend([v if type(v) in _KEPT else _copy(v, memo) for v in value])
+    if _KEPT.issuperset(map(type, value)) and _KEPT.issuperset(map(type, value.values())):
+        new = memo[id(value)] = dict(value)
+        return new
+    new = memo[id(value)] = {}
+    for k, v in value.items():
+        new[k if type(k) in _KEPT else _copy(k, memo)] = v if type(v) in _KEPT else _copy(v, memo)
     return new
 
 
 def save_state(inst) -> FmuState:
     """The state of ``inst`` (its ``_ftv_infra`` attributes left out); raises on failure."""
-    infra = inst._ftv_infra
-    snap = {k: v for k, v in inst.__dict__.items() if k not in infra}
-    return FmuState(inst.modelName, copy_state(snap, inst))
+    snap = dict(inst.__dict__)
+    _consume(map(snap.pop, inst._ftv_infra, repeat(None)))  # (C-level: a few names)
+    copied = _to_copy(snap)
+    _copy_values(snap, copied, inst)
+    return FmuState(inst.modelName, snap, copied=copied)
 
 
 def restore_state(inst, state: FmuState) -> None:
@@ -100,11 +150,14 @@ def restore_state(inst, state: FmuState) -> None:
         raise FmuUsageError(f"the FMU state is unusable: {state.error}")
     if state.model != inst.modelName:
         raise FmuUsageError(f"the FMU state belongs to FMU {state.model!r}")
-    new = copy_state(state.snapshot, inst)
+    new = state.snapshot.copy()  # (dict.copy clones the table: dict() inserts each)
+    _copy_values(new, _to_copy(new) if state.copied is None else state.copied, inst)
+    d = inst.__dict__
+    d.update(new)
     infra = inst._ftv_infra
-    for k in [k for k in inst.__dict__ if k not in infra and k not in new]:
-        del inst.__dict__[k]
-    inst.__dict__.update(new)
+    if len(d) != len(new) + sum(map(d.__contains__, infra)):  # attributes added since
+        for k in (d.keys() - new.keys()).difference(infra):
+            del d[k]
 
 
 def state_to_bytes(state: FmuState) -> bytes:
