@@ -8,13 +8,18 @@ calls set Reals only).
 * An open-loop variant flies bit for bit as started steady at its throttle (our master,
   ``engine.start_steady = true`` set: the start every open-loop variant had before): the
   written spool is the float the steady start computes.
+* A vehicle of one's own (``ftv build --vehicle``) binds the spools of its own engine (its
+  idle speed), a folder without an engine the CTAT's.
 * The TwinEngine FMU with nothing set starts steady at the default trim's throttle start:
   its spool stays put over a step (the exact first-order response of a steady spool).
 """
 
 from __future__ import annotations
 
+import shutil
+import warnings
 import zipfile
+from pathlib import Path
 
 import pytest
 from lxml import etree
@@ -88,3 +93,45 @@ def test_the_engine_fmu_with_nothing_set_starts_steady_at_the_trimmed_throttle(b
     for s in ("spool_L", "spool_R"):
         assert res[s][0] == pytest.approx(IDLE + thr * (1.0 - IDLE), rel=1e-12), s
         assert res[s][-1] == res[s][0], s  # a steady spool: N_cmd + (N - N_cmd) e^(-t/tau)
+
+
+@pytest.mark.parametrize("own_engine", [True, False], ids=["own-engine", "no-engine"])
+def test_the_spools_are_those_of_the_engine_the_vehicle_gives(built_fmus, tmp_path, own_engine):
+    """``ftv build --vehicle``: the FMUs carry that vehicle's idle and maximum spool speeds
+    (no FMU parameters), so its sets bind N_cmd of that engine: here an idle of 30,000 rpm
+    (a copy of examples/vehicles/ctat_heavy with N_idle changed; hand check with 108,000 rpm)
+    instead of the CTAT's 36,000. A folder with no engine binds values over the CTAT's FMUs:
+    the CTAT's idle."""
+    from ftv.ssp.write import SSPWriteWarning, write_ssp_directory
+
+    data = tmp_path / "vehicle"
+    heavy = Path(__file__).resolve().parent.parent / "examples" / "vehicles" / "ctat_heavy"
+    shutil.copytree(heavy, data)
+    toml = data / "engine.toml"
+    text = toml.read_text(encoding="utf-8")
+    assert "N_idle = { value = 36000.0," in text
+    toml.write_text(text.replace("N_idle = { value = 36000.0,", "N_idle = { value = 30000.0,"),
+                    encoding="utf-8")  # fmt: skip
+    if not own_engine:
+        for f in data.iterdir():
+            if f.name != "airframe.toml":
+                f.unlink()
+    idle = (30000.0 if own_engine else N_IDLE_RPM) / N_MAX_RPM
+    out = tmp_path / "ssp"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SSPWriteWarning)
+        write_ssp_directory(built_fmus, out, vehicle=data, controls={"throttle_L": 0.61,
+                            "throttle_R": 0.62}, copy_fmus=False)  # fmt: skip
+    ssd = etree.parse(str(out / variant_files()["default"]))
+
+    def values(instance: str) -> dict[str, str]:
+        comp = ssd.find(f".//ssd:Component[@name='{instance}']", NS)
+        src = comp.find("ssd:ParameterBindings/ssd:ParameterBinding", NS).get("source")
+        root_el = etree.parse(str(out / src)).getroot()
+        return {p.get("name"): p[0].get("value")
+                for p in root_el.iterfind("ssv:Parameters/ssv:Parameter", NS)}  # fmt: skip
+
+    thr, engine = values("controls"), values("engine")
+    for s, t in (("L", 0.61), ("R", 0.62)):
+        assert float(thr[f"throttle_{s}_cmd"]) == t
+        assert float(engine[f"spool_{s}_0"]) == pytest.approx(idle + t * (1.0 - idle), rel=1e-14)

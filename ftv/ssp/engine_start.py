@@ -44,19 +44,31 @@ class EngineStartError(ValueError):
     """A variant's engine set cannot be given its start spools (the message says why)."""
 
 
-def start_spools(variables: Mapping, written: Mapping[str, float]) -> list[dict]:
+def engine_of(vehicle) -> MicroJet:
+    """The engine whose N_cmd the engine FMU computes: the one of the vehicle the writer
+    binds (``ftv build --vehicle``: its FMUs carry that vehicle's data, idle and maximum
+    spool speeds included, which are no FMU parameters), or the CTAT's when that vehicle
+    has no complete engine (a folder of a few files binding values over the CTAT's FMUs)."""
+    if vehicle is not None and "engine.N_idle" in vehicle.params:
+        try:
+            return MicroJet.from_vehicle(vehicle)
+        except (KeyError, ValueError):  # no cycle data beside it: not an engine's vehicle
+            pass
+    return MicroJet.from_vehicle(load_vehicle())
+
+
+def start_spools(variables: Mapping, written: Mapping[str, float], vehicle=None) -> list[dict]:
     """The rows (``name``, ``type``, ``value``, ``unit``, ``description``, ``source``,
     ``provenance``: ftv.ssp.write's parameter values) binding ``spool_{L,R}_0`` of an FMU
     whose ``variables`` (name -> variable) declare them; [] for another FMU.
 
     ``written``: the Real values written so far into the variant's sets, by name (the
-    controls' ``throttle_*_cmd``, unit 1). N_cmd is the engine FMU's: from the vehicle data
-    the FMU carries (ftv/data/ctat: its idle and maximum spool speeds are no parameters),
-    whatever vehicle the writer binds."""
+    controls' ``throttle_*_cmd``, unit 1). N_cmd is the engine FMU's (:func:`engine_of`
+    ``vehicle``, the vehicle the writer binds)."""
     names = [f"spool_{s}_0" for s in SIDES]
     if not all(n in variables for n in names):
         return []
-    jet = MicroJet.from_vehicle(load_vehicle())
+    jet = engine_of(vehicle)
     rows = []
     for s, name in zip(SIDES, names, strict=True):
         cmd = f"throttle_{s}_cmd"

@@ -761,7 +761,7 @@ def _write_parameter_sets(variant: Variant, fmus, given, vehicle, units, out_dir
                 _warn_lacking(spec, got, fmu, file)
             have = {v.name for v in values}
             values += [v for v in got if v.name not in have]
-        values += [_Value(**row) for row in start_spools(fmu.variables, written)]
+        values += [_Value(**row) for row in start_spools(fmu.variables, written, vehicle)]
         merged = ParameterSetSpec(
             parameter_set_name(variant),
             inst,
