@@ -35,7 +35,8 @@ def _static_thrust(fmu: Path, tmp: Path) -> float:
     u = _Unit(fmu, tmp)
     try:
         u.start()
-        u.set(throttle_L=1.0, throttle_R=1.0, h=0.0, V=0.0)
+        # the spools steady at the throttle (the engine's start is the trim's given spools)
+        u.set(start_steady=True, throttle_L=1.0, throttle_R=1.0, h=0.0, V=0.0)
         return u.get("thrust_L")
     finally:
         u.close()

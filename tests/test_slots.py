@@ -54,6 +54,9 @@ def test_shipped_components_fit_their_slot(built_fmus, model, slot):
     assert rc == 0, out
     assert f"FITS slot {slot!r}" in out and "DOES NOT FIT" not in out
     assert "state save/restore" in out  # the shipped FMUs can get and set their state
+    if slot == "engine":  # the throttle sweep saw the steady thrust: the rated 190 N at
+        # full throttle (seed Table 1), not the thrust of the spools the FMU starts at
+        assert "steady thrust does not fall with the throttle (max 190 N static)" in out, out
 
 
 def test_component_of_another_slot_is_refused_with_the_mismatch(built_fmus):

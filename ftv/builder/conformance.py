@@ -178,7 +178,13 @@ class _Unit:
                                f"{self.comp.pop_error() or exc}") from None  # fmt: skip
 
     def set(self, **values):
-        self.call("setReal", [self.vr[k] for k in values], list(values.values()))
+        """Set Reals (and a Boolean given as a bool, through fmi2SetBoolean)."""
+        flags = {k: v for k, v in values.items() if isinstance(v, bool)}
+        reals = {k: v for k, v in values.items() if k not in flags}
+        if flags:
+            self.call("setBoolean", [self.vr[k] for k in flags], list(flags.values()))
+        if reals:
+            self.call("setReal", [self.vr[k] for k in reals], list(reals.values()))
 
     def get(self, *names):
         vals = self.call("getReal", [self.vr[n] for n in names])
@@ -364,6 +370,8 @@ def _run_bleed(u: _Unit, rep: CheckReport, contract: SlotContract) -> None:
 
 def _run_engine(u: _Unit, rep: CheckReport, contract: SlotContract) -> None:
     u.start()
+    if "start_steady" in u.vr:  # TwinEngine starts at given spools unless told (the trim
+        u.set(start_steady=True)  # sets it, ftv.trim.system_plant): the steady values here
     outs = [c.name for c in contract.connectors if c.causality == "output"]
     mono, prev = _Finding(), None
     for thr in (0.0, 0.25, 0.5, 0.75, 1.0):

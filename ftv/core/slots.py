@@ -582,7 +582,9 @@ def contracts_markdown() -> str:
         "communication point; an *output* is read after it; a *calculatedParameter* is "
         "read once after initialization (the trim reads these). Every FMU is FMI 2.0 "
         "co-simulation. In initialization mode the trim sets inputs and reads outputs many "
-        "times without stepping: outputs there must be the steady (trim) values.",
+        "times without stepping: outputs there must be the steady (trim) values (an "
+        "engine with a Boolean parameter `start_steady`, as the shipped TwinEngine, which "
+        "starts at given spools: with it true, as the trim and check-component set it).",
         "",
     ]
     for c in CONTRACTS.values():
