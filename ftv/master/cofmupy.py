@@ -40,7 +40,7 @@ import logging
 from pathlib import Path
 
 from ..ssp.archive import extract_ssp
-from ..units import UnitError, canonical, convert
+from ..units import canonical
 from .errors import MasterError
 from .ssd import read_parameter_sets as parameter_sets
 from .system import CoSimSystem
@@ -91,19 +91,12 @@ def _init_value(comp, name: str, value, unit: str | None, origin: str):
     if var is None:
         raise CofmupyConfigError(f"{origin}: {comp.name} ({comp.path.name}) has no {name!r}")
     calls = _CALLS[comp.md.fmiVersion]
-    if var.type in _FLOATS and var.type in calls["initialization"]:
-        if isinstance(value, bool | str):
-            raise CofmupyConfigError(
-                f"{origin}: {comp.name}.{name} is a {var.type} given a "
-                f"{type(value).__name__} value {value!r}: give a number"
-            )
-        if unit and canonical(unit) != _unit(var):
-            try:
-                return convert(float(value), unit, _unit(var))
-            except UnitError as exc:
-                raise CofmupyConfigError(f"{origin}: {comp.name}.{name}: {exc}") from None
-        return float(value)
-    given = typed(comp, var, value, unit, origin)
+    if var.type in _FLOATS and isinstance(value, bool | str):
+        raise CofmupyConfigError(
+            f"{origin}: {comp.name}.{name} is a {var.type} given a "
+            f"{type(value).__name__} value {value!r}: give a number"
+        )
+    given = typed(comp, var, value, unit, origin)  # (a float in the variable's unit)
     if var.type in calls["initialization"]:
         return given
     start = None if var.start is None else typed(comp, var, var.start, None, "start")
