@@ -30,11 +30,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-from lxml import etree
-
 from ..core.propulsion.engine import MicroJet
 from ..core.vehicle import load_vehicle
-from .validate import NS
+from .validate import validate_ssv
 
 SIDES = ("L", "R")
 SOURCE = "ftv.ssp.engine_start: the steady spool N_cmd of the variant's trimmed throttle"
@@ -94,10 +92,6 @@ def start_spools(variables: Mapping, written: Mapping[str, float], vehicle=None)
 
 
 def written_reals(ssv: Path) -> dict[str, float]:
-    """name -> value of the ``ssv:Real`` parameters of the .ssv file ``ssv`` (as written)."""
-    root = etree.parse(str(ssv)).getroot()
-    return {
-        p.get("name"): float(p.find("ssv:Real", NS).get("value"))
-        for p in root.iterfind("ssv:Parameters/ssv:Parameter", NS)
-        if p.find("ssv:Real", NS) is not None
-    }
+    """name -> value of the ``ssv:Real`` parameters of the .ssv file ``ssv`` as written
+    (read back by the validator, :func:`ftv.ssp.validate.validate_ssv`)."""
+    return {n: p.value for n, p in validate_ssv(ssv).parameters.items() if p.type == "Real"}
