@@ -432,16 +432,21 @@ def _read_snapshot(directory: Path) -> dict:
     return snap if isinstance(snap, dict) else {}
 
 
-def _parse_toml(path: Path, text: str, snapshot: dict, parsed=None) -> dict:
-    """``tomllib.loads(text)``, from the snapshot when it holds this file's exact text,
-    else from ``parsed`` (a host's cache by content: ``get(text)`` -> the data or None,
-    ``put(text, data)``; e.g. :class:`ftv.master.parsed_toml.ParsedToml`) when given."""
-    entry = snapshot.get(path.name)
-    if isinstance(entry, dict) and "data" in entry:
-        import hashlib
+def _sha256(text: str) -> str:
+    """The SHA-256 of ``text`` (UTF-8), hex: what the snapshot and :data:`_LOADED` key on."""
+    import hashlib
 
-        if entry.get("sha256") == hashlib.sha256(text.encode("utf-8")).hexdigest():
-            return entry["data"]
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _parse_toml(path: Path, text: str, digest: str, snapshot: dict, parsed=None) -> dict:
+    """``tomllib.loads(text)`` (``digest``: its :func:`_sha256`), from the snapshot when it
+    holds this file's exact text, else from ``parsed`` (a host's cache by content:
+    ``get(text)`` -> the data or None, ``put(text, data)``; e.g.
+    :class:`ftv.master.parsed_toml.ParsedToml`) when given."""
+    entry = snapshot.get(path.name)
+    if isinstance(entry, dict) and "data" in entry and entry.get("sha256") == digest:
+        return entry["data"]
     if parsed is not None:
         got = parsed.get(text)
         if isinstance(got, dict):
@@ -458,7 +463,6 @@ def _parse_toml(path: Path, text: str, snapshot: dict, parsed=None) -> dict:
 def write_parsed_snapshot(directory: str | Path) -> Path | None:
     """Write :data:`PARSED_SNAPSHOT` of ``directory``'s parameter files (build time); None
     (and no file) if a file holds a value JSON cannot carry exactly (a TOML date)."""
-    import hashlib
     import json
 
     directory = Path(directory)
@@ -472,8 +476,7 @@ def write_parsed_snapshot(directory: str | Path) -> Path | None:
             exact = False
         if not exact:
             return None
-        snap[path.name] = {"sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
-                           "data": data}  # fmt: skip
+        snap[path.name] = {"sha256": _sha256(text), "data": data}
     out = directory / PARSED_SNAPSHOT
     out.write_text(json.dumps(snap, separators=(",", ":")), encoding="utf-8")
     return out
@@ -502,13 +505,6 @@ def _read_texts(base: Path, files: list[Path]) -> list[str]:
     return texts
 
 
-def _texts_key(base: Path, files: list[Path], texts: list[str]) -> tuple:
-    import hashlib
-
-    digests = (hashlib.sha256(t.encode("utf-8")).hexdigest() for t in texts)
-    return (str(base), *zip([p.name for p in files], digests, strict=True))
-
-
 def load_vehicle(
     directory: str | Path | None = None, convert: Converter | None = None, parsed=None
 ) -> Vehicle:
@@ -531,13 +527,14 @@ def load_vehicle(
         raise VehicleDataError(f"no .toml parameter files in {directory}")
     base = directory.resolve()
     texts = _read_texts(base, files)
-    key = _texts_key(base, files, texts) if convert is None else None
+    digests = [_sha256(t) for t in texts]  # (each text hashed once: key and snapshot)
+    key = (str(base), *zip([p.name for p in files], digests)) if convert is None else None
     if key is not None and key in _LOADED:  # the same texts as this process read
         done = _LOADED[key]
         return Vehicle(done.name, dict(done.params), directory)
     snapshot = _read_snapshot(directory)
-    for path, text in zip(files, texts, strict=True):
-        data = _parse_toml(path, text, snapshot, parsed)
+    for path, text, digest in zip(files, texts, digests, strict=True):
+        data = _parse_toml(path, text, digest, snapshot, parsed)
         name = _meta_name(data.get("meta"), text, str(path), name)
         found: dict[str, Parameter] = {}
         _walk(data, "", path.name, found, key_lines(text), convert)
