@@ -80,8 +80,8 @@ class Edition:
         ``Fmi3Slave`` among its bases, and the bootstrap checks pythonfmu3's files."""
         if self.standard == "2.0":
             return entry, boot
-        line = "class {model}(_FtvComponent):"
-        keep = "_ftv_keep(globals())\n"
+        line = "class {model}(_ftv_boot.FtvComponent):"
+        keep = "_ftv_boot.keep_module_dict(globals())\n"
         if entry.count(line) != 1 or entry.count(keep) != 1 or '"pythonfmu"' not in boot:
             raise FmuBuildError(
                 "FMI 3.0 build: the entry/bootstrap templates (ftv/fmi/templates.py) no "
@@ -90,7 +90,7 @@ class Edition:
         entry = entry.replace(
             keep,
             keep + "\nfrom pythonfmu3 import Fmi3Slave  # noqa: E402 (checked by the bootstrap)\n",
-        ).replace(line, "class {model}(_FtvComponent, Fmi3Slave):")
+        ).replace(line, "class {model}(_ftv_boot.FtvComponent, Fmi3Slave):")
         return entry, boot.replace('"pythonfmu"', '"pythonfmu3"')
 
 

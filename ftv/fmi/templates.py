@@ -29,12 +29,15 @@ FMU's code (see its docstring):
 
 _FTV_CODE_SHA256 = {code_sha256!r}
 
-from {boot} import FtvComponent as _FtvComponent, keep_module_dict as _ftv_keep  # noqa: E402
+# one class is bound here: pythonfmu's binary (findClass) compiles a std::regex and searches
+# the MRO of every class bound in this module at each instantiation (~5 M instructions a
+# class), so the bootstrap's base class is reached through its module
+import {boot} as _ftv_boot  # noqa: E402
 
-_ftv_keep(globals())
+_ftv_boot.keep_module_dict(globals())
 
 
-class {model}(_FtvComponent):
+class {model}(_ftv_boot.FtvComponent):
     """The FMU {model}: {cls} of the component slave script."""
 
     model_name = {model!r}
