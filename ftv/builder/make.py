@@ -10,7 +10,9 @@ With no ``--vehicle``: the CTAT (what ``python build_fmus.py`` builds in the rep
 An FMU built for another vehicle carries that vehicle's data inside it: the build puts a
 copy of the data files at the top of each component's script
 (:func:`ftv.core.vehicle.embed_default_vehicle`), so the FMU's own copy of the physics core reads
-them instead of the CTAT's.
+them instead of the CTAT's. Every FMU built (the CTAT's too) also carries the vehicle's
+record as data, ``resources/ftv-vehicle-record.json`` (:mod:`ftv.trim.jet_record`): what
+a host reads to know the vehicle (the trim report's secondary-jet figure).
 
 ``ftv build-component FILE.py:CLASS --slot SLOT --out FILE.fmu`` builds a user's subclass of
 a slot's base class (:mod:`ftv.core.slots`) into an FMU, checks it against the slot's contract
@@ -301,6 +303,7 @@ def build_fmus(
     from ..core.aero.cache import warm
     from ..fmi.build import build_fmu  # here: the other commands never load the FMU builder
     from ..fmi.edition import edition
+    from ..trim.jet_record import write_record
 
     dest = Path(dest)
     known = [cls for _, cls in FMUS]
@@ -319,6 +322,7 @@ def build_fmus(
     out: dict[str, list[Path]] = {ed.standard: [] for ed in editions}
     saved = _vehicle_mod._EMBEDDED
     with tempfile.TemporaryDirectory(prefix="ftv_build_") as tmp:
+        record = [write_record(vehicle, tmp)]  # the vehicle's record, in every FMU
         try:
             for script, cls in todo:
                 src = COMPONENTS_DIR / script
@@ -329,9 +333,8 @@ def build_fmus(
                 for ed in editions:
                     t0 = time.perf_counter()
                     where = dest / ed.subdir if ed.subdir else dest
-                    path = build_fmu(
-                        src, where, model_name=cls, class_name=cls, standard=ed.standard
-                    )
+                    path = build_fmu(src, where, record, model_name=cls, class_name=cls,
+                                     standard=ed.standard)  # fmt: skip
                     if verbose:
                         shown = f"{ed.subdir}/{path.name}" if ed.subdir else path.name
                         print(f"  built {shown} ({time.perf_counter() - t0:.2f} s)")

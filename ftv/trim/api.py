@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 
 from . import phases
-from .secondary_jet import secondary_jet
+from .secondary_jet import jet_data, secondary_jet
 from .session import session_for
 from .solver import TrimResult
 from .system_plant import FMUPlant
@@ -26,7 +26,15 @@ def plant_for(system) -> FMUPlant:
 def solve(system, spec, tol: float = 1e-10, warm: bool = True) -> TrimResult:
     """Trim ``spec`` on the system's FMUs (``TrimSession.solve``): with ``warm``, from the
     last feasible trim of the same form of the system's session."""
-    return session_for(system).solve(spec, tol=tol, warm=warm)
+    session = session_for(system)
+    return _with_jet_data(session, session.solve(spec, tol=tol, warm=warm))
+
+
+def _with_jet_data(session, res: TrimResult) -> TrimResult:
+    """``res`` with the data of its secondary-jet figure (``TrimResult.jet_data``: the
+    system's FMUs' vehicle records as the system is set now, or why there are none)."""
+    res.jet_data = jet_data(session.system)
+    return res
 
 
 def clear_warm_start(system) -> None:
@@ -38,13 +46,19 @@ def clear_warm_start(system) -> None:
 def trim_phase(system, phase: str, V: float, **conditions) -> TrimResult:
     """Trim one of the seed's phases (SI inputs: ``TrimSession.trim_phase``) on a system
     or a session. ``warm=False``: start cold, whatever was trimmed before."""
-    return session_for(system).trim_phase(phase, V, **conditions)
+    session = session_for(system)
+    return _with_jet_data(session, session.trim_phase(phase, V, **conditions))
 
 
 def trim_min_air(system, phase: str, V: float, objective: str = "secondary-air", **conditions):
     """The minimum-air trim of a phase (``TrimSession.trim_min_air``): a ``MinAirResult``
     (its ``result`` the trim, ``plain`` the plain trim, every combination of slot states)."""
-    return session_for(system).trim_min_air(phase, V, objective, **conditions)
+    session = session_for(system)
+    m = session.trim_min_air(phase, V, objective, **conditions)
+    for res in (m.result, m.plain):
+        if res is not None:
+            _with_jet_data(session, res)
+    return m
 
 
 def report_min_air(m, variant: dict | None = None) -> dict:
@@ -63,7 +77,8 @@ def check_flight(system, res: TrimResult, duration: float, step: float = 0.01, *
 
 def trim_custom(system, V, h, free, residuals, fixed) -> TrimResult:
     """A custom trim (``TrimSession.trim_custom``)."""
-    return session_for(system).trim_custom(V, h, free, residuals, fixed)
+    session = session_for(system)
+    return _with_jet_data(session, session.trim_custom(V, h, free, residuals, fixed))
 
 
 def variant_of(system) -> dict:
@@ -173,20 +188,31 @@ def report(res: TrimResult, variant: dict | None = None) -> dict:
 
 def _secondary_jets(res: TrimResult) -> dict:
     """``secondary_jet_thrust_N`` [L, R] and ``secondary_jet_pct_of_thrust`` [L, R] of a
-    trim (``ftv.trim.secondary_jet``); None for an engine whose number cannot be given (a
-    trim that did not converge, an output the system lacks)."""
-    o, fc = res.outputs, res.condition
+    trim (``ftv.trim.secondary_jet``), from the data of the system's own FMUs
+    (``secondary_jet_source`` says whose); None for an engine whose number cannot be given
+    (a trim that did not converge, an output the system lacks) and for both when the data
+    cannot be established (``secondary_jet_refused`` says why and what would give it)."""
+    o, fc, data = res.outputs, res.condition, res.jet_data
+    if data is None:
+        data = "the trim was not made through ftv.trim.api, which reads the system's data"
+    refused = data if isinstance(data, str) else None
     F, pct = [], []
     for s in "LR":
         jet = None
-        if res.converged:
-            jet = secondary_jet(o.get(f"mdot_s_{s}_kg_s", math.nan), o.get(f"spool_{s}", math.nan),
+        if res.converged and refused is None:
+            jet = secondary_jet(data, o.get(f"mdot_s_{s}_kg_s", math.nan),
+                                o.get(f"spool_{s}", math.nan),
                                 o.get(f"bleed_fraction_{s}", math.nan), fc.V, fc.h)  # fmt: skip
         T = o.get(f"thrust_{s}_N", math.nan)
         F.append(None if jet is None else jet["thrust_N"])
         ok = jet is not None and math.isfinite(T) and T > 0.0
         pct.append(100.0 * jet["thrust_N"] / T if ok else None)
-    return {"secondary_jet_thrust_N": F, "secondary_jet_pct_of_thrust": pct}
+    return {
+        "secondary_jet_thrust_N": F,
+        "secondary_jet_pct_of_thrust": pct,
+        "secondary_jet_source": None if refused else data.source,
+        "secondary_jet_refused": refused,
+    }
 
 
 def format_report(rep: dict) -> str:
@@ -216,12 +242,7 @@ def format_report(rep: dict) -> str:
         f"({rep['secondary_flow_kg_s'][0]:.4f} / {rep['secondary_flow_kg_s'][1]:.4f} kg/s)",
         f"  fuel flow = {rep['fuel_flow_kg_s'] * 60e3:.1f} g/min",
     ]
-    F, pct = rep.get("secondary_jet_thrust_N"), rep.get("secondary_jet_pct_of_thrust")
-    if F and None not in F and pct and None not in pct:
-        lines.append(
-            f"  secondary jet momentum, left out (convention, ftv/trim/secondary_jet.py) = "
-            f"{F[0]:.2f} / {F[1]:.2f} N (L/R), {pct[0]:.1f} / {pct[1]:.1f} % of the thrust"
-        )
+    lines.append(_secondary_jet_line(rep))
     if rep.get("radius_m") is not None:
         lines.append(f"  radius = {rep['radius_m']:.2f} m")
     if rep.get("turn_rate_deg_s") is not None:
@@ -234,6 +255,21 @@ def format_report(rep: dict) -> str:
         f"{rep['evaluations']} evaluations, {1e3 * rep['wall_s']:.1f} ms"
     )
     return "\n".join(lines)
+
+
+def _secondary_jet_line(rep: dict) -> str:
+    """The report's secondary-jet line: the figure and whose data it is, or why not."""
+    head = "  secondary jet momentum, left out (convention, ftv/trim/secondary_jet.py)"
+    F, pct = rep.get("secondary_jet_thrust_N"), rep.get("secondary_jet_pct_of_thrust")
+    if F and None not in F and pct and None not in pct:
+        return (
+            f"{head} = {F[0]:.2f} / {F[1]:.2f} N (L/R), {pct[0]:.1f} / {pct[1]:.1f} % of the "
+            f"thrust; data of {rep.get('secondary_jet_source')}"
+        )
+    why = rep.get("secondary_jet_refused") or (
+        "the engine's operating point at the trim is outside the cycle model"
+    )
+    return f"{head}: not given: {why}"
 
 
 def _min_air_lines(rep: dict) -> list[str]:

@@ -22,53 +22,119 @@ when it comes from outside. It acts along the slot, i.e. along the turned jet: c
 it would take its size off the thrust the engine must give (the turned force and its
 moment being the same, the deflection to first order the same), so the throttle, and
 with it the primary and secondary flows, would be lower. An upper bound (no slot loss,
-full expansion); the cycle and slot data are the CTAT's (ftv/data/ctat).
+full expansion).
+
+Whose data: the cycle is that of the system's ``engine`` FMU, the supply factor and tank
+temperature those of its ``bleed_penalty`` FMU, as each was built: ``ftv build`` writes
+the vehicle's values into every FMU it builds (:mod:`.jet_record`), and :func:`jet_data`
+reads them from the FMUs as loaded. Where a record is missing or not valid (a user's own
+engine or bleed-penalty FMU, an FMU of another tool), or the engine runs efficiencies
+other than its record's (``--set engine.eta_c``, a study's sample: the engine FMU
+re-calibrates its cycle, which this would have to repeat), the figure is refused (None)
+with the reason, never taken from another vehicle.
 """
 
 from __future__ import annotations
 
-import functools
+import dataclasses
 import math
+import weakref
 
 from ..core.environment.atmosphere import isa
 from ..core.propulsion.nozzle import secondary_jet_thrust_N
+from .jet_record import RecordError, read_record
+
+#: the components whose data the figure takes (instance names of ftv/data/ctat/system.toml)
+ENGINE, SUPPLY = "engine", "bleed_penalty"
+#: what gives the figure where it is refused
+REMEDY = (
+    "the figure is given for a system whose engine and bleed-penalty FMUs were built by "
+    "`ftv build` (they carry their vehicle's data) running their vehicle's eta_c, eta_t"
+)
 
 
-@functools.lru_cache(maxsize=1)
-def _data():
-    from ..core.propulsion.cycle import CycleDesign, cycle_for
-    from ..core.vehicle import load_vehicle
-    from ..master.parsed_toml import open_parsed_toml
+@dataclasses.dataclass(frozen=True)
+class JetData:
+    """The data of the figure (module doc): the engine FMU's record (its cycle design)
+    and the bleed-penalty FMU's (supply factor, tank temperature)."""
 
-    v = load_vehicle(parsed=open_parsed_toml())  # (the TOML parsed once per user)
-    design = CycleDesign.from_vehicle(v)
-    return (
-        cycle_for(design),
-        v.si("secondary_supply.supply_pressure_factor"),
-        v.si("secondary_supply.tank_temperature"),
-        design.cp_air,
-        design.gamma_air,
-    )
+    engine: object  #: the engine FMU's ``VehicleRecord``
+    supply: object  #: the bleed-penalty FMU's ``VehicleRecord``
+    #: where they come from, as the report says it (vehicle names and FMU files)
+    source: str
+
+
+#: the records of each system, read once (CoSimSystem -> JetData or the reason there is none)
+_RECORDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _records(system) -> JetData | str:
+    """The figure's data from the system's FMUs as loaded, or why there is none."""
+    recs = {}
+    for inst in (ENGINE, SUPPLY):
+        if inst not in system.index:
+            return f"the system has no component {inst!r}; {REMEDY}"
+        comp = system.components[system.index[inst]]
+        where = f"component {inst!r} ({comp.path.name})"
+        try:
+            recs[inst] = read_record(comp.unzipdir, where)
+        except RecordError as exc:
+            return f"{exc}; {REMEDY}"
+    e, s = recs[ENGINE], recs[SUPPLY]
+    names = {inst: system.components[system.index[inst]].path.name for inst in recs}
+    if e.vehicle == s.vehicle:
+        source = f"vehicle {e.vehicle!r} ({names[ENGINE]}, {names[SUPPLY]} as built)"
+    else:
+        source = (f"the cycle of vehicle {e.vehicle!r} ({names[ENGINE]}), the supply of "
+                  f"vehicle {s.vehicle!r} ({names[SUPPLY]})")  # fmt: skip
+    return JetData(e, s, source)
+
+
+def jet_data(system) -> JetData | str:
+    """The figure's data for a trim on ``system`` (a ``CoSimSystem``) as it is now: the
+    records of its FMUs (read once per system), checked against the engine's efficiencies
+    as set; or the reason the figure is refused (module doc)."""
+    got = _RECORDS.get(system)
+    if got is None:
+        got = _RECORDS[system] = _records(system)
+    if isinstance(got, str):
+        return got
+    d = got.engine.design
+    for name, want in (("eta_c", d.eta_c), ("eta_t", d.eta_t)):
+        try:
+            value = system.get(f"{ENGINE}.{name}")
+        except Exception as exc:  # noqa: BLE001 - the engine has no such parameter
+            return f"cannot read {ENGINE}.{name}: {exc}; {REMEDY}"
+        if value != want:
+            return (
+                f"{ENGINE}.{name} = {value:g} differs from the {got.engine.vehicle!r} "
+                f"record's {want:g} (a --set or a study's sample: the engine re-calibrates "
+                f"its cycle, which the figure would have to repeat); {REMEDY}"
+            )
+    return got
 
 
 def secondary_jet(
-    ms_kg_s: float, spool: float, bleed_fraction: float, V_m_s: float, h_m: float
+    data: JetData, ms_kg_s: float, spool: float, bleed_fraction: float, V_m_s: float, h_m: float
 ) -> dict[str, float] | None:
-    """One engine's secondary jet (module doc): ``{"thrust_N", "exit_velocity_m_s",
-    "supply_pressure_Pa", "supply_temperature_K"}``, or None when an input is not a finite
-    number or the engine's operating point cannot be computed (nothing is guessed)."""
+    """One engine's secondary jet (module doc) from ``data`` (:func:`jet_data`):
+    ``{"thrust_N", "exit_velocity_m_s", "supply_pressure_Pa", "supply_temperature_K"}``,
+    or None when an input is not a finite number or the engine's operating point cannot
+    be computed (nothing is guessed)."""
+    from ..core.propulsion.cycle import cycle_for  # (the cycle tables: only for the figure)
+
     vals = (ms_kg_s, spool, bleed_fraction, V_m_s, h_m)
     if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in vals):
         return None
-    cycle, factor, T_tank, cp, gamma = _data()
+    design = data.engine.design
     try:
         atm = isa(h_m)
-        pt = cycle.point(spool, atm.T_K, atm.p_Pa, V_m_s, bleed_fraction)
+        pt = cycle_for(design).point(spool, atm.T_K, atm.p_Pa, V_m_s, bleed_fraction)
     except ValueError:
         return None
-    ps = factor * pt.pt5_Pa
-    Tt = pt.Tt3_K if bleed_fraction > 0.0 else T_tank
-    F = secondary_jet_thrust_N(ms_kg_s, Tt, ps, atm.p_Pa, cp=cp, gamma=gamma)
+    ps = data.supply.supply_pressure_factor * pt.pt5_Pa
+    Tt = pt.Tt3_K if bleed_fraction > 0.0 else data.supply.tank_temperature_K
+    F = secondary_jet_thrust_N(ms_kg_s, Tt, ps, atm.p_Pa, cp=design.cp_air, gamma=design.gamma_air)
     return {
         "thrust_N": F,
         "exit_velocity_m_s": F / ms_kg_s if ms_kg_s > 0.0 else 0.0,

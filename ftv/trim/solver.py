@@ -115,6 +115,9 @@ class TrimResult:
     #: component) gave no error and the residuals within tolerance; the reported
     #: residuals, derivatives and outputs are that evaluation's
     verified: bool = False
+    #: the data of the report's secondary-jet figure (``ftv.trim.secondary_jet.JetData``)
+    #: or why it is refused (a str); set by ``ftv.trim.api`` (None: not known)
+    jet_data: object = None
 
 
 def _is_ms(name: str) -> bool:
