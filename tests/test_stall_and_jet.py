@@ -155,7 +155,8 @@ def test_secondary_jet_of_bled_air_is_hot_compressor_air(ssp_default):
     # report gives to the cycle exactly; the table's is within TABLE_TOLERANCE of it)
     par = {"bleed_penalty.tabulated": False}
     with CoSimSystem(ssp_default, "default", parameters=par) as s:
-        rep = api.report(api.trim_phase(s, "cruise", V=V))
+        res = api.trim_phase(s, "cruise", V=V)
+        rep = api.report(res)
         egt, spool = s.get("engine.EGT_L"), s.get("engine.spool_L")
     assert rep["feasible"] and rep["bleed_fraction_pct"][0] > 0
     cyc = _toml("engine.toml")["cycle"]
@@ -174,6 +175,6 @@ def test_secondary_jet_of_bled_air_is_hot_compressor_air(ssp_default):
     # the slot's supply pressure is the bled engine's own pt5 (not the unbled one's)
     from ftv.trim.secondary_jet import secondary_jet
 
-    jet = secondary_jet(ms, spool, rep["bleed_fraction_pct"][0] / 100, V, 0.0)
+    jet = secondary_jet(res.jet_data, ms, spool, rep["bleed_fraction_pct"][0] / 100, V, 0.0)
     assert jet["supply_pressure_Pa"] == pytest.approx(pt5, rel=1e-6)
     assert jet["thrust_N"] == pytest.approx(rep["secondary_jet_thrust_N"][0], rel=1e-12)
