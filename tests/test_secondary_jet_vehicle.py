@@ -148,6 +148,26 @@ def test_a_built_vehicle_bleeding_its_engines_gets_its_own_figure(supplied):
                               rel=1e-6)  # fmt: skip
 
 
+def test_each_quantity_is_that_of_the_fmu_that_uses_it(supplied, ssp_default):
+    """The CTAT system with CTAT-HS's tank supply swapped in: the CTAT engine's cycle (its
+    pt5, from the trim's own jet) and CTAT-HS's supply (1.15 pt5, 263.15 K), both named."""
+    vdir, built = supplied
+    swap = {"bleed_penalty": built["fmus"][0].parent / "BleedPenaltyExternal.fmu"}
+    with CoSimSystem(ssp_default, "external-air-net-thrust", swaps=swap) as s:
+        rep = api.report(api.trim_phase(s, "cruise", V=V))
+        egt = s.get("engine.EGT_L")
+    assert rep["feasible"]
+    cyc = _toml(vdir, "engine.toml")["cycle"]  # the gas data: the CTAT's and CTAT-HS's alike
+    cp_a, g_a = cyc["cp_air"]["value"], cyc["gamma_air"]["value"]
+    pt5 = _pt5_from_the_jet(rep, egt, cyc["cp_gas"]["value"], cyc["gamma_gas"]["value"])
+    F = _slot(rep["secondary_flow_kg_s"][0], T_TANK, FACTOR * pt5, cp_a, g_a)
+    assert rep["secondary_jet_thrust_N"] == pytest.approx([F, F], rel=1e-6)
+    assert rep["secondary_jet_source"] == (
+        "the cycle of vehicle 'CTAT' (TwinEngine.fmu), the supply of vehicle 'CTAT-HS' "
+        "(BleedPenaltyExternal.fmu)"
+    )
+
+
 def _fmu_with_record(src: Path, dst: Path, record: bytes | None) -> Path:
     """A copy of the FMU ``src`` with its vehicle record replaced by ``record`` (None:
     left out)."""
