@@ -8,6 +8,7 @@ The gain schedule is data the FMU carries (ftv/data/ctat/autopilot_schedule.json
 resources); the String parameter ``gain_schedule`` is only an override (another design's
 JSON), empty by default, so no host needs a String parameter to fly the shipped design."""
 
+import copy
 import math
 
 from ftv.core.autopilot import (
@@ -44,6 +45,23 @@ _XI_UNIT = {"xi_V": "m", "xi_gamma": "rad.s", "xi_phi": "rad.s"}
 #: the gain schedule the FMU carries (read when the module loads: a host may delete the
 #: unpacked FMU later); "" if none was designed (then gain_schedule must be given)
 _CARRIED = default_schedule_text()
+
+
+class _Law(AutopilotLaw):
+    """:class:`~ftv.core.autopilot.AutopilotLaw` whose deep copies (the FMU state's:
+    fmi2GetFMUstate, fmi2SetFMUstate) share its gain schedule instead of copying it.
+    The schedule is read-only data (:class:`~ftv.core.autopilot.GainSchedule`: arrays and
+    the design's JSON, built once at initialization and never changed), so a state that
+    shares it restores the same law bit for bit; copying it (its JSON's points, lists in
+    dicts) made ``copy.deepcopy`` some 40 % of a closed-loop step (issue 30). Everything
+    else (integrators, rate-limited commands, outer-loop settings) is deep-copied."""
+
+    def __deepcopy__(self, memo):
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        for name, value in self.__dict__.items():
+            new.__dict__[name] = value if name == "schedule" else copy.deepcopy(value, memo)
+        return new
 
 
 class Autopilot(FtvSlave):
@@ -128,7 +146,7 @@ class Autopilot(FtvSlave):
 
     def initialize(self, t0: float) -> None:
         self.schedule_obj = GainSchedule.from_json(self.gain_schedule or _CARRIED)
-        self.law = AutopilotLaw(self.schedule_obj, self._loops())
+        self.law = _Law(self.schedule_obj, self._loops())
         self.law.xi[:] = [getattr(self, f"{n}_0") for n in _XI]
         self.law.start(self._read()[0])
 
