@@ -71,27 +71,21 @@ class TwinEngine(FtvSlave):
 
     def outputs(self, t: float) -> None:
         atm = isa(self.h)
-        total = 0.0
-        for i, s in enumerate(_SIDES):
-            out = self.jet.outputs(
-                self.N[i],
-                atm.T_K,
-                atm.p_Pa,
-                self.V,
-                getattr(self, f"thrust_factor_{s}"),
-                getattr(self, f"fuel_factor_{s}"),
-                getattr(self, f"bleed_fraction_{s}"),
-            )
-            setattr(self, f"thrust_{s}", out.thrust_N)
-            setattr(self, f"mdot_p_{s}", out.mdot_p_kg_s)
-            setattr(self, f"mdot_c_{s}", out.mdot_air_kg_s)
-            setattr(self, f"ram_drag_{s}", out.mdot_air_kg_s * self.V)
-            setattr(self, f"mdot_bleed_{s}", out.mdot_bleed_kg_s)
-            setattr(self, f"fuel_flow_{s}", out.mdot_fuel_kg_s)
-            setattr(self, f"EGT_{s}", out.EGT_K)
-            setattr(self, f"spool_{s}", self.N[i])
-            total += out.mdot_fuel_kg_s
-        self.fuel_flow = total
+        T, p, V, jet = atm.T_K, atm.p_Pa, self.V, self.jet
+        # each side written out (``getattr``/``setattr`` of a formatted name cost more than
+        # the rest of a side's bookkeeping; the same values in the same order)
+        NL, NR = self.N
+        L = jet.outputs(NL, T, p, V, self.thrust_factor_L, self.fuel_factor_L,
+                        self.bleed_fraction_L)  # fmt: skip
+        R = jet.outputs(NR, T, p, V, self.thrust_factor_R, self.fuel_factor_R,
+                        self.bleed_fraction_R)  # fmt: skip
+        self.thrust_L, self.mdot_p_L, self.mdot_c_L = L.thrust_N, L.mdot_p_kg_s, L.mdot_air_kg_s
+        self.ram_drag_L, self.mdot_bleed_L = L.mdot_air_kg_s * V, L.mdot_bleed_kg_s
+        self.fuel_flow_L, self.EGT_L, self.spool_L = L.mdot_fuel_kg_s, L.EGT_K, NL
+        self.thrust_R, self.mdot_p_R, self.mdot_c_R = R.thrust_N, R.mdot_p_kg_s, R.mdot_air_kg_s
+        self.ram_drag_R, self.mdot_bleed_R = R.mdot_air_kg_s * V, R.mdot_bleed_kg_s
+        self.fuel_flow_R, self.EGT_R, self.spool_R = R.mdot_fuel_kg_s, R.EGT_K, NR
+        self.fuel_flow = 0.0 + L.mdot_fuel_kg_s + R.mdot_fuel_kg_s
 
     def state_outputs(self, t: float) -> None:
         """The spool speeds alone (a state: what a master reads before it sets the inputs)."""

@@ -297,7 +297,24 @@ class EngineBleedPenalty(BleedPenalty):
         ``air``: a fourth number, the bled engine's compressor air flow (kg/s: the bled
         cycle point's ``mdot_air_kg_s``, from the table where it answers, within
         ``bleed_table.TABLE_TOLERANCE["air_rel"]``), for the ram drag of a right-hand side
-        that needs nothing else of the bled point (``CTATModel.rhs``)."""
+        that needs nothing else of the bled point (``CTATModel.rhs``).
+
+        The last answer is kept with its arguments and given again for the same ones, bit
+        for bit (it is a function of them; a zero among them is not taken as the same,
+        as ``-0.0 == 0.0`` would): the bleed penalty asks for each engine in turn, and
+        the two of a symmetric flight ask the same (issue 30)."""
+        key = (r, T0_K, p0_Pa, V_m_s, spool_frac)
+        last = self._last
+        if last is not None and last[0] == key and last[1] is air and 0.0 not in key:
+            return last[2]
+        got = self._for_ratio(r, T0_K, p0_Pa, V_m_s, spool_frac, air)
+        self._last = (key, air, got)
+        return got
+
+    #: (arguments, ``air``, answer) of the last ``for_ratio`` (None: none yet)
+    _last: tuple | None = None
+
+    def _for_ratio(self, r, T0_K, p0_Pa, V_m_s, spool_frac, air) -> tuple:
         if self.table is not None:
             got = self.table.lookup(r, T0_K, p0_Pa, V_m_s, spool_frac, air)
             if got is not None:
