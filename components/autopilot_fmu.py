@@ -11,6 +11,8 @@ JSON), empty by default, so no host needs a String parameter to fly the shipped 
 import copy
 import math
 
+import numpy as np
+
 from ftv.core.autopilot import (
     CHANNELS,
     COMMAND_RANGE,
@@ -45,6 +47,8 @@ _XI_UNIT = {"xi_V": "m", "xi_gamma": "rad.s", "xi_phi": "rad.s"}
 #: the gain schedule the FMU carries (read when the module loads: a host may delete the
 #: unpacked FMU later); "" if none was designed (then gain_schedule must be given)
 _CARRIED = default_schedule_text()
+#: the values a copy of the law keeps as they are (immutable, holding no object)
+_PLAIN = frozenset((float, int, bool, type(None)))
 
 
 class _Law(AutopilotLaw):
@@ -54,13 +58,27 @@ class _Law(AutopilotLaw):
     the design's JSON, built once at initialization and never changed), so a state that
     shares it restores the same law bit for bit; copying it (its JSON's points, lists in
     dicts) made ``copy.deepcopy`` some 40 % of a closed-loop step (issue 30). Everything
-    else (integrators, rate-limited commands, outer-loop settings) is deep-copied."""
+    else is copied as ``deepcopy`` copies it, cheaper where the value is plain: a float,
+    None or a tuple of floats (the rate-limited commands, where they started) kept as it
+    is, the integrators (a float array) by ``ndarray.copy``, the outer-loop settings (a
+    dataclass of floats) by ``copy.copy``; anything else by ``deepcopy``."""
 
     def __deepcopy__(self, memo):
         new = object.__new__(type(self))
         memo[id(self)] = new
+        d = new.__dict__
         for name, value in self.__dict__.items():
-            new.__dict__[name] = value if name == "schedule" else copy.deepcopy(value, memo)
+            kind = type(value)
+            if name == "schedule" or kind in _PLAIN:
+                d[name] = value
+            elif kind is tuple and all(type(v) is float for v in value):
+                d[name] = value
+            elif kind is np.ndarray and value.dtype == np.float64:
+                d[name] = value.copy()
+            elif kind is OuterLoops:
+                d[name] = copy.copy(value)  # (its fields are floats)
+            else:
+                d[name] = copy.deepcopy(value, memo)
         return new
 
 

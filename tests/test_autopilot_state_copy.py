@@ -51,6 +51,8 @@ def test_copy_shares_the_schedule_and_copies_the_rest() -> None:
     assert twin.schedule is law.schedule  # shared: read-only data
     assert twin.xi is not law.xi and twin.loops is not law.loops
     assert twin.__dict__.keys() == law.__dict__.keys()
+    assert twin.loops == law.loops and twin.xi.tolist() == law.xi.tolist()
+    assert (twin.V_cmd, twin.gamma_cmd, twin.start_at) == (law.V_cmd, law.gamma_cmd, law.start_at)
     # the copy's state is its own: advancing it leaves the original where it was
     xi = law.xi.copy()
     twin.advance(*_inputs(5), H)
