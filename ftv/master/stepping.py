@@ -57,6 +57,14 @@ inputs' checks noted by C-level iteration, ``min``/``max`` written out; the same
 for byte, tests/test_step_cost.py), counted so (loadavg 1-3; two runs of the base, which
 differ by 2 %, and of the kicked flight after, 3 %): from the trim 503 M -> 440 M with the
 estimate (x0.87), 225 M -> 208 M without; kicked 648 M -> 553 M (x0.85), 271 M -> 252 M.
+The closed-loop flight (``--variant closed-loop``, counted so, 25 Dec 2026, loadavg 3-6)
+cost 3.0x the cruise, 1306 M per simulated second with the estimate: some 40 % of its step
+was ``copy.deepcopy`` of the autopilot's gain schedule (its JSON's points) in every FMU
+state saved and restored; the law's copy now shares that read-only schedule
+(components/autopilot_fmu.py): 780 M (x0.60, 1.9x the cruise), its CSV byte for byte.
+With the engines' outputs written out and the bleed penalty's last answer kept (bit for
+bit, tests/test_physics_step_cuts.py): from the trim 432 M -> 414 M with the estimate,
+210 M -> 195 M without; kicked 553 M -> 536 M, 255 M -> 245 M.
 
 **Stateless FMUs (issue 30).** An FMU declared stateless (its outputs a function of its
 current inputs and parameters only: :attr:`ftv.core.fmi.contract.Component.stateless`,
