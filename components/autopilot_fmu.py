@@ -51,6 +51,25 @@ _CARRIED = default_schedule_text()
 _PLAIN = frozenset((float, int, bool, type(None)))
 
 
+class _Schedule(GainSchedule):
+    """:class:`~ftv.core.autopilot.GainSchedule` whose ``trim`` gives its last answer again
+    for the same commanded speed (it is a function of that speed alone, which holds over
+    whole flight segments; a zero or NaN speed is computed again). The trim's three
+    interpolations were half of a command's instructions (207 k of 409 k, callgrind, 25
+    Dec 2026), and the autopilot commands four times a step with the error estimate. The
+    same floats, bit for bit; the trim's array is handed out as a copy (a caller may
+    change it)."""
+
+    _last: tuple | None = None  # (V_ref, (alpha, spool, c_trim)) of the last trim
+
+    def trim(self, V_ref: float):
+        last = self._last
+        if last is None or last[0] != V_ref or V_ref == 0.0:
+            last = self._last = (V_ref, super().trim(V_ref))
+        alpha, spool, c_trim = last[1]
+        return alpha, spool, c_trim.copy()
+
+
 class _Law(AutopilotLaw):
     """:class:`~ftv.core.autopilot.AutopilotLaw` whose deep copies (the FMU state's:
     fmi2GetFMUstate, fmi2SetFMUstate) share its gain schedule instead of copying it.
@@ -163,7 +182,7 @@ class Autopilot(FtvSlave):
         self.schedule_obj = None
 
     def initialize(self, t0: float) -> None:
-        self.schedule_obj = GainSchedule.from_json(self.gain_schedule or _CARRIED)
+        self.schedule_obj = _Schedule.from_json(self.gain_schedule or _CARRIED)
         self.law = _Law(self.schedule_obj, self._loops())
         self.law.xi[:] = [getattr(self, f"{n}_0") for n in _XI]
         self.law.start(self._read()[0])

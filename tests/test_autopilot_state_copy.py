@@ -1,7 +1,8 @@
 """The Autopilot FMU's law in an FMU state (issue 30): its copies share the read-only gain
 schedule and copy everything else, and a closed-loop run whose every step saves and
 restores the autopilot (the error estimate's re-take) flies the same numbers, bit for bit,
-as the run that never does.
+as the run that never does. The schedule's ``trim`` keeps its last answer: the plain
+schedule's, bit for bit, at every speed asked (repeats, zero, NaN).
 
 References, each independent of the shared-schedule copy: ``copy.deepcopy`` of a plain
 :class:`~ftv.core.autopilot.AutopilotLaw` (the copy the FMU state made before), and the
@@ -15,7 +16,7 @@ import math
 
 import numpy as np
 
-from components.autopilot_fmu import _Law
+from components.autopilot_fmu import _Law, _Schedule
 from ftv.core.autopilot import (
     AutopilotLaw,
     GainSchedule,
@@ -84,3 +85,16 @@ def test_closed_loop_with_retakes_flies_the_run_without(ctat_ssp, tmp_path) -> N
         rows[est] = res["rows"]
     assert len(rows[True]) == 51
     assert rows[True] == rows[False]
+
+
+def test_schedule_trim_memo_answers_as_the_plain_schedule() -> None:
+    """``_Schedule.trim`` over speeds with repeats, a zero and NaN: the plain schedule's
+    answer every time (bits), a copy of its array (changing it changes no later answer)."""
+    ours = _Schedule.from_json(default_schedule_text())
+    ref = GainSchedule.from_json(default_schedule_text())
+    for V in (82.0, 82.0, 82.0, 75.5, 82.0, 0.0, 0.0, math.nan, math.nan, 82.0, 82.0):
+        a, s, c = ours.trim(V)
+        ra, rs, rc = ref.trim(V)
+        assert (math.isnan(a) and math.isnan(ra)) or [a, s, *c.tolist()] == [ra, rs, *rc.tolist()]
+        c[:] = 1e9  # a caller's change stays its own
+    assert type(ours.trim(82.0)[2][0]) is np.float64 and ours.trim(82.0)[2][0] != 1e9
