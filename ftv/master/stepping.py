@@ -61,7 +61,8 @@ The closed-loop flight (``--variant closed-loop``, counted so, 25 Dec 2026, load
 cost 3.0x the cruise, 1306 M per simulated second with the estimate: some 40 % of its step
 was ``copy.deepcopy`` of the autopilot's gain schedule (its JSON's points) in every FMU
 state saved and restored; the law's copy now shares that read-only schedule
-(components/autopilot_fmu.py): 780 M (x0.60, 1.9x the cruise), its CSV byte for byte.
+(components/autopilot_fmu.py): 780 M (x0.60), and with the schedule's trim kept for the
+commanded speed (half of a command) 698 M (x0.53, 1.7x the cruise), its CSV byte for byte.
 With the engines' outputs written out and the bleed penalty's last answer kept (bit for
 bit, tests/test_physics_step_cuts.py): from the trim 432 M -> 414 M with the estimate,
 210 M -> 195 M without; kicked 553 M -> 536 M, 255 M -> 245 M.
