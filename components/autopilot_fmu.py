@@ -8,7 +8,10 @@ The gain schedule is data the FMU carries (ftv/data/ctat/autopilot_schedule.json
 resources); the String parameter ``gain_schedule`` is only an override (another design's
 JSON), empty by default, so no host needs a String parameter to fly the shipped design."""
 
+import copy
 import math
+
+import numpy as np
 
 from ftv.core.autopilot import (
     CHANNELS,
@@ -44,6 +47,58 @@ _XI_UNIT = {"xi_V": "m", "xi_gamma": "rad.s", "xi_phi": "rad.s"}
 #: the gain schedule the FMU carries (read when the module loads: a host may delete the
 #: unpacked FMU later); "" if none was designed (then gain_schedule must be given)
 _CARRIED = default_schedule_text()
+#: the values a copy of the law keeps as they are (immutable, holding no object)
+_PLAIN = frozenset((float, int, bool, type(None)))
+
+
+class _Schedule(GainSchedule):
+    """:class:`~ftv.core.autopilot.GainSchedule` whose ``trim`` gives its last answer again
+    for the same commanded speed (it is a function of that speed alone, which holds over
+    whole flight segments; a zero or NaN speed is computed again). The trim's three
+    interpolations were half of a command's instructions (207 k of 409 k, callgrind, 25
+    Dec 2026), and the autopilot commands four times a step with the error estimate. The
+    same floats, bit for bit; the trim's array is handed out as a copy (a caller may
+    change it)."""
+
+    _last: tuple | None = None  # (V_ref, (alpha, spool, c_trim)) of the last trim
+
+    def trim(self, V_ref: float):
+        last = self._last
+        if last is None or last[0] != V_ref or V_ref == 0.0:
+            last = self._last = (V_ref, super().trim(V_ref))
+        alpha, spool, c_trim = last[1]
+        return alpha, spool, c_trim.copy()
+
+
+class _Law(AutopilotLaw):
+    """:class:`~ftv.core.autopilot.AutopilotLaw` whose deep copies (the FMU state's:
+    fmi2GetFMUstate, fmi2SetFMUstate) share its gain schedule instead of copying it.
+    The schedule is read-only data (:class:`~ftv.core.autopilot.GainSchedule`: arrays and
+    the design's JSON, built once at initialization and never changed), so a state that
+    shares it restores the same law bit for bit; copying it (its JSON's points, lists in
+    dicts) made ``copy.deepcopy`` some 40 % of a closed-loop step (issue 30). Everything
+    else is copied as ``deepcopy`` copies it, cheaper where the value is plain: a float,
+    None or a tuple of floats (the rate-limited commands, where they started) kept as it
+    is, the integrators (a float array) by ``ndarray.copy``, the outer-loop settings (a
+    dataclass of floats) by ``copy.copy``; anything else by ``deepcopy``."""
+
+    def __deepcopy__(self, memo):
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        d = new.__dict__
+        for name, value in self.__dict__.items():
+            kind = type(value)
+            if name == "schedule" or kind in _PLAIN:
+                d[name] = value
+            elif kind is tuple and all(type(v) is float for v in value):
+                d[name] = value
+            elif kind is np.ndarray and value.dtype == np.float64:
+                d[name] = value.copy()
+            elif kind is OuterLoops:
+                d[name] = copy.copy(value)  # (its fields are floats)
+            else:
+                d[name] = copy.deepcopy(value, memo)
+        return new
 
 
 class Autopilot(FtvSlave):
@@ -127,8 +182,8 @@ class Autopilot(FtvSlave):
         self.schedule_obj = None
 
     def initialize(self, t0: float) -> None:
-        self.schedule_obj = GainSchedule.from_json(self.gain_schedule or _CARRIED)
-        self.law = AutopilotLaw(self.schedule_obj, self._loops())
+        self.schedule_obj = _Schedule.from_json(self.gain_schedule or _CARRIED)
+        self.law = _Law(self.schedule_obj, self._loops())
         self.law.xi[:] = [getattr(self, f"{n}_0") for n in _XI]
         self.law.start(self._read()[0])
 
