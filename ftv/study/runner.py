@@ -248,7 +248,7 @@ def _run_in_process(
     from . import worker
 
     rec.progress.stage("loading the system")
-    worker.preload()
+    worker.preload(scipy=False)  # (the points run in this, the main, thread)
     want = {p.id for p in todo}
     by_id = {p.id: p for p in spec.points}
 
@@ -336,8 +336,10 @@ def _preflight(client, spec: StudySpec, timeout: float) -> int:
                 "paths of the spec must be readable on every worker (shared file system)"
             )
     if not all(rep.get("plugin") for rep in reports.values()):
+        from .dask_plugin import StudyWorkerPlugin
+
         try:  # (registering it again would tear down the systems the workers keep)
-            client.register_plugin(worker.StudyWorkerPlugin())
+            client.register_plugin(StudyWorkerPlugin())
         except Exception:  # noqa: BLE001 - the plugin only tidies up at shutdown
             pass
     return len(reports)

@@ -379,24 +379,30 @@ def run_chunk(
     return {"rows": rows, "worker": name, "loads": loads, "t0": t0, "t1": time.time()}
 
 
-def preload() -> None:
-    """Import the compiled scipy modules the FMUs use, in the calling (main) thread.
+#: the compiled scipy modules :func:`preload` imports in the main thread
+_SCIPY_MODULES = (
+    "scipy.linalg",
+    "scipy.interpolate",
+    "scipy.optimize",
+    "scipy.special",
+    "scipy.sparse",
+    "scipy.spatial",
+)
+
+
+def preload(scipy: bool = True) -> None:
+    """Import numpy and the compiled scipy modules the FMUs use, in the calling (main)
+    thread, and pin the BLAS threads (:func:`pin_blas_threads`).
 
     Workaround: when scipy's bundled libgfortran is first loaded in a worker thread (a
     Dask executor thread) and an FMU system is created there, the process aborts at exit
     (glibc: "free(): corrupted unsorted chunks" in libgfortran's close_units). Loading it
-    from the main thread first avoids that."""
+    from the main thread first avoids that. ``scipy=False``: numpy only, for a study whose
+    points run in the main thread (in-process): the scipy modules cost ~0.2 s of imports
+    that nothing of the default system uses."""
     import importlib
 
-    for mod in (
-        "numpy",
-        "scipy.linalg",
-        "scipy.interpolate",
-        "scipy.optimize",
-        "scipy.special",
-        "scipy.sparse",
-        "scipy.spatial",
-    ):
+    for mod in ("numpy", *(_SCIPY_MODULES if scipy else ())):
         try:
             importlib.import_module(mod)
         except ImportError:  # pragma: no cover
@@ -456,21 +462,3 @@ def probe(paths: list[str]) -> dict:
         "missing": [p for p in paths if not os.path.exists(p)],
         "plugin": _PLUGIN[0],
     }
-
-
-try:  # the Dask worker plugin that closes the cached systems when a worker shuts down
-    from distributed.diagnostics.plugin import WorkerPlugin
-
-    class StudyWorkerPlugin(WorkerPlugin):
-        name = "ftv-study"
-
-        def setup(self, worker):
-            preload()
-            _PLUGIN[0] = True
-
-        def teardown(self, worker):
-            _PLUGIN[0] = False
-            close_all()
-
-except ImportError:  # pragma: no cover - dask not installed: in-process only
-    StudyWorkerPlugin = None  # type: ignore[assignment,misc]
