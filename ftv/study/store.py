@@ -540,6 +540,8 @@ class Store:
             import pyarrow.parquet as pq
         except ImportError:  # an optional part: the CSV is the reference
             return None
+        from .arrow_columns import column_array
+
         cols = self.spec.columns
         arrays, fields = [], []
         rows = [self.rows[p.key] for p in self.spec.points]
@@ -548,13 +550,14 @@ class Store:
                      zip(self.spec.points, rows, strict=True)]  # fmt: skip
             kind, floats = _kind_of(c, texts)
             if kind == "float":
-                arr = pa.array(floats, pa.float64())
+                values = floats
             elif kind == "int":
-                arr = pa.array([int(t) if t != "" else None for t in texts], pa.int64())
+                values = [int(t) if t != "" else None for t in texts]
             elif kind == "bool":
-                arr = pa.array([None if t == "" else t == "true" for t in texts], pa.bool_())
+                values = [None if t == "" else t == "true" for t in texts]
             else:
-                arr = pa.array(texts, pa.string())
+                values = texts
+            arr = column_array(pa, kind, values)  # (pa.array's, without importing pandas)
             meta = {"unit": header_unit(c.unit) if c.unit else "", "description": c.description,
                     "header": c.header}  # fmt: skip
             fields.append(pa.field(c.name, arr.type, metadata=meta))
