@@ -86,6 +86,7 @@ def _param(name, key, unit):
 
 class Airframe(FtvSlave):
     model_name = "Airframe"
+    init_inputs = ()  # initialize reads parameters only
     description = (
         "CTAT airframe: 6-DOF rigid body (AIAA 2006-4980 eqs. 1-7), DATCOM-style aerodynamics "
         "in three Mach regimes, ISA atmosphere; inputs are the propulsive force and moment. "

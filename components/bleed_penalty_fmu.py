@@ -30,6 +30,7 @@ def _factors_depend_on(*inputs: str) -> dict:
 
 class BleedPenaltyEngine(BleedPenaltySlot):
     model_name = "BleedPenaltyEngine"
+    init_inputs = ()  # initialize reads parameters only
     stateless = True  # the bled cycle at the current inputs (the memo: the same values)
     description = (
         "Secondary air bled from each engine's compressor exit at constant turbine entry "

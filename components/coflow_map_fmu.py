@@ -31,6 +31,7 @@ def _p(name, unit, key):
 
 class CoflowMapQuadratic(CoflowMapSlot):
     model_name = "CoflowMapQuadratic"
+    init_inputs = ()  # initialize reads parameters only
     stateless = True  # the deflection and thrust ratios of the current inputs
     description = (
         "Co-flow FTV map, quadratic with dead zone (AIAA 2006-4980 Fig. 11): delta = a0 + a1 r "
@@ -54,6 +55,7 @@ class CoflowMapQuadratic(CoflowMapSlot):
 
 class CoflowMapTabulated(CoflowMapSlot):
     model_name = "CoflowMapTabulated"
+    init_inputs = ()  # initialize reads parameters only
     stateless = True  # the deflection and thrust ratios of the current inputs
     description = (
         "Co-flow FTV map from a table (CSV: ms_ratio [%], deflection [deg], thrust_ratio [1]), "

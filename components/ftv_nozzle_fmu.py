@@ -19,6 +19,7 @@ def _tp(name):
 
 class FTVNozzle(FtvSlave):
     model_name = "FTVNozzle"
+    init_inputs = ()  # initialize reads parameters only
     stateless = True  # the loads of the current thrusts and deflections (eqs. 2, 5)
     description = (
         "Twin co-flow FTV nozzles: thrust of each engine turned by (alpha_T, beta_T) at "

@@ -26,6 +26,7 @@ _SPOOL = {s: MicroJet.from_vehicle(_V).N_cmd(_THROTTLE[s]) for s in _SIDES}
 
 class TwinEngine(FtvSlave):
     model_name = "TwinEngine"
+    init_inputs = ("throttle_L", "throttle_R")  # start_steady: the spools at the throttles
     description = (
         "Two CTAT micro-jets (108,000 rpm, PR 4, 190 N, 640 g/min at max RPM, AIAA 2006-4980 "
         "Table 1): 0-D turbojet cycle, first-order spool dynamics, bleed-penalty factors"

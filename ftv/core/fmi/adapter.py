@@ -67,8 +67,9 @@ class FmiAdapter(Component):
         self.description = cls.description
         self.default_experiment = cls.default_experiment
         #: the reference path: every input and parameter checked at every check point
-        #: (:mod:`.checks`), not only those written since (not state: set before the
-        #: contract takes the attributes there are now as infrastructure)
+        #: (:mod:`.checks`), not only those written since, and in initialization mode
+        #: every write initializes again (not only those of ``init_inputs``) (not state:
+        #: set before the contract takes the attributes there are now as infrastructure)
         self._ftv_check_all = os.environ.get("FTV_FMU_CHECK_ALL") == "1"
         self._ftv_begin()
         # what was written since it was last checked (state): at first, everything
@@ -329,7 +330,7 @@ class FmiAdapter(Component):
         phase = self._ftv_phase
         if not plan or len(values) != len(key):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
-        attrs, kinds, params, inputs, pick, lo, hi = plan
+        attrs, kinds, params, inputs, pick, lo, hi, init = plan
         if SET_FIXED in kinds and phase in (PHASE_STEP, PHASE_TERMINATED):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
         try:
@@ -344,13 +345,14 @@ class FmiAdapter(Component):
             checked = converted if pick is None else pick(converted)
             if not (all(map(le, lo, checked)) and all(map(le, checked, hi))):
                 self._ftv_pending_inputs |= inputs
-        self._ftv_written(kinds, phase)
+        self._ftv_written(kinds, phase, init or self._ftv_check_all)
 
     def _ftv_write_plan(self, type_name: str, key: tuple):
         """What a write of the value references ``key`` does, worked out once per array a
         host writes: (attributes, kinds of set, the parameters and the input checks it
         notes (bit masks), a picker of the checked inputs' values (None: all of them), their lower
-        and upper bounds), or False (a value reference that cannot be written)."""
+        and upper bounds, whether it initializes again in initialization mode:
+        :meth:`_ftv_initializes`), or False (a value reference that cannot be written)."""
         put = self._ftv_put[type_name]
         entries = [put.get(vr) for vr in key]
         plan = False
@@ -368,9 +370,16 @@ class FmiAdapter(Component):
                 pick,
                 tuple(b[0] for b in bounds),
                 tuple(b[1] for b in bounds),
+                any(map(self._ftv_initializes, key, (k for _, k in entries))),
             )
         _keep_plan(self._ftv_write_plans[type_name], key, plan)
         return plan
+
+    def _ftv_initializes(self, vr: int, kind: int) -> bool:
+        """A write of variable ``vr`` (of kind SET_*) in initialization mode runs
+        ``initialize`` again: a parameter, or an input it reads (``init_inputs``)."""
+        init_vrs = self._ftv_init_vrs
+        return kind in _SET_PARAMETER or init_vrs is None or vr in init_vrs
 
     def _ftv_write_each(self, vrs, values, type_name: str, where: str, conv) -> None:
         try:
@@ -392,7 +401,8 @@ class FmiAdapter(Component):
                     self._ftv_pending_params |= 1 << vr
                 elif vr in self._ftv_input_rank:
                     self._ftv_pending_inputs |= 1 << self._ftv_input_rank[vr]
-                self._ftv_written((kind,), phase)
+                init = self._ftv_check_all or self._ftv_initializes(vr, kind)
+                self._ftv_written((kind,), phase, init)
         except BaseException as exc:
             self._ftv_report(where, exc)
 

@@ -82,7 +82,7 @@ PHASE_TERMINATED = "terminated"
 #: base class's, and every name its class defines)
 CONTRACT_ATTRS = frozenset(
     "author license version copyright description default_experiment time core_dir "
-    "variables model_name state_exclude stateless".split()
+    "variables model_name state_exclude stateless init_inputs".split()
 )
 
 
@@ -108,6 +108,12 @@ class Component:
     #: and re-stepping the FMU (FMI 2.0 has no such flag: written to the modelDescription
     #: as the vendor annotation of tool "ftv"; tests/test_stateless.py checks each claim)
     stateless: ClassVar[bool] = False
+    #: the inputs (names) that ``initialize`` reads. In initialization mode a write of
+    #: any other input makes the outputs stale but runs no ``initialize`` again (a trim
+    #: writes every component's inputs at every evaluation); a parameter, or an input
+    #: named here, initializes again. None (the default): not declared, every write
+    #: initializes again. tests/test_init_inputs.py checks each claim by perturbation
+    init_inputs: ClassVar[tuple[str, ...] | None] = None
 
     _ftv_table: ClassVar[tuple[VarSpec, ...]] = ()
     #: the attribute names no variable may use: the adapter sets its own, once defined
@@ -186,6 +192,8 @@ class Component:
             if s.causality == "input" and s.type == "Integer" and (s.lo, s.hi) != (None, None)
         )
         cls._ftv_params = tuple(s for s in table if s.causality == "parameter")
+        #: the value references of the inputs ``initialize`` reads (None: every input)
+        cls._ftv_init_vrs = _init_vrs(cls, table)
 
     # ------------------------------------------------------------------ life cycle
     def _ftv_begin(self) -> None:
@@ -284,10 +292,13 @@ class Component:
             self._ftv_stale = False
         self._ftv_state_fresh = True
 
-    def _ftv_written(self, kinds, phase: str) -> None:
-        """What a write of variables of ``kinds`` (SET_*) in ``phase`` makes stale."""
+    def _ftv_written(self, kinds, phase: str, init: bool = True) -> None:
+        """What a write of variables of ``kinds`` (SET_*) in ``phase`` makes stale;
+        ``init``: it writes a parameter or an input ``initialize`` reads (``init_inputs``:
+        before the step mode, else the outputs alone are stale)."""
         if phase != PHASE_STEP:
-            self._ftv_need_init = True
+            if init:
+                self._ftv_need_init = True
             self._ftv_stale = True
             self._ftv_state_fresh = False
         else:
@@ -297,3 +308,19 @@ class Component:
                 self._ftv_params_changed = True
                 self._ftv_stale = True
                 self._ftv_state_fresh = False
+
+
+def _init_vrs(cls, table) -> frozenset[int] | None:
+    """The value references of ``cls.init_inputs`` (None if not declared); a name that
+    is not an input of the table is refused (FmuDeclarationError)."""
+    names = cls.init_inputs
+    if names is None:
+        return None
+    inputs = {s.name: s.vr for s in table if s.causality == "input"}
+    if isinstance(names, str) or any(n not in inputs for n in names):
+        bad = names if isinstance(names, str) else [n for n in names if n not in inputs]
+        raise FmuDeclarationError(
+            f"FMU class {cls.__qualname__} ({cls._ftv_model_name}): init_inputs {bad!r} "
+            "must be a tuple of the names of its inputs (the inputs initialize reads)"
+        )
+    return frozenset(inputs[n] for n in names)

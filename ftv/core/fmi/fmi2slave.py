@@ -22,7 +22,9 @@ What the class guarantees to the host (see docs/FMU_HOSTS.md):
   A value is checked at the first check point after it was written (:mod:`.checks`: a
   refused one stays refused at every later check point until it is written again);
   ``FTV_FMU_CHECK_ALL=1`` in the environment of the instantiating process checks every
-  value at every check point instead (the reference path, same refusals, more work).
+  value at every check point instead, and in initialization mode initializes again at
+  every write, not only at one of a parameter or of an input ``initialize`` reads
+  (``init_inputs``): the reference path, same refusals and numbers, more work.
   A value within rounding of a bound (a few float64 ulps of the range's magnitude, or
   half a float32 ulp: :func:`~.checks.bound_tolerance`) is taken as the bound itself, so the
   declared ``min``/``max`` are exactly what the FMU accepts.
