@@ -19,9 +19,11 @@ session and find a system's session with :func:`session_for`.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from . import phases
 from .min_air import COMBINATION_ITERATIONS, MinAirResult, check_objective, minimize_air
+from .predictor import SweepStart
 from .solver import TrimResult, TrimSolver
 from .system_plant import FMUPlant
 
@@ -33,6 +35,8 @@ class TrimSession:
         self.system = system
         self._plant: FMUPlant | None = None
         self._warm: dict[tuple, TrimResult] = {}
+        #: the last feasible trims of each form: a sweep's first guess (:mod:`.predictor`)
+        self._sweep = SweepStart()
         #: trims solved in this session (each phase trim, and the cruise a pull-up needs)
         self.trims = 0
         self._retired = [0, 0]  # evaluations and refusals of the plants made before
@@ -57,6 +61,7 @@ class TrimSession:
             self._retired[1] += self._plant.errors
         self._plant = None
         self._warm.clear()
+        self._sweep.clear()
 
     @property
     def evaluations(self) -> int:
@@ -73,17 +78,26 @@ class TrimSession:
         """Forget the warm starts: the next trims start cold, so that their results depend
         on the point alone, not on what was trimmed before (studies do this per chunk)."""
         self._warm.clear()
+        self._sweep.clear()
 
     # -- trims ----------------------------------------------------------------------
     def solve(self, spec, tol: float = 1e-10, warm: bool = True) -> TrimResult:
         """Trim ``spec`` on the system's FMUs. With ``warm``, a trim of the same form as an
-        earlier feasible one of this session starts from that one's solution and Jacobian."""
+        earlier feasible one of this session starts from that one's Jacobian and solution,
+        or, when the point goes on along the line through the last such trims, from the
+        curve through their solutions (:mod:`.predictor`)."""
         plant = self.plant
         key = (spec.phase, tuple(spec.free), tuple(spec.residuals))
-        res = TrimSolver(plant, tol=tol).solve(spec, warm=self._warm.get(key) if warm else None)
+        start = self._warm.get(key) if warm else None
+        if start is not None:
+            z = self._sweep.guess(key, spec)
+            if z is not None:
+                start = replace(start, z=z)
+        res = TrimSolver(plant, tol=tol).solve(spec, warm=start)
         self.trims += 1
         if res.feasible:
             self._warm[key] = res
+            self._sweep.note(key, spec, res)
         return res
 
     def trim_phase(self, phase: str, V: float, warm: bool = True, **conditions) -> TrimResult:
