@@ -117,6 +117,8 @@ class FMUPlant:
         self._limits = self._read_limits()
         af = system.components[system.index["airframe"]]
         self._has_stall = "alpha_stall" in af.vars
+        #: one fmi2GetReal of the airframe (``system.get`` goes through fmpy's checks)
+        self._get_stall = system.vr_getter([STALL]) if self._has_stall else None
         r_dead = system.get("coflow_map.r_dead")
         self._dead = {"ms_pitch_L": r_dead, "ms_pitch_R": r_dead, "ms_yaw": r_dead}
         #: evaluations, and those a component refused (``PlantError``)
@@ -157,7 +159,7 @@ class FMUPlant:
             return self._limits["alpha"][1]
         self._set_state(state_from_condition(condition))
         try:
-            return self.system.get(STALL)
+            return self._get_stall()[0]
         except MasterError as exc:
             raise PlantError(str(exc), limiting_of(exc)) from None
 
