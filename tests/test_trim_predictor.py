@@ -1,8 +1,9 @@
 """A sweep's first guess (ftv.trim.predictor): the curve through the last trims.
 
-* ``extrapolate`` against closed forms: the parabola through three collinear points of a
-  quadratic z(u) gives z at a fourth exactly (to round-off), the secant through two of a
-  linear one likewise; a point off the line, behind the last one or too far ahead gives
+* ``extrapolate`` against closed forms: the cubic through four collinear points of a
+  cubic z(u) gives z at a fifth exactly (to round-off), the parabola through three of a
+  quadratic and the secant through two of a linear one likewise; a point off the line,
+  behind the last one or too far ahead gives
   no guess; a coordinate that is 0 at a kept point (a channel off) keeps its last value.
 * a sweep of cruise trims on the default system's FMUs started from the curve against the
   same sweep started from the last trim (the path before it: ``SweepStart.guess`` giving
@@ -39,6 +40,19 @@ def test_parabola_through_three_points_is_exact_for_a_quadratic():
         assert got[0] == pytest.approx(_z(u)[0], rel=0, abs=1e-12)
         assert got[1] == pytest.approx(_z(u)[1], rel=0, abs=1e-12)
         assert got[2] == 0.0
+
+
+def test_cubic_through_four_points_is_exact_for_a_cubic():
+    def z(u):
+        return [1.0 - 0.2 * u + 0.03 * u**2 - 0.004 * u**3]
+
+    kept = [(_p(u), z(u)) for u in (-1.0, 0.5, 1.0, 2.0)]  # uneven steps
+    for u in (2.5, 4.0):
+        assert extrapolate(kept, _p(u))[0] == pytest.approx(z(u)[0], rel=0, abs=1e-12)
+    # the oldest point off the line: the parabola through the last three
+    bent = [((0.0, 0.0, 0.0), [5.0]), *kept[1:]]
+    par = extrapolate(bent, _p(3.0))[0]
+    assert par - z(3.0)[0] == pytest.approx(0.004 * (3 - 0.5) * (3 - 1) * (3 - 2), rel=1e-9)
 
 
 def test_secant_through_two_points_is_exact_for_a_line():

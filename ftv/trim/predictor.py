@@ -3,20 +3,22 @@
 A study sweeps a condition in even steps (400 speeds, a row of bank angles), and each
 trim starts from the one before (``TrimSession``'s warm start: its solution and its
 Jacobian). When the point moves on along the line through the last two points, the
-solutions move on along a smooth curve: the parabola through the last three solutions
-(the secant through two, when only two lie on the line) is off by O(step^3) (O(step^2)),
-where the last solution is off by O(step), so Broyden's iterations from it take fewer
-plant evaluations to the same tolerance (issue 30: 400 cruise trims in chunks of 64, 7.00
-evaluations a trim from the last trim, 6.05 from the secant, 5.23 from the parabola). The
+solutions move on along a smooth curve: the polynomial through the last k solutions on
+the line (k <= ``KEPT`` = 4: the cubic; the parabola, the secant at a sweep's start) is
+off by O(step^k), where the last solution is off by O(step), so Broyden's iterations
+from it take fewer plant evaluations to the same tolerance (issue 30, 400 cruise trims in
+chunks of 64, plant evaluations a trim: 7.00 from the last trim, 6.05 from the secant,
+5.4 from the parabola, 4.65 from the cubic; the first residual of a warm trim ~0.1,
+~1e-3, ~2e-5, ~5e-7 m/s^2). The
 trim still converges to the solver's tolerance and is verified from scratch: the guess
 changes where the iterations start, not what they must reach
 (tests/test_trim_predictor.py compares the results with the plain warm start's).
 
 A point is its fixed quantities: the condition's fields that are not free and the fixed
 controls (SI). The curve is used only when the new point lies on the line through the
-last two, ahead of the last by at most ``MAX_AHEAD`` of their step (and the third last is
-on it too, for the parabola); any other point (another row of a grid, a step back)
-starts from the last trim, as before.
+last two, ahead of the last by at most ``MAX_AHEAD`` of their step (and goes through the
+earlier ones that lie on the line behind them); any other point (another row of a grid,
+a step back) starts from the last trim, as before.
 """
 
 from __future__ import annotations
@@ -32,8 +34,8 @@ MAX_AHEAD = 2.0
 #: how far off the line through the last two points a point may lie (relative to the
 #: larger of the two distances) and still be on it: round-off of an even sweep
 _ON_LINE = 1e-9
-#: the trims of a form kept: a parabola's three
-KEPT = 3
+#: the trims of a form kept: a cubic's four
+KEPT = 4
 
 
 def point_of(spec: TrimSpec) -> tuple[float, ...]:
@@ -54,8 +56,9 @@ def _along(origin, d, n: float, p) -> float | None:
 
 def extrapolate(kept: list, p) -> list[float] | None:
     """z at point ``p`` on the polynomial (in the distance along the line) through the
-    (point, z) pairs ``kept`` (oldest first) that lie on the line through the last two:
-    the parabola through three, the secant through two. None when fewer than two are
+    (point, z) pairs ``kept`` (oldest first) that lie on the line through the last two,
+    each behind the ones after it: the cubic through four, the parabola through three,
+    the secant through two. None when fewer than two are
     kept, or ``p`` is not on the line ahead of the last point by at most ``MAX_AHEAD``
     of the last step. A coordinate that is exactly 0 at any of them (a secondary-flow
     channel off: no flow) keeps its last value."""
@@ -70,10 +73,11 @@ def extrapolate(kept: list, p) -> list[float] | None:
     if x is None or not 0.0 < x <= MAX_AHEAD:
         return None
     nodes = [(-1.0, kept[-2][1]), (0.0, z_last)]
-    if len(kept) >= 3:
-        u0 = _along(p2, d, n, kept[-3][0])
-        if u0 is not None and u0 < -1.0:  # (behind the other two: a sweep's earlier point)
-            nodes.insert(0, (u0, kept[-3][1]))
+    for q, z in reversed(kept[:-2]):  # earlier points, each behind the ones after it
+        u = _along(p2, d, n, q)
+        if u is None or not u < nodes[0][0]:
+            break
+        nodes.insert(0, (u, z))
     weights = []
     for i, (ui, _) in enumerate(nodes):  # Lagrange's basis at x
         w = 1.0
