@@ -21,7 +21,7 @@ import math
 import os
 import traceback
 from operator import attrgetter, itemgetter, le
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 from .checks import bit_mask, check_tables
 from .contract import (
@@ -319,10 +319,11 @@ class FmiAdapter(Component):
         """fmi2Set*/fmi3Set*: a value-reference array written before takes its prepared plan (its
         attributes, and what kinds of variable it sets: the flags are raised once); a new
         or refused one, or a value that does not convert, goes value by value
-        (``_ftv_write_each``, which names what is wrong). The checked inputs it writes are
-        noted for the next check point only if one of them fails the check's first test
-        (:func:`~.checks.check_inputs`: inside its bounds, so finite), taken here: one that
-        passes it would pass the check."""
+        (``_ftv_write_each``, which names what is wrong). The checked inputs and parameters
+        it writes are noted for the next check point only if one of them fails the check's
+        first test (:func:`~.checks.check_inputs`, :func:`~.checks.check_parameters`:
+        inside its bounds, so finite), taken here: one that passes it would pass the
+        check."""
         key = tuple(vrs)
         plan = self._ftv_write_plans[type_name].get(key)
         if plan is None:
@@ -330,7 +331,7 @@ class FmiAdapter(Component):
         phase = self._ftv_phase
         if not plan or len(values) != len(key):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
-        attrs, kinds, params, inputs, pick, lo, hi, init = plan
+        kinds = plan.kinds
         if SET_FIXED in kinds and phase in (PHASE_STEP, PHASE_TERMINATED):
             return self._ftv_write_each(vrs, values, type_name, where, conv)
         try:
@@ -338,38 +339,33 @@ class FmiAdapter(Component):
         except BaseException:
             return self._ftv_write_each(vrs, values, type_name, where, conv)
         # (setattr's stores: no class attribute shadows a variable's, compile_table checks)
-        self.__dict__.update(zip(attrs, converted))
-        if params:
-            self._ftv_pending_params |= params
-        if inputs:
-            checked = converted if pick is None else pick(converted)
-            if not (all(map(le, lo, checked)) and all(map(le, checked, hi))):
-                self._ftv_pending_inputs |= inputs
-        self._ftv_written(kinds, phase, init or self._ftv_check_all)
+        self.__dict__.update(zip(plan.attrs, converted))
+        if plan.params and not _inside(plan.param_bounds, converted):
+            self._ftv_pending_params |= plan.params
+        if plan.inputs and not _inside(plan.input_bounds, converted):
+            self._ftv_pending_inputs |= plan.inputs
+        self._ftv_written(kinds, phase, plan.init or self._ftv_check_all)
 
     def _ftv_write_plan(self, type_name: str, key: tuple):
         """What a write of the value references ``key`` does, worked out once per array a
-        host writes: (attributes, kinds of set, the parameters and the input checks it
-        notes (bit masks), a picker of the checked inputs' values (None: all of them), their lower
-        and upper bounds, whether it initializes again in initialization mode:
-        :meth:`_ftv_initializes`), or False (a value reference that cannot be written)."""
+        host writes (a :class:`_WritePlan`), or False (a value reference that cannot be
+        written)."""
         put = self._ftv_put[type_name]
         entries = [put.get(vr) for vr in key]
         plan = False
         if None not in entries:
             rank, checks = self._ftv_input_rank, self._ftv_input_checks
             at = [j for j, vr in enumerate(key) if vr in rank]  # the checked inputs
-            bounds = [checks[rank[key[j]]][1:3] for j in at]
-            pick = None if len(at) in (0, len(key)) else _picker(at)
-            plan = (
+            pchecks = self._ftv_param_checks  # (a String parameter has no check)
+            pat = [j for j, vr in enumerate(key) if vr in pchecks]  # the checked parameters
+            plan = _WritePlan(
                 tuple(a for a, _ in entries),
                 frozenset(k for _, k in entries),
                 # what the checks will look at: parameters, checked inputs (bit masks)
-                bit_mask(vr for vr, (_, k) in zip(key, entries) if k in _SET_PARAMETER),
+                bit_mask(key[j] for j in pat),
                 bit_mask(rank[key[j]] for j in at),
-                pick,
-                tuple(b[0] for b in bounds),
-                tuple(b[1] for b in bounds),
+                _bounds(at, len(key), [checks[rank[key[j]]][1:3] for j in at]),
+                _bounds(pat, len(key), [pchecks[key[j]][1:3] for j in pat]),
                 any(map(self._ftv_initializes, key, (k for _, k in entries))),
             )
         _keep_plan(self._ftv_write_plans[type_name], key, plan)
@@ -422,6 +418,38 @@ class FmiAdapter(Component):
 
     _fmu_state_to_bytes = staticmethod(state_to_bytes)
     _fmu_state_from_bytes = staticmethod(state_from_bytes)
+
+
+class _WritePlan(NamedTuple):
+    """What a write of one value-reference array does (:meth:`FmiAdapter._ftv_write_plan`)."""
+
+    #: the attributes written, and the kinds of set (SET_*) among them
+    attrs: tuple[str, ...]
+    kinds: frozenset[int]
+    #: the parameters (value references) and input checks (positions) a check point
+    #: looks at (bit masks), noted only if a value fails the check's first test
+    params: int
+    inputs: int
+    #: (picker of the checked values or None for all of them, lower bounds, upper bounds)
+    input_bounds: tuple
+    param_bounds: tuple
+    #: a write of it in initialization mode initializes again (:meth:`_ftv_initializes`)
+    init: bool
+
+
+def _bounds(at: list[int], n: int, bounds: list) -> tuple:
+    """(a picker of the values at positions ``at`` of n, None: all of them), their lower
+    and upper bounds (``bounds``: (lo, hi) each)."""
+    pick = None if len(at) in (0, n) else _picker(at)
+    return pick, tuple(b[0] for b in bounds), tuple(b[1] for b in bounds)
+
+
+def _inside(bounds: tuple, values: list) -> bool:
+    """Every checked value of ``values`` passes the check's first test: inside its bounds
+    (:func:`~.checks.check_tables`; so finite). (pick, lo, hi): :func:`_bounds`."""
+    pick, lo, hi = bounds
+    checked = values if pick is None else pick(values)
+    return all(map(le, lo, checked)) and all(map(le, checked, hi))
 
 
 def _keep_plan(plans: dict, key: tuple, plan) -> None:

@@ -12,10 +12,10 @@ parameters; ``_ftv_pending_inputs``: positions in the input checks,
 those, in the order the full check would (table order, the Real inputs before the Integer
 ones), and forgets each one that passed when all of them did. A refused value stays
 pending, so every later check point refuses it again, as when every value was checked at
-every check point. A write whose checked inputs all pass the check's first test (inside
-the bounds) notes none of them (the adapter tests them as it writes). A new instance, or
-one whose ``_ftv_check_all`` is set (the reference path: ``FTV_FMU_CHECK_ALL=1``), checks
-every value, as before.
+every check point. A write whose checked inputs (parameters) all pass the check's first
+test (inside the bounds) notes none of them (the adapter tests them as it writes). A new
+instance, or one whose ``_ftv_check_all`` is set (the reference path:
+``FTV_FMU_CHECK_ALL=1``), checks every value, as before.
 """
 
 from __future__ import annotations
