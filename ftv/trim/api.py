@@ -243,8 +243,10 @@ def format_report(rep: dict) -> str:
         f"  fuel flow = {rep['fuel_flow_kg_s'] * 60e3:.1f} g/min",
     ]
     lines.append(_secondary_jet_line(rep))
-    if rep.get("radius_m") is not None:
-        lines.append(f"  radius = {rep['radius_m']:.2f} m")
+    r = rep.get("radius_m")
+    if r is not None:
+        lines.append(f"  radius = {r:.2f} m" if math.isfinite(r) else
+                     "  radius = infinite (a straight path, to the trim's tolerance)")  # fmt: skip
     if rep.get("turn_rate_deg_s") is not None:
         lines.append(f"  turn rate = {rep['turn_rate_deg_s']:.4f} deg/s")
     if rep["phase"] == "pullup":

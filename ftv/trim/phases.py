@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from ..core.environment.atmosphere import G0, H_MAX_M, H_MIN_M
 from ..core.models.kinematics import FlightCondition
-from .solver import TrimSpec
+from .solver import TOLERANCE, TrimSpec
 
 #: first guesses: a statically stable airframe with Cm0 < 0 needs a nose-up moment, i.e. a
 #: negative alpha_T (seed), so the pitch secondary flow starts on the negative slot
@@ -105,13 +105,21 @@ def derived(result) -> dict[str, float]:
     out["V_dot_m_s2"] = (u * xd[0] + v * xd[1] + w * xd[2]) / V if V > 0 else 0.0
     if result.phase == "turn" or fc.chi_dot != 0.0:
         out["turn_rate_rad_s"] = fc.chi_dot
-        out["radius_m"] = V * math.cos(fc.gamma) / fc.chi_dot if fc.chi_dot else math.inf
+        out["radius_m"] = _radius(V * math.cos(fc.gamma), fc.chi_dot)
     if result.phase == "pullup" or fc.pitch_rate != 0.0:
         ad = (u * xd[2] - w * xd[0]) / (u * u + w * w)
         gamma_dot = fc.pitch_rate - ad
         out["gamma_dot_rad_s"] = gamma_dot
-        out["radius_m"] = V / gamma_dot if gamma_dot else math.inf
+        out["radius_m"] = _radius(V, gamma_dot)
     return out
+
+
+def _radius(v_m_s: float, rate_rad_s: float) -> float:
+    """The path's radius v / rate (m); infinite where the turning acceleration v x rate is
+    within the trim's residual tolerance (m/s**2, the body accelerations'): the path is
+    straight to what the trim resolves, and the quotient would be one of round-off (a turn
+    at bank 0 gave 1.1e20 m)."""
+    return v_m_s / rate_rad_s if abs(v_m_s * rate_rad_s) > TOLERANCE else math.inf
 
 
 # --------------------------------------------------------------------------- registry

@@ -40,6 +40,11 @@ RESIDUAL_UNITS = {"du": "m/s**2", "dv": "m/s**2", "dw": "m/s**2", "dp": "rad/s**
                   "dh": "m/s"}  # fmt: skip
 
 
+#: the residual tolerance of a trim (each residual in its unit, RESIDUAL_UNITS): TrimSolver's
+#: default
+TOLERANCE = 1e-10
+
+
 class TrimSpecError(ValueError):
     """A trim posed wrongly: unknown variable or residual, or not square."""
 
@@ -134,7 +139,7 @@ class TrimSolver:
     """Solve a TrimSpec on a Plant."""
 
     def __init__(
-        self, plant: Plant, tol: float = 1e-10, max_iter: int = 40, reuse_jacobian: bool = True
+        self, plant: Plant, tol: float = TOLERANCE, max_iter: int = 40, reuse_jacobian: bool = True
     ):
         self.plant = plant
         self.tol = tol
