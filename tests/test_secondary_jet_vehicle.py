@@ -211,7 +211,7 @@ def test_a_tampered_record_refuses_the_figure(ssp_default, built_fmus, tmp_path)
     doc["secondary_supply"]["supply_pressure_factor"] = -1.0
     fmu = _fmu_with_record(src, tmp_path / src.name, json.dumps(doc).encode())
     rep = _refused(ssp_default, tmp_path, swaps={"bleed_penalty": fmu})
-    assert "supply_pressure_factor = -1.0 is outside (0, inf]" in rep["secondary_jet_refused"]
+    assert "supply_pressure_factor = -1.0 is outside (0, 10]" in rep["secondary_jet_refused"]
 
 
 def test_an_engine_efficiency_away_from_the_record_refuses_the_figure(ssp_default, tmp_path):
@@ -235,12 +235,20 @@ def _good() -> dict:
         (lambda d: d.pop("cycle"), "'cycle' is not a table of numbers"),
         (lambda d: d["cycle"].pop("PR_max"), "'cycle' lacks ['PR_max']"),
         (lambda d: d["cycle"].update(extra=1.0), "has unknown ['extra']"),
-        (lambda d: d["cycle"].update(PR_max="4"), "cycle.PR_max = '4' is not a finite number"),
-        (lambda d: d["cycle"].update(PR_max=True), "cycle.PR_max = True is not a finite number"),
+        (lambda d: d["cycle"].update(PR_max="4"), "cycle.PR_max = '4' is not a number"),
+        (lambda d: d["cycle"].update(PR_max=True), "cycle.PR_max = True is not a number"),
         (lambda d: d["cycle"].update(eta_c=1.5), "cycle.eta_c = 1.5 is outside (0, 1]"),
-        (lambda d: d["cycle"].update(gamma_air=1.0), "cycle.gamma_air = 1.0 is outside (1, inf]"),
-        (lambda d: d["cycle"].update(dp_comb=-0.1), "cycle.dp_comb = -0.1 is outside [0, 1]"),
+        (lambda d: d["cycle"].update(gamma_air=1.0), "gamma_air = 1.0 is outside (1, 1.66667]"),
+        (lambda d: d["cycle"].update(dp_comb=-0.1), "cycle.dp_comb = -0.1 is outside [0, 0.5]"),
         (lambda d: d["secondary_supply"].update(tank_temperature_K=0), "tank_temperature_K = 0"),
+        # found by a new user's trial: each gave a traceback, an infinite or a plausible
+        # but unphysical figure
+        (lambda d: d["cycle"].update(PR_max=10**400), "cycle.PR_max = 1000000000"),
+        (lambda d: d["secondary_supply"].update(tank_temperature_K=1e308), "outside (0, 3000]"),
+        (lambda d: d["secondary_supply"].update(supply_pressure_factor=1e300), "outside (0, 10]"),
+        (lambda d: d["cycle"].update(cp_air=1e308), "cycle.cp_air = 1e+308 is outside (0, 20000]"),
+        (lambda d: d["cycle"].update(PR_max=1e-300), "cycle.PR_max = 1e-300 is outside (1, 100]"),
+        (lambda d: d["cycle"].update(EGT_max_K=1e300), "cycle.EGT_max_K = 1e+300 is outside"),
         (lambda d: d.update(version=2), "version 2, this ftv reads 1"),
         (lambda d: d.update(format="x"), "not an ftv-cosim.vehicle-record"),
         (lambda d: d.update(vehicle=""), "'vehicle' is not a printable name"),
@@ -262,7 +270,9 @@ def test_hostile_records_are_refused_naming_the_field(change, message):
         (b"{", "not UTF-8 JSON"),
         (b"[]", "not an ftv-cosim.vehicle-record"),
         (b'{"cycle": {"PR_max": NaN}}', "not an ftv-cosim.vehicle-record"),
-        (b" " * 20000, "more than a record's 16384"),
+        (b" " * 20000, "more than a record's 16384 bytes"),
+        (b"[" * 6000 + b"]" * 6000, "not UTF-8 JSON"),  # (RecursionError in json.loads)
+        (b'{"format": "ftv-cosim.vehicle-record", "cycle": ' + b"[" * 6000, "not UTF-8 JSON"),
     ],
 )
 def test_records_that_are_not_json_records_are_refused(data, message):
@@ -275,3 +285,30 @@ def test_a_nan_in_a_record_is_refused():
     text = json.dumps(_good()).replace('"PR_max": 4.0', '"PR_max": NaN')
     with pytest.raises(RecordError, match="cycle.PR_max = nan is not a finite number"):
         parse_record(text.encode(), "rec")
+
+
+def test_an_efficiency_one_ulp_away_is_named_with_its_digits(ssp_default, tmp_path):
+    """``--set "engine.eta_c=70 %"`` gives 0.7000000000000001 (pint): the engine FMU
+    re-calibrates at any difference, so the figure is refused; the message shows the two
+    values apart (it said "0.7 differs from ... 0.7")."""
+    rep = _refused(ssp_default, tmp_path, parameters={"engine.eta_c": 0.7000000000000001})
+    why = rep["secondary_jet_refused"]
+    assert "engine.eta_c = 0.7000000000000001 differs from the 'CTAT' record's 0.7 " in why
+
+
+def test_a_figure_the_cycle_cannot_give_says_why(ssp_default, built_fmus, tmp_path):
+    """A record in range whose cycle the engine's point cannot be computed from (a
+    pressure ratio of 1.01, the compressor does nothing): the figure is None and
+    ``secondary_jet_refused`` names the engine and the cause (it was None with no reason)."""
+    src = built_fmus / "TwinEngine.fmu"
+    with zipfile.ZipFile(src) as z:
+        doc = json.loads(z.read(f"resources/{RECORD_FILE}"))
+    doc["cycle"]["PR_max"] = 1.01
+    fmu = _fmu_with_record(src, tmp_path / src.name, json.dumps(doc).encode())
+    with CoSimSystem(ssp_default, "default", swaps={"engine": fmu}) as s:
+        rep = api.report(api.trim_phase(s, "cruise", V=V))
+    assert rep["feasible"] and rep["secondary_jet_thrust_N"] == [None, None]
+    why = rep["secondary_jet_refused"]
+    assert why.startswith("engine L: ") and "'CTAT' record's cycle" in why
+    line = [ln for ln in api.format_report(rep).splitlines() if "secondary jet momentum" in ln]
+    assert line == [line[0]] and line[0].endswith(": not given: " + why)

@@ -203,14 +203,20 @@ def _secondary_jets(res: TrimResult) -> dict:
             jet = secondary_jet(data, o.get(f"mdot_s_{s}_kg_s", math.nan),
                                 o.get(f"spool_{s}", math.nan),
                                 o.get(f"bleed_fraction_{s}", math.nan), fc.V, fc.h)  # fmt: skip
+            if isinstance(jet, str):  # this engine's figure is not given: say why
+                refused, jet = f"engine {s}: {jet}", None
         T = o.get(f"thrust_{s}_N", math.nan)
         F.append(None if jet is None else jet["thrust_N"])
         ok = jet is not None and math.isfinite(T) and T > 0.0
         pct.append(100.0 * jet["thrust_N"] / T if ok else None)
+        if refused is None and jet is not None and not ok:
+            refused = f"engine {s}: the trim gives no positive thrust_{s}_N (the percentage's)"
+    if refused is None and not res.converged:
+        refused = "the trim did not converge"
     return {
         "secondary_jet_thrust_N": F,
         "secondary_jet_pct_of_thrust": pct,
-        "secondary_jet_source": None if refused else data.source,
+        "secondary_jet_source": None if isinstance(data, str) else data.source,
         "secondary_jet_refused": refused,
     }
 
@@ -268,10 +274,7 @@ def _secondary_jet_line(rep: dict) -> str:
             f"{head} = {F[0]:.2f} / {F[1]:.2f} N (L/R), {pct[0]:.1f} / {pct[1]:.1f} % of the "
             f"thrust; data of {rep.get('secondary_jet_source')}"
         )
-    why = rep.get("secondary_jet_refused") or (
-        "the engine's operating point at the trim is outside the cycle model"
-    )
-    return f"{head}: not given: {why}"
+    return f"{head}: not given: {rep.get('secondary_jet_refused')}"
 
 
 def _min_air_lines(rep: dict) -> list[str]:

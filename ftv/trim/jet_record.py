@@ -76,27 +76,49 @@ def write_record(vehicle, folder: str | Path) -> Path:
     return path
 
 
-def _number(value, where: str, low: float, high: float = math.inf, open_low=True) -> float:
+def _number(value, where: str, low: float, high: float, open_low=True) -> float:
     """``value`` as a float if it is a finite number in (low, high] (``open_low``) or
     [low, high], else RecordError naming ``where``."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise RecordError(f"{where} = {value!r:.40} is not a finite number")
-    if (value <= low if open_low else value < low) or value > high:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise RecordError(f"{where} = {value!r:.40} is not a number")
+    try:
+        x = float(value)  # (a JSON integer of 400 digits is none: OverflowError)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise RecordError(f"{where} = {str(value):.40} is not a finite number")
+    if (x <= low if open_low else x < low) or x > high:
         lo = "(" if open_low else "["
-        raise RecordError(f"{where} = {value!r} is outside {lo}{low:g}, {high:g}]")
-    return float(value)
+        raise RecordError(f"{where} = {x!r} is outside {lo}{low:g}, {high:g}]")
+    return x
 
 
-def _cycle_range(name: str) -> tuple[float, float, bool]:
-    """(low, high, low open) of a CycleDesign field: efficiencies in (0, 1], pressure
-    losses in [0, 1), ratios of specific heats above 1, everything else above 0."""
-    if name.startswith("eta_"):
-        return 0.0, 1.0, True
-    if name.startswith("dp_"):
-        return 0.0, 1.0 - 1e-12, False
-    if name.startswith("gamma_"):
-        return 1.0, math.inf, True
-    return 0.0, math.inf, True
+#: the ranges of a record's numbers (low, high, low open), by the ending or start of their
+#: names: those of a small turbojet burning a hydrocarbon or hydrogen, which the cycle model
+#: and the slot formula are written for; a number outside is refused, not computed with
+#: (a tank at 1e308 K gave an infinite figure, a supply factor of 1e300 a plausible one)
+_RANGES = (
+    ("eta_", (0.0, 1.0, True)),  # efficiencies
+    ("dp_", (0.0, 0.5, False)),  # total-pressure losses
+    ("gamma_", (1.0, 5.0 / 3.0, True)),  # ratios of specific heats (a monatomic gas's)
+    ("cp_", (0.0, 2.0e4, True)),  # J/(kg K): air ~1005, hydrogen ~14300
+    ("_K", (0.0, 3000.0, True)),  # temperatures
+    ("_Pa", (0.0, 1.0e7, True)),  # pressures
+    ("_rpm", (0.0, 1.0e6, True)),
+    ("_N", (0.0, 1.0e6, True)),  # thrusts
+    ("_kg_s", (0.0, 100.0, True)),  # fuel flows
+    ("_J_kg", (0.0, 2.0e8, True)),  # heating values: kerosene 4.3e7, hydrogen 1.2e8
+    ("PR_max", (1.0, 100.0, True)),  # compressor pressure ratio
+    ("supply_pressure_factor", (0.0, 10.0, True)),  # the slot's supply / the nozzle's pt5
+)
+
+
+def _range(name: str) -> tuple[float, float, bool]:
+    """(low, high, low open) of the record's number ``name`` (:data:`_RANGES`)."""
+    for key, rng in _RANGES:
+        if name.startswith(key) or name.endswith(key):
+            return rng
+    raise AssertionError(f"no range for the record's {name}")  # a field added without one
 
 
 def _table(doc: dict, key: str, names, where: str) -> dict:
@@ -114,10 +136,10 @@ def parse_record(data: bytes, where: str) -> VehicleRecord:
     """The record in ``data`` (the bytes of a record file), checked; RecordError naming
     ``where`` and the field otherwise."""
     if len(data) > MAX_BYTES:
-        raise RecordError(f"{where}: {len(data)} bytes, more than a record's {MAX_BYTES}")
+        raise RecordError(f"{where}: more than a record's {MAX_BYTES} bytes")
     try:
         doc = json.loads(data.decode("utf-8"))
-    except (UnicodeError, ValueError) as exc:
+    except (UnicodeError, ValueError, RecursionError) as exc:  # (nested 6000 deep)
         raise RecordError(f"{where}: not UTF-8 JSON ({type(exc).__name__})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise RecordError(f"{where}: not an {FORMAT} (no such 'format' field)")
@@ -128,14 +150,13 @@ def parse_record(data: bytes, where: str) -> VehicleRecord:
         raise RecordError(f"{where}: 'vehicle' is not a printable name of 1-200 characters")
     cyc = _table(doc, "cycle", _CYCLE_FIELDS, where)
     design = CycleDesign(
-        **{n: _number(cyc[n], f"{where}: cycle.{n}", *_cycle_range(n)) for n in _CYCLE_FIELDS}
+        **{n: _number(cyc[n], f"{where}: cycle.{n}", *_range(n)) for n in _CYCLE_FIELDS}
     )
     sup = _table(doc, "secondary_supply", tuple(_SUPPLY), where)
     return VehicleRecord(
         name,
         design,
-        _number(sup["supply_pressure_factor"], f"{where}: supply_pressure_factor", 0.0),
-        _number(sup["tank_temperature_K"], f"{where}: tank_temperature_K", 0.0),
+        *(_number(sup[n], f"{where}: {n}", *_range(n)) for n in _SUPPLY),
     )
 
 

@@ -105,10 +105,10 @@ def jet_data(system) -> JetData | str:
             value = system.get(f"{ENGINE}.{name}")
         except Exception as exc:  # noqa: BLE001 - the engine has no such parameter
             return f"cannot read {ENGINE}.{name}: {exc}; {REMEDY}"
-        if value != want:
+        if value != want:  # (the engine FMU compares so: any difference re-calibrates)
             return (
-                f"{ENGINE}.{name} = {value:g} differs from the {got.engine.vehicle!r} "
-                f"record's {want:g} (a --set or a study's sample: the engine re-calibrates "
+                f"{ENGINE}.{name} = {value!r} differs from the {got.engine.vehicle!r} "
+                f"record's {want!r} (a --set or a study's sample: the engine re-calibrates "
                 f"its cycle, which the figure would have to repeat); {REMEDY}"
             )
     return got
@@ -116,25 +116,34 @@ def jet_data(system) -> JetData | str:
 
 def secondary_jet(
     data: JetData, ms_kg_s: float, spool: float, bleed_fraction: float, V_m_s: float, h_m: float
-) -> dict[str, float] | None:
+) -> dict[str, float] | str:
     """One engine's secondary jet (module doc) from ``data`` (:func:`jet_data`):
     ``{"thrust_N", "exit_velocity_m_s", "supply_pressure_Pa", "supply_temperature_K"}``,
-    or None when an input is not a finite number or the engine's operating point cannot
-    be computed (nothing is guessed)."""
+    or why it is not given (a str): an input is not a finite number, the engine's
+    operating point cannot be computed from the record's cycle, or what it gives is not a
+    finite figure (nothing is guessed)."""
+    import numpy as np
+
     from ..core.propulsion.cycle import cycle_for  # (the cycle tables: only for the figure)
 
-    vals = (ms_kg_s, spool, bleed_fraction, V_m_s, h_m)
-    if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in vals):
-        return None
+    vals = {"ms": ms_kg_s, "spool": spool, "bleed_fraction": bleed_fraction, "V": V_m_s, "h": h_m}
+    bad = [k for k, x in vals.items() if not isinstance(x, (int, float)) or not math.isfinite(x)]
+    if bad:
+        return f"the trim gives no finite {', '.join(bad)} for it"
     design = data.engine.design
     try:
-        atm = isa(h_m)
-        pt = cycle_for(design).point(spool, atm.T_K, atm.p_Pa, V_m_s, bleed_fraction)
-    except ValueError:
-        return None
-    ps = data.supply.supply_pressure_factor * pt.pt5_Pa
-    Tt = pt.Tt3_K if bleed_fraction > 0.0 else data.supply.tank_temperature_K
-    F = secondary_jet_thrust_N(ms_kg_s, Tt, ps, atm.p_Pa, cp=design.cp_air, gamma=design.gamma_air)
+        with np.errstate(all="raise"):  # (an overflow is a refusal, not a warning)
+            atm = isa(h_m)
+            pt = cycle_for(design).point(spool, atm.T_K, atm.p_Pa, V_m_s, bleed_fraction)
+            ps = data.supply.supply_pressure_factor * pt.pt5_Pa
+            Tt = pt.Tt3_K if bleed_fraction > 0.0 else data.supply.tank_temperature_K
+            F = secondary_jet_thrust_N(ms_kg_s, Tt, ps, atm.p_Pa, cp=design.cp_air,
+                                       gamma=design.gamma_air)  # fmt: skip
+    except (ValueError, ArithmeticError) as exc:  # (FloatingPointError is one)
+        return (f"the engine's operating point from the {data.engine.vehicle!r} record's cycle "
+                f"cannot be computed there ({exc})")  # fmt: skip
+    if not math.isfinite(F) or F < 0.0:
+        return f"the {data.engine.vehicle!r} record's data give {F!r} N, not a figure"
     return {
         "thrust_N": F,
         "exit_velocity_m_s": F / ms_kg_s if ms_kg_s > 0.0 else 0.0,
