@@ -7,16 +7,17 @@ from __future__ import annotations
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from . import worker
+from . import worker as study_worker
 
 
 class StudyWorkerPlugin(WorkerPlugin):
     name = "ftv-study"
 
-    def setup(self, worker_):
-        worker.preload()
-        worker._PLUGIN[0] = True
+    # (distributed calls setup(worker=...) and teardown(worker=...): the keyword is its)
+    def setup(self, worker):
+        study_worker.preload()
+        study_worker._PLUGIN[0] = True
 
-    def teardown(self, worker_):
-        worker._PLUGIN[0] = False
-        worker.close_all()
+    def teardown(self, worker):
+        study_worker._PLUGIN[0] = False
+        study_worker.close_all()
