@@ -394,3 +394,31 @@ class FMUCache:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
             raise
+
+
+def file_identity(st: os.stat_result) -> list:
+    """What the cache's index knows a file by (``["file", *paths.stamp]``: size, mtime,
+    inode, device, ctime; any write changes the ctime, which no program sets back)."""
+    return ["file", st.st_size, st.st_mtime_ns, st.st_ino, st.st_dev, st.st_ctime_ns]
+
+
+def file_sha256(fh, cache: FMUCache | None = None) -> str:
+    """The SHA-256 of the regular file open as ``fh`` (binary), from the index of ``cache``
+    (default: the user's, :meth:`FMUCache.open`; none with ``FTV_FMU_CACHE=off``) when an
+    earlier process hashed this very file (:func:`file_identity`; noted only once it was
+    unchanged for :data:`SETTLED_NS` before it was hashed, and unchanged while it was),
+    else hashed and noted: the default SSP is 30 MB, ~840 M instructions of hashing for
+    each result file's record of it (``ftv simulate --out``) or each study."""
+    ident = file_identity(os.fstat(fh.fileno()))
+    cache = FMUCache.open() if cache is None else cache
+    known = None if cache is None else cache.known(ident)
+    if known is not None:
+        return known
+    h = hashlib.sha256()
+    for block in iter(lambda: fh.read(1 << 20), b""):
+        h.update(block)
+    digest = h.hexdigest()
+    if cache is not None and file_identity(os.fstat(fh.fileno())) == ident:
+        with contextlib.suppress(OSError):
+            cache.remember(ident, digest, ident[5])
+    return digest

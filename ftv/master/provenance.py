@@ -85,6 +85,17 @@ def parameter_values(components) -> dict[str, object]:
     return out
 
 
+def _ssp_sha256(ssp: Path) -> str | None:
+    """The SHA-256 of the system's .ssp file (None: a folder), through the FMU cache's
+    index of file digests (:func:`~.fmu_cache.file_sha256`)."""
+    from .fmu_cache import file_sha256
+
+    if not ssp.is_file():
+        return None
+    with open(ssp, "rb") as fh:
+        return file_sha256(fh)
+
+
 def provenance(system, **run) -> dict:
     """The record of ``system`` (a CoSimSystem) and of the run ``run`` describes."""
     import fmpy
@@ -102,7 +113,7 @@ def provenance(system, **run) -> dict:
         "numpy": numpy.__version__,
         "scipy": scipy.__version__,
         "ssp": str(system.ssp),
-        "ssp_sha256": sha256(ssp) if ssp.is_file() else None,
+        "ssp_sha256": _ssp_sha256(ssp),
         "ssd": rel(system.structure.path, system.root),
         "variant": system.variant or SYSTEM.variant_named(system.structure.name) or "default",
         "algorithm": system.algorithm,
