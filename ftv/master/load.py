@@ -135,9 +135,10 @@ def instantiate(ssp, fmus: list[FMUFile], links: list[tuple], workdir: Path, roo
         # the record does not depend on the (random) work directory
         private = inside(fmu.path, workdir)
         shown = f"{ssp}:{rel(fmu.path, root)}" if private else str(fmu.path)
-        info = describe_fmu(comp, fmu.source, fmu.path, shown, fmu.swapped, private=private)
-        if info["sha256"] is None and fmu.sha256 is not None:  # known: taken from the FMU
-            info["sha256"] = fmu.sha256  # cache (its copy is not unpacked out of the SSP)
+        # fmu.sha256: the FMU cache's digest when it knows the file (then an archive's
+        # member is not unpacked out of the SSP, nor a user's file hashed again)
+        info = describe_fmu(comp, fmu.source, fmu.path, shown, fmu.swapped, private=private,
+                            known=fmu.sha256)  # fmt: skip
         loaded.append(info)
     _connect(components, links)
     orders = mode_orders(components)

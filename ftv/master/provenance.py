@@ -15,7 +15,14 @@ from .paths import rel, sha256
 
 
 def describe_fmu(
-    comp, source: str, path: Path, shown: str, swapped: bool, *, private: bool = False
+    comp,
+    source: str,
+    path: Path,
+    shown: str,
+    swapped: bool,
+    *,
+    private: bool = False,
+    known: str | None = None,
 ) -> dict:
     """One FMU as the log names it before loading and the result file records it.
 
@@ -23,7 +30,8 @@ def describe_fmu(
     work directory (0700, nothing else writes it): its SHA-256 is taken when a record
     first asks for it (:func:`fmu_records`), not at every load (about 11 ms per FMU on a
     2-core test machine; most loads - trims, studies - write no record). A file of the
-    user's (an SSP folder, a swapped-in FMU) is hashed now, as it was loaded."""
+    user's (an SSP folder, a swapped-in FMU) is hashed now, as it was loaded, unless its
+    SHA-256 is ``known`` (the FMU cache's, which knows the file by its identity)."""
     md = comp.md
     return {
         "component": comp.name,
@@ -34,7 +42,7 @@ def describe_fmu(
         "fmi_version": md.fmiVersion,
         "source": source,
         "file": shown,
-        "sha256": None if private else sha256(path),
+        "sha256": known if known is not None or private else sha256(path),
         # the Python code the FMU verified and ran: read from the folder it was unpacked
         # to (the FMU's own bytes; another open of the archive costs ~3 ms per FMU)
         "code_sha256": code_digest(comp.unzipdir),
