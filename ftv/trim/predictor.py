@@ -24,10 +24,11 @@ a step back) starts from the last trim, as before.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from .solver import CONDITION_NAMES, TrimResult, TrimSpec
 
-__all__ = ["MAX_AHEAD", "SweepStart", "extrapolate", "point_of"]
+__all__ = ["HISTORY", "MAX_AHEAD", "SweepStart", "along_axis", "extrapolate", "nearest", "point_of"]
 
 #: the farthest ahead of the last point (in steps of the last two) the curve extrapolates
 MAX_AHEAD = 2.0
@@ -36,6 +37,8 @@ MAX_AHEAD = 2.0
 _ON_LINE = 1e-9
 #: the trims of a form kept: a cubic's four
 KEPT = 4
+#: the trims of a form kept as starts for points off the sweep's line (a chunk of a study)
+HISTORY = 64
 
 
 def point_of(spec: TrimSpec) -> tuple[float, ...]:
@@ -93,26 +96,99 @@ def extrapolate(kept: list, p) -> list[float] | None:
     return out
 
 
+def _steps(history: list, p) -> list[float]:
+    """Per coordinate of ``p``, the smallest non-zero distance of a kept point's from it:
+    the grid's step along that axis as seen from ``p`` (1 where none differs)."""
+    steps = []
+    for i, pi in enumerate(p):
+        d = [abs(q[i] - pi) for q, _, _ in history if q[i] != pi]
+        steps.append(min(d) if d else 1.0)
+    return steps
+
+
+def nearest(history: list, p) -> int | None:
+    """The index in ``history`` ((point, z, result) triples, oldest first) of the kept
+    point nearest ``p``: the fewest coordinates differing, then the fewest grid steps
+    (:func:`_steps`), then the newest. None when nothing of ``p``'s form is kept."""
+    if not history or any(len(q) != len(p) for q, _, _ in history):
+        return None
+    steps = _steps(history, p)
+    best, key = None, None
+    for k, (q, _, _) in enumerate(history):
+        diff = [abs(a - b) / s for a, b, s in zip(q, p, steps, strict=True) if a != b]
+        rank = (len(diff), math.fsum(diff), -k)
+        if key is None or rank < key:
+            best, key = k, rank
+    return best
+
+
+def along_axis(history: list, k: int, p) -> list[float]:
+    """z at ``p`` from the kept point ``history[k]`` and the kept points on the line from
+    ``p`` through it, behind it (:func:`extrapolate`: the polynomial through up to
+    ``KEPT`` of them, oldest first); the point's own z when no other lies on that line."""
+    q, zq, _ = history[k]
+    d = [b - a for a, b in zip(p, q, strict=True)]  # from p towards q: behind q is u > 1
+    n = math.fsum(x * x for x in d)
+    if not (n > 0.0 and math.isfinite(n)):  # the same point again
+        return list(zq)
+    behind = []
+    for j, (o, zo, _) in enumerate(history):
+        u = _along(p, d, n, o) if j != k else None
+        if u is not None and u > 1.0:
+            behind.append((u, o, zo))
+    line, last_u = [], 1.0
+    for u, o, zo in sorted(behind, key=lambda t: t[0]):  # nearest q first
+        if u > last_u and len(line) < KEPT - 1:
+            line.insert(0, (o, zo))
+            last_u = u
+    z = extrapolate([*line, (q, zq)], p) if line else None
+    return list(zq) if z is None else z
+
+
 class SweepStart:
-    """The points and solutions of the last ``KEPT`` feasible trims of each form."""
+    """The points, solutions and results of the last feasible trims of each form (at most
+    ``HISTORY``): a trim's start."""
 
     def __init__(self) -> None:
-        self._last: dict[tuple, list[tuple[tuple[float, ...], list[float]]]] = {}
+        self._last: dict[tuple, list[tuple[tuple[float, ...], list[float], TrimResult]]] = {}
 
     def clear(self) -> None:
         self._last.clear()
 
     def note(self, key: tuple, spec: TrimSpec, res: TrimResult) -> None:
-        """Keep a feasible trim of form ``key``."""
+        """Keep a feasible trim of form ``key``: its solution, or, when it has a channel off,
+        the solution with the channel at its dead-zone edge (``z`` less
+        ``TrimResult.zero_flow_step``: on the smooth branch the neighbours lie on)."""
         if res.z is None:
             return
+        z = res.z
+        if res.zero_flow_step is not None:
+            z = [a - b for a, b in zip(res.z, res.zero_flow_step, strict=True)]
         kept = self._last.setdefault(key, [])
-        kept.append((point_of(spec), [float(v) for v in res.z]))
-        del kept[:-KEPT]
+        kept.append((point_of(spec), [float(v) for v in z], res))
+        del kept[:-HISTORY]
 
     def guess(self, key: tuple, spec: TrimSpec) -> list[float] | None:
         """The curve's z for ``spec`` (None: none, start from the last trim)."""
         kept = self._last.get(key)
         if not kept or len(kept[-1][1]) != len(spec.free):
             return None
-        return extrapolate(kept, point_of(spec))
+        return extrapolate([(q, z) for q, z, _ in kept[-KEPT:]], point_of(spec))
+
+    def start(self, key: tuple, spec: TrimSpec) -> TrimResult | None:
+        """The warm start of ``spec``: the last trim of its form with the curve's z when
+        the point goes on along the line of the last ones (:meth:`guess`); else the kept
+        trim nearest the point (:func:`nearest`: a grid's neighbour on another axis, such
+        as a row's first point after the last of the row before) with z on the polynomial
+        along the line from it (:func:`along_axis`). None: nothing of the form is kept."""
+        kept = self._last.get(key)
+        if not kept or len(kept[-1][1]) != len(spec.free):
+            return None
+        z = self.guess(key, spec)
+        if z is not None:
+            return replace(kept[-1][2], z=z)
+        p = point_of(spec)
+        k = nearest(kept, p)
+        if k is None:
+            return kept[-1][2]
+        return replace(kept[k][2], z=along_axis(kept, k, p))

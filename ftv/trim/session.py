@@ -19,7 +19,6 @@ session and find a system's session with :func:`session_for`.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 from . import phases
 from .min_air import COMBINATION_ITERATIONS, MinAirResult, check_objective, minimize_air
@@ -34,7 +33,6 @@ class TrimSession:
     def __init__(self, system):
         self.system = system
         self._plant: FMUPlant | None = None
-        self._warm: dict[tuple, TrimResult] = {}
         #: the last feasible trims of each form: a sweep's first guess (:mod:`.predictor`)
         self._sweep = SweepStart()
         #: trims solved in this session (each phase trim, and the cruise a pull-up needs)
@@ -60,7 +58,6 @@ class TrimSession:
             self._retired[0] += self._plant.evaluations
             self._retired[1] += self._plant.errors
         self._plant = None
-        self._warm.clear()
         self._sweep.clear()
 
     @property
@@ -77,7 +74,6 @@ class TrimSession:
     def clear_warm_starts(self) -> None:
         """Forget the warm starts: the next trims start cold, so that their results depend
         on the point alone, not on what was trimmed before (studies do this per chunk)."""
-        self._warm.clear()
         self._sweep.clear()
 
     # -- trims ----------------------------------------------------------------------
@@ -88,15 +84,10 @@ class TrimSession:
         curve through their solutions (:mod:`.predictor`)."""
         plant = self.plant
         key = (spec.phase, tuple(spec.free), tuple(spec.residuals))
-        start = self._warm.get(key) if warm else None
-        if start is not None:
-            z = self._sweep.guess(key, spec)
-            if z is not None:
-                start = replace(start, z=z)
+        start = self._sweep.start(key, spec) if warm else None
         res = TrimSolver(plant, tol=tol).solve(spec, warm=start)
         self.trims += 1
         if res.feasible:
-            self._warm[key] = res
             self._sweep.note(key, spec, res)
         return res
 

@@ -118,6 +118,13 @@ class TrimResult:
     #: the data of the report's secondary-jet figure (``ftv.trim.secondary_jet.JetData``)
     #: or why it is refused (a str); set by ``ftv.trim.api`` (None: not known)
     jet_data: object = None
+    #: when the reported trim has a channel off (the zero-flow re-solve of ``solve``): how
+    #: the re-solve moved the solution, ``z`` less the solution of the trim with every
+    #: channel free (that channel at its dead-zone edge); None otherwise. A nearby trim
+    #: starts from the free trim's solution (``ftv.trim.predictor``: its neighbours, the
+    #: channel on again, lie on that branch) and its own re-solve from its free solution
+    #: moved by this step
+    zero_flow_step: list[float] | None = None
 
 
 def _is_ms(name: str) -> bool:
@@ -128,6 +135,15 @@ def _unmoved(zn, z) -> bool:
     """No unknown moved by more than 1e-15 (``np.allclose(zn, z, rtol=0, atol=1e-15)``,
     NaN counting as moved, in a tenth of its time)."""
     return bool(np.max(np.abs(zn - z)) <= 1e-15)
+
+
+def _step_of(warm: TrimResult | None, n: int) -> list[float]:
+    """The zero-flow re-solve's step of a warm start that had a channel off
+    (``TrimResult.zero_flow_step``: a neighbour's re-solve moves the solution by nearly
+    as much), else none. Only where the re-solve starts: it converges to its own
+    tolerance and is verified from scratch whatever the start."""
+    step = None if warm is None else warm.zero_flow_step
+    return [0.0] * n if step is None or len(step) != n else list(step)
 
 
 class TrimSolver:
@@ -340,7 +356,8 @@ class TrimSolver:
         start = None
         if self.reuse_jacobian and res.jacobian is not None:
             jac = np.array(res.jacobian)[:, keep]
-            start = replace(res, z=[res.z[i] for i in keep], jacobian=jac)
+            step = _step_of(warm, len(spec.free))
+            start = replace(res, z=[res.z[i] + step[i] for i in keep], jacobian=jac)
         red = self._solve(reduced, start)
         red.evaluations += res.evaluations
         red.iterations += res.iterations
@@ -352,6 +369,7 @@ class TrimSolver:
         for k, i in enumerate(keep):
             z[i] = red.z[k]
         red.z, red.jacobian = z, res.jacobian
+        red.zero_flow_step = [a - b for a, b in zip(z, res.z, strict=True)]
         return red
 
     def _solve(self, spec: TrimSpec, warm: TrimResult | None = None) -> TrimResult:
