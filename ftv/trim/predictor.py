@@ -18,7 +18,15 @@ A point is its fixed quantities: the condition's fields that are not free and th
 controls (SI). The curve is used only when the new point lies on the line through the
 last two, ahead of the last by at most ``MAX_AHEAD`` of their step (and goes through the
 earlier ones that lie on the line behind them); any other point (another row of a grid,
-a step back) starts from the last trim, as before.
+a step back) starts from the kept trim nearest it (``nearest``: the fewest coordinates
+differing, then the fewest grid steps), with its Jacobian, and z on the polynomial
+through the kept trims on the line from the point through that one (``along_axis``): a
+turn grid's row of banks starts at bank 0 from the previous row's bank 0, on the curve
+along the speed axis, not from the previous row's last bank (turn sweep 20 x 20 in
+chunks of 64, plant evaluations of a row's first point 43.8 -> 20.7, a trim 9.61 ->
+8.64). A trim whose channel the zero-flow re-solve turned off is kept at the solution
+with the channel free (on the smooth branch its neighbours, the channel on, lie on).
+The kept trims go with ``clear``: a study chunk's starts come from the chunk alone.
 """
 
 from __future__ import annotations

@@ -6,8 +6,10 @@ kept in fields set on the system or on the plant from outside:
 - the plant (``FMUPlant``, the system in FMI initialization mode), created on first use;
   a system that has stepped (a check flight) is reset first, and its plant made again;
 - the warm starts: per trim form (phase, free variables, residuals) the last feasible
-  trim, whose solution and Jacobian start the next trim of that form (a sweep over nearby
-  conditions then takes a few plant evaluations per point, ``bench/bench_trim.py``);
+  trims (up to ``predictor.HISTORY``), whose solutions and Jacobians start the next trim
+  of that form (the last one, or the one nearest a point off the sweep's line: a sweep
+  over nearby conditions then takes a few plant evaluations per point,
+  ``bench/bench_trim.py``);
 - counters: trims solved, plant evaluations and the evaluations a component refused, over
   every plant the session made.
 
@@ -81,7 +83,8 @@ class TrimSession:
         """Trim ``spec`` on the system's FMUs. With ``warm``, a trim of the same form as an
         earlier feasible one of this session starts from that one's Jacobian and solution,
         or, when the point goes on along the line through the last such trims, from the
-        curve through their solutions (:mod:`.predictor`)."""
+        curve through their solutions; a point off that line from the kept trim nearest
+        it (:meth:`.predictor.SweepStart.start`)."""
         plant = self.plant
         key = (spec.phase, tuple(spec.free), tuple(spec.residuals))
         start = self._sweep.start(key, spec) if warm else None
