@@ -21,7 +21,6 @@ nearest it, on the polynomial along that axis.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import pytest
 
@@ -104,15 +103,8 @@ def test_a_turn_grid_from_the_nearest_trim_gives_the_cold_trims(ctat_ssp, monkey
         session = TrimSession(system)
         warm = _chunk(session, points)
         cold = [_chunk(session, [p], warm=False)[0] for p in points]
-
-        def last_trim(self, key, spec):  # the start before: the last trim of the form
-            kept = self._last.get(key)
-            if not kept:
-                return None
-            z = self.guess(key, spec)
-            return kept[-1][2] if z is None else replace(kept[-1][2], z=z)
-
-        monkeypatch.setattr(predictor.SweepStart, "start", last_trim)
+        # the start before: off the sweep's line, the last trim of the form
+        monkeypatch.setattr(predictor, "nearest", lambda history, p: None)
         before = _chunk(session, points)
     for a, b in zip(warm, cold, strict=True):
         _same(a, b, 1e-8)

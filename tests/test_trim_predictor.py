@@ -6,7 +6,8 @@
   behind the last one or too far ahead gives
   no guess; a coordinate that is 0 at a kept point (a channel off) keeps its last value.
 * a sweep of cruise trims on the default system's FMUs started from the curve against the
-  same sweep started from the last trim (the path before it: ``SweepStart.guess`` giving
+  same sweep started from the last trim (the path before it: ``SweepStart.guess`` and
+  ``predictor.nearest`` giving
   nothing): every trim feasible and verified with residuals within the trim tolerance
   (1e-10) in both, states and controls the same within 1e-8 (relative, at least 1 unit:
   the residual tolerance moves a solution by ~1e-10), and fewer plant evaluations.
@@ -101,6 +102,7 @@ def _sweep(ssp):
 
 def test_a_sweep_from_the_curve_trims_as_the_sweep_from_the_last_trim(ctat_ssp, monkeypatch):
     monkeypatch.setattr(predictor.SweepStart, "guess", lambda self, key, spec: None)
+    monkeypatch.setattr(predictor, "nearest", lambda history, p: None)  # the last trim
     plain = _sweep(ctat_ssp)
     monkeypatch.undo()
     curve = _sweep(ctat_ssp)
