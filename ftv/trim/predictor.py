@@ -4,12 +4,13 @@ A study sweeps a condition in even steps (400 speeds, a row of bank angles), and
 trim starts from the one before (``TrimSession``'s warm start: its solution and its
 Jacobian). When the point moves on along the line through the last two points, the
 solutions move on along a smooth curve: the polynomial through the last k solutions on
-the line (k <= ``KEPT`` = 4: the cubic; the parabola, the secant at a sweep's start) is
+the line (k <= ``KEPT`` = 5: the quartic; the cubic, parabola, secant at a sweep's start) is
 off by O(step^k), where the last solution is off by O(step), so Broyden's iterations
 from it take fewer plant evaluations to the same tolerance (issue 30, 400 cruise trims in
 chunks of 64, plant evaluations a trim: 7.00 from the last trim, 6.05 from the secant,
-5.4 from the parabola, 4.65 from the cubic; the first residual of a warm trim ~0.1,
-~1e-3, ~2e-5, ~5e-7 m/s^2). The
+5.4 from the parabola, 4.65 from the cubic, 4.37 from the quartic (a sixth point:
+4.5); the first residual of a warm trim ~0.1, ~1e-3, ~2e-5, ~5e-7 m/s^2; the turn
+sweep 20 x 20, 8.64 -> 8.32 from the cubic to the quartic). The
 trim still converges to the solver's tolerance and is verified from scratch: the guess
 changes where the iterations start, not what they must reach
 (tests/test_trim_predictor.py compares the results with the plain warm start's).
@@ -24,7 +25,7 @@ through the kept trims on the line from the point through that one (``along_axis
 turn grid's row of banks starts at bank 0 from the previous row's bank 0, on the curve
 along the speed axis, not from the previous row's last bank (turn sweep 20 x 20 in
 chunks of 64, plant evaluations of a row's first point 43.8 -> 20.7, a trim 9.61 ->
-8.64). A trim whose channel the zero-flow re-solve turned off is kept at the solution
+8.64 with the cubic). A trim whose channel the zero-flow re-solve turned off is kept at the solution
 with the channel free (on the smooth branch its neighbours, the channel on, lie on).
 The kept trims go with ``clear``: a study chunk's starts come from the chunk alone.
 """
@@ -43,8 +44,8 @@ MAX_AHEAD = 2.0
 #: how far off the line through the last two points a point may lie (relative to the
 #: larger of the two distances) and still be on it: round-off of an even sweep
 _ON_LINE = 1e-9
-#: the trims of a form kept: a cubic's four
-KEPT = 4
+#: the trims of a form the curve goes through: a quartic's five
+KEPT = 5
 #: the trims of a form kept as starts for points off the sweep's line (a chunk of a study)
 HISTORY = 64
 
@@ -68,7 +69,8 @@ def _along(origin, d, n: float, p) -> float | None:
 def extrapolate(kept: list, p) -> list[float] | None:
     """z at point ``p`` on the polynomial (in the distance along the line) through the
     (point, z) pairs ``kept`` (oldest first) that lie on the line through the last two,
-    each behind the ones after it: the cubic through four, the parabola through three,
+    each behind the ones after it: the quartic through five, the cubic through four, the
+    parabola through three,
     the secant through two. None when fewer than two are
     kept, or ``p`` is not on the line ahead of the last point by at most ``MAX_AHEAD``
     of the last step. A coordinate that is exactly 0 at any of them (a secondary-flow
