@@ -6,8 +6,10 @@ kept in fields set on the system or on the plant from outside:
 - the plant (``FMUPlant``, the system in FMI initialization mode), created on first use;
   a system that has stepped (a check flight) is reset first, and its plant made again;
 - the warm starts: per trim form (phase, free variables, residuals) the last feasible
-  trim, whose solution and Jacobian start the next trim of that form (a sweep over nearby
-  conditions then takes a few plant evaluations per point, ``bench/bench_trim.py``);
+  trims (up to ``predictor.HISTORY``), whose solutions and Jacobians start the next trim
+  of that form (the last one, or the one nearest a point off the sweep's line: a sweep
+  over nearby conditions then takes a few plant evaluations per point,
+  ``bench/bench_trim.py``);
 - counters: trims solved, plant evaluations and the evaluations a component refused, over
   every plant the session made.
 
@@ -19,7 +21,6 @@ session and find a system's session with :func:`session_for`.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 from . import phases
 from .min_air import COMBINATION_ITERATIONS, MinAirResult, check_objective, minimize_air
@@ -34,7 +35,6 @@ class TrimSession:
     def __init__(self, system):
         self.system = system
         self._plant: FMUPlant | None = None
-        self._warm: dict[tuple, TrimResult] = {}
         #: the last feasible trims of each form: a sweep's first guess (:mod:`.predictor`)
         self._sweep = SweepStart()
         #: trims solved in this session (each phase trim, and the cruise a pull-up needs)
@@ -60,7 +60,6 @@ class TrimSession:
             self._retired[0] += self._plant.evaluations
             self._retired[1] += self._plant.errors
         self._plant = None
-        self._warm.clear()
         self._sweep.clear()
 
     @property
@@ -77,7 +76,6 @@ class TrimSession:
     def clear_warm_starts(self) -> None:
         """Forget the warm starts: the next trims start cold, so that their results depend
         on the point alone, not on what was trimmed before (studies do this per chunk)."""
-        self._warm.clear()
         self._sweep.clear()
 
     # -- trims ----------------------------------------------------------------------
@@ -85,18 +83,14 @@ class TrimSession:
         """Trim ``spec`` on the system's FMUs. With ``warm``, a trim of the same form as an
         earlier feasible one of this session starts from that one's Jacobian and solution,
         or, when the point goes on along the line through the last such trims, from the
-        curve through their solutions (:mod:`.predictor`)."""
+        curve through their solutions; a point off that line from the kept trim nearest
+        it (:meth:`.predictor.SweepStart.start`)."""
         plant = self.plant
         key = (spec.phase, tuple(spec.free), tuple(spec.residuals))
-        start = self._warm.get(key) if warm else None
-        if start is not None:
-            z = self._sweep.guess(key, spec)
-            if z is not None:
-                start = replace(start, z=z)
+        start = self._sweep.start(key, spec) if warm else None
         res = TrimSolver(plant, tol=tol).solve(spec, warm=start)
         self.trims += 1
         if res.feasible:
-            self._warm[key] = res
             self._sweep.note(key, spec, res)
         return res
 
