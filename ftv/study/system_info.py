@@ -22,19 +22,27 @@ class _SystemInfo:
 
     def __init__(self, ssp: Path, where: str):
         from ..master.errors import MasterError
+        from ..master.fmus import ArchivedFMUs
         from ..master.sources import resolve_ssd
+        from ..master.unpack import unpack_ssp
         from ..runctl import workdir_prefix
 
         self.ssp = ssp
         # (named as the master's: a folder left by a killed process is removed later)
-        self._tmp = Path(tempfile.mkdtemp(prefix=workdir_prefix() + "spec_"))
+        self._tmp = Path(tempfile.mkdtemp(prefix=workdir_prefix() + "spec_")).resolve()
         self._resolve = resolve_ssd
         self._error = MasterError
-        try:
-            _, self.root = resolve_ssd(ssp, None, self._tmp)
+        try:  # an archive's FMUs are left packed (as the master's step 1 leaves them):
+            # one is unpacked only if its variables are read (issue 30: the default
+            # system's 10 FMUs are 30 MB the validation wrote and never read)
+            got = unpack_ssp(ssp, None, self._tmp)
         except (MasterError, ValueError, OSError) as exc:
             self.close()
             raise StudySpecError(f"{where}: {exc}") from None
+        self.root = got.root
+        self._packed = None
+        if got.packed is not None:
+            self._packed = ArchivedFMUs(got.ssp, got.root, got.packed, got.stamp)
         self._structures: dict[str, object] = {}
         self._md: dict[Path, dict] = {}
 
@@ -69,6 +77,11 @@ class _SystemInfo:
             )
         fmu = self.source(variant, component, swaps, where)
         if fmu not in self._md:
+            if self._packed is not None and self._packed.holds(fmu):
+                try:  # (refused if the archive changed since its other files were read)
+                    self._packed.unpack([fmu])
+                except (self._error, ValueError, OSError) as exc:
+                    raise StudySpecError(f"{where}: {exc}") from None
             try:
                 md = read_model_description(str(fmu), validate=False)
             except Exception as exc:  # noqa: BLE001 - fmpy raises several kinds
@@ -78,7 +91,8 @@ class _SystemInfo:
 
     def source(self, variant: str, component: str, swaps: dict, where: str) -> Path:
         """The FMU file of a component, checked as the master checks it (a relative
-        reference inside the SSP, a regular file) before anything reads it."""
+        reference inside the SSP, a regular file, or a file of the archive still packed)
+        before anything reads it."""
         import stat
 
         from ..master.sources import component_source
@@ -87,10 +101,13 @@ class _SystemInfo:
         if component in swaps:
             fmu = Path(swaps[component])
         else:
+            packed = None if self._packed is None else self._packed.pending
             try:
-                fmu = component_source(st, st.components[component], path, root)
+                fmu = component_source(st, st.components[component], path, root, packed)
             except (self._error, ValueError, OSError) as exc:
                 raise StudySpecError(f"{where}: {exc}") from None
+            if self._packed is not None and self._packed.holds(fmu):
+                return fmu  # a file entry of the archive, checked by unpack_ssp's plan
         try:
             mode = os.stat(fmu).st_mode
         except OSError as exc:
