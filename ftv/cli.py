@@ -564,15 +564,19 @@ def _add_common_everywhere(parser: argparse.ArgumentParser) -> None:
 
 
 def command_of(argv: list[str]) -> str | None:
-    """The built-in subcommand (:data:`_TEXTS`) ``argv`` runs, else None (the word after
-    ``--debug``/``--log-file FILE``; None for ``--help``, another subcommand, ...)."""
+    """The built-in subcommand (:data:`_TEXTS`) or the one of :data:`_ALONE` ``argv`` runs,
+    else None (the word after ``--debug``/``--log-file FILE``; None for ``--help``, another
+    subcommand, ...)."""
     k = 0
     while k < len(argv) and (argv[k] == "--debug" or argv[k].startswith("--log-file")):
         k += 2 if argv[k] == "--log-file" else 1
-    return argv[k] if k < len(argv) and argv[k] in _TEXTS else None
+    return argv[k] if k < len(argv) and (argv[k] in _TEXTS or argv[k] in _ALONE) else None
 
 
 _REGISTER = {"simulate": register_simulate, "trim": register_trim, "paper": register_paper}
+#: a subcommand of :data:`SUBCOMMANDS` whose module registers it alone (``ftv study``: the
+#: other subcommands' parsers and modules, ~130 M instructions of a study process)
+_ALONE = {"study": "ftv.study.cli"}
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -589,8 +593,11 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ftv {__version__}")
     _common(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    if command in _REGISTER:
-        _REGISTER[command](sub)
+    if command in _REGISTER or command in _ALONE:
+        if command in _REGISTER:
+            _REGISTER[command](sub)
+        else:
+            importlib.import_module(_ALONE[command]).register(sub)
         _add_common_everywhere(parser)
         return parser
     register_simulate(sub)

@@ -1,10 +1,12 @@
-"""``ftv simulate|trim|paper`` builds the parser of that subcommand only (issue 30: the other
-subcommands' modules cost ~78 M instructions of an ``ftv trim`` process). The reference is
+"""``ftv simulate|trim|paper|study`` builds the parser of that subcommand only (issue 30: the
+other subcommands' modules cost ~78 M instructions of an ``ftv trim`` process, ~60 M of an
+``ftv study run``). The reference is
 the full parser (every subcommand, as ``ftv --help`` builds it): for each command line
 below both parse to the same arguments, print the same help and refuse the same errors."""
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
 
@@ -20,6 +22,10 @@ LINES = [
     ["--log-file=x.log", "simulate", "x.ssp", "--step", "10 ms", "--out", "r.csv"],
     ["simulate", "--ssp", "x.ssp", "--retrim", "--variant", "external-air"],
     ["paper", "--out", "rep", "--quick"],
+    ["study", "run", "s.toml", "--out", "o", "--workers", "0", "--json", "--quiet"],
+    ["--debug", "study", "status", "o"],
+    ["study", "run"],
+    ["study", "nope"],
 ]
 
 
@@ -32,18 +38,20 @@ def _parse(parser, argv):
         except SystemExit as exc:
             return ("exit", exc.code, err.getvalue())
     ns.pop("handler")
-    return ns
+    # (a parser kept in the arguments, e.g. ``ftv study``'s own: compared by its help)
+    return {k: v.format_help() if isinstance(v, argparse.ArgumentParser) else v
+            for k, v in ns.items()}  # fmt: skip
 
 
 @pytest.mark.parametrize("argv", LINES + [["trim", "nope"], ["trim", "cruise", "--bad"]])
 def test_the_subset_parses_as_the_full_parser(argv):
     command = cli.command_of(argv)
-    assert command == next(a for a in argv if a in ("simulate", "trim", "paper"))
+    assert command == next(a for a in argv if a in ("simulate", "trim", "paper", "study"))
     got = _parse(cli.build_parser(command), argv)
     assert got == _parse(cli.build_parser(), argv)
 
 
-@pytest.mark.parametrize("command", ["simulate", "trim", "paper"])
+@pytest.mark.parametrize("command", ["simulate", "trim", "paper", "study"])
 def test_the_subset_prints_the_same_help(command):
     def help_of(parser):
         out = io.StringIO()
@@ -60,7 +68,6 @@ def test_the_subset_prints_the_same_help(command):
         [],
         ["--help"],
         ["--version"],
-        ["study", "run"],
         ["fly"],
         ["nope"],
         ["--log-file"],
