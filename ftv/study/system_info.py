@@ -56,12 +56,18 @@ class _SystemInfo:
         return names
 
     def structure(self, variant: str, where: str):
+        """(the variant's structure, its .ssd, the SSP's root), read as the master's step 2
+        reads it (:func:`ftv.master.load.read`: from the user's cache of validated
+        descriptions when it holds it)."""
+        from ..master.description_cache import open_descriptions
+        from ..master.fmu_cache import FMUCache
         from ..master.ssd import read_ssd
 
         if variant not in self._structures:
             try:
                 path, root = self._resolve(self.root, variant, self._tmp)
-                self._structures[variant] = (read_ssd(path, root), path, root)
+                cache = open_descriptions(FMUCache.open())
+                self._structures[variant] = (read_ssd(path, root, cache), path, root)
             except (self._error, ValueError, OSError) as exc:
                 raise StudySpecError(f"{where}: {exc}") from None
         return self._structures[variant]
