@@ -18,8 +18,9 @@ from pathlib import Path
 import pytest
 
 from ftv.master import fmu_cache
+from ftv.master.fmu_cache import file_identity as _identity
 from ftv.study.errors import StudySpecError
-from ftv.study.store import _identity, _sha256
+from ftv.study.store import _sha256
 from ftv.study.system_info import _SystemInfo
 
 

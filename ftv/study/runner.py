@@ -340,8 +340,10 @@ def _preflight(client, spec: StudySpec, timeout: float) -> int:
 
         try:  # (registering it again would tear down the systems the workers keep)
             client.register_plugin(StudyWorkerPlugin())
-        except Exception:  # noqa: BLE001 - the plugin only tidies up at shutdown
-            pass
+        except Exception as exc:  # noqa: BLE001 - the plugin only tidies up at shutdown
+            print(f"ftv study: warning: the worker plugin was not set up ({exc!r:.200}); "
+                  "the systems the workers keep are closed only when they exit",
+                  file=sys.stderr)  # fmt: skip
     return len(reports)
 
 

@@ -35,7 +35,6 @@ definition), so the rows of points that did not change are reused.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import errno
 import hashlib
@@ -209,41 +208,21 @@ def _read_journal(path: Path, repair: bool = False) -> tuple[list[str] | None, l
     return header, [r for r in body if len(r) == len(header)]
 
 
-def _identity(st: os.stat_result) -> list:
-    """What the FMU cache's index knows a file by (:func:`ftv.master.paths.stamp`: size,
-    mtime, inode, device, ctime; any write changes the ctime, which no program sets back)."""
-    return ["file", st.st_size, st.st_mtime_ns, st.st_ino, st.st_dev, st.st_ctime_ns]
-
-
 def _sha256(path: Path) -> str:
-    """The SHA-256 of the regular file ``path``. With the user's FMU cache (0700, the
-    user's own; ``FTV_FMU_CACHE=off`` switches it off) a digest an earlier process
-    computed of this very file (the same identity, unchanged for a second or more before
-    it was hashed: :meth:`~ftv.master.fmu_cache.FMUCache.remember`) is taken from its
-    index: the default SSP is 30 MB, ~850 M instructions of hashing each study process."""
-    from ..master.fmu_cache import FMUCache
+    """The SHA-256 of the regular file ``path``, through the user's FMU cache's index of
+    file digests (:func:`ftv.master.fmu_cache.file_sha256`: by the file's identity; the
+    default SSP is 30 MB, which was hashed in every study process)."""
+    from ..master.fmu_cache import file_sha256
 
     fd = os.open(path, os.O_RDONLY | _NONBLOCK | _CLOEXEC | _BINARY)  # (a FIFO: no wait)
     with open(fd, "rb") as f:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
             raise StudyStoreError(
-                f"{path}: is {file_kind(st.st_mode)}, not a regular file; the study's system "
+                f"{path}: is {file_kind(mode)}, not a regular file; the study's system "
                 "and FMUs must be files: give the path of the file"
             )
-        cache = FMUCache.open()
-        ident = _identity(st)
-        known = None if cache is None else cache.known(ident)
-        if known is not None:
-            return known
-        h = hashlib.sha256()
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-        digest = h.hexdigest()
-        if cache is not None and _identity(os.fstat(fd)) == ident:  # (unchanged meanwhile)
-            with contextlib.suppress(OSError):
-                cache.remember(ident, digest, st.st_ctime_ns)
-    return digest
+        return file_sha256(f)
 
 
 def input_digests(spec: StudySpec) -> dict[str, str]:
