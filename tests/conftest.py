@@ -92,6 +92,17 @@ def hand_cycle_sls(vehicle):
     return cycle
 
 
+@pytest.fixture
+def cache(tmp_path, monkeypatch) -> Path:
+    """A user FMU cache of the test's own (``FTV_FMU_CACHE``), its warnings shown afresh."""
+    from ftv.master import fmu_cache
+
+    root = tmp_path / "fmus"
+    monkeypatch.setenv("FTV_FMU_CACHE", str(root))
+    fmu_cache._WARNED.clear()
+    return root
+
+
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> Path:
     """The eight component FMUs, built once per test session from components/."""

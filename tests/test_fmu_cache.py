@@ -33,14 +33,6 @@ def ssp() -> Path:
     return default_ssp(env=False)
 
 
-@pytest.fixture
-def cache(tmp_path, monkeypatch) -> Path:
-    root = tmp_path / "fmus"
-    monkeypatch.setenv("FTV_FMU_CACHE", str(root))
-    fmu_cache._WARNED.clear()
-    return root
-
-
 def _load(ssp: Path) -> dict[str, Path]:
     """component -> the folder its FMU was loaded from, the system closed."""
     with CoSimSystem(ssp) as s:

@@ -24,14 +24,6 @@ from ftv.study.store import _sha256
 from ftv.study.system_info import _SystemInfo
 
 
-@pytest.fixture
-def cache(tmp_path, monkeypatch) -> Path:
-    root = tmp_path / "fmus"
-    monkeypatch.setenv("FTV_FMU_CACHE", str(root))
-    fmu_cache._WARNED.clear()
-    return root
-
-
 def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
