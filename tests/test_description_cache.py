@@ -30,7 +30,6 @@ from ftv.master.ssd import read_parameter_sets, read_ssd
 from ftv.master.system import CoSimSystem
 
 ssp = test_fmu_cache.ssp  # the archive (the fixture of test_fmu_cache)
-cache = test_fmu_cache.cache  # a private FMU cache (the fixture of test_fmu_cache)
 
 
 @pytest.fixture
