@@ -13,7 +13,7 @@ from pathlib import Path
 from . import phases
 from .secondary_jet import jet_data, secondary_jet
 from .session import session_for
-from .solver import TrimResult
+from .solver import TOLERANCE, TrimResult
 from .system_plant import FMUPlant
 
 
@@ -23,7 +23,7 @@ def plant_for(system) -> FMUPlant:
     return session_for(system).plant
 
 
-def solve(system, spec, tol: float = 1e-10, warm: bool = True) -> TrimResult:
+def solve(system, spec, tol: float = TOLERANCE, warm: bool = True) -> TrimResult:
     """Trim ``spec`` on the system's FMUs (``TrimSession.solve``): with ``warm``, from the
     last feasible trim of the same form of the system's session."""
     session = session_for(system)

@@ -25,7 +25,7 @@ import math
 from . import phases
 from .min_air import COMBINATION_ITERATIONS, MinAirResult, check_objective, minimize_air
 from .predictor import SweepStart
-from .solver import TrimResult, TrimSolver
+from .solver import TOLERANCE, TrimResult, TrimSolver
 from .system_plant import FMUPlant
 
 
@@ -79,7 +79,7 @@ class TrimSession:
         self._sweep.clear()
 
     # -- trims ----------------------------------------------------------------------
-    def solve(self, spec, tol: float = 1e-10, warm: bool = True) -> TrimResult:
+    def solve(self, spec, tol: float = TOLERANCE, warm: bool = True) -> TrimResult:
         """Trim ``spec`` on the system's FMUs. With ``warm``, a trim of the same form as an
         earlier feasible one of this session starts from that one's Jacobian and solution,
         or, when the point goes on along the line through the last such trims, from the
@@ -137,7 +137,7 @@ class TrimSession:
         check_objective(objective, phase)  # (a pull-up is refused: spec is never None)
         plain = self.trim_phase(phase, V, **conditions)
         spec, _ = self.phase_spec(phase, V, **conditions)
-        solver = TrimSolver(self.plant, tol=1e-10, max_iter=COMBINATION_ITERATIONS)
+        solver = TrimSolver(self.plant, tol=TOLERANCE, max_iter=COMBINATION_ITERATIONS)
         m = minimize_air(solver, spec, plain, objective)
         self.trims += len(m.combinations)
         return m
