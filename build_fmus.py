@@ -28,7 +28,7 @@ FMU_DIR = ROOT / "fmus"
 SSP_DIR = ROOT / "ssp"
 SSP_FILE = SSP_DIR / "CTAT.ssp"
 
-from ftv.builder.default_system import CRUISE_ALTITUDE_M, CRUISE_SPEED_M_S  # noqa: E402, F401
+from ftv.builder.cruise import untrimmed_start  # noqa: E402
 
 #: (slave script, class name) -> FMU model name; the list lives in ftv.builder.make (ftv build)
 from ftv.builder.make import FMUS  # noqa: E402
@@ -78,7 +78,7 @@ def write_untrimmed() -> None:
     from ftv.builder.default_system import SSP_FMI3_NAME, write_fmi3_ssp
     from ftv.builder.default_system import write_ssp as write
 
-    x0 = {"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S}
+    x0 = untrimmed_start()
     untrimmed = {"default": {"controls": None, "initial_state": x0}}
     with tempfile.TemporaryDirectory(prefix="ftv-untrimmed-") as tmp:
         d = Path(tmp) / "ssp"

@@ -195,7 +195,7 @@ def test_a_mixed_ctat_system_flies_as_the_fmi2_system(ctat3):
 def test_the_cruise_trim_on_the_fmi3_system(ctat3):
     """ftv.trim on the FMI 3.0 FMUs: the FMI 2.0 system's trim (same residuals, same
     Newton path), within 1e-12 scaled."""
-    from ftv.builder.default_system import CRUISE_ALTITUDE_M, CRUISE_SPEED_M_S
+    from ftv.builder.cruise import CRUISE_ALTITUDE_M, CRUISE_SPEED_M_S
     from ftv.trim import api
 
     got = {}

@@ -28,11 +28,8 @@ from pathlib import Path
 
 from .. import __version__
 from ..resources import CHECKOUT, PACKAGE_DIR, in_checkout, source_path
-from ..ssp.system import SYSTEM
+from .cruise import cruise_label, untrimmed_start
 
-#: the case-study cruise (seed section VI) at which the packed SSP starts
-CRUISE_SPEED_M_S = SYSTEM.si("start.speed")  # ftv/data/ctat/system.toml [start]
-CRUISE_ALTITUDE_M = SYSTEM.si("start.altitude")
 SSP_NAME = "CTAT.ssp"
 #: the default system with the FMI 3.0 editions (``fmus/fmi3``), packed next to SSP_NAME
 SSP_FMI3_NAME = "CTAT-fmi3.ssp"
@@ -121,19 +118,14 @@ def _locked(path: Path):
 # ------------------------------------------------------------------ the build
 def cruise_trim(ssp_dir: Path, variant: str = "default") -> tuple[dict, dict]:
     """Trim a variant of the system (as just written) at the case-study cruise."""
-    from ..core.models.rigid_body import STATE_NAMES
-    from ..master.system import CoSimSystem
-    from ..trim import api
+    from .cruise import cruise_trim as trim
 
-    with CoSimSystem(ssp_dir, variant) as system:
-        res = api.trim_phase(system, "cruise", V=CRUISE_SPEED_M_S, h=CRUISE_ALTITUDE_M)
-    if not res.feasible:
-        raise SystemExit(
-            f"build_fmus: the 288 km/h cruise of variant {variant!r} does not trim: {res.message}"
+    def refuse(why: str) -> SystemExit:
+        return SystemExit(
+            f"build_fmus: the {cruise_label()} cruise of variant {variant!r} does not trim: {why}"
         )
-    controls = {f"{k}_cmd": v for k, v in res.controls.items()}
-    state = {f"{n}_0": v for n, v in zip(STATE_NAMES, res.state, strict=True)}
-    return controls, state
+
+    return trim(ssp_dir, variant, refuse=refuse)
 
 
 def write_ssp(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, controls=None, initial_state=None,
@@ -190,7 +182,7 @@ def trim_and_write(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, log=print) -> d
 
     from ..ssp.system import VARIANTS
 
-    x0 = {"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S}
+    x0 = untrimmed_start()
     trims = {}
     with tempfile.TemporaryDirectory(prefix="ftv-trim-") as tmp:
         untrimmed = Path(tmp) / "ssp"

@@ -45,6 +45,7 @@ from ..core.vehicle import (
 )
 from ..resources import source_path
 from ..ssp.system import SYSTEM
+from . import cruise
 
 #: the component scripts: the checkout's components/, or the copy a wheel carries
 COMPONENTS_DIR = source_path("components")
@@ -52,9 +53,6 @@ COMPONENTS_DIR = source_path("components")
 #: (component script in components/, class name = FMU model name) of the system's FMUs
 FMUS: list[tuple[str, str]] = [(script, model) for model, script in SYSTEM.models.items()]
 
-#: the case-study cruise (seed section VI) at which a built SSP starts (system.toml [start])
-CRUISE_SPEED_M_S = SYSTEM.si("start.speed")
-CRUISE_ALTITUDE_M = SYSTEM.si("start.altitude")
 
 _BUILD_OUTPUTS = {"fmus", "ssp"}
 
@@ -345,21 +343,15 @@ def build_fmus(
 
 
 def cruise_trim(ssp_dir: str | Path) -> tuple[dict, dict]:
-    """Trim the default system in ``ssp_dir`` at the case-study cruise (288 km/h)."""
-    from ..core.models.rigid_body import STATE_NAMES
-    from ..master.system import CoSimSystem
-    from ..trim import api
+    """Trim the default system in ``ssp_dir`` at the case-study cruise (:mod:`.cruise`)."""
 
-    with CoSimSystem(ssp_dir) as system:
-        res = api.trim_phase(system, "cruise", V=CRUISE_SPEED_M_S, h=CRUISE_ALTITUDE_M)
-    if not res.feasible:
-        raise BuildError(
-            f"ftv build: the 288 km/h cruise of {ssp_dir} does not trim ({res.limiting}: "
-            f"{res.message}); build with --no-trim for an untrimmed SSP"
+    def refuse(why: str) -> BuildError:
+        return BuildError(
+            f"ftv build: the {cruise.cruise_label()} cruise of {ssp_dir} does not trim ({why}); "
+            "build with --no-trim for an untrimmed SSP"
         )
-    controls = {f"{k}_cmd": v for k, v in res.controls.items()}
-    state = {f"{n}_0": v for n, v in zip(STATE_NAMES, res.state, strict=True)}
-    return controls, state
+
+    return cruise.cruise_trim(ssp_dir, refuse=refuse)
 
 
 def write_system(
@@ -380,7 +372,7 @@ def write_system(
     fmu_dir, ssp_dir = Path(fmu_dir), Path(ssp_dir)
     vehicle = load_vehicle() if _is_ctat(vehicle_dir) else load_build_vehicle(vehicle_dir)
     ssp_file = Path(ssp_file) if ssp_file else ssp_dir / f"{_plain(vehicle.name)}.ssp"
-    x0 = {"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S}
+    x0 = cruise.untrimmed_start()
     write_ssp_directory(fmu_dir, ssp_dir, vehicle=vehicle, initial_state=x0, copy_fmus=True)
     if trim:
         controls, state = cruise_trim(ssp_dir)

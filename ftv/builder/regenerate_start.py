@@ -28,12 +28,12 @@ __all__ = ["main", "trim_default"]
 def trim_default(fmu_dir: Path) -> dict:
     """The default variant's cruise trim on the FMUs of ``fmu_dir`` (an untrimmed SSP is
     written to a temporary folder for it)."""
-    from .default_system import CRUISE_ALTITUDE_M, CRUISE_SPEED_M_S, cruise_trim, write_ssp
+    from .cruise import untrimmed_start
+    from .default_system import cruise_trim, write_ssp
 
     with tempfile.TemporaryDirectory(prefix="ftv-start-") as tmp:
         d = Path(tmp) / "ssp"
-        x0 = {"h_0": CRUISE_ALTITUDE_M, "u_0": CRUISE_SPEED_M_S}
-        write_ssp(Path(fmu_dir), d, d / "CTAT.ssp", initial_state=x0, log=None)
+        write_ssp(Path(fmu_dir), d, d / "CTAT.ssp", initial_state=untrimmed_start(), log=None)
         controls, state = cruise_trim(d, "default")
     return {"controls": controls, "initial_state": state}
 
