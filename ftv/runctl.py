@@ -29,6 +29,7 @@ import os
 import re
 import shutil
 import signal
+import stat
 import tempfile
 import threading
 from pathlib import Path
@@ -128,6 +129,11 @@ _WORKDIR = re.compile(rf"^{WORKDIR_PREFIX}(\d+)_(?:n(\d+)b([0-9a-f]{{8}})(L?)_)?
 #: an FMU's staging folder (ftv.fmi.build's bootstrap): ftv-fmu-<Model>-<pid>-n<ns>b<boot>[L]-
 _STAGING = re.compile(r"^ftv-fmu-[A-Za-z0-9_]+?-(?:(\d+)-n(\d+)b([0-9a-f]{8})(L?)-)?")
 _LOCKS: dict[str, int] = {}  # this process's locked work folders -> the fd holding the lock
+#: what both names start with: the sweep's first test of each entry of the temporary folder
+#: (a busy /tmp holds thousands: a DirEntry and two regex matches an entry were ~28 M
+#: instructions of every command on this machine's 5 700 entries; a name and a
+#: ``str.startswith``, ~12 M, most of it reading the folder)
+_PREFIXES = (WORKDIR_PREFIX, "ftv-fmu-")
 
 
 def owner_tag() -> str:
@@ -251,31 +257,32 @@ def remove_stale_workdirs(tmp: str | Path | None = None) -> list[Path]:
     uid = os.getuid() if hasattr(os, "getuid") else None
     tag = owner_tag()
     for root in dict.fromkeys(roots):
-        try:
-            entries = list(os.scandir(root))
+        try:  # (names only: a DirEntry of each of thousands of entries cost ~1/4 more)
+            names = [n for n in os.listdir(root) if n.startswith(_PREFIXES)]
         except OSError:
             continue
-        for e in entries:
-            m = _WORKDIR.match(e.name) or _STAGING.match(e.name)
+        for name in names:
+            m = _WORKDIR.match(name) or _STAGING.match(name)
             if not m:
                 continue
+            path = os.path.join(root, name)
             try:
-                st = e.stat(follow_symlinks=False)
-                if not e.is_dir(follow_symlinks=False):
+                st = os.lstat(path)
+                if not stat.S_ISDIR(st.st_mode):
                     continue
                 if uid is not None and st.st_uid != uid:
                     continue
             except OSError:
                 continue
-            if e.path in _LOCKS:
+            if path in _LOCKS:
                 continue
-            stale, fd = _stale(e.path, m, tag, st.st_mtime)
+            stale, fd = _stale(path, m, tag, st.st_mtime)
             try:
                 if stale:
-                    shutil.rmtree(e.path, ignore_errors=True)
+                    shutil.rmtree(path, ignore_errors=True)
             finally:
                 if fd is not None:
                     os.close(fd)
-            if stale and not os.path.exists(e.path):
-                removed.append(Path(e.path))
+            if stale and not os.path.exists(path):
+                removed.append(Path(path))
     return removed
