@@ -23,7 +23,6 @@ import math
 import os
 import re
 import stat as _stat
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -398,6 +397,8 @@ def vehicle_from_texts(name: str, texts: dict[str, str]) -> Vehicle:
 
 
 def _read_toml_text(text: str, fname: str, params: dict[str, Parameter], name: str) -> str:
+    import tomllib  # (here: a process that reads no TOML, e.g. from snapshots, needs none)
+
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -451,6 +452,8 @@ def _parse_toml(path: Path, text: str, digest: str, snapshot: dict, parsed=None)
         got = parsed.get(text)
         if isinstance(got, dict):
             return got
+    import tomllib
+
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -464,6 +467,7 @@ def write_parsed_snapshot(directory: str | Path) -> Path | None:
     """Write :data:`PARSED_SNAPSHOT` of ``directory``'s parameter files (build time); None
     (and no file) if a file holds a value JSON cannot carry exactly (a TOML date)."""
     import json
+    import tomllib
 
     directory = Path(directory)
     snap = {}

@@ -11,7 +11,11 @@ about kinds, types or units; it checks instead that every name it uses is define
 
 from __future__ import annotations
 
-import tomllib
+import contextlib
+import hashlib
+import json
+import os
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +24,11 @@ from ..core.vehicle import CTAT_DIR, SYSTEM_FILE, Parameter
 
 #: the catalog of the CTAT system
 SYSTEM_TOML = CTAT_DIR / SYSTEM_FILE
+#: what the CTAT catalog's text parsed to, kept beside this package's bytecode (issue 30:
+#: tomllib's import and the parse were ~36 M instructions of every process, the JSON
+#: ~1 M); used only for the exact text (its SHA-256) and the same Python (tomllib's
+#: version), written (atomically) when it was missing or stale and the folder is writable
+SNAPSHOT = Path(__file__).resolve().parent / "__pycache__" / "system_toml.json"
 
 
 class SystemCatalogError(ValueError):
@@ -236,14 +245,68 @@ def _check_names(cat: SystemCatalog, where: str) -> None:
         raise SystemCatalogError(f"{where}: " + "; ".join(problems) + "; fix the catalog")
 
 
+def _snapshot_key(text: str) -> list[str]:
+    return [hashlib.sha256(text.encode("utf-8")).hexdigest(), sys.version]
+
+
+def _read_snapshot(text: str) -> dict | None:
+    """What ``text`` parsed to, from :data:`SNAPSHOT` if it holds this text's (None: not)."""
+    try:
+        snap = json.loads(SNAPSHOT.read_bytes())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(snap, dict) or snap.get("key") != _snapshot_key(text):
+        return None
+    data = snap.get("data")
+    return data if isinstance(data, dict) else None
+
+
+def _write_snapshot(text: str, data: dict) -> None:
+    """Keep what ``text`` parsed to in :data:`SNAPSHOT`, if JSON carries it exactly (no
+    TOML date, no nan) and the folder can be written; else nothing is written."""
+    try:
+        payload = json.dumps({"key": _snapshot_key(text), "data": data}, allow_nan=False)
+        if json.loads(payload)["data"] != data:
+            return
+        SNAPSHOT.parent.mkdir(exist_ok=True)
+        tmp = SNAPSHOT.with_name(f"{SNAPSHOT.name}.{os.getpid()}.tmp")
+    except (OSError, TypeError, ValueError):
+        return
+    try:
+        tmp.write_text(payload, encoding="utf-8")
+        os.replace(tmp, SNAPSHOT)  # (a reader sees the old file or the new one, whole)
+    except OSError:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+
+
+def _parse(path: Path, where: str) -> dict:
+    """The TOML of the catalog ``path`` (the CTAT's: from :data:`SNAPSHOT` when it holds
+    this very text, else parsed and kept there; tomllib is imported only to parse)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SystemCatalogError(f"{where}: cannot read the system catalog: {exc}") from None
+    default = path.resolve() == SYSTEM_TOML
+    data = _read_snapshot(text) if default else None
+    if data is not None:
+        return data
+    import tomllib
+
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SystemCatalogError(f"{where}: cannot read the system catalog: {exc}") from None
+    if default:
+        _write_snapshot(text, data)
+    return data
+
+
 def load_system(path: str | Path = SYSTEM_TOML) -> SystemCatalog:
     """Read and check a system catalog (default: the CTAT's ``system.toml``)."""
     path = Path(path)
     where = str(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise SystemCatalogError(f"{where}: cannot read the system catalog: {exc}") from None
+    data = _parse(path, where)
     try:
         name = data["system"]["name"]
         default_models = dict(data["instances"])
