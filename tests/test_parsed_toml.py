@@ -44,7 +44,7 @@ def _texts() -> dict[str, str]:
 def _parses(monkeypatch) -> list:
     seen = []
     real = tomllib.loads
-    monkeypatch.setattr(vmod.tomllib, "loads", lambda t, **k: seen.append(t) or real(t, **k))
+    monkeypatch.setattr(tomllib, "loads", lambda t, **k: seen.append(t) or real(t, **k))
     return seen
 
 
