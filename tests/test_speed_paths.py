@@ -75,7 +75,7 @@ def test_parsed_vehicle_snapshot_equals_the_toml_and_is_used_only_for_its_text(
     assert V.write_parsed_snapshot(d) == d / V.PARSED_SNAPSHOT
     calls = []
     real_loads = tomllib.loads
-    monkeypatch.setattr(V.tomllib, "loads", lambda t: calls.append(t) or real_loads(t))
+    monkeypatch.setattr(tomllib, "loads", lambda t: calls.append(t) or real_loads(t))
     fast = V.load_vehicle(d)
     assert calls == []  # every file from the snapshot
     assert list(fast.params.items()) == list(ref.params.items()) and fast.name == ref.name
