@@ -77,12 +77,18 @@ def test_an_unwritable_folder_keeps_no_snapshot_and_still_reads(tmp_path, monkey
     assert not system.SNAPSHOT.exists()
 
 
+def test_no_snapshot_is_written_where_python_writes_no_bytecode(snapshot, monkeypatch):
+    monkeypatch.setattr(sys, "dont_write_bytecode", True)
+    assert system._parse(system.SYSTEM_TOML, "catalog") == _parsed()
+    assert not snapshot.exists()
+
+
 def test_a_process_that_finds_the_snapshot_imports_no_tomllib(tmp_path):
     code = (
         "import sys, ftv.ssp.system as s; "
         "print(s.SNAPSHOT.is_file(), 'tomllib' in sys.modules, len(s.VARIANTS))"
     )
-    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     runs = [
         subprocess.run(
             [sys.executable, "-c", code],

@@ -27,7 +27,7 @@ SYSTEM_TOML = CTAT_DIR / SYSTEM_FILE
 #: what the CTAT catalog's text parsed to, kept beside this package's bytecode (issue 30:
 #: tomllib's import and the parse were ~36 M instructions of every process, the JSON
 #: ~1 M); used only for the exact text (its SHA-256) and the same Python (tomllib's
-#: version), written (atomically) when it was missing or stale and the folder is writable
+#: version), written (atomically) when it was missing or stale, as Python writes bytecode
 SNAPSHOT = Path(__file__).resolve().parent / "__pycache__" / "system_toml.json"
 
 
@@ -263,7 +263,10 @@ def _read_snapshot(text: str) -> dict | None:
 
 def _write_snapshot(text: str, data: dict) -> None:
     """Keep what ``text`` parsed to in :data:`SNAPSHOT`, if JSON carries it exactly (no
-    TOML date, no nan) and the folder can be written; else nothing is written."""
+    TOML date, no nan), the folder can be written and Python writes bytecode (not with
+    ``PYTHONDONTWRITEBYTECODE`` / ``-B``); else nothing is written."""
+    if sys.dont_write_bytecode:
+        return
     try:
         payload = json.dumps({"key": _snapshot_key(text), "data": data}, allow_nan=False)
         if json.loads(payload)["data"] != data:
