@@ -101,6 +101,9 @@ class FMUComponent:
     SETTERS, GETTERS = _SETTERS, _GETTERS
     #: where the binary is (FMI 2.0 sec. 2.3: binaries/linux64/<modelIdentifier>.so)
     PLATFORM = "linux64"
+    #: a declared-stateless FMU's step leaves its outputs as the master read them
+    #: (``step_dirties``; issue 30)
+    CLEAN_STATELESS_STEPS = True
 
     def __init__(
         self,
@@ -141,6 +144,11 @@ class FMUComponent:
         #: declared stateless (:func:`.annotations.declares_stateless`; False if not read so): the
         #: error estimate and the rollback need not save, restore or step it again
         self.stateless = is_stateless(self.md)
+        #: a step may change its outputs (False: declared stateless, its outputs follow
+        #: from its inputs and parameters, which a step does not change; the master reads
+        #: them again only when it writes other inputs); ``CLEAN_STATELESS_STEPS`` False:
+        #: every step does (the old path, the tests' reference)
+        self.step_dirties = not (self.stateless and self.CLEAN_STATELESS_STEPS)
         self.depends = self.depends_by_mode["step"]
         self.in_names: list[str] = []
         self.in_links: list[Link] = []
@@ -445,7 +453,8 @@ class FMUComponent:
                 raise FMUValueError(self, self.out_names[i], v)
 
     def do_step(self, t: float, h: float) -> None:
-        self.dirty = True
+        if self.step_dirties:
+            self.dirty = True
         calling = self.calling
         calling.component, calling.function = self, "fmi2DoStep"
         status = self._raw_step(self._c, t, h, 1)

@@ -151,7 +151,8 @@ class FMU3Component(FMUComponent):
 
     def do_step(self, t: float, h: float) -> None:
         """fmi3DoStep from t by h; a requested termination or an early return refused."""
-        self.dirty = True
+        if self.step_dirties:
+            self.dirty = True
         calling = self.calling
         calling.component, calling.function = self, "fmi3DoStep"
         ev, term, early, last = self._flag_refs

@@ -297,7 +297,19 @@ class Snapshot:
     are (the step after t) and gives them back the inputs the book says they hold; a
     restore after a failure puts every state back. ``free`` (kept as ``unsaved``): the
     declared-stateless components (no state saved: their outputs follow from their
-    inputs), given back the inputs the book says they hold on every restore."""
+    inputs), given back the inputs the book says they hold on every restore.
+
+    "Given back" (issue 30): a component of either kind whose inputs the re-take's
+    propagation changed is not written the book's inputs again (an fmi2SetReal per
+    component and step, of values no step or read uses: the run's propagation writes it
+    its inputs at t + h before it steps or is read); the book forgets them instead
+    (:meth:`~.adapter.FMUComponent.forget_inputs`, the component dirty), so that
+    propagation writes every input. ``write_back = True`` is the old path, the reference
+    the tests compare it with, bit for bit. A component held at the inputs it holds keeps
+    its outputs read at t if it is declared stateless (a step changes none of them)."""
+
+    #: put the book's inputs back with an fmi2SetReal (True: the old path, see above)
+    write_back = False
 
     def __init__(self, system, comps, free=()):
         self.system, self.time = system, system.time
@@ -317,13 +329,18 @@ class Snapshot:
         for comp, out_val, last_in, held, dirty in self.book:
             comp.out_val[:] = out_val  # in place: the inputs' sources refer to this list
             comp._last_in, comp.held, comp.dirty = last_in, held, dirty
+        for comp in keep:  # it stepped: its outputs at t + h are still to be read
+            comp.dirty = comp.step_dirties
+        back = self.write_back
         for comp, wrote in zip(put, now, strict=True):
             want = comp._last_in
             if want is not None and not _identical(wrote, want):
-                comp._in_val[:] = want
-                comp.write_reals(comp._in_vr, comp._in_val)
-        for comp in keep:
-            comp.dirty = True  # it stepped: its outputs at t + h are still to be read
+                if back:
+                    comp._in_val[:] = want
+                    comp.write_reals(comp._in_vr, comp._in_val)
+                else:  # the next propagation writes them all (class docstring)
+                    comp._last_in = None
+                    comp.dirty = True
         self.system.time = self.time
 
     def fail_safe(self) -> None:
