@@ -116,10 +116,15 @@ def test_a_result_row_is_the_csv_module_s_row_of_repr_floats(tmp_path):
     assert (tmp_path / "r.csv").read_bytes() == want.getvalue().encode()
 
 
-def test_a_shared_fmu_gets_back_the_inputs_the_book_says_it_holds(ctat):
+@pytest.mark.parametrize("write_back", [True, False], ids=["written-back", "forgotten"])
+def test_a_shared_fmu_gets_back_the_inputs_the_book_says_it_holds(ctat, monkeypatch, write_back):
     """The airframe stepped once (shared), then a re-take's propagation wrote other
-    forces into it: the restore writes back the inputs the book holds, as the FMU reports
-    them (fmi2GetReal of its inputs), and reads its outputs again."""
+    forces into it: the restore writes back the inputs the book holds (the old path,
+    ``Snapshot.write_back``), or forgets them (the book then knows none, the FMU is
+    dirty) and the next propagation writes them; either way the FMU then holds the book's
+    inputs, as it reports them (fmi2GetReal of its inputs), and its outputs are read
+    again."""
+    monkeypatch.setattr(stepping.Snapshot, "write_back", write_back)
     with CoSimSystem(ctat) as s:
         s.initialize()
         s.exit_initialization()
@@ -134,7 +139,10 @@ def test_a_shared_fmu_gets_back_the_inputs_the_book_says_it_holds(ctat):
         comp._last_in = list(comp._in_val)
         assert comp.get_values("Real", vrs) != book
         snap.restore()
-        holds = comp.get_values("Real", vrs)
         snap.free()
         assert comp.dirty
+        if not write_back:
+            assert comp._last_in is None
+            s.propagate()  # (the sources hold the book's values: it writes the same inputs)
+        holds = comp.get_values("Real", vrs)
     assert _bits([holds, comp._last_in]) == _bits([book, book])

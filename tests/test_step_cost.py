@@ -12,7 +12,16 @@
   taken at the save (an attribute added since is removed, the infrastructure kept); a
   state read back from its bytes (no list of copied names) restores the same;
 * a result row's text is ``repr`` of each value as a float: it reads back as the same
-  bits (the csv module's reading, struct-packed).
+  bits (the csv module's reading, struct-packed);
+* the run's rows, with the recorded outputs nobody is connected to read with the
+  connected ones (``recorder.CARRY``), are at every step what one fmi2GetReal of every
+  recorded output returns then (the FMUs' own values), in the three flights and under
+  step-size control (midpoint re-takes, rollbacks);
+* issue 30's cuts of 25 Dec 2026 (those carried outputs; a restore that forgets the
+  inputs a re-take changed instead of writing them back, ``Snapshot.write_back``; a
+  declared-stateless FMU's step leaving its outputs read,
+  ``FMUComponent.CLEAN_STATELESS_STEPS``) against the old path with all three off: rows,
+  CSV, summary and every step tried equal bit for bit, with fewer FMI calls.
 """
 
 from __future__ import annotations
@@ -27,7 +36,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from ftv.master import stepping
+from ftv.master import recorder, stepping
+from ftv.master.adapter import FMUComponent
 from ftv.master.results import ResultWriter
 from ftv.master.system import CoSimSystem
 
@@ -174,3 +184,98 @@ def test_a_result_rows_text_reads_back_as_the_same_bits(tmp_path):
     for text, r in zip(got, rows, strict=False):
         assert text == [repr(float(x)) for x in r]
         assert _bits(map(float, text)) == _bits(r)
+
+
+FLIGHTS = [(None, {}), (None, {"airframe.q_0": 0.0349}), ("closed-loop", {"airframe.q_0": 0.0349})]
+FLIGHT_IDS = ["trim", "kick", "closed-loop"]
+
+
+@pytest.mark.parametrize(
+    ("variant", "params", "opts"),
+    [(v, p, {"step": 0.01}) for v, p in FLIGHTS]
+    + [(None, {"airframe.q_0": 0.0349}, {"step": 0.05, "tolerance": 1e-4})],
+    ids=[*FLIGHT_IDS, "kick-tolerance"],
+)
+def test_the_runs_rows_are_what_the_fmus_hold(ctat_ssp, variant, params, opts, monkeypatch):
+    checked = []
+    real = CoSimSystem.recorder
+
+    def watched(self, keys):
+        row, direct = real(self, keys), self.vr_getter(keys)
+
+        def both():
+            got = row()
+            assert _bits(got) == _bits(direct()), f"t = {self.time}"
+            checked.append(self.time)
+            return got
+
+        return both
+
+    monkeypatch.setattr(CoSimSystem, "recorder", watched)
+    opts = dict(opts)
+    with CoSimSystem(ctat_ssp, variant, parameters=params) as s:
+        out = s.simulate(0.3, opts.pop("step"), progress=False, **opts)
+        carried = {c.name for c in s.components if c.carried_names}
+    assert len(checked) > out["steps"]  # (the run's rows and the re-takes' rows)
+    assert {"engine", "nozzle"} <= carried  # (the path was taken)
+    if "tolerance" in opts:
+        assert out["steps_rejected"] > 0
+
+
+def _flight(ssp, tmp_path, tag, new, variant, params, **opts):
+    """0.3 s from the trim, the CSV written: (result, steps tried, FMI calls by kind)."""
+    mp = pytest.MonkeyPatch()
+    mp.setattr(recorder, "CARRY", new)
+    mp.setattr(stepping.Snapshot, "write_back", not new)
+    mp.setattr(FMUComponent, "CLEAN_STATELESS_STEPS", new)
+    calls: dict[str, int] = {}
+    for name in ("read_reals", "write_reals", "do_step"):
+        real = getattr(FMUComponent, name)
+
+        def counted(self, *args, _real=real, _name=name):
+            calls[_name] = calls.get(_name, 0) + 1
+            return _real(self, *args)
+
+        mp.setattr(FMUComponent, name, counted)
+    try:
+        with CoSimSystem(ssp, variant, parameters=params) as s:
+            s.step_history = []
+            res = s.simulate(0.3, opts.pop("step", 0.01), out=tmp_path / f"{tag}.csv",
+                             progress=False, **opts)  # fmt: skip
+            history = s.step_history
+    finally:
+        mp.undo()
+    return res, history, calls
+
+
+@pytest.mark.parametrize(("variant", "params"), FLIGHTS, ids=FLIGHT_IDS)
+def test_the_cuts_give_the_old_paths_numbers_bit_for_bit(ctat_ssp, tmp_path, variant, params):
+    ref, ref_steps, ref_calls = _flight(ctat_ssp, tmp_path, "ref", False, variant, params)
+    new, new_steps, new_calls = _flight(ctat_ssp, tmp_path, "new", True, variant, params)
+    assert [_bits(r) for r in new["rows"]] == [_bits(r) for r in ref["rows"]]
+    assert (tmp_path / "new.csv").read_bytes() == (tmp_path / "ref.csv").read_bytes()
+    for key in stepping.SUMMARY_KEYS:
+        assert new[key] == ref[key], key
+    assert new_steps == ref_steps
+    assert new["max_error_estimate"] > 0.0 or not params
+    # fewer fmi2GetReal (the carried outputs) and fmi2SetReal (no write-back); the same
+    # fmi2DoStep (every FMU steps at every step as before)
+    assert new_calls["read_reals"] < ref_calls["read_reals"]
+    assert new_calls["write_reals"] <= ref_calls["write_reals"]
+    assert new_calls["do_step"] == ref_calls["do_step"]
+
+
+def test_the_cuts_under_step_size_control_give_the_old_paths_numbers(ctat_ssp, tmp_path):
+    """Midpoint re-takes and rejected steps rolled back (a tolerance the kicked flight's
+    first steps miss): every step tried, its error and the rows equal, tolerance 0."""
+    kick = {"airframe.q_0": 0.0349}
+    ref, ref_steps, _ = _flight(ctat_ssp, tmp_path, "ref", False, None, kick, step=0.05,
+                                tolerance=1e-4)  # fmt: skip
+    new, new_steps, _ = _flight(ctat_ssp, tmp_path, "new", True, None, kick, step=0.05,
+                                tolerance=1e-4)  # fmt: skip
+    assert ref["steps_rejected"] > 0
+    assert new_steps == ref_steps
+    assert [_bits(r) for r in new["rows"]] == [_bits(r) for r in ref["rows"]]
+    assert (tmp_path / "new.csv").read_bytes() == (tmp_path / "ref.csv").read_bytes()
+    for key in stepping.SUMMARY_KEYS:
+        assert new[key] == ref[key], key

@@ -338,26 +338,55 @@ class FMUComponent:
         #: the zeros they start as): an algebraic loop may start from them
         self.held = False
         self._plans = {mode: self._split(deps) for mode, deps in self.depends_by_mode.items()}
+        #: recorded outputs that are not connected, read in step mode with the connected
+        #: ones of their kind (:meth:`carry`); their values, as the last reads gave them
+        self.carried_names: tuple[str, ...] = ()
+        self.carried: list[float] = []
         self.use("step")
 
-    def _split(self, deps: dict[str, set[str]]):
-        """Connected outputs split into state-only (no input dependency) and feed-through."""
+    def _split(self, deps: dict[str, set[str]], st_more=(), ft_more=()):
+        """Connected outputs split into state-only (no input dependency) and feed-through;
+        per kind (its slots, the value references read and their value buffer, the
+        position in ``carried`` of the outputs ``st_more``/``ft_more`` read after them)."""
         st = [i for i, n in enumerate(self.out_names) if not deps.get(n)]
         ft = [i for i, n in enumerate(self.out_names) if deps.get(n)]
 
-        def arrays(idx):
-            vr = (ctypes.c_uint * len(idx))(*[self.vr[self.out_names[i]] for i in idx])
-            return idx, vr, (ctypes.c_double * len(idx))()
+        def arrays(idx, more, at):
+            names = [self.out_names[i] for i in idx] + list(more)
+            vr = (ctypes.c_uint * len(names))(*[self.vr[n] for n in names])
+            return idx, vr, (ctypes.c_double * len(names))(), (at if more else None)
 
-        return arrays(st), arrays(ft)
+        return arrays(st, st_more, 0), arrays(ft, ft_more, len(st_more))
 
     def use(self, mode: str) -> None:
         """Select the dependencies of 'init' (initialization mode) or 'step' mode."""
-        (self._st_idx, self._st_vr, self._st_val), (self._ft_idx, self._ft_vr, self._ft_val) = (
-            self._plans[mode]
-        )
+        (self._st_idx, self._st_vr, self._st_val, self._st_at), (
+            self._ft_idx, self._ft_vr, self._ft_val, self._ft_at,
+        ) = self._plans[mode]  # fmt: skip
         self.depends = self.depends_by_mode[mode]
         self.feedthrough = bool(self._ft_idx)
+        self._mode = mode
+
+    def carry(self, st_names: list[str], ft_names: list[str]) -> None:
+        """In step mode, read the outputs ``st_names`` (depending on no input) with the
+        connected state outputs and ``ft_names`` with the connected feed-through ones, in
+        the same fmi2GetReal, into ``carried`` (``st_names`` first; read once now: the
+        values the FMU holds). For a recorder (:func:`.recorder.row_getter`): an output
+        nobody is connected to then costs no fmi2GetReal of its own (issue 30); the
+        caller chooses only outputs whose inputs no later write of the propagation
+        changes (none for ``st_names``)."""
+        names = tuple(st_names) + tuple(ft_names)
+        if names == self.carried_names:
+            return
+        self.carried_names = names
+        self._plans["step"] = self._split(self.depends_by_mode["step"], st_names, ft_names)
+        self.use(self._mode)
+        self.carried = [0.0] * len(names)
+        if names:
+            vrs = (ctypes.c_uint * len(names))(*[self.vr[n] for n in names])
+            vals = (ctypes.c_double * len(names))()
+            self.read_reals(vrs, vals)
+            self.carried[:] = vals
 
     # ------------------------------------------------------------------ hot path
     #: the instance changed behind the connections (a step, a parameter or state written,
@@ -408,24 +437,31 @@ class FMUComponent:
         return got
 
     def get_state_outputs(self) -> None:
-        """Read the connected outputs that depend on no input (valid in any order)."""
-        if self._st_idx:
-            self._read(self._st_idx, self._st_vr, self._st_val)
+        """Read the connected outputs that depend on no input (valid in any order), and
+        the carried ones of that kind (:meth:`carry`)."""
+        if self._st_vr:
+            self._read(self._st_idx, self._st_vr, self._st_val, self._st_at)
 
     def get_outputs(self) -> None:
-        """Read the connected feed-through outputs (after the inputs were set)."""
-        if self._ft_idx:
-            self._read(self._ft_idx, self._ft_vr, self._ft_val)
+        """Read the connected feed-through outputs (after the inputs were set), and the
+        carried ones of that kind (:meth:`carry`)."""
+        if self._ft_vr:
+            self._read(self._ft_idx, self._ft_vr, self._ft_val, self._ft_at)
         self.held = True
 
-    def _read(self, idx, vrs, vals) -> None:
-        """fmi2GetReal of ``vrs`` into the connected-output slots ``idx``; NaN/inf fail."""
+    def _read(self, idx, vrs, vals, at=None) -> None:
+        """fmi2GetReal of ``vrs`` into the connected-output slots ``idx`` and the values
+        after them into ``carried`` from ``at``; a connected NaN/inf fails (a carried one
+        is the recorder's to refuse, as any recorded value)."""
         self.read_reals(vrs, vals)
         ov = self.out_val
         acc = 0.0
         for k, i in enumerate(idx):
             ov[i] = x = vals[k]
             acc += x
+        if at is not None:
+            n = len(idx)
+            self.carried[at : at + len(vals) - n] = vals[n:]
         if acc - acc != 0.0:  # a NaN or inf among them (or an overflow of the sum)
             self._check_finite(idx)
 

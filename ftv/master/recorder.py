@@ -4,8 +4,12 @@
 the process).
 
 The recorded connected outputs are the values the propagation just read from the FMUs
-(bit for bit the FMUs' current values: nothing was set after they were read); the other
-recorded variables take one fmi2GetReal per FMU and point.
+(bit for bit the FMUs' current values: nothing was set after they were read); so are the
+recorded outputs nobody is connected to that the propagation can read with them, in the
+same fmi2GetReal (:func:`carry_plan`: those that depend on no input, and those whose
+inputs are final when the propagation reads the component; issue 30: 20 -> 15 fmi2GetReal
+per step of the default system with the error estimate); the other recorded variables
+take one fmi2GetReal per FMU and point.
 """
 
 from __future__ import annotations
@@ -16,8 +20,10 @@ from operator import itemgetter
 from pathlib import Path
 
 from .errors import FMUValueError, MasterError, fmt_t, interruption, step_hint
+from .graph import WriteOnly
 from .results import ResultWriter
 from .stepping import exact_time
+from .variables import ssp_type
 
 #: refuse a run of more communication steps than this (a typo in --step, not a study)
 MAX_STEPS = 100_000_000
@@ -74,40 +80,104 @@ def picker(where: list[int], n_values: int):
     return lambda values: list(pick(values))
 
 
+#: the recorded outputs nobody is connected to are read with the connected ones
+#: (:func:`carry_plan`; False: one fmi2GetReal per FMU and row of their own, the old path
+#: the tests compare it with, bit for bit)
+CARRY = True
+
+
 def row_getter(system, keys: list[str]):
     """A getter of ``keys`` at each communication point (module docstring). Falls back to
-    ``system.vr_getter`` while a component is dirty (written since it was read) and under
-    Jacobi coupling (inputs set after reads)."""
+    ``system.vr_getter`` while a component is dirty (written since it was read), outside
+    step mode and under Jacobi coupling (inputs set after reads). The recorded outputs
+    nobody is connected to are read with the connected ones (:data:`CARRY`)."""
     direct = system.vr_getter(keys)
     if system.algorithm == "jacobi":
         return direct
     comps = system.components
-    slots, at = {}, 0  # connected output -> its place among every component's out_val
+    if CARRY:
+        for comp, (st, ft) in zip(comps, carry_plan(system, keys), strict=True):
+            comp.carry(st, ft)
+    slots, at = {}, 0  # recorded output -> its place among the values the FMUs gave
     for comp in comps:
         for slot, n in enumerate(comp.out_names):
             slots[f"{comp.name}.{n}"] = at + slot
         at += len(comp.out_names)
+    held = [comp for comp in comps if comp.carried_names]
+    for comp in held:
+        for slot, n in enumerate(comp.carried_names):
+            slots[f"{comp.name}.{n}"] = at + slot
+        at += len(comp.carried_names)
+    carried = [(comp, comp.carried_names) for comp in held]
     rest = [i for i, k in enumerate(keys) if k not in slots]
     read_rest = system.vr_getter([keys[i] for i in rest]) if rest else None
-    # the row: one pick from the connected values (out_val of every component, in order)
-    # followed by the other recorded values read
+    # the row: one pick from the connected values (out_val of every component, in order),
+    # the carried ones and the other recorded values read
     where = [slots.get(k, 0) for k in keys]
     for j, i in enumerate(rest):
         where[i] = at + j
     pick = picker(where, at + len(rest))
 
     def getter():
+        if system.mode != "stepping":
+            return direct()
         for comp in comps:
             if comp.dirty:
                 return direct()
         values: list[float] = []
         for comp in comps:
             values += comp.out_val
+        for comp, names in carried:
+            if comp.carried_names is not names:  # (another recorder's since)
+                return direct()
+            values += comp.carried
         if read_rest is not None:
             values += read_rest()
         return values if pick is None else pick(values)
 
     return getter
+
+
+def carry_plan(system, keys: list[str]) -> list[tuple[list[str], list[str]]]:
+    """Per component, the recorded Real outputs among ``keys`` that are not connected and
+    can be read with its connected ones in step mode (:meth:`.adapter.FMUComponent.carry`):
+    (those that depend on no input, read with its state outputs; those that depend on
+    inputs, read with its feed-through outputs when it is visited, if the propagation
+    visits it outside a loop and writes none of the inputs they depend on after its last
+    visit). The others are read on their own."""
+    groups, loops = system._orders["step"]
+    comps = system.components
+    visited = {grp[0] for grp in groups if not isinstance(grp, WriteOnly) and grp not in loops}
+    looped = {c for grp in loops for c in grp}
+    late: dict[int, set[str]] = {}
+    for grp in groups:
+        if isinstance(grp, WriteOnly):
+            comp = comps[grp[0]]
+            idx = range(len(comp.in_names)) if grp.late is None else grp.late
+            late.setdefault(grp[0], set()).update(comp.in_names[j] for j in idx)
+    wanted: dict[str, set[str]] = {}
+    for key in keys:
+        cname, _, vname = key.partition(".")
+        wanted.setdefault(cname, set()).add(vname)
+    plan = []
+    for c, comp in enumerate(comps):
+        st, ft = [], []
+        names = wanted.get(comp.name, ())
+        deps = comp.depends_by_mode["step"]
+        connected = set(comp.out_names)
+        for v in comp.md.modelVariables:
+            n = v.name
+            if n not in names or n in connected or v.causality != "output":
+                continue
+            if ssp_type(v) != "Real":
+                continue
+            d = deps.get(n)
+            if not d:
+                st.append(n)
+            elif c in visited and c not in looped and not (d & late.get(c, set())):
+                ft.append(n)
+        plan.append((st, ft))
+    return plan
 
 
 def open_results(out, names: list[str], units: dict[str, str], meta: dict) -> ResultWriter:

@@ -314,7 +314,10 @@ class Snapshot:
     def __init__(self, system, comps, free=()):
         self.system, self.time = system, system.time
         self.states = [(c, c.save_state(system.time)) for c in comps]
-        self.book = [(c, list(c.out_val), c._last_in, c.held, c.dirty) for c in system.components]
+        self.book = [
+            (c, list(c.out_val), list(c.carried), c._last_in, c.held, c.dirty)
+            for c in system.components
+        ]
         self.shared: list = []
         self.unsaved = list(free)
 
@@ -326,8 +329,9 @@ class Snapshot:
                     comp.restore_state(state, self.time)
         put = keep + [c for c in self.unsaved if c not in keep]  # the inputs to put back
         now = [comp._last_in for comp in put]  # what the re-take's propagation wrote
-        for comp, out_val, last_in, held, dirty in self.book:
+        for comp, out_val, carried, last_in, held, dirty in self.book:
             comp.out_val[:] = out_val  # in place: the inputs' sources refer to this list
+            comp.carried[:] = carried
             comp._last_in, comp.held, comp.dirty = last_in, held, dirty
         for comp in keep:  # it stepped: its outputs at t + h are still to be read
             comp.dirty = comp.step_dirties
