@@ -222,7 +222,7 @@ def test_the_runs_rows_are_what_the_fmus_hold(ctat_ssp, variant, params, opts, m
         assert out["steps_rejected"] > 0
 
 
-def _flight(ssp, tmp_path, tag, new, variant, params, **opts):
+def _flight(ssp, tmp_path, tag, new, variant, params, algorithm="gauss-seidel", **opts):
     """0.3 s from the trim, the CSV written: (result, steps tried, FMI calls by kind)."""
     mp = pytest.MonkeyPatch()
     mp.setattr(recorder, "CARRY", new)
@@ -238,7 +238,7 @@ def _flight(ssp, tmp_path, tag, new, variant, params, **opts):
 
         mp.setattr(FMUComponent, name, counted)
     try:
-        with CoSimSystem(ssp, variant, parameters=params) as s:
+        with CoSimSystem(ssp, variant, parameters=params, algorithm=algorithm) as s:
             s.step_history = []
             res = s.simulate(0.3, opts.pop("step", 0.01), out=tmp_path / f"{tag}.csv",
                              progress=False, **opts)  # fmt: skip
@@ -248,10 +248,18 @@ def _flight(ssp, tmp_path, tag, new, variant, params, **opts):
     return res, history, calls
 
 
-@pytest.mark.parametrize(("variant", "params"), FLIGHTS, ids=FLIGHT_IDS)
-def test_the_cuts_give_the_old_paths_numbers_bit_for_bit(ctat_ssp, tmp_path, variant, params):
-    ref, ref_steps, ref_calls = _flight(ctat_ssp, tmp_path, "ref", False, variant, params)
-    new, new_steps, new_calls = _flight(ctat_ssp, tmp_path, "new", True, variant, params)
+@pytest.mark.parametrize(
+    ("variant", "params", "algorithm"),
+    [(v, p, "gauss-seidel") for v, p in FLIGHTS] + [(None, {"airframe.q_0": 0.0349}, "jacobi")],
+    ids=[*FLIGHT_IDS, "kick-jacobi"],
+)
+def test_the_cuts_give_the_old_paths_numbers_bit_for_bit(
+    ctat_ssp, tmp_path, variant, params, algorithm
+):
+    ref, ref_steps, ref_calls = _flight(ctat_ssp, tmp_path, "ref", False, variant, params,
+                                        algorithm)  # fmt: skip
+    new, new_steps, new_calls = _flight(ctat_ssp, tmp_path, "new", True, variant, params,
+                                        algorithm)  # fmt: skip
     assert [_bits(r) for r in new["rows"]] == [_bits(r) for r in ref["rows"]]
     assert (tmp_path / "new.csv").read_bytes() == (tmp_path / "ref.csv").read_bytes()
     for key in stepping.SUMMARY_KEYS:
@@ -260,7 +268,7 @@ def test_the_cuts_give_the_old_paths_numbers_bit_for_bit(ctat_ssp, tmp_path, var
     assert new["max_error_estimate"] > 0.0 or not params
     # fewer fmi2GetReal (the carried outputs) and fmi2SetReal (no write-back); the same
     # fmi2DoStep (every FMU steps at every step as before)
-    assert new_calls["read_reals"] < ref_calls["read_reals"]
+    assert new_calls["read_reals"] < ref_calls["read_reals"] or algorithm == "jacobi"
     assert new_calls["write_reals"] <= ref_calls["write_reals"]
     assert new_calls["do_step"] == ref_calls["do_step"]
 

@@ -304,9 +304,12 @@ class Snapshot:
     component and step, of values no step or read uses: the run's propagation writes it
     its inputs at t + h before it steps or is read); the book forgets them instead
     (:meth:`~.adapter.FMUComponent.forget_inputs`, the component dirty), so that
-    propagation writes every input. ``write_back = True`` is the old path, the reference
-    the tests compare it with, bit for bit. A component held at the inputs it holds keeps
-    its outputs read at t if it is declared stateless (a step changes none of them)."""
+    propagation writes every input. Not under Jacobi coupling (its propagation reads
+    every output before it writes an input) nor for a member of an algebraic loop (its
+    first sweep may read a member before it writes its inputs): those are written back.
+    ``write_back = True`` is the old path, the reference the tests compare it with, bit
+    for bit. A component held at the inputs it holds keeps its outputs read at t if it is
+    declared stateless (a step changes none of them)."""
 
     #: put the book's inputs back with an fmi2SetReal (True: the old path, see above)
     write_back = False
@@ -335,11 +338,13 @@ class Snapshot:
             comp._last_in, comp.held, comp.dirty = last_in, held, dirty
         for comp in keep:  # it stepped: its outputs at t + h are still to be read
             comp.dirty = comp.step_dirties
-        back = self.write_back
+        system = self.system
+        back = self.write_back or system.algorithm == "jacobi"
+        looped = [system.components[c] for grp in system.loops for c in grp]
         for comp, wrote in zip(put, now, strict=True):
             want = comp._last_in
             if want is not None and not _identical(wrote, want):
-                if back:
+                if back or comp in looped:
                     comp._in_val[:] = want
                     comp.write_reals(comp._in_vr, comp._in_val)
                 else:  # the next propagation writes them all (class docstring)
