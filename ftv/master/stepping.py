@@ -65,7 +65,15 @@ state saved and restored; the law's copy now shares that read-only schedule
 commanded speed (half of a command) 698 M (x0.53, 1.7x the cruise), its CSV byte for byte.
 With the engines' outputs written out and the bleed penalty's last answer kept (bit for
 bit, tests/test_physics_step_cuts.py): from the trim 432 M -> 414 M with the estimate,
-210 M -> 195 M without; kicked 553 M -> 536 M, 255 M -> 245 M.
+210 M -> 195 M without; kicked 553 M -> 536 M, 255 M -> 245 M. Fewer FMI calls a step
+(25 Dec 2026: the recorded outputs nobody is connected to read with the connected ones,
+:func:`.recorder.carry_plan`; a restore that forgets the inputs a re-take changed instead
+of writing them back, :class:`Snapshot`; a stateless FMU's step leaving its outputs read;
+the CSVs byte for byte, tests/test_step_cost.py): from the trim 49.3 -> 40.1 calls a step
+with the estimate (fmi2GetReal 22 -> 15, fmi2SetReal 11.9 -> 9.7), 21.0 -> 17.0 without;
+kicked 52.1 -> 43.1, 22.0 -> 18.1; bench/bench_targets.py --only rtf, both trees in one
+run (over 3 s; loadavg 3-7, which does not move the counts): from the trim 415 M -> 382 M
+with the estimate (x0.92), 200 M -> 185 M without; kicked 539 M -> 506 M, 247 M -> 232 M.
 
 **Stateless FMUs (issue 30).** An FMU declared stateless (its outputs a function of its
 current inputs and parameters only: :attr:`ftv.core.fmi.contract.Component.stateless`,
