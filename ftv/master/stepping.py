@@ -65,7 +65,15 @@ state saved and restored; the law's copy now shares that read-only schedule
 commanded speed (half of a command) 698 M (x0.53, 1.7x the cruise), its CSV byte for byte.
 With the engines' outputs written out and the bleed penalty's last answer kept (bit for
 bit, tests/test_physics_step_cuts.py): from the trim 432 M -> 414 M with the estimate,
-210 M -> 195 M without; kicked 553 M -> 536 M, 255 M -> 245 M.
+210 M -> 195 M without; kicked 553 M -> 536 M, 255 M -> 245 M. Fewer FMI calls a step
+(25 Dec 2026: the recorded outputs nobody is connected to read with the connected ones,
+:func:`.recorder.carry_plan`; a restore that forgets the inputs a re-take changed instead
+of writing them back, :class:`Snapshot`; a stateless FMU's step leaving its outputs read;
+the CSVs byte for byte, tests/test_step_cost.py): from the trim 49.3 -> 40.1 calls a step
+with the estimate (fmi2GetReal 22 -> 15, fmi2SetReal 11.9 -> 9.7), 21.0 -> 17.0 without;
+kicked 52.1 -> 43.1, 22.0 -> 18.1; bench/bench_targets.py --only rtf, both trees in one
+run (over 3 s; loadavg 3-7, which does not move the counts): from the trim 415 M -> 382 M
+with the estimate (x0.92), 200 M -> 185 M without; kicked 539 M -> 506 M, 247 M -> 232 M.
 
 **Stateless FMUs (issue 30).** An FMU declared stateless (its outputs a function of its
 current inputs and parameters only: :attr:`ftv.core.fmi.contract.Component.stateless`,
@@ -297,12 +305,30 @@ class Snapshot:
     are (the step after t) and gives them back the inputs the book says they hold; a
     restore after a failure puts every state back. ``free`` (kept as ``unsaved``): the
     declared-stateless components (no state saved: their outputs follow from their
-    inputs), given back the inputs the book says they hold on every restore."""
+    inputs), given back the inputs the book says they hold on every restore.
+
+    "Given back" (issue 30): a component of either kind whose inputs the re-take's
+    propagation changed is not written the book's inputs again (an fmi2SetReal per
+    component and step, of values no step or read uses: the run's propagation writes it
+    its inputs at t + h before it steps or is read); the book forgets them instead
+    (:meth:`~.adapter.FMUComponent.forget_inputs`, the component dirty), so that
+    propagation writes every input. Not under Jacobi coupling (its propagation reads
+    every output before it writes an input) nor for a member of an algebraic loop (its
+    first sweep may read a member before it writes its inputs): those are written back.
+    ``write_back = True`` is the old path, the reference the tests compare it with, bit
+    for bit. A component held at the inputs it holds keeps its outputs read at t if it is
+    declared stateless (a step changes none of them)."""
+
+    #: put the book's inputs back with an fmi2SetReal (True: the old path, see above)
+    write_back = False
 
     def __init__(self, system, comps, free=()):
         self.system, self.time = system, system.time
         self.states = [(c, c.save_state(system.time)) for c in comps]
-        self.book = [(c, list(c.out_val), c._last_in, c.held, c.dirty) for c in system.components]
+        self.book = [
+            (c, list(c.out_val), list(c.carried), c._last_in, c.held, c.dirty)
+            for c in system.components
+        ]
         self.shared: list = []
         self.unsaved = list(free)
 
@@ -314,16 +340,24 @@ class Snapshot:
                     comp.restore_state(state, self.time)
         put = keep + [c for c in self.unsaved if c not in keep]  # the inputs to put back
         now = [comp._last_in for comp in put]  # what the re-take's propagation wrote
-        for comp, out_val, last_in, held, dirty in self.book:
+        for comp, out_val, carried, last_in, held, dirty in self.book:
             comp.out_val[:] = out_val  # in place: the inputs' sources refer to this list
+            comp.carried[:] = carried
             comp._last_in, comp.held, comp.dirty = last_in, held, dirty
+        for comp in keep:  # it stepped: its outputs at t + h are still to be read
+            comp.dirty = comp.step_dirties
+        system = self.system
+        back = self.write_back or system.algorithm == "jacobi"
+        looped = [system.components[c] for grp in system.loops for c in grp]
         for comp, wrote in zip(put, now, strict=True):
             want = comp._last_in
             if want is not None and not _identical(wrote, want):
-                comp._in_val[:] = want
-                comp.write_reals(comp._in_vr, comp._in_val)
-        for comp in keep:
-            comp.dirty = True  # it stepped: its outputs at t + h are still to be read
+                if back or comp in looped:
+                    comp._in_val[:] = want
+                    comp.write_reals(comp._in_vr, comp._in_val)
+                else:  # the next propagation writes them all (class docstring)
+                    comp._last_in = None
+                    comp.dirty = True
         self.system.time = self.time
 
     def fail_safe(self) -> None:
