@@ -58,7 +58,6 @@ class FastAirframe:
         self._atm = (math.nan, None)  # (altitude, isa there): the last one
         if aero is not None:
             self._env = (aero.alpha_min, aero._a_smooth, aero.beta_max, aero.mach_max)
-            self._inc = aero._inc
             self._rates = (0.5 * aero.b, 0.5 * aero.cbar)  # AeroModel._rate_scales
             self._polys = (aero._mats, aero._diffs, aero._regime)
 
@@ -80,6 +79,15 @@ class FastAirframe:
             return self.airframe.evaluate(x, force_prop_b, moment_prop_b, delta).xdot
         return r[0]
 
+    def atmosphere(self, h_m: float):
+        """``isa(h_m)``, the last altitude's kept (the stages of a level flight, and a
+        host that asks for it before the airframe's pass, share it): the same object."""
+        h, atm = self._atm
+        if h_m != h:  # (NaN too: isa refuses it)
+            atm = isa(h_m)
+            self._atm = (h_m, atm)
+        return atm
+
     # ------------------------------------------------------------------ the pass
     def _rhs(self, x, fp, mp_, delta):
         """(xdot, alpha, beta, V, mach, qbar, alpha_dot, beta_dot, rho, aero force, aero
@@ -89,10 +97,7 @@ class FastAirframe:
         if abs(math.cos(x[7])) < THETA_SINGULAR_MARGIN_RAD:
             return None
         u, v, w, p, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
-        h, atm = x[11], self._atm[1]
-        if h != self._atm[0]:  # (the stages of a level flight share it)
-            atm = isa(h)
-            self._atm = (h, atm)
+        atm = self.atmosphere(x[11])
         rho = atm.rho_kg_m3
         Vsq = u * u + v * v + w * w
         V = math.sqrt(Vsq)
@@ -184,8 +189,9 @@ class FastAirframe:
         if t > 0.0:
             g += t * _dot(diffs[k], pw)
         c0, cA, cB = float_rows(g.tolist(), mach, beta, p, q, r, kb, kc, delta)
-        if self._inc is not None:  # AeroModel.coefficient_terms
-            dCL0, dCD0, dCm0, dSM = self._inc
+        inc = self._aero._inc  # (read each time: ``set_increments`` may have changed it)
+        if inc is not None:  # AeroModel.coefficient_terms
+            dCL0, dCD0, dCm0, dSM = inc
             c0[0] += dCL0
             c0[1] += dCD0
             c0[4] += dCm0 - dSM * c0[0]

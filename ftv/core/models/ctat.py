@@ -20,13 +20,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..environment.atmosphere import isa
 from ..propulsion.bleed import BleedPenalty, EngineBleedPenalty, ExternalAirSupply
 from ..propulsion.coflow import CoflowMap, QuadraticCoflowMap, TabulatedCoflowMap
 from ..propulsion.engine import MicroJet
 from ..propulsion.nozzle import THRUST_TURNED, ThrustVectorPoints, twin_nozzle_loads
 from ..vehicle import load_vehicle
 from .airframe import Airframe
+from .airframe_fast import FastAirframe
 
 
 def coflow_outputs(cmap: CoflowMap, ms_pitch_L: float, ms_pitch_R: float, ms_yaw: float):
@@ -94,6 +94,10 @@ class CTATModel:
         self.thrust_turned = thrust_turned
         self.vehicle = v
         self.airframe = Airframe.from_vehicle(v)
+        #: the airframe's plain-float pass, which ``evaluate_full`` and ``rhs`` use (equal
+        #: to ``airframe.evaluate`` to round-off: airframe_fast.py, tested); after changing
+        #: ``airframe``'s mass properties or gravity, call ``fast.update()``
+        self.fast = FastAirframe(self.airframe)
         self.jet = MicroJet.from_vehicle(v)
         self.points = ThrustVectorPoints.from_vehicle(v)
         if coflow == "quadratic":
@@ -111,7 +115,7 @@ class CTATModel:
         """Everything at state x (airframe, 12) and spool speeds N = (N_L, N_R)."""
         out: dict[str, float] = {}
         force, moment = self._propulsive_loads(x, N, controls, out)
-        af = self.airframe.evaluate(x, force, moment)
+        af = self.fast.evaluate(x, force, moment)
         out.update(
             alpha_rad=af.alpha, beta_rad=af.beta, Mach=af.mach, qbar_Pa=af.qbar, gamma_rad=af.gamma
         )
@@ -126,29 +130,37 @@ class CTATModel:
     def _propulsive_loads(self, x, N, controls, out: dict | None):
         """Body force and moment of both nozzles (N, N m) at state x and spool speeds N;
         every engine-side output into ``out`` (None: only the loads, the RHS's path)."""
-        h, V = x[11], (x[0] ** 2 + x[1] ** 2 + x[2] ** 2) ** 0.5
-        atm = isa(h)
+        V = (x[0] ** 2 + x[1] ** 2 + x[2] ** 2) ** 0.5
+        atm = self.fast.atmosphere(x[11])  # (isa, kept for the airframe's pass)
         T, p = atm.T_K, atm.p_Pa
         aL, aR, bT, trL, trR, msL, msR = coflow_outputs(
             self.coflow, controls["ms_pitch_L"], controls["ms_pitch_R"], controls["ms_yaw"]
         )
         jet, thrust, ram = self.jet, [0.0, 0.0], [0.0, 0.0]
         fuel = power = 0.0
+        engine_bleed = isinstance(self.bleed, EngineBleedPenalty)
         for i, (s, ms) in enumerate((("L", msL), ("R", msR))):
-            u0 = jet.outputs(N[i], T, p, V)  # unbled: thrust and fuel flow x the factors
-            if ms > 0.0 and isinstance(self.bleed, EngineBleedPenalty):
+            # the unbled point: thrust and fuel flow x the factors (MicroJet.outputs' product
+            # with factors 1: the same floats; its checks are the outputs' below, and the
+            # spool rates')
+            u0 = jet.cycle.point(N[i], T, p, V)
+            if ms > 0.0 and engine_bleed:
                 # the bled point's compressor flow (ram drag) from the penalty, from its
                 # table if it has one: the RHS needs nothing else of the bled point
-                b, tf, ff, air = self.bleed.for_ratio(ms, T, p, V, N[i], air=True)
+                if out is None:
+                    tf, air = self.bleed.loads_for_ratio(ms, T, p, V, N[i])
+                    b = ff = math.nan  # (not needed: no outputs)
+                else:
+                    b, tf, ff, air = self.bleed.for_ratio(ms, T, p, V, N[i], air=True)
                 pw = 0.0
             else:
-                tf, ff, b, pw = bleed_outputs(self.bleed, ms, u0.mdot_p_kg_s, T, p, V, N[i])
+                tf, ff, b, pw = bleed_outputs(self.bleed, ms, u0.mdot_primary_kg_s, T, p, V, N[i])
                 air = u0.mdot_air_kg_s  # (nothing bled)
             thrust[i] = u0.thrust_N * tf  # (MicroJet.outputs' product)
             ram[i] = air * V
-            fuel += u0.mdot_fuel_kg_s * ff
-            power += pw
             if out is not None:
+                fuel += u0.mdot_fuel_kg_s * ff
+                power += pw
                 eo = jet.outputs(N[i], T, p, V, tf, ff, b)
                 out[f"mdot_c_{s}_kg_s"] = air
                 out[f"fuel_flow_{s}_kg_s"] = eo.mdot_fuel_kg_s
@@ -180,7 +192,7 @@ class CTATModel:
 
         def f(t, y):
             x, N = y[:12], (y[12], y[13])
-            af = self.airframe.evaluate(x, *self._propulsive_loads(x, N, controls, None))
-            return [*af.xdot, *self._spool_rates(N, controls)]
+            xdot = self.fast.xdot(x, *self._propulsive_loads(x, N, controls, None))
+            return [*xdot, *self._spool_rates(N, controls)]
 
         return f

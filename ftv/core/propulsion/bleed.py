@@ -314,6 +314,28 @@ class EngineBleedPenalty(BleedPenalty):
     #: (arguments, ``air``, answer) of the last ``for_ratio`` (None: none yet)
     _last: tuple | None = None
 
+    def loads_for_ratio(self, r, T0_K, p0_Pa, V_m_s, spool_frac) -> tuple[float, float]:
+        """(thrust factor, bled compressor air flow kg/s): the second and fourth numbers of
+        ``for_ratio(..., air=True)``, the same floats, which is all a right-hand side needs
+        of the bled point (its thrust and ram drag; ``CTATModel.rhs``): from the table
+        without its bleed-fraction and fuel-factor polynomials (``BleedTable.lookup_loads``),
+        else the Newton path's. The last answer is kept as ``for_ratio``'s is."""
+        key = (r, T0_K, p0_Pa, V_m_s, spool_frac)
+        last = self._last_loads
+        if last is not None and last[0] == key and 0.0 not in key:
+            return last[1]
+        got = None
+        if self.table is not None:
+            got = self.table.lookup_loads(r, T0_K, p0_Pa, V_m_s, spool_frac)
+        if got is None:
+            _, tf, _, air = self._for_ratio(r, T0_K, p0_Pa, V_m_s, spool_frac, True)
+            got = tf, air
+        self._last_loads = (key, got)
+        return got
+
+    #: (arguments, answer) of the last ``loads_for_ratio`` (None: none yet)
+    _last_loads: tuple | None = None
+
     def _for_ratio(self, r, T0_K, p0_Pa, V_m_s, spool_frac, air) -> tuple:
         if self.table is not None:
             got = self.table.lookup(r, T0_K, p0_Pa, V_m_s, spool_frac, air)

@@ -262,6 +262,36 @@ class BleedTable:
         engine's compressor air flow (kg/s), as ``for_ratio(..., air=True)``: the unbled
         point's (the cycle's, memoised: the caller has just asked for it) times
         ``1 + dair`` (None at ``r = 0``: the unbled point is exact)."""
+        at = self._locate(r, T0_K, p0_Pa, V_m_s, spool_frac)
+        if at is None:
+            return None
+        if r == 0.0:
+            return None if air else (0.0, 1.0, 1.0)
+        (cf, cF, cm, c0, cA), u, v, w, s = at
+        q = r * (1.0 + _poly(cf, u, v, w, s))
+        F0 = _poly0(c0, v, w, s)
+        got = q / (1.0 + q), 1.0 - _poly(cF, u, v, w, s) / F0, 1.0 - _poly(cm, u, v, w, s)
+        if air:
+            m0 = self.penalty.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s).mdot_air_kg_s
+            return (*got, m0 * (1.0 + _poly(cA, u, v, w, s)))
+        return got
+
+    def lookup_loads(self, r, T0_K, p0_Pa, V_m_s, spool_frac):
+        """(thrust factor, bled compressor air flow kg/s): the second and fourth numbers of
+        ``lookup(..., air=True)``, the same floats, without the bleed fraction's and the
+        fuel factor's polynomials (what a right-hand side needs of the bled point: its
+        thrust and ram drag); None where ``lookup(..., air=True)`` is None."""
+        at = self._locate(r, T0_K, p0_Pa, V_m_s, spool_frac)
+        if at is None or r == 0.0:
+            return None
+        (_, cF, _, c0, cA), u, v, w, s = at
+        tf = 1.0 - _poly(cF, u, v, w, s) / _poly0(c0, v, w, s)
+        m0 = self.penalty.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s).mdot_air_kg_s
+        return tf, m0 * (1.0 + _poly(cA, u, v, w, s))
+
+    def _locate(self, r, T0_K, p0_Pa, V_m_s, spool_frac):
+        """(the cell's coefficients, u, v, w, s: the offsets in it) of a point, or None
+        where the table does not answer (outside it, not a number, a cell at the edge)."""
         try:
             if not (P_RANGE[0] <= p0_Pa <= P_RANGE[1] and V_m_s >= 0.0 and T0_K > 0.0):
                 return None
@@ -291,20 +321,7 @@ class BleedTable:
             cell = self._cells[key] = self._cell(i, j, k, m)
         if cell is False:
             return None
-        if r == 0.0:
-            return None if air else (0.0, 1.0, 1.0)
-        u -= i
-        v -= j
-        w -= k
-        s -= m
-        cf, cF, cm, c0, cA = cell
-        q = r * (1.0 + _poly(cf, u, v, w, s))
-        F0 = _poly0(c0, v, w, s)
-        got = q / (1.0 + q), 1.0 - _poly(cF, u, v, w, s) / F0, 1.0 - _poly(cm, u, v, w, s)
-        if air:
-            m0 = self.penalty.cycle.point(spool_frac, T0_K, p0_Pa, V_m_s).mdot_air_kg_s
-            return (*got, m0 * (1.0 + _poly(cA, u, v, w, s)))
-        return got
+        return cell, u - i, v - j, w - k, s - m
 
 
 def _powers(o: int) -> list[list[float]]:
