@@ -107,7 +107,9 @@ class CoflowMap(ABC):
     # -- signed helpers -------------------------------------------------------------------
     def deflection(self, r_signed: float) -> float:
         """Signed deflection sign(r) angle(|r|) (rad): slots on both sides of the nozzle."""
-        if not _finite(r_signed):
+        if not (type(r_signed) is float and -math.inf < r_signed < math.inf) and not _finite(
+            r_signed
+        ):  # (the common case, a finite float, in one test)
             raise CoflowRangeError(
                 f"{self.name}: secondary-flow ratio {r_signed!r} is not a finite number"
             )
@@ -123,6 +125,8 @@ class CoflowMap(ABC):
 
     # -- checks ---------------------------------------------------------------------------
     def _check_r(self, r) -> float:
+        if type(r) is float and 0.0 <= r < math.inf:  # the common case, in one test
+            return r
         if not _finite(r) or r < 0.0:
             raise CoflowRangeError(
                 f"{self.name}: secondary-flow ratio ms/mp = {r!r} must be a finite number >= 0 "

@@ -86,7 +86,10 @@ class MicroJet:
 
     def N_cmd(self, throttle: float) -> float:
         """Commanded spool speed fraction N/Nmax for a throttle in [0, 1]."""
-        t = self._check_throttle(throttle)
+        if type(throttle) is float and 0.0 <= throttle <= 1.0:  # the common case
+            t = throttle
+        else:
+            t = self._check_throttle(throttle)
         return self.idle_fraction + t * (1.0 - self.idle_fraction)
 
     def throttle_for_N(self, N_frac: float) -> float:
@@ -95,7 +98,9 @@ class MicroJet:
 
     def spool_derivative(self, N_frac: float, throttle: float) -> float:
         """dN/dt (1/s) of the spool speed fraction: (N_cmd(throttle) - N)/tau."""
-        if not isinstance(N_frac, int | float) or not math.isfinite(N_frac):
+        if not (type(N_frac) is float and -math.inf < N_frac < math.inf) and (
+            not isinstance(N_frac, int | float) or not math.isfinite(N_frac)
+        ):  # (the common case, a finite float, in the first test)
             raise EngineInputError(f"spool speed fraction N/Nmax {N_frac!r} is not a finite number")
         return (self.N_cmd(throttle) - N_frac) / self.tau_spool_s
 
