@@ -28,8 +28,10 @@ ratio through zero:
 - ``dff = 1 - fuel_factor``, the relative fuel-flow saving;
 - ``dair``, the bled engine's compressor air flow over the unbled engine's, less 1: the
   only part of the bled cycle point the monolithic right-hand side needs (its ram drag,
-  ``for_ratio(..., air=True)``), which without it computes that point (a line search for
-  the bled spool speed, Newton steps and the station chain: ~30 % of the RHS). A ratio,
+  ``for_ratio(..., air=True)``; the RHS asks ``lookup_loads``, the thrust factor and this
+  alone: two of the four polynomials), which without it computes that point (a line
+  search for the bled spool speed, Newton steps and the station chain: ~30 % of the
+  RHS). A ratio,
   not the flow itself: the flow varies as ``1/sqrt(T0)`` and with the ram pressure, and
   bilinear in ``(Mach, T0)`` it was 1e-4 off.
 
