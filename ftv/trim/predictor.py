@@ -35,9 +35,14 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import numpy as np
+
 from .solver import CONDITION_NAMES, TrimResult, TrimSpec
 
-__all__ = ["HISTORY", "MAX_AHEAD", "SweepStart", "along_axis", "extrapolate", "nearest", "point_of"]
+__all__ = [
+    "HISTORY", "JAC_STEPS", "MAX_AHEAD", "SweepStart", "along_axis", "extrapolate",
+    "jacobian_at", "nearest", "point_of",
+]  # fmt: skip
 
 #: the farthest ahead of the last point (in steps of the last two) the curve extrapolates
 MAX_AHEAD = 2.0
@@ -48,6 +53,9 @@ _ON_LINE = 1e-9
 KEPT = 5
 #: the trims of a form kept as starts for points off the sweep's line (a chunk of a study)
 HISTORY = 64
+#: a trim starts from the finite-difference Jacobians of kept trims (``jacobian_at``) no
+#: more than this many grid steps away; farther, it makes a fresh one at its start
+JAC_STEPS = 8.0
 
 
 def point_of(spec: TrimSpec) -> tuple[float, ...]:
@@ -116,20 +124,49 @@ def _steps(history: list, p) -> list[float]:
     return steps
 
 
+def _ranked(history: list, p, steps: list[float]) -> tuple[int | None, float]:
+    """(index, grid steps from ``p``) of the entry of ``history`` ((point, ...) tuples,
+    oldest first) nearest ``p``: the fewest coordinates differing, then the fewest grid
+    steps (``steps`` per coordinate), then the newest; (None, inf) for no entry."""
+    best, key = None, None
+    for k, (q, *_) in enumerate(history):
+        diff = [abs(a - b) / s for a, b, s in zip(q, p, steps, strict=True) if a != b]
+        rank = (len(diff), math.fsum(diff), -k)
+        if key is None or rank < key:
+            best, key = k, rank
+    return best, (math.inf if key is None else key[1])
+
+
 def nearest(history: list, p) -> int | None:
     """The index in ``history`` ((point, z, result) triples, oldest first) of the kept
     point nearest ``p``: the fewest coordinates differing, then the fewest grid steps
     (:func:`_steps`), then the newest. None when nothing of ``p``'s form is kept."""
     if not history or any(len(q) != len(p) for q, _, _ in history):
         return None
-    steps = _steps(history, p)
-    best, key = None, None
-    for k, (q, _, _) in enumerate(history):
-        diff = [abs(a - b) / s for a, b, s in zip(q, p, steps, strict=True) if a != b]
-        rank = (len(diff), math.fsum(diff), -k)
-        if key is None or rank < key:
-            best, key = k, rank
-    return best
+    return _ranked(history, p, _steps(history, p))[0]
+
+
+def jacobian_at(history: list, p):
+    """The first Jacobian of a trim at ``p`` from the finite-difference Jacobians of the
+    kept trims (``TrimResult.fd_jacobian``; ``history``: (point, z, result) triples,
+    oldest first): the line through the last two of them where ``p`` goes on along it
+    (:func:`extrapolate`, its entries as coordinates; the Jacobian moves with the
+    condition: reused as it is, a neighbour's is off by ~0.5 % a step of a cruise
+    sweep, on the line through two 8 steps apart by ~1e-3), else the one nearest ``p``
+    (:func:`nearest`'s order). None when none lies within ``JAC_STEPS`` grid steps: the
+    trim then makes a fresh one at its start."""
+    if not history or any(len(q) != len(p) for q, _, _ in history):
+        return None
+    fd = [(q, r.fd_jacobian) for q, _, r in history if r.fd_jacobian is not None]
+    k, dist = _ranked(fd, p, _steps(history, p)) if fd else (None, math.inf)
+    if k is None or dist > JAC_STEPS:
+        return None
+    J = fd[k][1]
+    if len(fd) >= 2 and k == len(fd) - 1 and fd[-2][1].shape == J.shape:
+        line = extrapolate([(q, list(j.ravel())) for q, j in fd[-2:]], p)
+        if line is not None:
+            return np.array(line).reshape(J.shape)
+    return np.array(J)
 
 
 def along_axis(history: list, k: int, p) -> list[float]:
@@ -194,11 +231,12 @@ class SweepStart:
         kept = self._last.get(key)
         if not kept or len(kept[-1][1]) != len(spec.free):
             return None
+        p = point_of(spec)
+        J = jacobian_at(kept, p)
         z = self.guess(key, spec)
         if z is not None:
-            return replace(kept[-1][2], z=z)
-        p = point_of(spec)
+            return replace(kept[-1][2], z=z, jacobian=J)
         k = nearest(kept, p)
         if k is None:
-            return kept[-1][2]
-        return replace(kept[k][2], z=along_axis(kept, k, p))
+            return replace(kept[-1][2], jacobian=J)
+        return replace(kept[k][2], z=along_axis(kept, k, p), jacobian=J)

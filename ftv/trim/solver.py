@@ -130,6 +130,11 @@ class TrimResult:
     #: channel on again, lie on that branch) and its own re-solve from its free solution
     #: moved by this step
     zero_flow_step: list[float] | None = None
+    #: the last Jacobian of the solve made by finite differences (at an iterate whose
+    #: largest residual was within ``TrimSolver.FD_NEAR``: near the solution), None if it
+    #: made none there; a sweep's next trims start from these (``ftv.trim.predictor``),
+    #: not from the Broyden updates, which correct J only along the steps taken
+    fd_jacobian: np.ndarray | None = None
 
 
 def _is_ms(name: str) -> bool:
@@ -294,6 +299,14 @@ class TrimSolver:
     #: a secondary-flow unknown this close to zero (dead-zone-free coordinate) is tried at
     #: exactly zero flow (deflection below ~1e-5 deg: the channel is not needed)
     ZERO_FLOW_Z = 1e-6
+    #: a finite-difference Jacobian made where the largest residual is at most this (in
+    #: the residuals' units) is the trim's ``fd_jacobian``: near enough the solution to
+    #: start the next trims of a sweep from
+    FD_NEAR = 1e-1
+    #: a Newton step from a largest residual of at most this times the tolerance is
+    #: evaluated from scratch (as the verification evaluates a converged point): if it
+    #: converges it is verified, one plant evaluation less than a step and its check
+    FRESH_BELOW = 1e4
 
     def _damped_step(self, spec, z, r, J, lo, hi, norm0):
         """The first Levenberg-Marquardt step (J'J + lam diag(J'J)) dz = -J'r, lam from
@@ -373,7 +386,7 @@ class TrimSolver:
         z = [0.0] * len(spec.free)  # the form of ``spec``, for a warm start
         for k, i in enumerate(keep):
             z[i] = red.z[k]
-        red.z, red.jacobian = z, res.jacobian
+        red.z, red.jacobian, red.fd_jacobian = z, res.jacobian, res.fd_jacobian
         red.zero_flow_step = [a - b for a, b in zip(z, res.z, strict=True)]
         return red
 
@@ -384,6 +397,8 @@ class TrimSolver:
         lo, hi = self._bounds(spec)
         z, J = self._start(spec, warm, lo, hi)
         self._stalled = False
+        self._fd = None  # the last finite-difference Jacobian near the solution
+        self._fresh_pt = None  # the last trial evaluated from scratch (``_trial``)
         self._plant_errors = 0
         self._nev = 0  # plant evaluations of this solve (kept when a component refuses)
         limiting, message, verified = None, "", False
@@ -393,7 +408,9 @@ class TrimSolver:
             z, pt, J, it, stuck = self._newton(spec, z, pt, J, lo, hi)
             max_res = float(np.max(np.abs(pt[0])))
             converged = max_res <= self.tol
-            if converged:
+            if converged and pt is self._fresh_pt:  # the step that converged: from scratch
+                verified = True
+            elif converged:
                 pt, max_res, verified, limiting, message = self._verify(spec, z, pt)
             converged = converged and verified
             if not converged and limiting is None:
@@ -425,6 +442,7 @@ class TrimSolver:
             jacobian,
             self._plant_errors,
             verified,
+            fd_jacobian=self._fd,
         )
 
     def _start(self, spec: TrimSpec, warm: TrimResult | None, lo, hi):
@@ -451,14 +469,17 @@ class TrimSolver:
         """Broyden's (good) rank-one update of J along the step dz that changed r by dr."""
         return J + np.outer(dr - J @ dz, dz) / float(dz @ dz)
 
-    def _line_search(self, spec: TrimSpec, z, dz, lo, hi, norm0):
+    def _line_search(self, spec: TrimSpec, z, dz, lo, hi, norm0, fresh: bool = False):
         """Backtracking along dz from 1 down to 1e-3: (z_new, its residual tuple) at the
-        first fraction that lowers the residual, (z, None) if none does."""
+        first fraction that lowers the residual, (z, None) if none does. ``fresh``: the
+        full step is evaluated from scratch (``_residual(fresh=True)``: it is expected to
+        converge, and is then the trim's verification, ``self._fresh_pt``); a component
+        refusing it from scratch, the step is evaluated again as any trial."""
         t = 1.0
         while True:
             zn = np.clip(z + t * dz, lo, hi)
             try:
-                pt = self._residual(spec, zn)
+                pt = self._trial(spec, zn, fresh and t == 1.0)
                 ok = np.linalg.norm(pt[0]) < (1 - 1e-4 * t) * norm0
             except PlantError:  # a trial outside what a component accepts: shorten
                 ok = False
@@ -468,6 +489,17 @@ class TrimSolver:
             if t < 1e-3:
                 return z, None  # no acceptable step along the Newton direction
             t *= 0.5
+
+    def _trial(self, spec: TrimSpec, z, fresh: bool):
+        """The residual tuple of a trial point; ``fresh``: evaluated from scratch (kept as
+        ``self._fresh_pt``), or, if a component refuses it so, once more as a trial."""
+        if fresh:
+            try:
+                self._fresh_pt = self._residual(spec, z, fresh=True)
+                return self._fresh_pt
+            except PlantError:
+                self._nev += 1
+        return self._residual(spec, z)
 
     def _newton(self, spec: TrimSpec, z, pt, J, lo, hi):
         """Gauss-Newton iterations from z (residual tuple ``pt``) with Broyden updates of
@@ -484,9 +516,14 @@ class TrimSolver:
                 J, n = self._jacobian(spec, z, r, lo, hi)
                 self._nev += n
                 fresh = True
+                if np.max(np.abs(r)) <= self.FD_NEAR:
+                    self._fd = J.copy()
             dz = -np.linalg.lstsq(J, r, rcond=1e-12)[0]
             norm0 = np.linalg.norm(r)
-            zn, ptn = self._line_search(spec, z, dz, lo, hi, norm0)
+            # a step from a residual within FRESH_BELOW of the tolerance is expected to
+            # converge: evaluated from scratch, it needs no verification of its own
+            fresh_step = np.max(np.abs(r)) <= self.FRESH_BELOW * self.tol
+            zn, ptn = self._line_search(spec, z, dz, lo, hi, norm0, fresh_step)
             if ptn is None or _unmoved(zn, z):
                 if not fresh:  # a stale (Broyden) Jacobian: recompute before giving up
                     self._stalled = True
