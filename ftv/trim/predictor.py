@@ -146,6 +146,16 @@ def nearest(history: list, p) -> int | None:
     return _ranked(history, p, _steps(history, p))[0]
 
 
+def _grid_steps(history: list, p) -> list[float]:
+    """Per coordinate, the grid's step: the smallest non-zero difference of the values
+    the kept points and ``p`` take (1 where they all agree)."""
+    steps = []
+    for i, pi in enumerate(p):
+        vals = sorted({pi, *(q[i] for q, _, _ in history)})
+        steps.append(min((b - a for a, b in zip(vals, vals[1:])), default=1.0))
+    return steps
+
+
 def jacobian_at(history: list, p):
     """The first Jacobian of a trim at ``p`` from the finite-difference Jacobians of the
     kept trims (``TrimResult.fd_jacobian``; ``history``: (point, z, result) triples,
@@ -158,7 +168,7 @@ def jacobian_at(history: list, p):
     if not history or any(len(q) != len(p) for q, _, _ in history):
         return None
     fd = [(q, r.fd_jacobian) for q, _, r in history if r.fd_jacobian is not None]
-    k, dist = _ranked(fd, p, _steps(history, p)) if fd else (None, math.inf)
+    k, dist = _ranked(fd, p, _grid_steps(history, p)) if fd else (None, math.inf)
     if k is None or dist > JAC_STEPS:
         return None
     J = fd[k][1]
