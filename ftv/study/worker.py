@@ -193,6 +193,10 @@ def _check_flight(session, res, cfg: dict) -> dict:
     return out
 
 
+#: why a study's trim reports no secondary-jet figure (``TrimResult.jet_data``)
+_NO_JET = "a study records no secondary-jet figure (its tables have no column for it)"
+
+
 def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
     """Trim one point (and what else the study asks) on ``system``.
 
@@ -226,7 +230,10 @@ def run_point(system, point: dict, analyses: dict) -> tuple[dict, bool]:
                                      **kw)  # fmt: skip
                 res, rep = m.result, api.report_min_air(m)
             else:
-                res = api.trim_phase(session, point["phase"], **kw)
+                res = session.trim_phase(point["phase"], **kw)
+                # the tables have no secondary-jet column: its figure (~1/3 of a plant
+                # evaluation a point, the engine cycle again) is not worked out
+                res.jet_data = _NO_JET
                 rep = api.report(res)
         out.update(report_outputs(rep))
         for key, col in MIN_AIR_COLUMNS if analyses.get("minimize") else ():

@@ -156,7 +156,7 @@ def _grid_steps(history: list, p) -> list[float]:
     return steps
 
 
-def jacobian_at(history: list, p):
+def jacobian_at(history: list, p, steps: list[float] | None = None):
     """The first Jacobian of a trim at ``p`` from the finite-difference Jacobians of the
     kept trims (``TrimResult.fd_jacobian``; ``history``: (point, z, result) triples,
     oldest first): the line through the last two of them where ``p`` goes on along it
@@ -164,11 +164,14 @@ def jacobian_at(history: list, p):
     condition: reused as it is, a neighbour's is off by ~0.5 % a step of a cruise
     sweep, on the line through two 8 steps apart by ~1e-3), else the one nearest ``p``
     (:func:`nearest`'s order). None when none lies within ``JAC_STEPS`` grid steps: the
-    trim then makes a fresh one at its start."""
+    trim then makes a fresh one at its start. ``steps``: the grid's step per coordinate
+    (default :func:`_grid_steps`; ``SweepStart`` keeps them as the trims come)."""
     if not history or any(len(q) != len(p) for q, _, _ in history):
         return None
     fd = [(q, r.fd_jacobian) for q, _, r in history if r.fd_jacobian is not None]
-    k, dist = _ranked(fd, p, _grid_steps(history, p)) if fd else (None, math.inf)
+    if not fd:
+        return None
+    k, dist = _ranked(fd, p, steps or _grid_steps(history, p))
     if k is None or dist > JAC_STEPS:
         return None
     J = fd[k][1]
@@ -208,9 +211,21 @@ class SweepStart:
 
     def __init__(self) -> None:
         self._last: dict[tuple, list[tuple[tuple[float, ...], list[float], TrimResult]]] = {}
+        #: per form, the smallest non-zero change of each coordinate from one kept trim's
+        #: point to the next (inf: none yet): the grid's steps (:func:`jacobian_at`)
+        self._steps: dict[tuple, list[float]] = {}
 
     def clear(self) -> None:
         self._last.clear()
+        self._steps.clear()
+
+    def _grid(self, key: tuple, p) -> list[float]:
+        """The grid's steps seen by ``p`` of form ``key``: the kept ones, and p's own
+        change from the last point (1 along a coordinate that never changed)."""
+        last = self._last[key][-1][0]
+        steps = self._steps.get(key) or [math.inf] * len(p)
+        out = [min(s, abs(a - b)) if a != b else s for s, a, b in zip(steps, p, last, strict=True)]
+        return [1.0 if math.isinf(s) else s for s in out]
 
     def note(self, key: tuple, spec: TrimSpec, res: TrimResult) -> None:
         """Keep a feasible trim of form ``key``: its solution, or, when it has a channel off,
@@ -222,7 +237,12 @@ class SweepStart:
         if res.zero_flow_step is not None:
             z = [a - b for a, b in zip(res.z, res.zero_flow_step, strict=True)]
         kept = self._last.setdefault(key, [])
-        kept.append((point_of(spec), [float(v) for v in z], res))
+        p = point_of(spec)
+        if kept and len(kept[-1][0]) == len(p):
+            steps = self._steps.get(key) or [math.inf] * len(p)
+            self._steps[key] = [min(s, abs(a - b)) if a != b else s
+                                for s, a, b in zip(steps, p, kept[-1][0], strict=True)]  # fmt: skip
+        kept.append((p, [float(v) for v in z], res))
         del kept[:-HISTORY]
 
     def guess(self, key: tuple, spec: TrimSpec) -> list[float] | None:
@@ -242,7 +262,7 @@ class SweepStart:
         if not kept or len(kept[-1][1]) != len(spec.free):
             return None
         p = point_of(spec)
-        J = jacobian_at(kept, p)
+        J = jacobian_at(kept, p, self._grid(key, p)) if len(kept[-1][0]) == len(p) else None
         z = self.guess(key, spec)
         if z is not None:
             return replace(kept[-1][2], z=z, jacobian=J)
