@@ -69,7 +69,7 @@ def _sweep(ssp, n: int = 20):
 
 
 def test_a_sweep_trims_as_the_sweep_from_the_last_jacobian(ctat_ssp, monkeypatch):
-    monkeypatch.setattr(predictor, "jacobian_at", lambda history, p: history[-1][2].jacobian)
+    monkeypatch.setattr(predictor, "jacobian_at", lambda hist, p, steps: hist[-1][2].jacobian)
     monkeypatch.setattr(TrimSolver, "FRESH_BELOW", 0.0)  # a check of its own, always
     before, _ = _sweep(ctat_ssp)
     monkeypatch.undo()
