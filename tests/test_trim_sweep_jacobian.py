@@ -86,3 +86,24 @@ def test_a_sweep_trims_as_the_sweep_from_the_last_jacobian(ctat_ssp, monkeypatch
             assert xdot[i] == pytest.approx(a.xdot[i], rel=0, abs=1e-10)
     n_now, n_before = sum(r.evaluations for r in now), sum(r.evaluations for r in before)
     assert n_now < n_before, (n_now, n_before)
+
+
+def test_the_curve_along_a_row_corrected_by_the_row_before_is_exact_across_it():
+    """z(v, b) = sin(3 b) + v**2 + 0.5 v b: the curve through a row's last points misses
+    sin's higher terms, which the row before (one step of v back) misses alike; the
+    correction leaves only round-off (the cross term is linear in b, the v**2 constant)."""
+    from ftv.trim.predictor import corrected, extrapolate
+
+    def z(v, b):
+        return [math.sin(3.0 * b) + v * v + 0.5 * v * b]
+
+    banks = [0.1 * k for k in range(6)]
+    kept = [((v, 0.0, b), z(v, b), None) for v, n in ((50.0, 6), (52.5, 5)) for b in banks[:n]]
+    p = (52.5, 0.0, banks[5])
+    nodes = [(q, zq) for q, zq, _ in kept[-3:]]  # the row's last three: a parabola in b
+    plain = extrapolate(nodes, p)
+    assert abs(plain[0] - z(*p[::2])[0]) > 1e-4  # sin's cubic term
+    got = corrected(kept, p, nodes, plain, [2.5, 1.0, 0.1])
+    assert got[0] == pytest.approx(z(*p[::2])[0], rel=0, abs=1e-9)
+    # no row before within 2 steps: the curve as it is
+    assert corrected(kept[6:], p, nodes, plain, [2.5, 1.0, 0.1]) == plain

@@ -56,6 +56,8 @@ HISTORY = 64
 #: a trim starts from the finite-difference Jacobians of kept trims (``jacobian_at``) no
 #: more than this many grid steps away; farther, it makes a fresh one at its start
 JAC_STEPS = 8.0
+#: the finite-difference Jacobians a trim's first one goes through (2: the line)
+JAC_KEPT = 2
 
 
 def point_of(spec: TrimSpec) -> tuple[float, ...]:
@@ -83,16 +85,21 @@ def extrapolate(kept: list, p) -> list[float] | None:
     kept, or ``p`` is not on the line ahead of the last point by at most ``MAX_AHEAD``
     of the last step. A coordinate that is exactly 0 at any of them (a secondary-flow
     channel off: no flow) keeps its last value."""
+    return _extrapolate(kept, p)[0]
+
+
+def _extrapolate(kept: list, p) -> tuple[list[float] | None, int]:
+    """:func:`extrapolate`'s z, and how many of the last ``kept`` it goes through."""
     if len(kept) < 2 or any(len(q) != len(p) for q, _ in kept):
-        return None
+        return None, 0
     (p1, _), (p2, z_last) = kept[-2:]
     d = [b - a for a, b in zip(p1, p2, strict=True)]
     n = math.fsum(x * x for x in d)
     if not (n > 0.0 and math.isfinite(n)):
-        return None
+        return None, 0
     x = _along(p2, d, n, p)
     if x is None or not 0.0 < x <= MAX_AHEAD:
-        return None
+        return None, 0
     nodes = [(-1.0, kept[-2][1]), (0.0, z_last)]
     for q, z in reversed(kept[:-2]):  # earlier points, each behind the ones after it
         u = _along(p2, d, n, q)
@@ -111,7 +118,7 @@ def extrapolate(kept: list, p) -> list[float] | None:
     for k, last in enumerate(z_last):
         vals = [z[k] for z in zs]
         out.append(last if 0.0 in vals else math.fsum(w * v for w, v in zip(weights, vals)))
-    return out
+    return out, len(nodes)
 
 
 def _steps(history: list, p) -> list[float]:
@@ -176,7 +183,8 @@ def jacobian_at(history: list, p, steps: list[float] | None = None):
         return None
     J = fd[k][1]
     if len(fd) >= 2 and k == len(fd) - 1 and fd[-2][1].shape == J.shape:
-        line = extrapolate([(q, list(j.ravel())) for q, j in fd[-2:]], p)
+        nodes = [(q, list(j.ravel())) for q, j in fd[-JAC_KEPT:] if j.shape == J.shape]
+        line = extrapolate(nodes, p)
         if line is not None:
             return np.array(line).reshape(J.shape)
     return np.array(J)
@@ -201,8 +209,61 @@ def along_axis(history: list, k: int, p) -> list[float]:
         if u > last_u and len(line) < KEPT - 1:
             line.insert(0, (o, zo))
             last_u = u
-    z = extrapolate([*line, (q, zq)], p) if line else None
-    return list(zq) if z is None else z
+    return _along_axis(history, k, p)[0]
+
+
+def _along_axis(history: list, k: int, p) -> tuple[list[float], list]:
+    """:func:`along_axis`'s z, and the (point, z) pairs it goes through."""
+    q, zq, _ = history[k]
+    d = [b - a for a, b in zip(p, q, strict=True)]  # from p towards q: behind q is u > 1
+    n = math.fsum(x * x for x in d)
+    if not (n > 0.0 and math.isfinite(n)):  # the same point again
+        return list(zq), [(q, zq)]
+    behind = []
+    for j, (o, zo, _) in enumerate(history):
+        u = _along(p, d, n, o) if j != k else None
+        if u is not None and u > 1.0:
+            behind.append((u, o, zo))
+    line, last_u = [], 1.0
+    for u, o, zo in sorted(behind, key=lambda t: t[0]):  # nearest q first
+        if u > last_u and len(line) < KEPT - 1:
+            line.insert(0, (o, zo))
+            last_u = u
+    nodes = [*line, (q, zq)]
+    z, m = _extrapolate(nodes, p) if line else (None, 0)
+    return (list(zq), [(q, zq)]) if z is None else (z, nodes[-m:])
+
+
+def corrected(kept: list, p, nodes: list, z: list[float], steps: list[float]) -> list[float]:
+    """``z`` at ``p``, the curve through ``nodes`` ((point, z) pairs of ``kept``, the
+    (point, z, result) triples), less that curve's error at the kept point ``p2`` nearest
+    ``p`` across its line (one coordinate differing, along which the nodes all lie with
+    ``p``, at most 2 grid ``steps`` away): the same curve through the nodes moved to p2's
+    line gives z there off by nearly as much (a turn grid's row of banks, from the row
+    before: ``z + z(p2) - curve(p2)``). ``z`` as it is when there is no such point or a
+    moved node is not kept; a coordinate 0 at any of them (a channel off) as it is."""
+    index = {q: zq for q, zq, _ in kept}
+    best = None
+    for q in index:
+        diff = [i for i, (a, b) in enumerate(zip(q, p, strict=True)) if a != b]
+        if len(diff) != 1 or any(n[0][diff[0]] != p[diff[0]] for n in nodes):
+            continue
+        dist = abs(q[diff[0]] - p[diff[0]]) / steps[diff[0]]
+        if dist <= 2.0 and (best is None or dist < best[0]):
+            best = (dist, q, diff[0])
+    if best is None:
+        return z
+    _, p2, i = best
+    moved = [(n[:i] + (p2[i],) + n[i + 1 :], None) for n, _ in nodes]
+    if any(m not in index for m, _ in moved):
+        return z
+    moved = [(m, index[m]) for m, _ in moved]
+    z2 = extrapolate(moved, p2) if len(moved) >= 2 else moved[0][1]
+    if z2 is None:
+        return z
+    return [
+        a if 0.0 in (a, b, c) else a + (b - c) for a, b, c in zip(z, index[p2], z2, strict=True)
+    ]
 
 
 class SweepStart:
@@ -262,11 +323,22 @@ class SweepStart:
         if not kept or len(kept[-1][1]) != len(spec.free):
             return None
         p = point_of(spec)
-        J = jacobian_at(kept, p, self._grid(key, p)) if len(kept[-1][0]) == len(p) else None
+        if len(kept[-1][0]) != len(p):
+            return kept[-1][2]
+        steps = self._grid(key, p)
+        J = jacobian_at(kept, p, steps)
+        # a grid of more than one axis: the curve along p's line corrected by its error on
+        # the line beside it (:func:`corrected`)
+        grid = sum(not math.isinf(s) for s in self._steps.get(key, ())) > 1
         z = self.guess(key, spec)
         if z is not None:
+            if grid:
+                last = [(q, z) for q, z, _ in kept[-KEPT:]]
+                z = corrected(kept, p, last[-_extrapolate(last, p)[1] :], z, steps)
             return replace(kept[-1][2], z=z, jacobian=J)
         k = nearest(kept, p)
         if k is None:
             return replace(kept[-1][2], jacobian=J)
-        return replace(kept[k][2], z=along_axis(kept, k, p), jacobian=J)
+        z, nodes = _along_axis(kept, k, p)
+        z = corrected(kept, p, nodes, z, steps) if grid else z
+        return replace(kept[k][2], z=z, jacobian=J)
