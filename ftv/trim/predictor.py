@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from operator import mul
 
 import numpy as np
 
@@ -53,6 +54,9 @@ _ON_LINE = 1e-9
 KEPT = 5
 #: the trims of a form kept as starts for points off the sweep's line (a chunk of a study)
 HISTORY = 64
+#: the curves a sweep chooses between (``SweepStart.note``): through the last 4, 5 or 6
+#: trims on its line, whichever would have started the last trim nearest its solution
+ORDERS = (4, 5, 6)
 #: a trim starts from the finite-difference Jacobians of kept trims (``jacobian_at``) no
 #: more than this many grid steps away; farther, it makes a fresh one at its start
 JAC_STEPS = 8.0
@@ -70,10 +74,10 @@ def point_of(spec: TrimSpec) -> tuple[float, ...]:
 def _along(origin, d, n: float, p) -> float | None:
     """Where ``p`` lies on the line ``origin + u d`` (``n`` = d.d): u, or None if off it."""
     w = [b - a for a, b in zip(origin, p, strict=True)]
-    u = math.fsum(a * b for a, b in zip(d, w, strict=True)) / n
-    off = math.fsum((b - u * a) ** 2 for a, b in zip(d, w, strict=True))
-    scale = max(n, math.fsum(x * x for x in w))
-    return u if math.isfinite(u) and off <= _ON_LINE**2 * scale else None
+    u = sum(map(mul, d, w)) / n  # (plain sums: a test of geometry, run for every node)
+    r = [b - u * a for a, b in zip(d, w, strict=True)]
+    scale = max(n, sum(map(mul, w, w)))
+    return u if math.isfinite(u) and sum(map(mul, r, r)) <= _ON_LINE**2 * scale else None
 
 
 def extrapolate(kept: list, p) -> list[float] | None:
@@ -90,22 +94,39 @@ def extrapolate(kept: list, p) -> list[float] | None:
 
 def _extrapolate(kept: list, p) -> tuple[list[float] | None, int]:
     """:func:`extrapolate`'s z, and how many of the last ``kept`` it goes through."""
-    if len(kept) < 2 or any(len(q) != len(p) for q, _ in kept):
+    line = _line_nodes(kept, p)
+    if line is None:
         return None, 0
+    x, nodes = line
+    return _on_curve(nodes, x), len(nodes)
+
+
+def _line_nodes(kept: list, p) -> tuple[float, list] | None:
+    """(x, nodes) of :func:`extrapolate`: ``p``'s place on the line through the last two
+    of ``kept`` (in steps of theirs, the last at 0) and the (place, z) of the last ones on
+    it, each behind the ones after it, oldest first; None when there is no such curve."""
+    if len(kept) < 2 or any(len(q) != len(p) for q, _ in kept):
+        return None
     (p1, _), (p2, z_last) = kept[-2:]
     d = [b - a for a, b in zip(p1, p2, strict=True)]
     n = math.fsum(x * x for x in d)
     if not (n > 0.0 and math.isfinite(n)):
-        return None, 0
+        return None
     x = _along(p2, d, n, p)
     if x is None or not 0.0 < x <= MAX_AHEAD:
-        return None, 0
+        return None
     nodes = [(-1.0, kept[-2][1]), (0.0, z_last)]
     for q, z in reversed(kept[:-2]):  # earlier points, each behind the ones after it
         u = _along(p2, d, n, q)
         if u is None or not u < nodes[0][0]:
             break
         nodes.insert(0, (u, z))
+    return x, nodes
+
+
+def _on_curve(nodes: list, x: float) -> list[float]:
+    """z at place ``x`` on the polynomial through ``nodes`` ((place, z), oldest first); a
+    coordinate that is exactly 0 at any node keeps its last value."""
     weights = []
     for i, (ui, _) in enumerate(nodes):  # Lagrange's basis at x
         w = 1.0
@@ -115,10 +136,10 @@ def _extrapolate(kept: list, p) -> tuple[list[float] | None, int]:
         weights.append(w)
     zs = [z for _, z in nodes]
     out = []
-    for k, last in enumerate(z_last):
+    for k, last in enumerate(zs[-1]):
         vals = [z[k] for z in zs]
-        out.append(last if 0.0 in vals else math.fsum(w * v for w, v in zip(weights, vals)))
-    return out, len(nodes)
+        out.append(last if 0.0 in vals else math.fsum(map(mul, weights, vals)))
+    return out
 
 
 def _steps(history: list, p) -> list[float]:
@@ -275,10 +296,13 @@ class SweepStart:
         #: per form, the smallest non-zero change of each coordinate from one kept trim's
         #: point to the next (inf: none yet): the grid's steps (:func:`jacobian_at`)
         self._steps: dict[tuple, list[float]] = {}
+        #: per form, the trims the next curve goes through (``_choose_order``)
+        self._order: dict[tuple, int] = {}
 
     def clear(self) -> None:
         self._last.clear()
         self._steps.clear()
+        self._order.clear()
 
     def _grid(self, key: tuple, p) -> list[float]:
         """The grid's steps seen by ``p`` of form ``key``: the kept ones, and p's own
@@ -298,20 +322,41 @@ class SweepStart:
         if res.zero_flow_step is not None:
             z = [a - b for a, b in zip(res.z, res.zero_flow_step, strict=True)]
         kept = self._last.setdefault(key, [])
-        p = point_of(spec)
+        p, z = point_of(spec), [float(v) for v in z]
         if kept and len(kept[-1][0]) == len(p):
             steps = self._steps.get(key) or [math.inf] * len(p)
             self._steps[key] = [min(s, abs(a - b)) if a != b else s
                                 for s, a, b in zip(steps, p, kept[-1][0], strict=True)]  # fmt: skip
-        kept.append((p, [float(v) for v in z], res))
+            if res.jacobian is not None and len(z) == len(kept[-1][1]):
+                self._choose_order(key, kept, p, z, np.asarray(res.jacobian))
+        kept.append((p, z, res))
         del kept[:-HISTORY]
+
+    def _choose_order(self, key: tuple, kept: list, p, z: list[float], J) -> None:
+        """The curve (``ORDERS``: its trims) whose z at the new trim's point ``p`` was
+        nearest its solution ``z``, measured as residuals (``J`` times the miss): the
+        next trim's curve. Through more trims a curve misses less where the solutions are
+        smooth in the sweep, more near a kink (a cruise sweep: the quintic starts a quarter
+        of the trims within the tolerance, and misses most where the quartic does)."""
+        line = _line_nodes([(q, zq) for q, zq, _ in kept[-max(ORDERS) :]], p)
+        if line is None:
+            return
+        x, nodes = line
+        best = None
+        for m in ORDERS:  # (the nodes of the curve through the last m: the last m nodes)
+            if m <= len(nodes) or m == ORDERS[0]:
+                miss = float(np.max(np.abs(J @ (np.array(_on_curve(nodes[-m:], x)) - z))))
+                if best is None or miss < best[0]:
+                    best = (miss, m)
+        self._order[key] = best[1]
 
     def guess(self, key: tuple, spec: TrimSpec) -> list[float] | None:
         """The curve's z for ``spec`` (None: none, start from the last trim)."""
         kept = self._last.get(key)
         if not kept or len(kept[-1][1]) != len(spec.free):
             return None
-        return extrapolate([(q, z) for q, z, _ in kept[-KEPT:]], point_of(spec))
+        m = self._order.get(key, KEPT)
+        return extrapolate([(q, z) for q, z, _ in kept[-m:]], point_of(spec))
 
     def start(self, key: tuple, spec: TrimSpec) -> TrimResult | None:
         """The warm start of ``spec``: the last trim of its form with the curve's z when
@@ -333,7 +378,7 @@ class SweepStart:
         z = self.guess(key, spec)
         if z is not None:
             if grid:
-                last = [(q, z) for q, z, _ in kept[-KEPT:]]
+                last = [(q, z) for q, z, _ in kept[-self._order.get(key, KEPT) :]]
                 z = corrected(kept, p, last[-_extrapolate(last, p)[1] :], z, steps)
             return replace(kept[-1][2], z=z, jacobian=J)
         k = nearest(kept, p)
