@@ -107,30 +107,3 @@ def test_the_curve_along_a_row_corrected_by_the_row_before_is_exact_across_it():
     assert got[0] == pytest.approx(z(*p[::2])[0], rel=0, abs=1e-9)
     # no row before within 2 steps: the curve as it is
     assert corrected(kept[6:], p, nodes, plain, [2.5, 1.0, 0.1]) == plain
-
-
-def test_the_sweep_takes_the_curve_that_started_the_last_trim_best():
-    """A sweep whose solutions are a quintic in V: the quartic through the last five
-    misses the next one (by the quintic's fifth difference), the curve through the last
-    six does not; once a trim shows it, the next start is on the quintic (round-off)."""
-    from ftv.trim import phases
-    from ftv.trim.predictor import SweepStart
-
-    def z(V):
-        u = (V - 50.0) / 2.0
-        return [1e-3 * u**5 - 0.01 * u**3 + 0.2 * u, 0.5 + 0.1 * u, -0.3]
-
-    def trim(V):
-        spec = phases.cruise(V)
-        res = SimpleNamespace(z=z(V), zero_flow_step=None, jacobian=np.eye(3), fd_jacobian=None)
-        return spec, res
-
-    sweep = SweepStart()
-    key = ("cruise", "form")
-    speeds = [50.0 + 2.0 * k for k in range(9)]
-    for V in speeds[:8]:
-        sweep.note(key, *trim(V))
-    spec, _ = trim(speeds[8])
-    quartic = predictor.extrapolate([((V,), z(V)) for V in speeds[3:8]], (speeds[8],))
-    assert abs(quartic[0] - z(speeds[8])[0]) > 0.1  # 1e-3 * 5! = 0.12: the fifth difference
-    assert sweep.guess(key, spec)[0] == pytest.approx(z(speeds[8])[0], rel=0, abs=1e-9)

@@ -54,9 +54,6 @@ _ON_LINE = 1e-9
 KEPT = 5
 #: the trims of a form kept as starts for points off the sweep's line (a chunk of a study)
 HISTORY = 64
-#: the curves a sweep chooses between (``SweepStart.note``): through the last 4, 5 or 6
-#: trims on its line, whichever would have started the last trim nearest its solution
-ORDERS = (4, 5, 6)
 #: a trim starts from the finite-difference Jacobians of kept trims (``jacobian_at``) no
 #: more than this many grid steps away; farther, it makes a fresh one at its start
 JAC_STEPS = 8.0
@@ -296,13 +293,10 @@ class SweepStart:
         #: per form, the smallest non-zero change of each coordinate from one kept trim's
         #: point to the next (inf: none yet): the grid's steps (:func:`jacobian_at`)
         self._steps: dict[tuple, list[float]] = {}
-        #: per form, the trims the next curve goes through (``_choose_order``)
-        self._order: dict[tuple, int] = {}
 
     def clear(self) -> None:
         self._last.clear()
         self._steps.clear()
-        self._order.clear()
 
     def _grid(self, key: tuple, p) -> list[float]:
         """The grid's steps seen by ``p`` of form ``key``: the kept ones, and p's own
@@ -327,36 +321,15 @@ class SweepStart:
             steps = self._steps.get(key) or [math.inf] * len(p)
             self._steps[key] = [min(s, abs(a - b)) if a != b else s
                                 for s, a, b in zip(steps, p, kept[-1][0], strict=True)]  # fmt: skip
-            if res.jacobian is not None and len(z) == len(kept[-1][1]):
-                self._choose_order(key, kept, p, z, np.asarray(res.jacobian))
         kept.append((p, z, res))
         del kept[:-HISTORY]
-
-    def _choose_order(self, key: tuple, kept: list, p, z: list[float], J) -> None:
-        """The curve (``ORDERS``: its trims) whose z at the new trim's point ``p`` was
-        nearest its solution ``z``, measured as residuals (``J`` times the miss): the
-        next trim's curve. Through more trims a curve misses less where the solutions are
-        smooth in the sweep, more near a kink (a cruise sweep: the quintic starts a quarter
-        of the trims within the tolerance, and misses most where the quartic does)."""
-        line = _line_nodes([(q, zq) for q, zq, _ in kept[-max(ORDERS) :]], p)
-        if line is None:
-            return
-        x, nodes = line
-        best = None
-        for m in ORDERS:  # (the nodes of the curve through the last m: the last m nodes)
-            if m <= len(nodes) or m == ORDERS[0]:
-                miss = float(np.max(np.abs(J @ (np.array(_on_curve(nodes[-m:], x)) - z))))
-                if best is None or miss < best[0]:
-                    best = (miss, m)
-        self._order[key] = best[1]
 
     def guess(self, key: tuple, spec: TrimSpec) -> list[float] | None:
         """The curve's z for ``spec`` (None: none, start from the last trim)."""
         kept = self._last.get(key)
         if not kept or len(kept[-1][1]) != len(spec.free):
             return None
-        m = self._order.get(key, KEPT)
-        return extrapolate([(q, z) for q, z, _ in kept[-m:]], point_of(spec))
+        return extrapolate([(q, z) for q, z, _ in kept[-KEPT:]], point_of(spec))
 
     def start(self, key: tuple, spec: TrimSpec) -> TrimResult | None:
         """The warm start of ``spec``: the last trim of its form with the curve's z when
@@ -378,7 +351,7 @@ class SweepStart:
         z = self.guess(key, spec)
         if z is not None:
             if grid:
-                last = [(q, z) for q, z, _ in kept[-self._order.get(key, KEPT) :]]
+                last = [(q, z) for q, z, _ in kept[-KEPT:]]
                 z = corrected(kept, p, last[-_extrapolate(last, p)[1] :], z, steps)
             return replace(kept[-1][2], z=z, jacobian=J)
         k = nearest(kept, p)

@@ -403,9 +403,7 @@ class TrimSolver:
         self._nev = 0  # plant evaluations of this solve (kept when a component refuses)
         limiting, message, verified = None, "", False
         try:
-            # a warm start's point is evaluated from scratch: a sweep's curve often lands
-            # within the tolerance, and that evaluation is then the verification too
-            pt = self._trial(spec, z, warm is not None)
+            pt = self._residual(spec, z)
             self._nev += 1
             z, pt, J, it, stuck = self._newton(spec, z, pt, J, lo, hi)
             max_res = float(np.max(np.abs(pt[0])))
