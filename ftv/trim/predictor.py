@@ -28,6 +28,17 @@ chunks of 64, plant evaluations of a row's first point 43.8 -> 20.7, a trim 9.61
 8.64 with the cubic). A trim whose channel the zero-flow re-solve turned off is kept at the solution
 with the channel free (on the smooth branch its neighbours, the channel on, lie on).
 The kept trims go with ``clear``: a study chunk's starts come from the chunk alone.
+
+On a grid of more than one axis the curve along the point's line is corrected by its
+miss on the line beside it (``corrected``: a turn row's banks from the row before, one
+speed back; turn sweep 7.58 -> 7.32 plant evaluations a trim). The first Jacobian is
+not the last trim's Broyden-updated one (Broyden corrects J only along the steps taken:
+20-50 % off in the columns a cruise sweep never probes, and the steps then shrank the
+residual by 0.3-0.6 each) but the kept finite-difference Jacobians' (``jacobian_at``:
+the line through the last two, else the nearest, a fresh one past ``JAC_STEPS`` grid
+steps); with the solver's step evaluated from scratch near convergence (it is then the
+verification, ``TrimSolver.FRESH_BELOW``), the 400-point cruise study takes 3.05 plant
+evaluations a trim, was 4.33 (tests/test_trim_sweep_jacobian.py).
 """
 
 from __future__ import annotations

@@ -116,8 +116,9 @@ class TrimResult:
     #: plant evaluations a component refused during the solve (trial points the line
     #: search stepped back from, one-sided differences); none of them is the answer
     plant_errors: int = 0
-    #: the converged point evaluated again from scratch (fresh inputs through every
-    #: component) gave no error and the residuals within tolerance; the reported
+    #: the converged point evaluated from scratch (fresh inputs through every component:
+    #: the step that reached it, when that step was evaluated so, ``FRESH_BELOW``, else
+    #: once more) gave no error and the residuals within tolerance; the reported
     #: residuals, derivatives and outputs are that evaluation's
     verified: bool = False
     #: the data of the report's secondary-jet figure (``ftv.trim.secondary_jet.JetData``)
