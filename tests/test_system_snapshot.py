@@ -105,3 +105,52 @@ def test_a_process_that_finds_the_snapshot_imports_no_tomllib(tmp_path):
     if found == "False":
         pytest.skip("the package folder is not writable here: no snapshot to find")
     assert imported == "False" and int(n) == len(system.VARIANTS)
+
+
+def _key_of_this_text():
+    return system._snapshot_key(system.SYSTEM_TOML.read_text(encoding="utf-8"))
+
+
+@pytest.mark.parametrize(
+    "damage",
+    ["nested", "fifo", "device", "oversize", "no models", "empty data", "bad number"],
+)
+def test_a_damaged_snapshot_is_parsed_again_and_replaced(snapshot, damage):
+    """Found by a trial: a snapshot nested past the recursion limit, a FIFO or /dev/zero in
+    its place, or one with this text's key and data the checks refuse, had crashed (or
+    hung) every command at import. Each is now read as no snapshot (or, for refused data,
+    the text is parsed again) and the catalog is the text's own."""
+    snapshot.parent.mkdir(parents=True)
+    key = _key_of_this_text()
+    data = _parsed()
+    if damage == "nested":
+        snapshot.write_text("[" * 100_000, encoding="utf-8")
+    elif damage == "fifo":
+        os.mkfifo(snapshot)
+    elif damage == "device":
+        snapshot.symlink_to("/dev/zero")
+    elif damage == "oversize":
+        pad = "x" * (system.SNAPSHOT_MAX_BYTES + 1)
+        snapshot.write_text(json.dumps({"key": key, "data": data, "pad": pad}), encoding="utf-8")
+    else:
+        if damage == "no models":
+            del data["models"]
+        elif damage == "empty data":
+            data = {}
+        else:
+            data["start"]["speed"] = "fast"
+        snapshot.write_text(json.dumps({"key": key, "data": data}), encoding="utf-8")
+    cat = system.load_system()
+    assert cat.models == system.SYSTEM.models and cat.variants.keys() == system.VARIANTS.keys()
+    assert cat.numbers["start.speed"] == system.SYSTEM.numbers["start.speed"]
+    if damage in ("no models", "empty data", "bad number", "nested", "oversize"):
+        # replaced by the text's own parse (a FIFO or a link is replaced too, by rename)
+        assert json.loads(snapshot.read_text(encoding="utf-8"))["data"] == _parsed()
+
+
+def test_a_catalog_without_models_is_refused_in_one_line(tmp_path):
+    other = tmp_path / "system.toml"
+    text = system.SYSTEM_TOML.read_text(encoding="utf-8")
+    other.write_text(text.replace("[models]", "[not_models]", 1), encoding="utf-8")
+    with pytest.raises(system.SystemCatalogError, match="missing or malformed entry 'models'"):
+        system.load_system(other)

@@ -15,6 +15,7 @@ import contextlib
 import hashlib
 import json
 import os
+import stat
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -27,8 +28,12 @@ SYSTEM_TOML = CTAT_DIR / SYSTEM_FILE
 #: what the CTAT catalog's text parsed to, kept beside this package's bytecode (issue 30:
 #: tomllib's import and the parse were ~36 M instructions of every process, the JSON
 #: ~1 M); used only for the exact text (its SHA-256) and the same Python (tomllib's
-#: version), written (atomically) when it was missing or stale, as Python writes bytecode
+#: version), written (atomically) when it was missing or stale, as Python writes bytecode;
+#: trusted as Python trusts the bytecode beside it (who can write that folder can write the
+#: code), but a snapshot the catalog's checks refuse is parsed again and replaced
 SNAPSHOT = Path(__file__).resolve().parent / "__pycache__" / "system_toml.json"
+#: the largest snapshot read (the CTAT's is ~7 kB): anything larger is parsed again
+SNAPSHOT_MAX_BYTES = 1 << 20
 
 
 class SystemCatalogError(ValueError):
@@ -250,11 +255,27 @@ def _snapshot_key(text: str) -> list[str]:
 
 
 def _read_snapshot(text: str) -> dict | None:
-    """What ``text`` parsed to, from :data:`SNAPSHOT` if it holds this text's (None: not)."""
+    """What ``text`` parsed to, from :data:`SNAPSHOT` if it holds this text's (None: not).
+    Only a regular file (a link is not followed: a FIFO or a device in its place would hang
+    or fill the memory) of at most :data:`SNAPSHOT_MAX_BYTES` is read."""
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
     try:
-        snap = json.loads(SNAPSHOT.read_bytes())
-    except (OSError, ValueError):
+        fd = os.open(SNAPSHOT, flags)
+    except OSError:
         return None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > SNAPSHOT_MAX_BYTES:
+            return None
+        with os.fdopen(fd, "rb") as f:
+            fd = None
+            raw = f.read(SNAPSHOT_MAX_BYTES + 1)
+        snap = json.loads(raw) if len(raw) <= SNAPSHOT_MAX_BYTES else None
+    except (OSError, ValueError, RecursionError):  # (JSON nested past the recursion limit)
+        return None
+    finally:
+        if fd is not None:
+            os.close(fd)
     if not isinstance(snap, dict) or snap.get("key") != _snapshot_key(text):
         return None
     data = snap.get("data")
@@ -283,15 +304,16 @@ def _write_snapshot(text: str, data: dict) -> None:
             tmp.unlink()
 
 
-def _parse(path: Path, where: str) -> dict:
+def _parse(path: Path, where: str, fresh: bool = False) -> dict:
     """The TOML of the catalog ``path`` (the CTAT's: from :data:`SNAPSHOT` when it holds
-    this very text, else parsed and kept there; tomllib is imported only to parse)."""
+    this very text and not ``fresh``, else parsed and kept there; tomllib is imported only
+    to parse)."""
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise SystemCatalogError(f"{where}: cannot read the system catalog: {exc}") from None
     default = path.resolve() == SYSTEM_TOML
-    data = _read_snapshot(text) if default else None
+    data = _read_snapshot(text) if default and not fresh else None
     if data is not None:
         return data
     import tomllib
@@ -309,7 +331,19 @@ def load_system(path: str | Path = SYSTEM_TOML) -> SystemCatalog:
     """Read and check a system catalog (default: the CTAT's ``system.toml``)."""
     path = Path(path)
     where = str(path)
-    data = _parse(path, where)
+    try:
+        return _catalog(_parse(path, where), path, where)
+    except Exception:  # noqa: BLE001 (any refusal: the snapshot's data may be the cause)
+        if path.resolve() != SYSTEM_TOML:
+            raise
+    # a snapshot that carries this text's key but data the checks refuse (damaged, or
+    # written by another version of this module): the text's own parse decides, and
+    # replaces it; a catalog that is itself wrong is refused by this second reading
+    return _catalog(_parse(path, where, fresh=True), path, where)
+
+
+def _catalog(data: dict, path: Path, where: str) -> SystemCatalog:
+    """The checked catalog of the parsed TOML ``data`` of ``path``."""
     try:
         name = data["system"]["name"]
         default_models = dict(data["instances"])
@@ -342,7 +376,8 @@ def load_system(path: str | Path = SYSTEM_TOML) -> SystemCatalog:
             tuple((f["from"], n) for f in cl["feedback"] for n in f["connectors"]),
             dict(cl["variants"]), cl["starts_at_trim"],
         )  # fmt: skip
-    except (KeyError, TypeError) as exc:
+        models = dict(data["models"])
+    except (KeyError, TypeError, AttributeError) as exc:
         raise SystemCatalogError(f"{where}: missing or malformed entry {exc}") from None
     numbers = {
         f"{s}.{k}": _number(data, s, k, path.name)
@@ -351,7 +386,7 @@ def load_system(path: str | Path = SYSTEM_TOML) -> SystemCatalog:
     }
     cat = SystemCatalog(
         name,
-        dict(data["models"]),
+        models,
         default_models,
         options,
         connections,
