@@ -28,7 +28,7 @@ FMU_DIR = ROOT / "fmus"
 SSP_DIR = ROOT / "ssp"
 SSP_FILE = SSP_DIR / "CTAT.ssp"
 
-from ftv.builder.cruise import untrimmed_start  # noqa: E402
+from ftv.builder.cruise import cruise_label, untrimmed_start  # noqa: E402
 
 #: (slave script, class name) -> FMU model name; the list lives in ftv.builder.make (ftv build)
 from ftv.builder.make import FMUS  # noqa: E402
@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
 
                 controls = trim_and_write(FMU_DIR, SSP_DIR, SSP_FILE)
                 print(
-                    f"  SSP controls: trimmed 288 km/h cruise, throttle "
+                    f"  SSP controls: trimmed {cruise_label()} cruise, throttle "
                     f"{controls['throttle_L_cmd']:.4f}, ms_pitch {controls['ms_pitch_L_cmd']:.4f}"
                 )
             print(f"  packed {SSP_FILE.relative_to(ROOT)}")

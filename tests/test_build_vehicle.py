@@ -136,3 +136,39 @@ def test_build_fmus_py_keeps_its_functions():
     assert build_fmus.FMUS == builder.FMUS
     for name in ("build_all", "cruise_trim", "write_ssp", "main"):
         assert callable(getattr(build_fmus, name))
+
+
+def _too_heavy(tmp_path) -> Path:
+    """A copy of CTAT-H at 600 kg: its 230 N engines cannot hold the 288 km/h cruise."""
+    import shutil
+
+    v = tmp_path / "ctat_600kg"
+    shutil.copytree(HEAVY, v)
+    f = v / "airframe.toml"
+    text = f.read_text(encoding="utf-8")
+    assert text.count("m = { value = 60.0,") == 1
+    f.write_text(text.replace("m = { value = 60.0,", "m = { value = 600.0,"), encoding="utf-8")
+    return v
+
+
+def test_a_cruise_that_does_not_trim_leaves_the_ssp_folder_as_it_was(heavy, tmp_path):
+    """Found by a trial: the SSP was written untrimmed into the output before the trim, so
+    a failed build left a system that flies (and falls) without a word."""
+    from ftv.builder import make
+
+    ssp_dir = tmp_path / "ssp"
+    with pytest.raises(make.CruiseNotTrimmed, match=r"'CTAT-H'.*throttle.*--no-trim"):
+        make.write_system(heavy["fmus"][0].parent, ssp_dir, _too_heavy(tmp_path))
+    assert not ssp_dir.exists()
+
+
+def test_cli_build_of_a_vehicle_that_does_not_trim_is_exit_3(tmp_path, capsys):
+    from ftv import cli
+
+    out = tmp_path / "b"
+    rc = cli.main(["build", "--vehicle", str(_too_heavy(tmp_path)), "--out", str(out),
+                   "--fmi", "2"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 3, err
+    assert err.count("ftv") == 1 and "does not trim (throttle" in err and "--no-trim" in err
+    assert not list(out.glob("ssp/*.ssd"))  # no untrimmed system left to fly

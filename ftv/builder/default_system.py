@@ -193,7 +193,7 @@ def trim_and_write(fmu_dir: Path, ssp_dir: Path, ssp_file: Path, log=print) -> d
 
     require_current(dict(zip(("controls", "initial_state"), trims["default"], strict=True)))
     for name, (c, x) in trims.items():
-        src = f"trimmed 288 km/h cruise of variant {name!r} (build_fmus.py)"
+        src = f"trimmed {cruise_label()} cruise of variant {name!r} (build_fmus.py)"
         trims[name] = dict(
             controls=c, initial_state=x, controls_source=src, initial_state_source=src
         )

@@ -61,6 +61,10 @@ class BuildError(ValueError):
     """A build cannot be done (the message names the file and the fix)."""
 
 
+class CruiseNotTrimmed(BuildError):
+    """The built system's cruise does not trim (exit code 3, as an infeasible trim)."""
+
+
 # ------------------------------------------------------------------ vehicle data
 def _convert_unit(unit: str) -> tuple[str, float, float]:
     """The host's unit converter for :func:`ftv.core.vehicle.load_vehicle`: any unit pint
@@ -342,13 +346,14 @@ def build_fmus(
     return [p for paths in out.values() for p in paths]
 
 
-def cruise_trim(ssp_dir: str | Path) -> tuple[dict, dict]:
-    """Trim the default system in ``ssp_dir`` at the case-study cruise (:mod:`.cruise`)."""
+def cruise_trim(ssp_dir: str | Path, name: str) -> tuple[dict, dict]:
+    """Trim the default system in ``ssp_dir`` (of the vehicle ``name``) at the case-study
+    cruise (:mod:`.cruise`)."""
 
     def refuse(why: str) -> BuildError:
-        return BuildError(
-            f"ftv build: the {cruise.cruise_label()} cruise of {ssp_dir} does not trim ({why}); "
-            "build with --no-trim for an untrimmed SSP"
+        return CruiseNotTrimmed(
+            f"the {cruise.cruise_label()} cruise of vehicle {name!r} does not trim ({why}); "
+            "fix the vehicle's data, or build with --no-trim for an untrimmed SSP"
         )
 
     return cruise.cruise_trim(ssp_dir, refuse=refuse)
@@ -364,7 +369,8 @@ def write_system(
     """Write the SSP of the FMUs in ``fmu_dir`` into ``ssp_dir`` and pack it; return the .ssp.
 
     With ``trim``, the Controls and initial-state parameter sets are the trimmed cruise of
-    the system just written (trimmed on its FMUs), else the untrimmed defaults.
+    the system (trimmed on its FMUs, in an untrimmed copy written to a temporary folder:
+    a cruise that does not trim leaves ``ssp_dir`` as it was), else the untrimmed defaults.
     """
     from ..ssp.archive import pack_ssp
     from ..ssp.write import write_ssp_directory
@@ -372,14 +378,15 @@ def write_system(
     fmu_dir, ssp_dir = Path(fmu_dir), Path(ssp_dir)
     vehicle = load_vehicle() if _is_ctat(vehicle_dir) else load_build_vehicle(vehicle_dir)
     ssp_file = Path(ssp_file) if ssp_file else ssp_dir / f"{_plain(vehicle.name)}.ssp"
-    x0 = cruise.untrimmed_start()
-    write_ssp_directory(fmu_dir, ssp_dir, vehicle=vehicle, initial_state=x0, copy_fmus=True)
+    controls, state = None, cruise.untrimmed_start()
     if trim:
-        controls, state = cruise_trim(ssp_dir)
-        write_ssp_directory(
-            fmu_dir, ssp_dir, vehicle=vehicle, controls=controls, initial_state=state,
-            copy_fmus=True,
-        )  # fmt: skip
+        with tempfile.TemporaryDirectory(prefix="ftv-trim-") as tmp:
+            untrimmed = Path(tmp) / "ssp"
+            write_ssp_directory(fmu_dir, untrimmed, vehicle=vehicle, initial_state=state,
+                                copy_fmus=True)  # fmt: skip
+            controls, state = cruise_trim(untrimmed, vehicle.name)
+    write_ssp_directory(fmu_dir, ssp_dir, vehicle=vehicle, controls=controls,
+                        initial_state=state, copy_fmus=True)  # fmt: skip
     # packed beside the target, then renamed over it: a link at ssp_file is replaced, not
     # written through (pack_ssp writes <file>.part where it is told)
     ssp_file.parent.mkdir(parents=True, exist_ok=True)
@@ -737,6 +744,11 @@ def cmd_build(args) -> int:
     except FmuBuildError as exc:
         print(f"ftv build: FAILED: {exc}", file=sys.stderr)
         return 1
+    except CruiseNotTrimmed as exc:
+        from ..runctl import EXIT_INFEASIBLE
+
+        print(f"ftv: error: {exc}", file=sys.stderr)
+        return EXIT_INFEASIBLE
     return 0
 
 
