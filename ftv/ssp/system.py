@@ -15,7 +15,6 @@ import contextlib
 import hashlib
 import json
 import os
-import stat
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -256,26 +255,16 @@ def _snapshot_key(text: str) -> list[str]:
 
 def _read_snapshot(text: str) -> dict | None:
     """What ``text`` parsed to, from :data:`SNAPSHOT` if it holds this text's (None: not).
-    Only a regular file (a link is not followed: a FIFO or a device in its place would hang
-    or fill the memory) of at most :data:`SNAPSHOT_MAX_BYTES` is read."""
-    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+    Only a regular file of at most :data:`SNAPSHOT_MAX_BYTES`, not through a link, is read
+    (:func:`ftv.inputs.read_bytes`: a FIFO or a device in its place would hang or fill
+    the memory)."""
+    from ..inputs import read_bytes
+
     try:
-        fd = os.open(SNAPSHOT, flags)
-    except OSError:
+        raw = read_bytes(SNAPSHOT, "catalog snapshot", SNAPSHOT_MAX_BYTES, follow=False)
+        snap = json.loads(raw)
+    except (ValueError, RecursionError):  # (InputError; JSON nested past the limit)
         return None
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode) or st.st_size > SNAPSHOT_MAX_BYTES:
-            return None
-        with os.fdopen(fd, "rb") as f:
-            fd = None
-            raw = f.read(SNAPSHOT_MAX_BYTES + 1)
-        snap = json.loads(raw) if len(raw) <= SNAPSHOT_MAX_BYTES else None
-    except (OSError, ValueError, RecursionError):  # (JSON nested past the recursion limit)
-        return None
-    finally:
-        if fd is not None:
-            os.close(fd)
     if not isinstance(snap, dict) or snap.get("key") != _snapshot_key(text):
         return None
     data = snap.get("data")

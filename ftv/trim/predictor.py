@@ -223,21 +223,6 @@ def along_axis(history: list, k: int, p) -> list[float]:
     """z at ``p`` from the kept point ``history[k]`` and the kept points on the line from
     ``p`` through it, behind it (:func:`extrapolate`: the polynomial through up to
     ``KEPT`` of them, oldest first); the point's own z when no other lies on that line."""
-    q, zq, _ = history[k]
-    d = [b - a for a, b in zip(p, q, strict=True)]  # from p towards q: behind q is u > 1
-    n = math.fsum(x * x for x in d)
-    if not (n > 0.0 and math.isfinite(n)):  # the same point again
-        return list(zq)
-    behind = []
-    for j, (o, zo, _) in enumerate(history):
-        u = _along(p, d, n, o) if j != k else None
-        if u is not None and u > 1.0:
-            behind.append((u, o, zo))
-    line, last_u = [], 1.0
-    for u, o, zo in sorted(behind, key=lambda t: t[0]):  # nearest q first
-        if u > last_u and len(line) < KEPT - 1:
-            line.insert(0, (o, zo))
-            last_u = u
     return _along_axis(history, k, p)[0]
 
 
