@@ -17,9 +17,12 @@ from ftv.ssp import system
 
 @pytest.fixture
 def snapshot(tmp_path, monkeypatch):
-    """A private snapshot file in place of the package's (which is left alone)."""
+    """A private snapshot file in place of the package's (which is left alone), written
+    as in a process that writes bytecode (CI may run with PYTHONDONTWRITEBYTECODE, under
+    which no snapshot is written: tested on its own below)."""
     path = tmp_path / "__pycache__" / "system_toml.json"
     monkeypatch.setattr(system, "SNAPSHOT", path)
+    monkeypatch.setattr(sys, "dont_write_bytecode", False)
     return path
 
 
